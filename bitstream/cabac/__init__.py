@@ -1,0 +1,1 @@
+"""CABAC: the H.264/AVC binary arithmetic coding engine (M-coder), contexts and binarisations."""

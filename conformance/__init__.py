@@ -1,0 +1,1 @@
+"""famc.conformance — conformance bitstreams, runner, metrics."""

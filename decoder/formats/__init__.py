@@ -1,0 +1,1 @@
+"""Writers of decoded animations (PC2, MDD, OBJ, OBJ sequences)."""

@@ -1,0 +1,1 @@
+"""famc.encoder — the non-normative encoder: inputs, segmentation, fitting, rate control."""

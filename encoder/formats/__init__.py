@@ -1,0 +1,1 @@
+"""Readers of input animations (OBJ, OBJ sequences, PC2, MDD)."""

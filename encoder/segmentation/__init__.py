@@ -1,0 +1,1 @@
+"""Motion-based hierarchical segmentation (paper §3)."""
