@@ -1,0 +1,65 @@
+"""Profiles and levels (clause 10): the sizes a conforming decoder must support.
+
+A decoder compares every size a stream claims against its level *before* it
+allocates anything for it, so a hostile header cannot make it reserve memory
+the stream does not pay for.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import IntEnum
+
+from famc.bitstream.errors import LevelError
+
+
+class Profile(IntEnum):
+    """``profile_idc`` wire values (frozen)."""
+    MAIN = 1
+
+
+@dataclass(frozen=True)
+class Level:
+    """Limits of one ``level_idc`` (clause 10.2, Table 10-1)."""
+    level_idc: int
+    max_vertices: int
+    max_faces: int
+    max_frames: int
+    max_parts: int
+    max_influences: int
+    max_segment_frames: int
+    max_stream_bytes: int
+
+    @property
+    def max_segment_samples(self) -> int:
+        """Positions one decoded segment may hold (its memory bound)."""
+        return self.max_vertices * self.max_segment_frames
+
+
+#: Table 10-1.  Level 1.0 fits the usual test animations (≤ 16 K vertices);
+#: 2.0 a detailed character; 3.0 scanned or simulated surfaces.
+LEVELS: dict[int, Level] = {
+    10: Level(10, 1 << 14, 1 << 15, 1 << 12, 256, 8, 256, 64 << 20),
+    20: Level(20, 1 << 17, 1 << 18, 1 << 14, 1024, 16, 512, 1 << 30),
+    30: Level(30, 1 << 20, 1 << 21, 1 << 16, 4096, 16, 1024, 4 << 30),
+}
+
+
+def level_for(num_vertices: int, num_faces: int, num_frames: int, num_parts: int = 1,
+              max_influences: int = 1, segment_frames: int = 1) -> Level:
+    """The lowest level whose limits admit the given sizes (used by the encoder)."""
+    for level in LEVELS.values():
+        if (num_vertices <= level.max_vertices and num_faces <= level.max_faces
+                and num_frames <= level.max_frames and num_parts <= level.max_parts
+                and max_influences <= level.max_influences
+                and segment_frames <= level.max_segment_frames):
+            return level
+    raise LevelError("animation exceeds the largest level", value=(num_vertices, num_faces, num_frames),
+                     allowed=f"<= {max(LEVELS)} limits: {LEVELS[max(LEVELS)]}")
+
+
+def get_level(level_idc: int, bitpos: int | None = None) -> Level:
+    try:
+        return LEVELS[level_idc]
+    except KeyError:
+        raise LevelError("unknown level", element="level_idc", bitpos=bitpos, value=level_idc,
+                         allowed=str(sorted(LEVELS))) from None

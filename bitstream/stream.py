@@ -1,0 +1,121 @@
+"""Parsing and writing whole streams: units, their payload syntax, their order (clause 6.5).
+
+``PAYLOAD_SYNTAX`` maps each known unit type to its payload's syntax structure
+and dataclass.  Payloads whose syntax depends on the sequence header receive it
+through a ``seq`` attribute of their dataclass, set before parsing (the
+"active sequence header" of H.264).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from famc.bitstream.bitio import BitReader, BitWriter
+from famc.bitstream.errors import BitstreamError
+from famc.bitstream.headers import (DecodedHash, EndOfStream, SequenceHeader, decoded_hash,
+                                    end_of_stream, sequence_header)
+from famc.bitstream.syntax import (StructureFn, SyntaxEngine, SyntaxReader, SyntaxTracer,
+                                   SyntaxWriter, TraceLine)
+from famc.bitstream.units import Unit, UnitType, serialize_stream, split_units
+
+PAYLOAD_SYNTAX: dict[int, tuple[StructureFn, type]] = {
+    UnitType.SEQUENCE_HEADER: (sequence_header, SequenceHeader),
+    UnitType.DECODED_HASH: (decoded_hash, DecodedHash),
+    UnitType.END_OF_STREAM: (end_of_stream, EndOfStream),
+}
+
+
+def register_payload(unit_type: UnitType, fn: StructureFn, cls: type) -> None:
+    """Declare the payload syntax of ``unit_type`` (called by the modules defining them)."""
+    PAYLOAD_SYNTAX[int(unit_type)] = (fn, cls)
+
+
+def _new_payload(cls: type, seq: SequenceHeader | None) -> Any:
+    obj = cls()
+    if hasattr(obj, "seq"):
+        obj.seq = seq
+    return obj
+
+
+def parse_payload(data: bytes, unit: Unit, seq: SequenceHeader | None,
+                  engine: type[SyntaxReader] = SyntaxReader) -> tuple[Any, SyntaxReader]:
+    """Parse ``unit``'s payload; positions in errors are absolute in ``data``.
+
+    The payload must be consumed exactly: leftover bytes mean the unit's size
+    and its content disagree, which a corrupt stream would otherwise hide.
+    """
+    fn, cls = PAYLOAD_SYNTAX[unit.unit_type]
+    start = unit.payload_bitpos
+    reader = BitReader(data, start, start + 8 * len(unit.payload))
+    rw = engine(reader)
+    obj = _new_payload(cls, seq)
+    fn(rw, obj)
+    rw.byte_alignment()
+    if reader.remaining:
+        raise BitstreamError("unit payload longer than its syntax", element=fn.syntax_name,
+                             bitpos=reader.pos, value=f"{reader.remaining // 8} bytes left over")
+    return obj, rw
+
+
+def write_payload(unit_type: UnitType, obj: Any) -> bytes:
+    """Serialise a payload dataclass with its unit type's syntax, byte aligned."""
+    fn, _ = PAYLOAD_SYNTAX[int(unit_type)]
+    rw = SyntaxWriter(BitWriter())
+    fn(rw, obj)
+    rw.byte_alignment()
+    return rw.w.to_bytes()
+
+
+@dataclass
+class ParsedStream:
+    """A stream cut into units, with the payloads of the known ones parsed."""
+    units: list[Unit]
+    payloads: list[Any]
+    traces: list[list[TraceLine]] = field(default_factory=list)
+
+    @property
+    def sequence_header(self) -> SequenceHeader:
+        return self.payloads[0]
+
+    def of_type(self, unit_type: UnitType) -> list[Any]:
+        return [p for u, p in zip(self.units, self.payloads) if u.unit_type == unit_type]
+
+
+def parse_stream(data: bytes, trace: bool = False) -> ParsedStream:
+    """Split ``data`` into units and parse every known payload (unknown ones are skipped, 6.3)."""
+    units = split_units(data)
+    if units[0].unit_type != UnitType.SEQUENCE_HEADER:
+        raise BitstreamError("a stream starts with a sequence_header unit", element="unit_type",
+                             bitpos=units[0].bitpos, value=units[0].unit_type,
+                             allowed=f"{int(UnitType.SEQUENCE_HEADER)}")
+    engine = SyntaxTracer if trace else SyntaxReader
+    seq: SequenceHeader | None = None
+    payloads: list[Any] = []
+    traces: list[list[TraceLine]] = []
+    for i, unit in enumerate(units):
+        if unit.unit_type == UnitType.SEQUENCE_HEADER and i > 0:
+            raise BitstreamError("a second sequence_header unit", element="unit_type", bitpos=unit.bitpos)
+        if unit.unit_type not in PAYLOAD_SYNTAX:
+            payloads.append(None)
+            traces.append([])
+            continue
+        obj, rw = parse_payload(data, unit, seq, engine)
+        if i == 0:
+            seq = obj
+        payloads.append(obj)
+        traces.append(rw.lines if trace else [])
+    return ParsedStream(units, payloads, traces)
+
+
+def build_stream(payloads: list[tuple[UnitType | int, Any]], crc: bool = True) -> bytes:
+    """Serialise ``(unit_type, payload)`` pairs; a payload given as bytes is taken as is
+    (for unit types this decoder does not know)."""
+    raw = []
+    for unit_type, obj in payloads:
+        body = obj if isinstance(obj, (bytes, bytearray)) else write_payload(unit_type, obj)
+        raw.append((int(unit_type), bytes(body), crc))
+    return serialize_stream(raw)
+
+
+__all__ = ["PAYLOAD_SYNTAX", "ParsedStream", "build_stream", "parse_payload", "parse_stream",
+           "register_payload", "write_payload", "SyntaxEngine"]

@@ -1,0 +1,90 @@
+"""``famc-trace``: print every syntax element of a stream, or check its syntax (clause 6-7).
+
+Each line is ``bitpos element nbits = value`` so that two streams can be
+compared with ``diff``.  ``--check`` parses the whole stream, checking every
+range and constraint the syntax states, and reports the first violation with
+its bit position; it does not reconstruct the animation.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from famc.bitstream.bitio import BitReader
+from famc.bitstream.errors import FamcError
+from famc.bitstream.headers import SequenceHeader
+from famc.bitstream.stream import PAYLOAD_SYNTAX, parse_payload
+from famc.bitstream.syntax import SyntaxTracer
+from famc.bitstream.units import StreamHeader, UnitHeader, UnitType, famc_stream_header, split_units, unit_header
+
+
+def _type_name(value: int) -> str:
+    try:
+        return UnitType(value).name
+    except ValueError:
+        return "RESERVED"
+
+
+def trace_stream(data: bytes, show_bits: bool = False, out=sys.stdout) -> int:
+    """Print the trace of ``data``; returns the number of units.  Raises FamcError on bad syntax."""
+    head = SyntaxTracer(BitReader(data), show_bits)
+    famc_stream_header(head, StreamHeader())
+    for line in head.lines:
+        print(line, file=out)
+    seq: SequenceHeader | None = None
+    units = split_units(data)
+    for i, unit in enumerate(units):
+        crc = "crc present" if unit.crc_present else "no crc"
+        print(f"# unit {i}: {_type_name(unit.unit_type)} (0x{unit.unit_type:02x}), "
+              f"{len(unit.payload)} payload bytes, {crc}", file=out)
+        tracer = SyntaxTracer(BitReader(data, unit.bitpos), show_bits)
+        unit_header(tracer, UnitHeader())
+        for line in tracer.lines:
+            print(line, file=out)
+        if unit.unit_type not in PAYLOAD_SYNTAX:
+            print(f"{unit.payload_bitpos:10d} (payload of a reserved unit type skipped)", file=out)
+            continue
+        obj, rw = parse_payload(data, unit, seq, lambda r: SyntaxTracer(r, show_bits))
+        for line in rw.lines:
+            print(line, file=out)
+        if i == 0:
+            seq = obj
+    return len(units)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="famc-trace", description="Trace the syntax elements of a famc stream, or check its syntax.")
+    parser.add_argument("stream", type=Path, nargs="?", help="famc bitstream (.famc)")
+    parser.add_argument("-b", "--bitstream", dest="stream_opt", type=Path,
+                        help="the bitstream, as an option (MPEG reference-software style)")
+    parser.add_argument("--bits", action="store_true", help="show each fixed-length element's bits")
+    parser.add_argument("--check", action="store_true",
+                        help="only check the syntax and semantics; report the first violation")
+    args = parser.parse_args(argv)
+    if (args.stream is None) == (args.stream_opt is None):
+        parser.error("name one bitstream, as an argument or with -b")
+    args.stream = args.stream or args.stream_opt
+    try:
+        data = args.stream.read_bytes()
+    except OSError as exc:
+        print(f"famc-trace: cannot read {args.stream}: {exc.strerror}", file=sys.stderr)
+        return 2
+    try:
+        if args.check:
+            from famc.bitstream.stream import parse_stream
+            parsed = parse_stream(data)
+            print(f"{args.stream}: syntax OK ({len(parsed.units)} units, {len(data)} bytes)")
+        else:
+            trace_stream(data, args.bits)
+    except FamcError as exc:
+        print(f"{args.stream}: error: {exc}", file=sys.stderr)
+        return 1
+    except BrokenPipeError:
+        return 0
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
