@@ -90,6 +90,7 @@ def decoded_hash(rw: SyntaxEngine, s: DecodedHash) -> None:
         rw.ue(s, "segment_index")
     else:
         rw.infer(s, "segment_index", 0)
+    rw.byte_alignment()
     rw.bytes(s, "hash_value", MD5_BYTES)
 
 

@@ -26,3 +26,12 @@ def shared_data() -> Path:
     if not SHARED_DATA.is_dir():
         pytest.skip(f"shared test data not found at {SHARED_DATA}")
     return SHARED_DATA
+
+
+# CI runs derandomised so that a red run can be reproduced; numba's first call
+# compiles, so per-example deadlines would only measure the JIT.
+from hypothesis import settings  # noqa: E402
+
+settings.register_profile("famc", deadline=None)
+settings.register_profile("ci", deadline=None, derandomize=True, print_blob=True)
+settings.load_profile("ci" if os.environ.get("CI") else "famc")
