@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import TextIO
 
 from famc.bitstream.bitio import BitReader
 from famc.bitstream.errors import FamcError
@@ -26,8 +27,9 @@ def _type_name(value: int) -> str:
         return "RESERVED"
 
 
-def trace_stream(data: bytes, show_bits: bool = False, out=sys.stdout) -> int:
+def trace_stream(data: bytes, show_bits: bool = False, out: TextIO | None = None) -> int:
     """Print the trace of ``data``; returns the number of units.  Raises FamcError on bad syntax."""
+    out = out if out is not None else sys.stdout
     head = SyntaxTracer(BitReader(data), show_bits)
     famc_stream_header(head, StreamHeader())
     for line in head.lines:
