@@ -1,0 +1,63 @@
+"""Point Cache 2 (``.pc2``) reader: every frame's vertex positions.
+
+Layout (little endian; ``data/README.md``): ``char[12] "POINTCACHE2\\0"``,
+``int32 version (=1)``, ``int32 numPoints``, ``float32 startFrame``,
+``float32 sampleRate``, ``int32 numSamples``, then
+``numSamples x numPoints x 3`` float32, frame after frame.  The header is
+validated against the file size before any sample is read, so a truncated
+or mislabelled file fails at once with the expected and actual sizes.
+"""
+from __future__ import annotations
+
+import os
+import struct
+
+import numpy as np
+
+from famc.encoder.errors import InputError
+
+__all__ = ["PC2_MAGIC", "PC2_HEADER", "read_pc2"]
+
+PC2_MAGIC = b"POINTCACHE2\0"
+#: magic, version, numPoints, startFrame, sampleRate, numSamples
+PC2_HEADER = struct.Struct("<12siiffi")
+
+
+def read_pc2(path: str | os.PathLike) -> tuple[np.ndarray, float, float]:
+    """Read a PC2 file: ``(frames (F, V, 3) float32, start_frame, sample_rate)``.
+
+    ``sample_rate`` is PC2's frame step between samples (1.0 = every frame),
+    not frames per second.  Raises :class:`InputError` for a bad magic or
+    version, non-positive counts, and a file size that disagrees with the
+    header (truncated or with trailing bytes).
+    """
+    name = os.fspath(path)
+    try:
+        size = os.path.getsize(name)
+        with open(name, "rb") as f:
+            head = f.read(PC2_HEADER.size)
+    except FileNotFoundError:
+        raise InputError(f"{name}: no such file") from None
+    except IsADirectoryError:
+        raise InputError(f"{name}: is a directory, expected a .pc2 file") from None
+    if size == 0:
+        raise InputError(f"{name}: the file is empty")
+    if len(head) < PC2_HEADER.size:
+        raise InputError(f"{name}: truncated PC2 header: {size} bytes, the header alone is "
+                         f"{PC2_HEADER.size}")
+    magic, version, points, start, rate, samples = PC2_HEADER.unpack(head)
+    if magic != PC2_MAGIC:
+        raise InputError(f"{name}: not a PC2 file: magic {magic!r}, expected {PC2_MAGIC!r}")
+    if version != 1:
+        raise InputError(f"{name}: PC2 version {version} is not supported (only version 1 exists)")
+    if points <= 0 or samples <= 0:
+        raise InputError(f"{name}: PC2 header has numPoints={points}, numSamples={samples}; "
+                         "both must be positive")
+    expected = PC2_HEADER.size + 12 * points * samples
+    if size != expected:
+        problem = "truncated" if size < expected else "has trailing data"
+        raise InputError(f"{name}: PC2 file {problem}: header says {samples} frames x {points} "
+                         f"vertices = {expected} bytes, the file has {size} bytes")
+    frames = np.fromfile(name, dtype="<f4", count=samples * points * 3, offset=PC2_HEADER.size)
+    return (frames.reshape(samples, points, 3).astype(np.float32, copy=False),
+            float(start), float(rate))

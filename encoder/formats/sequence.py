@@ -1,0 +1,118 @@
+"""OBJ sequences: one ``.obj`` file per frame, all with the same connectivity.
+
+A sequence is named either by a printf pattern with one integer conversion
+(``'frames/%04d.obj'``, ``'out/frame_%d.obj'``), numbered from the first
+index that exists and running without gaps, or by a directory whose
+``.obj`` files are taken in natural order (``frame2`` before ``frame10``).
+"""
+from __future__ import annotations
+
+import os
+import re
+
+import numpy as np
+
+from famc.encoder.errors import InputError
+from famc.encoder.formats.obj import read_obj
+
+__all__ = ["is_pattern", "sequence_files", "read_obj_sequence", "natural_key"]
+
+# One printf integer conversion: %d, %4d, %04d (``%%`` is a literal percent).
+_CONVERSION = re.compile(r"%(0?\d*)d")
+# A pattern split into literal text, ``%%`` and conversions (kept by the capture group).
+_PIECES = re.compile(r"(%%|%0?\d*d)")
+
+
+def is_pattern(source: str | os.PathLike) -> bool:
+    """True when ``source`` holds a printf integer conversion such as ``%04d``."""
+    return bool(_CONVERSION.search(os.fspath(source).replace("%%", "")))
+
+
+def natural_key(name: str) -> tuple:
+    """Sort key putting ``frame2`` before ``frame10``: digit runs compare as numbers.
+
+    Case is ignored first and only breaks ties, so ``b2 < B3 < b10``.
+    """
+    runs = [(0, int(run), "") if run.isdigit() else (1, 0, run.lower())
+            for run in re.split(r"(\d+)", name) if run]
+    return runs, name
+
+
+def _pattern_files(pattern: str) -> list[str]:
+    """Files of a printf pattern, from its lowest existing index to the first gap."""
+    directory, base = os.path.split(pattern)
+    if is_pattern(directory):
+        raise InputError(f"sequence pattern {pattern!r}: the frame number must be in the file "
+                         "name, not in a directory name")
+    pieces = _PIECES.split(base)
+    if sum(bool(_CONVERSION.fullmatch(p)) for p in pieces) != 1 or any(
+            "%" in p for p in pieces if not _PIECES.fullmatch(p)):
+        raise InputError(f"sequence pattern {pattern!r}: the file name needs exactly one integer "
+                         "conversion such as %d or %04d (write %% for a literal percent sign)")
+    folder = directory or "."
+    if not os.path.isdir(folder):
+        raise InputError(f"sequence pattern {pattern!r}: directory {folder!r} does not exist")
+    # Candidate numbers from the listing; keep only exact renderings of the pattern.
+    regex = re.compile("".join(r" *(\d+)" if _CONVERSION.fullmatch(p) else
+                               re.escape("%" if p == "%%" else p) for p in pieces))
+    numbers = sorted({int(m.group(1)) for entry in os.listdir(folder)
+                      if (m := regex.fullmatch(entry)) and base % int(m.group(1)) == entry})
+    if not numbers:
+        raise InputError(f"sequence pattern {pattern!r}: no file matches in {folder!r}")
+    first = numbers[0]
+    count = next(k for k, n in enumerate(numbers + [None]) if n != first + k)
+    if count < len(numbers):
+        missing = os.path.join(directory, base % (first + count))
+        raise InputError(f"sequence pattern {pattern!r}: frames {first}..{first + count - 1} exist "
+                         f"but {missing!r} is missing while later frames "
+                         f"({numbers[count]}..{numbers[-1]}) exist; fill or renumber the gap")
+    return [os.path.join(directory, base % n) for n in numbers]
+
+
+def _directory_files(directory: str) -> list[str]:
+    """The ``.obj`` files of a directory in natural order."""
+    names = [e for e in os.listdir(directory)
+             if e.lower().endswith(".obj") and os.path.isfile(os.path.join(directory, e))]
+    if not names:
+        raise InputError(f"directory {directory!r} holds no .obj files")
+    return [os.path.join(directory, e) for e in sorted(names, key=natural_key)]
+
+
+def sequence_files(source: str | os.PathLike) -> list[str]:
+    """The frame files of a sequence given as a printf pattern or a directory, in frame order."""
+    name = os.fspath(source)
+    if is_pattern(name):
+        return _pattern_files(name)
+    if os.path.isdir(name):
+        return _directory_files(name)
+    raise InputError(f"{name!r} is neither a printf pattern (e.g. 'frames/%04d.obj') nor a "
+                     "directory of .obj files")
+
+
+def read_obj_sequence(source: str | os.PathLike) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """Read an OBJ sequence: ``(frames (F, V, 3) float64, faces (T, 3) int64, files)``.
+
+    Every frame must have the first frame's vertex count and exactly its
+    faces; the error names the first file that differs and how.
+    """
+    files = sequence_files(source)
+    vertices, faces = read_obj(files[0])
+    frames = np.empty((len(files), len(vertices), 3), dtype=np.float64)
+    frames[0] = vertices
+    for t, path in enumerate(files[1:], start=1):
+        v, f = read_obj(path)
+        if len(v) != len(vertices):
+            raise InputError(f"{path}: frame {t + 1} of the sequence has {len(v)} vertices, "
+                             f"frame 1 ({files[0]}) has {len(vertices)}; every frame needs the "
+                             "same vertices in the same order")
+        if f.shape != faces.shape or not np.array_equal(f, faces):
+            if f.shape != faces.shape:
+                detail = f"{len(f)} faces, frame 1 has {len(faces)}"
+            else:
+                k = int(np.flatnonzero((f != faces).any(axis=1))[0])
+                detail = (f"face {k + 1} is {(f[k] + 1).tolist()}, in frame 1 it is "
+                          f"{(faces[k] + 1).tolist()}")
+            raise InputError(f"{path}: frame {t + 1} of the sequence has different connectivity "
+                             f"from frame 1 ({files[0]}): {detail}; famc needs one fixed mesh")
+        frames[t] = v
+    return frames, faces, files
