@@ -33,6 +33,11 @@ class BitReader:
                               start_bit)
 
     @property
+    def data(self) -> bytes:
+        """The whole buffer the reader works on (positions are absolute in it)."""
+        return self._data
+
+    @property
     def pos(self) -> int:
         """Absolute bit position of the next bit to read."""
         return self._reader.pos

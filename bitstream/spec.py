@@ -85,7 +85,8 @@ def _describe(call: ast.Call) -> tuple[str, str]:
     if kind == "bytes":
         return "b(8)", "0 .. 255"
     if kind == "ae":
-        return "ae(v)", f"{_src(lo) if lo else ''} .. {_src(hi) if hi else ''}"
+        lo, hi = _arg(call, 3, "lo"), _arg(call, 4, "hi")
+        return "ae(v)", f"{_src(lo)} .. {_src(hi)}"
     raise ValueError(kind)
 
 
@@ -144,6 +145,10 @@ def _call_rows(call: ast.Call, depth: int) -> list[Row]:
         return [Row(depth, shown, descriptor, legal, name)]
     if func.attr == "byte_alignment":
         return [Row(depth, "byte_alignment( )")]
+    if func.attr == "cabac_begin":
+        return [Row(depth, "byte_alignment( )"), Row(depth, "/* CABAC block to the end of the payload (9.1) */")]
+    if func.attr == "cabac_end":
+        return [Row(depth, "end_of_cabac_block_bin /* terminate bin, equal to 1 (9.3) */", "ae(v)")]
     if func.attr == "sub":
         target = call.args[2]
         fn_name = target.id if isinstance(target, ast.Name) else _src(target)

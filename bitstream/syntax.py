@@ -21,6 +21,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Callable, TypeVar
 
+import numpy as np
+
+from famc.bitstream.ae import Binarization
 from famc.bitstream.bitio import MAX_UE, BitReader, BitWriter, bit_string
 from famc.bitstream.errors import BitstreamError, LevelError
 
@@ -179,6 +182,33 @@ class SyntaxReader(SyntaxEngine):
         while self.r.pos % 8:
             self.f("alignment_zero_bit", 1, 0)
 
+    def cabac_begin(self, name: str, pre_ctx_state: np.ndarray) -> None:
+        """Open a CABAC block: byte aligned, it runs to the end of the unit payload (9.1)."""
+        from famc.bitstream.cabac.coder import CabacDecoder
+        self.byte_alignment()
+        self._cabac_pos = self.r.pos
+        self._cabac = CabacDecoder(self.r.data, start_byte=self.r.pos // 8,
+                                   end_byte=self.r.end_bit // 8, pre_ctx_state=pre_ctx_state)
+        self._trace(TraceLine(self.r.pos, name, None, f"CABAC block of {self.r.remaining // 8} bytes"))
+
+    def ae(self, obj: Any, key: str | int, binarization: Binarization, lo: int, hi: int,
+           *, name: str | None = None) -> int:
+        """``ae(v)``: an element decoded by the open CABAC block with ``binarization``."""
+        element = _name(key, name)
+        value = binarization.decode(self._cabac)
+        if not lo <= value <= hi:
+            raise BitstreamError("syntax element out of range", element=element,
+                                 bitpos=self._cabac_pos, value=value, allowed=_range(lo, hi))
+        _set(obj, key, value)
+        self._trace(TraceLine(self._cabac_pos, element, None, value))
+        return value
+
+    def cabac_end(self, name: str) -> None:
+        """Close the block: its terminating bin and padding must match what was written (9.3)."""
+        self._cabac.finish()
+        self.r.skip_to(self.r.end_bit, name)
+        self._cabac = None
+
     def sub(self, obj: Any, key: str | int, fn: StructureFn, cls: type[T]) -> T:
         """A nested structure ``fn`` whose value is an instance of ``cls``."""
         inner = cls()
@@ -259,6 +289,25 @@ class SyntaxWriter(SyntaxEngine):
     def byte_alignment(self) -> None:
         while self.w.pos % 8:
             self.f("alignment_zero_bit", 1, 0)
+
+    def cabac_begin(self, name: str, pre_ctx_state: np.ndarray) -> None:
+        from famc.bitstream.cabac.coder import CabacEncoder
+        self.byte_alignment()
+        self._cabac = CabacEncoder(pre_ctx_state)
+
+    def ae(self, obj: Any, key: str | int, binarization: Binarization, lo: int, hi: int,
+           *, name: str | None = None) -> int:
+        element = _name(key, name)
+        value = _get(obj, key)
+        if not isinstance(value, (int, np.integer)) or not lo <= value <= hi:
+            raise BitstreamError("syntax element out of range", element=element, bitpos=self.w.pos,
+                                 value=value, allowed=_range(lo, hi))
+        binarization.encode(self._cabac, int(value))
+        return int(value)
+
+    def cabac_end(self, name: str) -> None:
+        self.w.bytes(self._cabac.finish())
+        self._cabac = None
 
     def sub(self, obj: Any, key: str | int, fn: StructureFn, cls: type[T]) -> T:
         inner = _get(obj, key)
