@@ -14,6 +14,7 @@ import struct
 import numpy as np
 
 from famc.encoder.errors import InputError
+from famc.encoder.formats.header import read_cache_header
 
 __all__ = ["MDD_HEADER", "read_mdd", "mdd_fps"]
 
@@ -55,21 +56,7 @@ def read_mdd(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
     dropped.  Raises :class:`InputError` for non-positive counts or a size
     matching neither layout (the message gives both expected sizes).
     """
-    name = os.fspath(path)
-    try:
-        size = os.path.getsize(name)
-        with open(name, "rb") as f:
-            head = f.read(MDD_HEADER.size)
-    except FileNotFoundError:
-        raise InputError(f"{name}: no such file") from None
-    except IsADirectoryError:
-        raise InputError(f"{name}: is a directory, expected an .mdd file") from None
-    if size == 0:
-        raise InputError(f"{name}: the file is empty")
-    if len(head) < MDD_HEADER.size:
-        raise InputError(f"{name}: truncated MDD header: {size} bytes, the header alone is "
-                         f"{MDD_HEADER.size}")
-    count, points = MDD_HEADER.unpack(head)
+    name, size, head, (count, points) = read_cache_header(path, MDD_HEADER, "MDD")
     if count <= 0 or points <= 0 or size not in _sizes(count, points):
         raise _layout_error(name, head, size)
     times = np.fromfile(name, dtype=">f4", count=count, offset=MDD_HEADER.size)

@@ -15,6 +15,7 @@ import struct
 import numpy as np
 
 from famc.encoder.errors import InputError
+from famc.encoder.formats.header import read_cache_header
 
 __all__ = ["PC2_MAGIC", "PC2_HEADER", "read_pc2"]
 
@@ -31,21 +32,8 @@ def read_pc2(path: str | os.PathLike) -> tuple[np.ndarray, float, float]:
     version, non-positive counts, and a file size that disagrees with the
     header (truncated or with trailing bytes).
     """
-    name = os.fspath(path)
-    try:
-        size = os.path.getsize(name)
-        with open(name, "rb") as f:
-            head = f.read(PC2_HEADER.size)
-    except FileNotFoundError:
-        raise InputError(f"{name}: no such file") from None
-    except IsADirectoryError:
-        raise InputError(f"{name}: is a directory, expected a .pc2 file") from None
-    if size == 0:
-        raise InputError(f"{name}: the file is empty")
-    if len(head) < PC2_HEADER.size:
-        raise InputError(f"{name}: truncated PC2 header: {size} bytes, the header alone is "
-                         f"{PC2_HEADER.size}")
-    magic, version, points, start, rate, samples = PC2_HEADER.unpack(head)
+    name, size, _, (magic, version, points, start, rate, samples) = read_cache_header(
+        path, PC2_HEADER, "PC2")
     if magic != PC2_MAGIC:
         raise InputError(f"{name}: not a PC2 file: magic {magic!r}, expected {PC2_MAGIC!r}")
     if version != 1:
