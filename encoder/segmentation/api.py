@@ -1,0 +1,159 @@
+"""The segmentation entry point: :func:`segment` and its result (paper §3).
+
+The whole pipeline works on a normalised copy of the animation: every frame
+is translated to its centroid and everything is divided by the first frame's
+bounding-box diagonal.  A per-frame translation is absorbed by the affine
+transforms (eq. 2), so residuals are unchanged up to the factor diag², and
+the statistics keep their precision whatever the model's placement.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from famc.encoder.errors import InputError, OptionError
+from famc.encoder.segmentation.decimation import Criterion, decimate
+from famc.encoder.segmentation.merging import Motion, build_partition, canonical_order, remove_parts
+from famc.encoder.segmentation.stats import affine_transforms, singleton_stats
+
+#: The collapse criterion used when none is given (measured, docs/segmentation.md).
+DEFAULT_CRITERION = Criterion.PAPER
+
+
+@dataclass
+class Segmentation:
+    """A partition of the vertices and the per-part affine motion (eqs. 1–2).
+
+    ``transforms[k, t]`` is the 3×4 matrix ``A_t^k`` acting on homogeneous
+    first-frame positions ``(x, y, z, 1)`` in the input's coordinates.
+    ``error`` is E(Π) as an RMS error relative to the first frame's
+    bounding-box diagonal — the unit of ``max_error`` — and ``error_sq``
+    the raw E(Π) of eq. 1 in squared input units.
+    """
+
+    labels: np.ndarray          # (V,) int64 in [0, K)
+    transforms: np.ndarray      # (K, F, 3, 4)
+    part_errors: np.ndarray     # (K,) residual of each part, squared input units
+    error: float
+    error_sq: float
+    bound_sq: float             # E_0 in squared input units
+    max_error: float
+    criterion: Criterion
+    diagonal: float
+    num_components: int
+    decimated_parts: int        # K after decimation, before part removal
+    timings: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def num_parts(self) -> int:
+        return int(self.part_errors.shape[0])
+
+
+def segment(frames: np.ndarray, faces: np.ndarray, max_error: float, *,
+            criterion: Criterion | str = DEFAULT_CRITERION, max_iter: int = 10,
+            candidates: int = 1) -> Segmentation:
+    """Motion-based segmentation with E(Π) ≤ E_0 and as few parts as it finds.
+
+    ``frames`` (F, V, 3), ``faces`` (T, 3); ``max_error`` is the bound as an
+    RMS error relative to the first frame's bounding-box diagonal, i.e.
+    ``E_0 = (max_error · diag)² · V · F``.  ``criterion`` orders the
+    collapses (``"increase"`` or ``"paper"``); ``max_iter`` caps each
+    refinement; ``candidates`` is how many best-ranked parts are tried, fully
+    refined, at every removal step.  Isolated vertices and degenerate
+    triangles are accepted.
+    """
+    frames, faces = _validate(frames, faces, max_error)
+    criterion = _criterion(criterion)
+    if max_iter < 0 or candidates < 1:
+        raise OptionError(f"max_iter must be >= 0 and candidates >= 1 (got {max_iter}, {candidates})")
+    clock = {"start": time.perf_counter()}
+    F, V, _ = frames.shape
+    x0 = frames[0]
+    diag = float(np.linalg.norm(x0.max(axis=0) - x0.min(axis=0)))
+    scale = diag if diag > 0.0 else 1.0
+    y = (frames - frames.mean(axis=1, keepdims=True)) / scale
+    budget = max_error ** 2 * (diag / scale) ** 2 * V * F
+    motion = Motion.from_frames(y)
+    dec = decimate(singleton_stats(motion.x, motion.y), faces, budget, criterion)
+    clock["decimation"] = time.perf_counter()
+    part = remove_parts(motion, build_partition(motion, dec.labels), budget,
+                        max_iter=max_iter, candidates=candidates)
+    clock["removal"] = time.perf_counter()
+    part = canonical_order(part)
+    transforms = _to_input_coordinates(affine_transforms(part.stats), frames, scale)
+    err_sq = part.error * scale ** 2
+    return Segmentation(
+        labels=part.labels, transforms=transforms, part_errors=part.errors * scale ** 2,
+        error=float(np.sqrt(part.error / (V * F))) * scale / diag if diag > 0 else 0.0,
+        error_sq=err_sq, bound_sq=budget * scale ** 2, max_error=float(max_error),
+        criterion=criterion, diagonal=diag, num_components=_components(faces, V),
+        decimated_parts=dec.num_parts,
+        timings={"decimation": clock["decimation"] - clock["start"],
+                 "removal": clock["removal"] - clock["decimation"]})
+
+
+def _to_input_coordinates(A: np.ndarray, frames: np.ndarray, scale: float) -> np.ndarray:
+    """Transforms of normalised coordinates ``(X − c_t) / scale`` mapped back.
+
+    ``y'_t = B x' + b`` with ``x' = (x − c_1)/scale`` gives
+    ``y_t = B x + (c_t + scale·b − B c_1)``.
+    """
+    c = frames.mean(axis=1)                                    # (F, 3)
+    B, b = A[..., :3], A[..., 3]
+    shift = c[None] + scale * b - np.einsum("kfij,j->kfi", B, c[0])
+    return np.concatenate([B, shift[..., None]], axis=-1)
+
+
+def _components(faces: np.ndarray, V: int) -> int:
+    """Number of connected components of the mesh graph (isolated vertices count)."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    if faces.shape[0] == 0:
+        return V
+    e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    g = coo_matrix((np.ones(e.shape[0]), (e[:, 0], e[:, 1])), shape=(V, V))
+    return int(connected_components(g, directed=False)[0])
+
+
+def _criterion(value: Criterion | str) -> Criterion:
+    try:
+        return Criterion(value)
+    except ValueError:
+        allowed = ", ".join(c.value for c in Criterion)
+        raise OptionError(f"unknown collapse criterion {value!r}; allowed: {allowed}") from None
+
+
+def _validate(frames: np.ndarray, faces: np.ndarray, max_error: float) -> tuple[np.ndarray, np.ndarray]:
+    """Checked float64 (F, V, 3) frames and int64 (T, 3) faces."""
+    frames = np.asarray(frames)
+    faces = np.asarray(faces)
+    if frames.ndim != 3 or frames.shape[2] != 3:
+        raise InputError(f"frames must have shape (F, V, 3), got {frames.shape}")
+    F, V, _ = frames.shape
+    if F < 2:
+        raise InputError(f"an animation needs at least 2 frames to segment by motion, got {F}")
+    if V == 0:
+        raise InputError("the animation has no vertices")
+    if not np.issubdtype(frames.dtype, np.number) or np.issubdtype(frames.dtype, np.complexfloating):
+        raise InputError(f"frames must be real numbers, got dtype {frames.dtype}")
+    frames = frames.astype(np.float64, copy=False)
+    bad = ~np.isfinite(frames)
+    if bad.any():
+        t, v, _ = np.argwhere(bad)[0]
+        raise InputError(f"frames hold {int(bad.sum())} NaN/inf coordinates (first at frame {t}, vertex {v})")
+    if faces.size == 0:
+        faces = faces.reshape(0, 3)
+    if faces.ndim != 2 or faces.shape[1] != 3:
+        raise InputError(f"faces must have shape (T, 3), got {faces.shape}")
+    if not np.issubdtype(faces.dtype, np.integer):
+        raise InputError(f"faces must hold integer vertex indices, got dtype {faces.dtype}")
+    faces = faces.astype(np.int64, copy=False)
+    if faces.size and (faces.min() < 0 or faces.max() >= V):
+        raise InputError(f"face indices must lie in [0, {V - 1}] (the frames have {V} vertices), "
+                         f"found values in [{faces.min()}, {faces.max()}]")
+    if not (isinstance(max_error, (int, float, np.floating, np.integer))
+            and np.isfinite(max_error) and max_error > 0):
+        raise OptionError(f"max_error must be a positive finite number (relative RMS), got {max_error!r}")
+    return frames, faces
