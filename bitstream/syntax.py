@@ -195,16 +195,16 @@ class SyntaxReader(SyntaxEngine):
            *, name: str | None = None) -> int:
         """``ae(v)``: an element decoded by the open CABAC block with ``binarization``."""
         element = _name(key, name)
-        value = binarization.decode(self._cabac)
+        value = binarization.decode(self._cabac, element)
         if not lo <= value <= hi:
             raise BitstreamError("syntax element out of range", element=element,
-                                 bitpos=self._cabac_pos, value=value, allowed=_range(lo, hi))
+                                 bitpos=self._cabac.bitpos, value=value, allowed=_range(lo, hi))
         _set(obj, key, value)
         self._trace(TraceLine(self._cabac_pos, element, None, value))
         return value
 
     def cabac_end(self, name: str) -> None:
-        """Close the block: its terminating bin and padding must match what was written (9.3)."""
+        """Close the block: its terminating bin and padding must match what was written (9.3.6)."""
         self._cabac.finish()
         self.r.skip_to(self.r.end_bit, name)
         self._cabac = None
@@ -302,7 +302,7 @@ class SyntaxWriter(SyntaxEngine):
         if not isinstance(value, (int, np.integer)) or not lo <= value <= hi:
             raise BitstreamError("syntax element out of range", element=element, bitpos=self.w.pos,
                                  value=value, allowed=_range(lo, hi))
-        binarization.encode(self._cabac, int(value))
+        binarization.encode(self._cabac, int(value), element)
         return int(value)
 
     def cabac_end(self, name: str) -> None:

@@ -1,17 +1,18 @@
-"""The CABAC arithmetic coding engine (docs/cabac.md, 9.2 and 9.3), encoder and decoder.
+"""The CABAC arithmetic coding engine (docs/cabac.md 9.2 to 9.4), decoder and encoder.
 
 The engine is the M-coder of H.264 (ITU-T H.264 9.3.1.2, 9.3.3.2, 9.3.4) with the
 slice QP removed from the context initialisation.  Everything here is a numba
-``@njit(cache=True)`` function over plain arrays so that bulk kernels written
-elsewhere can call the per-bin functions and be compiled into one loop:
+function (``@njit(cache=True, _nrt=False)``, :data:`cabac_jit`) over plain arrays,
+so that bulk kernels written elsewhere call the per-bin functions in their own
+compiled loops:
 
 * a context model is one ``np.uint8`` entry ``(pStateIdx << 1) | valMPS`` of the
   array ``ctx`` (9.2.1);
 * the encoder state ``es`` is an ``np.int64`` array indexed by the ``E_*``
   constants, its output a caller-supplied ``np.uint8`` buffer ``out`` filled MSB
   first.  When ``out`` is full the engine sets ``es[E_OVERFLOW]`` and keeps
-  counting bits without storing them, so a caller can retry with the exact
-  capacity (``enc_bytes_needed``): encoding is deterministic;
+  counting bytes without storing them, so a caller can retry with the exact
+  capacity (the count :func:`enc_finish` returns): encoding is deterministic;
 * the decoder state ``ds`` is an ``np.int64`` array indexed by the ``D_*``
   constants; it reads ``data[start_byte:end_byte]``.  Bits past ``end_byte``
   read as zero and are counted in ``ds[D_OVERREAD]``: a correct block is never
@@ -20,7 +21,14 @@ elsewhere can call the per-bin functions and be compiled into one loop:
 
 The per-bin functions do not check ``ctx_idx`` against ``ctx`` (that costs a
 branch per bin): callers pass valid indices; the binarisations and the Python
-classes of :mod:`famc.bitstream.cabac.coder` check them once per element.
+classes of :mod:`famc.bitstream.cabac.coder` check them once per element.  Nor do
+they stop on errors: a decoding kernel checks :func:`dec_status` after its loop
+(and may inside it, to stop early), an encoding kernel ``es[E_ERR]``.
+
+Numba caches a compiled function together with the code it calls and the global
+arrays it reads, and checks only the function's own source file.  The package
+drops its own stale cache files at import (:mod:`~famc.bitstream.cabac.jitcache`);
+modules elsewhere whose *cached* kernels call the engine must do the same.
 """
 from __future__ import annotations
 
@@ -29,14 +37,22 @@ from numba import njit
 
 from famc.bitstream.cabac.tables import (PACKED_NEXT_LPS, PACKED_NEXT_MPS,
                                          PACKED_RANGE_LPS, RENORM_SHIFT)
+from famc.bitstream.errors import BitstreamError
+
+#: The decorator of every engine and binarisation function.  ``_nrt=False``: they
+#: allocate nothing, and without numba's reference-counting runtime a kernel that
+#: calls them once per bin does not incref/decref its arrays on every call (that
+#: alone halves the throughput).  ``inline="always"`` is not used for the same
+#: reason: numba's IR inlining brings the reference counting back.
+cabac_jit = njit(cache=True, _nrt=False)
 
 # -- encoder state es[] ------------------------------------------------------------------
-E_LOW = 0            #: codILow (10 bits: bit 9 is the carry), 9.3.4.1
+E_LOW = 0            #: codILow with E_PEND more digits above its 10 bits (9.4.5)
 E_RANGE = 1          #: codIRange (9 bits)
-E_OUTSTANDING = 2    #: bitsOutstanding, 9.3.4.2
-E_FIRST = 3          #: firstBitFlag
-E_BITS = 4           #: bits put into the stream so far (stored or not, see E_OVERFLOW)
-E_ACC = 5            #: the E_BITS % 8 bits of the byte being assembled
+E_PEND = 2           #: codeword digits in E_LOW not yet taken as a byte (0..7)
+E_NBUF = 3           #: bytes held back for a carry: E_BUF then E_NBUF - 1 times 0xFF
+E_BUF = 4            #: the first held-back byte
+E_NBYTES = 5         #: bytes of the stream released so far (stored or not, see E_OVERFLOW)
 E_OVERFLOW = 6       #: 1 once a byte did not fit into ``out``
 E_BINS = 7           #: bins coded (all kinds)
 E_ERR = 8            #: first encoder error code (EERR_*), 0 = none
@@ -49,7 +65,7 @@ EERR_VALUE = 1       #: a binarisation got a value outside its range
 EERR_ARG = 2         #: a binarisation got impossible parameters (nbits, k, cMax, contexts)
 
 # -- decoder state ds[] ------------------------------------------------------------------
-D_RANGE = 0          #: codIRange, 9.3.1.2
+D_RANGE = 0          #: codIRange (9.3.1)
 D_OFFSET = 1         #: codIOffset
 D_POS = 2            #: absolute bit position of the next bit to read in ``data``
 D_END = 3            #: absolute bit position of the end of the block (8 * end_byte)
@@ -89,20 +105,20 @@ DECODER_ERRORS = {
 
 
 def init_contexts(pre_ctx_state: np.ndarray) -> np.ndarray:
-    """Packed context models from preCtxState values in 1..126 (9.2.1).
+    """Packed context models ``(pStateIdx << 1) | valMPS`` from preCtxState in 1..126 (9.2.1).
 
     pStateIdx = 63 - pre, valMPS = 0 for pre <= 63; pStateIdx = pre - 64,
     valMPS = 1 for pre >= 64 (H.264 9.3.1.1 without the SliceQPY term).
     """
     pre = np.asarray(pre_ctx_state)
     if pre.ndim != 1 or not np.issubdtype(pre.dtype, np.integer):
-        raise ValueError(f"pre_ctx_state must be a 1-D integer array, got shape {pre.shape} "
-                         f"dtype {pre.dtype}")
+        raise BitstreamError("preCtxState must be a 1-D integer array", element="preCtxState",
+                             value=f"shape {pre.shape} dtype {pre.dtype}")
     bad = np.flatnonzero((pre < 1) | (pre > 126))
     if bad.size:
         i = int(bad[0])
-        raise ValueError(f"preCtxState[{i}] = {int(pre[i])} outside 1..126 "
-                         f"({bad.size} bad entries)")
+        raise BitstreamError(f"preCtxState out of range ({bad.size} bad entries)",
+                             element=f"preCtxState[{i}]", value=int(pre[i]), allowed="1..126")
     pre = pre.astype(np.int64)
     mps = (pre > 63).astype(np.int64)
     state = np.where(mps == 1, pre - 64, 63 - pre)
@@ -122,67 +138,74 @@ def new_decoder_state() -> np.ndarray:
 
 
 # ======================================================================= encoder ========
+#
+# The encoder keeps codILow with extra precision and emits whole bytes (the scheme of
+# the HEVC test model): the bits it writes are exactly those of RenormE / PutBit /
+# bitsOutstanding (9.4.2), which tests/cabac_reference.py transcribes and the tests
+# compare against.  Why they agree (9.4.5): the codeword is the binary expansion of
+# the final codILow taken as an exact integer; PutBit resolves the carries into
+# that expansion bit by bit with bitsOutstanding, this coder byte by byte.
+# es[E_LOW] holds the exact low bits: E_PEND shifted-out digits not yet taken as a
+# byte sit above the 10-bit register, with one carry bit above them; taken bytes
+# wait in the buffer (E_BUF, then E_NBUF - 1 bytes 0xFF) until no carry can reach them.
 
-@njit(cache=True)
+@cabac_jit
 def enc_init(es):
-    """InitEncoder (9.3.1.3): codILow = 0, codIRange = 510, firstBitFlag = 1."""
+    """InitEncoder (9.4.1): codILow = 0, codIRange = 510, nothing output."""
     for i in range(es.shape[0]):
         es[i] = 0
     es[E_RANGE] = 510
-    es[E_FIRST] = 1
+    # A first byte 0xFF is held back like any 0xFF; it can never receive a carry
+    # (codILow + codIRange <= 510 at the start: the codeword is a fraction < 1).
+    es[E_BUF] = 0xFF
 
 
-@njit(cache=True)
-def _emit(es, out, b):
-    """Append one bit to the stream; store the byte once it is complete."""
-    acc = (es[E_ACC] << 1) | b
-    n = es[E_BITS] + 1
-    es[E_BITS] = n
-    if (n & 7) == 0:
-        i = (n >> 3) - 1
-        if i < out.shape[0]:
-            out[i] = acc
-        else:
-            es[E_OVERFLOW] = 1
-        acc = 0
-    es[E_ACC] = acc
-
-
-@njit(cache=True)
-def _put_bit(es, out, b):
-    """PutBit (9.3.4.2, Figure 9-8): the bit, then the outstanding opposite bits."""
-    if es[E_FIRST] != 0:
-        es[E_FIRST] = 0
+@cabac_jit
+def _write_byte(es, out, byte):
+    """Store one byte of the stream, or note the overflow and only count it."""
+    n = es[E_NBYTES]
+    if n < out.shape[0]:
+        out[n] = byte
     else:
-        _emit(es, out, b)
-    n = es[E_OUTSTANDING]
-    if n > 0:
-        es[E_OUTSTANDING] = 0
-        for _ in range(n):
-            _emit(es, out, 1 - b)
+        es[E_OVERFLOW] = 1
+    es[E_NBYTES] = n + 1
 
 
-@njit(cache=True)
-def _renorm_e(es, out, low, rng):
-    """RenormE (9.3.4.2, Figure 9-7) on codILow/codIRange held by the caller; stores both."""
-    while rng < 256:
-        if low < 256:
-            _put_bit(es, out, 0)
-        elif low >= 512:
-            low -= 512
-            _put_bit(es, out, 1)
-        else:
-            low -= 256
-            es[E_OUTSTANDING] += 1
-        rng <<= 1
-        low <<= 1
-    es[E_LOW] = low
-    es[E_RANGE] = rng
+@cabac_jit
+def _release(es, out, carry):
+    """Write the buffered bytes with ``carry`` (0 or 1) added to the buffered number."""
+    nbuf = es[E_NBUF]
+    if nbuf > 0:
+        _write_byte(es, out, es[E_BUF] + carry)
+        ff = (0xFF + carry) & 0xFF
+        for _ in range(nbuf - 1):
+            _write_byte(es, out, ff)
+    es[E_NBUF] = 0
 
 
-@njit(cache=True)
+@cabac_jit
+def _take_byte(es, out, low, pend):
+    """Move the top 8 pending digits of ``low`` into the byte buffer; returns the new low.
+
+    A byte 0xFF stays buffered (a later carry would turn it into 0x00); any other
+    byte releases the buffer with the carry it brings and becomes the new buffer.
+    """
+    shift = pend + 1
+    lead = low >> shift
+    low &= (np.int64(1) << shift) - 1
+    es[E_PEND] = pend - 8
+    if lead == 0xFF:
+        es[E_NBUF] += 1
+    else:
+        _release(es, out, lead >> 8)
+        es[E_BUF] = lead & 0xFF
+        es[E_NBUF] = 1
+    return low
+
+
+@cabac_jit
 def enc_decision(es, out, ctx, ctx_idx, bin_val):
-    """EncodeDecision (9.3.4.2 = H.264 Figure 9-7) of ``bin_val`` with context ``ctx[ctx_idx]``."""
+    """EncodeDecision + RenormE (9.4.2 = H.264 9.3.4.2) of ``bin_val`` with ``ctx[ctx_idx]``."""
     s = np.int64(ctx[ctx_idx])
     rng = es[E_RANGE]
     low = es[E_LOW]
@@ -196,86 +219,109 @@ def enc_decision(es, out, ctx, ctx_idx, bin_val):
         ctx[ctx_idx] = PACKED_NEXT_MPS[s]
     es[E_BINS] += 1
     if rng < 256:
-        _renorm_e(es, out, low, rng)
-    else:
-        es[E_LOW] = low
-        es[E_RANGE] = rng
+        # RenormE in one step: a decision leaves codIRange >= 6 (Table 9-1).
+        n = np.int64(RENORM_SHIFT[rng >> 3])
+        rng <<= n
+        low <<= n
+        pend = es[E_PEND] + n
+        es[E_PEND] = pend
+        if pend >= 8:
+            low = _take_byte(es, out, low, pend)
+    es[E_LOW] = low
+    es[E_RANGE] = rng
 
 
-@njit(cache=True)
+@cabac_jit
 def enc_bypass(es, out, bin_val):
-    """EncodeBypass (9.3.4.4 = H.264 Figure 9-9): one equiprobable bin."""
+    """EncodeBypass (9.4.3 = H.264 9.3.4.4): one equiprobable bin."""
     low = es[E_LOW] << 1
     if bin_val != 0:
         low += es[E_RANGE]
-    if low >= 1024:
-        _put_bit(es, out, 1)
-        low -= 1024
-    elif low < 512:
-        _put_bit(es, out, 0)
-    else:
-        low -= 512
-        es[E_OUTSTANDING] += 1
-    es[E_LOW] = low
+    pend = es[E_PEND] + 1
+    es[E_PEND] = pend
     es[E_BINS] += 1
+    if pend >= 8:
+        low = _take_byte(es, out, low, pend)
+    es[E_LOW] = low
 
 
-@njit(cache=True)
+@cabac_jit
 def _flush(es, out):
-    """EncodeFlush (9.3.4.5 = H.264 Figure 9-12): codIRange = 2, RenormE, PutBit, 2 bits."""
-    _renorm_e(es, out, es[E_LOW], np.int64(2))
-    low = es[E_LOW]
-    _put_bit(es, out, (low >> 9) & 1)
-    # WriteBits(((codILow >> 7) & 3) | 1, 2): the final 1 is the codeword's stop bit.
-    _emit(es, out, (low >> 8) & 1)
-    _emit(es, out, 1)
+    """EncodeFlush (9.4.4 = H.264 9.3.4.5) after codILow += codIRange.
+
+    RenormE shifts 7 times; then the remaining digits down to bit 8 of codILow and
+    the stop bit 1 (the ``| 1`` of WriteBits(((codILow >> 7) & 3) | 1, 2)) complete
+    the codeword, and zero bits pad it to a byte boundary.
+    """
+    low = es[E_LOW] << 7
+    pend = es[E_PEND] + 7
+    if pend >= 8:
+        low = _take_byte(es, out, low, pend)
+        pend -= 8
+    _release(es, out, low >> (pend + 9))
+    # Tail: digits at bit positions pend+8 .. 8 of low, then the stop bit.
+    nbits = pend + 2
+    tail = (((low >> 8) & ((np.int64(1) << (pend + 1)) - 1)) << 1) | 1
+    pad = (-nbits) & 7
+    tail <<= pad
+    nbits += pad
+    while nbits > 0:
+        nbits -= 8
+        _write_byte(es, out, (tail >> nbits) & 0xFF)
+    es[E_LOW] = 0
+    es[E_PEND] = 0
+    es[E_RANGE] = 2
     es[E_DONE] = 1
 
 
-@njit(cache=True)
+@cabac_jit
 def enc_terminate(es, out, bin_val):
-    """EncodeTerminate (9.3.4.5 = H.264 Figure 9-11); a 1 ends the block (EncodeFlush)."""
+    """EncodeTerminate (9.4.4 = H.264 9.3.4.5); a 1 ends the block (EncodeFlush)."""
     rng = es[E_RANGE] - 2
-    low = es[E_LOW]
     es[E_BINS] += 1
     if bin_val != 0:
-        es[E_LOW] = low + rng
-        es[E_RANGE] = rng
+        es[E_LOW] += rng
         _flush(es, out)
-    elif rng < 256:
-        _renorm_e(es, out, low, rng)
-    else:
-        es[E_RANGE] = rng
+        return
+    if rng < 256:
+        # codIRange was >= 256, so one shift restores it.
+        rng <<= 1
+        low = es[E_LOW] << 1
+        pend = es[E_PEND] + 1
+        es[E_PEND] = pend
+        if pend >= 8:
+            low = _take_byte(es, out, low, pend)
+        es[E_LOW] = low
+    es[E_RANGE] = rng
 
 
-@njit(cache=True)
+@cabac_jit
 def enc_finish(es, out):
-    """End the block: terminate bin 1 (unless already coded), then zero bits to a byte.
+    """End the block (9.4.4): terminate bin 1 unless coded already; EncodeFlush; padding.
 
     Returns the number of bytes of the block; if ``es[E_OVERFLOW]`` is set, only the
     first ``len(out)`` of them were stored and the caller retries with that capacity.
     """
     if es[E_DONE] == 0:
         enc_terminate(es, out, 1)
-    while (es[E_BITS] & 7) != 0:
-        _emit(es, out, 0)
-    return es[E_BITS] >> 3
+    return es[E_NBYTES]
 
 
-@njit(cache=True)
+@cabac_jit
 def enc_bit_estimate(es):
-    """Length in bits the block would have if it were finished now, before byte padding.
+    """Length in bits the block would have if it ended now, before byte padding.
 
-    Every renormalisation shift yields one bit (stored, outstanding, or the suppressed
-    first bit) and EncodeFlush adds 9 more after the final terminate (docs/cabac.md 9.3.5).
+    Every renormalisation shift yields one bit of the codeword (the first one is
+    implicit) and the final terminate bin adds 9 more (9.4.5).
     """
-    shifts = es[E_BITS] + es[E_OUTSTANDING] + (1 - es[E_FIRST])
-    return shifts + 9
+    if es[E_DONE] != 0:
+        return es[E_NBYTES] << 3
+    return ((es[E_NBYTES] + es[E_NBUF]) << 3) + es[E_PEND] + 9
 
 
 # ======================================================================= decoder ========
 
-@njit(cache=True)
+@cabac_jit
 def _dec_fail(ds, code):
     """Record the first error and where it happened."""
     if ds[D_ERR] == 0:
@@ -283,7 +329,7 @@ def _dec_fail(ds, code):
         ds[D_ERR_POS] = ds[D_POS]
 
 
-@njit(cache=True)
+@cabac_jit
 def _read_slow(ds, data, n):
     """read_bits(n) near or past the end of the block: zero bits past D_END, counted."""
     pos = ds[D_POS]
@@ -301,9 +347,9 @@ def _read_slow(ds, data, n):
     return v
 
 
-@njit(cache=True)
+@cabac_jit
 def _read_bits(ds, data, n):
-    """read_bits(n), 0 <= n <= 9, MSB first (H.264 7.2), from data[start:end]."""
+    """read_bits(n), 0 <= n <= 9, MSB first, from the block (zeros past its end, 9.3.1)."""
     pos = ds[D_POS]
     byte = pos >> 3
     if ((byte + 3) << 3) > ds[D_END]:
@@ -313,9 +359,9 @@ def _read_bits(ds, data, n):
     return (w >> (24 - (pos & 7) - n)) & ((1 << n) - 1)
 
 
-@njit(cache=True)
+@cabac_jit
 def dec_init(ds, data, start_byte, end_byte):
-    """InitDecodingEngine (9.3.1.2): codIRange = 510, codIOffset = read_bits(9).
+    """InitDecodingEngine (9.3.1 = H.264 9.3.1.2): codIRange = 510, codIOffset = read_bits(9).
 
     A range ``start_byte..end_byte`` outside ``data`` sets DERR_RANGE and is clamped
     to an empty block (reads then yield zeros and count as over-read).
@@ -339,9 +385,9 @@ def dec_init(ds, data, start_byte, end_byte):
         _dec_fail(ds, DERR_INIT_OFFSET)
 
 
-@njit(cache=True)
+@cabac_jit
 def dec_decision(ds, data, ctx, ctx_idx):
-    """DecodeDecision (9.3.3.1 = H.264 9.3.3.2.1, Figure 9-2) followed by RenormD."""
+    """DecodeDecision (9.3.2 = H.264 9.3.3.2.1) followed by RenormD (9.3.3)."""
     s = np.int64(ctx[ctx_idx])
     rng = ds[D_RANGE]
     off = ds[D_OFFSET]
@@ -357,8 +403,8 @@ def dec_decision(ds, data, ctx, ctx_idx):
         ctx[ctx_idx] = PACKED_NEXT_MPS[s]
     ds[D_BINS] += 1
     if rng < 256:
-        # RenormD (Figure 9-3) in one step: the range after a decision is >= 6, so the
-        # shift count is RENORM_SHIFT[rng >> 3] and its bits are read at once.
+        # RenormD in one step: a decision leaves codIRange >= 6, so the loop of 9.3.3
+        # runs RENORM_SHIFT[rng >> 3] times and its bits can be read at once.
         n = np.int64(RENORM_SHIFT[rng >> 3])
         rng <<= n
         off = (off << n) | _read_bits(ds, data, n)
@@ -367,9 +413,9 @@ def dec_decision(ds, data, ctx, ctx_idx):
     return bin_val
 
 
-@njit(cache=True)
+@cabac_jit
 def dec_bypass(ds, data):
-    """DecodeBypass (9.3.3.2 = H.264 9.3.3.2.3, Figure 9-5)."""
+    """DecodeBypass (9.3.4 = H.264 9.3.3.2.3)."""
     off = (ds[D_OFFSET] << 1) | _read_bits(ds, data, 1)
     ds[D_BINS] += 1
     rng = ds[D_RANGE]
@@ -380,14 +426,14 @@ def dec_bypass(ds, data):
     return 0
 
 
-@njit(cache=True)
+@cabac_jit
 def dec_terminate(ds, data):
-    """DecodeTerminate (9.3.3.3 = H.264 9.3.3.2.2.3, Figure 9-4); a 1 ends the block."""
+    """DecodeTerminate (9.3.5 = H.264 9.3.3.2.2.3); a 1 ends the block."""
     rng = ds[D_RANGE] - 2
     off = ds[D_OFFSET]
     ds[D_BINS] += 1
     if off >= rng:
-        # No renormalisation: the last bit read is the codeword's stop bit (9.3.5).
+        # No renormalisation: the last bit read is the codeword's stop bit (9.3.6).
         ds[D_RANGE] = rng
         ds[D_DONE] = 1
         return 1
@@ -399,14 +445,14 @@ def dec_terminate(ds, data):
     return 0
 
 
-@njit(cache=True)
+@cabac_jit
 def dec_finish(ds, data):
     """Decode the block's final terminate bin (unless done) and check the block's end.
 
-    Consistent termination (docs/cabac.md 9.3.5): the terminate bin is 1, nothing
-    was read past the end, the last bit read (the last bit inserted into codIOffset)
-    is the stop bit 1, the bits up to the next byte boundary are 0 and that boundary is the end
-    of the block.  Returns 0 or the first error code (also left in ds[D_ERR]).
+    Consistent termination (9.3.6): the terminate bin is 1, nothing was read past the
+    end, the last bit read (the last one inserted into codIOffset) is the stop bit 1,
+    the bits up to the next byte boundary are 0 and that boundary is the end of the
+    block.  Returns 0 or the first error code (also left in ds[D_ERR]).
     """
     if ds[D_DONE] == 0:
         if dec_terminate(ds, data) != 1:
@@ -428,7 +474,7 @@ def dec_finish(ds, data):
     return ds[D_ERR]
 
 
-@njit(cache=True)
+@cabac_jit
 def dec_status(ds):
     """0 when the decoder is healthy, else DERR_OVERREAD or the recorded error code."""
     if ds[D_ERR] != 0:
@@ -439,12 +485,12 @@ def dec_status(ds):
 
 
 def enc_bytes_needed(es: np.ndarray) -> int:
-    """Bytes ``out`` must hold for what has been coded so far (the retry capacity)."""
-    return int((es[E_BITS] + 7) >> 3)
+    """Bytes ``out`` must hold for the bytes released so far (the retry capacity)."""
+    return int(es[E_NBYTES])
 
 
 __all__ = [
-    "E_LOW", "E_RANGE", "E_OUTSTANDING", "E_FIRST", "E_BITS", "E_ACC", "E_OVERFLOW", "E_BINS",
+    "E_LOW", "E_RANGE", "E_PEND", "E_NBUF", "E_BUF", "E_NBYTES", "E_OVERFLOW", "E_BINS",
     "E_ERR", "E_DONE", "ES_SIZE", "EERR_NONE", "EERR_VALUE", "EERR_ARG",
     "D_RANGE", "D_OFFSET", "D_POS", "D_END", "D_START", "D_OVERREAD", "D_ERR", "D_ERR_POS",
     "D_BINS", "D_DONE", "DS_SIZE", "DERR_NONE", "DERR_RANGE", "DERR_INIT_OFFSET", "DERR_UNARY",

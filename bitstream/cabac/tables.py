@@ -1,4 +1,4 @@
-"""Probability-state tables of the CABAC engine (docs/cabac.md, 9.2.2, Tables 9-1 and 9-2).
+"""Probability-state tables of the CABAC engine (docs/cabac.md 9.2.2, Tables 9-1 and 9-2).
 
 The values are those of ITU-T H.264 | ISO/IEC 14496-10, Table 9-44 (rangeTabLPS)
 and Table 9-45 (transIdxLPS / transIdxMPS): famc's engine is the H.264 M-coder
@@ -52,8 +52,8 @@ def _packed_tables() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Tables indexed by a packed context ``(pStateIdx << 1) | valMPS`` (engine fast path).
 
     ``lps[packed * 4 + q]`` is rangeTabLPS; ``next_mps[packed]`` / ``next_lps[packed]``
-    are the packed contexts after an MPS / LPS, the valMPS swap of 9.3.2 (state 0
-    LPS) folded in.  Derived from the three tables above, so nothing new is normative.
+    are the packed contexts after an MPS / LPS, the valMPS swap of 9.2.2 (an LPS in
+    state 0) folded in.  Derived from the three tables above, so nothing new is normative.
     """
     packed = np.arange(2 * NUM_STATES)
     state, mps = packed >> 1, packed & 1
@@ -68,10 +68,10 @@ PACKED_RANGE_LPS, PACKED_NEXT_MPS, PACKED_NEXT_LPS = _packed_tables()
 
 
 def _renorm_shift() -> np.ndarray:
-    """RENORM_SHIFT[r >> 3] = shifts that bring a range 2 <= r < 256 to >= 256.
+    """RENORM_SHIFT[r >> 3] = number of RenormD / RenormE shifts that bring r to >= 256.
 
-    Exact for every r >= 8 and for the LPS ranges 6 and 7 (r >> 3 == 0), which are
-    the only ranges below 8 that a context-coded bin leaves behind (Table 9-1 min 6).
+    Exact for 4 <= r < 256 (within r >> 3 the position of the leading one is fixed
+    from 8 up, and 4..7 all need 6 shifts); a decision bin leaves r >= 6 (Table 9-1).
     """
     shift = np.zeros(32, dtype=np.uint8)
     for i in range(32):
