@@ -1,4 +1,4 @@
-"""Binarisations of ``ae(v)`` syntax elements (clause 9.3), as descriptors for syntax structures.
+"""Binarisations of ``ae(v)`` syntax elements (clause 9.5), as descriptors for syntax structures.
 
 A structure names an element's binarisation and contexts once, e.g.
 ``rw.ae(s, "num_parts", UEGk(k=0, ucoff=8, ctx_base=0, n_ctx=4), 1, 256)``;
