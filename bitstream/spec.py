@@ -149,6 +149,10 @@ def _call_rows(call: ast.Call, depth: int) -> list[Row]:
         return [Row(depth, "byte_alignment( )"), Row(depth, "/* CABAC block to the end of the payload (9.1) */")]
     if func.attr == "cabac_end":
         return [Row(depth, "end_of_cabac_block_bin /* terminate bin, equal to 1 (9.3.6) */", "ae(v)")]
+    if func.attr == "ae_block":
+        kw = {k.arg: k.value for k in call.keywords}
+        shown = ast.literal_eval(kw["name"]) if "name" in kw else ast.literal_eval(call.args[1])
+        return [Row(depth, f"{shown}( ) /* bulk CABAC data, see its clause */", "ae(v)")]
     if func.attr == "sub":
         target = call.args[2]
         fn_name = target.id if isinstance(target, ast.Name) else _src(target)

@@ -1,9 +1,10 @@
 """Parsing and writing whole streams: units, their payload syntax, their order (clause 6.5).
 
 ``PAYLOAD_SYNTAX`` maps each known unit type to its payload's syntax structure
-and dataclass.  Payloads whose syntax depends on the sequence header receive it
-through a ``seq`` attribute of their dataclass, set before parsing (the
-"active sequence header" of H.264).
+and dataclass.  Payloads whose syntax depends on earlier units (the sequence
+header, the mesh, the skinning model) receive a :class:`DecodingContext`
+through a ``ctx`` attribute of their dataclass, set before parsing (like the
+"active parameter sets" of H.264).
 """
 from __future__ import annotations
 
@@ -30,14 +31,36 @@ def register_payload(unit_type: UnitType, fn: StructureFn, cls: type) -> None:
     PAYLOAD_SYNTAX[int(unit_type)] = (fn, cls)
 
 
-def _new_payload(cls: type, seq: SequenceHeader | None) -> Any:
+@dataclass
+class DecodingContext:
+    """What the payload of a later unit depends on: the units decoded before it.
+
+    A payload dataclass with a ``ctx`` attribute receives the context before it
+    is parsed (and must hold it when it is written); the parsed payloads of the
+    sequence header, mesh and skinning model are kept here by unit type.
+    """
+    seq: SequenceHeader | None = None
+    by_type: dict[int, Any] = field(default_factory=dict)
+
+    def get(self, unit_type: UnitType) -> Any:
+        return self.by_type.get(int(unit_type))
+
+    def remember(self, unit_type: int, payload: Any) -> None:
+        """Keep the payloads later units depend on (not the per-segment ones)."""
+        if unit_type == UnitType.SEQUENCE_HEADER:
+            self.seq = payload
+        if unit_type in (UnitType.SEQUENCE_HEADER, UnitType.MESH, UnitType.SKINNING_MODEL):
+            self.by_type[int(unit_type)] = payload
+
+
+def _new_payload(cls: type, ctx: DecodingContext) -> Any:
     obj = cls()
-    if hasattr(obj, "seq"):
-        obj.seq = seq
+    if hasattr(obj, "ctx"):
+        obj.ctx = ctx
     return obj
 
 
-def parse_payload(data: bytes, unit: Unit, seq: SequenceHeader | None,
+def parse_payload(data: bytes, unit: Unit, ctx: DecodingContext,
                   engine: type[SyntaxReader] = SyntaxReader) -> tuple[Any, SyntaxReader]:
     """Parse ``unit``'s payload; positions in errors are absolute in ``data``.
 
@@ -48,7 +71,7 @@ def parse_payload(data: bytes, unit: Unit, seq: SequenceHeader | None,
     start = unit.payload_bitpos
     reader = BitReader(data, start, start + 8 * len(unit.payload))
     rw = engine(reader)
-    obj = _new_payload(cls, seq)
+    obj = _new_payload(cls, ctx)
     fn(rw, obj)
     rw.byte_alignment()
     if reader.remaining:
@@ -89,7 +112,7 @@ def parse_stream(data: bytes, trace: bool = False) -> ParsedStream:
                              bitpos=units[0].bitpos, value=units[0].unit_type,
                              allowed=f"{int(UnitType.SEQUENCE_HEADER)}")
     engine = SyntaxTracer if trace else SyntaxReader
-    seq: SequenceHeader | None = None
+    ctx = DecodingContext()
     payloads: list[Any] = []
     traces: list[list[TraceLine]] = []
     for i, unit in enumerate(units):
@@ -99,9 +122,8 @@ def parse_stream(data: bytes, trace: bool = False) -> ParsedStream:
             payloads.append(None)
             traces.append([])
             continue
-        obj, rw = parse_payload(data, unit, seq, engine)
-        if i == 0:
-            seq = obj
+        obj, rw = parse_payload(data, unit, ctx, engine)
+        ctx.remember(unit.unit_type, obj)
         payloads.append(obj)
         traces.append(rw.lines if trace else [])
     return ParsedStream(units, payloads, traces)
@@ -117,5 +139,5 @@ def build_stream(payloads: list[tuple[UnitType | int, Any]], crc: bool = True) -
     return serialize_stream(raw)
 
 
-__all__ = ["PAYLOAD_SYNTAX", "ParsedStream", "build_stream", "parse_payload", "parse_stream",
+__all__ = ["DecodingContext", "PAYLOAD_SYNTAX", "ParsedStream", "build_stream", "parse_payload", "parse_stream",
            "register_payload", "write_payload", "SyntaxEngine"]

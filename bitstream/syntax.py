@@ -19,7 +19,7 @@ functions by :mod:`famc.bitstream.spec`, so code and specification cannot drift.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Callable, TypeVar
+from typing import Any, Callable, Protocol, TypeVar
 
 import numpy as np
 
@@ -28,6 +28,14 @@ from famc.bitstream.bitio import MAX_UE, BitReader, BitWriter, bit_string
 from famc.bitstream.errors import BitstreamError, LevelError
 
 T = TypeVar("T")
+
+
+class BlockCodec(Protocol):
+    """Codes one bulk ``ae(v)`` structure inside a CABAC block with compiled kernels."""
+
+    def encode(self, enc: Any, s: Any, value: Any) -> None: ...
+    def decode(self, dec: Any, s: Any) -> Any: ...
+    def summary(self, value: Any) -> str: ...
 StructureFn = Callable[["SyntaxEngine", Any], None]
 
 #: Every syntax structure of the specification, by name (filled by the decorator).
@@ -203,6 +211,20 @@ class SyntaxReader(SyntaxEngine):
         self._trace(TraceLine(self._cabac_pos, element, None, value))
         return value
 
+    def ae_block(self, obj: Any, key: str, codec: BlockCodec, *, name: str | None = None) -> Any:
+        """Bulk ``ae(v)`` data decoded by a compiled kernel (e.g. residual coefficients).
+
+        ``codec.decode(dec, obj)`` reads from the open CABAC block, using the
+        elements of ``obj`` parsed so far for its sizes; its syntax is the
+        codec's own table in the specification.
+        """
+        start = self._cabac.bitpos
+        value = codec.decode(self._cabac, obj)
+        _set(obj, key, value)
+        self._trace(TraceLine(start, _name(key, name), self._cabac.bitpos - start,
+                              codec.summary(value)))
+        return value
+
     def cabac_end(self, name: str) -> None:
         """Close the block: its terminating bin and padding must match what was written (9.3.6)."""
         self._cabac.finish()
@@ -304,6 +326,11 @@ class SyntaxWriter(SyntaxEngine):
                                  value=value, allowed=_range(lo, hi))
         binarization.encode(self._cabac, int(value), element)
         return int(value)
+
+    def ae_block(self, obj: Any, key: str, codec: BlockCodec, *, name: str | None = None) -> Any:
+        value = _get(obj, key)
+        codec.encode(self._cabac, obj, value)
+        return value
 
     def cabac_end(self, name: str) -> None:
         self.w.bytes(self._cabac.finish())

@@ -14,8 +14,7 @@ from typing import TextIO
 
 from famc.bitstream.bitio import BitReader
 from famc.bitstream.errors import FamcError
-from famc.bitstream.headers import SequenceHeader
-from famc.bitstream.stream import PAYLOAD_SYNTAX, parse_payload
+from famc.bitstream.stream import PAYLOAD_SYNTAX, DecodingContext, parse_payload
 from famc.bitstream.syntax import SyntaxTracer
 from famc.bitstream.units import StreamHeader, UnitHeader, UnitType, famc_stream_header, split_units, unit_header
 
@@ -34,7 +33,7 @@ def trace_stream(data: bytes, show_bits: bool = False, out: TextIO | None = None
     famc_stream_header(head, StreamHeader())
     for line in head.lines:
         print(line, file=out)
-    seq: SequenceHeader | None = None
+    ctx = DecodingContext()
     units = split_units(data)
     for i, unit in enumerate(units):
         crc = "crc present" if unit.crc_present else "no crc"
@@ -47,11 +46,10 @@ def trace_stream(data: bytes, show_bits: bool = False, out: TextIO | None = None
         if unit.unit_type not in PAYLOAD_SYNTAX:
             print(f"{unit.payload_bitpos:10d} (payload of a reserved unit type skipped)", file=out)
             continue
-        obj, rw = parse_payload(data, unit, seq, lambda r: SyntaxTracer(r, show_bits))
+        obj, rw = parse_payload(data, unit, ctx, lambda r: SyntaxTracer(r, show_bits))
         for line in rw.lines:
             print(line, file=out)
-        if i == 0:
-            seq = obj
+        ctx.remember(unit.unit_type, obj)
     return len(units)
 
 
