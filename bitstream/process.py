@@ -1,0 +1,102 @@
+"""The normative reconstruction process (clause 8): skinning prediction and positions.
+
+Everything here is int64 numpy arithmetic — no floating-point reduction, no
+BLAS — so that every platform reproduces the reference decoder bit for bit;
+the one floating-point step, :func:`grid_to_positions`, is an element-wise
+float64 multiply-add, which IEEE 754 defines exactly.
+
+Fixed point (8.3): a part's transform maps a first-frame vertex to
+``p = L (q1 - c_k) + T``; with ``L = tq[0:9] / 2^bl`` and ``T = tq[9:12] / 2^bt``
+it is evaluated with ``S = 20`` fractional bits, blended with the vertex's
+weights (units of ``2^-W``) and rounded once:
+``P = (sum_l w_l p_fx[l] + 2^(S+W-1)) >> (S+W)``.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+#: Fractional bits of the fixed-point transform evaluation (8.3).
+TRANSFORM_FRAC_BITS = 20
+#: Frames of a segment evaluated per chunk (bounds the memory of the prediction).
+_CHUNK_SAMPLES = 1 << 20
+
+
+def part_centroids(q1: np.ndarray, labels: np.ndarray, num_parts: int) -> np.ndarray:
+    """8.2: ``c_k = floor(sum_{v in part k} q1_v / n_k)`` per coordinate, (K, 3) int64.
+
+    A part with no vertex (possible only in a corrupt stream, which the
+    skinning-model syntax rejects) gets the centroid 0.
+    """
+    q1 = np.asarray(q1, dtype=np.int64)
+    sums = np.zeros((num_parts, 3), dtype=np.int64)
+    np.add.at(sums, labels, q1)
+    counts = np.bincount(labels, minlength=num_parts).astype(np.int64)
+    return np.floor_divide(sums, np.maximum(counts, 1)[:, None])
+
+
+def identity_transforms(centroids: np.ndarray, linear_bits: int, translation_bits: int) -> np.ndarray:
+    """The transforms of no motion, (K, 12) int64: ``L = I``, ``T = c_k`` (8.3)."""
+    K = centroids.shape[0]
+    tq = np.zeros((K, 12), dtype=np.int64)
+    tq[:, [0, 4, 8]] = 1 << linear_bits
+    tq[:, 9:12] = centroids.astype(np.int64) << translation_bits
+    return tq
+
+
+def apply_transforms(tq: np.ndarray, q1: np.ndarray, centroids: np.ndarray, part: np.ndarray,
+                     linear_bits: int, translation_bits: int) -> np.ndarray:
+    """8.3: fixed-point ``p_fx`` of vertices ``q1`` under part ``part``'s transform.
+
+    ``tq`` is (N, K, 12); ``q1`` (M, 3) and ``part`` (M,) select, per vertex, the
+    part whose transform applies.  Returns (N, M, 3) int64 with S fractional bits.
+    """
+    S = TRANSFORM_FRAC_BITS
+    L = tq[:, :, 0:9].reshape(tq.shape[0], tq.shape[1], 3, 3) << (S - linear_bits)
+    T = tq[:, :, 9:12] << (S - translation_bits)
+    rel = q1 - centroids[part]                                  # (M, 3)
+    Lp = L[:, part]                                             # (N, M, 3, 3)
+    return (Lp * rel[None, :, None, :]).sum(axis=3) + T[:, part]
+
+
+def predict(tq: np.ndarray, q1: np.ndarray, centroids: np.ndarray, influences: np.ndarray,
+            weights: np.ndarray, weight_bits: int, linear_bits: int,
+            translation_bits: int) -> np.ndarray:
+    """8.4: skinning prediction ``P`` (N, V, 3) int64 in grid units (paper eq. 6).
+
+    ``influences`` (V, L) are part indices (-1 = unused), ``weights`` (V, L) the
+    integer weights of the same columns (their row sums equal ``2^W``; with
+    ``W = 0`` the single weight is 1).
+    """
+    tq = np.asarray(tq, dtype=np.int64)
+    q1 = np.asarray(q1, dtype=np.int64)
+    N, V = tq.shape[0], q1.shape[0]
+    shift = TRANSFORM_FRAC_BITS + weight_bits
+    out = np.empty((N, V, 3), dtype=np.int64)
+    step = max(1, _CHUNK_SAMPLES // max(V * influences.shape[1], 1))
+    for n0 in range(0, N, step):
+        acc = np.zeros((min(step, N - n0), V, 3), dtype=np.int64)
+        for col in range(influences.shape[1]):
+            used = influences[:, col] >= 0
+            if not used.any():
+                continue
+            idx = np.flatnonzero(used)
+            p = apply_transforms(tq[n0:n0 + step], q1[idx], centroids, influences[idx, col],
+                                 linear_bits, translation_bits)
+            acc[:, idx] += weights[idx, col][None, :, None] * p
+        out[n0:n0 + step] = (acc + (1 << (shift - 1))) >> shift
+    return out
+
+
+def grid_to_positions(q: np.ndarray, origin: np.ndarray, step: float) -> np.ndarray:
+    """8.6: positions ``float32(origin + q * step)``, evaluated element-wise in float64."""
+    return (np.asarray(origin, dtype=np.float64) + q.astype(np.float64) * np.float64(step)).astype(np.float32)
+
+
+def float32_bits(value: float) -> int:
+    """The IEEE 754 binary32 bit pattern of ``value`` (how origin and step are coded)."""
+    return int(np.array(value, dtype=np.float32).view(np.uint32))
+
+
+def float32_from_bits(bits: int) -> float:
+    """The binary32 value of a bit pattern, as a Python float (exact)."""
+    return float(np.array(bits, dtype=np.uint32).view(np.float32))
