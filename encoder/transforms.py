@@ -1,0 +1,166 @@
+"""Per-part affine transforms of a segment: least-squares fit and quantiser (non-normative).
+
+The decoder maps a first-frame vertex of part k to ``p = L (q1 - c_k) + T`` in
+grid units (docs/transforms.md, 7.4.2; prediction in
+:func:`famc.bitstream.process.apply_transforms`).  The encoder fits ``L`` and
+``T`` per part and frame by least squares over the part's vertices (paper
+eq. 2, with the first frame's *decoded* integer grid ``q1`` as the input, as the
+decoder has it), then rounds them to ``tq`` with ``bl`` / ``bt`` fractional bits.
+
+The fit uses sufficient statistics (BRIEF §3): with ``x = q1 - c_k`` and
+``h = (x, 1)``, ``M_k = Σ h hᵀ`` (4×4) and ``N_tk = Σ y_t hᵀ`` (3×4), so that
+``[L T] = N_tk M_k⁻¹``.  Parts with fewer than 4 points or flat ones make
+``M_k`` singular; the fit is then ridge-regularised towards the identity,
+``min Σ ||L x + T − y||² + λ ||L − I||²``, whose normal equations are
+``[L T] (M_k + λ D) = N_tk + λ [I 0]`` with ``D = diag(1, 1, 1, 0)``: the
+undetermined directions of ``L`` stay at the identity (which also codes
+cheaply along time), the determined ones are fitted.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy import sparse
+
+from famc.encoder.errors import InputError, OptionError
+
+__all__ = ["fit_part_transforms", "quantise_transforms", "dequantise_transforms",
+           "transform_ranges", "RIDGE", "LINEAR_LIMIT"]
+
+#: Relative ridge λ / (trace of the part's centred second moment + n): small enough
+#: that a well-conditioned part's fit is unchanged to ~1e-9, large enough to make
+#: every M_k + λD invertible in float64.
+RIDGE = 1e-9
+#: Largest |entry| of a fitted L: the coded range is |L| < 8 (7.4.3.4), with room for rounding.
+LINEAR_LIMIT = 7.9
+#: Frames per chunk of the statistics (bounds the temporary (V, chunk*3) arrays).
+_CHUNK_VALUES = 1 << 22
+
+
+def _check(frames_grid: np.ndarray, q1: np.ndarray, labels: np.ndarray, K: int,
+           centroids: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    y = np.asarray(frames_grid, dtype=np.float64)
+    q1 = np.asarray(q1)
+    labels = np.asarray(labels)
+    c = np.asarray(centroids)
+    if y.ndim != 3 or y.shape[2] != 3:
+        raise InputError(f"frames_grid must be (N, V, 3), got shape {y.shape}")
+    V = y.shape[1]
+    if q1.shape != (V, 3):
+        raise InputError(f"q1 must be ({V}, 3) like the frames, got {q1.shape}")
+    if labels.shape != (V,) or labels.dtype.kind not in "iu":
+        raise InputError(f"labels must be ({V},) integers, got {labels.shape} {labels.dtype}")
+    if K < 1 or (V and (labels.min() < 0 or labels.max() >= K)):
+        raise InputError(f"labels must lie in [0, {K}) with K >= 1")
+    if c.shape != (K, 3):
+        raise InputError(f"centroids must be ({K}, 3), got {c.shape}")
+    if not np.isfinite(y).all():
+        raise InputError("frames_grid holds NaN or infinite positions")
+    return y, q1.astype(np.float64), labels.astype(np.int64), c.astype(np.float64)
+
+
+def fit_part_transforms(frames_grid: np.ndarray, q1: np.ndarray, labels: np.ndarray, K: int,
+                        centroids: np.ndarray) -> np.ndarray:
+    """Least-squares ``p = L (q1 - c_k) + T`` per part and frame (paper eq. 2), (N, K, 12) float64.
+
+    ``frames_grid`` (N, V, 3) are the target positions in grid units, ``q1`` (V, 3)
+    the decoded first-frame grid, ``labels`` (V,) the parts, ``centroids`` (K, 3)
+    the normative ``c_k`` (:func:`famc.bitstream.process.part_centroids`).  Each
+    row holds the 9 entries of ``L`` row-major, then ``T``.  A part without a
+    vertex gets the identity motion ``L = I``, ``T = c_k``.
+    """
+    y, q1f, labels, c = _check(frames_grid, q1, labels, K, centroids)
+    N, V, _ = y.shape
+    h = np.empty((V, 4))
+    h[:, :3] = q1f - c[labels]
+    h[:, 3] = 1.0
+    onehot = sparse.csr_matrix((np.ones(V), (labels, np.arange(V))), shape=(K, V))
+    # M_k = Σ h hᵀ per part: (K, 16) by one sparse product.
+    M = (onehot @ (h[:, :, None] * h[:, None, :]).reshape(V, 16)).reshape(K, 4, 4)
+    D = np.diag([1.0, 1.0, 1.0, 0.0])
+    lam = RIDGE * (np.trace(M[:, :3, :3], axis1=1, axis2=2) + M[:, 3, 3]) + 1e-30
+    Mreg = M + lam[:, None, None] * D
+    empty = M[:, 3, 3] == 0
+    Mreg[empty] = np.eye(4)
+    Minv = np.linalg.inv(Mreg)                                        # (K, 4, 4)
+    prior = np.zeros((K, 3, 4))
+    prior[:, :, :3] = lam[:, None, None] * np.eye(3)
+    out = np.empty((N, K, 12))
+    step = max(1, _CHUNK_VALUES // max(3 * V, 1))
+    yt = y.transpose(1, 0, 2)                                         # (V, N, 3)
+    for n0 in range(0, N, step):
+        n1 = min(N, n0 + step)
+        chunk = yt[:, n0:n1].reshape(V, -1)                           # (V, n*3)
+        # N_tk[i, j] = Σ_v y_t[v, i] h[v, j]: one sparse product per column j of h.
+        Nt = np.stack([onehot @ (chunk * h[:, j:j + 1]) for j in range(4)], axis=-1)
+        Nt = Nt.reshape(K, n1 - n0, 3, 4).transpose(1, 0, 2, 3) + prior[None]
+        A = Nt @ Minv[None]                                           # (n, K, 3, 4)
+        _limit_linear(A, Nt - prior[None], M, lam)
+        out[n0:n1, :, :9] = A[..., :3].reshape(n1 - n0, K, 9)
+        out[n0:n1, :, 9:] = A[..., 3]
+    if empty.any():
+        out[:, empty, :9] = np.eye(3).reshape(9)
+        out[:, empty, 9:] = c[empty]
+    return out
+
+
+def _limit_linear(A: np.ndarray, Nt: np.ndarray, M: np.ndarray, lam: np.ndarray) -> None:
+    """Refit, in place, the (frame, part) pairs whose ``L`` leaves ``|entry| <= LINEAR_LIMIT``.
+
+    The coded range of a linear entry is |L| < 8 (7.4.3.4); a thin part stretched
+    along its thin direction can fit beyond it, and clipping one entry would move
+    the part's far vertices by a lot.  Instead the ridge towards the identity is
+    raised, on a geometric ladder of λ, to the smallest value whose fit is in range
+    (an approximation of the range-constrained least squares; T is refitted with it).
+    """
+    bad = np.argwhere(np.abs(A[..., :3]).max(axis=(2, 3)) > LINEAR_LIMIT)
+    if bad.size == 0:
+        return
+    n, k = bad[:, 0], bad[:, 1]
+    D = np.diag([1.0, 1.0, 1.0, 0.0])
+    scale = np.trace(M[k, :3, :3], axis1=1, axis2=2) + M[k, 3, 3]          # (m,)
+    ladder = np.logspace(-8, 4, 49)                                        # λ / scale
+    lams = scale[:, None] * ladder[None, :] + lam[k][:, None]             # (m, L)
+    Ms = M[k][:, None] + lams[..., None, None] * D                        # (m, L, 4, 4)
+    prior = np.zeros(lams.shape + (3, 4))
+    prior[..., :3] = lams[..., None, None] * np.eye(3)
+    sol = np.linalg.solve(Ms.transpose(0, 1, 3, 2),
+                          (Nt[n, k][:, None] + prior).transpose(0, 1, 3, 2)).transpose(0, 1, 3, 2)
+    ok = np.abs(sol[..., :3]).max(axis=(2, 3)) <= LINEAR_LIMIT
+    ok[:, -1] = True                   # λ = 1e4 · scale: L is the identity to 1e-4
+    first = ok.argmax(axis=1)
+    A[n, k] = sol[np.arange(len(n)), first]
+    np.clip(A[n, k, :, :3], -LINEAR_LIMIT, LINEAR_LIMIT, out=A[n, k, :, :3])
+
+
+def transform_ranges(bl: int, bt: int) -> tuple[int, int]:
+    """Largest magnitudes of a linear and a translation entry of ``tq`` (7.4.3)."""
+    if not (0 <= bl <= 20 and 0 <= bt <= 8):
+        raise OptionError(f"transform_linear_bits must be 0..20 and transform_translation_bits "
+                          f"0..8 (got {bl}, {bt})")
+    return (1 << (bl + 3)) - 1, (1 << (20 + bt)) - 1
+
+
+def quantise_transforms(A_float: np.ndarray, bl: int, bt: int) -> np.ndarray:
+    """``tq``: linear entries × 2^bl, translations × 2^bt, rounded half away from zero
+    and clipped to the legal ranges (|linear| < 2^(bl+3), |translation| < 2^(20+bt))."""
+    lin_max, tr_max = transform_ranges(bl, bt)
+    A = np.asarray(A_float, dtype=np.float64)
+    if A.ndim < 1 or A.shape[-1] != 12:
+        raise InputError(f"transforms must have 12 entries in the last axis, got shape {A.shape}")
+    if not np.isfinite(A).all():
+        raise InputError("transforms hold NaN or infinite values")
+    scaled = np.empty_like(A)
+    scaled[..., :9] = A[..., :9] * float(1 << bl)
+    scaled[..., 9:] = A[..., 9:] * float(1 << bt)
+    q = np.sign(scaled) * np.floor(np.abs(scaled) + 0.5)
+    q[..., :9] = np.clip(q[..., :9], -lin_max, lin_max)
+    q[..., 9:] = np.clip(q[..., 9:], -tr_max, tr_max)
+    return q.astype(np.int64)
+
+
+def dequantise_transforms(tq: np.ndarray, bl: int, bt: int) -> np.ndarray:
+    """The real-valued transforms ``tq`` stands for (for measurements), float64."""
+    A = np.asarray(tq, dtype=np.float64).copy()
+    A[..., :9] /= float(1 << bl)
+    A[..., 9:] /= float(1 << bt)
+    return A
