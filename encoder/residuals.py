@@ -1,0 +1,91 @@
+"""Encoder side of the residuals: forward temporal DCT, dead-zone quantiser, closed loop.
+
+The residual of a segment (paper eq. 9) is ``e = q_t - P_t`` in grid units: the
+frames on the geometry grid minus the normative skinning prediction.  Each of
+the 3V time series is transformed by the orthonormal DCT-II along the frames
+(eq. 10) with the float basis of which the decoder's integer table is the
+rounding (:func:`famc.bitstream.dct.basis_float`), quantised to integer
+levels, and reconstructed with the *normative* integer inverse
+(:func:`famc.bitstream.dct.inverse_dct`), so that the encoder's reconstruction
+is the decoder's output.
+
+Units: coefficients are in grid units (orthonormal transform of grid-unit
+residuals); ``qstep`` is ``residual_qstep``, in units of 2^-4 grid steps, so
+the quantiser step is ``qstep / 16`` grid units.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from famc.bitstream.dct import COEFF_FRAC_BITS, MAX_QSTEP, basis_float, inverse_dct
+from famc.bitstream.residual_kernels import MAX_LEVEL
+from famc.encoder.errors import InputError, OptionError
+
+#: Half-width of the zero bin in quantiser steps used when none is given: a
+#: uniform quantiser with rounding offset 1/3 (the H.264 intra choice) —
+#: measured in docs/residuals.md.
+DEFAULT_DEADZONE = 2.0 / 3.0
+
+
+def _check_residual(residual: np.ndarray) -> np.ndarray:
+    arr = np.asarray(residual, dtype=np.float64)
+    if arr.ndim != 3 or arr.shape[2] != 3 or arr.shape[0] < 1:
+        raise InputError(f"residual must be an (N, V, 3) array with N >= 1, got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise InputError("residual holds NaN or infinite values")
+    return arr
+
+
+def forward_dct(residual_grid: np.ndarray) -> np.ndarray:
+    """Orthonormal DCT-II along frames: ``C[k] = sum_n B[n, k] e[n]``, (N, V, 3) float64.
+
+    The inverse of this transform is ``e = B C``, which the decoder evaluates
+    with the integer table ``round(2^14 B)`` (8.5).
+    """
+    e = _check_residual(residual_grid)
+    N, V, _ = e.shape
+    B = basis_float(N)
+    return (B.T @ e.reshape(N, V * 3)).reshape(N, V, 3)
+
+
+def _check_qstep(qstep: int) -> int:
+    if not isinstance(qstep, (int, np.integer)) or not 1 <= qstep <= MAX_QSTEP:
+        raise OptionError(f"residual qstep must be an integer in 1..{MAX_QSTEP} "
+                          f"(units of 2^-{COEFF_FRAC_BITS} grid steps), got {qstep!r}")
+    return int(qstep)
+
+
+def quantise(coeffs: np.ndarray, qstep: int, deadzone: float = DEFAULT_DEADZONE) -> np.ndarray:
+    """Dead-zone uniform quantiser: levels (N, V, 3) int64.
+
+    With ``delta = qstep / 16`` grid units, ``|level| = floor(|c| / delta + 1 - deadzone)``:
+    coefficients with ``|c| < deadzone * delta`` become 0 and the other bins keep
+    the width delta.  ``deadzone = 0.5`` is plain rounding; larger values trade
+    distortion for rate (zeros are cheap).  Levels are clipped to the syntax range.
+    """
+    q = _check_qstep(qstep)
+    if not 0.5 <= deadzone < 1.0:
+        raise OptionError(f"deadzone must be in [0.5, 1) quantiser steps, got {deadzone!r}")
+    c = np.asarray(coeffs, dtype=np.float64)
+    scaled = np.abs(c) * ((1 << COEFF_FRAC_BITS) / q)
+    mag = np.minimum(np.floor(scaled + (1.0 - deadzone)), MAX_LEVEL).astype(np.int64)
+    return np.where(c < 0, -mag, mag)
+
+
+def reconstruct(levels: np.ndarray, qstep: int) -> np.ndarray:
+    """The residual the decoder reconstructs, (N, V, 3) int64 grid units (normative 8.5)."""
+    return inverse_dct(np.asarray(levels, dtype=np.int64), _check_qstep(qstep))
+
+
+def code_residual(residual_grid: np.ndarray, qstep: int,
+                  deadzone: float = DEFAULT_DEADZONE) -> tuple[np.ndarray, np.ndarray]:
+    """Closed loop for one segment: ``(levels, reconstructed residual)``.
+
+    The decoded grid positions are ``P + reconstructed``, exactly as the decoder
+    computes them.
+    """
+    levels = quantise(forward_dct(residual_grid), qstep, deadzone)
+    return levels, reconstruct(levels, qstep)
+
+
+__all__ = ["DEFAULT_DEADZONE", "forward_dct", "quantise", "reconstruct", "code_residual"]
