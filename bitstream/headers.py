@@ -52,7 +52,8 @@ def sequence_header(rw: SyntaxEngine, s: SequenceHeader) -> None:
     rw.ue(s, "num_vertices", 1, level.max_vertices)
     rw.ue(s, "num_faces", 0, level.max_faces)
     rw.ue(s, "num_frames", 1, level.max_frames)
-    rw.ue(s, "segment_frames", 1, min(level.max_segment_frames, s.num_frames))
+    rw.ue(s, "segment_frames", 1, min(level.max_segment_frames, s.num_frames,
+                                      level.max_segment_samples // s.num_vertices))
     rw.flag(s, "frame_rate_present_flag")
     if s.frame_rate_present_flag:
         rw.u(s, "time_scale", 32, 1)
@@ -102,3 +103,11 @@ class EndOfStream:
 @syntax_structure("end_of_stream")
 def end_of_stream(rw: SyntaxEngine, s: EndOfStream) -> None:
     """Empty by definition: its presence tells a complete stream from a truncated one."""
+
+
+def decoded_md5(positions) -> bytes:
+    """7.5: the MD5 digest of decoded positions as binary32 little endian, frame, vertex, x y z."""
+    import hashlib
+
+    import numpy as np
+    return hashlib.md5(np.ascontiguousarray(positions, dtype="<f4").tobytes()).digest()

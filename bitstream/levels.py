@@ -28,19 +28,15 @@ class Level:
     max_influences: int
     max_segment_frames: int
     max_stream_bytes: int
-
-    @property
-    def max_segment_samples(self) -> int:
-        """Positions one decoded segment may hold (its memory bound)."""
-        return self.max_vertices * self.max_segment_frames
+    max_segment_samples: int     # num_vertices × segment_frames: a decoder's working memory
 
 
 #: Table 10-1.  Level 1.0 fits the usual test animations (≤ 16 K vertices);
 #: 2.0 a detailed character; 3.0 scanned or simulated surfaces.
 LEVELS: dict[int, Level] = {
-    10: Level(10, 1 << 14, 1 << 15, 1 << 12, 256, 8, 256, 64 << 20),
-    20: Level(20, 1 << 17, 1 << 18, 1 << 14, 1024, 16, 512, 1 << 30),
-    30: Level(30, 1 << 20, 1 << 21, 1 << 16, 4096, 16, 1024, 4 << 30),
+    10: Level(10, 1 << 14, 1 << 15, 1 << 12, 256, 8, 256, 64 << 20, 1 << 22),
+    20: Level(20, 1 << 17, 1 << 18, 1 << 14, 1024, 16, 512, 1 << 30, 1 << 24),
+    30: Level(30, 1 << 20, 1 << 21, 1 << 16, 4096, 16, 1024, 4 << 30, 1 << 26),
 }
 
 
@@ -51,7 +47,8 @@ def level_for(num_vertices: int, num_faces: int, num_frames: int, num_parts: int
         if (num_vertices <= level.max_vertices and num_faces <= level.max_faces
                 and num_frames <= level.max_frames and num_parts <= level.max_parts
                 and max_influences <= level.max_influences
-                and segment_frames <= level.max_segment_frames):
+                and segment_frames <= level.max_segment_frames
+                and num_vertices * segment_frames <= level.max_segment_samples):
             return level
     raise LevelError("animation exceeds the largest level", value=(num_vertices, num_faces, num_frames),
                      allowed=f"<= {max(LEVELS)} limits: {LEVELS[max(LEVELS)]}")

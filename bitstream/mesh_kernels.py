@@ -26,7 +26,6 @@ the engine's own errors stay in ``ds`` (the Python wrapper checks both).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 from numba import njit
@@ -387,38 +386,8 @@ def prediction_recipe(faces: np.ndarray, num_vertices: int) -> Recipe:
 
 # ---- numba cache coherence ------------------------------------------------------------------
 
-def _refresh_cache() -> None:
-    """Drop this module's cached kernels when it or the CABAC package changed.
-
-    numba checks only a kernel's own file, but ours embed the engine.  The stamp
-    is per module (not jitcache's shared name) so that other kernel modules in
-    the same ``__pycache__`` do not invalidate each other in turn.
-    """
-    cache = getattr(enc_faces, "_cache", None)
-    path = getattr(cache, "cache_path", None)
-    if not path:
-        return
-    cache_dir = Path(path)
-    sources = (Path(__file__).resolve(),) + jitcache.CABAC_SOURCES
-    digest = jitcache.sources_digest(sources)
-    stamp = cache_dir / "famc-mesh_kernels.sha256"
-    try:
-        if stamp.read_text(encoding="ascii").strip() == digest:
-            return
-    except OSError:
-        pass
-    try:
-        if cache_dir.is_dir():
-            for f in cache_dir.iterdir():
-                if f.suffix in (".nbi", ".nbc") and f.name.split(".", 1)[0] == "mesh_kernels":
-                    f.unlink(missing_ok=True)
-        cache_dir.mkdir(parents=True, exist_ok=True)
-        stamp.write_text(digest + "\n", encoding="ascii")
-    except OSError:
-        pass
-
-
-_refresh_cache()
+# numba checks only this file's source; the engine it inlines lives elsewhere.
+jitcache.refresh_kernels(__file__, enc_faces)
 
 __all__ = ["Recipe", "prediction_recipe", "enc_faces", "dec_faces", "enc_first_frame",
            "dec_first_frame", "NUM_MESH_CTX", "MAX_POSITION_BITS", "CACHE_SIZE",

@@ -16,7 +16,6 @@ out-of-range level and reports it through ``info``.
 """
 from __future__ import annotations
 
-from pathlib import Path
 
 import numpy as np
 
@@ -240,36 +239,10 @@ TEMPLATE_SIZE = 7
 
 # numba checks a cached kernel against this file only, but the kernels embed the CABAC
 # engine and binarisations: drop our cache files when any of those sources changed.
-_SOURCES = (Path(__file__).resolve(), *jitcache.CABAC_SOURCES)
-_STAMP = "famc-residual-kernels.sha256"
 
 
-def _refresh_cache() -> None:
-    """jitcache.refresh with a stamp of our own (its default stamp is per directory)."""
-    cache = getattr(encode_levels, "_cache", None)
-    path = getattr(cache, "cache_path", None)
-    if not path:
-        return
-    cache_dir = Path(path)
-    digest = jitcache.sources_digest(list(_SOURCES))
-    stamp = cache_dir / _STAMP
-    try:
-        if stamp.read_text(encoding="ascii").strip() == digest:
-            return
-    except OSError:
-        pass
-    try:
-        if cache_dir.is_dir():
-            for f in cache_dir.iterdir():
-                if f.suffix in (".nbi", ".nbc") and f.name.split(".", 1)[0] == "residual_kernels":
-                    f.unlink(missing_ok=True)
-        cache_dir.mkdir(parents=True, exist_ok=True)
-        stamp.write_text(digest + "\n", encoding="ascii")
-    except OSError:
-        pass   # an unwritable cache: numba compiles in memory, slower but never stale
-
-
-_refresh_cache()
+# numba checks only this file's source; the engine it inlines lives elsewhere.
+jitcache.refresh_kernels(__file__, encode_levels)
 
 
 def new_template() -> np.ndarray:

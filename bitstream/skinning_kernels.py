@@ -19,7 +19,6 @@ the mesh's edges and the candidate sets, known before the kernel runs.
 """
 from __future__ import annotations
 
-from pathlib import Path
 
 import numpy as np
 
@@ -274,31 +273,7 @@ def dec_influences(ds, data, ctx, labels, infl, wts, weight_bits, adj_ptr, adj, 
 # These kernels embed the CABAC engine and binarisations: their cache must be dropped when
 # those sources change, not only this file (see famc.bitstream.cabac.jitcache).  A stamp
 # of our own name keeps other modules of this folder from invalidating it.
-_SOURCES = tuple(jitcache.CABAC_SOURCES) + (Path(__file__).resolve(),)
-_STAMP = "famc-skinning_kernels-sources.sha256"
 
 
-def _refresh_cache() -> None:
-    path = getattr(getattr(enc_labels, "_cache", None), "cache_path", None)
-    if not path:
-        return
-    cache_dir = Path(path)
-    digest = jitcache.sources_digest(list(_SOURCES))
-    stamp = cache_dir / _STAMP
-    try:
-        if stamp.read_text(encoding="ascii").strip() == digest:
-            return
-    except OSError:
-        pass
-    try:
-        if cache_dir.is_dir():
-            for f in cache_dir.iterdir():
-                if f.suffix in (".nbi", ".nbc") and f.name.split(".", 1)[0] == "skinning_kernels":
-                    f.unlink(missing_ok=True)
-        cache_dir.mkdir(parents=True, exist_ok=True)
-        stamp.write_text(digest + "\n", encoding="ascii")
-    except OSError:
-        pass   # numba then compiles in memory: slower, never stale
-
-
-_refresh_cache()
+# numba checks only this file's source; the engine it inlines lives elsewhere.
+jitcache.refresh_kernels(__file__, enc_labels)

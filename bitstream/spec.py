@@ -197,11 +197,12 @@ def render_levels() -> str:
     from famc.bitstream.levels import LEVELS
     out = ["<!-- levels -->", "",
            "| level_idc | vertices | faces | frames | parts | influences per vertex "
-           "| segment_frames | stream bytes |", "|---|---|---|---|---|---|---|---|"]
+           "| segment_frames | stream bytes | vertices × segment_frames |",
+           "|---|---|---|---|---|---|---|---|---|"]
     for lv in LEVELS.values():
         out.append(f"| {lv.level_idc} | {lv.max_vertices} | {lv.max_faces} | {lv.max_frames} "
                    f"| {lv.max_parts} | {lv.max_influences} | {lv.max_segment_frames} "
-                   f"| {lv.max_stream_bytes} |")
+                   f"| {lv.max_stream_bytes} | {lv.max_segment_samples} |")
     return "\n".join(out + ["", "<!-- /levels -->"])
 
 
@@ -236,7 +237,7 @@ def check(paths: list[Path]) -> list[str]:
 
 def load_all_structures() -> None:
     """Import every module that registers syntax structures."""
-    import famc.bitstream.stream  # noqa: F401  (registers the units and the headers)
+    import famc.bitstream.payloads  # noqa: F401  (registers every unit payload)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -80,12 +80,18 @@ def parse_payload(data: bytes, unit: Unit, ctx: DecodingContext,
     return obj, rw
 
 
-def write_payload(unit_type: UnitType, obj: Any) -> bytes:
-    """Serialise a payload dataclass with its unit type's syntax, byte aligned."""
+def write_payload(unit_type: UnitType, obj: Any, block_bits: dict[str, int] | None = None) -> bytes:
+    """Serialise a payload dataclass with its unit type's syntax, byte aligned.
+
+    ``block_bits``, if given, accumulates the bits of each bulk CABAC structure.
+    """
     fn, _ = PAYLOAD_SYNTAX[int(unit_type)]
     rw = SyntaxWriter(BitWriter())
     fn(rw, obj)
     rw.byte_alignment()
+    if block_bits is not None:
+        for name, bits in rw.block_bits.items():
+            block_bits[name] = block_bits.get(name, 0) + bits
     return rw.w.to_bytes()
 
 
@@ -141,3 +147,25 @@ def build_stream(payloads: list[tuple[UnitType | int, Any]], crc: bool = True) -
 
 __all__ = ["DecodingContext", "PAYLOAD_SYNTAX", "ParsedStream", "build_stream", "parse_payload", "parse_stream",
            "register_payload", "write_payload", "SyntaxEngine"]
+
+
+def check_unit_order(units: list[Unit], seq: SequenceHeader) -> list[Unit]:
+    """6.5 and Table 6-1: one MESH, then one SKINNING_MODEL, then ``num_segments`` segments.
+
+    Returns the ANIMATION_SEGMENT units in order (the i-th is segment i).
+    """
+    mesh = [i for i, u in enumerate(units) if u.unit_type == UnitType.MESH]
+    skin = [i for i, u in enumerate(units) if u.unit_type == UnitType.SKINNING_MODEL]
+    segs = [i for i, u in enumerate(units) if u.unit_type == UnitType.ANIMATION_SEGMENT]
+    for name, found in (("MESH", mesh), ("SKINNING_MODEL", skin)):
+        if len(found) != 1:
+            at = units[found[1]].bitpos if len(found) > 1 else units[-1].bitpos
+            raise BitstreamError(f"a stream holds exactly one {name} unit", element="unit_type",
+                                 bitpos=at, value=f"{len(found)} found")
+    if not mesh[0] < skin[0] < (segs[0] if segs else len(units)):
+        raise BitstreamError("units out of order: MESH, then SKINNING_MODEL, then the segments",
+                             element="unit_type", bitpos=units[skin[0]].bitpos)
+    if len(segs) != seq.num_segments:
+        raise BitstreamError("wrong number of ANIMATION_SEGMENT units", element="unit_type",
+                             bitpos=units[-1].bitpos, value=len(segs), allowed=str(seq.num_segments))
+    return [units[i] for i in segs]

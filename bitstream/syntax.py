@@ -264,6 +264,8 @@ class SyntaxWriter(SyntaxEngine):
 
     def __init__(self, writer: BitWriter | None = None) -> None:
         self.w = writer if writer is not None else BitWriter()
+        #: Bits each bulk ``ae_block`` took (for the encoder's per-component summary).
+        self.block_bits: dict[str, int] = {}
 
     @property
     def pos(self) -> int:
@@ -329,7 +331,10 @@ class SyntaxWriter(SyntaxEngine):
 
     def ae_block(self, obj: Any, key: str, codec: BlockCodec, *, name: str | None = None) -> Any:
         value = _get(obj, key)
+        before = self._cabac.bitpos
         codec.encode(self._cabac, obj, value)
+        label = _name(key, name)
+        self.block_bits[label] = self.block_bits.get(label, 0) + self._cabac.bitpos - before
         return value
 
     def cabac_end(self, name: str) -> None:

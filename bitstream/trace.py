@@ -14,6 +14,7 @@ from typing import TextIO
 
 from famc.bitstream.bitio import BitReader
 from famc.bitstream.errors import FamcError
+from famc.bitstream import payloads  # noqa: F401  (registers every unit payload)
 from famc.bitstream.stream import PAYLOAD_SYNTAX, DecodingContext, parse_payload
 from famc.bitstream.syntax import SyntaxTracer
 from famc.bitstream.units import StreamHeader, UnitHeader, UnitType, famc_stream_header, split_units, unit_header

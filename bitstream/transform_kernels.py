@@ -19,7 +19,6 @@ Errors never raise inside compiled code: the decoder records one of the
 """
 from __future__ import annotations
 
-from pathlib import Path
 
 from numba import njit
 
@@ -166,36 +165,7 @@ def decode_transforms(ds, data, ctx, tq, ident, modes, res, ctx_base, lin_max, t
     return TERR_NONE
 
 
-_STAMP = "famc-transform-kernels.sha256"
 
 
-def _refresh_cache() -> None:
-    """Drop this module's cached kernels when it or the CABAC sources they inline changed.
-
-    Numba checks only this file's own timestamp (see
-    :mod:`famc.bitstream.cabac.jitcache`); the digest lives in a stamp file of its
-    own so that other modules caching into the same folder do not overwrite it.
-    """
-    path = getattr(getattr(decode_transforms, "_cache", None), "cache_path", None)
-    if not path:
-        return
-    cache_dir = Path(path)
-    digest = jitcache.sources_digest(tuple(jitcache.CABAC_SOURCES) + (Path(__file__).resolve(),))
-    stamp = cache_dir / _STAMP
-    try:
-        if stamp.read_text(encoding="ascii").strip() == digest:
-            return
-    except OSError:
-        pass
-    try:
-        cache_dir.mkdir(parents=True, exist_ok=True)
-        for f in cache_dir.glob(f"{Path(__file__).stem}.*"):
-            if f.suffix in (".nbi", ".nbc"):
-                f.unlink(missing_ok=True)
-        stamp.write_text(digest + "\n", encoding="ascii")
-    except OSError:
-        pass    # an unwritable cache: numba compiles in memory, slower but never stale
-
-
-# Before any compiled call can load from the cache.
-_refresh_cache()
+# numba checks only this file's source; the engine it inlines lives elsewhere.
+jitcache.refresh_kernels(__file__, decode_transforms)

@@ -1,50 +1,108 @@
-"""``famc-encode``: animation in, famc bitstream out (MPEG reference-software style options).
-
-The option set is the one the codec will take (``-i``, ``--cache``, ``-b``,
-``--qp``, ``--segment-frames``, ``-c``, ``--md5``); the coding tools behind it
-(mesh, skinning model and segment coding) are not in this version yet, so the
-command reads and validates its input and then says so.
-"""
+"""``famc-encode``: animation in, famc bitstream out (MPEG reference-software style options)."""
 from __future__ import annotations
 
 import argparse
 import sys
+import time
 
 from famc.bitstream.errors import FamcError
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="famc-encode", description="Encode an animated mesh into a famc bitstream.")
+    p = argparse.ArgumentParser(
+        prog="famc-encode", description="Encode an animated mesh into a famc bitstream.",
+        epilog="--qp is the one quality knob (0..60, default 30: visually lossless); each +6 halves "
+               "the residual quantiser step. The options below it override what --qp derives.")
     src = p.add_argument_group("input")
     src.add_argument("-i", "--input", help="OBJ (frame 1 + connectivity), an OBJ sequence "
                      "('frames/%%04d.obj') or a directory of OBJ files")
     src.add_argument("--cache", help="PC2 or MDD point cache holding every frame")
-    src.add_argument("--sample", help="encode a built-in procedural animation instead of a file")
+    src.add_argument("--sample", help="encode a built-in procedural animation instead of a file "
+                     "(articulated_chain, rigid_parts, affine_parts, elastic_wave, components, single_triangle)")
     p.add_argument("-b", "--bitstream", help="output famc bitstream")
     p.add_argument("--qp", type=int, help="quality: higher means higher quality and more bits")
-    p.add_argument("--segment-frames", type=int, help="frames per independently decodable segment")
-    p.add_argument("-c", "--config", help="configuration file (key = value lines)")
+    p.add_argument("--segment-frames", type=int, help="frames per independently decodable segment (default 64)")
+    p.add_argument("-c", "--config", help="configuration file of 'key = value' lines")
     p.add_argument("--md5", action="store_true", help="print the MD5 of the reconstruction")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar and no summary")
+    fine = p.add_argument_group("finer controls (derived from --qp unless given)")
+    fine.add_argument("--max-error", type=float, help="segmentation bound, RMS relative to the bbox diagonal")
+    fine.add_argument("--position-bits", type=int, help="first-frame grid: 2^bits steps over the bbox")
+    fine.add_argument("--weight-bits", type=int, help="skinning weight precision (0: partition only)")
+    fine.add_argument("--max-influences", type=int, help="parts blended per vertex")
+    fine.add_argument("--linear-bits", type=int, help="precision of the transforms' linear part")
+    fine.add_argument("--translation-bits", type=int, help="precision of the translations, in grid steps")
+    fine.add_argument("--residual-qstep", type=int, help="residual quantiser step in 1/16 grid steps")
+    fine.add_argument("--no-crc", action="store_true", help="leave out the unit CRCs")
+    fine.add_argument("--no-hash", action="store_true", help="leave out the decoded-output MD5 units")
     return p
 
 
+def _read_input(args: argparse.Namespace):
+    if args.sample:
+        from famc.encoder.samples import make_sample
+        s = make_sample(args.sample)
+        return s.frames, s.faces, None, f"sample {args.sample}"
+    from famc.encoder.formats import read_animation
+    anim = read_animation(args.input, args.cache)
+    return anim.frames, anim.faces, anim.fps, args.input
+
+
+def _config(args: argparse.Namespace):
+    from famc.encoder.config import from_options
+    return from_options(args.config, qp=args.qp, segment_frames=args.segment_frames,
+                        max_error=args.max_error, position_bits=args.position_bits,
+                        weight_bits=args.weight_bits, max_influences=args.max_influences,
+                        linear_bits=args.linear_bits, translation_bits=args.translation_bits,
+                        residual_qstep=args.residual_qstep,
+                        crc=False if args.no_crc else None, hashes=False if args.no_hash else None)
+
+
+def summary(result, frames: int, vertices: int, seconds: float) -> str:
+    """The encoder's report: sizes per component and the rates of BRIEF §4."""
+    total = len(result.data)
+    bpvf = 8 * total / (vertices * frames)
+    no_mesh = 8 * (total - result.mesh_bytes) / (vertices * frames)
+    lines = [f"frames {frames}, vertices {vertices}, parts {result.num_parts}, "
+             f"qp {result.config.qp}, segments of {min(result.config.segment_frames, frames)} frames",
+             "bytes per unit type:"]
+    lines += [f"  {name.lower():<18} {size:>10}" for name, size in result.unit_bytes.items()]
+    if result.block_bits:
+        lines.append("bytes per coded component (CABAC, before padding):")
+        lines += [f"  {name:<18} {bits / 8:>10.0f}" for name, bits in result.block_bits.items()]
+    lines.append(f"total {total} bytes: {bpvf:.3f} bpvf, {no_mesh:.3f} bpvf without the first frame "
+                 f"and connectivity; {seconds:.2f} s")
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    if not (args.input or args.sample) or not args.bitstream:
-        build_parser().error("give an input (-i, or --sample) and an output bitstream (-b)")
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if bool(args.input) == bool(args.sample) or not args.bitstream:
+        parser.error("give one input (-i, or --sample) and an output bitstream (-b)")
     try:
-        if args.input:
-            from famc.encoder.formats import read_animation
-            anim = read_animation(args.input, args.cache)
-            print(f"famc-encode: read {args.input}: {anim.frames.shape[0]} frames, "
-                  f"{anim.frames.shape[1]} vertices, {len(anim.faces)} triangles", file=sys.stderr)
+        from famc.bitstream.fileio import atomic_write, refuse_overwrite_input
+        refuse_overwrite_input(args.bitstream, args.input, args.cache)
+        cfg = _config(args)
+        frames, faces, fps, source = _read_input(args)
+        from famc.encoder.pipeline import encode_animation
+        start = time.perf_counter()
+        result = encode_animation(frames, faces, cfg, fps=fps, progress=not args.quiet)
+        seconds = time.perf_counter() - start
+        with atomic_write(args.bitstream) as f:
+            f.write(result.data)
     except FamcError as exc:
         print(f"famc-encode: error: {exc}", file=sys.stderr)
         return 1
-    print("famc-encode: error: this version has no coder for the mesh, skinning-model and "
-          "segment units yet (the end-to-end codec issue); nothing was written. "
-          "famc-segment runs the motion segmentation on the same inputs.", file=sys.stderr)
-    return 2
+    except KeyboardInterrupt:
+        print("famc-encode: interrupted; nothing was written", file=sys.stderr)
+        return 130
+    if not args.quiet:
+        print(f"{source} -> {args.bitstream}", file=sys.stderr)
+        print(summary(result, frames.shape[0], frames.shape[1], seconds), file=sys.stderr)
+    if args.md5:
+        print(f"MD5 {result.md5}")
+    return 0
 
 
 if __name__ == "__main__":

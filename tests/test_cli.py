@@ -51,13 +51,40 @@ def test_decode_reports_corrupt_stream(tmp_path, capsys):
     assert "error:" in err and "Traceback" not in err
 
 
-def test_decode_without_output_reads_the_header(stream, capsys):
-    assert decode_main(["-b", str(stream)]) == 0
-    assert "4 frames, 8 vertices" in capsys.readouterr().err
+def test_decode_rejects_a_stream_without_mesh(stream, capsys):
+    assert decode_main(["-b", str(stream), "-o", str(stream.with_suffix(".pc2"))]) == 1
+    assert "exactly one MESH unit" in capsys.readouterr().err
+    assert not stream.with_suffix(".pc2").exists()
 
 
-def test_encode_says_what_is_missing(tmp_path, capsys):
+def test_encode_decode_round_trip_with_md5(tmp_path, capsys):
+    out = tmp_path / "chain.famc"
+    assert encode_main(["--sample", "articulated_chain", "-b", str(out), "--md5", "-q"]) == 0
+    enc_md5 = capsys.readouterr().out.split()[-1]
+    pc2 = tmp_path / "dec.pc2"
+    assert decode_main(["-b", str(out), "-o", str(pc2), "--mesh", str(tmp_path / "m.obj"), "--md5"]) == 0
+    assert capsys.readouterr().out.split()[-1] == enc_md5
+    from famc.encoder.formats import read_animation
+    anim = read_animation(tmp_path / "m.obj", pc2)
+    from famc.encoder.samples import make_sample
+    s = make_sample("articulated_chain")
+    assert anim.frames.shape == s.frames.shape and (anim.faces == s.faces).all()
+
+
+def test_decode_a_frame_range_to_an_obj_sequence(tmp_path, capsys):
+    out = tmp_path / "w.famc"
+    assert encode_main(["--sample", "elastic_wave", "-b", str(out), "--segment-frames", "16", "-q"]) == 0
+    pattern = str(tmp_path / "dec" / "f%03d.obj")
+    assert decode_main(["-b", str(out), "-o", pattern, "--frames", "5:20"]) == 0
+    assert len(list((tmp_path / "dec").glob("*.obj"))) == 15
+
+
+def test_encode_summary_and_refusals(tmp_path, capsys):
     out = tmp_path / "o.famc"
-    assert encode_main(["--sample", "articulated_chain", "-b", str(out)]) == 2
-    assert "nothing was written" in capsys.readouterr().err
-    assert not out.exists()
+    assert encode_main(["--sample", "rigid_parts", "-b", str(out)]) == 0
+    err = capsys.readouterr().err
+    assert "bpvf" in err and "without the first frame" in err and "mesh_faces" in err
+    assert encode_main(["--sample", "nope", "-b", str(out)]) == 1
+    assert "unknown sample" in capsys.readouterr().err
+    assert encode_main(["--sample", "rigid_parts", "-b", str(out), "--qp", "99"]) == 1
+    assert "qp" in capsys.readouterr().err

@@ -21,12 +21,14 @@ def sequence_headers(draw):
     lv = LEVELS[level]
     frames = draw(st.integers(1, lv.max_frames))
     fr = draw(st.booleans())
+    vertices = draw(st.integers(1, lv.max_vertices))
     return SequenceHeader(
         level_idc=level,
-        num_vertices=draw(st.integers(1, lv.max_vertices)),
+        num_vertices=vertices,
         num_faces=draw(st.integers(0, lv.max_faces)),
         num_frames=frames,
-        segment_frames=draw(st.integers(1, min(frames, lv.max_segment_frames))),
+        segment_frames=draw(st.integers(1, min(frames, lv.max_segment_frames,
+                                               lv.max_segment_samples // vertices))),
         frame_rate_present_flag=fr,
         time_scale=draw(st.integers(1, 2**32 - 1)) if fr else 0,
         num_units_in_frame=draw(st.integers(1, 2**32 - 1)) if fr else 0)
@@ -43,8 +45,10 @@ PAYLOAD_STRATEGIES = {
 }
 
 
-def test_every_payload_syntax_has_a_strategy():
-    assert set(PAYLOAD_STRATEGIES) == set(PAYLOAD_SYNTAX)
+def test_every_sequence_level_payload_has_a_strategy():
+    # The coded units (mesh, skinning model, segments) have round trips of their own.
+    headers = {t for t, (fn, _) in PAYLOAD_SYNTAX.items() if fn.__module__ == "famc.bitstream.headers"}
+    assert set(PAYLOAD_STRATEGIES) == headers
 
 
 @pytest.mark.parametrize("unit_type", sorted(PAYLOAD_STRATEGIES))

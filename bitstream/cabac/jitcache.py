@@ -34,7 +34,7 @@ def sources_digest(paths: tuple[Path, ...] | list[Path]) -> str:
 
 
 def refresh(cache_dir: Path, paths: tuple[Path, ...] | list[Path] = CABAC_SOURCES,
-            modules: tuple[str, ...] | None = None) -> bool:
+            modules: tuple[str, ...] | None = None, stamp_name: str = _STAMP) -> bool:
     """Delete the numba cache files of ``modules`` in ``cache_dir`` if ``paths`` changed.
 
     ``modules`` are the module names that prefix numba's ``*.nbi`` / ``*.nbc`` file
@@ -44,7 +44,7 @@ def refresh(cache_dir: Path, paths: tuple[Path, ...] | list[Path] = CABAC_SOURCE
     """
     names = set(modules if modules is not None else (p.stem for p in paths))
     digest = sources_digest(paths)
-    stamp = cache_dir / _STAMP
+    stamp = cache_dir / stamp_name
     try:
         if stamp.read_text(encoding="ascii").strip() == digest:
             return False
@@ -64,6 +64,23 @@ def refresh(cache_dir: Path, paths: tuple[Path, ...] | list[Path] = CABAC_SOURCE
         return False
 
 
+def refresh_kernels(module_file: str, probe: object) -> bool:
+    """Keep the cache of a kernel module outside this package coherent (call at its import).
+
+    ``module_file`` is the module's ``__file__`` and ``probe`` one of its cached
+    functions (it tells where numba keeps the module's cache).  The module's
+    cache files are deleted when the module or the CABAC sources it inlines
+    changed; each module keeps its own stamp, so modules sharing a cache folder
+    do not invalidate each other.
+    """
+    path = getattr(getattr(probe, "_cache", None), "cache_path", None)
+    if not path:
+        return False
+    src = Path(module_file).resolve()
+    return refresh(Path(path), (src, *CABAC_SOURCES), modules=(src.stem,),
+                   stamp_name=f"famc-{src.stem}-sources.sha256")
+
+
 def package_cache_dir() -> Path | None:
     """Where numba caches this package's functions (it honours NUMBA_CACHE_DIR)."""
     from famc.bitstream.cabac import engine
@@ -72,4 +89,4 @@ def package_cache_dir() -> Path | None:
     return Path(path) if path else None
 
 
-__all__ = ["CABAC_SOURCES", "sources_digest", "refresh", "package_cache_dir"]
+__all__ = ["CABAC_SOURCES", "sources_digest", "refresh", "refresh_kernels", "package_cache_dir"]

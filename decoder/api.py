@@ -1,0 +1,132 @@
+"""The decoder: famc stream in, frames out, segment by segment (clause 4 and 8).
+
+The sequence-level units (sequence header, mesh, skinning model) are decoded
+once; then each animation segment needed for the requested frames is decoded
+on its own, so memory stays bounded by one segment plus the output, and a
+player can start at any segment.  Decoded-hash units are checked when present.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Iterator
+
+import numpy as np
+
+from famc.bitstream import dct, payloads, process  # noqa: F401  (payloads registers every unit syntax)
+from famc.bitstream.errors import BitstreamError, ChecksumError
+from famc.bitstream.headers import HashScope, SequenceHeader, decoded_md5
+from famc.bitstream.stream import DecodingContext, check_unit_order, parse_payload
+from famc.bitstream.units import Unit, UnitType, split_units
+
+
+@dataclass
+class Animation:
+    """Decoded frames ``[first_frame, first_frame + F)`` of an animation."""
+    frames: np.ndarray                 # (F, V, 3) float32
+    faces: np.ndarray                  # (T, 3) int64
+    fps: float | None = None
+    first_frame: int = 0
+    num_frames_total: int = 0
+
+
+class _Stream:
+    """A stream cut into units with its sequence-level payloads decoded."""
+
+    def __init__(self, data: bytes) -> None:
+        self.data = data
+        self.units = split_units(data)
+        if self.units[0].unit_type != UnitType.SEQUENCE_HEADER:
+            raise BitstreamError("a stream starts with a sequence_header unit", element="unit_type",
+                                 bitpos=self.units[0].bitpos, value=self.units[0].unit_type)
+        self.ctx = DecodingContext()
+        self._parse(self.units[0])
+        self.segment_units = check_unit_order(self.units, self.seq)
+        for unit in self.units:
+            if unit.unit_type in (UnitType.MESH, UnitType.SKINNING_MODEL):
+                self._parse(unit)
+        self.mesh = self.ctx.get(UnitType.MESH)
+        self.skin = self.ctx.get(UnitType.SKINNING_MODEL)
+        self.centroids = process.part_centroids(self.mesh.q1, self.skin.labels, self.skin.num_parts)
+        self.origin = np.array([process.float32_from_bits(b) for b in self.mesh.origin])
+        self.step = process.float32_from_bits(self.mesh.step)
+        self.hashes = self._hashes()
+
+    @property
+    def seq(self) -> SequenceHeader:
+        return self.ctx.seq
+
+    def _parse(self, unit: Unit) -> object:
+        obj, _ = parse_payload(self.data, unit, self.ctx)
+        self.ctx.remember(unit.unit_type, obj)
+        return obj
+
+    def _hashes(self) -> dict[int | None, tuple[bytes, int]]:
+        """Decoded-hash units by segment index (None: the whole animation)."""
+        found: dict[int | None, tuple[bytes, int]] = {}
+        for unit in self.units:
+            if unit.unit_type == UnitType.DECODED_HASH:
+                h, _ = parse_payload(self.data, unit, self.ctx)
+                key = h.segment_index if h.hash_scope == HashScope.SEGMENT else None
+                found[key] = (h.hash_value, unit.bitpos)
+        return found
+
+    def decode_segment(self, index: int) -> np.ndarray:
+        """Positions (N, V, 3) float32 of segment ``index`` (8.3-8.6)."""
+        unit = self.segment_units[index]
+        seg, _ = parse_payload(self.data, unit, self.ctx)
+        if seg.segment_index != index:
+            raise BitstreamError("segment out of order", element="segment_index",
+                                 bitpos=unit.payload_bitpos, value=seg.segment_index, allowed=str(index))
+        skin = self.skin
+        P = process.predict(seg.tq, self.mesh.q1, self.centroids, skin.influences, skin.weights,
+                            skin.weight_bits, seg.transform_linear_bits, seg.transform_translation_bits)
+        q = P + dct.inverse_dct(seg.levels, seg.residual_qstep)
+        positions = process.grid_to_positions(q, self.origin, self.step)
+        self._check_hash(index, positions)
+        return positions
+
+    def covering(self, a: int, b: int) -> Iterator[tuple[int, np.ndarray]]:
+        """``(first frame, positions)`` of each segment that holds a frame of ``[a, b)``."""
+        seg_frames = self.seq.segment_frames
+        for index in range(a // seg_frames, (b - 1) // seg_frames + 1):
+            yield self.seq.segment_range(index)[0], self.decode_segment(index)
+
+    def _check_hash(self, key: int | None, positions: np.ndarray) -> None:
+        if key in self.hashes:
+            expected, bitpos = self.hashes[key]
+            got = decoded_md5(positions)
+            if got != expected:
+                scope = "the animation" if key is None else f"segment {key}"
+                raise ChecksumError(f"decoded output of {scope} does not match its MD5",
+                                    element="hash_value", bitpos=bitpos, value=got.hex(),
+                                    allowed=expected.hex())
+
+
+def _frame_range(frames: tuple[int, int] | None, total: int) -> tuple[int, int]:
+    if frames is None:
+        return 0, total
+    a, b = frames
+    if not 0 <= a < b <= total:
+        from famc.decoder.errors import DecodeOptionError
+        raise DecodeOptionError(f"frames {a}:{b} outside the animation's 0:{total}")
+    return a, b
+
+
+def iter_segments(data: bytes, frames: tuple[int, int] | None = None) -> Iterator[tuple[int, np.ndarray]]:
+    """``(first frame, positions)`` of each segment covering ``frames`` ([a, b), 0-based)."""
+    stream = _Stream(data)
+    yield from stream.covering(*_frame_range(frames, stream.seq.num_frames))
+
+
+def decode(data: bytes, frames: tuple[int, int] | None = None) -> Animation:
+    """``famc.decoder.decode``: the decoded frames ``[a, b)`` (all by default) and the faces."""
+    stream = _Stream(data)
+    seq = stream.seq
+    a, b = _frame_range(frames, seq.num_frames)
+    out = np.empty((b - a, seq.num_vertices, 3), dtype=np.float32)
+    for first, positions in stream.covering(a, b):
+        lo, hi = max(first, a), min(first + len(positions), b)
+        out[lo - a:hi - a] = positions[lo - first:hi - first]
+    if (a, b) == (0, seq.num_frames):
+        stream._check_hash(None, out)
+    return Animation(out, stream.mesh.faces, seq.fps, a, seq.num_frames)

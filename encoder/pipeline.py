@@ -1,0 +1,198 @@
+"""The encoder: animation in, famc stream out, in closed loop with the normative process.
+
+Stages (each a function below): quantise the first frame onto the grid;
+segment the motion (paper §3); fit the per-part transforms in grid units and
+quantise them; fit and quantise the skinning weights (eq. 6-8) against the
+*quantised* transforms; then per segment, predict with the normative process,
+transform and quantise the residual, and reconstruct exactly as the decoder
+will.  Every prediction is made from what the decoder will have.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from famc.bitstream import dct, process
+from famc.bitstream.headers import DecodedHash, EndOfStream, HashScope, SequenceHeader, decoded_md5
+from famc.bitstream.levels import level_for
+from famc.bitstream.payloads import AnimationSegmentPayload, MeshPayload, SkinningModelPayload
+from famc.bitstream.stream import DecodingContext, build_stream
+from famc.bitstream.units import UnitType
+from famc.encoder import residuals, transforms
+from famc.encoder.config import EncoderConfig
+from famc.encoder.formats import validate_animation
+from famc.encoder.geometry import quantise_first_frame
+from famc.encoder.skinning_quant import quantise_skinning
+
+
+@dataclass
+class EncodeResult:
+    """The stream and what the encoder knows about it."""
+    data: bytes
+    config: EncoderConfig
+    num_parts: int
+    unit_bytes: dict[str, int] = field(default_factory=dict)
+    block_bits: dict[str, int] = field(default_factory=dict)   # bits of each bulk CABAC structure
+    reconstruction: np.ndarray | None = None      # (F, V, 3) float32, equal to the decoder's output
+    md5: str = ""
+
+    @property
+    def mesh_bytes(self) -> int:
+        """Bytes of the first frame and connectivity (left out of the FAMC literature's rates)."""
+        return self.unit_bytes.get("MESH", 0)
+
+
+@dataclass
+class _Model:
+    """The decoded-side state the encoder shares with the decoder."""
+    ctx: DecodingContext
+    mesh: MeshPayload
+    skin: SkinningModelPayload
+    centroids: np.ndarray
+    grid: np.ndarray          # (F, V, 3) float64 input positions in grid units
+
+
+def _sequence_header(F: int, V: int, T: int, cfg: EncoderConfig, K: int, fps: float | None) -> SequenceHeader:
+    seg = min(cfg.segment_frames, F)
+    level = level_for(V, T, F, K, cfg.max_influences, seg)
+    seq = SequenceHeader(level_idc=level.level_idc, num_vertices=V, num_faces=T, num_frames=F,
+                         segment_frames=seg)
+    if fps:
+        seq.frame_rate_present_flag, seq.time_scale, seq.num_units_in_frame = True, round(fps * 1000), 1000
+    return seq
+
+
+def _segmentation(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig) -> tuple[np.ndarray, int]:
+    """Labels and part count; one part when there is no motion to segment (F = 1)."""
+    V = frames.shape[1]
+    if frames.shape[0] < 2 or V < 2:
+        return np.zeros(V, dtype=np.int64), 1
+    from famc.encoder.segmentation import segment
+    seg = segment(frames, faces, cfg.max_error, criterion=cfg.criterion)
+    return seg.labels.astype(np.int64), seg.num_parts
+
+
+def _homogeneous_transforms(tq: np.ndarray, centroids: np.ndarray, bl: int, bt: int) -> np.ndarray:
+    """Dequantised transforms as (K, F, 3, 4) matrices acting on homogeneous q1 (for the weight fit)."""
+    L = tq[..., :9].reshape(*tq.shape[:2], 3, 3) / float(1 << bl)
+    T = tq[..., 9:12] / float(1 << bt)
+    offset = T - np.einsum("fkij,kj->fki", L, centroids.astype(np.float64))
+    return np.concatenate([L, offset[..., None]], axis=3).transpose(1, 0, 2, 3)
+
+
+def build_model(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig,
+                fps: float | None) -> tuple[_Model, np.ndarray, EncoderConfig]:
+    """Grid, segmentation, quantised transforms for every frame, and the coded skinning model."""
+    F, V, _ = frames.shape
+    origin_bits, step_bits, q1 = quantise_first_frame(frames[0], cfg.position_bits)
+    origin = np.array([process.float32_from_bits(b) for b in origin_bits])
+    step = process.float32_from_bits(step_bits)
+    grid = (frames - origin) / step
+    diag_steps = float(np.linalg.norm(frames[0].max(axis=0) - frames[0].min(axis=0))) / step
+    cfg = cfg.resolved(diagonal_steps=max(diag_steps, 1.0))
+    labels, K = _segmentation(frames, faces, cfg)
+    centroids = process.part_centroids(q1, labels, K)
+    A = transforms.fit_part_transforms(grid, q1, labels, K, centroids)
+    tq = transforms.quantise_transforms(A, cfg.linear_bits, cfg.translation_bits)
+    seq = _sequence_header(F, V, len(faces), cfg, K, fps)
+    ctx = DecodingContext()
+    ctx.remember(UnitType.SEQUENCE_HEADER, seq)
+    mesh = MeshPayload(ctx=ctx, origin=list(origin_bits), step=step_bits,
+                       position_bits=cfg.position_bits, faces=faces, q1=q1)
+    ctx.remember(UnitType.MESH, mesh)
+    skin = _skinning(grid, q1, faces, labels, K, tq, centroids, cfg, ctx)
+    ctx.remember(UnitType.SKINNING_MODEL, skin)
+    return _Model(ctx, mesh, skin, centroids, grid), tq, cfg
+
+
+def _skinning(grid, q1, faces, labels, K, tq, centroids, cfg, ctx) -> SkinningModelPayload:
+    """Fit the weights of eq. 7 against the quantised transforms, then quantise them."""
+    from famc.encoder import skinning
+    if cfg.weight_bits == 0 or K == 1:
+        fields_ = quantise_skinning(labels, K, faces, None, None, 0, 1)
+    else:
+        H = _homogeneous_transforms(tq, centroids, cfg.linear_bits, cfg.translation_bits)
+        sets = skinning.influence_sets(faces, labels, K)
+        idx, valid, w = skinning.sparsify(grid, q1.astype(np.float64), H, sets, cfg.max_influences,
+                                          min_gain=0.1 * cfg.max_error)
+        w = np.where(valid, w, 0.0)
+        fields_ = quantise_skinning(labels, K, faces, w, np.where(valid, idx, -1),
+                                    cfg.weight_bits, cfg.max_influences)
+    return SkinningModelPayload(ctx=ctx, **fields_)
+
+
+def encode_segment(model: _Model, tq: np.ndarray, index: int,
+                   cfg: EncoderConfig) -> tuple[AnimationSegmentPayload, np.ndarray]:
+    """One segment's payload and its reconstruction (grid units, int64), as the decoder will get it."""
+    first, end = model.ctx.seq.segment_range(index)
+    skin = model.skin
+    P = process.predict(tq[first:end], model.mesh.q1, model.centroids, skin.influences, skin.weights,
+                        skin.weight_bits, cfg.linear_bits, cfg.translation_bits)
+    coeffs = residuals.forward_dct(model.grid[first:end] - P)
+    levels = residuals.quantise(coeffs, cfg.residual_qstep, deadzone=cfg.deadzone)
+    recon = P + dct.inverse_dct(levels, cfg.residual_qstep)
+    payload = AnimationSegmentPayload(ctx=model.ctx, segment_index=index,
+                                      transform_linear_bits=cfg.linear_bits,
+                                      transform_translation_bits=cfg.translation_bits,
+                                      residual_qstep=cfg.residual_qstep, tq=tq[first:end], levels=levels)
+    return payload, recon
+
+
+def encode_animation(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig | None = None, *,
+                     fps: float | None = None, progress: bool = False) -> EncodeResult:
+    """Encode ``frames`` (F, V, 3) over ``faces`` (T, 3) into a famc stream."""
+    from tqdm import tqdm
+    frames, faces = validate_animation(frames, faces)
+    cfg = cfg or EncoderConfig()
+    cfg = cfg.resolved()
+    bar = tqdm(total=2, desc="famc-encode", unit="stage", disable=not progress, leave=False)
+    model, tq, cfg = build_model(frames, faces, cfg, fps)
+    bar.update(1)
+    seq = model.ctx.seq
+    units: list[tuple[UnitType, object]] = [(UnitType.SEQUENCE_HEADER, seq), (UnitType.MESH, model.mesh),
+                                            (UnitType.SKINNING_MODEL, model.skin)]
+    recon = np.empty(frames.shape, dtype=np.float32)
+    origin = np.array([process.float32_from_bits(b) for b in model.mesh.origin])
+    step = process.float32_from_bits(model.mesh.step)
+    bar.reset(total=seq.num_segments)
+    for index in range(seq.num_segments):
+        payload, q = encode_segment(model, tq, index, cfg)
+        first, end = seq.segment_range(index)
+        recon[first:end] = process.grid_to_positions(q, origin, step)
+        units.append((UnitType.ANIMATION_SEGMENT, payload))
+        if cfg.hashes:
+            units.append((UnitType.DECODED_HASH, DecodedHash(
+                hash_scope=int(HashScope.SEGMENT), segment_index=index,
+                hash_value=decoded_md5(recon[first:end]))))
+        bar.update(1)
+    bar.close()
+    digest = decoded_md5(recon).hex()
+    if cfg.hashes:
+        units.append((UnitType.DECODED_HASH, DecodedHash(hash_value=bytes.fromhex(digest))))
+    units.append((UnitType.END_OF_STREAM, EndOfStream()))
+    data, sizes, blocks = _serialise(units, cfg.crc)
+    return EncodeResult(data, cfg, model.skin.num_parts, sizes, blocks, recon, digest)
+
+
+def _serialise(units: list[tuple[UnitType, object]],
+               crc: bool) -> tuple[bytes, dict[str, int], dict[str, int]]:
+    """The stream, its bytes per unit type (unit headers and CRCs included), and bits per bulk block."""
+    from famc.bitstream.stream import write_payload
+    from famc.bitstream.units import UNIT_CRC_BYTES, UNIT_HEADER_BYTES
+    sizes: dict[str, int] = {"STREAM_HEADER": 5}
+    blocks: dict[str, int] = {}
+    raw: list[tuple[UnitType, bytes]] = []
+    for unit_type, obj in units:
+        body = write_payload(unit_type, obj, blocks)
+        raw.append((unit_type, body))
+        name = UnitType(unit_type).name
+        sizes[name] = sizes.get(name, 0) + len(body) + UNIT_HEADER_BYTES + (UNIT_CRC_BYTES if crc else 0)
+    return build_stream(raw, crc=crc), sizes, blocks
+
+
+def encode(frames: np.ndarray, faces: np.ndarray, **options: object) -> bytes:
+    """``famc.encoder.encode``: the stream of ``frames`` with the command line's options."""
+    from famc.encoder.config import from_options
+    config_file = options.pop("config", None)
+    return encode_animation(frames, faces, from_options(config_file, **options)).data
