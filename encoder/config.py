@@ -26,6 +26,17 @@ def residual_step_rel(qp: int) -> float:
     return 0.03 * 2.0 ** (-qp / 6.0)
 
 
+def segmentation_bound(delta: float) -> float:
+    """The segmentation bound (relative RMS) that suits a residual step ``delta``.
+
+    Measured on dance and horse-gallop (docs/codec.md): the best bound is about
+    0.5·delta at qp 18, 1·delta at qp 30 and 2·delta at qp 42 — it shrinks
+    slower than the step, because parts cost transform bits at every frame
+    while their prediction gain saves residual bits only above the step.
+    """
+    return 0.078 * delta ** (2.0 / 3.0)
+
+
 @dataclass(frozen=True)
 class EncoderConfig:
     """Every encoder decision that is not derived from the input.  ``None`` = derive from ``qp``."""
@@ -55,7 +66,7 @@ class EncoderConfig:
         if bits is None:
             bits = min(18, max(8, math.ceil(math.log2(4.0 / delta))))
         cfg = replace(self, position_bits=bits,
-                      max_error=self.max_error if self.max_error is not None else 2.0 * delta,
+                      max_error=self.max_error if self.max_error is not None else segmentation_bound(delta),
                       linear_bits=self.linear_bits if self.linear_bits is not None else max(4, bits - 5),
                       translation_bits=(self.translation_bits if self.translation_bits is not None
                                         else 0))

@@ -113,8 +113,10 @@ def _skinning(grid, q1, faces, labels, K, tq, centroids, cfg, ctx) -> SkinningMo
         fields_ = quantise_skinning(labels, K, faces, None, None, 0, 1)
     else:
         H = _homogeneous_transforms(tq, centroids, cfg.linear_bits, cfg.translation_bits)
+        X1 = q1.astype(np.float64)
         sets = skinning.influence_sets(faces, labels, K)
-        idx, valid, w = skinning.sparsify(grid, q1.astype(np.float64), H, sets, cfg.max_influences,
+        sets = skinning.prune_influences(grid, X1, H, sets, keep=2 * (cfg.max_influences - 1))
+        idx, valid, w = skinning.sparsify(grid, X1, H, sets, cfg.max_influences,
                                           min_gain=0.1 * cfg.max_error)
         w = np.where(valid, w, 0.0)
         fields_ = quantise_skinning(labels, K, faces, w, np.where(valid, idx, -1),

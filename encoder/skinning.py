@@ -28,7 +28,8 @@ from famc.encoder.skinning_fit import (NormalEquations, applied, check_inputs, f
                                        weights_from)
 
 __all__ = ["InfluenceMode", "DEFAULT_MODE", "DEFAULT_RINGS", "influence_sets", "fit_weights",
-           "sparsify", "predict", "prediction_error", "partition_influences", "quantise_weights"]
+           "sparsify", "prune_influences", "predict", "prediction_error", "partition_influences",
+           "quantise_weights"]
 
 
 class InfluenceMode(str, Enum):
@@ -210,6 +211,29 @@ def sparsify(frames: np.ndarray, X1: np.ndarray, transforms: np.ndarray,
     kept = np.concatenate([valid[:, :1], active], axis=1) if affine_constraint else active
     w = weights_from(solve(ne.G, ne.b, active, ridge=ridge), kept, affine_constraint)
     return _compact(indices, kept, w)
+
+
+def prune_influences(frames: np.ndarray, X1: np.ndarray, transforms: np.ndarray,
+                     influences: tuple[np.ndarray, np.ndarray], keep: int) -> tuple[np.ndarray, np.ndarray]:
+    """Keep, per vertex, the ``keep`` candidates that alone lower eq. 7's error most.
+
+    With the affine constraint one extra part j alone lowers the error by
+    ``b_j² / G_jj`` (a one-variable least squares), so ranking needs no solve;
+    :func:`sparsify` then runs on at most ``keep + 1`` influences instead of
+    the whole θ(v), which on 100+ parts is where its time went.
+    """
+    frames, X1, transforms, indices, valid = check_inputs(frames, X1, transforms, influences)
+    if indices.shape[1] - 1 <= keep:
+        return indices, valid
+    ne = normal_equations(frames, X1, transforms, indices, valid, affine=True)
+    g = np.einsum("vii->vi", ne.G)
+    gain = np.where(valid[:, 1:] & (g > 0.0), ne.b ** 2 / np.where(g > 0.0, g, 1.0), -1.0)
+    best = np.argsort(-gain, axis=1, kind="stable")[:, :keep]
+    kept = np.zeros_like(valid)
+    kept[:, 0] = True
+    np.put_along_axis(kept[:, 1:], best, np.take_along_axis(valid[:, 1:], best, axis=1), axis=1)
+    idx, val, _ = _compact(indices, kept, np.zeros(valid.shape))
+    return idx, val
 
 
 def _errors(ne: NormalEquations, active: np.ndarray, ridge: float) -> np.ndarray:

@@ -278,3 +278,22 @@ def test_real_sequence_skinning_beats_partition() -> None:
     idx, val, w = sparsify(frames, frames[0], seg.transforms, inf, 3)
     err = prediction_error(frames, predict(seg.transforms, frames[0], idx, w))
     assert err < base and abs(base - seg.error) < 1e-6
+
+
+def test_pruning_keeps_the_best_single_candidates() -> None:
+    from famc.encoder.skinning import prune_influences
+    s, frames, _, _, _ = _smooth_chain()
+    A = _part_transforms(frames, s.labels)
+    inf = influence_sets(s.faces, s.labels, s.num_parts, InfluenceMode.PART_GRAPH)
+    idx, val = prune_influences(frames, frames[0], A, inf, keep=1)
+    assert idx.shape[1] <= 2 and np.all(idx[:, 0] == s.labels) and np.all(val[:, 0])
+    # Each vertex keeps a candidate of its own set; the pruned fit lies between the
+    # partition alone and the fit over the whole set.
+    assert np.all([j in set(inf[0][v][inf[1][v]]) for v, j in enumerate(idx[:, -1])])
+    pruned = _per_vertex_sq(frames, predict(A, frames[0], idx, fit_weights(frames, frames[0], A, (idx, val))))
+    full = _per_vertex_sq(frames, predict(A, frames[0], inf[0], fit_weights(frames, frames[0], A, inf)))
+    one = partition_influences(s.labels)
+    alone = _per_vertex_sq(frames, predict(A, frames[0], one[0], one[2]))
+    assert np.all(pruned <= alone * (1 + 1e-9) + 1e-20) and np.all(full <= pruned * (1 + 1e-9) + 1e-20)
+    assert pruned.sum() < alone.sum()
+    assert prune_influences(frames, frames[0], A, inf, keep=8)[0] is not None
