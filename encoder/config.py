@@ -23,7 +23,7 @@ DEFAULT_SEGMENT_FRAMES = 64
 
 def residual_step_rel(qp: int) -> float:
     """Residual quantiser step relative to the bounding-box diagonal at ``qp``."""
-    return 0.03 * 2.0 ** (-qp / 6.0)
+    return 0.06 * 2.0 ** (-qp / 6.0)
 
 
 def segmentation_bound(delta: float) -> float:

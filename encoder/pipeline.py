@@ -73,6 +73,18 @@ def _segmentation(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig) -> 
     return seg.labels.astype(np.int64), seg.num_parts
 
 
+def _given_partition(labels: np.ndarray, V: int) -> tuple[np.ndarray, int]:
+    """A caller's partition, renumbered 0..K-1 in order of first appearance."""
+    from famc.encoder.errors import InputError
+    labels = np.asarray(labels)
+    if labels.shape != (V,) or not np.issubdtype(labels.dtype, np.integer):
+        raise InputError(f"labels must be {V} integers, one part per vertex; got shape {labels.shape}")
+    _, first, inverse = np.unique(labels, return_index=True, return_inverse=True)
+    rank = np.empty(first.size, dtype=np.int64)
+    rank[np.argsort(first)] = np.arange(first.size)
+    return rank[inverse].astype(np.int64), int(first.size)
+
+
 def _homogeneous_transforms(tq: np.ndarray, centroids: np.ndarray, bl: int, bt: int) -> np.ndarray:
     """Dequantised transforms as (K, F, 3, 4) matrices acting on homogeneous q1 (for the weight fit)."""
     L = tq[..., :9].reshape(*tq.shape[:2], 3, 3) / float(1 << bl)
@@ -81,9 +93,13 @@ def _homogeneous_transforms(tq: np.ndarray, centroids: np.ndarray, bl: int, bt: 
     return np.concatenate([L, offset[..., None]], axis=3).transpose(1, 0, 2, 3)
 
 
-def build_model(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig,
-                fps: float | None) -> tuple[_Model, np.ndarray, EncoderConfig]:
-    """Grid, segmentation, quantised transforms for every frame, and the coded skinning model."""
+def build_model(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, fps: float | None,
+                labels: np.ndarray | None = None) -> tuple[_Model, np.ndarray, EncoderConfig]:
+    """Grid, segmentation, quantised transforms for every frame, and the coded skinning model.
+
+    ``labels`` replaces the motion-based segmentation by a given partition
+    (e.g. k-means of the trajectories, to measure what the paper's segmentation buys).
+    """
     F, V, _ = frames.shape
     origin_bits, step_bits, q1 = quantise_first_frame(frames[0], cfg.position_bits)
     origin = np.array([process.float32_from_bits(b) for b in origin_bits])
@@ -91,7 +107,10 @@ def build_model(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig,
     grid = (frames - origin) / step
     diag_steps = float(np.linalg.norm(frames[0].max(axis=0) - frames[0].min(axis=0))) / step
     cfg = cfg.resolved(diagonal_steps=max(diag_steps, 1.0))
-    labels, K = _segmentation(frames, faces, cfg)
+    if labels is None:
+        labels, K = _segmentation(frames, faces, cfg)
+    else:
+        labels, K = _given_partition(labels, V)
     centroids = process.part_centroids(q1, labels, K)
     A = transforms.fit_part_transforms(grid, q1, labels, K, centroids)
     tq = transforms.quantise_transforms(A, cfg.linear_bits, cfg.translation_bits)
@@ -142,14 +161,18 @@ def encode_segment(model: _Model, tq: np.ndarray, index: int,
 
 
 def encode_animation(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig | None = None, *,
-                     fps: float | None = None, progress: bool = False) -> EncodeResult:
-    """Encode ``frames`` (F, V, 3) over ``faces`` (T, 3) into a famc stream."""
+                     fps: float | None = None, progress: bool = False,
+                     labels: np.ndarray | None = None) -> EncodeResult:
+    """Encode ``frames`` (F, V, 3) over ``faces`` (T, 3) into a famc stream.
+
+    ``labels`` (V,) imposes a partition instead of the motion-based segmentation.
+    """
     from tqdm import tqdm
     frames, faces = validate_animation(frames, faces)
     cfg = cfg or EncoderConfig()
     cfg = cfg.resolved()
     bar = tqdm(total=2, desc="famc-encode", unit="stage", disable=not progress, leave=False)
-    model, tq, cfg = build_model(frames, faces, cfg, fps)
+    model, tq, cfg = build_model(frames, faces, cfg, fps, labels)
     bar.update(1)
     seq = model.ctx.seq
     units: list[tuple[UnitType, object]] = [(UnitType.SEQUENCE_HEADER, seq), (UnitType.MESH, model.mesh),
