@@ -2,8 +2,9 @@
 
 Each line is ``bitpos element nbits = value`` so that two streams can be
 compared with ``diff``.  ``--check`` parses the whole stream, checking every
-range and constraint the syntax states, and reports the first violation with
-its bit position; it does not reconstruct the animation.
+range and constraint of the specification (:mod:`famc.bitstream.check`), and
+reports every violation it finds with its bit position; it does not
+reconstruct the animation.
 """
 from __future__ import annotations
 
@@ -54,6 +55,22 @@ def trace_stream(data: bytes, show_bits: bool = False, out: TextIO | None = None
     return len(units)
 
 
+def _check(path: Path, data: bytes) -> int:
+    """``--check``: every violation and a verdict (stderr; "syntax OK" on stdout); 1 when not conforming."""
+    from famc.bitstream.check import check_stream
+    report = check_stream(data)
+    for v in report.violations:
+        print(f"{path}: error: {v}", file=sys.stderr)
+    for note in report.not_checked:
+        print(f"{path}: not checked: {note}", file=sys.stderr)
+    if report.ok and not report.not_checked:
+        print(f"{path}: syntax OK ({len(report.units)} units, {len(data)} bytes)")
+        return 0
+    print(f"{path}: {len(report.violations)} violation(s) in {len(report.units)} units, {len(data)} bytes",
+          file=sys.stderr)
+    return 1
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="famc-trace", description="Trace the syntax elements of a famc stream, or check its syntax.")
@@ -62,7 +79,7 @@ def main(argv: list[str] | None = None) -> int:
                         help="the bitstream, as an option (MPEG reference-software style)")
     parser.add_argument("--bits", action="store_true", help="show each fixed-length element's bits")
     parser.add_argument("--check", action="store_true",
-                        help="only check the syntax and semantics; report the first violation")
+                        help="only check the syntax and semantics; report every violation")
     args = parser.parse_args(argv)
     if (args.stream is None) == (args.stream_opt is None):
         parser.error("name one bitstream, as an argument or with -b")
@@ -74,9 +91,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     try:
         if args.check:
-            from famc.bitstream.stream import parse_stream
-            parsed = parse_stream(data)
-            print(f"{args.stream}: syntax OK ({len(parsed.units)} units, {len(data)} bytes)")
+            return _check(args.stream, data)
         else:
             trace_stream(data, args.bits)
     except FamcError as exc:

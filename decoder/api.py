@@ -13,7 +13,8 @@ from typing import Iterator
 import numpy as np
 
 from famc.bitstream import dct, payloads, process  # noqa: F401  (payloads registers every unit syntax)
-from famc.bitstream.errors import BitstreamError, ChecksumError
+from famc.bitstream.errors import BitstreamError, ChecksumError, LevelError
+from famc.bitstream.levels import get_level
 from famc.bitstream.headers import HashScope, SequenceHeader, decoded_md5
 from famc.bitstream.stream import DecodingContext, check_unit_order, parse_payload
 from famc.bitstream.units import Unit, UnitType, split_units
@@ -40,6 +41,11 @@ class _Stream:
                                  bitpos=self.units[0].bitpos, value=self.units[0].unit_type)
         self.ctx = DecodingContext()
         self._parse(self.units[0])
+        level = get_level(self.seq.level_idc)
+        if len(data) > level.max_stream_bytes:   # clause 10.2: checked before decoding anything else
+            raise LevelError("stream larger than its level allows", element="level_idc",
+                             value=f"{len(data)} bytes",
+                             allowed=f"<= {level.max_stream_bytes} bytes at level {level.level_idc}")
         self.segment_units = check_unit_order(self.units, self.seq)
         for unit in self.units:
             if unit.unit_type in (UnitType.MESH, UnitType.SKINNING_MODEL):
@@ -123,7 +129,15 @@ def decode(data: bytes, frames: tuple[int, int] | None = None) -> Animation:
     stream = _Stream(data)
     seq = stream.seq
     a, b = _frame_range(frames, seq.num_frames)
-    out = np.empty((b - a, seq.num_vertices, 3), dtype=np.float32)
+    try:
+        out = np.empty((b - a, seq.num_vertices, 3), dtype=np.float32)
+    except MemoryError:
+        # The level bounds V and F, not the product (clause 10): say how to decode in pieces.
+        from famc.decoder.errors import DecodeOptionError
+        raise DecodeOptionError(f"{b - a} frames of {seq.num_vertices} vertices "
+                                f"({12 * (b - a) * seq.num_vertices} bytes) do not fit in memory; "
+                                "decode a frame range (--frames A:B) or segment by segment "
+                                "(famc.decoder.api.iter_segments)") from None
     for first, positions in stream.covering(a, b):
         lo, hi = max(first, a), min(first + len(positions), b)
         out[lo - a:hi - a] = positions[lo - first:hi - first]

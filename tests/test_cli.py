@@ -33,7 +33,16 @@ def test_trace_prints_elements(stream, capsys):
     assert trace_main([str(stream)]) == 0
     out = capsys.readouterr().out
     assert "num_vertices" in out and "hash_value" in out and "# unit 2: END_OF_STREAM" in out
-    assert trace_main(["--check", "-b", str(stream)]) == 0
+    # Table 6-1: a stream without mesh, skinning model and segments does not conform.
+    assert trace_main(["--check", "-b", str(stream)]) == 1
+    assert "MESH" in capsys.readouterr().err
+
+
+def test_trace_check_accepts_an_encoded_stream(tmp_path, capsys):
+    out = tmp_path / "c.famc"
+    assert encode_main(["--sample", "components", "-b", str(out), "-q"]) == 0
+    assert trace_main(["--check", str(out)]) == 0
+    assert "syntax OK" in capsys.readouterr().out
 
 
 def test_trace_reports_corruption(stream, capsys):

@@ -1,0 +1,86 @@
+"""Which syntax features and decoding branches a stream exercises (docs/conformance.md).
+
+:func:`stream_features` parses a stream (no reconstruction) and returns tags
+such as ``"weight_bits=7"`` or ``"segments>1"``; :data:`REQUIRED` lists the
+tags the conformance suite as a whole must cover (tests/test_conformance.py).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from famc.bitstream import payloads  # noqa: F401  (registers every unit payload)
+from famc.bitstream.headers import HashScope
+from famc.bitstream.influences import vertex_adjacency
+from famc.bitstream.skinning_model import MAX_WEIGHT_BITS
+from famc.bitstream.stream import parse_stream
+from famc.bitstream.transform_coding import _identity, choose_modes
+from famc.bitstream.transform_kernels import MAX_MODE, NUM_CLASSES
+from famc.bitstream.units import UnitType
+
+#: What the suite must exercise together (issue 5's list, and every precision of 7.3 and 7.4).
+REQUIRED: frozenset[str] = frozenset(
+    ["parts=1", "parts>1", "segments=1", "segments>1", "segment_frames_not_dividing", "frames=1",
+     "segment_length=1", "influences_used=1", "influences_used>1", "negative_weight",
+     "components>1", "faces=0", "reserved_unit", "crc_present", "crc_absent", "no_hash",
+     "hash_animation", "hash_segment", "frame_rate", "no_frame_rate", "residual_nonzero",
+     "residual_qstep=1", "residual_qstep=65535"]
+    + [f"weight_bits={w}" for w in range(MAX_WEIGHT_BITS + 1)]
+    + [f"transform_linear_bits={b}" for b in range(21)]
+    + [f"transform_translation_bits={b}" for b in range(9)]
+    + [f"transform_pred_mode[{c}]={m}" for c in range(NUM_CLASSES) for m in range(MAX_MODE + 1)])
+
+
+def _components(faces: np.ndarray, V: int) -> int:
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    ptr, nbr = vertex_adjacency(faces, V)
+    rows = np.repeat(np.arange(V), np.diff(ptr))
+    graph = coo_matrix((np.ones(nbr.size), (rows, nbr)), shape=(V, V))
+    return int(connected_components(graph, directed=False)[0])
+
+
+def stream_features(data: bytes) -> set[str]:
+    """The feature tags of one stream (see :data:`REQUIRED`)."""
+    parsed = parse_stream(data)
+    seq = parsed.sequence_header
+    mesh = parsed.of_type(UnitType.MESH)[0]
+    skin = parsed.of_type(UnitType.SKINNING_MODEL)[0]
+    tags = {"parts=1" if skin.num_parts == 1 else "parts>1",
+            "segments=1" if seq.num_segments == 1 else "segments>1",
+            f"weight_bits={skin.weight_bits}",
+            "frame_rate" if seq.frame_rate_present_flag else "no_frame_rate"}
+    if seq.num_frames % seq.segment_frames:
+        tags.add("segment_frames_not_dividing")
+    if seq.num_frames == 1:
+        tags.add("frames=1")
+    if seq.num_faces == 0:
+        tags.add("faces=0")
+    elif _components(mesh.faces, seq.num_vertices) > 1:
+        tags.add("components>1")
+    used = (np.asarray(skin.influences) >= 0).sum(axis=1).max()
+    tags.add("influences_used=1" if used == 1 else "influences_used>1")
+    if (np.asarray(skin.weights) < 0).any():
+        tags.add("negative_weight")
+    for unit in parsed.units:
+        tags.add("crc_present" if unit.crc_present else "crc_absent")
+        if unit.unit_type not in set(UnitType):
+            tags.add("reserved_unit")
+    hashes = parsed.of_type(UnitType.DECODED_HASH)
+    tags |= {"hash_segment" if h.hash_scope == HashScope.SEGMENT else "hash_animation" for h in hashes}
+    if not hashes:
+        tags.add("no_hash")
+    for seg in parsed.of_type(UnitType.ANIMATION_SEGMENT):
+        bl, bt = seg.transform_linear_bits, seg.transform_translation_bits
+        tags |= {f"transform_linear_bits={bl}", f"transform_translation_bits={bt}",
+                 f"residual_qstep={seg.residual_qstep}"}
+        if seg.tq.shape[0] == 1:
+            tags.add("segment_length=1")
+        if np.any(seg.levels):
+            tags.add("residual_nonzero")
+        # The encoder's mode choice is a function of the coded values, so it is the coded mode.
+        modes = choose_modes(seg.tq, _identity(seg, skin.num_parts))
+        tags |= {f"transform_pred_mode[{c}]={int(m)}" for c, m in enumerate(modes)}
+    return tags
+
+
+__all__ = ["REQUIRED", "stream_features"]

@@ -1,0 +1,135 @@
+"""``famc-conformance`` / ``python -m famc.conformance``: decode every conformance bitstream
+and compare the MD5 of its decoded output with the recorded one (docs/conformance.md).
+
+By default the streams are those installed with the package (``famc.conformance``'s
+``streams/`` folder, found through :mod:`importlib.resources`); a directory given
+on the command line is used instead.  Each stream is also run through the
+syntax checker (:mod:`famc.bitstream.check`).  The exit status is 1 when any
+stream fails, 0 when all pass.  ``--regenerate DIR`` rewrites the suite into DIR
+(an explicit act: nothing else regenerates it).
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import TextIO
+
+from famc.bitstream.errors import FamcError
+from famc.conformance.generate import MD5_LIST, STREAM_SUFFIX
+
+#: Set to a directory to make ``python -m famc.conformance`` regenerate the suite there.
+REGENERATE_ENV = "FAMC_REGENERATE_CONFORMANCE"
+
+
+@dataclass
+class StreamResult:
+    """The outcome of one conformance bitstream."""
+    name: str
+    passed: bool
+    detail: str
+    seconds: float = 0.0
+    md5: str = ""
+
+
+def package_streams() -> Path:
+    """The folder of the installed conformance bitstreams."""
+    root = resources.files("famc.conformance") / "streams"
+    return Path(str(root))
+
+
+def _md5_list(folder: Path) -> dict[str, str]:
+    from famc.conformance.generate import read_md5_list
+    return read_md5_list(folder)
+
+
+def run_stream(path: Path, expected: str | None) -> StreamResult:
+    """Check the syntax of ``path``, decode it and compare its output's MD5 with ``expected``."""
+    from famc.bitstream.check import check_stream
+    from famc.bitstream.headers import decoded_md5
+    from famc.decoder import decode
+    name = path.name
+    start = time.perf_counter()
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        return StreamResult(name, False, f"cannot read: {exc.strerror}")
+    report = check_stream(data)
+    if not report.ok:
+        return StreamResult(name, False, f"syntax check: {report.violations[0]} "
+                                         f"({len(report.violations)} violation(s))",
+                            time.perf_counter() - start)
+    try:
+        md5 = decoded_md5(decode(data).frames).hex()
+    except FamcError as exc:
+        return StreamResult(name, False, f"decoding failed: {exc}", time.perf_counter() - start)
+    seconds = time.perf_counter() - start
+    if expected is None:
+        return StreamResult(name, False, f"no MD5 recorded in {MD5_LIST} (decoded {md5})", seconds, md5)
+    if md5 != expected:
+        return StreamResult(name, False, f"MD5 {md5} differs from the recorded {expected}", seconds, md5)
+    return StreamResult(name, True, md5, seconds, md5)
+
+
+def run_folder(folder: Path, only: list[str] | None = None) -> list[StreamResult]:
+    """Every ``*.famc`` of ``folder`` and every stream its MD5 list names (a listed stream
+    that is missing fails)."""
+    expected = _md5_list(folder)
+    names = sorted({p.name for p in folder.glob(f"*{STREAM_SUFFIX}")} | set(expected))
+    if only:
+        names = [n for n in names if n in only or n.removesuffix(STREAM_SUFFIX) in only]
+    results = []
+    for name in names:
+        path = folder / name
+        if not path.is_file():
+            results.append(StreamResult(name, False, f"listed in {MD5_LIST} but missing"))
+            continue
+        results.append(run_stream(path, expected.get(name)))
+    return results
+
+
+def report(results: list[StreamResult], out: TextIO) -> int:
+    """Print one line per stream and a summary; returns the exit status."""
+    for r in results:
+        print(f"{'PASS' if r.passed else 'FAIL'}  {r.name:<40} {r.seconds:6.2f} s  {r.detail}", file=out)
+    failed = sum(not r.passed for r in results)
+    print(f"{len(results) - failed} of {len(results)} conformance bitstreams pass", file=out)
+    return 1 if failed or not results else 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    import os
+    p = argparse.ArgumentParser(prog="famc-conformance", description=__doc__.split("\n\n")[0])
+    p.add_argument("folder", nargs="?", type=Path,
+                   help="folder of .famc streams and their md5.txt (default: the package's own)")
+    p.add_argument("--only", nargs="+", metavar="NAME", help="run (or regenerate) only these streams")
+    p.add_argument("--regenerate", type=Path, metavar="DIR",
+                   help=f"write the suite's streams, descriptions and {MD5_LIST} into DIR, then run them "
+                        f"(also: environment variable {REGENERATE_ENV}=DIR)")
+    args = p.parse_args(argv)
+    target = args.regenerate or (Path(os.environ[REGENERATE_ENV]) if os.environ.get(REGENERATE_ENV) else None)
+    try:
+        if target is not None:
+            from famc.conformance.generate import regenerate
+            written = regenerate(target, args.only)
+            print(f"famc-conformance: wrote {len(written)} streams to {target}", file=sys.stderr)
+            folder = target
+        else:
+            folder = args.folder or package_streams()
+        if not folder.is_dir():
+            print(f"famc-conformance: error: {folder} is not a folder", file=sys.stderr)
+            return 2
+        return report(run_folder(folder, args.only), sys.stdout)
+    except FamcError as exc:
+        print(f"famc-conformance: error: {exc}", file=sys.stderr)
+        return 1
+    except OSError as exc:
+        print(f"famc-conformance: error: {exc.filename}: {exc.strerror}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
