@@ -20,6 +20,7 @@ from __future__ import annotations
 from functools import lru_cache
 
 import numpy as np
+from numba import njit
 
 from famc.bitstream.errors import BitstreamError
 
@@ -97,9 +98,26 @@ def inverse_dct(levels: np.ndarray, qstep: int) -> np.ndarray:
     if top >= 1 << LEVEL_BITS:
         raise BitstreamError("residual level out of range", element="coeff_abs_level",
                              value=top, allowed=f"|level| < 2^{LEVEL_BITS}")
-    d = flat[used] * np.int64(qstep)
-    acc = table[:, used] @ d
+    acc = np.zeros((N, V * 3), dtype=np.int64)
+    _accumulate_nonzero(np.ascontiguousarray(table), flat, np.int64(qstep), acc)
     return ((acc + (1 << (INVERSE_SHIFT - 1))) >> INVERSE_SHIFT).reshape(N, V, 3)
+
+
+@njit(cache=True, nogil=True)
+def _accumulate_nonzero(table, flat, qstep, acc):
+    """``acc += table @ (flat * qstep)`` visiting only nonzero levels (most are zero).
+
+    Integer additions in any order give the same int64 sum, so this equals the
+    dense product exactly.
+    """
+    N, C = flat.shape
+    for k in range(N):
+        for c in range(C):
+            level = flat[k, c]
+            if level != 0:
+                d = level * qstep
+                for n in range(N):
+                    acc[n, c] += table[n, k] * d
 
 
 def _check_frames(n_frames: int) -> int:

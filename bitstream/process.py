@@ -14,6 +14,7 @@ weights (units of ``2^-W``) and rounded once:
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 #: Fractional bits of the fixed-point transform evaluation (8.3).
 TRANSFORM_FRAC_BITS = 20
@@ -58,6 +59,39 @@ def apply_transforms(tq: np.ndarray, q1: np.ndarray, centroids: np.ndarray, part
     return (Lp * rel[None, :, None, :]).sum(axis=3) + T[:, part]
 
 
+@njit(cache=True, nogil=True)
+def _predict_kernel(tq, q1, centroids, influences, weights, lin_shift, tr_shift, shift, out):
+    """8.3-8.4 vertex by vertex: the same int64 operations as :func:`predict_reference`."""
+    N, V, L = tq.shape[0], q1.shape[0], influences.shape[1]
+    half = np.int64(1) << (shift - 1)
+    rel = np.empty(3, dtype=np.int64)
+    for v in range(V):
+        for n in range(N):
+            a0 = np.int64(0)
+            a1 = np.int64(0)
+            a2 = np.int64(0)
+            for col in range(L):
+                k = influences[v, col]
+                if k < 0:
+                    continue
+                for j in range(3):
+                    rel[j] = q1[v, j] - centroids[k, j]
+                w = weights[v, col]
+                t = tq[n, k]
+                p0 = ((t[0] << lin_shift) * rel[0] + (t[1] << lin_shift) * rel[1]
+                      + (t[2] << lin_shift) * rel[2] + (t[9] << tr_shift))
+                p1 = ((t[3] << lin_shift) * rel[0] + (t[4] << lin_shift) * rel[1]
+                      + (t[5] << lin_shift) * rel[2] + (t[10] << tr_shift))
+                p2 = ((t[6] << lin_shift) * rel[0] + (t[7] << lin_shift) * rel[1]
+                      + (t[8] << lin_shift) * rel[2] + (t[11] << tr_shift))
+                a0 += w * p0
+                a1 += w * p1
+                a2 += w * p2
+            out[n, v, 0] = (a0 + half) >> shift
+            out[n, v, 1] = (a1 + half) >> shift
+            out[n, v, 2] = (a2 + half) >> shift
+
+
 def predict(tq: np.ndarray, q1: np.ndarray, centroids: np.ndarray, influences: np.ndarray,
             weights: np.ndarray, weight_bits: int, linear_bits: int,
             translation_bits: int) -> np.ndarray:
@@ -65,8 +99,25 @@ def predict(tq: np.ndarray, q1: np.ndarray, centroids: np.ndarray, influences: n
 
     ``influences`` (V, L) are part indices (-1 = unused), ``weights`` (V, L) the
     integer weights of the same columns (their row sums equal ``2^W``; with
-    ``W = 0`` the single weight is 1).
+    ``W = 0`` the single weight is 1).  Compiled; :func:`predict_reference`
+    is the same computation in numpy (the tests hold the two equal).
     """
+    S = TRANSFORM_FRAC_BITS
+    tq = np.ascontiguousarray(tq, dtype=np.int64)
+    q1 = np.ascontiguousarray(q1, dtype=np.int64)
+    out = np.empty((tq.shape[0], q1.shape[0], 3), dtype=np.int64)
+    _predict_kernel(tq, q1, np.ascontiguousarray(centroids, dtype=np.int64),
+                    np.ascontiguousarray(influences, dtype=np.int64),
+                    np.ascontiguousarray(weights, dtype=np.int64),
+                    np.int64(S - linear_bits), np.int64(S - translation_bits),
+                    np.int64(S + weight_bits), out)
+    return out
+
+
+def predict_reference(tq: np.ndarray, q1: np.ndarray, centroids: np.ndarray, influences: np.ndarray,
+                      weights: np.ndarray, weight_bits: int, linear_bits: int,
+                      translation_bits: int) -> np.ndarray:
+    """:func:`predict` written with numpy array operations (the tests' reference)."""
     tq = np.asarray(tq, dtype=np.int64)
     q1 = np.asarray(q1, dtype=np.int64)
     N, V = tq.shape[0], q1.shape[0]

@@ -140,6 +140,7 @@ class SyntaxReader(SyntaxEngine):
     """Parses elements from a :class:`BitReader` into the structure's dataclass."""
 
     reading = True
+    tracing = False     # the tracer records every element; the reader only parses
 
     def __init__(self, reader: BitReader) -> None:
         self.r = reader
@@ -221,8 +222,9 @@ class SyntaxReader(SyntaxEngine):
         start = self._cabac.bitpos
         value = codec.decode(self._cabac, obj)
         _set(obj, key, value)
-        self._trace(TraceLine(start, _name(key, name), self._cabac.bitpos - start,
-                              codec.summary(value)))
+        if self.tracing:
+            self._trace(TraceLine(start, _name(key, name), self._cabac.bitpos - start,
+                                  codec.summary(value)))
         return value
 
     def cabac_end(self, name: str) -> None:
@@ -241,6 +243,8 @@ class SyntaxReader(SyntaxEngine):
 
 class SyntaxTracer(SyntaxReader):
     """A reader that records every element it parses (``famc-trace``)."""
+
+    tracing = True
 
     def __init__(self, reader: BitReader, show_bits: bool = False) -> None:
         super().__init__(reader)

@@ -7,7 +7,7 @@ from hypothesis import given, settings, strategies as st
 
 from famc.bitstream.process import (TRANSFORM_FRAC_BITS, apply_transforms, float32_bits,
                                     float32_from_bits, grid_to_positions, identity_transforms,
-                                    part_centroids, predict)
+                                    part_centroids, predict, predict_reference)
 
 
 def _model(rng, V=40, K=3, L=3, W=8):
@@ -59,6 +59,7 @@ def test_prediction_equals_exact_rational_arithmetic(seed, W, bl, bt):
     tq = np.concatenate([rng.integers(-(1 << (bl + 3)) + 1, 1 << (bl + 3), size=(2, 3, 9)),
                          rng.integers(-(1 << (20 + bt)) + 1, 1 << (20 + bt), size=(2, 3, 3))], axis=2)
     got = predict(tq, q1, c, infl, wts, W, bl, bt)
+    assert np.array_equal(got, predict_reference(tq, q1, c, infl, wts, W, bl, bt))
     from fractions import Fraction
     for n in range(2):
         for v in range(len(q1)):
