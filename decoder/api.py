@@ -28,6 +28,7 @@ class Animation:
     fps: float | None = None
     first_frame: int = 0
     num_frames_total: int = 0
+    num_vertices: int = 0
 
 
 class _Stream:
@@ -124,6 +125,21 @@ def iter_segments(data: bytes, frames: tuple[int, int] | None = None) -> Iterato
     yield from stream.covering(*_frame_range(frames, stream.seq.num_frames))
 
 
+def iter_frames(data: bytes, frames: tuple[int, int] | None = None) -> tuple[Animation, Iterator[np.ndarray]]:
+    """The animation's description (``frames`` left empty) and its decoded frames ``[a, b)``
+    as consecutive blocks, one segment at a time: memory bounded by one segment."""
+    stream = _Stream(data)
+    seq = stream.seq
+    a, b = _frame_range(frames, seq.num_frames)
+    info = Animation(np.empty((b - a, 0, 3), dtype=np.float32), stream.mesh.faces, seq.fps, a,
+                     seq.num_frames, seq.num_vertices)
+
+    def blocks() -> Iterator[np.ndarray]:
+        for first, positions in stream.covering(a, b):
+            yield positions[max(first, a) - first:min(first + len(positions), b) - first]
+    return info, blocks()
+
+
 def decode(data: bytes, frames: tuple[int, int] | None = None) -> Animation:
     """``famc.decoder.decode``: the decoded frames ``[a, b)`` (all by default) and the faces."""
     stream = _Stream(data)
@@ -143,4 +159,4 @@ def decode(data: bytes, frames: tuple[int, int] | None = None) -> Animation:
         out[lo - a:hi - a] = positions[lo - first:hi - first]
     if (a, b) == (0, seq.num_frames):
         stream._check_hash(None, out)
-    return Animation(out, stream.mesh.faces, seq.fps, a, seq.num_frames)
+    return Animation(out, stream.mesh.faces, seq.fps, a, seq.num_frames, seq.num_vertices)

@@ -29,6 +29,30 @@ def _frames(text: str | None) -> tuple[int, int] | None:
         raise SystemExit(f"famc-decode: error: --frames expects A:B, got {text!r}") from None
 
 
+def _stream_to_pc2(data: bytes, frame_range: tuple[int, int] | None, path: str):
+    """Decode segment by segment straight into a PC2 file (memory: one segment).
+
+    Returns the animation's description, the MD5 of the decoded positions, the
+    first decoded frame and the number of frames written.
+    """
+    import hashlib
+
+    from famc.decoder.api import iter_frames
+    from famc.decoder.formats.pc2 import write_pc2_segments
+    info, blocks = iter_frames(data, frame_range)
+    md5, state = hashlib.md5(), {"first": None}
+
+    def tapped():
+        for block in blocks:
+            md5.update(block.astype("<f4").tobytes())
+            if state["first"] is None:
+                state["first"] = block[0].copy()
+            yield block
+    count = info.frames.shape[0]
+    write_pc2_segments(path, count, info.num_vertices, tapped())
+    return info, md5.hexdigest(), state["first"], count
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     frame_range = _frames(args.frames)
@@ -38,26 +62,31 @@ def main(argv: list[str] | None = None) -> int:
             if out:
                 refuse_overwrite_input(out, args.bitstream)
         data = Path(args.bitstream).read_bytes()
-        from famc.decoder.api import decode
-        anim = decode(data, frame_range)
-        if args.output:
-            from famc.decoder.formats import write_animation
-            write_animation(args.output, anim.frames, anim.faces, fps=anim.fps)
+        if args.output and args.output.lower().endswith(".pc2"):
+            info, digest, first, count = _stream_to_pc2(data, frame_range, args.output)
+            faces, V = info.faces, info.num_vertices
+        else:
+            from famc.bitstream.headers import decoded_md5
+            from famc.decoder.api import decode
+            info = decode(data, frame_range)
+            if args.output:
+                from famc.decoder.formats import write_animation
+                write_animation(args.output, info.frames, info.faces, fps=info.fps)
+            digest, first, faces = decoded_md5(info.frames).hex(), info.frames[0], info.faces
+            count, V = info.frames.shape[0], info.frames.shape[1]
         if args.mesh:
             from famc.decoder.formats import write_obj
-            write_obj(args.mesh, anim.frames[0], anim.faces)
+            write_obj(args.mesh, first, faces)
     except OSError as exc:
         print(f"famc-decode: error: {exc.filename or args.bitstream}: {exc.strerror}", file=sys.stderr)
         return 1
     except FamcError as exc:
         print(f"famc-decode: error: {args.bitstream}: {exc}", file=sys.stderr)
         return 1
-    F, V, _ = anim.frames.shape
-    print(f"famc-decode: {args.bitstream}: frames {anim.first_frame}:{anim.first_frame + F} of "
-          f"{anim.num_frames_total}, {V} vertices, {len(anim.faces)} triangles", file=sys.stderr)
+    print(f"famc-decode: {args.bitstream}: frames {info.first_frame}:{info.first_frame + count} of "
+          f"{info.num_frames_total}, {V} vertices, {len(faces)} triangles", file=sys.stderr)
     if args.md5:
-        from famc.bitstream.headers import decoded_md5
-        print("MD5 " + decoded_md5(anim.frames).hex())
+        print("MD5 " + digest)
     return 0
 
 

@@ -9,12 +9,13 @@ from __future__ import annotations
 
 import os
 import struct
+from typing import Iterable
 
 import numpy as np
 
 from famc.bitstream.fileio import OutputError, atomic_write
 
-__all__ = ["write_pc2", "check_frames"]
+__all__ = ["write_pc2", "write_pc2_segments", "check_frames"]
 
 _HEADER = struct.Struct("<12siiffi")
 _INT32_MAX = 2**31 - 1
@@ -44,3 +45,25 @@ def write_pc2(path: str | os.PathLike, frames: object, start_frame: float = 0.0,
     with atomic_write(path, "wb") as f:
         f.write(header)
         f.write(memoryview(data).cast("B"))
+
+
+def write_pc2_segments(path: str | os.PathLike, num_frames: int, num_vertices: int,
+                       segments: Iterable[np.ndarray]) -> None:
+    """Write a PC2 file from consecutive blocks of frames, atomically.
+
+    Memory stays bounded by one block (a decoded segment); the blocks must add
+    up to ``num_frames`` frames of ``num_vertices`` vertices.
+    """
+    name = os.fspath(path)
+    header = _HEADER.pack(b"POINTCACHE2\0", 1, num_vertices, 0.0, 1.0, num_frames)
+    written = 0
+    with atomic_write(path, "wb") as f:
+        f.write(header)
+        for block in segments:
+            a = check_frames(block, name)
+            if a.shape[1] != num_vertices:
+                raise OutputError(f"{name}: a block of {a.shape[1]} vertices in a cache of {num_vertices}")
+            f.write(memoryview(np.ascontiguousarray(a, dtype="<f4")).cast("B"))
+            written += a.shape[0]
+        if written != num_frames:
+            raise OutputError(f"{name}: {written} frames written, the header says {num_frames}")
