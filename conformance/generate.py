@@ -175,7 +175,8 @@ def _segment_precisions(spec: StreamSpec) -> bytes:
         seg_model, tq_s = _at_precision(model, tq, 20, bl, 8, bt)
         seg_cfg = replace(cfg, linear_bits=bl, translation_bits=bt,
                           residual_qstep=qsteps[index % len(qsteps)])
-        coded.append(encode_segment(seg_model, tq_s, index, seg_cfg))
+        frames = slice(*seg_model.ctx.seq.segment_range(index))
+        coded.append(encode_segment(seg_model, tq_s[frames], index, seg_cfg))
     return _assemble(model, coded, cfg.crc, cfg.hashes)
 
 
@@ -186,7 +187,8 @@ def _no_faces(spec: StreamSpec) -> bytes:
     faces = np.zeros((0, 3), dtype=np.int64)
     labels = s.labels if spec.use_sample_labels else np.zeros(s.frames.shape[1], dtype=np.int64)
     model, tq, cfg = build_model(s.frames, faces, spec.config.resolved(), spec.fps, labels)
-    coded = [encode_segment(model, tq, i, cfg) for i in range(model.ctx.seq.num_segments)]
+    coded = [encode_segment(model, tq[slice(*model.ctx.seq.segment_range(i))], i, cfg)
+             for i in range(model.ctx.seq.num_segments)]
     return _assemble(model, coded, cfg.crc, cfg.hashes)
 
 

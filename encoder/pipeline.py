@@ -51,6 +51,7 @@ class _Model:
     skin: SkinningModelPayload
     centroids: np.ndarray
     grid: np.ndarray          # (F, V, 3) float64 input positions in grid units
+    transforms: np.ndarray    # (F, K, 12) float64 fitted transforms, before quantisation
 
 
 def _sequence_header(F: int, V: int, T: int, cfg: EncoderConfig, K: int, fps: float | None) -> SequenceHeader:
@@ -122,7 +123,7 @@ def build_model(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, fps: 
     ctx.remember(UnitType.MESH, mesh)
     skin = _skinning(grid, q1, faces, labels, K, tq, centroids, cfg, ctx)
     ctx.remember(UnitType.SKINNING_MODEL, skin)
-    return _Model(ctx, mesh, skin, centroids, grid), tq, cfg
+    return _Model(ctx, mesh, skin, centroids, grid, A), tq, cfg
 
 
 def _skinning(grid, q1, faces, labels, K, tq, centroids, cfg, ctx) -> SkinningModelPayload:
@@ -143,21 +144,51 @@ def _skinning(grid, q1, faces, labels, K, tq, centroids, cfg, ctx) -> SkinningMo
     return SkinningModelPayload(ctx=ctx, **fields_)
 
 
-def encode_segment(model: _Model, tq: np.ndarray, index: int,
-                   cfg: EncoderConfig) -> tuple[AnimationSegmentPayload, np.ndarray]:
-    """One segment's payload and its reconstruction (grid units, int64), as the decoder will get it."""
+def encode_segment(model: _Model, tq: np.ndarray, index: int, cfg: EncoderConfig,
+                   linear_bits: int | None = None) -> tuple[AnimationSegmentPayload, np.ndarray]:
+    """One segment's payload and its reconstruction (grid units, int64), as the decoder will get it.
+
+    ``tq`` are the segment's quantised transforms at ``linear_bits`` (default ``cfg``'s).
+    """
+    bl = cfg.linear_bits if linear_bits is None else linear_bits
     first, end = model.ctx.seq.segment_range(index)
     skin = model.skin
-    P = process.predict(tq[first:end], model.mesh.q1, model.centroids, skin.influences, skin.weights,
-                        skin.weight_bits, cfg.linear_bits, cfg.translation_bits)
+    P = process.predict(tq, model.mesh.q1, model.centroids, skin.influences, skin.weights,
+                        skin.weight_bits, bl, cfg.translation_bits)
     coeffs = residuals.forward_dct(model.grid[first:end] - P)
     levels = residuals.quantise(coeffs, cfg.residual_qstep, deadzone=cfg.deadzone)
     recon = P + dct.inverse_dct(levels, cfg.residual_qstep)
-    payload = AnimationSegmentPayload(ctx=model.ctx, segment_index=index,
-                                      transform_linear_bits=cfg.linear_bits,
+    payload = AnimationSegmentPayload(ctx=model.ctx, segment_index=index, transform_linear_bits=bl,
                                       transform_translation_bits=cfg.translation_bits,
-                                      residual_qstep=cfg.residual_qstep, tq=tq[first:end], levels=levels)
+                                      residual_qstep=cfg.residual_qstep, tq=tq, levels=levels)
     return payload, recon
+
+
+#: Local slope of the rate–distortion curves (rate ∝ KG^-0.8 on the test animations,
+#: docs/codec.md): minimising R·D^0.4 picks the candidate of least rate at equal error.
+_RD_EXPONENT = 0.4
+
+
+def best_segment(model: _Model, A: np.ndarray, index: int,
+                 cfg: EncoderConfig) -> tuple[AnimationSegmentPayload, np.ndarray]:
+    """The segment coded with the transform precision (``linear_bits`` ± 1) of least R·D^0.4.
+
+    The precision the rate needs depends on the motion: an elastic cow wants
+    coarser linear parts than a running horse (docs/codec.md).  Each candidate
+    is coded for real, so the choice uses the true rate and distortion.
+    """
+    from famc.bitstream.stream import write_payload
+    first, end = model.ctx.seq.segment_range(index)
+    best, best_cost = None, np.inf
+    for bl in sorted({max(0, cfg.linear_bits - 1), cfg.linear_bits, min(20, cfg.linear_bits + 1)}):
+        tq = transforms.quantise_transforms(A[first:end], bl, cfg.translation_bits)
+        payload, recon = encode_segment(model, tq, index, cfg, bl)
+        bits = 8 * len(write_payload(UnitType.ANIMATION_SEGMENT, payload))
+        sse = float(np.square(model.grid[first:end] - recon).sum())
+        cost = bits * max(sse, 1e-12) ** _RD_EXPONENT
+        if cost < best_cost:
+            best, best_cost = (payload, recon), cost
+    return best
 
 
 def encode_animation(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig | None = None, *,
@@ -182,7 +213,7 @@ def encode_animation(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig |
     step = process.float32_from_bits(model.mesh.step)
     bar.reset(total=seq.num_segments)
     for index in range(seq.num_segments):
-        payload, q = encode_segment(model, tq, index, cfg)
+        payload, q = best_segment(model, model.transforms, index, cfg)
         first, end = seq.segment_range(index)
         recon[first:end] = process.grid_to_positions(q, origin, step)
         units.append((UnitType.ANIMATION_SEGMENT, payload))
