@@ -16,6 +16,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from famc.bitstream.errors import BitstreamError
+
 #: Fractional bits of the fixed-point transform evaluation (8.3).
 TRANSFORM_FRAC_BITS = 20
 #: Frames of a segment evaluated per chunk (bounds the memory of the prediction).
@@ -139,8 +141,18 @@ def predict_reference(tq: np.ndarray, q1: np.ndarray, centroids: np.ndarray, inf
 
 
 def grid_to_positions(q: np.ndarray, origin: np.ndarray, step: float) -> np.ndarray:
-    """8.6: positions ``float32(origin + q * step)``, evaluated element-wise in float64."""
-    return (np.asarray(origin, dtype=np.float64) + q.astype(np.float64) * np.float64(step)).astype(np.float32)
+    """8.6: positions ``float32(origin + q * step)``, evaluated element-wise in float64.
+
+    A conforming stream's positions are finite binary32 values; a position
+    beyond binary32's range (a corrupt grid step, or a runaway residual) is a
+    :class:`BitstreamError`, not an infinity in the output.
+    """
+    x = np.asarray(origin, dtype=np.float64) + q.astype(np.float64) * np.float64(step)
+    limit = float(np.finfo(np.float32).max)
+    if x.size and not np.all(np.abs(x) <= limit):
+        raise BitstreamError("decoded position outside the binary32 range", element="step",
+                             value=float(np.abs(x).max()), allowed=f"|position| <= {limit:.6g}")
+    return x.astype(np.float32)
 
 
 def float32_bits(value: float) -> int:
