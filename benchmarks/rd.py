@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from famc.bitstream.headers import decoded_md5
+from famc.conformance.evaluation.ratio import rate_ratio
 from famc.conformance.metrics import kg_error, rmse_rel
 from famc.decoder import decode
 from famc.encoder.config import EncoderConfig
@@ -44,23 +45,6 @@ PEERS = {
               "dance": [(6.3, 0.63), (9.1, 0.157), (14.4, 0.039)],
               "horse-gallop": [(8.1, 0.58), (11.6, 0.145), (16.8, 0.036)]},
 }
-
-
-def rate_ratio(ours: list[tuple[float, float]], theirs: list[tuple[float, float]]) -> float | None:
-    """Geometric-mean ratio of our rate to theirs at equal KG over the overlapping KG range.
-
-    Both curves are interpolated linearly in log(rate) against log(KG); ``None``
-    when the KG ranges do not overlap.
-    """
-    a = sorted((np.log(k), np.log(r)) for r, k in ours)
-    b = sorted((np.log(k), np.log(r)) for r, k in theirs)
-    lo, hi = max(a[0][0], b[0][0]), min(a[-1][0], b[-1][0])
-    if len(a) < 2 or len(b) < 2 or hi <= lo:
-        return None
-    grid = np.linspace(lo, hi, 64)
-    ra = np.interp(grid, [p[0] for p in a], [p[1] for p in a])
-    rb = np.interp(grid, [p[0] for p in b], [p[1] for p in b])
-    return float(np.exp(np.mean(ra - rb)))
 
 
 def run(name: str, qps: list[int], segment_frames: int) -> list[dict]:

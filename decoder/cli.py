@@ -12,7 +12,8 @@ from famc.bitstream.errors import FamcError
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="famc-decode", description="Decode a famc bitstream into frames.")
     p.add_argument("-b", "--bitstream", required=True, help="input famc bitstream")
-    p.add_argument("-o", "--output", help="decoded frames: DEC.pc2, DEC.mdd or 'dec/%%04d.obj'")
+    p.add_argument("-o", "--output", help="decoded frames: DEC.pc2, DEC.mdd, 'dec/%%04d.obj', or DEC.glb "
+                                           "(glTF 2.0 with morph-target animation, for viewers)")
     p.add_argument("--mesh", help="also write the first decoded frame and the connectivity as OBJ")
     p.add_argument("--frames", help="decode only frames A:B (0-based, B excluded; the segments covering them)")
     p.add_argument("--md5", action="store_true", help="print the MD5 of the decoded positions")

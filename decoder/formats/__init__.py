@@ -7,6 +7,9 @@
 * a printf pattern ending in ``.obj`` (``'out/%04d.obj'``) or a directory
   (an existing one, or a name ending in ``/``): one OBJ per frame, numbered
   from 1;
+* ``*.glb``: glTF 2.0 binary, mesh + one morph target per frame and an
+  animation of the morph weights, for any glTF viewer
+  (:mod:`famc.decoder.formats.gltf`);
 * a plain ``*.obj``: a single frame (an error for F > 1, since the other
   frames would be lost).
 
@@ -17,15 +20,16 @@ from __future__ import annotations
 import os
 
 from famc.bitstream.fileio import OutputError
+from famc.decoder.formats.gltf import write_glb
 from famc.decoder.formats.mdd import write_mdd
 from famc.decoder.formats.obj import (FIRST_FRAME_NUMBER, is_pattern, write_obj,
                                       write_obj_sequence)
 from famc.decoder.formats.pc2 import check_frames, write_pc2
 
-__all__ = ["write_animation", "write_pc2", "write_mdd", "write_obj", "write_obj_sequence",
+__all__ = ["write_animation", "write_glb", "write_pc2", "write_mdd", "write_obj", "write_obj_sequence",
            "FIRST_FRAME_NUMBER"]
 
-OUTPUT_KINDS = ("a .pc2 or .mdd cache, an OBJ pattern such as 'out/%04d.obj', a directory, "
+OUTPUT_KINDS = ("a .pc2 or .mdd cache, a .glb (glTF 2.0) file, an OBJ pattern such as 'out/%04d.obj', a directory, "
                 "or an .obj for one frame")
 
 
@@ -50,6 +54,8 @@ def write_animation(output: str | os.PathLike, frames: object, faces: object, *,
         write_pc2(name, a)
     elif ext == ".mdd":
         write_mdd(name, a, 25.0 if fps is None else fps)
+    elif ext == ".glb":
+        write_glb(name, a, faces, fps)
     elif ext == ".obj":
         if a.shape[0] != 1:
             stem = os.path.splitext(name)[0]

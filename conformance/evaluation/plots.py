@@ -1,0 +1,84 @@
+"""Rate-distortion and timing plots of a sweep (matplotlib, Agg backend, PNG)."""
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from famc.conformance.evaluation.sweep import Row, curve
+
+__all__ = ["plot_rd", "plot_times", "METHOD_STYLE"]
+
+METHOD_STYLE = {"famc": ("#d62728", "o", "famc"), "kmeans": ("#1f77b4", "s", "famc, k-means parts"),
+                "dct": ("#2ca02c", "^", "DCT of raw positions (no motion model)"),
+                "pca": ("#9467bd", "D", "PCA (Alexa & Müller)"), "draco": ("#7f7f7f", "v", "Draco per frame")}
+
+
+def _figure(ncols: int, nrows: int = 1):
+    import matplotlib
+    matplotlib.use("Agg", force=False)
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    fig = Figure(figsize=(4.6 * ncols, 4.0 * nrows), dpi=110)
+    FigureCanvasAgg(fig)
+    return fig, fig.subplots(nrows, ncols, squeeze=False)
+
+
+def _plain_log_ticks(axis) -> None:
+    """Ticks at 1, 2, 5 × 10^k labelled as plain numbers (matplotlib's minor labels overlap)."""
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+    axis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
+    axis.set_major_formatter(FuncFormatter(lambda x, _: f"{x:g}"))
+    axis.set_minor_formatter(NullFormatter())
+
+
+def _style(method: str) -> tuple[str, str, str]:
+    return METHOD_STYLE.get(method, ("black", "x", method))
+
+
+def plot_rd(rows: list[Row], path: str | os.PathLike, y: str = "kg") -> None:
+    """One panel per sequence: bpvf (x, log) against ``y`` ("kg" or "rmse_rel", log), a curve per method."""
+    seqs = list(dict.fromkeys(r.sequence for r in rows))
+    fig, axes = _figure(len(seqs))
+    label = {"kg": "KG error (%)", "rmse_rel": "RMSE / bbox diagonal"}[y]
+    for ax, seq in zip(axes[0], seqs):
+        for method in dict.fromkeys(r.method for r in rows if r.sequence == seq):
+            pts = sorted(curve(rows, seq, method, y))
+            colour, marker, name = _style(method)
+            ax.plot([p[0] for p in pts], [p[1] for p in pts], marker=marker, color=colour, label=name)
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        _plain_log_ticks(ax.xaxis)
+        _plain_log_ticks(ax.yaxis)
+        ax.set_title(seq)
+        ax.set_xlabel("rate (bpvf, first frame + connectivity counted)")
+        ax.set_ylabel(label)
+        ax.grid(True, which="both", alpha=0.3)
+    axes[0][0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(os.fspath(path))
+
+
+def plot_times(rows: list[Row], path: str | os.PathLike) -> None:
+    """Encode and decode wall-clock time per run, grouped by sequence and method (log scale)."""
+    seqs = list(dict.fromkeys(r.sequence for r in rows))
+    methods = list(dict.fromkeys(r.method for r in rows))
+    fig, axes = _figure(2)
+    width = 0.8 / max(len(methods), 1)
+    for ax, attr, title in ((axes[0][0], "encode_s", "encode"), (axes[0][1], "decode_s", "decode")):
+        for j, method in enumerate(methods):
+            colour, _, name = _style(method)
+            vals = [np.mean([getattr(r, attr) for r in rows if r.sequence == s and r.method == method] or [np.nan])
+                    for s in seqs]
+            ax.bar(np.arange(len(seqs)) + (j - (len(methods) - 1) / 2) * width, vals, width,
+                   color=colour, label=name)
+        ax.set_xticks(np.arange(len(seqs)), seqs)
+        ax.set_yscale("log")
+        _plain_log_ticks(ax.yaxis)
+        ax.set_ylabel(f"{title} time per run (s, mean over settings)")
+        ax.set_title(f"{title} time")
+        ax.grid(True, axis="y", which="both", alpha=0.3)
+    handles, labels = axes[0][0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=min(len(methods), 5), fontsize=7)
+    fig.tight_layout(rect=(0, 0.07, 1, 1))
+    fig.savefig(os.fspath(path))
