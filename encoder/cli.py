@@ -22,6 +22,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-b", "--bitstream", help="output famc bitstream")
     p.add_argument("--qp", type=int, help="quality: higher means higher quality and more bits")
     p.add_argument("--segment-frames", type=int, help="frames per independently decodable segment (default 64)")
+    target = p.add_mutually_exclusive_group()
+    target.add_argument("--target-kg", type=float, help="rate control: choose qp for this KG error (%%)")
+    target.add_argument("--target-rmse", type=float,
+                        help="rate control: choose qp for this RMSE relative to the bbox diagonal")
     p.add_argument("-c", "--config", help="configuration file of 'key = value' lines")
     p.add_argument("--md5", action="store_true", help="print the MD5 of the reconstruction")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar and no summary")
@@ -87,7 +91,15 @@ def main(argv: list[str] | None = None) -> int:
         frames, faces, fps, source = _read_input(args)
         from famc.encoder.pipeline import encode_animation
         start = time.perf_counter()
-        result = encode_animation(frames, faces, cfg, fps=fps, progress=not args.quiet)
+        if args.target_kg is not None or args.target_rmse is not None:
+            from famc.encoder.ratecontrol import encode_to_target
+            kind, goal = ("kg", args.target_kg) if args.target_kg is not None else ("rmse", args.target_rmse)
+            result, reached = encode_to_target(frames, faces, cfg, kind=kind, target=goal, fps=fps)
+            if not args.quiet:
+                print(f"rate control: {kind} target {goal:g}, reached {reached:.4g} at qp {result.config.qp}",
+                      file=sys.stderr)
+        else:
+            result = encode_animation(frames, faces, cfg, fps=fps, progress=not args.quiet)
         seconds = time.perf_counter() - start
         with atomic_write(args.bitstream) as f:
             f.write(result.data)

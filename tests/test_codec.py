@@ -113,3 +113,13 @@ def test_segment_payload_write_read_write_is_identity():
     units = [u for u in parsed.units if u.unit_type == UnitType.ANIMATION_SEGMENT]
     for unit, payload in zip(units, segs):
         assert write_payload(UnitType.ANIMATION_SEGMENT, payload) == unit.payload
+
+
+@pytest.mark.parametrize("kind,target", [("kg", 0.2), ("rmse", 1e-3)])
+def test_rate_control_lands_near_its_target(kind, target):
+    from famc.encoder.ratecontrol import encode_to_target
+    s = make_sample("articulated_chain", frames=24)
+    result, reached = encode_to_target(s.frames, s.faces, EncoderConfig(), kind=kind, target=target)
+    measured = kg_error(s.frames, result.reconstruction) if kind == "kg" else rmse_rel(s.frames, result.reconstruction)
+    assert measured == pytest.approx(reached)
+    assert abs(reached / target - 1) < 0.15

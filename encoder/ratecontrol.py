@@ -1,0 +1,49 @@
+"""Rate control by quality target: ``--target-kg`` / ``--target-rmse`` (issue: rate and speed).
+
+The error falls by about 2^(1/6) per qp step (the residual step halves every 6),
+so the qp that meets a target is found by secant steps on log(error) against
+qp, each step a real encode measured against the original; the encode whose
+error is nearest the target (in log terms) is kept.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from typing import Callable
+
+import numpy as np
+
+from famc.encoder.config import QP_MAX, QP_MIN, EncoderConfig
+from famc.encoder.errors import OptionError
+from famc.encoder.pipeline import EncodeResult, encode_animation
+
+MAX_ENCODES = 6
+TOLERANCE = 0.10
+
+
+def _measure(kind: str) -> Callable[[np.ndarray, np.ndarray], float]:
+    from famc.conformance.metrics import kg_error, rmse_rel
+    return {"kg": kg_error, "rmse": rmse_rel}[kind]
+
+
+def encode_to_target(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, *, kind: str,
+                     target: float, **kwargs: object) -> tuple[EncodeResult, float]:
+    """The encode whose ``kind`` error ("kg" in %, or "rmse" relative to the diagonal)
+    is nearest ``target``; returns it with its measured error."""
+    if not (math.isfinite(target) and target > 0):
+        raise OptionError(f"the {kind} target must be a positive number, got {target!r}")
+    error_of = _measure(kind)
+    tried: dict[int, tuple[EncodeResult, float]] = {}
+    qp = cfg.qp
+    for _ in range(MAX_ENCODES):
+        result = encode_animation(frames, faces, replace(cfg, qp=qp), **kwargs)
+        error = float(error_of(frames, result.reconstruction))
+        tried[qp] = (result, error)
+        if error == 0.0 or abs(error / target - 1.0) <= TOLERANCE / 2:
+            break
+        step = 6.0 * math.log2(error / target)          # error ∝ 2^(-qp/6)
+        qp = int(min(QP_MAX, max(QP_MIN, round(qp + step))))
+        if qp in tried:
+            break
+    best = min(tried.values(), key=lambda r: abs(math.log(max(r[1], 1e-30) / target)))
+    return best
