@@ -1,0 +1,58 @@
+"""What each tool buys: famc against itself with one tool changed, at equal KG error.
+
+    python benchmarks/ablation.py [--sequences chicken cow dance horse-gallop]
+
+Each variant is encoded at qp 24, 30 and 36; the table gives its rate ratio to
+the default encoder at equal KG error (log-log interpolation, as famc-eval),
+so 1.10 means the variant needs 10 % more bits for the same quality.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+from famc.conformance.evaluation.ratio import rate_ratio
+from famc.conformance.metrics import kg_error
+from famc.encoder.config import EncoderConfig
+from famc.encoder.formats import read_animation
+from famc.encoder.pipeline import encode_animation
+
+DATA = Path(__file__).resolve().parent.parent.parent / "shared" / "data"
+QPS = (24, 30, 36)
+VARIANTS = {
+    "no skinning weights (partition only)": dict(weight_bits=0),
+    "2 influences instead of 3": dict(max_influences=2),
+    "plain rounding (no dead zone)": dict(deadzone=0.5),
+    "segments of 16 frames": dict(segment_frames=16),
+    "criterion 'increase'": dict(criterion="increase"),
+}
+
+
+def curve(frames, faces, **options):
+    points = []
+    for qp in QPS:
+        r = encode_animation(frames, faces, replace(EncoderConfig(qp=qp), **options))
+        points.append((8 * len(r.data) / frames[..., 0].size, kg_error(frames, r.reconstruction)))
+    return points
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--sequences", nargs="+", default=["chicken", "cow", "dance", "horse-gallop"])
+    args = p.parse_args(argv)
+    print(f"{'variant':<40} " + " ".join(f"{n:>13}" for n in args.sequences))
+    rows = {name: [] for name in VARIANTS}
+    for seq in args.sequences:
+        a = read_animation(DATA / f"{seq}.obj", DATA / f"{seq}.pc2")
+        base = curve(a.frames, a.faces)
+        for name, options in VARIANTS.items():
+            rows[name].append(rate_ratio(curve(a.frames, a.faces, **options), base))
+    for name, ratios in rows.items():
+        print(f"{name:<40} " + " ".join(f"{'n/a' if r is None else f'{r:.3f}':>13}" for r in ratios))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
