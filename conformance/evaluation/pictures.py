@@ -13,7 +13,7 @@ import numpy as np
 
 from famc.bitstream.stream import parse_stream
 from famc.bitstream.units import UnitType
-from famc.encoder.segmentation.picture import render_segmentation, view_basis
+from famc.encoder.segmentation.picture import draw_mesh, render_segmentation
 
 __all__ = ["stream_labels", "vertex_errors", "frame_errors", "render_error_heatmap",
            "plot_frame_errors", "make_pictures"]
@@ -56,29 +56,14 @@ def render_error_heatmap(vertices: np.ndarray, faces: np.ndarray, values: np.nda
                          label: str = "RMS error over frames / bbox diagonal") -> None:
     """The mesh ``vertices`` coloured by per-vertex ``values`` (face = mean of its corners), colour bar."""
     from matplotlib import colormaps
-    from matplotlib.collections import PolyCollection
     from matplotlib.colors import Normalize
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
-    p = v @ view_basis(v).T
-    tri = p[f]
-    normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    length = np.linalg.norm(normal, axis=1)
-    shade = 0.55 + 0.45 * np.abs(normal[:, 2]) / np.where(length > 0, length, 1.0)
     face_val = np.asarray(values, dtype=np.float64)[f].mean(axis=1)
     norm = Normalize(0.0, float(np.percentile(values, 99.5)) or 1.0)
-    colours = colormaps["inferno"](norm(face_val))[:, :3] * shade[:, None]
-    order = np.argsort(tri[:, :, 2].mean(axis=1), kind="stable")
     fig = _figure(6.8, 6.0)
-    ax = fig.add_axes((0.02, 0.02, 0.8, 0.9))
-    ax.add_collection(PolyCollection(tri[order, :, :2], facecolors=colours[order],
-                                     edgecolors=colours[order], linewidths=0.2))
-    lo, hi = p[:, :2].min(axis=0), p[:, :2].max(axis=0)
-    pad = 0.03 * max(float((hi - lo).max()), 1e-12)
-    ax.set_xlim(lo[0] - pad, hi[0] + pad)
-    ax.set_ylim(lo[1] - pad, hi[1] + pad)
-    ax.set_aspect("equal")
-    ax.axis("off")
+    draw_mesh(fig.add_axes((0.02, 0.02, 0.8, 0.9)), v, f, colormaps["inferno"](norm(face_val))[:, :3],
+              ambient=0.55)
     from matplotlib.cm import ScalarMappable
     cax = fig.add_axes((0.85, 0.1, 0.03, 0.75))
     fig.colorbar(ScalarMappable(norm=norm, cmap="inferno"), cax=cax, label=label)

@@ -50,6 +50,31 @@ def view_basis(vertices: np.ndarray) -> np.ndarray:
     return np.stack([right, up, depth])
 
 
+def draw_mesh(ax, vertices: np.ndarray, faces: np.ndarray, face_colours: np.ndarray,
+              ambient: float = 0.35) -> None:
+    """Draw ``faces`` flat-shaded with ``face_colours`` (T, 3) on ``ax``, seen by :func:`view_basis`.
+
+    Triangles go back to front (painter's algorithm); a face's colour is
+    darkened by how obliquely it faces the camera, down to ``ambient``.
+    """
+    from matplotlib.collections import PolyCollection
+    p = vertices @ view_basis(vertices).T                         # (V, 3) right, up, depth
+    tri = p[faces]                                                # (T, 3, 3)
+    normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    length = np.linalg.norm(normal, axis=1)
+    shade = ambient + (1.0 - ambient) * np.abs(normal[:, 2]) / np.where(length > 0, length, 1.0)
+    colours = np.asarray(face_colours, dtype=np.float64) * shade[:, None]
+    order = np.argsort(tri[:, :, 2].mean(axis=1), kind="stable")    # far to near
+    ax.add_collection(PolyCollection(tri[order, :, :2], facecolors=colours[order],
+                                     edgecolors=colours[order], linewidths=0.2))
+    lo, hi = p[:, :2].min(axis=0), p[:, :2].max(axis=0)
+    pad = 0.03 * max(float((hi - lo).max()), 1e-12)
+    ax.set_xlim(lo[0] - pad, hi[0] + pad)
+    ax.set_ylim(lo[1] - pad, hi[1] + pad)
+    ax.set_aspect("equal")
+    ax.axis("off")
+
+
 def render_segmentation(vertices: np.ndarray, faces: np.ndarray, labels: np.ndarray,
                         path: str | os.PathLike, title: str | None = None, *,
                         size: float = 6.0) -> None:
@@ -61,34 +86,17 @@ def render_segmentation(vertices: np.ndarray, faces: np.ndarray, labels: np.ndar
     import matplotlib
     matplotlib.use("Agg", force=False)
     from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.collections import PolyCollection
     from matplotlib.figure import Figure
 
     vertices = np.asarray(vertices, dtype=np.float64)
     faces = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
     labels = np.asarray(labels, dtype=np.int64)
-    basis = view_basis(vertices)
-    p = vertices @ basis.T                                        # (V, 3) right, up, depth
-    tri = p[faces]                                                # (T, 3, 3)
-    normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    length = np.linalg.norm(normal, axis=1)
-    facing = np.abs(normal[:, 2]) / np.where(length > 0, length, 1.0)
-    shade = 0.35 + 0.65 * facing
     l0, l1, l2 = labels[faces].T
     face_label = np.where(l1 == l2, l1, l0)
-    colours = part_colours(int(labels.max()) + 1 if labels.size else 1)[face_label] * shade[:, None]
-    order = np.argsort(tri[:, :, 2].mean(axis=1), kind="stable")    # far to near
+    colours = part_colours(int(labels.max()) + 1 if labels.size else 1)[face_label]
     fig = Figure(figsize=(size, size), dpi=120)
     FigureCanvasAgg(fig)
-    ax = fig.add_axes((0.02, 0.02, 0.96, 0.9 if title else 0.96))
-    ax.add_collection(PolyCollection(tri[order, :, :2], facecolors=colours[order],
-                                     edgecolors=colours[order], linewidths=0.2))
-    lo, hi = p[:, :2].min(axis=0), p[:, :2].max(axis=0)
-    pad = 0.03 * max(float((hi - lo).max()), 1e-12)
-    ax.set_xlim(lo[0] - pad, hi[0] + pad)
-    ax.set_ylim(lo[1] - pad, hi[1] + pad)
-    ax.set_aspect("equal")
-    ax.axis("off")
+    draw_mesh(fig.add_axes((0.02, 0.02, 0.96, 0.9 if title else 0.96)), vertices, faces, colours)
     if title:
         fig.suptitle(title, fontsize=11)
     fig.savefig(os.fspath(path))
