@@ -62,10 +62,10 @@ def render_error_heatmap(vertices: np.ndarray, faces: np.ndarray, values: np.nda
     face_val = np.asarray(values, dtype=np.float64)[f].mean(axis=1)
     norm = Normalize(0.0, float(np.percentile(values, 99.5)) or 1.0)
     fig = _figure(6.8, 6.0)
-    draw_mesh(fig.add_axes((0.02, 0.02, 0.8, 0.9)), v, f, colormaps["inferno"](norm(face_val))[:, :3],
+    draw_mesh(fig.add_axes((0.02, 0.02, 0.72, 0.9)), v, f, colormaps["inferno"](norm(face_val))[:, :3],
               ambient=0.55)
     from matplotlib.cm import ScalarMappable
-    cax = fig.add_axes((0.85, 0.1, 0.03, 0.75))
+    cax = fig.add_axes((0.76, 0.1, 0.03, 0.75))
     fig.colorbar(ScalarMappable(norm=norm, cmap="inferno"), cax=cax, label=label)
     if title:
         fig.suptitle(title, fontsize=11)
