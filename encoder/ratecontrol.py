@@ -3,7 +3,8 @@
 The error falls by about 2^(1/6) per qp step (the residual step halves every 6),
 so the qp that meets a target is found by secant steps on log(error) against
 qp, each step a real encode measured against the original; the encode whose
-error is nearest the target (in log terms) is kept.
+error is nearest the target (in log terms) is kept, and its residual step is
+then scaled for the last few per cent.
 """
 from __future__ import annotations
 
@@ -46,4 +47,25 @@ def encode_to_target(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, 
         if qp in tried:
             break
     best = min(tried.values(), key=lambda r: abs(math.log(max(r[1], 1e-30) / target)))
+    return _fine_tune(frames, faces, best, error_of, target, kwargs)
+
+
+def _fine_tune(frames: np.ndarray, faces: np.ndarray, best: tuple[EncodeResult, float],
+               error_of: Callable[[np.ndarray, np.ndarray], float], target: float,
+               kwargs: dict) -> tuple[EncodeResult, float]:
+    """Between two qps the error moves by 12 %: scale the residual step of the best qp
+    (error ∝ step) for a landing within the tolerance."""
+    for _ in range(2):
+        result, error = best
+        if error == 0.0 or abs(error / target - 1.0) <= TOLERANCE / 2:
+            break
+        qstep = max(1, round(result.config.residual_qstep * target / error))
+        if qstep == result.config.residual_qstep:
+            break
+        trial = encode_animation(frames, faces, replace(result.config, residual_qstep=qstep), **kwargs)
+        trial_error = float(error_of(frames, trial.reconstruction))
+        if abs(math.log(max(trial_error, 1e-30) / target)) < abs(math.log(max(error, 1e-30) / target)):
+            best = (trial, trial_error)
+        else:
+            break
     return best
