@@ -101,7 +101,7 @@ def test_animation_surface_distance_and_errors():
 
 
 def test_covering_samples_cover_their_triangles():
-    from famc.conformance.metrics import _covering_samples
+    from famc.conformance.surface import _covering_samples
     rng = np.random.default_rng(7)
     tri = rng.normal(size=(40, 3, 3)) * rng.uniform(0.1, 3.0, (40, 1, 1))   # sizes over 30x
     centre = tri.mean(axis=1)
