@@ -19,11 +19,10 @@ from pathlib import Path
 
 import numpy as np
 
-from famc.bitstream.bitio import BitReader, BitWriter
 from famc.bitstream.headers import SequenceHeader
-from famc.bitstream.mesh import MeshPayload, mesh_payload
-from famc.bitstream.stream import DecodingContext
-from famc.bitstream.syntax import SyntaxReader, SyntaxWriter
+from famc.bitstream.mesh import MeshPayload
+from famc.bitstream.stream import DecodingContext, read_payload, write_payload
+from famc.bitstream.units import UnitType
 from famc.encoder.formats.obj import read_obj
 from famc.encoder.geometry import quantise_first_frame
 
@@ -32,16 +31,11 @@ DEFAULT_DATA = Path(__file__).resolve().parent.parent.parent / "shared" / "data"
 
 
 def _write(s: MeshPayload) -> bytes:
-    w = SyntaxWriter(BitWriter())
-    mesh_payload(w, s)
-    w.byte_alignment()
-    return w.w.to_bytes()
+    return write_payload(UnitType.MESH, s)
 
 
 def _read(data: bytes, ctx: DecodingContext) -> MeshPayload:
-    s = MeshPayload(ctx=ctx)
-    mesh_payload(SyntaxReader(BitReader(data)), s)
-    return s
+    return read_payload(UnitType.MESH, data, ctx)
 
 
 def _best(fn, repeat: int) -> float:

@@ -62,14 +62,22 @@ def _new_payload(cls: type, ctx: DecodingContext) -> Any:
 
 def parse_payload(data: bytes, unit: Unit, ctx: DecodingContext,
                   engine: type[SyntaxReader] = SyntaxReader) -> tuple[Any, SyntaxReader]:
-    """Parse ``unit``'s payload; positions in errors are absolute in ``data``.
-
-    The payload must be consumed exactly: leftover bytes mean the unit's size
-    and its content disagree, which a corrupt stream would otherwise hide.
-    """
-    fn, cls = PAYLOAD_SYNTAX[unit.unit_type]
+    """Parse ``unit``'s payload; positions in errors are absolute in ``data``."""
     start = unit.payload_bitpos
-    reader = BitReader(data, start, start + 8 * len(unit.payload))
+    return _parse(unit.unit_type, BitReader(data, start, start + 8 * len(unit.payload)), ctx, engine)
+
+
+def read_payload(unit_type: UnitType, payload: bytes, ctx: Any) -> Any:
+    """Parse a payload given alone (positions relative to its start): the inverse of :func:`write_payload`."""
+    return _parse(int(unit_type), BitReader(payload), ctx, SyntaxReader)[0]
+
+
+def _parse(unit_type: int, reader: BitReader, ctx: Any,
+           engine: type[SyntaxReader]) -> tuple[Any, SyntaxReader]:
+    """Run ``unit_type``'s payload syntax over ``reader``, which it must consume exactly:
+    leftover bytes mean the unit's size and its content disagree, which a
+    corrupt stream would otherwise hide."""
+    fn, cls = PAYLOAD_SYNTAX[unit_type]
     rw = engine(reader)
     obj = _new_payload(cls, ctx)
     fn(rw, obj)
@@ -146,7 +154,7 @@ def build_stream(payloads: list[tuple[UnitType | int, Any]], crc: bool = True) -
 
 
 __all__ = ["DecodingContext", "PAYLOAD_SYNTAX", "ParsedStream", "build_stream", "parse_payload", "parse_stream",
-           "register_payload", "write_payload", "SyntaxEngine"]
+           "read_payload", "register_payload", "write_payload", "SyntaxEngine"]
 
 
 def check_unit_order(units: list[Unit], seq: SequenceHeader) -> list[Unit]:

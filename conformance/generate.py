@@ -20,9 +20,9 @@ from typing import Callable
 import numpy as np
 
 from famc.bitstream import process
-from famc.bitstream.headers import DecodedHash, EndOfStream, HashScope, decoded_md5
+from famc.bitstream.headers import decoded_md5
 from famc.bitstream.levels import LEVELS
-from famc.bitstream.stream import build_stream, parse_stream
+from famc.bitstream.stream import parse_stream
 from famc.bitstream.units import UnitType, serialize_stream, split_units
 from famc.encoder.config import EncoderConfig
 from famc.encoder.samples import SampleAnimation, make_sample
@@ -138,23 +138,8 @@ def _at_precision(model, tq: np.ndarray, bl_from: int, bl: int, bt_from: int, bt
 
 def _assemble(model, payloads_and_recon, crc: bool, hashes: bool) -> bytes:
     """Units of a stream built segment by segment, with the encoder's hash units."""
-    seq = model.ctx.seq
-    units: list[tuple[UnitType, object]] = [(UnitType.SEQUENCE_HEADER, seq), (UnitType.MESH, model.mesh),
-                                            (UnitType.SKINNING_MODEL, model.skin)]
-    origin = np.array([process.float32_from_bits(b) for b in model.mesh.origin])
-    step = process.float32_from_bits(model.mesh.step)
-    parts = []
-    for index, (payload, q) in enumerate(payloads_and_recon):
-        recon = process.grid_to_positions(q, origin, step)
-        parts.append(recon)
-        units.append((UnitType.ANIMATION_SEGMENT, payload))
-        if hashes:
-            units.append((UnitType.DECODED_HASH, DecodedHash(
-                hash_scope=int(HashScope.SEGMENT), segment_index=index, hash_value=decoded_md5(recon))))
-    if hashes:
-        units.append((UnitType.DECODED_HASH, DecodedHash(hash_value=decoded_md5(np.concatenate(parts)))))
-    units.append((UnitType.END_OF_STREAM, EndOfStream()))
-    return build_stream(units, crc=crc)
+    from famc.encoder.pipeline import assemble_stream
+    return assemble_stream(model, payloads_and_recon, crc=crc, hashes=hashes)[0]
 
 
 def _segment_precisions(spec: StreamSpec) -> bytes:
@@ -304,7 +289,7 @@ def describe(spec: StreamSpec, data: bytes, md5: str) -> str:
     lines = [
         f"Bitstream file name: {spec.name}{STREAM_SUFFIX}",
         f"Purpose: {spec.purpose}",
-        f"Specification: docs/bitstream.md, famc bitstream version 1",
+        "Specification: docs/bitstream.md, famc bitstream version 1",
         f"Profile: Main (profile_idc {seq.profile_idc})",
         f"Level: {level.level_idc / 10:.1f} (level_idc {seq.level_idc})",
         f"Size: {len(data)} bytes, {len(parsed.units)} units",

@@ -10,6 +10,7 @@ will.  Every prediction is made from what the decoder will have.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Iterable, Iterator
 
 import numpy as np
 
@@ -206,29 +207,47 @@ def encode_animation(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig |
     model, tq, cfg = build_model(frames, faces, cfg, fps, labels)
     bar.update(1)
     seq = model.ctx.seq
+    bar.reset(total=seq.num_segments)
+
+    def coded() -> Iterator[tuple[AnimationSegmentPayload, np.ndarray]]:
+        for index in range(seq.num_segments):
+            yield best_segment(model, model.transforms, index, cfg)
+            bar.update(1)
+    data, recon, digest, sizes, blocks = assemble_stream(model, coded(), crc=cfg.crc, hashes=cfg.hashes)
+    bar.close()
+    return EncodeResult(data, cfg, model.skin.num_parts, sizes, blocks, recon, digest)
+
+
+def assemble_stream(model: _Model, segments: Iterable[tuple[AnimationSegmentPayload, np.ndarray]], *,
+                    crc: bool = True, hashes: bool = True
+                    ) -> tuple[bytes, np.ndarray, str, dict[str, int], dict[str, int]]:
+    """The stream of ``model``'s sequence-level units and the coded ``segments`` (in order).
+
+    Each segment comes with its grid reconstruction; returns the stream, the
+    reconstructed positions (F, V, 3) float32 and their MD5 (hex), the bytes
+    per unit type and the bits per bulk CABAC structure.  With ``hashes``, a decoded-output MD5
+    follows every segment and the whole animation.
+    """
+    seq = model.ctx.seq
     units: list[tuple[UnitType, object]] = [(UnitType.SEQUENCE_HEADER, seq), (UnitType.MESH, model.mesh),
                                             (UnitType.SKINNING_MODEL, model.skin)]
-    recon = np.empty(frames.shape, dtype=np.float32)
+    recon = np.empty((seq.num_frames, seq.num_vertices, 3), dtype=np.float32)
     origin = np.array([process.float32_from_bits(b) for b in model.mesh.origin])
     step = process.float32_from_bits(model.mesh.step)
-    bar.reset(total=seq.num_segments)
-    for index in range(seq.num_segments):
-        payload, q = best_segment(model, model.transforms, index, cfg)
+    for index, (payload, q) in enumerate(segments):
         first, end = seq.segment_range(index)
         recon[first:end] = process.grid_to_positions(q, origin, step)
         units.append((UnitType.ANIMATION_SEGMENT, payload))
-        if cfg.hashes:
+        if hashes:
             units.append((UnitType.DECODED_HASH, DecodedHash(
                 hash_scope=int(HashScope.SEGMENT), segment_index=index,
                 hash_value=decoded_md5(recon[first:end]))))
-        bar.update(1)
-    bar.close()
-    digest = decoded_md5(recon).hex()
-    if cfg.hashes:
-        units.append((UnitType.DECODED_HASH, DecodedHash(hash_value=bytes.fromhex(digest))))
+    digest = decoded_md5(recon)
+    if hashes:
+        units.append((UnitType.DECODED_HASH, DecodedHash(hash_value=digest)))
     units.append((UnitType.END_OF_STREAM, EndOfStream()))
-    data, sizes, blocks = _serialise(units, cfg.crc)
-    return EncodeResult(data, cfg, model.skin.num_parts, sizes, blocks, recon, digest)
+    data, sizes, blocks = _serialise(units, crc)
+    return data, recon, digest.hex(), sizes, blocks
 
 
 def _serialise(units: list[tuple[UnitType, object]],

@@ -9,13 +9,12 @@ from hypothesis import given, settings, strategies as st
 
 from conftest import shared_sequence
 from famc.bitstream import mesh_kernels as mk
-from famc.bitstream.bitio import BitReader, BitWriter
 from famc.bitstream.errors import BitstreamError, FamcError
 from famc.bitstream.headers import SequenceHeader
-from famc.bitstream.mesh import MeshPayload, mesh_payload
+from famc.bitstream.mesh import MeshPayload
 from famc.bitstream.process import float32_from_bits
-from famc.bitstream.stream import DecodingContext
-from famc.bitstream.syntax import SyntaxReader, SyntaxWriter
+from famc.bitstream.stream import DecodingContext, read_payload, write_payload
+from famc.bitstream.units import UnitType
 from famc.encoder.errors import InputError, OptionError
 from famc.encoder.geometry import quantise_first_frame
 
@@ -32,16 +31,11 @@ def _payload(faces, q1, pb, origin=(0, 0, 0), step=0x3F800000) -> MeshPayload:
 
 
 def write(s: MeshPayload) -> bytes:
-    w = SyntaxWriter(BitWriter())
-    mesh_payload(w, s)
-    w.byte_alignment()
-    return w.w.to_bytes()
+    return write_payload(UnitType.MESH, s)
 
 
 def read(data: bytes, ctx: DecodingContext) -> MeshPayload:
-    s = MeshPayload(ctx=ctx)
-    mesh_payload(SyntaxReader(BitReader(data)), s)
-    return s
+    return read_payload(UnitType.MESH, data, ctx)
 
 
 def assert_round_trip(s: MeshPayload) -> bytes:

@@ -10,14 +10,12 @@ from hypothesis import given, settings, strategies as st
 
 from famc.bitstream import BitstreamError, FamcError
 from famc.bitstream import skinning_kernels as sk
-from famc.bitstream.bitio import BitReader, BitWriter
 from famc.bitstream.cabac.coder import CabacDecoder, CabacEncoder
 from famc.bitstream.headers import SequenceHeader
-from famc.bitstream.influences import padded_candidates, part_graph, vertex_adjacency
+from famc.bitstream.influences import padded_candidates, vertex_adjacency
 from famc.bitstream.skinning_model import (LABELS, PRE_CTX_STATE, SkinningModelPayload,
-                                           coded_bits, skinning_model)
-from famc.bitstream.stream import DecodingContext
-from famc.bitstream.syntax import SyntaxReader, SyntaxWriter
+                                           coded_bits)
+from famc.bitstream.stream import DecodingContext, read_payload, write_payload
 from famc.bitstream.units import UnitType
 from famc.encoder.errors import InputError, OptionError
 from famc.encoder.skinning import InfluenceMode, influence_sets
@@ -66,20 +64,11 @@ def random_model(rng, V, T, K, W, M) -> SkinningModelPayload:
 
 
 def write(s: SkinningModelPayload) -> bytes:
-    w = SyntaxWriter(BitWriter())
-    skinning_model(w, s)
-    w.byte_alignment()
-    return w.w.to_bytes()
+    return write_payload(UnitType.SKINNING_MODEL, s)
 
 
 def read(data: bytes, ctx: DecodingContext) -> SkinningModelPayload:
-    s = SkinningModelPayload(ctx=ctx)
-    r = SyntaxReader(BitReader(data))
-    skinning_model(r, s)
-    r.byte_alignment()
-    if r.r.remaining:
-        raise BitstreamError("left over", element="skinning_model")
-    return s
+    return read_payload(UnitType.SKINNING_MODEL, data, ctx)
 
 
 # -- θ(v) --------------------------------------------------------------------------------
