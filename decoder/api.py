@@ -119,10 +119,10 @@ def _frame_range(frames: tuple[int, int] | None, total: int) -> tuple[int, int]:
     return a, b
 
 
-def iter_segments(data: bytes, frames: tuple[int, int] | None = None) -> Iterator[tuple[int, np.ndarray]]:
-    """``(first frame, positions)`` of each segment covering ``frames`` ([a, b), 0-based)."""
-    stream = _Stream(data)
-    yield from stream.covering(*_frame_range(frames, stream.seq.num_frames))
+def _blocks(stream: _Stream, a: int, b: int) -> Iterator[np.ndarray]:
+    """The decoded frames ``[a, b)`` as consecutive blocks, one segment at a time."""
+    for first, positions in stream.covering(a, b):
+        yield positions[max(first, a) - first:min(first + len(positions), b) - first]
 
 
 def iter_frames(data: bytes, frames: tuple[int, int] | None = None) -> tuple[Animation, Iterator[np.ndarray]]:
@@ -133,11 +133,7 @@ def iter_frames(data: bytes, frames: tuple[int, int] | None = None) -> tuple[Ani
     a, b = _frame_range(frames, seq.num_frames)
     info = Animation(np.empty((b - a, 0, 3), dtype=np.float32), stream.mesh.faces, seq.fps, a,
                      seq.num_frames, seq.num_vertices)
-
-    def blocks() -> Iterator[np.ndarray]:
-        for first, positions in stream.covering(a, b):
-            yield positions[max(first, a) - first:min(first + len(positions), b) - first]
-    return info, blocks()
+    return info, _blocks(stream, a, b)
 
 
 def decode(data: bytes, frames: tuple[int, int] | None = None) -> Animation:
@@ -153,10 +149,11 @@ def decode(data: bytes, frames: tuple[int, int] | None = None) -> Animation:
         raise DecodeOptionError(f"{b - a} frames of {seq.num_vertices} vertices "
                                 f"({12 * (b - a) * seq.num_vertices} bytes) do not fit in memory; "
                                 "decode a frame range (--frames A:B) or segment by segment "
-                                "(famc.decoder.api.iter_segments)") from None
-    for first, positions in stream.covering(a, b):
-        lo, hi = max(first, a), min(first + len(positions), b)
-        out[lo - a:hi - a] = positions[lo - first:hi - first]
+                                "(famc.decoder.api.iter_frames)") from None
+    at = 0
+    for block in _blocks(stream, a, b):
+        out[at:at + len(block)] = block
+        at += len(block)
     if (a, b) == (0, seq.num_frames):
         stream._check_hash(None, out)
     return Animation(out, stream.mesh.faces, seq.fps, a, seq.num_frames, seq.num_vertices)
