@@ -41,17 +41,17 @@ def _stream_to_pc2(data: bytes, frame_range: tuple[int, int] | None, path: str):
     from famc.decoder.api import iter_frames
     from famc.decoder.formats.pc2 import write_pc2_segments
     info, blocks = iter_frames(data, frame_range)
-    md5, state = hashlib.md5(), {"first": None}
+    md5, first = hashlib.md5(), []
 
     def tapped():
+        # The MD5 of 7.5 over the stream of blocks, and the first frame for --mesh.
         for block in blocks:
             md5.update(block.astype("<f4").tobytes())
-            if state["first"] is None:
-                state["first"] = block[0].copy()
+            first[:1] = first[:1] or [block[0].copy()]
             yield block
     count = info.frames.shape[0]
     write_pc2_segments(path, count, info.num_vertices, tapped())
-    return info, md5.hexdigest(), state["first"], count
+    return info, md5.hexdigest(), first[0], count
 
 
 def main(argv: list[str] | None = None) -> int:
