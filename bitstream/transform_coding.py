@@ -21,7 +21,7 @@ from famc.bitstream.process import identity_transforms, part_centroids
 from famc.bitstream.units import UnitType
 
 __all__ = ["TransformCodec", "NUM_CONTEXTS", "transform_limits", "segment_sizes",
-           "choose_modes", "PRE_CTX_STATE"]
+           "choose_modes", "predict_frame", "ENTRY_CLASS", "PRE_CTX_STATE"]
 
 #: Contexts of the codec: residual sets (class × magnitude set × prefix bin), then modes.
 NUM_CONTEXTS = tk.NUM_VALUE_CONTEXTS + tk.NUM_CLASSES * tk.MODE_CTX_PER_CLASS
@@ -79,6 +79,25 @@ def _identity(s: Any, K: int) -> np.ndarray:
     q1 = np.asarray(mesh.q1, dtype=np.int64)
     bl, bt = _precisions(s)
     return identity_transforms(part_centroids(q1, labels, K), bl, bt)
+
+
+#: Parameter class of each of the 12 entries (7.4.3.1): diagonal 0, off-diagonal 1, translation 2.
+ENTRY_CLASS = np.array([0, 1, 1, 1, 0, 1, 1, 1, 0, 2, 2, 2], dtype=np.int64)
+
+
+def predict_frame(tq: np.ndarray, n: int, ident: np.ndarray, modes: np.ndarray) -> np.ndarray:
+    """7.4.3.2: the (K, 12) int64 prediction of frame ``n`` from the decoded frames ``tq[:n]``.
+
+    The same values as the kernels' ``prediction`` (numpy, for the encoder's
+    closed-loop quantiser, which chooses frame ``n`` once frames < n are fixed).
+    """
+    if n == 0:
+        return np.asarray(ident, dtype=np.int64).copy()
+    x1 = np.asarray(tq[n - 1], dtype=np.int64)
+    if n == 1:
+        return x1.copy()
+    m = np.asarray(modes, dtype=np.int64)[ENTRY_CLASS]
+    return x1 + ((m * (x1 - np.asarray(tq[n - 2], dtype=np.int64))) >> 1)
 
 
 def _residuals(tq: np.ndarray, ident: np.ndarray, mode: int) -> np.ndarray:

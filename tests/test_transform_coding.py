@@ -15,7 +15,9 @@ from famc.bitstream.bitio import BitReader, BitWriter
 from famc.bitstream.cabac.coder import CabacDecoder, CabacEncoder
 from famc.bitstream.process import identity_transforms, part_centroids, predict
 from famc.bitstream.syntax import SyntaxEngine, SyntaxReader, SyntaxWriter
-from famc.bitstream.transform_coding import NUM_CONTEXTS, TransformCodec, transform_limits
+from famc.bitstream import transform_kernels as tk
+from famc.bitstream.transform_coding import (NUM_CONTEXTS, TransformCodec, predict_frame,
+                                            transform_limits)
 from famc.bitstream.units import UnitType
 from famc.encoder.errors import InputError, OptionError
 from famc.encoder.transforms import (fit_part_transforms, quantise_transforms,
@@ -85,6 +87,21 @@ def test_round_trip(case):
     s, tq = case
     data = encode(s, tq)
     assert np.array_equal(decode(s, data), tq)
+
+
+@settings(max_examples=40)
+@given(segments(), st.lists(st.integers(0, tk.MAX_MODE), min_size=3, max_size=3))
+def test_predict_frame_is_the_kernels_prediction(case, modes):
+    s, tq = case
+    modes = np.array(modes, dtype=np.int64)
+    ident = identity_transforms(part_centroids(s.ctx.get(UnitType.MESH).q1,
+                                               s.ctx.get(UnitType.SKINNING_MODEL).labels,
+                                               tq.shape[1]), s.transform_linear_bits,
+                                s.transform_translation_bits)
+    for n in range(tq.shape[0]):
+        expect = np.array([[tk.prediction(tq, ident, n, k, e, modes[tk.param_class(e)])
+                            for e in range(12)] for k in range(tq.shape[1])])
+        assert np.array_equal(predict_frame(tq, n, ident, modes), expect)
 
 
 def test_identity_motion_costs_almost_nothing():
