@@ -6,7 +6,8 @@ sizes come from the decoding context only: N frames from
 ``ctx.seq.segment_range(s.segment_index)``, K parts from the SKINNING_MODEL unit,
 and the first frame's grid ``q1`` from the MESH unit gives the identity
 transforms that predict the segment's first frame (so that every segment
-decodes on its own).  The value coding itself runs in
+decodes on its own).  The part graph's tree (:func:`part_parents`, from the
+MESH faces and the SKINNING_MODEL labels) selects the contexts.  The value coding itself runs in
 :mod:`famc.bitstream.transform_kernels`.
 """
 from __future__ import annotations
@@ -21,22 +22,25 @@ from famc.bitstream.process import identity_transforms, part_centroids
 from famc.bitstream.units import UnitType
 
 __all__ = ["TransformCodec", "NUM_CONTEXTS", "transform_limits", "segment_sizes",
-           "choose_modes", "predict_frame", "ENTRY_CLASS", "PRE_CTX_STATE"]
+           "choose_modes", "predict_frame", "part_parents", "residual_contexts", "ENTRY_CLASS",
+           "PRE_CTX_STATE"]
 
-#: Contexts of the codec: residual sets (class × magnitude set × prefix bin), then modes.
-NUM_CONTEXTS = tk.NUM_VALUE_CONTEXTS + tk.NUM_CLASSES * tk.MODE_CTX_PER_CLASS
+#: Contexts of the codec: magnitude sets (class × magnitude × direction × prefix bin), signs, modes.
+NUM_CONTEXTS = tk.MODE_CTX_OFFSET + tk.NUM_CLASSES * tk.MODE_CTX_PER_CLASS
 
 
 def _pre_ctx_state() -> np.ndarray:
     """preCtxState of the codec's contexts (docs/transforms.md 7.4.3.3).
 
-    Value sets: bin 0 says whether ``Abs(r) >> kR`` is 0.  With the previous
-    residual 0 (set 0) a zero is likely (preCtxState 40: MPS 0, p(LPS) ~ 0.2);
-    elsewhere bins start equiprobable (64) and adapt.  Modes start equiprobable.
+    Value sets: bin 0 says whether ``Abs(r) >> kR`` is 0.  With the context
+    magnitude 0 (magnitude set 0, any direction) a zero is likely (preCtxState
+    40: MPS 0, p(LPS) ~ 0.2); elsewhere bins start equiprobable (64) and adapt.
+    Signs and modes start equiprobable.
     """
     pre = np.full(NUM_CONTEXTS, 64, dtype=np.uint8)
     for c in range(tk.NUM_CLASSES):
-        pre[(c * tk.NUM_MAG_SETS) * tk.CTX_PER_SET] = 40
+        for d in range(tk.NUM_DIRECTIONS):
+            pre[((c * tk.NUM_MAG_SETS) * tk.NUM_DIRECTIONS + d) * tk.CTX_PER_SET] = 40
     return pre
 
 
@@ -79,6 +83,58 @@ def _identity(s: Any, K: int) -> np.ndarray:
     q1 = np.asarray(mesh.q1, dtype=np.int64)
     bl, bt = _precisions(s)
     return identity_transforms(part_centroids(q1, labels, K), bl, bt)
+
+
+def part_parents(faces: np.ndarray, labels: np.ndarray, K: int) -> np.ndarray:
+    """7.4.3.1: the (K,) int64 tree of the part graph, ``-1 <= parent[k] < k``.
+
+    Each edge (i0, i1), (i1, i2), (i2, i0) of each face whose two vertices lie
+    in different parts j < k counts once for the pair (j, k).  ``parent[k]`` is
+    the j < k of the largest count (the smallest j among equals); a part with
+    no count towards a lower one takes ``k - 1``; ``parent[0] = -1``.  Parts
+    are decoded in the order 0..K-1, so a part's parent is decoded before it
+    in every frame.
+    """
+    lf = np.asarray(labels, dtype=np.int64)[np.asarray(faces, dtype=np.int64).reshape(-1, 3)]
+    a, b = lf.ravel(), np.roll(lf, -1, axis=1).ravel()
+    cut = a != b
+    hi, lo = np.maximum(a[cut], b[cut]), np.minimum(a[cut], b[cut])
+    keys, counts = np.unique(hi * K + lo, return_counts=True)
+    hi, lo = keys // K, keys % K
+    order = np.lexsort((lo, -counts, hi))          # by part, then most edges, then lowest index
+    hi, lo = hi[order], lo[order]
+    first = np.ones(hi.size, dtype=bool)
+    first[1:] = hi[1:] != hi[:-1]
+    parent = np.arange(K, dtype=np.int64) - 1
+    parent[hi[first]] = lo[first]
+    return parent
+
+
+def residual_contexts(res: np.ndarray, parent: np.ndarray) -> np.ndarray:
+    """7.4.3.3: (N, K, 12, 3) int64 (kR, prefix ctxIdx, sign ctxIdx) of every residual, ctxBase 0.
+
+    What the kernels use to code ``res`` (for the encoder's rate models); the
+    contexts of ``r[n][k]`` depend on ``r[n-1][k]`` and ``r[n][parent[k]]``.
+    """
+    res = np.ascontiguousarray(res, dtype=np.int64)
+    out = np.zeros(res.shape + (3,), dtype=np.int64)
+    tk.context_table(res, _checked_parents(parent, res.shape[1]), np.int64(0), out)
+    return out
+
+
+def _checked_parents(parent: Any, K: int) -> np.ndarray:
+    arr = np.ascontiguousarray(parent, dtype=np.int64)
+    if arr.shape != (K,) or np.any(arr < -1) or np.any(arr >= np.arange(K)):
+        raise BitstreamError("not a part tree", element="parent", value=arr.shape,
+                             allowed=f"({K},) with -1 <= parent[k] < k")
+    return arr
+
+
+def _parents(s: Any, K: int) -> np.ndarray:
+    """7.4.3.1: the part tree of the segment's context (MESH faces, SKINNING_MODEL labels)."""
+    faces = np.asarray(s.ctx.get(UnitType.MESH).faces, dtype=np.int64)
+    labels = np.asarray(s.ctx.get(UnitType.SKINNING_MODEL).labels, dtype=np.int64)
+    return part_parents(faces, labels, K)
 
 
 #: Parameter class of each of the 12 entries (7.4.3.1): diagonal 0, off-diagonal 1, translation 2.
@@ -148,7 +204,7 @@ class TransformCodec:
         ident = _identity(s, K)
         modes = choose_modes(tq, ident)
         res = np.zeros_like(tq)
-        enc.run(tk.encode_transforms, tq, ident, modes, res, np.int64(self.ctx_base),
+        enc.run(tk.encode_transforms, tq, ident, modes, _parents(s, K), res, np.int64(self.ctx_base),
                 element="segment_transforms")
 
     @staticmethod
@@ -180,7 +236,8 @@ class TransformCodec:
         where = np.zeros(5, dtype=np.int64)
         lin_max, tr_max = transform_limits(bl, bt)
         try:
-            code = dec.run(tk.decode_transforms, tq, ident, modes, res, np.int64(self.ctx_base),
+            code = dec.run(tk.decode_transforms, tq, ident, modes, _parents(s, K), res,
+                           np.int64(self.ctx_base),
                            np.int64(lin_max), np.int64(tr_max), where, element=_BLOCK)
         except BitstreamError as exc:   # engine error: name the value it stopped at
             raise _renamed(exc, _where_name(where)) from None

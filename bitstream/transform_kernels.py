@@ -5,13 +5,19 @@ entry.  Each is predicted along time from the decoded values of the same part
 and entry (7.4.3.2), and the prediction residual ``r`` is binarised as
 
 * ``transform_residual_abs_prefix`` = ``Abs(r) >> kR``: UEG0 (uCoff 12), its TU
-  prefix on the context set chosen by the parameter class and the magnitude of
-  the previous residual of the same parameter (7.4.3.3);
+  prefix on a context set chosen by the parameter class, the magnitudes of the
+  previous residual of the same parameter and of the same-frame residual of
+  the part's parent in the part graph, and which of the two is larger (7.4.3.3);
 * ``transform_residual_abs_lsb``: the ``kR`` low bits of ``Abs(r)``, FL(kR), bypass;
-* ``transform_residual_sign``: one bypass bin when ``r != 0``.
+* ``transform_residual_sign``: one context-coded bin when ``r != 0``, its
+  context chosen by the class and the signs of the same two residuals.
 
 The Rice parameter ``kR`` and the context set derive from the same magnitude, so
 the prefix codes a scale-normalised quantity whatever ``bl`` and ``bt`` are.
+Neighbouring parts of an articulated or elastic body move together: the
+parent's residual at the same frame predicts the magnitude and the sign of
+the part's own (docs/transforms.md, measurements).  Only contexts use it, never
+the prediction, so the prediction of a frame depends on earlier frames alone.
 
 Errors never raise inside compiled code: the decoder records one of the
 ``TERR_*`` codes with the (n, k, e) of the value and stops; the Python wrapper
@@ -30,14 +36,18 @@ from famc.bitstream.cabac import jitcache
 transform_jit = njit(cache=True, _nrt=False)
 
 NUM_CLASSES = 3          #: parameter classes: diagonal linear, off-diagonal linear, translation
-NUM_MAG_SETS = 6         #: context sets per class, by the previous residual's bit length
+NUM_MAG_SETS = 6         #: magnitude sets per class, by the bit length of the context magnitude
+NUM_DIRECTIONS = 3       #: per magnitude set: parent's residual shorter, as long, longer than the previous
 CTX_PER_SET = 4          #: TU prefix contexts of one set (bins 0, 1, 2, then 3 and later)
 PREFIX_UCOFF = 12        #: uCoff of the UEG0 prefix
 RICE_OFFSET = 2          #: kR = Max(0, BitLength(a) - RICE_OFFSET)
 MAX_MODE = 2             #: transform_pred_mode 0..2
-#: Contexts of the residual values; the mode flags follow them.
-NUM_VALUE_CONTEXTS = NUM_CLASSES * NUM_MAG_SETS * CTX_PER_SET
+#: Contexts of the residual magnitudes; the sign contexts, then the mode flags follow them.
+NUM_VALUE_CONTEXTS = NUM_CLASSES * NUM_MAG_SETS * NUM_DIRECTIONS * CTX_PER_SET
+SIGN_CTX_PER_CLASS = 9   #: by the signs (-, 0 or absent, +) of the parent's and the previous residual
+NUM_SIGN_CONTEXTS = NUM_CLASSES * SIGN_CTX_PER_CLASS
 MODE_CTX_PER_CLASS = 2   #: TU(cMax 2) contexts of transform_pred_mode of one class
+MODE_CTX_OFFSET = NUM_VALUE_CONTEXTS + NUM_SIGN_CONTEXTS
 
 #: Decoder error codes of the kernels (beyond the engine's own).
 TERR_NONE = 0
@@ -78,32 +88,63 @@ def prediction(tq, ident, n, k, e, mode):
 
 
 @transform_jit
-def context_magnitude(res, n, k, e):
-    """7.4.3.3: a = |r| of the same parameter one frame earlier; at n = 0, of the previous part."""
-    if n > 0:
-        return abs(res[n - 1, k, e])
-    if k > 0:
-        return abs(res[0, k - 1, e])
-    return 0
+def _sign3(v):
+    """0, 1, 2 for v < 0, v = 0, v > 0."""
+    return 0 if v < 0 else (2 if v > 0 else 1)
 
 
 @transform_jit
-def _value_params(res, n, k, e, ctx_base):
-    a = context_magnitude(res, n, k, e)
+def value_params(res, parent, n, k, e, ctx_base):
+    """7.4.3.3: (kR, ctxIdx of the prefix's first bin) of ``r[n][k][e]``.
+
+    ``t = |r[n-1][k][e]|`` (the same parameter one frame earlier, when n > 0) and
+    ``q = |r[n][p][e]|`` (the parent p = parent[k] at the same frame, when p >= 0):
+    ``a`` is their rounded mean, or the one available; the direction says which
+    of the two has more bits.
+    """
+    p = parent[k]
+    t = abs(res[n - 1, k, e]) if n > 0 else 0
+    q = abs(res[n, p, e]) if p >= 0 else 0
+    d = 1
+    if n > 0 and p >= 0:
+        a = (t + q + 1) >> 1
+        d += max(-1, min(1, bit_length(q) - bit_length(t)))
+    else:
+        a = t + q                     # at most one of them is available
     b = bit_length(a)
     krice = max(0, b - RICE_OFFSET)
-    cset = param_class(e) * NUM_MAG_SETS + min(b, NUM_MAG_SETS - 1)
+    cset = (param_class(e) * NUM_MAG_SETS + min(b, NUM_MAG_SETS - 1)) * NUM_DIRECTIONS + d
     return krice, ctx_base + cset * CTX_PER_SET
 
 
 @transform_jit
-def encode_transforms(es, out, ctx, tq, ident, modes, res, ctx_base):
+def sign_context(res, parent, n, k, e, ctx_base):
+    """7.4.3.3: ctxIdx of ``transform_residual_sign[n][k][e]`` from the parent's and the previous sign."""
+    p = parent[k]
+    sq = _sign3(res[n, p, e]) if p >= 0 else 1
+    st = _sign3(res[n - 1, k, e]) if n > 0 else 1
+    return ctx_base + NUM_VALUE_CONTEXTS + param_class(e) * SIGN_CTX_PER_CLASS + 3 * sq + st
+
+
+@transform_jit
+def context_table(res, parent, ctx_base, out):
+    """(kR, prefix ctxIdx, sign ctxIdx) of every residual into ``out`` (N, K, 12, 3): for rate models and tests."""
+    for n in range(res.shape[0]):
+        for k in range(res.shape[1]):
+            for e in range(12):
+                out[n, k, e, 0], out[n, k, e, 1] = value_params(res, parent, n, k, e, ctx_base)
+                out[n, k, e, 2] = sign_context(res, parent, n, k, e, ctx_base)
+
+
+@transform_jit
+def encode_transforms(es, out, ctx, tq, ident, modes, parent, res, ctx_base):
     """Code ``modes`` (3,) then every value of ``tq`` (N, K, 12); ``res`` (N, K, 12) is scratch.
 
+    ``parent`` (K,) is the part graph's tree (7.4.3.1, ``-1 <= parent[k] < k``).
     The caller has checked every value's range; an error left by the engine is
     in ``es[E_ERR]``.
     """
-    mode_base = ctx_base + NUM_VALUE_CONTEXTS
+    mode_base = ctx_base + MODE_CTX_OFFSET
     for c in range(NUM_CLASSES):
         bz.enc_tu(es, out, ctx, modes[c], mode_base + c * MODE_CTX_PER_CLASS,
                   MODE_CTX_PER_CLASS, MAX_MODE)
@@ -113,25 +154,27 @@ def encode_transforms(es, out, ctx, tq, ident, modes, res, ctx_base):
             for e in range(12):
                 r = tq[n, k, e] - prediction(tq, ident, n, k, e, modes[param_class(e)])
                 res[n, k, e] = r
-                krice, cbase = _value_params(res, n, k, e, ctx_base)
+                krice, cbase = value_params(res, parent, n, k, e, ctx_base)
                 mag = abs(r)
                 bz.enc_uegk(es, out, ctx, mag >> krice, cbase, CTX_PER_SET, 0, PREFIX_UCOFF, False)
                 if krice > 0:
                     bz.enc_fl(es, out, mag & ((1 << krice) - 1), krice)
                 if r != 0:
-                    en.enc_bypass(es, out, 1 if r < 0 else 0)
+                    en.enc_decision(es, out, ctx, sign_context(res, parent, n, k, e, ctx_base),
+                                    1 if r < 0 else 0)
             if es[en.E_ERR] != 0:
                 return
 
 
 @transform_jit
-def decode_transforms(ds, data, ctx, tq, ident, modes, res, ctx_base, lin_max, tr_max, where):
+def decode_transforms(ds, data, ctx, tq, ident, modes, parent, res, ctx_base, lin_max, tr_max, where):
     """Decode ``modes`` and ``tq`` in place; returns a TERR_* code, ``where`` = (n, k, e, bitpos, value).
 
     Stops at the first error: an engine error (over-read, impossible bin string)
     or a reconstructed value outside ``|x| <= lin_max`` (linear) / ``tr_max``.
+    ``parent`` as for :func:`encode_transforms` (the caller checks it).
     """
-    mode_base = ctx_base + NUM_VALUE_CONTEXTS
+    mode_base = ctx_base + MODE_CTX_OFFSET
     for c in range(NUM_CLASSES):
         where[3] = ds[en.D_POS]
         modes[c] = bz.dec_tu(ds, data, ctx, mode_base + c * MODE_CTX_PER_CLASS,
@@ -147,11 +190,12 @@ def decode_transforms(ds, data, ctx, tq, ident, modes, res, ctx_base, lin_max, t
                 where[1] = k
                 where[2] = e
                 where[3] = ds[en.D_POS]
-                krice, cbase = _value_params(res, n, k, e, ctx_base)
+                krice, cbase = value_params(res, parent, n, k, e, ctx_base)
                 mag = bz.dec_uegk(ds, data, ctx, cbase, CTX_PER_SET, 0, PREFIX_UCOFF, False)
                 if krice > 0:
                     mag = (mag << krice) | bz.dec_fl(ds, data, krice)
-                if mag != 0 and en.dec_bypass(ds, data) == 1:
+                if mag != 0 and en.dec_decision(ds, data, ctx,
+                                                sign_context(res, parent, n, k, e, ctx_base)) == 1:
                     mag = -mag
                 if en.dec_status(ds) != 0:
                     return TERR_ENGINE
@@ -163,9 +207,6 @@ def decode_transforms(ds, data, ctx, tq, ident, modes, res, ctx_base, lin_max, t
                     return TERR_RANGE
                 tq[n, k, e] = x
     return TERR_NONE
-
-
-
 
 # numba checks only this file's source; the engine it inlines lives elsewhere.
 jitcache.refresh_kernels(__file__, decode_transforms)

@@ -16,8 +16,8 @@ from famc.bitstream.cabac.coder import CabacDecoder, CabacEncoder
 from famc.bitstream.process import identity_transforms, part_centroids, predict
 from famc.bitstream.syntax import SyntaxEngine, SyntaxReader, SyntaxWriter
 from famc.bitstream import transform_kernels as tk
-from famc.bitstream.transform_coding import (NUM_CONTEXTS, TransformCodec, predict_frame,
-                                            transform_limits)
+from famc.bitstream.transform_coding import (NUM_CONTEXTS, TransformCodec, part_parents,
+                                            predict_frame, residual_contexts, transform_limits)
 from famc.bitstream.units import UnitType
 from famc.encoder.errors import InputError, OptionError
 from famc.encoder.transforms import (fit_part_transforms, quantise_transforms,
@@ -25,9 +25,15 @@ from famc.encoder.transforms import (fit_part_transforms, quantise_transforms,
 
 
 def make_segment(q1: np.ndarray, labels: np.ndarray, K: int, N: int, bl: int, bt: int,
-                 index: int = 0) -> Any:
-    """An ANIMATION_SEGMENT-like ``s`` whose context holds the MESH and SKINNING_MODEL units."""
-    units = {UnitType.MESH: types.SimpleNamespace(q1=q1),
+                 index: int = 0, faces: np.ndarray | None = None) -> Any:
+    """An ANIMATION_SEGMENT-like ``s`` whose context holds the MESH and SKINNING_MODEL units.
+
+    Without ``faces``, a strip of triangles over the vertices in index order.
+    """
+    if faces is None:
+        V = q1.shape[0]
+        faces = np.stack([np.arange(V - 2), np.arange(1, V - 1), np.arange(2, V)], axis=1)
+    units = {UnitType.MESH: types.SimpleNamespace(q1=q1, faces=faces),
              UnitType.SKINNING_MODEL: types.SimpleNamespace(num_parts=K, labels=labels)}
     seq = types.SimpleNamespace(segment_range=lambda i: (i * N, (i + 1) * N))
     ctx = types.SimpleNamespace(seq=seq, get=units.__getitem__)
@@ -333,7 +339,8 @@ def test_real_sequence_round_trip_and_prediction():
     from conftest import shared_sequence
     from famc.encoder.formats import read_animation
     obj, pc2 = shared_sequence("dance")
-    frames = read_animation(str(obj), cache=str(pc2)).frames[:32]
+    anim = read_animation(str(obj), cache=str(pc2))
+    frames = anim.frames[:32]
     x0 = frames[0]
     origin = x0.min(axis=0)
     step = (x0.max(axis=0) - origin).max() / ((1 << 14) - 1)
@@ -345,10 +352,123 @@ def test_real_sequence_round_trip_and_prediction():
     K, N, bl, bt = 8, grid.shape[0], 10, 1
     c = part_centroids(q1, labels, K)
     tq = quantise_transforms(fit_part_transforms(grid, q1, labels, K, c), bl, bt)
-    s = make_segment(q1, labels, K, N, bl, bt)
+    s = make_segment(q1, labels, K, N, bl, bt, faces=anim.faces)
+    assert part_parents(anim.faces, labels, K).tolist() == [-1, 0, 1, 2, 3, 4, 5, 6]   # slabs
     data = encode(s, tq)
     assert np.array_equal(decode(s, data), tq)
     assert len(data) * 8 < 10 * N * K * 12          # measured ~7 bits a value
     P = predict(tq, q1, c, labels[:, None], np.ones((q1.shape[0], 1), np.int64), 0, bl, bt)
     still = np.sqrt(((q1[None] - grid) ** 2).sum(-1).mean())
     assert np.sqrt(((P - grid) ** 2).sum(-1).mean()) < 0.5 * still
+
+
+# ---- the part tree and the contexts (7.4.3.1, 7.4.3.3) ----------------------------------
+
+def _brute_parents(faces: np.ndarray, labels: np.ndarray, K: int) -> list[int]:
+    """7.4.3.1 written as loops."""
+    count: dict[tuple[int, int], int] = {}
+    for f in faces:
+        for i in range(3):
+            a, b = int(labels[f[i]]), int(labels[f[(i + 1) % 3]])
+            if a != b:
+                key = (max(a, b), min(a, b))
+                count[key] = count.get(key, 0) + 1
+    parents = [-1]
+    for k in range(1, K):
+        best, best_j = 0, k - 1
+        for j in range(k):
+            if count.get((k, j), 0) > best:
+                best, best_j = count[(k, j)], j
+        parents.append(best_j)
+    return parents
+
+
+def test_part_parents_of_a_small_mesh():
+    # parts 0 | 1 | 2 in a row of quads, part 3 touches 0 and 2 equally, part 4 is separate
+    labels = np.array([0, 0, 1, 1, 2, 2, 3, 4, 4, 4])
+    faces = np.array([[0, 1, 2], [1, 3, 2],          # 0-1 edges: (1,2) (2,0) and (1,2)... counted below
+                      [2, 3, 4], [3, 5, 4],          # 1-2
+                      [0, 6, 1], [4, 6, 5],          # 3 touches 0 twice and 2 twice: tie -> 0
+                      [7, 8, 9]])                    # part 4 touches nobody lower -> 3
+    parent = part_parents(faces, labels, 5)
+    assert parent.tolist() == [-1, 0, 1, 0, 3]
+    assert parent.tolist() == _brute_parents(faces, labels, 5)
+    assert part_parents(np.zeros((0, 3), np.int64), labels, 5).tolist() == [-1, 0, 1, 2, 3]
+
+
+@settings(max_examples=60)
+@given(st.integers(1, 8), st.integers(3, 30), st.integers(0, 60), st.integers(0, 2**32 - 1))
+def test_part_parents_match_the_definition(K, V, T, seed):
+    rng = np.random.default_rng(seed)
+    labels = rng.integers(0, K, V)
+    faces = rng.integers(0, V, (T, 3))
+    parent = part_parents(faces, labels, K)
+    assert parent.dtype == np.int64
+    assert parent.tolist() == _brute_parents(faces, labels, K)
+    assert np.all(parent < np.arange(K)) and np.all(parent >= -1)
+
+
+def _spec_contexts(res: np.ndarray, parent: np.ndarray) -> np.ndarray:
+    """7.4.3.3 written as loops, independently of the kernels."""
+    N, K, _ = res.shape
+    out = np.zeros((N, K, 12, 3), dtype=np.int64)
+    cls = [0, 1, 1, 1, 0, 1, 1, 1, 0, 2, 2, 2]
+    blen = lambda x: int(x).bit_length()
+    for n in range(N):
+        for k in range(K):
+            for e in range(12):
+                p = int(parent[k])
+                has_t, has_q = n > 0, p >= 0
+                rt = int(res[n - 1, k, e]) if has_t else 0
+                rq = int(res[n, p, e]) if has_q else 0
+                t, q = abs(rt), abs(rq)
+                if has_t and has_q:
+                    a, d = (t + q + 1) >> 1, 1 + max(-1, min(1, blen(q) - blen(t)))
+                else:
+                    a, d = (t if has_t else q), 1
+                b = blen(a)
+                sq = 1 + (rq > 0) - (rq < 0)
+                st_ = 1 + (rt > 0) - (rt < 0)
+                out[n, k, e] = (max(0, b - 2), 4 * (3 * (6 * cls[e] + min(b, 5)) + d),
+                                216 + 9 * cls[e] + 3 * sq + st_)
+    return out
+
+
+@settings(max_examples=40)
+@given(st.integers(1, 5), st.integers(1, 6), st.integers(0, 2**32 - 1),
+       st.sampled_from([3, 300, 1 << 29]))
+def test_residual_contexts_follow_the_spec(N, K, seed, spread):
+    rng = np.random.default_rng(seed)
+    res = rng.integers(-spread, spread + 1, (N, K, 12)) * (rng.random((N, K, 12)) < 0.7)
+    parent = np.array([-1] + [int(rng.integers(-1, k)) for k in range(1, K)])
+    assert np.array_equal(residual_contexts(res, parent), _spec_contexts(res, parent))
+    with pytest.raises(BitstreamError, match="part tree"):
+        residual_contexts(res, np.arange(K))              # parent[k] = k is not decoded yet
+
+
+def _chain(K: int, V_per: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """q1, labels, faces of K parts in a chain (part k touches k - 1 and k + 1)."""
+    V = K * V_per
+    rng = np.random.default_rng(0)
+    q1 = rng.integers(0, 1 << 12, (V, 3))
+    labels = np.repeat(np.arange(K), V_per)
+    faces = np.stack([np.arange(V - 2), np.arange(1, V - 1), np.arange(2, V)], axis=1)
+    return q1, labels, faces
+
+
+def test_parts_moving_together_cost_less():
+    """Same-frame innovations shared along the part chain: the parent contexts pay for them."""
+    rng = np.random.default_rng(12)
+    K, N = 12, 64
+    q1, labels, faces = _chain(K, 6)
+    s = make_segment(q1, labels, K, N, 10, 0, faces=faces)
+    ident = identity_transforms(part_centroids(q1, labels, K), 10, 0)
+    scale = rng.choice([1, 4, 40], (N, 1, 12))        # bursts: every part moves more at once
+    common = rng.laplace(0, 1, (N, 1, 12)) * scale
+    together = ident[None] + np.cumsum(np.rint(common + rng.laplace(0, 0.3, (N, K, 12)) * scale)
+                                       .astype(np.int64), axis=0)
+    steps = np.diff(together, axis=0)
+    # the same steps, each part and entry in its own random frame order: nothing shared at a frame
+    apart = np.concatenate([together[:1], together[:1] + np.cumsum(rng.permuted(steps, axis=0), axis=0)])
+    assert np.array_equal(decode(s, encode(s, together)), together)
+    assert len(encode(s, together)) < 0.85 * len(encode(s, apart))
