@@ -219,8 +219,8 @@ def test_huge_decoded_level_is_rejected():
         codec.decode(dec, Seg(ctx=context(1, 1, None)))
 
 
-def test_throughput_and_size_on_a_realistic_block():
-    """>= 10 M coefficients/s both ways on a segment shaped like chicken (warm kernels)."""
+def test_round_trip_on_a_realistic_block():
+    """A segment shaped like chicken (throughput: benchmarks/residuals.py, not a timed test)."""
     rng = np.random.default_rng(0)
     N, V = 64, 3030
     faces = random_faces(rng, V, 6000)
@@ -228,18 +228,10 @@ def test_throughput_and_size_on_a_realistic_block():
     levels = np.round(rng.laplace(size=(N, V, 3)) * scale).astype(np.int64)
     s = Seg(ctx=context(N, V, faces), levels=levels)
     codec = ResidualCodec(0)
-    best_e = best_d = np.inf
-    for _ in range(3):
-        t = time.perf_counter()
-        enc = CabacEncoder(codec.pre_ctx_state)
-        codec.encode(enc, s, levels)
-        data = enc.finish()
-        best_e = min(best_e, time.perf_counter() - t)
-        t = time.perf_counter()
-        dec = CabacDecoder(data, pre_ctx_state=codec.pre_ctx_state)
-        back = codec.decode(dec, s)
-        dec.finish()
-        best_d = min(best_d, time.perf_counter() - t)
+    enc = CabacEncoder(codec.pre_ctx_state)
+    codec.encode(enc, s, levels)
+    data = enc.finish()
+    dec = CabacDecoder(data, pre_ctx_state=codec.pre_ctx_state)
+    back = codec.decode(dec, s)
+    dec.finish()
     assert np.array_equal(back, levels)
-    # Shared 2-core machine: assert half the target, the benchmark reports the real figure.
-    assert levels.size / best_e > 5e6 and levels.size / best_d > 5e6, (best_e, best_d)
