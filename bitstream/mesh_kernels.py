@@ -93,7 +93,7 @@ def _walk_add(faces, head, nxt, v, shift, exclude0, exclude1, cand, n):
 
 
 @mesh_jit
-def _candidates(faces, head, nxt, j, i0, i1, cand):
+def candidates(faces, head, nxt, j, i0, i1, cand):
     """8.1.1: adjacency candidates of corner j (1 or 2) given the corners i0 (and i1).
 
     Across an edge of a consistently oriented mesh the neighbour runs the other
@@ -110,7 +110,7 @@ def _candidates(faces, head, nxt, j, i0, i1, cand):
 
 
 @mesh_jit
-def _find(arr, n, v):
+def find_index(arr, n, v):
     for i in range(n):
         if arr[i] == v:
             return i
@@ -118,7 +118,7 @@ def _find(arr, n, v):
 
 
 @mesh_jit
-def _after_face(faces, f, head, nxt, cache, fill):
+def after_face(faces, f, head, nxt, cache, fill):
     """Register face f's corners as incident and move its vertices to the cache front."""
     for j in range(3):
         v = faces[f, j]
@@ -126,7 +126,7 @@ def _after_face(faces, f, head, nxt, cache, fill):
         head[v] = 3 * f + j
     for j in range(3):
         v = faces[f, j]
-        p = _find(cache, fill, v)
+        p = find_index(cache, fill, v)
         if p == fill:
             if fill < CACHE_SIZE:
                 fill += 1
@@ -153,14 +153,14 @@ def enc_faces(es, out, ctx, faces, head, nxt, cache, cand, seen):
             v = faces[f, j]
             done = False
             if j > 0:
-                n = _candidates(faces, head, nxt, j, faces[f, 0], faces[f, 1], cand)
+                n = candidates(faces, head, nxt, j, faces[f, 0], faces[f, 1], cand)
                 if n > 0:
-                    p = _find(cand, n, v)
+                    p = find_index(cand, n, v)
                     enc_tu(es, out, ctx, p, CTX_ADJ + (j - 1) * NB_ADJ, NB_ADJ, n)
                     done = p < n
             if not done:
                 g = 0 if j == 0 else 1
-                p = _find(cache, fill, v)
+                p = find_index(cache, fill, v)
                 if fill > 0:
                     enc_decision(es, out, ctx, CTX_HIT + g, 1 if p < fill else 0)
                 if p < fill:
@@ -172,7 +172,7 @@ def enc_faces(es, out, ctx, faces, head, nxt, cache, cand, seen):
             if seen[v] == 0:
                 seen[v] = 1
                 last_new = v
-        fill = _after_face(faces, f, head, nxt, cache, fill)
+        fill = after_face(faces, f, head, nxt, cache, fill)
 
 
 @mesh_jit
@@ -188,7 +188,7 @@ def dec_faces(ds, data, ctx, faces, num_vertices, head, nxt, cache, cand, seen, 
         for j in range(3):
             v = -1
             if j > 0:
-                n = _candidates(faces, head, nxt, j, faces[f, 0], faces[f, 1], cand)
+                n = candidates(faces, head, nxt, j, faces[f, 0], faces[f, 1], cand)
                 if n > 0:
                     p = dec_tu(ds, data, ctx, CTX_ADJ + (j - 1) * NB_ADJ, NB_ADJ, n)
                     if p < n:
@@ -217,7 +217,7 @@ def dec_faces(ds, data, ctx, faces, num_vertices, head, nxt, cache, cand, seen, 
             if seen[v] == 0:
                 seen[v] = 1
                 last_new = v
-        fill = _after_face(faces, f, head, nxt, cache, fill)
+        fill = after_face(faces, f, head, nxt, cache, fill)
 
 
 # ---- first frame (8.1.3) ------------------------------------------------------------------
@@ -389,7 +389,8 @@ def prediction_recipe(faces: np.ndarray, num_vertices: int) -> Recipe:
 # numba checks only this file's source; the engine it inlines lives elsewhere.
 jitcache.refresh_kernels(__file__, enc_faces)
 
-__all__ = ["Recipe", "prediction_recipe", "enc_faces", "dec_faces", "enc_first_frame",
+__all__ = ["Recipe", "prediction_recipe", "enc_faces", "dec_faces", "candidates", "after_face",
+           "find_index", "enc_first_frame",
            "dec_first_frame", "NUM_MESH_CTX", "MAX_POSITION_BITS", "CACHE_SIZE",
            "MAX_CANDIDATES", "MERR_NONE", "MERR_INDEX", "MERR_POSITION", "MERR_CACHE",
            "KIND_CONST", "KIND_PREV", "KIND_MEAN", "KIND_PARA"]
