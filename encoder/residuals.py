@@ -1,4 +1,4 @@
-"""Encoder side of the residuals: forward temporal DCT, dead-zone quantiser, closed loop.
+"""Encoder side of the residuals: forward temporal DCT, dead-zone quantiser or RDOQ, closed loop.
 
 The residual of a segment (paper eq. 9) is ``e = q_t - P_t`` in grid units: the
 frames on the geometry grid minus the normative skinning prediction.  Each of
@@ -72,6 +72,19 @@ def quantise(coeffs: np.ndarray, qstep: int, deadzone: float = DEFAULT_DEADZONE)
     return np.where(c < 0, -mag, mag)
 
 
+def choose_levels(coeffs: np.ndarray, qstep: int, deadzone: float = DEFAULT_DEADZONE,
+                  faces: np.ndarray | None = None, rdoq: bool = True) -> np.ndarray:
+    """The levels the encoder codes for a segment's coefficients: RDOQ or the dead-zone quantiser.
+
+    RDOQ (:func:`famc.encoder.rdoq.rdoq_levels`) needs the MESH ``faces`` for
+    the neighbour contexts (docs/residuals.md, 9.6); ``deadzone`` is then unused.
+    """
+    if not rdoq:
+        return quantise(coeffs, qstep, deadzone)
+    from famc.encoder.rdoq import rdoq_levels
+    return rdoq_levels(coeffs, _check_qstep(qstep), faces)
+
+
 def reconstruct(levels: np.ndarray, qstep: int) -> np.ndarray:
     """The residual the decoder reconstructs, (N, V, 3) int64 grid units (normative 8.5)."""
     return inverse_dct(np.asarray(levels, dtype=np.int64), _check_qstep(qstep))
@@ -88,4 +101,4 @@ def code_residual(residual_grid: np.ndarray, qstep: int,
     return levels, reconstruct(levels, qstep)
 
 
-__all__ = ["DEFAULT_DEADZONE", "forward_dct", "quantise", "reconstruct", "code_residual"]
+__all__ = ["DEFAULT_DEADZONE", "forward_dct", "quantise", "choose_levels", "reconstruct", "code_residual"]
