@@ -8,7 +8,10 @@ frequency, ``band_sig_flag``; per vertex of a significant band,
 an adaptive order) and ``coeff_sign_flag``.  Contexts use what both sides know
 at that point: the band class of the frequency, the levels of the same vertex
 at the previous frequency, and those of its already-coded mesh neighbours
-(index < v) at the same frequency, from a CSR adjacency.
+(index < v) at the same frequency, from a CSR adjacency.  The sign's context is
+the sign of the neighbours' level sum and of the previous frequency's level:
+after motion compensation a residual field is spatially smooth, so
+neighbouring vertices' coefficients tend to share their sign.
 
 The kernels follow the engine's conventions (``famc.bitstream.cabac.engine``):
 no allocation, no raising; the decoder stops at the first engine error or
@@ -21,8 +24,8 @@ import numpy as np
 
 from famc.bitstream.cabac import jitcache
 from famc.bitstream.cabac.binarization import dec_uegk, enc_uegk
-from famc.bitstream.cabac.engine import (D_ERR, D_OVERREAD, E_BINS, cabac_jit, dec_bypass, dec_decision,
-                                         enc_bypass, enc_decision)
+from famc.bitstream.cabac.engine import (D_ERR, D_OVERREAD, E_BINS, cabac_jit, dec_decision,
+                                         enc_decision)
 
 #: Band classes of a frequency k: 0 (k = 0), 1 (1..2), 2 (3..7), 3 (8..).
 NUM_BAND_CLASSES = 4
@@ -40,7 +43,9 @@ CTX_VERTEX_SIG = CTX_BAND_SIG + 2 * NUM_BAND_CLASSES        # band class x prev 
 CTX_COEFF_SIG = CTX_VERTEX_SIG + 6 * NUM_BAND_CLASSES       # band class x coeff class
 CTX_GT1 = CTX_COEFF_SIG + NUM_COEFF_CLASSES * NUM_BAND_CLASSES
 CTX_REM = CTX_GT1 + NUM_COEFF_CLASSES * NUM_BAND_CLASSES    # band class x REM_CTX_PER_CLASS
-NUM_CONTEXTS = CTX_REM + REM_CTX_PER_CLASS * NUM_BAND_CLASSES
+CTX_SIGN = CTX_REM + REM_CTX_PER_CLASS * NUM_BAND_CLASSES   # nbr sum sign x prev level sign
+NUM_SIGN_CONTEXTS = 9
+NUM_CONTEXTS = CTX_SIGN + NUM_SIGN_CONTEXTS
 
 #: Largest |level| (7.4): |level| < 2^20.
 MAX_LEVEL = (1 << 20) - 1
@@ -97,15 +102,33 @@ def _rem_order(a, b, nb):
 
 
 @cabac_jit
+def _sign_class(x):
+    """0, 1, 2 for x < 0, x == 0, x > 0."""
+    if x < 0:
+        return 0
+    if x == 0:
+        return 1
+    return 2
+
+
+@cabac_jit
+def _sign_context(levels, k, v, c, tpl):
+    """ctxIdx offset of coeff_sign_flag[k][v][c]: 3 · sgn class of the neighbours' level sum
+    (tpl[7 + c]) + sgn class of level[k − 1][v][c] (level 0 at k = 0)."""
+    prev = levels[k - 1, v, c] if k > 0 else 0
+    return CTX_SIGN + 3 * _sign_class(tpl[7 + c]) + _sign_class(prev)
+
+
+@cabac_jit
 def _vertex_context(levels, k, v, nbr_ptr, nbr_idx, tpl):
     """Vertex context class (0..5) at frequency k; fills tpl[0:3] with the neighbour sums
     of |level| per coordinate, tpl[3] with the neighbour count, tpl[4:7] with the
-    previous frequency's |level| of v."""
+    previous frequency's |level| of v, tpl[7:10] with the neighbours' signed level sums."""
     nsig = 0
     nb = 0
-    tpl[0] = 0
-    tpl[1] = 0
-    tpl[2] = 0
+    for i in range(3):
+        tpl[i] = 0
+        tpl[7 + i] = 0
     for j in range(nbr_ptr[v], nbr_ptr[v + 1]):
         u = nbr_idx[j]
         m0 = abs(levels[k, u, 0])
@@ -114,6 +137,9 @@ def _vertex_context(levels, k, v, nbr_ptr, nbr_idx, tpl):
         tpl[0] += m0
         tpl[1] += m1
         tpl[2] += m2
+        tpl[7] += levels[k, u, 0]
+        tpl[8] += levels[k, u, 1]
+        tpl[9] += levels[k, u, 2]
         if m0 + m1 + m2 > 0:
             nsig += 1
         nb += 1
@@ -178,7 +204,8 @@ def encode_levels(es, out, ctx, levels, nbr_ptr, nbr_idx, base, tpl):
                 if m > 1:
                     enc_uegk(es, out, ctx, m - 2, base + CTX_REM + REM_CTX_PER_CLASS * bc,
                              REM_CTX_PER_CLASS, _rem_order(a, b, nb), REM_UCOFF, False)
-                enc_bypass(es, out, 1 if lev < 0 else 0)
+                enc_decision(es, out, ctx, base + _sign_context(levels, k, v, c, tpl),
+                             1 if lev < 0 else 0)
     return es[E_BINS] - bins0
 
 
@@ -228,14 +255,16 @@ def decode_levels(ds, data, ctx, levels, nbr_ptr, nbr_idx, base, tpl, info):
                         info[2] = v
                         info[3] = c
                         return 0
-                levels[k, v, c] = -m if dec_bypass(ds, data) == 1 else m
+                neg = dec_decision(ds, data, ctx, base + _sign_context(levels, k, v, c, tpl))
+                levels[k, v, c] = -m if neg == 1 else m
     if ds[D_ERR] != 0 or ds[D_OVERREAD] > 0:
         info[0] = RES_ENGINE
     return 0
 
 
-#: Scratch size of ``tpl`` (neighbour sums x3, neighbour count, previous levels x3).
-TEMPLATE_SIZE = 7
+#: Scratch size of ``tpl`` (neighbour |level| sums x3, neighbour count, previous |levels| x3,
+#: neighbour signed level sums x3).
+TEMPLATE_SIZE = 10
 
 # numba checks a cached kernel against this file only, but the kernels embed the CABAC
 # engine and binarisations: drop our cache files when any of those sources changed.
@@ -252,4 +281,4 @@ def new_template() -> np.ndarray:
 
 __all__ = ["NUM_CONTEXTS", "MAX_LEVEL", "RES_OK", "RES_ENGINE", "RES_LEVEL", "encode_levels",
            "decode_levels", "new_template", "CTX_BAND_SIG", "CTX_VERTEX_SIG", "CTX_COEFF_SIG",
-           "CTX_GT1", "CTX_REM", "REM_UCOFF", "REM_CTX_PER_CLASS", "REM_MAX_K"]
+           "CTX_GT1", "CTX_REM", "CTX_SIGN", "REM_UCOFF", "REM_CTX_PER_CLASS", "REM_MAX_K"]
