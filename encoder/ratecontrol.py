@@ -4,7 +4,9 @@ The error falls by about 2^(1/6) per qp step (the residual step halves every 6),
 so the qp that meets a target is found by secant steps on log(error) against
 qp, each step a real encode measured against the original; the encode whose
 error is nearest the target (in log terms) is kept, and its residual step is
-then scaled for the last few per cent.
+then scaled for the last few per cent.  At ``effort`` ≥ 1 every qp's encode
+runs the rate–distortion search (:mod:`famc.encoder.rdsearch`), and the last
+step keeps the partition and parameters the search chose for the best qp.
 """
 from __future__ import annotations
 
@@ -16,6 +18,7 @@ import numpy as np
 
 from famc.encoder.config import QP_MAX, QP_MIN, EncoderConfig
 from famc.encoder.errors import OptionError
+from famc.encoder.formats import validate_animation
 from famc.encoder.pipeline import EncodeResult, encode_animation
 
 MAX_ENCODES = 6
@@ -34,10 +37,12 @@ def encode_to_target(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, 
     if not (math.isfinite(target) and target > 0):
         raise OptionError(f"the {kind} target must be a positive number, got {target!r}")
     error_of = _measure(kind)
+    frames, faces = validate_animation(frames, faces)
     tried: dict[int, tuple[EncodeResult, float]] = {}
+    partitions: dict[int, np.ndarray | None] = {}
     qp = cfg.qp
     for _ in range(MAX_ENCODES):
-        result = encode_animation(frames, faces, replace(cfg, qp=qp), **kwargs)
+        result, partitions[qp] = _encode(frames, faces, replace(cfg, qp=qp), kwargs)
         error = float(error_of(frames, result.reconstruction))
         tried[qp] = (result, error)
         if error == 0.0 or abs(error / target - 1.0) <= TOLERANCE / 2:
@@ -46,15 +51,29 @@ def encode_to_target(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, 
         qp = int(min(QP_MAX, max(QP_MIN, round(qp + step))))
         if qp in tried:
             break
-    best = min(tried.values(), key=lambda r: abs(math.log(max(r[1], 1e-30) / target)))
-    return _fine_tune(frames, faces, best, error_of, target, kwargs)
+    qp = min(tried, key=lambda q: abs(math.log(max(tried[q][1], 1e-30) / target)))
+    return _fine_tune(frames, faces, tried[qp], partitions[qp], error_of, target, kwargs)
+
+
+def _encode(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig,
+            kwargs: dict) -> tuple[EncodeResult, np.ndarray | None]:
+    """``encode_animation`` of ``cfg``, with the partition it used when the search chose one."""
+    from famc.encoder.rdsearch import search
+    choice = search(frames, faces, cfg, fps=kwargs.get("fps"), labels=kwargs.get("labels"))
+    if choice.result is not None:
+        return choice.result, choice.labels
+    options = {**kwargs, "labels": choice.labels}
+    result = encode_animation(frames, faces, replace(choice.config, effort=0), **options)
+    result.config = replace(result.config, effort=cfg.effort)
+    return result, choice.labels
 
 
 def _fine_tune(frames: np.ndarray, faces: np.ndarray, best: tuple[EncodeResult, float],
-               error_of: Callable[[np.ndarray, np.ndarray], float], target: float,
-               kwargs: dict) -> tuple[EncodeResult, float]:
+               labels: np.ndarray | None, error_of: Callable[[np.ndarray, np.ndarray], float],
+               target: float, kwargs: dict) -> tuple[EncodeResult, float]:
     """Between two qps the error moves by 12 %: scale the residual step of the best qp
-    (error ∝ step) for a landing within the tolerance."""
+    (error ∝ step) for a landing within the tolerance, on the partition it was coded with."""
+    kwargs = {**kwargs, "labels": labels if labels is not None else kwargs.get("labels")}
     for _ in range(2):
         result, error = best
         if error == 0.0 or abs(error / target - 1.0) <= TOLERANCE / 2:
@@ -62,7 +81,9 @@ def _fine_tune(frames: np.ndarray, faces: np.ndarray, best: tuple[EncodeResult, 
         qstep = max(1, round(result.config.residual_qstep * target / error))
         if qstep == result.config.residual_qstep:
             break
-        trial = encode_animation(frames, faces, replace(result.config, residual_qstep=qstep), **kwargs)
+        trial = encode_animation(frames, faces, replace(result.config, residual_qstep=qstep, effort=0),
+                                 **kwargs)
+        trial.config = replace(trial.config, effort=result.config.effort)
         trial_error = float(error_of(frames, trial.reconstruction))
         if abs(math.log(max(trial_error, 1e-30) / target)) < abs(math.log(max(error, 1e-30) / target)):
             best = (trial, trial_error)

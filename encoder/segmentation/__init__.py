@@ -8,6 +8,7 @@ refinement (the paper's over-segmentation fix).  Non-normative: the decoder
 only ever sees the resulting labels and transforms.
 """
 from famc.encoder.segmentation.decimation import Criterion
-from famc.encoder.segmentation.api import DEFAULT_CRITERION, Segmentation, segment
+from famc.encoder.segmentation.api import (DEFAULT_CRITERION, Segmentation, iter_segmentations, segment,
+                                           segment_bounds)
 
-__all__ = ["Criterion", "DEFAULT_CRITERION", "Segmentation", "segment"]
+__all__ = ["Criterion", "DEFAULT_CRITERION", "Segmentation", "iter_segmentations", "segment", "segment_bounds"]

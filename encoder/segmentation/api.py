@@ -9,13 +9,15 @@ the statistics keep their precision whatever the model's placement.
 from __future__ import annotations
 
 import time
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from famc.encoder.errors import InputError, OptionError
 from famc.encoder.segmentation.decimation import Criterion, decimate
-from famc.encoder.segmentation.merging import Motion, build_partition, canonical_order, remove_parts
+from famc.encoder.segmentation.merging import (Motion, Partition, build_partition, canonical_order,
+                                               remove_parts)
 from famc.encoder.segmentation.stats import affine_transforms, singleton_stats
 
 #: The collapse criterion used when none is given (measured, docs/segmentation.md).
@@ -68,30 +70,76 @@ def segment(frames: np.ndarray, faces: np.ndarray, max_error: float, *,
     criterion = _criterion(criterion)
     if max_iter < 0 or candidates < 1:
         raise OptionError(f"max_iter must be >= 0 and candidates >= 1 (got {max_iter}, {candidates})")
-    clock = {"start": time.perf_counter()}
+    return next(iter_segmentations(frames, faces, [max_error], criterion=criterion,
+                                   max_iter=max_iter, candidates=candidates))
+
+
+def segment_bounds(frames: np.ndarray, faces: np.ndarray, max_errors: Sequence[float], *,
+                   criterion: Criterion | str = DEFAULT_CRITERION, max_iter: int = 10,
+                   candidates: int = 1) -> list[Segmentation]:
+    """:func:`segment` at several bounds (any order) for little more than the cost of the finest.
+
+    The results come in the order of ``max_errors`` (a repeated bound repeats
+    its result); see :func:`iter_segmentations`.
+    """
+    if len(max_errors) == 0:
+        raise OptionError("at least one segmentation bound is needed")
+    try:
+        bounds = sorted(set(max_errors))
+    except TypeError:
+        raise OptionError(f"max_error must be positive numbers, got {list(max_errors)!r}") from None
+    found = dict(zip(bounds, iter_segmentations(frames, faces, bounds, criterion=criterion,
+                                                max_iter=max_iter, candidates=candidates)))
+    return [found[b] for b in max_errors]
+
+
+def iter_segmentations(frames: np.ndarray, faces: np.ndarray, max_errors: Sequence[float], *,
+                       criterion: Criterion | str = DEFAULT_CRITERION, max_iter: int = 10,
+                       candidates: int = 1) -> Iterator[Segmentation]:
+    """The segmentations at increasing bounds ``max_errors``, one at a time (lazily).
+
+    Decimation and removal run once, at the first (finest) bound; for each
+    coarser bound the part removal then *continues* from the previous
+    partition.  Removal only ever accepts a partition with E(Π) ≤ E_0, and
+    E_0 grows with the bound, so every result respects its own bound.  A
+    continued partition can differ from a direct :func:`segment` at the same
+    bound (decimation stopped earlier and removal, the finer tool, did more
+    of the work); on the test animations it has the same number of parts
+    within 1-2.  ``timings`` hold the incremental cost of each result.
+    """
+    if len(max_errors) == 0:
+        raise OptionError("at least one segmentation bound is needed")
+    for value in max_errors:
+        frames, faces = _validate(frames, faces, value)
+    if any(b <= a for a, b in zip(max_errors, max_errors[1:])):
+        raise OptionError(f"the bounds must increase strictly, got {list(max_errors)}")
+    criterion = _criterion(criterion)
+    if max_iter < 0 or candidates < 1:
+        raise OptionError(f"max_iter must be >= 0 and candidates >= 1 (got {max_iter}, {candidates})")
     F, V, _ = frames.shape
     x0 = frames[0]
     diag = float(np.linalg.norm(x0.max(axis=0) - x0.min(axis=0)))
     scale = diag if diag > 0.0 else 1.0
     y = (frames - frames.mean(axis=1, keepdims=True)) / scale
-    budget = max_error ** 2 * (diag / scale) ** 2 * V * F
     motion = Motion.from_frames(y)
-    dec = decimate(singleton_stats(motion.x, motion.y), faces, budget, criterion)
-    clock["decimation"] = time.perf_counter()
-    part = remove_parts(motion, build_partition(motion, dec.labels), budget,
-                        max_iter=max_iter, candidates=candidates)
-    clock["removal"] = time.perf_counter()
-    part = canonical_order(part)
-    transforms = _to_input_coordinates(affine_transforms(part.stats), frames, scale)
-    err_sq = part.error * scale ** 2
-    return Segmentation(
-        labels=part.labels, transforms=transforms, part_errors=part.errors * scale ** 2,
-        error=float(np.sqrt(part.error / (V * F))) * scale / diag if diag > 0 else 0.0,
-        error_sq=err_sq, bound_sq=budget * scale ** 2, max_error=float(max_error),
-        criterion=criterion, diagonal=diag, num_components=_components(faces, V),
-        decimated_parts=dec.num_parts,
-        timings={"decimation": clock["decimation"] - clock["start"],
-                 "removal": clock["removal"] - clock["decimation"]})
+    components = _components(faces, V)
+    part: Partition | None = None
+    for max_error in max_errors:
+        budget = float(max_error) ** 2 * (diag / scale) ** 2 * V * F
+        start = decimated = time.perf_counter()
+        if part is None:                  # the finest bound: decimate, then remove
+            dec = decimate(singleton_stats(motion.x, motion.y), faces, budget, criterion)
+            decimated = time.perf_counter()
+            part = build_partition(motion, dec.labels)
+        part = canonical_order(remove_parts(motion, part, budget, max_iter=max_iter, candidates=candidates))
+        transforms = _to_input_coordinates(affine_transforms(part.stats), frames, scale)
+        yield Segmentation(
+            labels=part.labels, transforms=transforms, part_errors=part.errors * scale ** 2,
+            error=float(np.sqrt(part.error / (V * F))) * scale / diag if diag > 0 else 0.0,
+            error_sq=part.error * scale ** 2, bound_sq=budget * scale ** 2, max_error=float(max_error),
+            criterion=criterion, diagonal=diag, num_components=components,
+            decimated_parts=dec.num_parts,
+            timings={"decimation": decimated - start, "removal": time.perf_counter() - decimated})
 
 
 def _to_input_coordinates(A: np.ndarray, frames: np.ndarray, scale: float) -> np.ndarray:
