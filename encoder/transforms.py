@@ -23,8 +23,8 @@ from scipy import sparse
 
 from famc.encoder.errors import InputError, OptionError
 
-__all__ = ["fit_part_transforms", "quantise_transforms", "dequantise_transforms",
-           "transform_ranges", "RIDGE", "LINEAR_LIMIT"]
+__all__ = ["fit_part_transforms", "refit_for_skinning", "quantise_transforms",
+           "dequantise_transforms", "transform_ranges", "RIDGE", "LINEAR_LIMIT", "REFIT_PRIOR"]
 
 #: Relative ridge λ / (trace of the part's centred second moment + n): small enough
 #: that a well-conditioned part's fit is unchanged to ~1e-9, large enough to make
@@ -32,6 +32,10 @@ __all__ = ["fit_part_transforms", "quantise_transforms", "dequantise_transforms"
 RIDGE = 1e-9
 #: Largest |entry| of a fitted L: the coded range is |L| < 8 (7.4.3.4), with room for rounding.
 LINEAR_LIMIT = 7.9
+#: Weight of the pull of :func:`refit_for_skinning` towards the per-part fit, relative to
+#: each unknown's own curvature: keeps weakly determined parts where the per-part fit had them
+#: (0.1 and 0.01 measured alike, docs/codec.md).
+REFIT_PRIOR = 0.01
 #: Frames per chunk of the statistics (bounds the temporary (V, chunk*3) arrays).
 _CHUNK_VALUES = 1 << 22
 
@@ -130,6 +134,65 @@ def _limit_linear(A: np.ndarray, Nt: np.ndarray, M: np.ndarray, lam: np.ndarray)
     first = ok.argmax(axis=1)
     A[n, k] = sol[np.arange(len(n)), first]
     np.clip(A[n, k, :, :3], -LINEAR_LIMIT, LINEAR_LIMIT, out=A[n, k, :, :3])
+
+
+def _skinning_design(q1: np.ndarray, centroids: np.ndarray, influences: np.ndarray,
+                     weights: np.ndarray, weight_bits: int) -> sparse.csr_matrix:
+    """Φ (V, 4K): the skinned prediction of 8.4 as a linear map of every part's ``[L_i | T_i]`` row.
+
+    ``p_v,i = Σ_k w_vk (L_k,i · (q1_v − c_k) + T_k,i)``, so row v holds
+    ``w_vk (q1_v − c_k, 1)`` in the four columns of part k.
+    """
+    inf = np.asarray(influences, dtype=np.int64)
+    w = np.asarray(weights, dtype=np.float64) / float(1 << weight_bits)
+    V, K = inf.shape[0], centroids.shape[0]
+    used = inf >= 0
+    v = np.nonzero(used)[0]
+    k = inf[used]
+    h = np.empty((v.size, 4))
+    h[:, :3] = np.asarray(q1, dtype=np.float64)[v] - np.asarray(centroids, dtype=np.float64)[k]
+    h[:, 3] = 1.0
+    vals = (w[used][:, None] * h).ravel()
+    cols = (4 * k[:, None] + np.arange(4)[None]).ravel()
+    return sparse.csr_matrix((vals, (np.repeat(v, 4), cols)), shape=(V, 4 * K))
+
+
+def refit_for_skinning(frames_grid: np.ndarray, q1: np.ndarray, centroids: np.ndarray,
+                       influences: np.ndarray, weights: np.ndarray, weight_bits: int,
+                       A0: np.ndarray, prior: float = REFIT_PRIOR) -> np.ndarray:
+    """Transforms (N, K, 12) refitted jointly so that the *skinned* prediction fits the frames.
+
+    The per-part fit (paper eq. 2) makes each part's transform right for its own
+    vertices; the decoder blends them with the weights (eq. 6), so after the
+    weights are known the least-squares transforms of the blend,
+    ``min Σ_v ||Σ_k w_vk A_k h_vk − y_v||² + prior · Σ d_j (θ_j − θ0_j)²``,
+    predict better (the residual is what remains to code).  The normal matrix
+    ``G = ΦᵀΦ`` is shared by every frame and coordinate: one factorisation.
+    ``d = diag(G)``: the pull towards ``A0`` scales with each unknown's support,
+    and undetermined unknowns (no vertex) stay at ``A0``.  A (frame, part)
+    whose refit leaves ``|L| ≤ LINEAR_LIMIT`` keeps ``A0``.
+    """
+    from scipy.linalg import cho_factor, cho_solve
+    y = np.asarray(frames_grid, dtype=np.float64)
+    A0 = np.asarray(A0, dtype=np.float64)
+    N, V, _ = y.shape
+    K = A0.shape[1]
+    phi = _skinning_design(q1, centroids, influences, weights, weight_bits)
+    G = (phi.T @ phi).toarray()
+    d = np.diag(G).copy()
+    reg = (prior + RIDGE) * d
+    reg[d <= 0.0] = 1.0                # unknowns of parts without a vertex: exactly A0
+    theta0 = np.concatenate([A0[..., :9].reshape(N, K, 3, 3), A0[..., 9:, None]], axis=3)
+    theta0 = theta0.transpose(1, 3, 0, 2).reshape(4 * K, N * 3)           # column (n, i)
+    rhs = phi.T @ y.transpose(1, 0, 2).reshape(V, N * 3) + reg[:, None] * theta0
+    theta = cho_solve(cho_factor(G + np.diag(reg)), rhs)
+    theta = theta.reshape(K, 4, N, 3).transpose(2, 0, 3, 1)                # (N, K, i, j)
+    out = np.empty_like(A0)
+    out[..., :9] = theta[..., :3].reshape(N, K, 9)
+    out[..., 9:] = theta[..., 3]
+    bad = np.abs(out[..., :9]).max(axis=2) > LINEAR_LIMIT
+    out[bad] = A0[bad]
+    return out
 
 
 def transform_ranges(bl: int, bt: int) -> tuple[int, int]:

@@ -1,0 +1,140 @@
+"""The encoder's transform decisions: the joint refit to the skinned prediction and the RD quantiser."""
+from __future__ import annotations
+
+import types
+
+import numpy as np
+
+from famc.bitstream.process import identity_transforms, part_centroids
+from famc.bitstream.stream import DecodingContext
+from famc.bitstream.transform_coding import TransformCodec, predict_frame
+from famc.bitstream.cabac.coder import CabacEncoder
+from famc.bitstream.units import UnitType
+from famc.encoder.transform_rdo import RateModel, rdo_quantise, sensitivities
+from famc.encoder.transforms import fit_part_transforms, quantise_transforms, refit_for_skinning
+
+
+def skinned(A: np.ndarray, q1: np.ndarray, c: np.ndarray, inf: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """Float skinned prediction (paper eq. 6): Σ_l w_vl (L_k (q1_v − c_k) + T_k), k = inf[v, l]."""
+    N = A.shape[0]
+    out = np.zeros((N, q1.shape[0], 3))
+    for l in range(inf.shape[1]):
+        k = np.maximum(inf[:, l], 0)
+        x = q1 - c[k]
+        L = A[:, k, :9].reshape(N, -1, 3, 3)
+        p = np.einsum("nvij,vj->nvi", L, x) + A[:, k, 9:]
+        out += np.where(inf[:, l] >= 0, w[:, l], 0.0)[None, :, None] * p
+    return out
+
+
+def two_part_model(rng: np.random.Generator, V: int = 60):
+    q1 = rng.integers(0, 1 << 12, (V, 3))
+    labels = (q1[:, 0] > (1 << 11)).astype(np.int64)
+    labels[:2] = [0, 1]
+    c = part_centroids(q1, labels, 2).astype(np.float64)
+    inf = np.stack([labels, 1 - labels], axis=1)
+    wb = 8
+    second = rng.integers(0, 80, V)
+    weights = np.stack([(1 << wb) - second, second], axis=1)
+    return q1, labels, c, inf, weights, wb
+
+
+def random_transforms(rng: np.random.Generator, N: int, K: int, c: np.ndarray) -> np.ndarray:
+    A = np.zeros((N, K, 12))
+    A[..., :9] = np.eye(3).reshape(9) + 0.05 * rng.standard_normal((N, K, 9))
+    A[..., 9:] = c[None] + 30.0 * rng.standard_normal((N, K, 3))
+    return A
+
+
+def test_sensitivities_are_the_squared_error_of_one_unit():
+    rng = np.random.default_rng(1)
+    q1, labels, c, inf, weights, wb = two_part_model(rng)
+    bl, bt = 7, 1
+    S = sensitivities(q1, c, inf, weights, wb, bl, bt)
+    A = random_transforms(rng, 1, 2, c)
+    w = weights / float(1 << wb)
+    base = skinned(A, q1.astype(float), c, inf, w)
+    for k in range(2):
+        for e in range(12):
+            B = A.copy()
+            B[0, k, e] += 1.0 / (1 << (bl if e < 9 else bt))
+            sse = np.square(skinned(B, q1.astype(float), c, inf, w) - base).sum()
+            assert np.isclose(S[k, e], sse, rtol=1e-9)
+
+
+def test_refit_recovers_a_skinned_motion_the_per_part_fit_misses():
+    rng = np.random.default_rng(2)
+    q1, labels, c, inf, weights, wb = two_part_model(rng)
+    A_true = random_transforms(rng, 5, 2, c)
+    y = skinned(A_true, q1.astype(float), c, inf, weights / float(1 << wb))
+    A0 = fit_part_transforms(y, q1, labels, 2, c)
+    A1 = refit_for_skinning(y, q1, c, inf, weights, wb, A0, prior=1e-8)
+    err = lambda A: np.square(skinned(A, q1.astype(float), c, inf, weights / 256.0) - y).sum()
+    assert err(A1) < 1e-6 * err(A0)
+    assert err(A1) / y.size < 1e-6                    # grid units²: the motion is recovered
+
+
+def test_refit_keeps_a_part_without_vertices_and_one_hot_fits():
+    rng = np.random.default_rng(3)
+    V = 40
+    q1 = rng.integers(0, 1 << 12, (V, 3))
+    labels = np.zeros(V, dtype=np.int64)
+    c = np.array([q1.mean(axis=0), [5.0, 5.0, 5.0]])
+    A_true = random_transforms(rng, 4, 2, c)
+    inf = np.stack([labels, np.full(V, -1)], axis=1)
+    weights = np.stack([np.full(V, 256), np.zeros(V, dtype=np.int64)], axis=1)
+    y = skinned(A_true, q1.astype(float), c, inf, weights / 256.0)
+    A0 = fit_part_transforms(y, q1, labels, 2, c)
+    A1 = refit_for_skinning(y, q1, c, inf, weights, 8, A0)
+    assert np.allclose(A1[:, 1], A0[:, 1])           # no vertex: the per-part fit stays
+    assert np.allclose(A1[:, 0], A0[:, 0], atol=1e-6)   # one-hot: the per-part fit is the optimum
+
+
+def coded_bits(tq: np.ndarray, q1: np.ndarray, labels: np.ndarray, K: int, bl: int, bt: int) -> int:
+    N = tq.shape[0]
+    units = {UnitType.MESH: types.SimpleNamespace(q1=q1, faces=np.zeros((0, 3), dtype=np.int64)),
+             UnitType.SKINNING_MODEL: types.SimpleNamespace(num_parts=K, labels=labels)}
+    ctx = types.SimpleNamespace(seq=types.SimpleNamespace(segment_range=lambda i: (0, N)),
+                                get=units.__getitem__)
+    s = types.SimpleNamespace(ctx=ctx, segment_index=0, transform_linear_bits=bl,
+                              transform_translation_bits=bt)
+    codec = TransformCodec()
+    enc = CabacEncoder(codec.pre_ctx_state)
+    codec.encode(enc, s, tq)
+    return 8 * len(enc.finish())
+
+
+def test_rd_quantiser_trades_jitter_for_rate_and_lambda_zero_is_rounding():
+    rng = np.random.default_rng(4)
+    q1, labels, c, inf, weights, wb = two_part_model(rng)
+    bl, bt, N = 7, 0, 48
+    t = np.arange(N)[:, None, None]
+    A = np.zeros((N, 2, 12))
+    A[..., :9] = np.eye(3).reshape(9) * (1 + 0.002 * t) + 0.004 * rng.standard_normal((N, 2, 9))
+    A[..., 9:] = c[None] + 3.0 * t + 0.3 * rng.standard_normal((N, 2, 3))
+    scaled = A.copy()
+    scaled[..., :9] *= 1 << bl
+    scaled[..., 9:] *= 1 << bt
+    ident = identity_transforms(c.astype(np.int64), bl, bt)
+    S = sensitivities(q1, c, inf, weights, wb, bl, bt)
+    plain = quantise_transforms(A, bl, bt)
+    assert np.array_equal(rdo_quantise(scaled, ident, S, 0.0, bl, bt), plain)
+    lam = 0.05 * float(np.median(S))
+    tq = rdo_quantise(scaled, ident, S, lam, bl, bt)
+    assert coded_bits(tq, q1, labels, 2, bl, bt) < 0.9 * coded_bits(plain, q1, labels, 2, bl, bt)
+    # the error it accepts is bounded by the λ trade: each entry's within a few units
+    assert np.abs(tq - scaled).max() < 8
+    w = weights / float(1 << wb)
+    sse = lambda q: np.square(skinned(np.concatenate([q[..., :9] / (1 << bl), q[..., 9:] / (1 << bt)], -1),
+                                      q1.astype(float), c, inf, w) - skinned(A, q1.astype(float), c, inf, w)).sum()
+    assert sse(tq) < 20 * sse(plain)
+
+
+def test_rate_model_prices_zeros_cheaply_where_zeros_are_common():
+    res = np.zeros((20, 3, 12), dtype=np.int64)
+    res[::5, :, :] = 7
+    model = RateModel(res)
+    cls = np.zeros((3, 12), dtype=np.int64)
+    zero = model.bits(np.zeros((3, 12), np.int64), np.zeros((3, 12), np.int64), cls)
+    seven = model.bits(np.full((3, 12), 7), np.zeros((3, 12), np.int64), cls)
+    assert (zero < 1.0).all() and (seven > zero + 2.0).all()
