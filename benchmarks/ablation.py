@@ -1,6 +1,6 @@
 """What each tool buys: famc against itself with one tool changed, at equal KG error.
 
-    python benchmarks/ablation.py [--sequences chicken cow dance horse-gallop]
+    python benchmarks/ablation.py [--sequences chicken cow dance horse-gallop] [--variants N ...]
 
 Each variant is encoded at qp 24, 30 and 36; the table gives its rate ratio to
 the default encoder at equal KG error (log-log interpolation, as famc-eval),
@@ -22,9 +22,14 @@ from famc.encoder.pipeline import encode_animation
 DATA = Path(__file__).resolve().parent.parent.parent / "shared" / "data"
 QPS = (24, 30, 36)
 VARIANTS = {
+    "RD search of the bound (effort 1)": dict(effort=1),
+    "dead-zone quantiser instead of RDOQ": dict(rdoq=False),
+    "plain rounding of the transforms": dict(transform_lambda=0.0),
+    "no joint refit of the transforms": dict(refit_transforms=False),
+    "faces in input order": dict(keep_face_order=True),
     "no skinning weights (partition only)": dict(weight_bits=0),
     "2 influences instead of 3": dict(max_influences=2),
-    "plain rounding (no dead zone)": dict(deadzone=0.5),
+    "plain rounding (no dead zone, no RDOQ)": dict(deadzone=0.5, rdoq=False),
     "segments of 16 frames": dict(segment_frames=16),
     "criterion 'increase'": dict(criterion="increase"),
 }
@@ -41,16 +46,19 @@ def curve(frames, faces, **options):
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--sequences", nargs="+", default=["chicken", "cow", "dance", "horse-gallop"])
+    p.add_argument("--variants", nargs="+", type=int, help="indices of the variants to run (default all)")
     args = p.parse_args(argv)
-    print(f"{'variant':<40} " + " ".join(f"{n:>13}" for n in args.sequences))
-    rows = {name: [] for name in VARIANTS}
+    names = list(VARIANTS)
+    chosen = [names[i] for i in args.variants] if args.variants else names
+    print(f"{'variant':<44} " + " ".join(f"{n:>13}" for n in args.sequences), flush=True)
+    rows = {name: [] for name in chosen}
     for seq in args.sequences:
         a = read_animation(DATA / f"{seq}.obj", DATA / f"{seq}.pc2")
         base = curve(a.frames, a.faces)
-        for name, options in VARIANTS.items():
-            rows[name].append(rate_ratio(curve(a.frames, a.faces, **options), base))
+        for name in chosen:
+            rows[name].append(rate_ratio(curve(a.frames, a.faces, **VARIANTS[name]), base))
     for name, ratios in rows.items():
-        print(f"{name:<40} " + " ".join(f"{'n/a' if r is None else f'{r:.3f}':>13}" for r in ratios))
+        print(f"{name:<44} " + " ".join(f"{'n/a' if r is None else f'{r:.3f}':>13}" for r in ratios))
     return 0
 
 

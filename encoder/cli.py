@@ -26,6 +26,12 @@ def build_parser() -> argparse.ArgumentParser:
     target.add_argument("--target-kg", type=float, help="rate control: choose qp for this KG error (%%)")
     target.add_argument("--target-rmse", type=float,
                         help="rate control: choose qp for this RMSE relative to the bbox diagonal")
+    p.add_argument("--effort", type=int, choices=(0, 1, 2),
+                   help="parameter search: 0 (default) = the fixed rules of --qp; 1 = choose the "
+                        "segmentation bound per sequence, candidates coded on a few segments and "
+                        "compared at equal quality (2-7 %% fewer bits on most sequences, about twice "
+                        "the encode time); 2 = a wider, slower search of the bound, the first-frame "
+                        "grid and the residual step on every frame")
     p.add_argument("-c", "--config", help="configuration file of 'key = value' lines")
     p.add_argument("--md5", action="store_true", help="print the MD5 of the reconstruction")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar and no summary")
@@ -37,6 +43,14 @@ def build_parser() -> argparse.ArgumentParser:
     fine.add_argument("--linear-bits", type=int, help="precision of the transforms' linear part")
     fine.add_argument("--translation-bits", type=int, help="precision of the translations, in grid steps")
     fine.add_argument("--residual-qstep", type=int, help="residual quantiser step in 1/16 grid steps")
+    fine.add_argument("--transform-lambda", type=float,
+                      help="λ/Δ² of the transforms' rate-distortion quantiser (0: plain rounding)")
+    fine.add_argument("--no-refit", action="store_true",
+                      help="keep the per-part transform fits (no joint refit to the skinned prediction)")
+    fine.add_argument("--no-rdoq", action="store_true",
+                      help="dead-zone quantiser instead of rate-distortion optimised residual levels")
+    fine.add_argument("--keep-face-order", action="store_true",
+                      help="code the faces in input order and rotation (default: reordered, cheaper)")
     fine.add_argument("--no-crc", action="store_true", help="leave out the unit CRCs")
     fine.add_argument("--no-hash", action="store_true", help="leave out the decoded-output MD5 units")
     return p
@@ -58,7 +72,10 @@ def _config(args: argparse.Namespace):
                         max_error=args.max_error, position_bits=args.position_bits,
                         weight_bits=args.weight_bits, max_influences=args.max_influences,
                         linear_bits=args.linear_bits, translation_bits=args.translation_bits,
-                        residual_qstep=args.residual_qstep,
+                        residual_qstep=args.residual_qstep, effort=args.effort,
+                        rdoq=False if args.no_rdoq else None, transform_lambda=args.transform_lambda,
+                        refit_transforms=False if args.no_refit else None,
+                        keep_face_order=True if args.keep_face_order else None,
                         crc=False if args.no_crc else None, hashes=False if args.no_hash else None)
 
 

@@ -53,6 +53,11 @@ class EncoderConfig:
     deadzone: float = 2.0 / 3.0             # half-width of the residual quantiser's zero bin, in steps
     crc: bool = True
     hashes: bool = True                     # decoded-output MD5 units
+    rdoq: bool = True                       # rate-distortion optimised residual levels (encoder/rdoq.py)
+    transform_lambda: float = 0.01          # λ/Δ² of the transforms' RD quantiser; 0 = plain rounding
+    refit_transforms: bool = True           # refit the transforms to the skinned prediction (eq. 6)
+    effort: int = 0                         # 0: the fixed rules; 1, 2: RD search of bound/step/grid (rdsearch.py)
+    keep_face_order: bool = False           # code the faces in input order and rotation (else reordered, mesh_order.py)
 
     def resolved(self, diagonal_steps: float | None = None) -> EncoderConfig:
         """The configuration with every ``None`` replaced by its ``qp``-derived value.
@@ -78,7 +83,7 @@ class EncoderConfig:
 _RANGES = {
     "qp": (QP_MIN, QP_MAX), "segment_frames": (1, 1024), "position_bits": (1, 18),
     "weight_bits": (0, 12), "max_influences": (1, 16), "linear_bits": (0, 20),
-    "translation_bits": (0, 8), "residual_qstep": (1, 65535),
+    "translation_bits": (0, 8), "residual_qstep": (1, 65535), "effort": (0, 2),
 }
 
 
@@ -92,6 +97,9 @@ def check(cfg: EncoderConfig) -> None:
         raise OptionError(f"max_error must be a positive number, got {cfg.max_error!r}")
     if not 0.5 <= cfg.deadzone <= 1.0:
         raise OptionError(f"deadzone must be in 0.5..1 (0.5 = plain rounding), got {cfg.deadzone!r}")
+    if not (math.isfinite(cfg.transform_lambda) and cfg.transform_lambda >= 0.0):
+        raise OptionError(f"transform_lambda must be a number >= 0 (0 = plain rounding), "
+                          f"got {cfg.transform_lambda!r}")
     if cfg.criterion not in ("paper", "increase"):
         raise OptionError(f"criterion must be 'paper' or 'increase', got {cfg.criterion!r}")
 
@@ -118,7 +126,9 @@ def from_options(config_file: str | Path | None = None, **options: object) -> En
     kinds = {"qp": int, "segment_frames": int, "position_bits": int, "max_error": float,
              "criterion": str, "weight_bits": int, "max_influences": int, "linear_bits": int,
              "translation_bits": int, "residual_qstep": int, "deadzone": float, "crc": bool,
-             "hashes": bool}
+             "hashes": bool, "transform_lambda": float, "refit_transforms": bool,
+             "rdoq": bool, "effort": int,
+             "keep_face_order": bool}
     values: dict[str, object] = {}
     if config_file is not None:
         try:

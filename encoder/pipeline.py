@@ -10,6 +10,7 @@ will.  Every prediction is made from what the decoder will have.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Iterable, Iterator
 
 import numpy as np
@@ -20,10 +21,11 @@ from famc.bitstream.levels import level_for
 from famc.bitstream.payloads import AnimationSegmentPayload, MeshPayload, SkinningModelPayload
 from famc.bitstream.stream import DecodingContext, build_stream
 from famc.bitstream.units import UnitType
-from famc.encoder import residuals, transforms
+from famc.encoder import residuals, transform_rdo, transforms
 from famc.encoder.config import EncoderConfig
 from famc.encoder.formats import validate_animation
 from famc.encoder.geometry import quantise_first_frame
+from famc.encoder.mesh_order import order_faces
 from famc.encoder.skinning_quant import quantise_skinning
 
 
@@ -53,6 +55,13 @@ class _Model:
     centroids: np.ndarray
     grid: np.ndarray          # (F, V, 3) float64 input positions in grid units
     transforms: np.ndarray    # (F, K, 12) float64 fitted transforms, before quantisation
+
+    @cached_property
+    def sensitivity(self) -> np.ndarray:
+        """(K, 12) squared grid error of one unit of each transform entry at bl = bt = 0."""
+        skin = self.skin
+        return transform_rdo.sensitivities(self.mesh.q1, self.centroids, skin.influences,
+                                           skin.weights, skin.weight_bits, 0, 0)
 
 
 def _sequence_header(F: int, V: int, T: int, cfg: EncoderConfig, K: int, fps: float | None) -> SequenceHeader:
@@ -103,6 +112,7 @@ def build_model(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, fps: 
     (e.g. k-means of the trajectories, to measure what the paper's segmentation buys).
     """
     F, V, _ = frames.shape
+    faces = order_faces(faces, V, keep_order=cfg.keep_face_order)   # the order the decoder sees
     origin_bits, step_bits, q1 = quantise_first_frame(frames[0], cfg.position_bits)
     origin = np.array([process.float32_from_bits(b) for b in origin_bits])
     step = process.float32_from_bits(step_bits)
@@ -124,6 +134,9 @@ def build_model(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, fps: 
     ctx.remember(UnitType.MESH, mesh)
     skin = _skinning(grid, q1, faces, labels, K, tq, centroids, cfg, ctx)
     ctx.remember(UnitType.SKINNING_MODEL, skin)
+    if cfg.refit_transforms and K > 1 and skin.weight_bits > 0:
+        A = transforms.refit_for_skinning(grid, q1, centroids, skin.influences, skin.weights,
+                                          skin.weight_bits, A)
     return _Model(ctx, mesh, skin, centroids, grid, A), tq, cfg
 
 
@@ -157,12 +170,30 @@ def encode_segment(model: _Model, tq: np.ndarray, index: int, cfg: EncoderConfig
     P = process.predict(tq, model.mesh.q1, model.centroids, skin.influences, skin.weights,
                         skin.weight_bits, bl, cfg.translation_bits)
     coeffs = residuals.forward_dct(model.grid[first:end] - P)
-    levels = residuals.quantise(coeffs, cfg.residual_qstep, deadzone=cfg.deadzone)
+    levels = residuals.choose_levels(coeffs, cfg.residual_qstep, cfg.deadzone, model.mesh.faces, cfg.rdoq)
     recon = P + dct.inverse_dct(levels, cfg.residual_qstep)
     payload = AnimationSegmentPayload(ctx=model.ctx, segment_index=index, transform_linear_bits=bl,
                                       transform_translation_bits=cfg.translation_bits,
                                       residual_qstep=cfg.residual_qstep, tq=tq, levels=levels)
     return payload, recon
+
+
+def quantised_transforms(model: _Model, A: np.ndarray, bl: int, cfg: EncoderConfig) -> np.ndarray:
+    """A segment's ``tq`` at precision ``bl``: rate–distortion optimised along time
+    (:mod:`famc.encoder.transform_rdo`, λ = ``transform_lambda`` · Δ²), or plainly
+    rounded when ``transform_lambda`` is 0."""
+    bt = cfg.translation_bits
+    if cfg.transform_lambda <= 0.0:
+        return transforms.quantise_transforms(A, bl, bt)
+    scaled = np.array(A, dtype=np.float64)
+    scaled[..., :9] *= float(1 << bl)
+    scaled[..., 9:] *= float(1 << bt)
+    S = model.sensitivity.copy()
+    S[:, :9] /= float(4 ** bl)
+    S[:, 9:] /= float(4 ** bt)
+    lam = cfg.transform_lambda * (cfg.residual_qstep / 16.0) ** 2
+    ident = process.identity_transforms(model.centroids, bl, bt)
+    return transform_rdo.rdo_quantise(scaled, ident, S, lam, bl, bt)
 
 
 #: Local slope of the rate–distortion curves (rate ∝ KG^-0.8 on the test animations,
@@ -182,7 +213,7 @@ def best_segment(model: _Model, A: np.ndarray, index: int,
     first, end = model.ctx.seq.segment_range(index)
     best, best_cost = None, np.inf
     for bl in sorted({max(0, cfg.linear_bits - 1), cfg.linear_bits, min(20, cfg.linear_bits + 1)}):
-        tq = transforms.quantise_transforms(A[first:end], bl, cfg.translation_bits)
+        tq = quantised_transforms(model, A[first:end], bl, cfg)
         payload, recon = encode_segment(model, tq, index, cfg, bl)
         bits = 8 * len(write_payload(UnitType.ANIMATION_SEGMENT, payload))
         sse = float(np.square(model.grid[first:end] - recon).sum())
@@ -198,10 +229,18 @@ def encode_animation(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig |
     """Encode ``frames`` (F, V, 3) over ``faces`` (T, 3) into a famc stream.
 
     ``labels`` (V,) imposes a partition instead of the motion-based segmentation.
+    At ``cfg.effort`` ≥ 1 the segmentation bound and the quantisers are first
+    chosen per sequence (:mod:`famc.encoder.rdsearch`).
     """
     from tqdm import tqdm
     frames, faces = validate_animation(frames, faces)
     cfg = cfg or EncoderConfig()
+    if cfg.effort > 0:
+        from famc.encoder.rdsearch import search
+        choice = search(frames, faces, cfg, fps=fps, labels=labels)
+        if choice.result is not None:       # the search's winner already covered every frame
+            return choice.result
+        cfg, labels = choice.config, choice.labels
     cfg = cfg.resolved()
     bar = tqdm(total=2, desc="famc-encode", unit="stage", disable=not progress, leave=False)
     model, tq, cfg = build_model(frames, faces, cfg, fps, labels)

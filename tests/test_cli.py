@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import pytest
 
+from face_sets import same_faces
+
 from famc.bitstream.headers import DecodedHash, EndOfStream, SequenceHeader
 from famc.bitstream.stream import build_stream
 from famc.bitstream.trace import main as trace_main
@@ -77,7 +79,7 @@ def test_encode_decode_round_trip_with_md5(tmp_path, capsys):
     anim = read_animation(tmp_path / "m.obj", pc2)
     from famc.encoder.samples import make_sample
     s = make_sample("articulated_chain")
-    assert anim.frames.shape == s.frames.shape and (anim.faces == s.faces).all()
+    assert anim.frames.shape == s.frames.shape and same_faces(anim.faces, s.faces)
 
 
 def test_decode_a_frame_range_to_an_obj_sequence(tmp_path, capsys):

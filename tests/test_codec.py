@@ -6,6 +6,7 @@ import random
 import numpy as np
 import pytest
 
+from face_sets import same_faces
 from famc.bitstream import FamcError
 from famc.conformance.metrics import kg_error, rmse_rel
 from famc.decoder import decode
@@ -31,7 +32,7 @@ def test_round_trip_matches_the_encoder_reconstruction(encoded, name):
     s, result = encoded[name]
     anim = decode(result.data)
     assert anim.frames.shape == s.frames.shape and anim.frames.dtype == np.float32
-    assert np.array_equal(anim.faces, s.faces)
+    assert same_faces(anim.faces, s.faces)
     assert np.array_equal(anim.frames, result.reconstruction)          # bit for bit
     assert kg_error(s.frames, anim.frames) < 1.0
     assert rmse_rel(s.frames, anim.frames) < 2e-3

@@ -4,6 +4,7 @@ from __future__ import annotations
 import numpy as np
 
 from conftest import shared_sequence
+from face_sets import same_faces
 from famc.conformance.metrics import kg_error
 from famc.decoder import decode
 from famc.encoder.config import EncoderConfig
@@ -17,7 +18,7 @@ def test_horse_gallop_round_trip_at_default_quality():
     result = encode_animation(anim.frames, anim.faces, EncoderConfig())
     decoded = decode(result.data)
     assert np.array_equal(decoded.frames, result.reconstruction)
-    assert np.array_equal(decoded.faces, anim.faces)
+    assert same_faces(decoded.faces, anim.faces)
     kg = kg_error(anim.frames, decoded.frames)
     assert 0.02 < kg < 0.3                               # visually lossless, not lossless
     bpvf = 8 * len(result.data) / (anim.frames.shape[0] * anim.frames.shape[1])
