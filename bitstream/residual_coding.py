@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from famc.bitstream import residual_kernels as rk
+from famc.bitstream.derived import derived
 from famc.bitstream.errors import BitstreamError
 from famc.bitstream.units import UnitType
 
@@ -95,7 +96,8 @@ class ResidualCodec:
     @staticmethod
     def _neighbours(s: Any, V: int) -> tuple[np.ndarray, np.ndarray]:
         mesh = s.ctx.get(UnitType.MESH)
-        return lower_neighbours(None if mesh is None else mesh.faces, V)
+        return derived(s.ctx, f"lower_neighbours/{V}", (mesh,),
+                       lambda: lower_neighbours(None if mesh is None else mesh.faces, V))
 
     def _check_block(self, coder: Any) -> None:
         coder._check_ctx(self.ctx_base, rk.NUM_CONTEXTS, ELEMENT)

@@ -41,6 +41,7 @@ class DecodingContext:
     """
     seq: SequenceHeader | None = None
     by_type: dict[int, Any] = field(default_factory=dict)
+    derived_cache: dict[str, tuple[tuple, Any]] = field(default_factory=dict)
 
     def get(self, unit_type: UnitType) -> Any:
         return self.by_type.get(int(unit_type))

@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from famc.bitstream import transform_kernels as tk
+from famc.bitstream.derived import derived
 from famc.bitstream.errors import BitstreamError
 from famc.bitstream.process import identity_transforms, part_centroids
 from famc.bitstream.units import UnitType
@@ -132,9 +133,9 @@ def _checked_parents(parent: Any, K: int) -> np.ndarray:
 
 def _parents(s: Any, K: int) -> np.ndarray:
     """7.4.3.1: the part tree of the segment's context (MESH faces, SKINNING_MODEL labels)."""
-    faces = np.asarray(s.ctx.get(UnitType.MESH).faces, dtype=np.int64)
-    labels = np.asarray(s.ctx.get(UnitType.SKINNING_MODEL).labels, dtype=np.int64)
-    return part_parents(faces, labels, K)
+    mesh, model = s.ctx.get(UnitType.MESH), s.ctx.get(UnitType.SKINNING_MODEL)
+    return derived(s.ctx, f"part_parents/{K}", (mesh, model), lambda: part_parents(
+        np.asarray(mesh.faces, dtype=np.int64), np.asarray(model.labels, dtype=np.int64), K))
 
 
 #: Parameter class of each of the 12 entries (7.4.3.1): diagonal 0, off-diagonal 1, translation 2.
