@@ -28,12 +28,17 @@ with tempfile.TemporaryDirectory() as tmp:
     with open(stream, "wb") as f:
         f.write(r.data)
     decoder = os.path.join(os.path.dirname(sys.executable), "famc-decode")
-    t = time.perf_counter(); subprocess.run([decoder, "-b", stream, "-o", out], check=True, capture_output=True)
+    # ru_maxrss of RUSAGE_CHILDREN would count this process's pages at the fork: time(1) reports
+    # the decoder's own peak (kB).
+    t = time.perf_counter()
+    run = subprocess.run(["/usr/bin/time", "-f", "%M", decoder, "-b", stream, "-o", out], check=True,
+                         capture_output=True, text=True)
     tp = time.perf_counter() - t
+    pc2_peak = int(run.stderr.strip().splitlines()[-1]) / 1024
     pc2_mb = os.path.getsize(out) / 2 ** 20
 print(json.dumps(dict(V=s.frames.shape[1], F=F, parts=r.num_parts, bpvf=8 * len(r.data) / s.frames[..., 0].size,
                       encode_s=te, decode_s=td, peak_mb=peak, pc2_s=tp, pc2_mb=pc2_mb,
-                      pc2_peak_mb=resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024)))
+                      pc2_peak_mb=pc2_peak)))
 """
 
 RUNS = [(100, 50, 200), (200, 100, 200), (250, 200, 200), (100, 50, 50), (100, 50, 800), (100, 50, 3200)]
