@@ -46,7 +46,7 @@ class EncoderConfig:
     max_error: float | None = None          # segmentation bound, RMS relative to the diagonal
     criterion: str = "paper"
     weight_bits: int = 8                    # 0: one-hot skinning (the partition alone)
-    max_influences: int = 3
+    max_influences: int = 4
     linear_bits: int | None = None          # transform precision, 2^-bits
     translation_bits: int | None = None     # translation precision, 2^-bits grid steps
     residual_qstep: int | None = None       # residual step in 1/16 grid steps
