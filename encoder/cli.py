@@ -29,8 +29,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--effort", type=int, choices=(0, 1, 2),
                    help="parameter search: 0 (default) = the fixed rules of --qp; 1 = choose the "
                         "segmentation bound per sequence, candidates coded on a few segments and "
-                        "compared at equal quality (2-7 %% fewer bits on most sequences, about twice "
-                        "the encode time); 2 = a wider, slower search of the bound, the first-frame "
+                        "compared at equal quality (up to 7 %% fewer bits, about twice the encode "
+                        "time); 2 = a wider, slower search of the bound, the first-frame "
                         "grid and the residual step on every frame")
     p.add_argument("-c", "--config", help="configuration file of 'key = value' lines")
     p.add_argument("--md5", action="store_true", help="print the MD5 of the reconstruction")
