@@ -33,7 +33,7 @@ from famc.bitstream.cabac import binarization as bz
 from famc.bitstream.cabac import engine as en
 from famc.bitstream.cabac.coder import CabacEncoder
 from famc.bitstream.transform_coding import (ENTRY_CLASS, PRE_CTX_STATE, TransformCodec,
-                                            _identity, choose_modes, part_parents, predict_frame,
+                                            _identity, choose_modes, part_parents, transform_residuals,
                                             segment_sizes)
 from famc.encoder.config import EncoderConfig
 from famc.encoder.formats import read_animation
@@ -122,7 +122,7 @@ def _predecessor_encode(self, enc, s, tq) -> None:
     tq = self._checked(tq, N, K, int(s.transform_linear_bits), int(s.transform_translation_bits))
     ident = _identity(s, K)
     modes = choose_modes(tq, ident)
-    r = tq - np.stack([predict_frame(tq, n, ident, modes) for n in range(N)])
+    r = transform_residuals(tq, ident, modes)
     b = bit_length(previous_magnitude(r))
     krice = np.maximum(0, b - tk.RICE_OFFSET)
     pbase = self.ctx_base + (ENTRY_CLASS * tk.NUM_MAG_SETS + np.minimum(b, tk.NUM_MAG_SETS - 1)) * 4
@@ -171,7 +171,7 @@ def segments(seq: str, qp: int) -> tuple[np.ndarray, list]:
         ident = _identity(s, K)
         t = tq[first:end]
         modes = choose_modes(t, ident)
-        r = t - np.stack([predict_frame(t, n, ident, modes) for n in range(t.shape[0])])
+        r = transform_residuals(t, ident, modes)
         out.append((s, t, r))
     parent = part_parents(model.mesh.faces, model.skin.labels, K)
     return parent, _adjacency(model.mesh.faces, model.skin.labels, K), out

@@ -23,8 +23,8 @@ from famc.bitstream.process import identity_transforms, part_centroids
 from famc.bitstream.units import UnitType
 
 __all__ = ["TransformCodec", "NUM_CONTEXTS", "transform_limits", "segment_sizes",
-           "choose_modes", "predict_frame", "part_parents", "residual_contexts", "ENTRY_CLASS",
-           "PRE_CTX_STATE"]
+           "choose_modes", "predict_frame", "transform_residuals", "part_parents",
+           "residual_contexts", "ENTRY_CLASS", "PRE_CTX_STATE"]
 
 #: Contexts of the codec: magnitude sets (class × magnitude × direction × prefix bin), signs, modes.
 NUM_CONTEXTS = tk.MODE_CTX_OFFSET + tk.NUM_CLASSES * tk.MODE_CTX_PER_CLASS
@@ -142,6 +142,11 @@ def _parents(s: Any, K: int) -> np.ndarray:
 ENTRY_CLASS = np.array([0, 1, 1, 1, 0, 1, 1, 1, 0, 2, 2, 2], dtype=np.int64)
 
 
+def _extrapolate(x1: np.ndarray, x2: np.ndarray, m: np.ndarray) -> np.ndarray:
+    """7.4.3.2 for n >= 2: ``x1 + (m · (x1 − x2)) >> 1`` (int64, ``>>`` rounding towards −∞)."""
+    return x1 + ((m * (x1 - x2)) >> 1)
+
+
 def predict_frame(tq: np.ndarray, n: int, ident: np.ndarray, modes: np.ndarray) -> np.ndarray:
     """7.4.3.2: the (K, 12) int64 prediction of frame ``n`` from the decoded frames ``tq[:n]``.
 
@@ -153,19 +158,22 @@ def predict_frame(tq: np.ndarray, n: int, ident: np.ndarray, modes: np.ndarray) 
     x1 = np.asarray(tq[n - 1], dtype=np.int64)
     if n == 1:
         return x1.copy()
-    m = np.asarray(modes, dtype=np.int64)[ENTRY_CLASS]
-    return x1 + ((m * (x1 - np.asarray(tq[n - 2], dtype=np.int64))) >> 1)
+    return _extrapolate(x1, np.asarray(tq[n - 2], dtype=np.int64),
+                        np.asarray(modes, dtype=np.int64)[ENTRY_CLASS])
 
 
-def _residuals(tq: np.ndarray, ident: np.ndarray, mode: int) -> np.ndarray:
-    """The residuals of 7.4.3.2 for one prediction mode, all entries (numpy, encoder side)."""
+def transform_residuals(tq: np.ndarray, ident: np.ndarray, modes: np.ndarray) -> np.ndarray:
+    """7.4.3.2: the residual ``r`` of every value of ``tq`` (N, K, 12) under the per-class ``modes``.
+
+    ``tq − predict_frame(tq, n, ...)`` for every n at once (numpy, encoder side).
+    """
+    tq = np.asarray(tq, dtype=np.int64)
     pred = np.empty_like(tq)
     pred[0] = ident
     if tq.shape[0] > 1:
         pred[1] = tq[0]
     if tq.shape[0] > 2:
-        x1, x2 = tq[1:-1], tq[:-2]
-        pred[2:] = x1 + ((mode * (x1 - x2)) >> 1)
+        pred[2:] = _extrapolate(tq[1:-1], tq[:-2], np.asarray(modes, dtype=np.int64)[ENTRY_CLASS])
     return tq - pred
 
 
@@ -174,7 +182,7 @@ def choose_modes(tq: np.ndarray, ident: np.ndarray) -> np.ndarray:
     entries = [np.array([0, 4, 8]), np.array([1, 2, 3, 5, 6, 7]), np.arange(9, 12)]
     cost = np.empty((tk.NUM_CLASSES, tk.MAX_MODE + 1))
     for mode in range(tk.MAX_MODE + 1):
-        r = np.abs(_residuals(tq, ident, mode)).astype(np.float64)
+        r = np.abs(transform_residuals(tq, ident, np.full(3, mode))).astype(np.float64)
         for c, cols in enumerate(entries):
             cost[c, mode] = np.log2(1.0 + r[..., cols]).sum()
     return np.argmin(cost, axis=1).astype(np.int64)

@@ -27,7 +27,8 @@ from __future__ import annotations
 import numpy as np
 
 from famc.bitstream import transform_kernels as tk
-from famc.bitstream.transform_coding import ENTRY_CLASS, choose_modes, predict_frame, transform_limits
+from famc.bitstream.transform_coding import (ENTRY_CLASS, choose_modes, predict_frame, transform_limits,
+                                            transform_residuals)
 
 __all__ = ["sensitivities", "RateModel", "rdo_quantise"]
 #: Prefix values counted separately by the rate model (TU bins up to uCoff, then an escape).
@@ -156,7 +157,7 @@ def rdo_quantise(A_scaled: np.ndarray, ident: np.ndarray, S: np.ndarray, lam: fl
     if lam <= 0.0:
         return plain
     modes = choose_modes(plain, ident)
-    res = plain - np.stack([predict_frame(plain, n, ident, modes) for n in range(plain.shape[0])])
+    res = transform_residuals(plain, ident, modes)
     tq = plain
     for _ in range(passes):
         tq, res = _one_pass(target, ident, modes, S, lam, RateModel(res), limits)

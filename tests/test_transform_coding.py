@@ -17,7 +17,8 @@ from famc.bitstream.process import identity_transforms, part_centroids, predict
 from famc.bitstream.syntax import SyntaxEngine, SyntaxReader, SyntaxWriter
 from famc.bitstream import transform_kernels as tk
 from famc.bitstream.transform_coding import (NUM_CONTEXTS, TransformCodec, part_parents,
-                                            predict_frame, residual_contexts, transform_limits)
+                                            predict_frame, residual_contexts, transform_limits,
+                                            transform_residuals)
 from famc.bitstream.units import UnitType
 from famc.encoder.errors import InputError, OptionError
 from famc.encoder.transforms import (fit_part_transforms, quantise_transforms,
@@ -108,6 +109,7 @@ def test_predict_frame_is_the_kernels_prediction(case, modes):
         expect = np.array([[tk.prediction(tq, ident, n, k, e, modes[tk.param_class(e)])
                             for e in range(12)] for k in range(tq.shape[1])])
         assert np.array_equal(predict_frame(tq, n, ident, modes), expect)
+        assert np.array_equal(transform_residuals(tq, ident, modes)[n], tq[n] - expect)
 
 
 def test_identity_motion_costs_almost_nothing():
