@@ -15,7 +15,7 @@ from typing import Iterable, Iterator
 
 import numpy as np
 
-from famc.bitstream import dct, process
+from famc.bitstream import process
 from famc.bitstream.headers import DecodedHash, EndOfStream, HashScope, SequenceHeader, decoded_md5
 from famc.bitstream.levels import level_for
 from famc.bitstream.payloads import AnimationSegmentPayload, MeshPayload, SkinningModelPayload
@@ -26,6 +26,8 @@ from famc.encoder.config import EncoderConfig
 from famc.encoder.formats import validate_animation
 from famc.encoder.geometry import quantise_first_frame
 from famc.encoder.mesh_order import order_faces
+from famc.encoder.representable import (Grid, check_coefficients, check_levels, check_reach,
+                                        check_reconstruction)
 from famc.encoder.skinning_quant import quantise_skinning
 
 
@@ -39,6 +41,10 @@ class EncodeResult:
     block_bits: dict[str, int] = field(default_factory=dict)   # bits of each bulk CABAC structure
     reconstruction: np.ndarray | None = None      # (F, V, 3) float32, equal to the decoder's output
     md5: str = ""
+    #: Largest vertex error of the reconstruction, relative to the first frame's bbox
+    #: diagonal, and where it is (1-based frame, vertex).
+    max_error: tuple[float, int, int] | None = None
+    geometry: Grid | None = None                  # the grid the error is checked on
 
     @property
     def mesh_bytes(self) -> int:
@@ -55,6 +61,7 @@ class _Model:
     centroids: np.ndarray
     grid: np.ndarray          # (F, V, 3) float64 input positions in grid units
     transforms: np.ndarray    # (F, K, 12) float64 fitted transforms, before quantisation
+    geometry: Grid            # the grid and the residual step, for the range checks
 
     @cached_property
     def sensitivity(self) -> np.ndarray:
@@ -117,8 +124,12 @@ def build_model(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, fps: 
     origin = np.array([process.float32_from_bits(b) for b in origin_bits])
     step = process.float32_from_bits(step_bits)
     grid = (frames - origin) / step
-    diag_steps = float(np.linalg.norm(frames[0].max(axis=0) - frames[0].min(axis=0))) / step
-    cfg = cfg.resolved(diagonal_steps=max(diag_steps, 1.0))
+    diagonal = float(np.linalg.norm(frames[0].max(axis=0) - frames[0].min(axis=0)))
+    qstep_given = cfg.residual_qstep is not None
+    cfg = cfg.resolved(diagonal_steps=max(diagonal / step, 1.0))
+    geometry = Grid(origin, step, diagonal if diagonal > 0 else step, cfg.qp, cfg.residual_qstep,
+                    qstep_given)
+    check_reach(grid, q1, geometry, min(cfg.segment_frames, F))
     if labels is None:
         labels, K = _segmentation(frames, faces, cfg)
     else:
@@ -137,7 +148,7 @@ def build_model(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, fps: 
     if cfg.refit_transforms and K > 1 and skin.weight_bits > 0:
         A = transforms.refit_for_skinning(grid, q1, centroids, skin.influences, skin.weights,
                                           skin.weight_bits, A)
-    return _Model(ctx, mesh, skin, centroids, grid, A), tq, cfg
+    return _Model(ctx, mesh, skin, centroids, grid, A, geometry), tq, cfg
 
 
 def _skinning(grid, q1, faces, labels, K, tq, centroids, cfg, ctx) -> SkinningModelPayload:
@@ -169,9 +180,13 @@ def encode_segment(model: _Model, tq: np.ndarray, index: int, cfg: EncoderConfig
     skin = model.skin
     P = process.predict(tq, model.mesh.q1, model.centroids, skin.influences, skin.weights,
                         skin.weight_bits, bl, cfg.translation_bits)
-    coeffs = residuals.forward_dct(model.grid[first:end] - P)
+    residual = model.grid[first:end] - P
+    coeffs = residuals.forward_dct(residual)
+    check_coefficients(coeffs, residual, model.geometry, first)
     levels = residuals.choose_levels(coeffs, cfg.residual_qstep, cfg.deadzone, model.mesh.faces, cfg.rdoq)
-    recon = P + dct.inverse_dct(levels, cfg.residual_qstep)
+    levels, decoded = residuals.refine_levels(levels, residual, cfg.residual_qstep)
+    check_levels(levels, model.geometry, first)
+    recon = P + decoded
     payload = AnimationSegmentPayload(ctx=model.ctx, segment_index=index, transform_linear_bits=bl,
                                       transform_translation_bits=cfg.translation_bits,
                                       residual_qstep=cfg.residual_qstep, tq=tq, levels=levels)
@@ -218,7 +233,7 @@ def best_segment(model: _Model, A: np.ndarray, index: int,
         bits = 8 * len(write_payload(UnitType.ANIMATION_SEGMENT, payload))
         sse = float(np.square(model.grid[first:end] - recon).sum())
         cost = bits * max(sse, 1e-12) ** _RD_EXPONENT
-        if cost < best_cost:
+        if best is None or cost < best_cost:
             best, best_cost = (payload, recon), cost
     return best
 
@@ -239,7 +254,7 @@ def encode_animation(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig |
         from famc.encoder.rdsearch import search
         choice = search(frames, faces, cfg, fps=fps, labels=labels)
         if choice.result is not None:       # the search's winner already covered every frame
-            return choice.result
+            return verified(choice.result, frames)
         cfg, labels = choice.config, choice.labels
     cfg = cfg.resolved()
     bar = tqdm(total=2, desc="famc-encode", unit="stage", disable=not progress, leave=False)
@@ -254,7 +269,20 @@ def encode_animation(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig |
             bar.update(1)
     data, recon, digest, sizes, blocks = assemble_stream(model, coded(), crc=cfg.crc, hashes=cfg.hashes)
     bar.close()
-    return EncodeResult(data, cfg, model.skin.num_parts, sizes, blocks, recon, digest)
+    result = EncodeResult(data, cfg, model.skin.num_parts, sizes, blocks, recon, digest,
+                          geometry=model.geometry)
+    return verified(result, frames)
+
+
+def verified(result: EncodeResult, frames: np.ndarray) -> EncodeResult:
+    """``result`` with its largest vertex error measured against the input ``frames``.
+
+    Raises :class:`~famc.encoder.representable.UnrepresentableError` when the
+    reconstruction (the decoder's output) is farther from the input than the
+    quality setting explains: famc never returns a wrong animation as success.
+    """
+    result.max_error = check_reconstruction(frames, result.reconstruction, result.geometry)
+    return result
 
 
 def assemble_stream(model: _Model, segments: Iterable[tuple[AnimationSegmentPayload, np.ndarray]], *,

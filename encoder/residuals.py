@@ -85,6 +85,38 @@ def choose_levels(coeffs: np.ndarray, qstep: int, deadzone: float = DEFAULT_DEAD
     return rdoq_levels(coeffs, _check_qstep(qstep), faces)
 
 
+#: A vertex whose integer reconstruction misses its residual by more than this many
+#: quantiser steps is re-quantised (:func:`refine_levels`); quantisation alone leaves
+#: at most about 4 steps (docs/residuals.md), so normal segments are never touched.
+REFINE_STEPS = 8.0
+
+
+def refine_levels(levels: np.ndarray, residual: np.ndarray, qstep: int,
+                  passes: int = 4) -> tuple[np.ndarray, np.ndarray]:
+    """Levels whose normative reconstruction follows large residuals: ``(levels, reconstructed)``.
+
+    The decoder's inverse DCT uses the basis rounded to 2^-14 (8.5), a relative
+    error of about 2^-15·√N per coefficient.  It is invisible for ordinary
+    residuals but not for a spike thousands of steps tall: there the rounding
+    alone moves the vertex by many steps, in every frame of the segment.  The
+    encoder closes the loop: where a vertex misses its residual by more than
+    ``REFINE_STEPS`` steps, the DCT of the miss is quantised and added to its
+    levels, until no vertex does (each pass shrinks the miss by about 2^-15·√N).
+    """
+    q = _check_qstep(qstep)
+    delta = q / float(1 << COEFF_FRAC_BITS)
+    levels = np.array(levels, dtype=np.int64)
+    recon = reconstruct(levels, q)
+    for _ in range(passes):
+        miss = np.asarray(residual, dtype=np.float64) - recon
+        bad = np.flatnonzero(np.abs(miss).max(axis=(0, 2)) > REFINE_STEPS * delta)
+        if bad.size == 0:
+            break
+        levels[:, bad] += np.rint(forward_dct(miss[:, bad]) / delta).astype(np.int64)
+        recon[:, bad] = reconstruct(levels[:, bad], q)
+    return levels, recon
+
+
 def reconstruct(levels: np.ndarray, qstep: int) -> np.ndarray:
     """The residual the decoder reconstructs, (N, V, 3) int64 grid units (normative 8.5)."""
     return inverse_dct(np.asarray(levels, dtype=np.int64), _check_qstep(qstep))
@@ -101,4 +133,5 @@ def code_residual(residual_grid: np.ndarray, qstep: int,
     return levels, reconstruct(levels, qstep)
 
 
-__all__ = ["DEFAULT_DEADZONE", "forward_dct", "quantise", "choose_levels", "reconstruct", "code_residual"]
+__all__ = ["DEFAULT_DEADZONE", "REFINE_STEPS", "forward_dct", "quantise", "choose_levels", "refine_levels",
+           "reconstruct", "code_residual"]
