@@ -14,13 +14,15 @@ from __future__ import annotations
 
 import contextlib
 import os
+import stat
+import sys
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Collection, Iterable, Iterator
 from typing import IO
 
 from famc.bitstream.errors import FamcError
 
-__all__ = ["OutputError", "atomic_write", "refuse_overwrite_input"]
+__all__ = ["OutputError", "STDIO", "atomic_write", "check_output", "check_paths", "refuse_overwrite_input"]
 
 PathLike = str | os.PathLike
 
@@ -30,6 +32,8 @@ class OutputError(FamcError):
 
 
 _MODES = ("wb", "w")
+#: The output name meaning standard output (and, for inputs, standard input).
+STDIO = "-"
 
 
 def _default_permissions(target: str) -> int:
@@ -62,6 +66,81 @@ def _fsync_directory(directory: str) -> None:
         os.close(fd)
 
 
+#: Longest file name most file systems allow (POSIX NAME_MAX); used where pathconf fails.
+_NAME_MAX = 255
+#: Characters ``mkstemp`` adds to a temporary's prefix (random part and suffix).
+_TMP_EXTRA = 8 + len(".tmp")
+
+
+def _name_max(directory: str) -> int:
+    try:
+        return int(os.pathconf(directory, "PC_NAME_MAX"))
+    except (OSError, ValueError):
+        return _NAME_MAX
+
+
+#: Folders of device and process files (``/dev/stdout``, ``/proc/self/fd/1``): what
+#: they name is no ordinary file, so they are written in place, never renamed over.
+_DEVICE_FOLDERS = ("/dev/", "/proc/")
+
+
+def _is_stream(path: str) -> bool:
+    """True for ``-``, a FIFO, a character device (``/dev/null``, a terminal) or a name
+    under /dev or /proc: written in place."""
+    if path == STDIO or os.path.abspath(path).startswith(_DEVICE_FOLDERS):
+        return True
+    try:
+        mode = os.stat(path).st_mode
+    except OSError:
+        return False
+    return stat.S_ISFIFO(mode) or stat.S_ISCHR(mode)
+
+
+def _special_kind(path: str) -> str | None:
+    """'a block device' / 'a socket' for an existing special file famc must not write, else None."""
+    try:
+        mode = os.stat(path).st_mode
+    except OSError:
+        return None
+    if stat.S_ISBLK(mode):
+        return "a block device"
+    if stat.S_ISSOCK(mode):
+        return "a socket"
+    return None
+
+
+def _open_stream(target: str, mode: str) -> IO:
+    if target == STDIO:
+        return os.fdopen(os.dup(sys.stdout.fileno()), "wb") if mode == "wb" else \
+            os.fdopen(os.dup(sys.stdout.fileno()), "w", encoding="utf-8", newline="\n")
+    return open(target, "wb") if mode == "wb" else open(target, "w", encoding="utf-8", newline="\n")
+
+
+@contextlib.contextmanager
+def _write_in_place(target: str, mode: str) -> Iterator[IO]:
+    """Standard output, a FIFO or a character device: written directly, never renamed over."""
+    try:
+        handle = _open_stream(target, mode)
+    except OSError as exc:
+        raise OutputError(f"cannot write {target!r}: {exc.strerror}") from None
+    with handle:
+        yield handle
+
+
+def _temporary(target: str, display: str) -> tuple[int, str]:
+    """A temporary file beside ``target`` whose name fits the directory's NAME_MAX."""
+    directory = os.path.dirname(os.path.abspath(target))
+    base = os.path.basename(target)
+    room = _name_max(directory) - _TMP_EXTRA - 2
+    if len(base.encode()) > _name_max(directory):
+        raise OutputError(f"cannot write {display!r}: the file name is longer than the "
+                          f"{_name_max(directory)} bytes the file system allows")
+    try:
+        return tempfile.mkstemp(dir=directory, prefix="." + base[:max(room, 1)] + ".", suffix=".tmp")
+    except OSError as exc:
+        raise OutputError(f"cannot write {display!r}: {exc.strerror}") from None
+
+
 @contextlib.contextmanager
 def atomic_write(path: PathLike, mode: str = "wb") -> Iterator[IO]:
     """Open ``path`` for writing so that it appears complete or not at all.
@@ -69,26 +148,30 @@ def atomic_write(path: PathLike, mode: str = "wb") -> Iterator[IO]:
     Yields a file object on a temporary file in the target's directory (so
     the final ``os.replace`` is a same-filesystem rename).  On normal exit
     the file is flushed, fsynced and renamed onto ``path``; on any exception
-    (``KeyboardInterrupt`` included) the temporary is removed and the
-    exception propagates, leaving an existing ``path`` unchanged.
+    (``KeyboardInterrupt`` and :class:`Interrupted` included) the temporary is
+    removed and the exception propagates, leaving an existing ``path`` unchanged.
 
     ``mode`` is ``"wb"`` (bytes) or ``"w"`` (UTF-8 text, ``\\n`` line ends on
     every platform, so outputs are byte-identical everywhere).  A symbolic
-    link at ``path`` is followed: the file it points to is replaced.
+    link at ``path`` is followed: the file it points to is replaced.  ``-``
+    (:data:`STDIO`), a FIFO or a character device is written in place — a
+    rename would replace the special file by a regular one; block devices and
+    sockets are refused.
     """
     if mode not in _MODES:
         raise OutputError(f"atomic_write: mode {mode!r} is not supported; use 'wb' or 'w'")
-    target = os.fspath(path)
+    display = os.fspath(path)
+    target = display
+    if _is_stream(target):
+        with _write_in_place(target, mode) as handle:
+            yield handle
+        return
     if os.path.islink(target):
         target = os.path.realpath(target)
+    check_output(display)
     directory = os.path.dirname(os.path.abspath(target))
-    if not os.path.isdir(directory):
-        raise OutputError(f"cannot write {os.fspath(path)!r}: directory {directory!r} does not exist")
-    if os.path.isdir(target):
-        raise OutputError(f"cannot write {os.fspath(path)!r}: it is a directory")
     permissions = _default_permissions(target)
-    fd, tmp = tempfile.mkstemp(dir=directory, prefix="." + os.path.basename(target) + ".",
-                               suffix=".tmp")
+    fd, tmp = _temporary(target, display)
     try:
         # Once fdopen succeeds the file object owns fd and closes it itself.
         handle = (os.fdopen(fd, "wb") if mode == "wb"
@@ -104,11 +187,50 @@ def atomic_write(path: PathLike, mode: str = "wb") -> Iterator[IO]:
             os.fsync(handle.fileno())
         os.chmod(tmp, permissions)
         os.replace(tmp, target)
+    except OSError as exc:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise OutputError(f"cannot write {display!r}: {exc.strerror or exc}") from None
     except BaseException:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
         raise
     _fsync_directory(directory)
+
+
+def _existing_ancestor(directory: str) -> str:
+    while not os.path.exists(directory) and os.path.dirname(directory) != directory:
+        directory = os.path.dirname(directory)
+    return directory
+
+
+def check_output(path: PathLike, create_dirs: bool = False) -> None:
+    """Raise :class:`OutputError` unless ``path`` can be written (before any work starts).
+
+    The directory must exist (with ``create_dirs``: its nearest existing
+    ancestor) and be writable, ``path`` must not be a directory, a block
+    device or a socket, and its name must fit the file system.  ``-``, FIFOs
+    and character devices pass (they are written in place).
+    """
+    name = os.fspath(path)
+    if _is_stream(name):
+        return
+    target = os.path.realpath(name) if os.path.islink(name) else name
+    directory = os.path.dirname(os.path.abspath(target))
+    if create_dirs:
+        directory = _existing_ancestor(directory)
+    if not os.path.isdir(directory):
+        raise OutputError(f"cannot write {name!r}: directory {directory!r} does not exist")
+    if os.path.isdir(target):
+        raise OutputError(f"cannot write {name!r}: it is a directory")
+    kind = _special_kind(target)
+    if kind:
+        raise OutputError(f"cannot write {name!r}: it is {kind}, not a file")
+    if not os.access(directory, os.W_OK | os.X_OK):
+        raise OutputError(f"cannot write {name!r}: directory {directory!r} is not writable")
+    if len(os.path.basename(target).encode()) > _name_max(directory):
+        raise OutputError(f"cannot write {name!r}: the file name is longer than the "
+                          f"{_name_max(directory)} bytes the file system allows")
 
 
 def _same_path(a: str, b: str) -> bool:
@@ -136,3 +258,46 @@ def refuse_overwrite_input(output: PathLike, *inputs: PathLike | None) -> None:
         if _same_path(out, src):
             raise OutputError(f"output {out!r} is the same file as input {src!r}; "
                               "choose another output path so the input is not overwritten")
+
+
+def check_paths(outputs: Iterable[PathLike | None], inputs: Iterable[PathLike | None],
+                create_dirs: Collection[str] = ()) -> None:
+    """Check a command's outputs before it starts any work.
+
+    Every output must be writable (:func:`check_output`), none may be the same
+    file as an input (:func:`refuse_overwrite_input`: symlinks, hard links and
+    ``..`` resolved) and no two outputs may be the same file, except devices
+    such as ``/dev/null``.  ``None`` entries (options not given) and ``-`` as
+    an input (standard input) are skipped; the outputs in ``create_dirs`` are
+    written by a writer that makes their folders (the files of OBJ sequences).
+    """
+    outs = [os.fspath(o) for o in outputs if o is not None]
+    ins = [os.fspath(i) for i in inputs if i is not None and os.fspath(i) != STDIO]
+    seen: dict[object, str] = {}
+    for out in outs:
+        check_output(out, out in create_dirs)
+        refuse_overwrite_input(out, *ins)
+        if _is_device(out):
+            continue
+        key = _identity(out)
+        if key in seen:
+            raise OutputError(f"outputs {seen[key]!r} and {out!r} are the same file; "
+                              "give each output its own path")
+        seen[key] = out
+
+
+def _identity(path: str) -> object:
+    """What names one file: (device, inode) when it exists, else the resolved path."""
+    if path == STDIO:
+        return STDIO
+    with contextlib.suppress(OSError):
+        st = os.stat(path)
+        return st.st_dev, st.st_ino
+    return os.path.normcase(os.path.realpath(path))
+
+
+def _is_device(path: str) -> bool:
+    try:
+        return stat.S_ISCHR(os.stat(path).st_mode)
+    except OSError:
+        return False

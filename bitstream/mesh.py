@@ -69,11 +69,18 @@ def _int_array(value: Any, shape: tuple[int, int], element: str) -> np.ndarray:
     return np.ascontiguousarray(a, dtype=np.int64)
 
 
-def _raise_kernel_error(info: np.ndarray, element: str, bitpos: int, allowed: str) -> None:
+_KERNEL_ERRORS = {mk.MERR_INDEX: "vertex index", mk.MERR_CACHE: "vertex cache index",
+                  mk.MERR_POSITION: "first-frame grid coordinate"}
+
+
+def _raise_kernel_error(info: np.ndarray, element: str, bitpos: int) -> None:
+    """The kernel's error report (mesh_kernels.MERR_*) as a BitstreamError with the decoded value."""
     if info[0] != mk.MERR_NONE:
         i = int(info[1])
-        raise BitstreamError(f"decoded value out of range at {element}[{i // 3}][{i % 3}]",
-                             element=element, bitpos=bitpos, value=int(info[0]), allowed=allowed)
+        what = _KERNEL_ERRORS.get(int(info[0]), "value")
+        raise BitstreamError(f"decoded {what} out of range at {element}[{i // 3}][{i % 3}]",
+                             element=element, bitpos=bitpos, value=int(info[2]),
+                             allowed=f"0..{int(info[3])}")
 
 
 class FacesCodec:
@@ -95,12 +102,12 @@ class FacesCodec:
         seq = _sequence(s)
         T, V = seq.num_faces, seq.num_vertices
         faces = np.zeros((T, 3), dtype=np.int64)
-        info = np.zeros(2, dtype=np.int64)
+        info = np.zeros(4, dtype=np.int64)
         start = dec.bitpos
         dec.run(mk.dec_faces, faces, V, np.full(V, -1, np.int64), np.empty(3 * T, np.int64),
                 np.zeros(mk.CACHE_SIZE, np.int64), np.zeros(mk.MAX_CANDIDATES, np.int64), np.zeros(V, np.int64), info,
                 element="mesh_faces")
-        _raise_kernel_error(info, "mesh_faces", start, f"vertex indices 0..{V - 1}")
+        _raise_kernel_error(info, "mesh_faces", start)
         return faces
 
     def summary(self, value: Any) -> str:
@@ -125,13 +132,12 @@ class FirstFrameCodec:
     def decode(self, dec: Any, s: MeshPayload) -> np.ndarray:
         V = _sequence(s).num_vertices
         q1 = np.zeros((V, 3), dtype=np.int64)
-        info = np.zeros(2, dtype=np.int64)
+        info = np.zeros(4, dtype=np.int64)
         start = dec.bitpos
         r = mk.prediction_recipe(s.faces, V)
         dec.run(mk.dec_first_frame, q1, r.kind, r.ptr, r.refs, int(s.position_bits),
                 np.zeros_like(q1), info, element="mesh_first_frame")
-        _raise_kernel_error(info, "mesh_first_frame", start,
-                            f"0..{(1 << s.position_bits) - 1}")
+        _raise_kernel_error(info, "mesh_first_frame", start)
         return q1
 
     def summary(self, value: Any) -> str:

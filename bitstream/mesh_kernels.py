@@ -66,7 +66,8 @@ CTX_LEN = NUM_FACE_CTX
 CTX_MSB = CTX_LEN + NUM_SETS * NB_LEN   # first mantissa bin, by res_len
 NUM_MESH_CTX = CTX_MSB + NB_LEN + 1
 
-#: Decoding errors left in info[0] (index of the face corner / vertex in info[1]).
+#: Decoding errors left in info[0]: the index of the face corner / vertex in info[1], the
+#: decoded value in info[2] and the largest allowed one in info[3] (the smallest is 0).
 MERR_NONE, MERR_INDEX, MERR_POSITION, MERR_CACHE = 0, 1, 2, 3
 
 
@@ -204,6 +205,8 @@ def dec_faces(ds, data, ctx, faces, num_vertices, head, nxt, cache, cand, seen, 
                     if p >= fill:
                         info[0] = MERR_CACHE
                         info[1] = 3 * f + j
+                        info[2] = p
+                        info[3] = fill - 1
                         return
                     v = cache[p]
                 else:
@@ -212,6 +215,8 @@ def dec_faces(ds, data, ctx, faces, num_vertices, head, nxt, cache, cand, seen, 
                     if v < 0 or v >= num_vertices:
                         info[0] = MERR_INDEX
                         info[1] = 3 * f + j
+                        info[2] = v
+                        info[3] = num_vertices - 1
                         return
             faces[f, j] = v
             if seen[v] == 0:
@@ -315,6 +320,8 @@ def dec_first_frame(ds, data, ctx, q, kind, ptr, refs, position_bits, res_abs, i
             if x < 0 or x > top:
                 info[0] = MERR_POSITION
                 info[1] = 3 * v + c
+                info[2] = x
+                info[3] = top
                 return
             q[v, c] = x
             res_abs[v, c] = m

@@ -14,7 +14,6 @@ from pathlib import Path
 from typing import TextIO
 
 from famc.bitstream.bitio import BitReader
-from famc.bitstream.errors import FamcError
 from famc.bitstream import payloads  # noqa: F401  (registers every unit payload)
 from famc.bitstream.stream import PAYLOAD_SYNTAX, DecodingContext, parse_payload
 from famc.bitstream.syntax import SyntaxTracer
@@ -84,20 +83,17 @@ def main(argv: list[str] | None = None) -> int:
     if (args.stream is None) == (args.stream_opt is None):
         parser.error("name one bitstream, as an argument or with -b")
     args.stream = args.stream or args.stream_opt
-    try:
-        data = args.stream.read_bytes()
-    except OSError as exc:
-        print(f"famc-trace: cannot read {args.stream}: {exc.strerror}", file=sys.stderr)
-        return 2
+    from famc.bitstream.tool import run
+    return run("famc-trace", lambda: _trace(args))
+
+
+def _trace(args: argparse.Namespace) -> int:
+    data = args.stream.read_bytes()
     try:
         if args.check:
             return _check(args.stream, data)
-        else:
-            trace_stream(data, args.bits)
-    except FamcError as exc:
-        print(f"{args.stream}: error: {exc}", file=sys.stderr)
-        return 1
-    except BrokenPipeError:
+        trace_stream(data, args.bits)
+    except BrokenPipeError:          # `famc-trace s.famc | head`: the reader has what it wanted
         return 0
     return 0
 

@@ -24,7 +24,6 @@ from typing import NamedTuple
 
 import numpy as np
 
-from famc.bitstream.errors import FamcError
 from famc.encoder.errors import InputError
 from famc.encoder.formats import read_animation, read_mdd, read_pc2
 
@@ -147,10 +146,19 @@ def _read_decoded(path: str) -> np.ndarray:
     """Decoded positions from a .pc2/.mdd cache, or any OBJ input read_animation accepts."""
     ext = os.path.splitext(path)[1].lower()
     if ext == ".pc2":
-        return read_pc2(path)[0]
-    if ext == ".mdd":
-        return read_mdd(path)[0]
-    return read_animation(path).frames
+        frames = read_pc2(path)[0]
+    elif ext == ".mdd":
+        frames = read_mdd(path)[0]
+    else:
+        return read_animation(path).frames      # validated (finite) by the reader
+    bad = ~np.isfinite(frames).all(axis=2)
+    if bad.any():
+        # A NaN would make every error figure NaN: an error to report, not a measurement.
+        t, v = (int(i) for i in np.argwhere(bad)[0])
+        raise InputError(f"{path}: frame {t + 1}, vertex {v + 1} (1-based) is not finite "
+                         f"{frames[t, v].tolist()}; {int(bad.sum())} decoded position(s) are NaN "
+                         "or infinite, so no error can be measured")
+    return frames
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -187,27 +195,28 @@ def _report(m: dict) -> str:
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``famc-metrics``; returns the exit status (1 on a famc error)."""
     args = _parser().parse_args(argv)
-    try:
-        original = read_animation(args.input, args.cache).frames
-        decoded = _read_decoded(args.decoded)
-        nbytes = without = None
-        if args.bitstream is not None:
-            try:
-                nbytes = os.path.getsize(args.bitstream)
-            except OSError as exc:
-                raise InputError(f"{args.bitstream}: cannot read the stream's size "
-                                 f"({exc.strerror})") from None
-            if args.mesh_bytes is not None:
-                if not 0 <= args.mesh_bytes <= nbytes:
-                    raise InputError(f"--mesh-bytes {args.mesh_bytes} is outside 0..{nbytes}, "
-                                     "the stream's size")
-                without = nbytes - args.mesh_bytes
-        elif args.mesh_bytes is not None:
-            raise InputError("--mesh-bytes needs the stream (-b STREAM.famc)")
-        m = compare(original, decoded, nbytes, without)
-    except FamcError as exc:
-        print(f"famc-metrics: error: {exc}", file=sys.stderr)
-        return 1
+    from famc.bitstream.tool import run
+    return run("famc-metrics", lambda: _metrics(args))
+
+
+def _metrics(args: argparse.Namespace) -> int:
+    original = read_animation(args.input, args.cache).frames
+    decoded = _read_decoded(args.decoded)
+    nbytes = without = None
+    if args.bitstream is not None:
+        try:
+            nbytes = os.path.getsize(args.bitstream)
+        except OSError as exc:
+            raise InputError(f"{args.bitstream}: cannot read the stream's size "
+                             f"({exc.strerror})") from None
+        if args.mesh_bytes is not None:
+            if not 0 <= args.mesh_bytes <= nbytes:
+                raise InputError(f"--mesh-bytes {args.mesh_bytes} is outside 0..{nbytes}, "
+                                 "the stream's size")
+            without = nbytes - args.mesh_bytes
+    elif args.mesh_bytes is not None:
+        raise InputError("--mesh-bytes needs the stream (-b STREAM.famc)")
+    m = compare(original, decoded, nbytes, without)
     print(json.dumps(m, indent=2) if args.json else _report(m))
     return 0
 

@@ -111,24 +111,22 @@ def main(argv: list[str] | None = None) -> int:
                         f"(also: environment variable {REGENERATE_ENV}=DIR)")
     args = p.parse_args(argv)
     target = args.regenerate or (Path(os.environ[REGENERATE_ENV]) if os.environ.get(REGENERATE_ENV) else None)
-    try:
-        if target is not None:
-            from famc.conformance.generate import regenerate
-            written = regenerate(target, args.only)
-            print(f"famc-conformance: wrote {len(written)} streams to {target}", file=sys.stderr)
-            folder = target
-        else:
-            folder = args.folder or package_streams()
-        if not folder.is_dir():
-            print(f"famc-conformance: error: {folder} is not a folder", file=sys.stderr)
-            return 2
-        return report(run_folder(folder, args.only), sys.stdout)
-    except FamcError as exc:
-        print(f"famc-conformance: error: {exc}", file=sys.stderr)
-        return 1
-    except OSError as exc:
-        print(f"famc-conformance: error: {exc.filename}: {exc.strerror}", file=sys.stderr)
+    from famc.bitstream.tool import run
+    return run("famc-conformance", lambda: _run(args, target))
+
+
+def _run(args: argparse.Namespace, target: Path | None) -> int:
+    if target is not None:
+        from famc.conformance.generate import regenerate
+        written = regenerate(target, args.only)
+        print(f"famc-conformance: wrote {len(written)} streams to {target}", file=sys.stderr)
+        folder = target
+    else:
+        folder = args.folder or package_streams()
+    if not folder.is_dir():
+        print(f"famc-conformance: error: {folder} is not a folder", file=sys.stderr)
         return 2
+    return report(run_folder(folder, args.only), sys.stdout)
 
 
 if __name__ == "__main__":

@@ -110,11 +110,21 @@ class _Stream:
 
 
 def _frame_range(frames: tuple[int, int] | None, total: int) -> tuple[int, int]:
+    """``frames`` as ``(a, b)``, 0 <= a < b <= total; ``None`` means all; ``b = None`` the end."""
+    from famc.decoder.errors import DecodeOptionError
     if frames is None:
         return 0, total
-    a, b = frames
+    try:
+        a, b = frames
+    except (TypeError, ValueError):
+        raise DecodeOptionError(f"frames must be a pair (first, end) of frame numbers, got "
+                                f"{frames!r}") from None
+    b = total if b is None else b
+    for value in (a, b):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+            raise DecodeOptionError(f"frames must be a pair of integers (first, end), got {frames!r}")
+    a, b = int(a), int(b)
     if not 0 <= a < b <= total:
-        from famc.decoder.errors import DecodeOptionError
         raise DecodeOptionError(f"frames {a}:{b} outside the animation's 0:{total}")
     return a, b
 

@@ -2,32 +2,42 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
-
-from famc.bitstream.errors import FamcError
+from famc.bitstream.fileio import STDIO
 
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="famc-decode", description="Decode a famc bitstream into frames.")
-    p.add_argument("-b", "--bitstream", required=True, help="input famc bitstream")
+    p.add_argument("-b", "--bitstream", required=True, help="input famc bitstream ('-' for standard input)")
     p.add_argument("-o", "--output", help="decoded frames: DEC.pc2, DEC.mdd, 'dec/%%04d.obj', or DEC.glb "
                                            "(glTF 2.0 with morph-target animation, for viewers)")
     p.add_argument("--mesh", help="also write the first decoded frame and the connectivity as OBJ")
-    p.add_argument("--frames", help="decode only frames A:B (0-based, B excluded; the segments covering them)")
+    p.add_argument("--frames", help="decode only frames A:B (0-based, B excluded; A: to the end, :B from "
+                                    "the start; the segments covering them are decoded)")
     p.add_argument("--md5", action="store_true", help="print the MD5 of the decoded positions")
     return p
 
 
-def _frames(text: str | None) -> tuple[int, int] | None:
+def _frames(text: str | None, parser: argparse.ArgumentParser) -> tuple[int, int | None] | None:
+    """``--frames A:B`` (either side may be left out: ``:B`` from 0, ``A:`` to the end)."""
     if text is None:
         return None
     a, sep, b = text.partition(":")
     try:
-        return int(a or 0), int(b)
+        if not sep:
+            raise ValueError
+        return int(a or 0), (int(b) if b else None)
     except ValueError:
-        raise SystemExit(f"famc-decode: error: --frames expects A:B, got {text!r}") from None
+        parser.error(f"--frames expects A:B, A: or :B (0-based, B excluded), got {text!r}")
+
+
+def _read_stream(name: str) -> bytes:
+    if name == STDIO:
+        return sys.stdin.buffer.read()
+    return Path(name).read_bytes()
 
 
 def _stream_to_pc2(data: bytes, frame_range: tuple[int, int] | None, path: str):
@@ -54,41 +64,47 @@ def _stream_to_pc2(data: bytes, frame_range: tuple[int, int] | None, path: str):
     return info, md5.hexdigest(), first[0], count
 
 
-def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    frame_range = _frames(args.frames)
-    try:
-        from famc.bitstream.fileio import refuse_overwrite_input
-        for out in (args.output, args.mesh):
-            if out:
-                refuse_overwrite_input(out, args.bitstream)
-        data = Path(args.bitstream).read_bytes()
-        if args.output and args.output.lower().endswith(".pc2"):
-            info, digest, first, count = _stream_to_pc2(data, frame_range, args.output)
-            faces, V = info.faces, info.num_vertices
-        else:
-            from famc.bitstream.headers import decoded_md5
-            from famc.decoder.api import decode
-            info = decode(data, frame_range)
-            if args.output:
-                from famc.decoder.formats import write_animation
-                write_animation(args.output, info.frames, info.faces, fps=info.fps)
-            digest, first, faces = decoded_md5(info.frames).hex(), info.frames[0], info.faces
-            count, V = info.frames.shape[0], info.frames.shape[1]
-        if args.mesh:
-            from famc.decoder.formats import write_obj
-            write_obj(args.mesh, first, faces)
-    except OSError as exc:
-        print(f"famc-decode: error: {exc.filename or args.bitstream}: {exc.strerror}", file=sys.stderr)
-        return 1
-    except FamcError as exc:
-        print(f"famc-decode: error: {args.bitstream}: {exc}", file=sys.stderr)
-        return 1
+def _decode(args: argparse.Namespace, frame_range: tuple[int, int | None] | None) -> int:
+    from famc.bitstream.fileio import check_paths
+    from famc.decoder.api import iter_frames
+    from famc.decoder.formats import output_files
+    data = _read_stream(args.bitstream)
+    info, _ = iter_frames(data, frame_range)         # the headers: how many frames, before any work
+    count = info.frames.shape[0]
+    frames_out = output_files(args.output, count) if args.output else []
+    mesh_out = output_files(args.mesh, 1) if args.mesh else []
+    # An OBJ sequence makes its folder, which may also receive the --mesh file.
+    made = {os.path.dirname(f) for f in frames_out} if frames_out != [args.output] else set()
+    check_paths(frames_out + mesh_out, [args.bitstream],
+                create_dirs={f for f in frames_out + mesh_out if os.path.dirname(f) in made})
+    if args.output and args.output.lower().endswith(".pc2"):
+        info, digest, first, count = _stream_to_pc2(data, frame_range, args.output)
+        faces, V = info.faces, info.num_vertices
+    else:
+        from famc.bitstream.headers import decoded_md5
+        from famc.decoder.api import decode
+        info = decode(data, frame_range)
+        if args.output:
+            from famc.decoder.formats import write_animation
+            write_animation(args.output, info.frames, info.faces, fps=info.fps)
+        digest, first, faces = decoded_md5(info.frames).hex(), info.frames[0], info.faces
+        count, V = info.frames.shape[0], info.frames.shape[1]
+    if args.mesh:
+        from famc.decoder.formats import write_obj
+        write_obj(args.mesh, first, faces)
     print(f"famc-decode: {args.bitstream}: frames {info.first_frame}:{info.first_frame + count} of "
           f"{info.num_frames_total}, {V} vertices, {len(faces)} triangles", file=sys.stderr)
     if args.md5:
         print("MD5 " + digest)
     return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    frame_range = _frames(args.frames, parser)
+    from famc.bitstream.tool import run
+    return run("famc-decode", lambda: _decode(args, frame_range))
 
 
 if __name__ == "__main__":

@@ -2,10 +2,9 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
-
-from famc.bitstream.errors import FamcError
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -19,7 +18,7 @@ def build_parser() -> argparse.ArgumentParser:
     src.add_argument("--cache", help="PC2 or MDD point cache holding every frame")
     src.add_argument("--sample", help="encode a built-in procedural animation instead of a file "
                      "(articulated_chain, rigid_parts, affine_parts, elastic_wave, components, single_triangle)")
-    p.add_argument("-b", "--bitstream", help="output famc bitstream")
+    p.add_argument("-b", "--bitstream", help="output famc bitstream ('-' for standard output)")
     p.add_argument("--qp", type=int, help="quality: higher means higher quality and more bits")
     p.add_argument("--segment-frames", type=int, help="frames per independently decodable segment (default 64)")
     target = p.add_mutually_exclusive_group()
@@ -93,7 +92,51 @@ def summary(result, frames: int, vertices: int, seconds: float) -> str:
         lines += [f"  {name:<18} {bits / 8:>10.0f}" for name, bits in result.block_bits.items()]
     lines.append(f"total {total} bytes: {bpvf:.3f} bpvf, {no_mesh:.3f} bpvf without the first frame "
                  f"and connectivity; {seconds:.2f} s")
+    if result.max_error is not None:
+        error, frame, vertex = result.max_error
+        lines.append(f"largest vertex error {error:.3g} of the bbox diagonal (frame {frame}, "
+                     f"vertex {vertex}; checked against the input)")
     return "\n".join(lines)
+
+
+def _inputs(args: argparse.Namespace) -> list[str]:
+    """Every file the encode reads (the frames of a sequence one by one), for the output check."""
+    from famc.encoder.formats.sequence import is_pattern, sequence_files
+    files = [args.cache, args.config]
+    if args.input and (is_pattern(args.input) or os.path.isdir(args.input)):
+        files += sequence_files(args.input)
+    else:
+        files.append(args.input)
+    return [f for f in files if f]
+
+
+def _encode(args: argparse.Namespace) -> int:
+    from famc.bitstream.fileio import STDIO, atomic_write, check_paths
+    check_paths([args.bitstream], _inputs(args))
+    cfg = _config(args)
+    frames, faces, fps, source = _read_input(args)
+    from famc.encoder.pipeline import encode_animation
+    start = time.perf_counter()
+    if args.target_kg is not None or args.target_rmse is not None:
+        from famc.encoder.ratecontrol import encode_to_target
+        kind, goal = ("kg", args.target_kg) if args.target_kg is not None else ("rmse", args.target_rmse)
+        result, reached = encode_to_target(frames, faces, cfg, kind=kind, target=goal, fps=fps)
+        if not args.quiet:
+            print(f"rate control: {kind} target {goal:g}, reached {reached:.4g} at qp {result.config.qp}",
+                  file=sys.stderr)
+    else:
+        result = encode_animation(frames, faces, cfg, fps=fps, progress=not args.quiet)
+    seconds = time.perf_counter() - start
+    with atomic_write(args.bitstream) as f:
+        f.write(result.data)
+    if not args.quiet:
+        print(f"{source} -> {'standard output' if args.bitstream == STDIO else args.bitstream}",
+              file=sys.stderr)
+        print(summary(result, frames.shape[0], frames.shape[1], seconds), file=sys.stderr)
+    if args.md5:
+        # The stream itself may be on standard output: the MD5 line goes to stderr then.
+        print(f"MD5 {result.md5}", file=sys.stderr if args.bitstream == STDIO else sys.stdout)
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -101,37 +144,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if bool(args.input) == bool(args.sample) or not args.bitstream:
         parser.error("give one input (-i, or --sample) and an output bitstream (-b)")
-    try:
-        from famc.bitstream.fileio import atomic_write, refuse_overwrite_input
-        refuse_overwrite_input(args.bitstream, args.input, args.cache)
-        cfg = _config(args)
-        frames, faces, fps, source = _read_input(args)
-        from famc.encoder.pipeline import encode_animation
-        start = time.perf_counter()
-        if args.target_kg is not None or args.target_rmse is not None:
-            from famc.encoder.ratecontrol import encode_to_target
-            kind, goal = ("kg", args.target_kg) if args.target_kg is not None else ("rmse", args.target_rmse)
-            result, reached = encode_to_target(frames, faces, cfg, kind=kind, target=goal, fps=fps)
-            if not args.quiet:
-                print(f"rate control: {kind} target {goal:g}, reached {reached:.4g} at qp {result.config.qp}",
-                      file=sys.stderr)
-        else:
-            result = encode_animation(frames, faces, cfg, fps=fps, progress=not args.quiet)
-        seconds = time.perf_counter() - start
-        with atomic_write(args.bitstream) as f:
-            f.write(result.data)
-    except FamcError as exc:
-        print(f"famc-encode: error: {exc}", file=sys.stderr)
-        return 1
-    except KeyboardInterrupt:
-        print("famc-encode: interrupted; nothing was written", file=sys.stderr)
-        return 130
-    if not args.quiet:
-        print(f"{source} -> {args.bitstream}", file=sys.stderr)
-        print(summary(result, frames.shape[0], frames.shape[1], seconds), file=sys.stderr)
-    if args.md5:
-        print(f"MD5 {result.md5}")
-    return 0
+    from famc.bitstream.tool import run
+    return run("famc-encode", lambda: _encode(args))
 
 
 if __name__ == "__main__":

@@ -26,10 +26,11 @@ def test_paper_criterion_option(capsys):
     assert "criterion=paper" in capsys.readouterr().out
 
 
-def test_errors_exit_with_status_2(tmp_path, capsys):
-    assert main(["-i", str(tmp_path / "missing.obj"), "--cache", str(tmp_path / "missing.pc2")]) == 2
+def test_data_errors_exit_with_status_1(tmp_path, capsys):
+    # Exit codes shared by every famc-* tool (famc.bitstream.tool): 1 data, 2 usage.
+    assert main(["-i", str(tmp_path / "missing.obj"), "--cache", str(tmp_path / "missing.pc2")]) == 1
     assert "famc-segment: error:" in capsys.readouterr().err
-    assert main(["--sample", "single_triangle", "--max-error", "-1"]) == 2
+    assert main(["--sample", "single_triangle", "--max-error", "-1"]) == 1
     assert "max_error" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         main(["--sample", "teapot"])

@@ -16,8 +16,6 @@ import argparse
 import sys
 from pathlib import Path
 
-from famc.bitstream.errors import FamcError
-
 METHOD_NAMES = ("famc", "kmeans", "dct", "pca", "draco")
 
 
@@ -61,31 +59,29 @@ def _sequences(args: argparse.Namespace):
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    from famc.bitstream.tool import run
+    return run("famc-eval", lambda: _evaluate(args))
+
+
+def _evaluate(args: argparse.Namespace) -> int:
+    from famc.encoder.errors import OptionError
     out = Path(args.out)
-    try:
-        from famc.encoder.errors import OptionError
-        for flag, values, lo, hi in (("--qp", args.qp, 0, 60), ("--pca-qp", args.pca_qp, 0, 60),
-                                     ("--pictures-qp", [args.pictures_qp], 0, 60),
-                                     ("--draco-bits", args.draco_bits, 1, 30),
-                                     ("--surface", [args.surface], 0, 1 << 16)):
-            bad = [v for v in values or [] if not lo <= v <= hi]
-            if bad:
-                raise OptionError(f"{flag} values must be in {lo}..{hi}, got {bad}")
-        seqs = _sequences(args)
-        out.mkdir(parents=True, exist_ok=True)
-        if not args.pictures_only:
-            _run_sweep(args, seqs, out)
-        if args.pictures or args.pictures_only:
-            from famc.conformance.evaluation.pictures import make_pictures
-            for s in seqs:
-                for path in make_pictures(s.name, s.frames, s.faces, args.pictures_qp, out):
-                    print(f"famc-eval: wrote {path}", file=sys.stderr)
-    except FamcError as exc:
-        print(f"famc-eval: error: {exc}", file=sys.stderr)
-        return 1
-    except OSError as exc:
-        print(f"famc-eval: error: {exc.filename or out}: {exc.strerror}", file=sys.stderr)
-        return 1
+    for flag, values, lo, hi in (("--qp", args.qp, 0, 60), ("--pca-qp", args.pca_qp, 0, 60),
+                                 ("--pictures-qp", [args.pictures_qp], 0, 60),
+                                 ("--draco-bits", args.draco_bits, 1, 30),
+                                 ("--surface", [args.surface], 0, 1 << 16)):
+        bad = [v for v in values or [] if not lo <= v <= hi]
+        if bad:
+            raise OptionError(f"{flag} values must be in {lo}..{hi}, got {bad}")
+    seqs = _sequences(args)
+    out.mkdir(parents=True, exist_ok=True)
+    if not args.pictures_only:
+        _run_sweep(args, seqs, out)
+    if args.pictures or args.pictures_only:
+        from famc.conformance.evaluation.pictures import make_pictures
+        for s in seqs:
+            for path in make_pictures(s.name, s.frames, s.faces, args.pictures_qp, out):
+                print(f"famc-eval: wrote {path}", file=sys.stderr)
     return 0
 
 

@@ -13,7 +13,7 @@ import numpy as np
 
 from famc.bitstream.stream import parse_stream
 from famc.bitstream.units import UnitType
-from famc.encoder.segmentation.picture import draw_mesh, render_segmentation
+from famc.encoder.segmentation.picture import draw_mesh, render_segmentation, save_figure
 
 __all__ = ["stream_labels", "vertex_errors", "frame_errors", "render_error_heatmap",
            "plot_frame_errors", "make_pictures"]
@@ -69,7 +69,7 @@ def render_error_heatmap(vertices: np.ndarray, faces: np.ndarray, values: np.nda
     fig.colorbar(ScalarMappable(norm=norm, cmap="inferno"), cax=cax, label=label)
     if title:
         fig.suptitle(title, fontsize=11)
-    fig.savefig(os.fspath(path))
+    save_figure(fig, path)
 
 
 def plot_frame_errors(curves: dict[str, tuple[np.ndarray, np.ndarray]], path: str | os.PathLike,
@@ -89,7 +89,7 @@ def plot_frame_errors(curves: dict[str, tuple[np.ndarray, np.ndarray]], path: st
     if title:
         ax.set_title(title)
     fig.tight_layout()
-    fig.savefig(os.fspath(path))
+    save_figure(fig, path)
 
 
 def make_pictures(name: str, frames: np.ndarray, faces: np.ndarray, qp: int,

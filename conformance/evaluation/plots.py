@@ -6,6 +6,7 @@ import os
 import numpy as np
 
 from famc.conformance.evaluation.sweep import Row, curve
+from famc.encoder.segmentation.picture import save_figure
 
 __all__ = ["plot_rd", "plot_times", "METHOD_STYLE"]
 
@@ -56,7 +57,7 @@ def plot_rd(rows: list[Row], path: str | os.PathLike, y: str = "kg") -> None:
         ax.grid(True, which="both", alpha=0.3)
     axes[0][0].legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(os.fspath(path))
+    save_figure(fig, path)
 
 
 def plot_times(rows: list[Row], path: str | os.PathLike) -> None:
@@ -81,4 +82,4 @@ def plot_times(rows: list[Row], path: str | os.PathLike) -> None:
     handles, labels = axes[0][0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="lower center", ncol=min(len(methods), 5), fontsize=7)
     fig.tight_layout(rect=(0, 0.07, 1, 1))
-    fig.savefig(os.fspath(path))
+    save_figure(fig, path)

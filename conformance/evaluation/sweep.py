@@ -16,6 +16,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from famc.bitstream.fileio import atomic_write
+
 from famc.conformance.evaluation.methods import DEFAULT_SETTINGS, run_method
 from famc.conformance.evaluation.ratio import rate_ratio
 from famc.conformance.metrics import animation_surface_distance, compare
@@ -92,7 +94,7 @@ def sweep(sequences: list[Sequence], methods: list[str], settings: dict[str, lis
 
 
 def write_csv(rows: list[Row], path: str | os.PathLike) -> None:
-    with open(path, "w", newline="", encoding="utf-8") as fh:
+    with atomic_write(path, "w") as fh:
         w = csv.DictWriter(fh, fieldnames=COLUMNS)
         w.writeheader()
         for r in rows:
@@ -148,6 +150,6 @@ def write_markdown(rows: list[Row], path: str | os.PathLike, reference: str = "f
     lines += ["", "| " + " | ".join(COLUMNS) + " |", "|---" * len(COLUMNS) + "|"]
     lines += ["| " + " | ".join(_fmt(v) for v in asdict(r).values()) + " |" for r in rows]
     text = "\n".join(lines) + "\n"
-    with open(path, "w", encoding="utf-8") as fh:
+    with atomic_write(path, "w") as fh:
         fh.write(text)
     return text

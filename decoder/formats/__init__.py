@@ -22,15 +22,46 @@ import os
 from famc.bitstream.fileio import OutputError
 from famc.decoder.formats.gltf import write_glb
 from famc.decoder.formats.mdd import write_mdd
-from famc.decoder.formats.obj import (FIRST_FRAME_NUMBER, is_pattern, write_obj,
+from famc.decoder.formats.obj import (FIRST_FRAME_NUMBER, is_pattern, sequence_files, write_obj,
                                       write_obj_sequence)
 from famc.decoder.formats.pc2 import check_frames, write_pc2
 
-__all__ = ["write_animation", "write_glb", "write_pc2", "write_mdd", "write_obj", "write_obj_sequence",
+__all__ = ["write_animation", "output_files", "write_glb", "write_pc2", "write_mdd", "write_obj", "write_obj_sequence",
            "FIRST_FRAME_NUMBER"]
 
 OUTPUT_KINDS = ("a .pc2 or .mdd cache, a .glb (glTF 2.0) file, an OBJ pattern such as 'out/%04d.obj', a directory, "
                 "or an .obj for one frame")
+
+
+def _is_sequence(name: str) -> bool:
+    """A numbered pattern or a directory: one OBJ file per frame."""
+    return is_pattern(name) or name.endswith(("/", os.sep)) or os.path.isdir(name)
+
+
+def output_files(output: str | os.PathLike, num_frames: int) -> list[str]:
+    """The files :func:`write_animation` would write for ``num_frames`` frames, in frame order.
+
+    Raises :class:`OutputError` for a name no writer takes: a numbered pattern
+    that is not ``.obj`` (``'dir/%04d.pc2'`` would otherwise be one file named
+    ``%04d.pc2``), an unknown extension, or one ``.obj`` for several frames.
+    """
+    name = os.fspath(output)
+    ext = os.path.splitext(name)[1].lower()
+    if _is_sequence(name):
+        if is_pattern(name) and ext != ".obj":
+            raise OutputError(f"{name!r}: a numbered sequence must be of .obj files "
+                              f"(e.g. 'out/%04d.obj'); a {ext or '(none)'!r} file holds every "
+                              "frame, so give it a plain name")
+        return sequence_files(name, num_frames)
+    if ext == ".obj" and num_frames != 1:
+        stem = os.path.splitext(name)[0]
+        raise OutputError(f"{name!r}: one OBJ file holds one frame but the animation has "
+                          f"{num_frames}; use a pattern such as '{stem}_%04d.obj', a "
+                          "directory, or a .pc2/.mdd cache")
+    if ext not in (".pc2", ".mdd", ".glb", ".obj"):
+        raise OutputError(f"{name!r}: unsupported output extension {ext or '(none)'!r}; "
+                          f"write {OUTPUT_KINDS}")
+    return [name]
 
 
 def write_animation(output: str | os.PathLike, frames: object, faces: object, *,
@@ -42,13 +73,9 @@ def write_animation(output: str | os.PathLike, frames: object, faces: object, *,
     """
     name = os.fspath(output)
     a = check_frames(frames, name)
+    files = output_files(name, a.shape[0])
     ext = os.path.splitext(name)[1].lower()
-    if is_pattern(name):
-        if ext != ".obj":
-            raise OutputError(f"{name!r}: a numbered sequence must be of .obj files "
-                              f"(e.g. 'out/%04d.obj'); got extension {ext or '(none)'!r}")
-        return write_obj_sequence(name, a, faces)
-    if name.endswith(("/", os.sep)) or os.path.isdir(name):
+    if _is_sequence(name):
         return write_obj_sequence(name, a, faces)
     if ext == ".pc2":
         write_pc2(name, a)
@@ -56,14 +83,6 @@ def write_animation(output: str | os.PathLike, frames: object, faces: object, *,
         write_mdd(name, a, 25.0 if fps is None else fps)
     elif ext == ".glb":
         write_glb(name, a, faces, fps)
-    elif ext == ".obj":
-        if a.shape[0] != 1:
-            stem = os.path.splitext(name)[0]
-            raise OutputError(f"{name!r}: one OBJ file holds one frame but the animation has "
-                              f"{a.shape[0]}; use a pattern such as '{stem}_%04d.obj', a "
-                              "directory, or a .pc2/.mdd cache")
-        write_obj(name, a[0], faces)
     else:
-        raise OutputError(f"{name!r}: unsupported output extension {ext or '(none)'!r}; "
-                          f"write {OUTPUT_KINDS}")
-    return [name]
+        write_obj(name, a[0], faces)
+    return files

@@ -15,7 +15,7 @@ import numpy as np
 from famc.bitstream.fileio import OutputError, atomic_write
 from famc.decoder.formats.pc2 import check_frames
 
-__all__ = ["write_obj", "write_obj_sequence", "is_pattern", "FIRST_FRAME_NUMBER"]
+__all__ = ["write_obj", "write_obj_sequence", "sequence_files", "is_pattern", "FIRST_FRAME_NUMBER"]
 
 #: Number of the first file of a written sequence (as in ``data/``: "frame 1").
 FIRST_FRAME_NUMBER = 1
@@ -85,6 +85,12 @@ def _sequence_pattern(target: str, n_frames: int) -> str:
     return os.path.join(target, f"frame_%0{digits}d.obj")
 
 
+def sequence_files(target: str | os.PathLike, n_frames: int) -> list[str]:
+    """The files of an ``n_frames`` sequence written to ``target`` (pattern or directory)."""
+    pattern = _sequence_pattern(os.fspath(target), n_frames)
+    return [pattern % (FIRST_FRAME_NUMBER + t) for t in range(n_frames)]
+
+
 def write_obj_sequence(target: str | os.PathLike, frames: object, faces: object) -> list[str]:
     """Write one OBJ per frame; return the paths, in frame order.
 
@@ -97,13 +103,12 @@ def write_obj_sequence(target: str | os.PathLike, frames: object, faces: object)
     """
     name = os.fspath(target)
     a = check_frames(frames, name)
-    pattern = _sequence_pattern(name, a.shape[0])
+    paths = sequence_files(name, a.shape[0])
     body = _face_lines(faces, a.shape[1], name)
     n_faces = body.count(b"\n")
-    directory = os.path.dirname(pattern)
+    directory = os.path.dirname(paths[0])
     if directory:
         os.makedirs(directory, exist_ok=True)
-    paths = [pattern % (FIRST_FRAME_NUMBER + t) for t in range(a.shape[0])]
     for t, path in enumerate(paths):
         with atomic_write(path, "wb") as out:
             out.write(_header(a.shape[1], n_faces, f", frame {t + 1} of {a.shape[0]}"))

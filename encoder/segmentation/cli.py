@@ -14,7 +14,6 @@ import time
 
 import numpy as np
 
-from famc.bitstream.errors import FamcError
 from famc.encoder.errors import OptionError
 from famc.encoder.segmentation.decimation import Criterion
 from famc.encoder.segmentation.api import DEFAULT_CRITERION, segment
@@ -51,31 +50,38 @@ def _load(args: argparse.Namespace) -> tuple[np.ndarray, np.ndarray, str]:
     return anim.frames, anim.faces, args.input
 
 
+def _labels_name(name: str) -> str:
+    """``np.save``'s convention: the ``.npy`` extension is added when missing."""
+    return name if name.endswith(".npy") else name + ".npy"
+
+
+def _segment(args: argparse.Namespace) -> int:
+    from famc.bitstream.fileio import atomic_write, check_paths
+    labels_out = _labels_name(args.labels) if args.labels else None
+    check_paths([labels_out, args.png], [args.input, args.cache])
+    frames, faces, name = _load(args)
+    start = time.perf_counter()
+    seg = segment(frames, faces, args.max_error, criterion=args.criterion)
+    elapsed = time.perf_counter() - start
+    F, V, _ = frames.shape
+    print(f"{name}: V={V} F={F} components={seg.num_components} criterion={seg.criterion.value}")
+    print(f"parts={seg.num_parts} (after decimation {seg.decimated_parts})  "
+          f"error={seg.error:.3e} of the diagonal (bound {seg.max_error:.3e})  "
+          f"time={elapsed:.2f}s")
+    if labels_out:
+        with atomic_write(labels_out) as fh:
+            np.save(fh, seg.labels)
+    if args.png:
+        from famc.encoder.segmentation.picture import render_segmentation
+        render_segmentation(frames[0], faces, seg.labels, args.png,
+                            title=f"{os.path.basename(name)}: {seg.num_parts} parts, RMS {seg.error:.2%} of diagonal")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
-    try:
-        frames, faces, name = _load(args)
-        start = time.perf_counter()
-        seg = segment(frames, faces, args.max_error, criterion=args.criterion)
-        elapsed = time.perf_counter() - start
-        F, V, _ = frames.shape
-        print(f"{name}: V={V} F={F} components={seg.num_components} criterion={seg.criterion.value}")
-        print(f"parts={seg.num_parts} (after decimation {seg.decimated_parts})  "
-              f"error={seg.error:.3e} of the diagonal (bound {seg.max_error:.3e})  "
-              f"time={elapsed:.2f}s")
-        if args.labels:
-            np.save(args.labels, seg.labels)
-        if args.png:
-            from famc.encoder.segmentation.picture import render_segmentation
-            render_segmentation(frames[0], faces, seg.labels, args.png,
-                                title=f"{os.path.basename(name)}: {seg.num_parts} parts, RMS {seg.error:.2%} of diagonal")
-    except FamcError as exc:
-        print(f"famc-segment: error: {exc}", file=sys.stderr)
-        return 2
-    except OSError as exc:
-        print(f"famc-segment: error: {exc}", file=sys.stderr)
-        return 2
-    return 0
+    from famc.bitstream.tool import run
+    return run("famc-segment", lambda: _segment(args))
 
 
 if __name__ == "__main__":

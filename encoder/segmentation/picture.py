@@ -99,4 +99,12 @@ def render_segmentation(vertices: np.ndarray, faces: np.ndarray, labels: np.ndar
     draw_mesh(fig.add_axes((0.02, 0.02, 0.96, 0.9 if title else 0.96)), vertices, faces, colours)
     if title:
         fig.suptitle(title, fontsize=11)
-    fig.savefig(os.fspath(path))
+    save_figure(fig, path)
+
+
+def save_figure(fig: Figure, path: str | os.PathLike) -> None:
+    """Write ``fig`` atomically (a complete picture or none), in the format of the extension."""
+    from famc.bitstream.fileio import atomic_write
+    ext = os.path.splitext(os.fspath(path))[1].lstrip(".").lower() or "png"
+    with atomic_write(path) as fh:
+        fig.savefig(fh, format=ext)
