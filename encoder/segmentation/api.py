@@ -16,8 +16,8 @@ import numpy as np
 
 from famc.encoder.errors import InputError, OptionError
 from famc.encoder.segmentation.decimation import Criterion, decimate
-from famc.encoder.segmentation.merging import (Motion, Partition, build_partition, canonical_order,
-                                               remove_parts)
+from famc.encoder.segmentation.merging import Motion, Partition, build_partition, canonical_order
+from famc.encoder.segmentation.removal import remove_parts
 from famc.encoder.segmentation.stats import affine_transforms, singleton_stats
 
 #: The collapse criterion used when none is given (measured, docs/segmentation.md).

@@ -1,0 +1,223 @@
+"""Part removal and refinement: the over-segmentation fix (paper §3, end).
+
+Decimation never joins two connected components, so a model made of many
+pieces keeps at least one part per piece.  The paper then repeatedly removes
+the part whose removal costs least: its vertices go to the other parts and a
+*refinement* alternates (a) fitting every part's transforms (eq. 2) and (b)
+moving every vertex to the part that predicts it best,
+``k_0 = argmin_k Σ_t ||A_t^k X_1^v − X_t^v||²``, until no vertex moves or an
+iteration cap; removals stop when every one would break E(Π) ≤ E_0.
+
+Evaluating the refined cost of every candidate at every step costs K
+refinements per removal.  We rank candidates by an exact but cheaper
+quantity instead — :func:`.merging.removal_gains`, the error after moving
+the part's vertices to their second-best part and refitting the receiving
+parts — and refine only the ``candidates`` best-ranked ones, keeping the one
+whose refined error is lowest.
+
+Nothing here costs V × K per removal, so that thousands of components (a
+triangle soup, loose vertices) stay affordable:
+
+- the error matrix is an :class:`.errortable.ErrorTable` — a removed part's
+  column is masked, the rows' two best parts are updated from the columns
+  that changed;
+- a refit recomputes the statistics and columns of the parts it touches;
+- the removal gains are kept per part and refreshed only for the parts whose
+  vertices, destinations or receivers changed;
+- a rejected trial is undone from a journal of what it overwrote.
+
+Every quantity is computed with the same floating-point operations, in the
+same order, as a from-scratch evaluation would, so the result is the one of
+recomputing everything at every step.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from famc.encoder.segmentation.errortable import ErrorTable
+from famc.encoder.segmentation.merging import Motion, Partition, error_columns, removal_gains
+from famc.encoder.segmentation.stats import PartStats, group_stats, residual
+
+#: A vertex moves only if its error drops by more than this fraction of its
+#: energy: rounding noise of D must not make the refinement oscillate.
+_MOVE_TOL = 1e-10
+
+
+class Removal:
+    """The partition being reduced, with parts numbered as at construction.
+
+    A part keeps its id (its column in D) for the whole removal; removed
+    parts are marked dead.  Ids are in the order of the partition's parts, so
+    "lowest id first" ties break as on the compacted partition.
+    """
+
+    def __init__(self, motion: Motion, part: Partition) -> None:
+        self.motion = motion
+        cols = part.columns
+        if cols.size and np.any(np.diff(cols) <= 0):        # id order must be part order
+            part = Partition(part.labels, part.stats, part.errors, part.D[:, cols])
+            cols = part.columns
+        K0 = part.D.shape[1]
+        alive = np.zeros(K0, dtype=bool)
+        alive[cols] = True
+        self.labels = cols[part.labels]
+        self.stats = _widen(part.stats, cols, K0)
+        self.errors = np.zeros(K0)
+        self.errors[cols] = part.errors
+        self.table = ErrorTable(part.D, alive)
+        self.gains = np.zeros(K0)
+        self.dest = np.zeros_like(self.labels)
+        self._journal: tuple | None = None
+
+    # ------------------------------------------------------------- state
+
+    @property
+    def ids(self) -> np.ndarray:
+        """The living parts' ids, increasing."""
+        return np.flatnonzero(self.table.alive)
+
+    @property
+    def error(self) -> float:
+        """E(Π), summed as over the compacted parts."""
+        return float(self.errors[self.table.alive].sum())
+
+    def partition(self) -> Partition:
+        """The current partition (D shared, not copied)."""
+        ids = self.ids
+        rank = np.cumsum(self.table.alive) - 1
+        return Partition(rank[self.labels], self.stats.take(ids), self.errors[ids].copy(),
+                         self.table.D, ids)
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """(ids, E(Π) after removing each of them with refitted receivers)."""
+        ids = self.ids
+        errors = self.errors[ids]
+        return ids, float(errors.sum()) - errors + self.gains[ids]
+
+    # ------------------------------------------------------------- changes
+
+    def refit(self, touched: np.ndarray) -> None:
+        """Recompute statistics, residuals and D columns of the parts ``touched``
+        (sorted ids); parts left empty die."""
+        sel = np.isin(self.labels, touched)
+        remap = np.full(self.errors.size, -1, dtype=np.int64)
+        remap[touched] = np.arange(touched.size)
+        st = group_stats(self.motion.x[sel], None, remap[self.labels[sel]], touched.size,
+                         yv=self.motion.yv[sel])
+        self._save(touched)
+        self.stats.put(touched, st)
+        self.errors[touched] = residual(st)
+        self.table.set_columns(touched, error_columns(self.motion, st))
+        self.table.kill(touched[st.n == 0])
+
+    def refine(self, max_iter: int) -> None:
+        """Alternate reassignment (k_0 = argmin_k D[v, k]) and refitting (eq. 2).
+
+        Stops when no vertex moves or after ``max_iter`` passes.  Each pass
+        lowers E(Π) or leaves it unchanged: reassignment lowers the error for
+        fixed transforms, refitting lowers it for the fixed partition.
+        """
+        t, labels = self.table, self.labels
+        for _ in range(max_iter):
+            rows = np.flatnonzero(t.top1 != labels)
+            gain = t.own(labels, rows) - t.val1[rows]
+            moved = rows[gain > _MOVE_TOL * self.motion.ynorm[rows]]
+            if moved.size == 0:
+                break
+            touched = np.union1d(labels[moved], t.top1[moved])
+            labels[moved] = t.top1[moved]
+            self.refit(touched)
+
+    def remove(self, k: int, max_iter: int) -> None:
+        """Remove part ``k`` (its vertices to their destinations) and refine."""
+        members = np.flatnonzero(self.labels == k)
+        self.labels[members] = self.dest[members]
+        self._save(np.array([k]))
+        self.table.kill(np.array([k]))
+        self.refit(np.unique(self.dest[members]))
+        self.refine(max_iter)
+
+    def refresh(self, changed: np.ndarray | None = None) -> None:
+        """Destinations and removal gains after the parts ``changed`` (sorted ids)
+        changed — or of every part when ``changed`` is None."""
+        dest = self.table.second_best(self.labels)
+        if changed is None:
+            parts = self.ids
+        else:
+            hit = (dest != self.dest) | np.isin(dest, changed) | np.isin(self.labels, changed)
+            parts = np.unique(self.labels[hit])
+        self.dest = dest
+        if parts.size:
+            self.gains[parts] = removal_gains(self.motion, self.labels, dest, self.stats,
+                                              self.errors, parts)
+
+    # ------------------------------------------------------------- trials
+
+    def begin(self) -> None:
+        """Start a trial: what follows can be undone by :meth:`rollback`."""
+        self.table.begin()
+        self._journal = (self.labels.copy(), set(), [])
+
+    def commit(self) -> np.ndarray:
+        """Keep the trial; returns the ids of the parts it changed."""
+        changed = np.array(sorted(self._journal[1]), dtype=np.int64)
+        self.table.commit()
+        self._journal = None
+        return changed
+
+    def rollback(self) -> None:
+        """Undo the trial."""
+        labels, _, batches = self._journal
+        self.labels[:] = labels
+        for ids, st, err in batches:
+            self.stats.put(ids, st)
+            self.errors[ids] = err
+        self.table.rollback()
+        self._journal = None
+
+    def _save(self, parts: np.ndarray) -> None:
+        """Journal the statistics and residuals of ``parts`` before a trial overwrites them."""
+        if self._journal is None:
+            return
+        _, saved, batches = self._journal
+        new = np.array([p for p in parts.tolist() if p not in saved], dtype=np.int64)
+        if new.size:
+            saved.update(new.tolist())
+            batches.append((new, self.stats.take(new), self.errors[new].copy()))
+
+
+def _widen(st: PartStats, cols: np.ndarray, K0: int) -> PartStats:
+    """``st`` laid out over ``K0`` ids, part k at ``cols[k]`` (the others zero)."""
+    out = PartStats(*(np.zeros((K0,) + a.shape[1:]) for a in
+                      (st.n, st.m, st.mu, st.M, st.N, st.s)))
+    out.put(cols, st)
+    return out
+
+
+def remove_parts(motion: Motion, part: Partition, budget: float, *, max_iter: int = 10,
+                 candidates: int = 1) -> Partition:
+    """Remove parts while the refined E(Π) stays within ``budget`` (module docstring)."""
+    state = Removal(motion, part)
+    state.refine(max_iter)
+    state.refresh()
+    while state.table.num_alive > 1:
+        ids, bound = state.bounds()
+        order = [int(np.argmin(bound))] if candidates == 1 else \
+            np.argsort(bound, kind="stable")[:candidates].tolist()
+        best, best_error = None, np.inf
+        for k in ids[order].tolist():
+            state.begin()
+            state.remove(k, max_iter)
+            error = state.error
+            if error <= budget and (best is None or error < best_error):
+                best, best_error = k, error
+            if len(order) == 1 and best is not None:
+                break                       # the only candidate is kept: no replay
+            state.rollback()
+        if best is None:
+            break
+        if len(order) > 1:                  # replay the winner (deterministic)
+            state.begin()
+            state.remove(best, max_iter)
+        state.refresh(state.commit())
+    return state.partition()
