@@ -16,6 +16,7 @@ import numpy as np
 
 from famc.encoder.errors import InputError, OptionError
 from famc.encoder.segmentation.decimation import Criterion, decimate
+from famc.encoder.segmentation.loose import loose_edges
 from famc.encoder.segmentation.merging import Motion, Partition, build_partition, canonical_order
 from famc.encoder.segmentation.removal import remove_parts
 from famc.encoder.segmentation.stats import affine_transforms, singleton_stats
@@ -128,7 +129,8 @@ def iter_segmentations(frames: np.ndarray, faces: np.ndarray, max_errors: Sequen
         budget = float(max_error) ** 2 * (diag / scale) ** 2 * V * F
         start = decimated = time.perf_counter()
         if part is None:                  # the finest bound: decimate, then remove
-            dec = decimate(singleton_stats(motion.x, motion.y), faces, budget, criterion)
+            dec = decimate(singleton_stats(motion.x, motion.y), faces, budget, criterion,
+                           loose_edges(motion.y, faces))
             decimated = time.perf_counter()
             part = build_partition(motion, dec.labels)
         part = canonical_order(remove_parts(motion, part, budget, max_iter=max_iter, candidates=candidates))

@@ -68,7 +68,8 @@ def _keys(stats: PartStats, err: np.ndarray, ia: np.ndarray, ib: np.ndarray,
 
 
 def decimate(stats: PartStats, faces: np.ndarray, budget: float,
-             criterion: Criterion = Criterion.PAPER) -> DecimationResult:
+             criterion: Criterion = Criterion.PAPER,
+             extra_edges: np.ndarray | None = None) -> DecimationResult:
     """Collapse the cheapest edge until the next collapse would exceed ``budget``.
 
     ``stats`` are the singleton statistics of the V vertices (they are
@@ -81,9 +82,13 @@ def decimate(stats: PartStats, faces: np.ndarray, budget: float,
     Equal keys (every part of ≤ 4 points fits exactly, so the first collapses
     all cost 0) are ordered by the translation-only residual of the merged
     part, then by vertex index, which keeps the result reproducible.
+    ``extra_edges`` (E, 2), ``a < b``, join the mesh edges (:mod:`.loose`).
     """
     V = len(stats)
     edges = mesh_edges(faces, V)
+    if extra_edges is not None and extra_edges.size:
+        key = np.unique(np.concatenate([edges, extra_edges]) @ np.array([V, 1], dtype=np.int64))
+        edges = np.stack([key // V, key % V], axis=1)
     err = np.zeros(V)
     stamp = [0] * V
     alive = np.ones(V, dtype=bool)
