@@ -100,7 +100,7 @@ def refine_levels(levels: np.ndarray, residual: np.ndarray, qstep: int,
     residuals but not for a spike thousands of steps tall: there the rounding
     alone moves the vertex by many steps, in every frame of the segment.  The
     encoder closes the loop: where a vertex misses its residual by more than
-    ``REFINE_STEPS`` steps, the DCT of the miss is quantised and added to its
+    ``REFINE_STEPS`` steps plus the grid step the integer output rounds to, the DCT of the miss is quantised and added to its
     levels, until no vertex does (each pass shrinks the miss by about 2^-15·√N).
     """
     q = _check_qstep(qstep)
@@ -109,7 +109,8 @@ def refine_levels(levels: np.ndarray, residual: np.ndarray, qstep: int,
     recon = reconstruct(levels, q)
     for _ in range(passes):
         miss = np.asarray(residual, dtype=np.float64) - recon
-        bad = np.flatnonzero(np.abs(miss).max(axis=(0, 2)) > REFINE_STEPS * delta)
+        # + 1 grid step: the reconstruction is an integer, whatever the step (8.5).
+        bad = np.flatnonzero(np.abs(miss).max(axis=(0, 2)) > REFINE_STEPS * delta + 1.0)
         if bad.size == 0:
             break
         levels[:, bad] += np.rint(forward_dct(miss[:, bad]) / delta).astype(np.int64)
