@@ -14,11 +14,16 @@ from typing import Any
 import numpy as np
 
 from famc.bitstream import residual_kernels as rk
+from famc.bitstream.cabac import sink
 from famc.bitstream.derived import derived
 from famc.bitstream.errors import BitstreamError
 from famc.bitstream.units import UnitType
 
 ELEMENT = "residual_levels"
+
+#: The stream placeholder of an encoding walk (read-only, like the decoder's data).
+_NO_DATA = np.zeros(1, dtype=np.uint8)
+_NO_DATA.setflags(write=False)
 
 #: preCtxState of the residual contexts (9.2.1): band and vertex significance
 #: start biased toward 0 (most bands and vertices are zero at high frequencies);
@@ -56,6 +61,75 @@ def lower_neighbours(faces: np.ndarray | None, num_vertices: int) -> tuple[np.nd
     ptr = np.zeros(V + 1, dtype=np.int64)
     np.cumsum(np.bincount(hi, minlength=V), out=ptr[1:])
     return ptr, np.ascontiguousarray(lo)
+
+
+def encode_levels(enc: Any, levels: np.ndarray, nbr: tuple[np.ndarray, np.ndarray], ctx_base: int = 0,
+                  trace: np.ndarray | None = None) -> int:
+    """Code ``levels`` (N, V, 3) int64 into the open block ``enc`` with :func:`rk.walk_levels`;
+    returns the bins coded.  Ranges are the caller's to check."""
+    tr = sink.new_trace() if trace is None else trace
+    return int(enc.run(rk.encode_levels, levels, nbr[0], nbr[1], ctx_base, rk.new_template(),
+                       sink.new_accumulator(meter=tr.shape[0] > 0), tr, _NO_DATA,
+                       np.zeros(4, dtype=np.int64), element=ELEMENT))
+
+
+def decode_levels(dec: Any, shape: tuple[int, int, int], nbr: tuple[np.ndarray, np.ndarray],
+                  ctx_base: int = 0, trace: np.ndarray | None = None) -> tuple[np.ndarray, int]:
+    """Decode (N, V, 3) levels from the open block ``dec``: ``(levels, trace rows written)``.
+
+    With a ``trace`` buffer (:func:`sink.new_trace`), every element is recorded
+    there with its indices, value, context and cost.
+    """
+    tr = sink.new_trace() if trace is None else trace
+    acc = sink.new_accumulator(meter=tr.shape[0] > 0)
+    levels = np.zeros(shape, dtype=np.int64)
+    info = np.zeros(4, dtype=np.int64)
+    dec.run(rk.decode_levels, levels, nbr[0], nbr[1], ctx_base, rk.new_template(), info, acc, tr,
+            np.zeros(1, dtype=np.uint8), element=ELEMENT)
+    if info[0] == rk.RES_LEVEL:
+        k, v, c = (int(x) for x in info[1:4])
+        raise BitstreamError("residual level out of range",
+                             element=f"coeff_abs_level_minus2[{k}][{v}][{c}]",
+                             bitpos=dec.bitpos, allowed=f"|level| <= {rk.MAX_LEVEL}")
+    if info[0] != rk.RES_OK:
+        # dec.run raised already when the engine failed; anything else is ours.
+        raise BitstreamError("residual decoding stopped", element=ELEMENT, bitpos=dec.bitpos,
+                             value=int(info[0]))
+    return levels, int(acc[sink.A_ROWS])
+
+
+def count_levels(ctx: np.ndarray, levels: np.ndarray, nbr: tuple[np.ndarray, np.ndarray],
+                 ctx_base: int = 0) -> float:
+    """Bits ``levels`` cost from the context states ``ctx`` (advanced in place as the
+    encoder would): the same walk as the coder, through the counting sink."""
+    acc = sink.new_accumulator(meter=True)
+    st, data, out = sink.count_state()
+    data.setflags(write=False)
+    rk.count_levels(st, data, out, ctx, np.ascontiguousarray(levels, dtype=np.int64), nbr[0], nbr[1],
+                    ctx_base, rk.new_template(), acc, sink.new_trace(), np.zeros(4, dtype=np.int64))
+    return acc[sink.A_COST] / sink.ONE_BIT
+
+
+def element_count(levels: np.ndarray) -> int:
+    """How many syntax elements ``residual_levels( )`` of ``levels`` has (an upper bound:
+    inferred flags are counted as coded)."""
+    nz = levels != 0
+    vertex_sig = nz.any(axis=2)
+    bands = vertex_sig.any(axis=1)
+    V = levels.shape[1]
+    return int(levels.shape[0] + V * bands.sum() + 3 * vertex_sig.sum() + 3 * nz.sum())
+
+
+def _element_name(row: np.ndarray) -> str:
+    name = rk.ELEMENT_NAMES.get(int(row[sink.T_ELEMENT]), "element")
+    idx = "".join(f"[{int(i)}]" for i in row[sink.T_I0:sink.T_I2 + 1] if i >= 0)
+    return name + idx
+
+
+def _element_value(row: np.ndarray) -> str:
+    ctx = int(row[sink.T_CTX])
+    where = f"ctx {ctx}, " if ctx >= 0 else ""
+    return f"{int(row[sink.T_VALUE])}  ({where}{row[sink.T_COST] / sink.ONE_BIT:.3f} bits)"
 
 
 class ResidualCodec:
@@ -118,28 +192,30 @@ class ResidualCodec:
                                  bitpos=enc.bitpos, value=int(arr[where]),
                                  allowed=f"-{rk.MAX_LEVEL}..{rk.MAX_LEVEL}")
         self._check_block(enc)
-        ptr, idx = self._neighbours(s, V)
-        enc.run(rk.encode_levels, arr, ptr, idx, self.ctx_base, rk.new_template(), element=ELEMENT)
+        encode_levels(enc, arr, self._neighbours(s, V), self.ctx_base)
 
     def decode(self, dec: Any, s: Any) -> np.ndarray:
         """Decode the levels of segment ``s`` from the open block ``dec`` (a CabacDecoder)."""
         N, V = self.shape(s)
         self._check_block(dec)
-        ptr, idx = self._neighbours(s, V)
-        levels = np.zeros((N, V, 3), dtype=np.int64)
-        info = np.zeros(4, dtype=np.int64)
-        dec.run(rk.decode_levels, levels, ptr, idx, self.ctx_base, rk.new_template(), info,
-                element=ELEMENT)
-        if info[0] == rk.RES_LEVEL:
-            k, v, c = (int(x) for x in info[1:4])
-            raise BitstreamError("residual level out of range",
-                                 element=f"coeff_abs_level_minus2[{k}][{v}][{c}]",
-                                 bitpos=dec.bitpos, allowed=f"|level| <= {rk.MAX_LEVEL}")
-        if info[0] != rk.RES_OK:
-            # dec.run raised already when the engine failed; anything else is ours.
-            raise BitstreamError("residual decoding stopped", element=ELEMENT, bitpos=dec.bitpos,
-                                 value=int(info[0]))
-        return levels
+        return decode_levels(dec, (N, V, 3), self._neighbours(s, V), self.ctx_base)[0]
+
+    def decode_elements(self, dec: Any, s: Any) -> tuple[np.ndarray, list]:
+        """The levels of segment ``s`` and one trace line per syntax element (``famc-trace --elements``).
+
+        The block is decoded twice from the same state: once plainly, which gives
+        the number of elements, then with a trace buffer of exactly that size.
+        """
+        from famc.bitstream.syntax import TraceLine
+        N, V = self.shape(s)
+        self._check_block(dec)
+        nbr = self._neighbours(s, V)
+        probe = dec.fork()
+        levels = decode_levels(probe, (N, V, 3), nbr, self.ctx_base)[0]
+        trace = sink.new_trace(element_count(levels))
+        levels, rows = decode_levels(dec, (N, V, 3), nbr, self.ctx_base, trace)
+        return levels, [TraceLine(int(r[sink.T_BITPOS]), _element_name(r), None, _element_value(r))
+                        for r in trace[:rows]]
 
     def summary(self, levels: np.ndarray) -> str:
         arr = np.asarray(levels)
@@ -151,4 +227,4 @@ class ResidualCodec:
                 f"significant bands, max |level| {int(np.abs(arr).max())}")
 
 
-__all__ = ["ResidualCodec", "lower_neighbours", "ELEMENT"]
+__all__ = ["ResidualCodec", "lower_neighbours", "encode_levels", "decode_levels", "count_levels", "ELEMENT"]

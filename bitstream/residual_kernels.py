@@ -1,7 +1,9 @@
-"""Compiled CABAC kernels of the residual coefficient syntax (docs/residuals.md 7.4.2).
+"""The residual coefficient syntax (docs/residuals.md 7.4.2), written once as a compiled walk.
 
-One encoding and one decoding kernel walk a segment's levels (N, V, 3) in the
-order of paper eq. 10 — frequency, then vertex, then x, y, z — and code, per
+:func:`walk_levels` is the one description of ``residual_levels( )``: it asks
+a bin sink (:mod:`famc.bitstream.cabac.sink`) for every bin, so the same code
+decodes, encodes, counts bits for the encoder's decisions and traces every
+element.  It walks a segment's levels (N, V, 3) in the order of paper eq. 10 — frequency, then vertex, then x, y, z — and code, per
 frequency, ``band_sig_flag``; per vertex of a significant band,
 ``vertex_sig_flag``; per coordinate of a significant vertex,
 ``coeff_sig_flag``, ``coeff_gt1_flag``, ``coeff_abs_level_minus2`` (UEGk with
@@ -23,9 +25,9 @@ from __future__ import annotations
 import numpy as np
 
 from famc.bitstream.cabac import jitcache
-from famc.bitstream.cabac.binarization import dec_uegk, enc_uegk
-from famc.bitstream.cabac.engine import (D_ERR, D_OVERREAD, E_BINS, cabac_jit, dec_decision,
-                                         enc_decision)
+from famc.bitstream.cabac.engine import D_ERR, D_OVERREAD, E_BINS, cabac_jit
+from famc.bitstream.cabac.sink import (SINK_COUNT, SINK_DECODE, SINK_ENCODE, element_start, s_decision,
+                                       s_uegk, trace_element)
 
 #: Band classes of a frequency k: 0 (k = 0), 1 (1..2), 2 (3..7), 3 (8..).
 NUM_BAND_CLASSES = 4
@@ -158,107 +160,152 @@ def _vertex_context(levels, k, v, nbr_ptr, nbr_idx, tpl):
     return (3 if prev > 0 else 0) + ncls
 
 
+#: Element ids of the trace rows (famc.bitstream.cabac.sink.TRACE_COLS), names in ELEMENT_NAMES.
+EL_BAND_SIG, EL_VERTEX_SIG, EL_COEFF_SIG, EL_GT1, EL_REM, EL_SIGN = 1, 2, 3, 4, 5, 6
+ELEMENT_NAMES = {EL_BAND_SIG: "band_sig_flag", EL_VERTEX_SIG: "vertex_sig_flag",
+                 EL_COEFF_SIG: "coeff_sig_flag", EL_GT1: "coeff_gt1_flag",
+                 EL_REM: "coeff_abs_level_minus2", EL_SIGN: "coeff_sign_flag"}
+
+
 @cabac_jit
-def encode_levels(es, out, ctx, levels, nbr_ptr, nbr_idx, base, tpl):
-    """Code levels (N, V, 3) (ranges checked by the caller); returns the bins coded."""
-    N = levels.shape[0]
-    V = levels.shape[1]
-    bins0 = es[E_BINS]
-    prev_band = 0
-    for k in range(N):
-        bc = _band_class(k)
-        sig = 0
-        for v in range(V):
-            if levels[k, v, 0] != 0 or levels[k, v, 1] != 0 or levels[k, v, 2] != 0:
-                sig = 1
-                break
-        enc_decision(es, out, ctx, base + CTX_BAND_SIG + 2 * bc + prev_band, sig)
-        prev_band = sig
+def _flag(mode, st, data, out, ctx, acc, trace, idx, value, element, k, v, c):
+    """One context-coded flag, traced when ``trace`` has rows."""
+    if trace.shape[0] == 0:
+        return s_decision(mode, st, data, out, ctx, acc, idx, value)
+    cost, pos = element_start(mode, st, acc)
+    b = s_decision(mode, st, data, out, ctx, acc, idx, value)
+    trace_element(trace, acc, cost, pos, element, k, v, c, b, idx)
+    return b
+
+
+@cabac_jit
+def _vertex_significant(levels, k, v):
+    return 1 if (levels[k, v, 0] != 0 or levels[k, v, 1] != 0 or levels[k, v, 2] != 0) else 0
+
+
+@cabac_jit
+def _band_significant(levels, k):
+    for v in range(levels.shape[1]):
+        if _vertex_significant(levels, k, v):
+            return 1
+    return 0
+
+
+@cabac_jit
+def _stopped(mode, st, info):
+    """Decoding only: stop at the first engine error (corrupt data must not run on)."""
+    if mode == SINK_DECODE and (st[D_ERR] != 0 or st[D_OVERREAD] > 0):
+        info[0] = RES_ENGINE
+        return True
+    return False
+
+
+@cabac_jit
+def _magnitude(mode, st, data, out, ctx, acc, trace, base, bc, cc, a, b, nb, m, k, v, c, info):
+    """|level| of a significant coefficient: coeff_gt1_flag, then coeff_abs_level_minus2."""
+    g = _flag(mode, st, data, out, ctx, acc, trace, base + CTX_GT1 + NUM_COEFF_CLASSES * bc + cc,
+              1 if m > 1 else 0, EL_GT1, k, v, c)
+    if g == 0:
+        return 1
+    cost, pos = element_start(mode, st, acc)
+    rem = s_uegk(mode, st, data, out, ctx, acc, m - 2, base + CTX_REM + REM_CTX_PER_CLASS * bc,
+                 REM_CTX_PER_CLASS, _rem_order(a, b, nb), REM_UCOFF, False)
+    if trace.shape[0] > 0:
+        trace_element(trace, acc, cost, pos, EL_REM, k, v, c, rem, -1)
+    if rem + 2 > MAX_LEVEL:
+        info[0] = RES_LEVEL
+        info[1] = k
+        info[2] = v
+        info[3] = c
+    return rem + 2
+
+
+@cabac_jit
+def _vertex(mode, st, data, out, ctx, acc, trace, levels, k, v, bc, base, tpl, info):
+    """The coefficients of a significant vertex v at frequency k (x, y, z)."""
+    ncoded = 0
+    for c in range(3):
+        lev = levels[k, v, c]
+        m = abs(lev)
+        a, b, nb = tpl[4 + c], tpl[c], tpl[3]
+        cc = _coeff_class(a, b, nb)
+        sig = 1
+        # z of a significant vertex whose x and y are zero is inferred non-zero.
+        if c < 2 or ncoded > 0:
+            sig = _flag(mode, st, data, out, ctx, acc, trace,
+                        base + CTX_COEFF_SIG + NUM_COEFF_CLASSES * bc + cc, 1 if m > 0 else 0,
+                        EL_COEFF_SIG, k, v, c)
         if sig == 0:
             continue
-        nsigv = 0
-        for v in range(V):
-            vs = 1 if (levels[k, v, 0] != 0 or levels[k, v, 1] != 0 or levels[k, v, 2] != 0) else 0
-            vcls = _vertex_context(levels, k, v, nbr_ptr, nbr_idx, tpl)
-            # The last vertex of a significant band with no significant vertex yet is inferred.
-            if v < V - 1 or nsigv > 0:
-                enc_decision(es, out, ctx, base + CTX_VERTEX_SIG + 6 * bc + vcls, vs)
-            if vs == 0:
-                continue
-            nsigv += 1
-            ncoded = 0
-            for c in range(3):
-                lev = levels[k, v, c]
-                m = abs(lev)
-                a, b, nb = tpl[4 + c], tpl[c], tpl[3]
-                cc = _coeff_class(a, b, nb)
-                # z of a significant vertex whose x and y are zero is inferred non-zero.
-                if c < 2 or ncoded > 0:
-                    enc_decision(es, out, ctx, base + CTX_COEFF_SIG + NUM_COEFF_CLASSES * bc + cc,
-                                 1 if m > 0 else 0)
-                if m == 0:
-                    continue
-                ncoded += 1
-                enc_decision(es, out, ctx, base + CTX_GT1 + NUM_COEFF_CLASSES * bc + cc,
-                             1 if m > 1 else 0)
-                if m > 1:
-                    enc_uegk(es, out, ctx, m - 2, base + CTX_REM + REM_CTX_PER_CLASS * bc,
-                             REM_CTX_PER_CLASS, _rem_order(a, b, nb), REM_UCOFF, False)
-                enc_decision(es, out, ctx, base + _sign_context(levels, k, v, c, tpl),
-                             1 if lev < 0 else 0)
-    return es[E_BINS] - bins0
+        ncoded += 1
+        m = _magnitude(mode, st, data, out, ctx, acc, trace, base, bc, cc, a, b, nb, m, k, v, c, info)
+        if info[0] != RES_OK:
+            return
+        neg = _flag(mode, st, data, out, ctx, acc, trace, base + _sign_context(levels, k, v, c, tpl),
+                    1 if lev < 0 else 0, EL_SIGN, k, v, c)
+        if mode == SINK_DECODE:
+            levels[k, v, c] = -m if neg == 1 else m
 
 
 @cabac_jit
-def decode_levels(ds, data, ctx, levels, nbr_ptr, nbr_idx, base, tpl, info):
-    """Decode into the zeroed ``levels`` (N, V, 3); ``info[0]`` = RES_* (0 when all went well)."""
+def walk_levels(mode, st, data, out, ctx, acc, trace, levels, nbr_ptr, nbr_idx, base, tpl, info):
+    """residual_levels( ) (7.4.2) over the sink ``mode`` (famc.bitstream.cabac.sink).
+
+    Decoding fills the zeroed ``levels`` (N, V, 3); encoding and counting read
+    them (ranges checked by the caller).  ``info[0]`` = RES_* on return.
+    """
     N = levels.shape[0]
     V = levels.shape[1]
     info[0] = RES_OK
     prev_band = 0
     for k in range(N):
         bc = _band_class(k)
-        sig = dec_decision(ds, data, ctx, base + CTX_BAND_SIG + 2 * bc + prev_band)
+        sig = _band_significant(levels, k) if mode != SINK_DECODE else 0
+        sig = _flag(mode, st, data, out, ctx, acc, trace, base + CTX_BAND_SIG + 2 * bc + prev_band,
+                    sig, EL_BAND_SIG, k, -1, -1)
         prev_band = sig
         if sig == 0:
             continue
         nsigv = 0
         for v in range(V):
-            # Stop at the first error: corrupt data must not run through the whole segment.
-            if ds[D_ERR] != 0 or ds[D_OVERREAD] > 0:
-                info[0] = RES_ENGINE
-                return 0
+            if _stopped(mode, st, info):
+                return
             vcls = _vertex_context(levels, k, v, nbr_ptr, nbr_idx, tpl)
             vs = 1
+            # The last vertex of a significant band with no significant vertex yet is inferred.
             if v < V - 1 or nsigv > 0:
-                vs = dec_decision(ds, data, ctx, base + CTX_VERTEX_SIG + 6 * bc + vcls)
+                vs = _flag(mode, st, data, out, ctx, acc, trace, base + CTX_VERTEX_SIG + 6 * bc + vcls,
+                           _vertex_significant(levels, k, v) if mode != SINK_DECODE else 0,
+                           EL_VERTEX_SIG, k, v, -1)
             if vs == 0:
                 continue
             nsigv += 1
-            ncoded = 0
-            for c in range(3):
-                a, b, nb = tpl[4 + c], tpl[c], tpl[3]
-                cc = _coeff_class(a, b, nb)
-                s = 1
-                if c < 2 or ncoded > 0:
-                    s = dec_decision(ds, data, ctx, base + CTX_COEFF_SIG + NUM_COEFF_CLASSES * bc + cc)
-                if s == 0:
-                    continue
-                ncoded += 1
-                m = 1 + dec_decision(ds, data, ctx, base + CTX_GT1 + NUM_COEFF_CLASSES * bc + cc)
-                if m > 1:
-                    m += dec_uegk(ds, data, ctx, base + CTX_REM + REM_CTX_PER_CLASS * bc,
-                                  REM_CTX_PER_CLASS, _rem_order(a, b, nb), REM_UCOFF, False)
-                    if m > MAX_LEVEL:
-                        info[0] = RES_LEVEL
-                        info[1] = k
-                        info[2] = v
-                        info[3] = c
-                        return 0
-                neg = dec_decision(ds, data, ctx, base + _sign_context(levels, k, v, c, tpl))
-                levels[k, v, c] = -m if neg == 1 else m
-    if ds[D_ERR] != 0 or ds[D_OVERREAD] > 0:
-        info[0] = RES_ENGINE
+            _vertex(mode, st, data, out, ctx, acc, trace, levels, k, v, bc, base, tpl, info)
+            if info[0] != RES_OK:
+                return
+    _stopped(mode, st, info)
+
+
+@cabac_jit
+def encode_levels(es, out, ctx, levels, nbr_ptr, nbr_idx, base, tpl, acc, trace, no_data, info):
+    """:func:`walk_levels` encoding (the ``CabacEncoder.run`` signature); returns the bins coded."""
+    bins0 = es[E_BINS]
+    walk_levels(SINK_ENCODE, es, no_data, out, ctx, acc, trace, levels, nbr_ptr, nbr_idx, base, tpl, info)
+    return es[E_BINS] - bins0
+
+
+@cabac_jit
+def decode_levels(ds, data, ctx, levels, nbr_ptr, nbr_idx, base, tpl, info, acc, trace, no_out):
+    """:func:`walk_levels` decoding (the ``CabacDecoder.run`` signature)."""
+    walk_levels(SINK_DECODE, ds, data, no_out, ctx, acc, trace, levels, nbr_ptr, nbr_idx, base, tpl, info)
+    return 0
+
+
+@cabac_jit
+def count_levels(st, data, out, ctx, levels, nbr_ptr, nbr_idx, base, tpl, acc, trace, info):
+    """:func:`walk_levels` counting: the cost of ``levels`` from the states in ``ctx``
+    (advanced as the encoder would), added to ``acc[A_COST]``."""
+    walk_levels(SINK_COUNT, st, data, out, ctx, acc, trace, levels, nbr_ptr, nbr_idx, base, tpl, info)
     return 0
 
 
@@ -279,6 +326,6 @@ def new_template() -> np.ndarray:
     return np.zeros(TEMPLATE_SIZE, dtype=np.int64)
 
 
-__all__ = ["NUM_CONTEXTS", "MAX_LEVEL", "RES_OK", "RES_ENGINE", "RES_LEVEL", "encode_levels",
-           "decode_levels", "new_template", "CTX_BAND_SIG", "CTX_VERTEX_SIG", "CTX_COEFF_SIG",
+__all__ = ["NUM_CONTEXTS", "MAX_LEVEL", "RES_OK", "RES_ENGINE", "RES_LEVEL", "walk_levels", "encode_levels",
+           "decode_levels", "count_levels", "ELEMENT_NAMES", "new_template", "CTX_BAND_SIG", "CTX_VERTEX_SIG", "CTX_COEFF_SIG",
            "CTX_GT1", "CTX_REM", "CTX_SIGN", "REM_UCOFF", "REM_CTX_PER_CLASS", "REM_MAX_K"]

@@ -31,7 +31,12 @@ T = TypeVar("T")
 
 
 class BlockCodec(Protocol):
-    """Codes one bulk ``ae(v)`` structure inside a CABAC block with compiled kernels."""
+    """Codes one bulk ``ae(v)`` structure inside a CABAC block with compiled kernels.
+
+    A codec whose structure is written as a walk over bin sinks also has
+    ``decode_elements(dec, s) -> (value, [TraceLine])``: the value and one line
+    per syntax element, for ``famc-trace --elements``.
+    """
 
     def encode(self, enc: Any, s: Any, value: Any) -> None: ...
     def decode(self, dec: Any, s: Any) -> Any: ...
@@ -141,6 +146,7 @@ class SyntaxReader(SyntaxEngine):
 
     reading = True
     tracing = False     # the tracer records every element; the reader only parses
+    elements = False    # the tracer with elements=True also records the bulk structures' elements
 
     def __init__(self, reader: BitReader) -> None:
         self.r = reader
@@ -220,11 +226,17 @@ class SyntaxReader(SyntaxEngine):
         codec's own table in the specification.
         """
         start = self._cabac.bitpos
-        value = codec.decode(self._cabac, obj)
+        traced = self.tracing and self.elements and hasattr(codec, "decode_elements")
+        if traced:
+            value, lines = codec.decode_elements(self._cabac, obj)
+        else:
+            value, lines = codec.decode(self._cabac, obj), []
         _set(obj, key, value)
         if self.tracing:
             self._trace(TraceLine(start, _name(key, name), self._cabac.bitpos - start,
                                   codec.summary(value)))
+            for line in lines:
+                self._trace(line)
         return value
 
     def cabac_end(self, name: str) -> None:
@@ -246,10 +258,12 @@ class SyntaxTracer(SyntaxReader):
 
     tracing = True
 
-    def __init__(self, reader: BitReader, show_bits: bool = False) -> None:
+    def __init__(self, reader: BitReader, show_bits: bool = False, elements: bool = False) -> None:
         super().__init__(reader)
         self.lines: list[TraceLine] = []
         self.show_bits = show_bits
+        #: Also trace every element of the bulk CABAC structures (their codecs' decode_elements).
+        self.elements = elements
 
     def _trace(self, line: TraceLine) -> None:
         if self.show_bits and line.nbits and line.nbits <= 64 and isinstance(line.value, int):

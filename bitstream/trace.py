@@ -27,8 +27,13 @@ def _type_name(value: int) -> str:
         return "RESERVED"
 
 
-def trace_stream(data: bytes, show_bits: bool = False, out: TextIO | None = None) -> int:
-    """Print the trace of ``data``; returns the number of units.  Raises FamcError on bad syntax."""
+def trace_stream(data: bytes, show_bits: bool = False, out: TextIO | None = None,
+                 elements: bool = False) -> int:
+    """Print the trace of ``data``; returns the number of units.  Raises FamcError on bad syntax.
+
+    With ``elements``, the bulk CABAC structures written as sink walks print every
+    syntax element too (indices, value, context and cost), not only their summary.
+    """
     out = out if out is not None else sys.stdout
     head = SyntaxTracer(BitReader(data), show_bits)
     famc_stream_header(head, StreamHeader())
@@ -47,7 +52,7 @@ def trace_stream(data: bytes, show_bits: bool = False, out: TextIO | None = None
         if unit.unit_type not in PAYLOAD_SYNTAX:
             print(f"{unit.payload_bitpos:10d} (payload of a reserved unit type skipped)", file=out)
             continue
-        obj, rw = parse_payload(data, unit, ctx, lambda r: SyntaxTracer(r, show_bits))
+        obj, rw = parse_payload(data, unit, ctx, lambda r: SyntaxTracer(r, show_bits, elements))
         for line in rw.lines:
             print(line, file=out)
         ctx.remember(unit.unit_type, obj)
@@ -77,6 +82,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("-b", "--bitstream", dest="stream_opt", type=Path,
                         help="the bitstream, as an option (MPEG reference-software style)")
     parser.add_argument("--bits", action="store_true", help="show each fixed-length element's bits")
+    parser.add_argument("--elements", action="store_true",
+                        help="also print every element of the bulk CABAC data (residual levels: "
+                             "indices, value, context, bits), one line each")
     parser.add_argument("--check", action="store_true",
                         help="only check the syntax and semantics; report every violation")
     args = parser.parse_args(argv)
@@ -92,7 +100,7 @@ def _trace(args: argparse.Namespace) -> int:
     try:
         if args.check:
             return _check(args.stream, data)
-        trace_stream(data, args.bits)
+        trace_stream(data, args.bits, elements=args.elements)
     except BrokenPipeError:          # `famc-trace s.famc | head`: the reader has what it wanted
         return 0
     return 0

@@ -9,8 +9,8 @@ import pytest
 from famc.bitstream import process
 from famc.bitstream.cabac.coder import CabacEncoder
 from famc.bitstream.headers import SequenceHeader
-from famc.bitstream.residual_coding import ResidualCodec, lower_neighbours
-from famc.bitstream.residual_kernels import MAX_LEVEL, NUM_CONTEXTS, encode_levels, new_template
+from famc.bitstream.residual_coding import ResidualCodec, encode_levels, lower_neighbours
+from famc.bitstream.residual_kernels import MAX_LEVEL, NUM_CONTEXTS, new_template
 from famc.bitstream.units import UnitType
 from famc.conformance.evaluation.ratio import rate_ratio
 from famc.decoder import decode
@@ -79,7 +79,7 @@ def test_rate_model_counts_exactly_the_bins_the_coder_codes():
     counts = np.zeros((NUM_CONTEXTS, 2), dtype=np.int64)
     bypass = rdoq._count_bins(levels, ptr, idx, new_template(), counts)
     enc = CabacEncoder(CODEC.pre_ctx_state)
-    bins = enc.run(encode_levels, levels, ptr, idx, 0, new_template())
+    bins = encode_levels(enc, levels, (ptr, idx))
     assert counts.sum() + bypass == bins
 
 

@@ -13,6 +13,7 @@ state: ``.es`` / ``.out`` / ``.ctx`` (encoder) and ``.ds`` / ``.data`` / ``.ctx`
 """
 from __future__ import annotations
 
+import copy
 from typing import Any, Callable
 
 import numpy as np
@@ -208,6 +209,12 @@ class CabacDecoder(_Checks):
         pos = int(ds[en.D_ERR_POS])
         raise BitstreamError(f"{en.DECODER_ERRORS.get(code, f'decoder error {code}')} "
                              f"(byte {pos // 8} bit {pos % 8})", element=element, bitpos=pos)
+
+    def fork(self) -> CabacDecoder:
+        """A decoder at the same point of the same data, whose state moves independently."""
+        twin = copy.copy(self)
+        twin.ds, twin.ctx = self.ds.copy(), self.ctx.copy()
+        return twin
 
     def run(self, kernel: Callable[..., Any], *args: Any, element: str | None = None) -> Any:
         """Run ``kernel(ds, data, ctx, *args)``; raise if it over-read or left an error."""

@@ -21,7 +21,7 @@ _HERE = Path(__file__).resolve().parent
 
 #: The sources whose code ends up inside compiled functions of this package.
 CABAC_SOURCES = tuple(_HERE / name for name in
-                      ("tables.py", "engine.py", "binarization.py", "coder.py"))
+                      ("tables.py", "engine.py", "binarization.py", "coder.py", "sink.py"))
 _STAMP = "famc-cabac-sources.sha256"
 
 

@@ -32,13 +32,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from famc.bitstream import process
-from famc.bitstream import residual_kernels as rk
 from famc.bitstream.cabac.coder import CabacDecoder, CabacEncoder
 from famc.bitstream.errors import BitstreamError
 from famc.bitstream.headers import EndOfStream, SequenceHeader
 from famc.bitstream.levels import level_for
 from famc.bitstream.mesh import MeshPayload
-from famc.bitstream.residual_coding import ResidualCodec, lower_neighbours
+from famc.bitstream.residual_coding import ResidualCodec, decode_levels, encode_levels, lower_neighbours
 from famc.bitstream.stream import DecodingContext, build_stream, parse_stream
 from famc.bitstream.units import UnitType
 from famc.encoder.config import EncoderConfig
@@ -69,9 +68,8 @@ def _code_levels(levels: np.ndarray, faces: np.ndarray | None) -> bytes:
     """One CABAC block of (N, V, 3) levels with famc's residual coder."""
     codec = ResidualCodec()
     enc = CabacEncoder(codec.pre_ctx_state, capacity=max(1024, levels.size // 2))
-    ptr, idx = lower_neighbours(faces, levels.shape[1])
-    enc.run(rk.encode_levels, np.ascontiguousarray(levels, dtype=np.int64), ptr, idx, 0,
-            rk.new_template(), element="pca_levels")
+    encode_levels(enc, np.ascontiguousarray(levels, dtype=np.int64),
+                  lower_neighbours(faces, levels.shape[1]))
     return enc.finish()
 
 
@@ -79,12 +77,7 @@ def _decode_levels(data: bytes, start: int, end: int, shape: tuple[int, int, int
                    faces: np.ndarray | None) -> np.ndarray:
     codec = ResidualCodec()
     dec = CabacDecoder(data, start, end, pre_ctx_state=codec.pre_ctx_state)
-    ptr, idx = lower_neighbours(faces, shape[1])
-    levels = np.zeros(shape, dtype=np.int64)
-    info = np.zeros(4, dtype=np.int64)
-    dec.run(rk.decode_levels, levels, ptr, idx, 0, rk.new_template(), info, element="pca_levels")
-    if info[0] != rk.RES_OK:
-        raise BitstreamError("PCA levels out of range", element="pca_levels", bitpos=dec.bitpos)
+    levels, _ = decode_levels(dec, shape, lower_neighbours(faces, shape[1]))
     dec.finish()
     return levels
 

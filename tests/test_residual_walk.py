@@ -1,0 +1,154 @@
+"""Issue 13: ``residual_levels( )`` is one walk over bin sinks — decode, encode, count, trace.
+
+The bin order is checked directly against a hand-computed element sequence
+(not only through encode→decode round trips), the counting sink against the
+coder, and the element trace for completeness: the levels rebuilt from the
+traced values alone re-encode to the stream's own bits.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from famc.bitstream import payloads  # noqa: F401  (registers every unit syntax)
+from famc.bitstream import residual_kernels as rk
+from famc.bitstream.cabac import sink
+from famc.bitstream.cabac.coder import CabacDecoder, CabacEncoder
+from famc.bitstream.residual_coding import (ResidualCodec, count_levels, decode_levels, encode_levels,
+                                            lower_neighbours)
+from famc.bitstream.stream import DecodingContext, parse_payload, parse_stream, write_payload
+from famc.bitstream.syntax import SyntaxTracer
+from famc.bitstream.units import UnitType
+
+CODEC = ResidualCodec()
+NO_NEIGHBOURS = lower_neighbours(None, 2)
+STREAMS = Path(__file__).resolve().parent.parent / "conformance" / "streams"
+
+TINY = np.array([[[0, 0, 0], [1, 0, -2]],
+                 [[0, 0, 0], [0, 0, 0]]], dtype=np.int64)
+B, VS, CS, G1, REM, SG = (rk.EL_BAND_SIG, rk.EL_VERTEX_SIG, rk.EL_COEFF_SIG, rk.EL_GT1, rk.EL_REM,
+                          rk.EL_SIGN)
+#: (element, k, v, c, value, ctxIdx) of TINY, worked out from docs/residuals.md 7.4.2 and 9.6:
+#: band 0 (class 0, previous band 0) significant; vertex 0 coded 0 with class 0; vertex 1
+#: inferred significant (last vertex, none before); x = 1 (gt1 0, sign +: sign class of
+#: an empty neighbour sum and of k = -1 is 1, so ctx CTX_SIGN + 4); y = 0; z coded (x was
+#: non-zero) = -2 (gt1 1, remainder 0, sign -); band 1 (class 1, previous band 1) not significant.
+EXPECTED = [
+    (B, 0, -1, -1, 1, rk.CTX_BAND_SIG + 0),
+    (VS, 0, 0, -1, 0, rk.CTX_VERTEX_SIG + 0),
+    (CS, 0, 1, 0, 1, rk.CTX_COEFF_SIG + 0),
+    (G1, 0, 1, 0, 0, rk.CTX_GT1 + 0),
+    (SG, 0, 1, 0, 0, rk.CTX_SIGN + 4),
+    (CS, 0, 1, 1, 0, rk.CTX_COEFF_SIG + 0),
+    (CS, 0, 1, 2, 1, rk.CTX_COEFF_SIG + 0),
+    (G1, 0, 1, 2, 1, rk.CTX_GT1 + 0),
+    (REM, 0, 1, 2, 0, -1),
+    (SG, 0, 1, 2, 1, rk.CTX_SIGN + 4),
+    (B, 1, -1, -1, 0, rk.CTX_BAND_SIG + 2 * 1 + 1),
+]
+
+
+def _rows(trace: np.ndarray, n: int) -> list[tuple[int, ...]]:
+    cols = [sink.T_ELEMENT, sink.T_I0, sink.T_I1, sink.T_I2, sink.T_VALUE, sink.T_CTX]
+    return [tuple(int(x) for x in r[cols]) for r in trace[:n]]
+
+
+def test_the_walk_visits_the_hand_computed_elements_in_order():
+    enc = CabacEncoder(CODEC.pre_ctx_state)
+    trace = sink.new_trace(64)
+    encode_levels(enc, TINY, NO_NEIGHBOURS, trace=trace)
+    n = int(np.count_nonzero(trace[:, sink.T_ELEMENT]))
+    assert _rows(trace, n) == EXPECTED
+
+
+def test_its_bins_are_the_hand_computed_ones():
+    # The same bins coded one by one through the Python coder give the same block.
+    walk = CabacEncoder(CODEC.pre_ctx_state)
+    encode_levels(walk, TINY, NO_NEIGHBOURS)
+    by_hand = CabacEncoder(CODEC.pre_ctx_state)
+    for element, k, v, c, value, ctx in EXPECTED:
+        if element == REM:
+            by_hand.uegk(value, rk.CTX_REM + rk.REM_CTX_PER_CLASS * 0, rk.REM_CTX_PER_CLASS, 0, rk.REM_UCOFF)
+        else:
+            by_hand.decision(ctx, value)
+    assert walk.finish() == by_hand.finish()
+
+
+def _random_levels(seed: int, shape=(12, 30, 3)) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    lv = np.rint(rng.laplace(scale=0.8, size=shape) * (rng.random(shape) < 0.3)).astype(np.int64)
+    lv[3, 4, 1] = 70000                        # an Exp-Golomb suffix too
+    return lv
+
+
+def test_decode_and_trace_agree_with_encode():
+    faces = np.array([[i, i + 1, i + 2] for i in range(28)])
+    nbr = lower_neighbours(faces, 30)
+    levels = _random_levels(1)
+    enc = CabacEncoder(CODEC.pre_ctx_state)
+    encode_levels(enc, levels, nbr)
+    data = enc.finish()
+    dec = CabacDecoder(data, pre_ctx_state=CODEC.pre_ctx_state)
+    got, rows = decode_levels(dec, levels.shape, nbr, trace=sink.new_trace(20000))
+    assert np.array_equal(got, levels) and rows > 0
+    dec.finish()
+
+
+def test_the_counting_sink_prices_what_the_coder_spends():
+    faces = np.array([[i, i + 1, i + 2] for i in range(28)])
+    nbr = lower_neighbours(faces, 30)
+    for seed in range(4):
+        levels = _random_levels(seed)
+        enc = CabacEncoder(CODEC.pre_ctx_state)
+        encode_levels(enc, levels, nbr)
+        real = 8 * len(enc.finish())
+        ctx = np.array(CabacEncoder(CODEC.pre_ctx_state).ctx)
+        before = ctx.copy()
+        estimate = count_levels(ctx, levels, nbr)
+        assert abs(estimate - real) <= 0.02 * real + 16
+        assert not np.array_equal(ctx, before)     # the states advanced as the coder's would
+
+
+def _levels_from_trace(lines: list, shape: tuple[int, int, int]) -> np.ndarray:
+    """Rebuild the levels from the element lines alone (flags, remainders and signs)."""
+    levels = np.zeros(shape, dtype=np.int64)
+    mag: dict[tuple[int, int, int], int] = {}
+    for line in lines:
+        name, _, rest = line.element.partition("[")
+        idx = tuple(int(x) for x in rest.rstrip("]").split("]["))
+        value = int(str(line.value).split()[0])
+        if name == "coeff_sig_flag" and value:
+            mag[idx] = 1
+        elif name == "coeff_gt1_flag" and value:
+            mag[idx] = 2
+        elif name == "coeff_abs_level_minus2":
+            mag[idx] = 2 + value
+        elif name == "coeff_sign_flag":
+            levels[idx] = -mag.get(idx, 1) if value else mag.get(idx, 1)
+    # A z inferred significant has no coeff_sig_flag but has its sign line: handled above.
+    return levels
+
+
+@pytest.mark.parametrize("name", ["famc_c12_transform_precisions", "famc_c13_coarse_grid",
+                                  "famc_c15_no_faces"])
+def test_the_element_trace_is_complete(name):
+    data = (STREAMS / f"{name}.famc").read_bytes()
+    traced = parse_stream(data)
+    plain = [u for u in traced.units if u.unit_type == UnitType.ANIMATION_SEGMENT]
+    ctx = DecodingContext()
+    nonzero = 0
+    for unit, payload in zip(traced.units, traced.payloads):
+        if unit.unit_type != UnitType.ANIMATION_SEGMENT:
+            if payload is not None:
+                ctx.remember(unit.unit_type, payload)
+            continue
+        obj, rw = parse_payload(data, unit, ctx, lambda r: SyntaxTracer(r, elements=True))
+        lines = [ln for ln in rw.lines if ln.element.startswith(("band_sig", "vertex_sig", "coeff_"))]
+        rebuilt = _levels_from_trace(lines, obj.levels.shape)
+        assert np.array_equal(rebuilt, obj.levels)
+        nonzero += int(np.count_nonzero(rebuilt))
+        obj.levels = rebuilt
+        assert write_payload(UnitType.ANIMATION_SEGMENT, obj) == unit.payload
+    assert plain and nonzero > 0
