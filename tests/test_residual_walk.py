@@ -152,3 +152,32 @@ def test_the_element_trace_is_complete(name):
         obj.levels = rebuilt
         assert write_payload(UnitType.ANIMATION_SEGMENT, obj) == unit.payload
     assert plain and nonzero > 0
+
+
+def test_the_sink_binarisations_code_what_the_engine_pair_codes():
+    # FL, TU and UEGk over the sinks against the engine's own enc_/dec_ pair (bit-exact).
+    from numba import njit
+
+    from famc.bitstream.cabac import binarization as bz
+
+    @njit
+    def both(es_a, out_a, es_b, no_data, out_b, ctx_a, ctx_b, acc, values):
+        for x in values:
+            bz.enc_fl(es_a, out_a, x & 1023, 10)
+            sink.s_fl(sink.SINK_ENCODE, es_b, no_data, out_b, acc, x & 1023, 10)
+            bz.enc_tu(es_a, out_a, ctx_a, x % 7, 0, 3, 6)
+            sink.s_tu(sink.SINK_ENCODE, es_b, no_data, out_b, ctx_b, acc, x % 7, 0, 3, 6)
+            bz.enc_uegk(es_a, out_a, ctx_a, x - 500, 3, 2, 1, 9, True)
+            sink.s_uegk(sink.SINK_ENCODE, es_b, no_data, out_b, ctx_b, acc, x - 500, 3, 2, 1, 9, True)
+
+    from famc.bitstream.cabac import engine as en
+    values = np.random.default_rng(3).integers(0, 100000, 500)
+    es_a, es_b = en.new_encoder_state(), en.new_encoder_state()
+    out_a, out_b = np.zeros(1 << 16, np.uint8), np.zeros(1 << 16, np.uint8)
+    pre = np.full(5, 64, dtype=np.int64)
+    ctx_a, ctx_b = en.init_contexts(pre), en.init_contexts(pre)
+    no_data = np.zeros(1, np.uint8)
+    no_data.setflags(write=False)
+    both(es_a, out_a, es_b, no_data, out_b, ctx_a, ctx_b, sink.new_accumulator(), values)
+    n_a, n_b = en.enc_finish(es_a, out_a), en.enc_finish(es_b, out_b)
+    assert n_a == n_b and np.array_equal(out_a[:n_a], out_b[:n_b])

@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from famc.bitstream.cabac.binarization import EGK_MAX, K_MAX, U_MAX
+from famc.bitstream.cabac.binarization import EGK_MAX, FL_MAX_BITS, K_MAX, U_MAX
 from famc.bitstream.cabac.engine import (D_ERR, D_ERR_POS, D_POS, DERR_ARG, DERR_EGK, E_ERR, EERR_ARG,
                                          EERR_VALUE, cabac_jit, dec_bypass, dec_decision, enc_bypass,
                                          enc_decision)
@@ -116,6 +116,18 @@ def s_bypass(mode, st, data, out, acc, value):
     if acc[A_METER] != 0:
         acc[A_COST] += ONE_BIT
     return b
+
+
+@cabac_jit
+def s_fl(mode, st, data, out, acc, value, nbits):
+    """FL (9.5.1): ``nbits`` bypass bins, MSB first."""
+    if nbits < 0 or nbits > FL_MAX_BITS:
+        _fail(mode, st, DERR_ARG, EERR_ARG)
+        return 0
+    got = 0
+    for i in range(nbits - 1, -1, -1):
+        got = (got << 1) | s_bypass(mode, st, data, out, acc, (value >> i) & 1)
+    return got
 
 
 @cabac_jit
@@ -211,4 +223,4 @@ def trace_element(trace, acc, mark_cost, mark_pos, element, i0, i1, i2, value, c
 
 __all__ = ["SINK_DECODE", "SINK_ENCODE", "SINK_COUNT", "COST_FRAC_BITS", "ONE_BIT", "BIN_COST",
            "A_COST", "A_METER", "A_ROWS", "new_accumulator", "count_state", "s_decision", "s_bypass",
-           "s_tu", "s_egk", "s_uegk", "TRACE_COLS", "new_trace", "element_start", "trace_element"]
+           "s_fl", "s_tu", "s_egk", "s_uegk", "TRACE_COLS", "new_trace", "element_start", "trace_element"]
