@@ -13,6 +13,7 @@ from typing import NamedTuple
 import numpy as np
 
 from famc.encoder.errors import InputError
+from famc.encoder.metrics import paired, relative
 
 # --- Surface distance (BRIEF §4: "a surface (Hausdorff-type, MESH-tool style) distance") -------
 #
@@ -197,7 +198,6 @@ def surface_distance(vertices_a: object, faces_a: object, vertices_b: object, fa
     connectivity); the vertex order of the two meshes does not matter.
     Values are relative to the bounding-box diagonal of mesh A.
     """
-    from famc.conformance.metrics import _relative  # metrics re-exports this module
     va = np.asarray(vertices_a, dtype=np.float64)
     vb = np.asarray(vertices_b, dtype=np.float64)
     fa = np.asarray(faces_a, dtype=np.int64).reshape(-1, 3)
@@ -210,7 +210,7 @@ def surface_distance(vertices_a: object, faces_a: object, vertices_b: object, fa
     diag = float(np.linalg.norm(va.max(axis=0) - va.min(axis=0)))
     fwd = point_surface_distance(sample_surface(va, fa, num_samples=num_samples, seed=seed), vb, fb)
     bwd = point_surface_distance(sample_surface(vb, fb, num_samples=num_samples, seed=seed + 1), va, fa)
-    rel = (lambda x: _relative(float(x), diag))
+    rel = (lambda x: relative(float(x), diag))
     f_rms, b_rms = math.sqrt(float(np.mean(fwd ** 2))), math.sqrt(float(np.mean(bwd ** 2)))
     return SurfaceDistance(rel(max(fwd.max(), bwd.max())), rel(max(f_rms, b_rms)),
                            rel(max(fwd.mean(), bwd.mean())), rel(fwd.max()), rel(bwd.max()),
@@ -220,8 +220,7 @@ def surface_distance(vertices_a: object, faces_a: object, vertices_b: object, fa
 def animation_surface_distance(original: object, decoded: object, faces: object, frames: int = 5,
                                num_samples: int | None = None) -> SurfaceDistance:
     """:func:`surface_distance` on ``frames`` evenly spaced frames: the worst Hausdorff, the RMS of the RMS."""
-    from famc.conformance.metrics import _pair  # metrics re-exports this module
-    a, b = _pair(original, decoded)
+    a, b = paired(original, decoded)
     picks = np.unique(np.linspace(0, a.shape[0] - 1, min(frames, a.shape[0])).round().astype(int))
     ds = [surface_distance(a[t], faces, b[t], faces, num_samples=num_samples, seed=int(t)) for t in picks]
     col = (lambda i: np.array([d[i] for d in ds]))

@@ -1,6 +1,8 @@
 """The package boundaries of BRIEF §6, checked on the source's AST.
 
 * ``famc.encoder`` never imports ``famc.decoder``, nor the reverse;
+* ``famc.encoder`` and ``famc.decoder`` never import ``famc.conformance`` (which imports
+  them: a cycle), not even inside a function;
 * ``famc.bitstream`` (normative) imports none of encoder, decoder, conformance;
 * only ``bitstream/bitio.py`` imports ``bitstring``;
 * nothing imports the bare folder names (``import bitstream``): always ``famc.xxx``.
@@ -17,11 +19,12 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-PACKAGES = ("encoder", "decoder", "bitstream")           # folders walked (folder -> famc.folder)
+PACKAGES = ("encoder", "decoder", "bitstream", "conformance")   # folders walked (folder -> famc.folder)
 FOLDERS = ("encoder", "decoder", "bitstream", "conformance")
 FORBIDDEN = {
-    "encoder": ("famc.decoder",),
-    "decoder": ("famc.encoder",),
+    "encoder": ("famc.decoder", "famc.conformance"),
+    "decoder": ("famc.encoder", "famc.conformance"),
+    "conformance": (),
     "bitstream": ("famc.encoder", "famc.decoder", "famc.conformance"),
 }
 BITSTRING_ALLOWED = "bitstream/bitio.py"

@@ -47,7 +47,8 @@ def test_blocks_do_not_change_results(monkeypatch):
     a = rng.normal(size=(37, 11, 3))
     b = a + rng.normal(scale=0.01, size=a.shape)
     whole = compare(a, b)
-    monkeypatch.setattr(metrics, "_BLOCK_VALUES", 40)     # 1 frame per block
+    from famc.encoder import metrics as encoder_metrics     # where the functions live
+    monkeypatch.setattr(encoder_metrics, "_BLOCK_VALUES", 40)     # 1 frame per block
     for key, value in compare(a, b).items():
         assert value == pytest.approx(whole[key], rel=1e-12), key
 
