@@ -16,6 +16,8 @@ from pathlib import Path
 from famc.encoder.errors import OptionError
 
 QP_MIN, QP_MAX = 0, 60
+#: Largest residual_qstep the encoder writes (ANIMATION_SEGMENT syntax, 16 bits).
+QSTEP_MAX = 65535
 #: Default quality: visually lossless (KG error about 0.1-0.2 % on the test animations).
 DEFAULT_QP = 30
 DEFAULT_SEGMENT_FRAMES = 64
@@ -83,7 +85,7 @@ class EncoderConfig:
 _RANGES = {
     "qp": (QP_MIN, QP_MAX), "segment_frames": (1, 1024), "position_bits": (1, 18),
     "weight_bits": (0, 12), "max_influences": (1, 16), "linear_bits": (0, 20),
-    "translation_bits": (0, 8), "residual_qstep": (1, 65535), "effort": (0, 2),
+    "translation_bits": (0, 8), "residual_qstep": (1, QSTEP_MAX), "effort": (0, 2),
 }
 
 

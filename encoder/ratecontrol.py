@@ -16,7 +16,7 @@ from typing import Callable
 
 import numpy as np
 
-from famc.encoder.config import QP_MAX, QP_MIN, EncoderConfig
+from famc.encoder.config import QP_MAX, QP_MIN, QSTEP_MAX, EncoderConfig
 from famc.encoder.errors import OptionError
 from famc.encoder.formats import validate_animation
 from famc.encoder.pipeline import EncodeResult, encode_animation
@@ -26,7 +26,7 @@ TOLERANCE = 0.10
 
 
 def _measure(kind: str) -> Callable[[np.ndarray, np.ndarray], float]:
-    from famc.conformance.metrics import kg_error, rmse_rel
+    from famc.encoder.metrics import kg_error, rmse_rel
     return {"kg": kg_error, "rmse": rmse_rel}[kind]
 
 
@@ -52,7 +52,24 @@ def encode_to_target(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, 
         if qp in tried:
             break
     qp = min(tried, key=lambda q: abs(math.log(max(tried[q][1], 1e-30) / target)))
-    return _fine_tune(frames, faces, tried[qp], partitions[qp], error_of, target, kwargs)
+    best = _fine_tune(frames, faces, tried[qp], partitions[qp], error_of, target, kwargs)
+    _check_reached(best, kind, target)
+    return best
+
+
+def _check_reached(best: tuple[EncodeResult, float], kind: str, target: float) -> None:
+    """Refuse a target beyond the coarsest or the finest setting instead of missing it silently."""
+    result, error = best
+    cfg = result.config
+    if abs(error / target - 1.0) <= TOLERANCE:
+        return
+    if error < target and cfg.residual_qstep >= QSTEP_MAX:
+        raise OptionError(f"the {kind} target {target:g} is beyond the coarsest setting: famc's "
+                          f"coarsest residual step (qp {cfg.qp}, residual_qstep {QSTEP_MAX}) already "
+                          f"reaches {error:.4g}; give a target of at most {error:.4g}")
+    if error > target and cfg.qp >= QP_MAX and cfg.residual_qstep <= 1:
+        raise OptionError(f"the {kind} target {target:g} is finer than famc's finest setting "
+                          f"(qp {QP_MAX}) reaches: {error:.4g}; give a target of at least {error:.4g}")
 
 
 def _encode(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig,
@@ -78,7 +95,7 @@ def _fine_tune(frames: np.ndarray, faces: np.ndarray, best: tuple[EncodeResult, 
         result, error = best
         if error == 0.0 or abs(error / target - 1.0) <= TOLERANCE / 2:
             break
-        qstep = max(1, round(result.config.residual_qstep * target / error))
+        qstep = min(QSTEP_MAX, max(1, round(result.config.residual_qstep * target / error)))
         if qstep == result.config.residual_qstep:
             break
         trial = encode_animation(frames, faces, replace(result.config, residual_qstep=qstep, effort=0),
