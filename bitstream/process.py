@@ -13,9 +13,12 @@ weights (units of ``2^-W``) and rounded once:
 """
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from numba import njit
 
+from famc.bitstream.dct import inverse_dct
 from famc.bitstream.errors import BitstreamError
 
 #: Fractional bits of the fixed-point transform evaluation (8.3).
@@ -138,6 +141,25 @@ def predict_reference(tq: np.ndarray, q1: np.ndarray, centroids: np.ndarray, inf
             acc[:, idx] += weights[idx, col][None, :, None] * p
         out[n0:n0 + step] = (acc + (1 << (shift - 1))) >> shift
     return out
+
+
+def segment_prediction(seg: Any, q1: np.ndarray, centroids: np.ndarray, skin: Any) -> np.ndarray:
+    """8.3-8.4 for one ANIMATION_SEGMENT payload ``seg``: its skinning prediction (N, V, 3) int64."""
+    return predict(seg.tq, q1, centroids, skin.influences, skin.weights, skin.weight_bits,
+                   seg.transform_linear_bits, seg.transform_translation_bits)
+
+
+def reconstruct_segment(seg: Any, q1: np.ndarray, centroids: np.ndarray, skin: Any,
+                        prediction: np.ndarray | None = None) -> np.ndarray:
+    """8.3-8.5: the grid positions (N, V, 3) int64 of segment ``seg``.
+
+    The skinning prediction of its transforms (``prediction`` when the caller
+    has it already: the encoder computes it to form the residual) plus the
+    inverse DCT of its residual levels.  The decoder and the encoder's closed
+    loop both reconstruct through this function.
+    """
+    P = segment_prediction(seg, q1, centroids, skin) if prediction is None else prediction
+    return P + inverse_dct(seg.levels, seg.residual_qstep)
 
 
 def grid_to_positions(q: np.ndarray, origin: np.ndarray, step: float) -> np.ndarray:

@@ -12,7 +12,7 @@ from typing import Iterator
 
 import numpy as np
 
-from famc.bitstream import dct, payloads, process  # noqa: F401  (payloads registers every unit syntax)
+from famc.bitstream import payloads, process  # noqa: F401  (payloads registers every unit syntax)
 from famc.bitstream.errors import BitstreamError, ChecksumError, LevelError
 from famc.bitstream.levels import get_level
 from famc.bitstream.headers import HashScope, SequenceHeader, decoded_md5
@@ -84,10 +84,7 @@ class _Stream:
         if seg.segment_index != index:
             raise BitstreamError("segment out of order", element="segment_index",
                                  bitpos=unit.payload_bitpos, value=seg.segment_index, allowed=str(index))
-        skin = self.skin
-        P = process.predict(seg.tq, self.mesh.q1, self.centroids, skin.influences, skin.weights,
-                            skin.weight_bits, seg.transform_linear_bits, seg.transform_translation_bits)
-        q = P + dct.inverse_dct(seg.levels, seg.residual_qstep)
+        q = process.reconstruct_segment(seg, self.mesh.q1, self.centroids, self.skin)
         positions = process.grid_to_positions(q, self.origin, self.step)
         self._check_hash(index, positions)
         return positions

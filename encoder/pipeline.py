@@ -184,13 +184,13 @@ def encode_segment(model: _Model, tq: np.ndarray, index: int, cfg: EncoderConfig
     coeffs = residuals.forward_dct(residual)
     check_coefficients(coeffs, residual, model.geometry, first)
     levels = residuals.choose_levels(coeffs, cfg.residual_qstep, cfg.deadzone, model.mesh.faces, cfg.rdoq)
-    levels, decoded = residuals.refine_levels(levels, residual, cfg.residual_qstep)
+    levels, _ = residuals.refine_levels(levels, residual, cfg.residual_qstep)
     check_levels(levels, model.geometry, first)
-    recon = P + decoded
     payload = AnimationSegmentPayload(ctx=model.ctx, segment_index=index, transform_linear_bits=bl,
                                       transform_translation_bits=cfg.translation_bits,
                                       residual_qstep=cfg.residual_qstep, tq=tq, levels=levels)
-    return payload, recon
+    # The decoder's own reconstruction (8.3-8.5), from the prediction already at hand.
+    return payload, process.reconstruct_segment(payload, model.mesh.q1, model.centroids, skin, P)
 
 
 def quantised_transforms(model: _Model, A: np.ndarray, bl: int, cfg: EncoderConfig) -> np.ndarray:
