@@ -14,11 +14,14 @@ import struct
 import numpy as np
 
 from famc.encoder.errors import InputError
+from famc.encoder.formats.files import open_input, read_exactly
 from famc.encoder.formats.header import read_cache_header
 
 __all__ = ["MDD_HEADER", "read_mdd", "mdd_fps"]
 
 MDD_HEADER = struct.Struct(">ii")
+#: Frame rates kept from MDD times; others are not rates (and would not fit the stream's header).
+MIN_FPS, MAX_FPS = 1e-3, 1e6
 
 
 def _sizes(count: int, points: int) -> tuple[int, int]:
@@ -56,12 +59,13 @@ def read_mdd(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
     dropped.  Raises :class:`InputError` for non-positive counts or a size
     matching neither layout (the message gives both expected sizes).
     """
-    name, size, head, (count, points) = read_cache_header(path, MDD_HEADER, "MDD")
-    if count <= 0 or points <= 0 or size not in _sizes(count, points):
-        raise _layout_error(name, head, size)
-    times = np.fromfile(name, dtype=">f4", count=count, offset=MDD_HEADER.size)
-    frames = np.fromfile(name, dtype=">f4", count=count * points * 3,
-                         offset=MDD_HEADER.size + 4 * count)
+    with open_input(path, "an .mdd file") as (name, f, size):
+        head, (count, points) = read_cache_header(f, name, size, MDD_HEADER, "MDD")
+        # Compared with the file size before anything is allocated (Python integers, no wrap).
+        if count <= 0 or points <= 0 or size not in _sizes(count, points):
+            raise _layout_error(name, head, size)
+        times = np.frombuffer(read_exactly(f, 4 * count, name, "MDD"), dtype=">f4")
+        frames = np.frombuffer(read_exactly(f, 12 * count * points, name, "MDD"), dtype=">f4")
     return (frames.reshape(count, points, 3).astype(np.float32),
             times.astype(np.float32))
 
@@ -71,7 +75,8 @@ def mdd_fps(times: np.ndarray) -> float | None:
 
     ``(F - 1) / (t_last - t_first)`` rounded to 3 decimals, so the float32
     times that :func:`famc.decoder.formats.write_mdd` stores for 25 or
-    29.97 fps give back exactly 25.0 or 29.97.
+    29.97 fps give back exactly 25.0 or 29.97.  A rate outside
+    ``MIN_FPS..MAX_FPS`` is ``None`` too.
     """
     t = np.asarray(times, dtype=np.float64)
     if t.size < 2:
@@ -81,4 +86,7 @@ def mdd_fps(times: np.ndarray) -> float | None:
         return None
     if steps.max() - steps.min() > 1e-3 * steps.mean():
         return None
-    return round((t.size - 1) / (t[-1] - t[0]), 3)
+    fps = round((t.size - 1) / (t[-1] - t[0]), 3)
+    # Times 1e30 s apart (or 1e-30 s) are no frame rate; the stream's time_scale could not
+    # hold them either (32 bits of millihertz), so the rate is dropped, not the animation.
+    return fps if MIN_FPS <= fps <= MAX_FPS else None

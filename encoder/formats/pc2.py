@@ -15,6 +15,7 @@ import struct
 import numpy as np
 
 from famc.encoder.errors import InputError
+from famc.encoder.formats.files import open_input, read_exactly
 from famc.encoder.formats.header import read_cache_header
 
 __all__ = ["PC2_MAGIC", "PC2_HEADER", "read_pc2"]
@@ -32,20 +33,23 @@ def read_pc2(path: str | os.PathLike) -> tuple[np.ndarray, float, float]:
     version, non-positive counts, and a file size that disagrees with the
     header (truncated or with trailing bytes).
     """
-    name, size, _, (magic, version, points, start, rate, samples) = read_cache_header(
-        path, PC2_HEADER, "PC2")
-    if magic != PC2_MAGIC:
-        raise InputError(f"{name}: not a PC2 file: magic {magic!r}, expected {PC2_MAGIC!r}")
-    if version != 1:
-        raise InputError(f"{name}: PC2 version {version} is not supported (only version 1 exists)")
-    if points <= 0 or samples <= 0:
-        raise InputError(f"{name}: PC2 header has numPoints={points}, numSamples={samples}; "
-                         "both must be positive")
-    expected = PC2_HEADER.size + 12 * points * samples
-    if size != expected:
-        problem = "truncated" if size < expected else "has trailing data"
-        raise InputError(f"{name}: PC2 file {problem}: header says {samples} frames x {points} "
-                         f"vertices = {expected} bytes, the file has {size} bytes")
-    frames = np.fromfile(name, dtype="<f4", count=samples * points * 3, offset=PC2_HEADER.size)
-    return (frames.reshape(samples, points, 3).astype(np.float32, copy=False),
-            float(start), float(rate))
+    with open_input(path, "a .pc2 file") as (name, f, size):
+        _, (magic, version, points, start, rate, samples) = read_cache_header(
+            f, name, size, PC2_HEADER, "PC2")
+        if magic != PC2_MAGIC:
+            raise InputError(f"{name}: not a PC2 file: magic {magic!r}, expected {PC2_MAGIC!r}")
+        if version != 1:
+            raise InputError(f"{name}: PC2 version {version} is not supported (only version 1 "
+                             "exists)")
+        if points <= 0 or samples <= 0:
+            raise InputError(f"{name}: PC2 header has numPoints={points}, numSamples={samples}; "
+                             "both must be positive")
+        # Python integers: a header claiming 2^31 frames cannot wrap around to the file size.
+        expected = PC2_HEADER.size + 12 * points * samples
+        if size != expected:
+            problem = "truncated" if size < expected else "has trailing data"
+            raise InputError(f"{name}: PC2 file {problem}: header says {samples} frames x "
+                             f"{points} vertices = {expected} bytes, the file has {size} bytes")
+        payload = read_exactly(f, expected - PC2_HEADER.size, name, "PC2")
+    frames = np.frombuffer(payload, dtype="<f4").reshape(samples, points, 3)
+    return frames.astype(np.float32, copy=False), float(start), float(rate)
