@@ -17,14 +17,28 @@ statements of horse-gallop.
 from __future__ import annotations
 
 import os
+import re
 
 import numpy as np
 
 from famc.encoder.errors import InputError
+from famc.encoder.formats.files import read_input
 
 __all__ = ["read_obj"]
 
 _TRIANGULATE = "triangulate the mesh before encoding (e.g. Blender: Triangulate Faces, Ctrl+T)"
+
+
+# The whitespace that bytes.split() separates tokens at, line breaks aside: a keyword
+# followed by any of it is a statement (else "v\f0 0 0" would be dropped silently).
+_BLANKS = (b" ", b"\t", b"\v", b"\f", b"")
+_INTEGER = re.compile(rb"[+-]?[0-9]+")
+
+
+def _show(token: bytes, limit: int = 40) -> str:
+    """A token for a message: decoded, quoted, and cut short (a hostile line can be megabytes)."""
+    text = token[:limit].decode(errors="replace")
+    return repr(text + ("..." if len(token) > limit else ""))
 
 
 def _statement_lines(lines: list[bytes], keyword: bytes) -> list[int]:
@@ -32,7 +46,22 @@ def _statement_lines(lines: list[bytes], keyword: bytes) -> list[int]:
     n = len(keyword)
     # A bare "v" or "f" is kept so that it is reported rather than silently skipped.
     return [i for i, line in enumerate(lines)
-            if line[:n] == keyword and line[n:n + 1] in (b" ", b"\t", b"")]
+            if line[:n] == keyword and line[n:n + 1] in _BLANKS]
+
+
+def _bad_coordinate(path: str, idx: list[int], parts: list[list[bytes]]) -> InputError:
+    """The error for the first vertex coordinate that is not a plain number."""
+    for i, p in zip(idx, parts):
+        for token in p[1:4]:
+            try:
+                float(token)
+            except ValueError:
+                return InputError(f"{path}:{i + 1}: vertex coordinate {_show(token)} is not a "
+                                  "number")
+            if b"_" in token:   # Python's float() reads "1_0" as 10; no OBJ reader does.
+                return InputError(f"{path}:{i + 1}: vertex coordinate {_show(token)} is not a "
+                                  "number (no '_' separators in OBJ numbers)")
+    return InputError(f"{path}: vertex coordinates could not be parsed")
 
 
 def _parse_vertices(path: str, lines: list[bytes], idx: list[int]) -> np.ndarray:
@@ -41,34 +70,28 @@ def _parse_vertices(path: str, lines: list[bytes], idx: list[int]) -> np.ndarray
     for i, p in zip(idx, parts):
         if len(p) < 4:
             raise InputError(f"{path}:{i + 1}: vertex statement has {len(p) - 1} coordinate(s), "
-                             f"needs x y z: {lines[i][:80].decode(errors='replace')!r}")
+                             f"needs x y z: {_show(lines[i], 80)}")
+    tokens = [t for p in parts for t in p[1:4]]
     try:
-        values = list(map(float, [t for p in parts for t in p[1:4]]))
+        values = list(map(float, tokens))
     except ValueError:
-        for i, p in zip(idx, parts):
-            for token in p[1:4]:
-                try:
-                    float(token)
-                except ValueError:
-                    text = token.decode(errors="replace")
-                    raise InputError(f"{path}:{i + 1}: vertex coordinate {text!r} is not a "
-                                     "number") from None
-        raise
+        raise _bad_coordinate(path, idx, parts) from None
+    if b"_" in b"".join(tokens):
+        raise _bad_coordinate(path, idx, parts)
     return np.array(values, dtype=np.float64).reshape(-1, 3)
 
 
 def _bad_index_token(path: str, idx: list[int], tokens: list[bytes], n_vertices: int) -> InputError:
-    """The error for the first face token that is not an integer or does not fit int64."""
+    """The error for the first face token whose vertex index is not an integer or does not fit int64."""
     for k, token in enumerate(tokens):
-        text = token.decode(errors="replace")
-        try:
-            value = int(token)
-        except ValueError:
-            return InputError(f"{path}:{idx[k // 3] + 1}: face vertex index {text!r} is not an "
-                              "integer")
-        if abs(value) >= 2**62:
-            return InputError(f"{path}:{idx[k // 3] + 1}: face vertex index {text} is out of "
-                              f"range: the file has {n_vertices} vertices")
+        index = token.split(b"/", 1)[0]
+        where = f"{path}:{idx[k // 3] + 1}"
+        if not _INTEGER.fullmatch(index):   # also refuses int()'s "1_0" and " 1"
+            return InputError(f"{where}: face vertex index {_show(token)} is not an integer")
+        digits = index.lstrip(b"+-").lstrip(b"0")   # int() refuses over 4300 digits: not parsed
+        if len(digits) > 19 or int(digits or b"0") >= 2**62:
+            return InputError(f"{where}: face vertex index {_show(index)} is out of range: the "
+                              f"file has {n_vertices} vertices")
     return InputError(f"{path}: face indices could not be parsed")
 
 
@@ -83,10 +106,11 @@ def _parse_faces(path: str, lines: list[bytes], idx: list[int],
                     if corners > 3 else f"only {corners} vertex index(es); a face needs 3")
             raise InputError(f"{path}:{i + 1}: face is {what}")
     tokens = [t for p in parts for t in p[1:]]
-    if any(b"/" in t for t in tokens):
-        tokens = [t.split(b"/", 1)[0] for t in tokens]
+    indices = [t.split(b"/", 1)[0] for t in tokens] if any(b"/" in t for t in tokens) else tokens
+    if b"_" in b"".join(indices):
+        raise _bad_index_token(path, idx, tokens, n_vertices)
     try:
-        raw = np.array(list(map(int, tokens)), dtype=np.int64).reshape(-1, 3)
+        raw = np.array(list(map(int, indices)), dtype=np.int64).reshape(-1, 3)
     except (ValueError, OverflowError):
         raise _bad_index_token(path, idx, tokens, n_vertices) from None
     faces = np.where(raw > 0, raw - 1, vertices_before[:, None] + raw)
@@ -106,16 +130,10 @@ def read_obj(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
 
     Raises :class:`InputError` naming the file and line for an empty file,
     a file without vertices or faces, a non-triangle face, a malformed
-    number or an out-of-range index.  Accepts LF, CRLF and CR line ends.
+    number or an out-of-range index, and naming the file and the reason
+    when it cannot be opened or read.  Accepts LF, CRLF and CR line ends.
     """
-    name = os.fspath(path)
-    try:
-        with open(name, "rb") as f:
-            data = f.read()
-    except FileNotFoundError:
-        raise InputError(f"{name}: no such file") from None
-    except IsADirectoryError:
-        raise InputError(f"{name}: is a directory, expected an .obj file") from None
+    name, data = read_input(path, "an .obj file")
     if not data.strip():
         raise InputError(f"{name}: the file is empty")
     lines = [line.lstrip() for line in data.splitlines()]

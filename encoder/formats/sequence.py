@@ -13,6 +13,7 @@ import re
 import numpy as np
 
 from famc.encoder.errors import InputError
+from famc.encoder.formats.files import input_name, list_directory
 from famc.encoder.formats.obj import read_obj
 
 __all__ = ["is_pattern", "sequence_files", "read_obj_sequence", "natural_key"]
@@ -21,6 +22,9 @@ __all__ = ["is_pattern", "sequence_files", "read_obj_sequence", "natural_key"]
 _CONVERSION = re.compile(r"%(0?\d*)d")
 # A pattern split into literal text, ``%%`` and conversions (kept by the capture group).
 _PIECES = re.compile(r"(%%|%0?\d*d)")
+# Widest field a pattern may ask for: a frame number has at most 19 digits, and "%0999999999d"
+# would render a gigabyte-long name for every file of the folder.
+MAX_WIDTH = 64
 
 
 def is_pattern(source: str | os.PathLike) -> bool:
@@ -49,13 +53,19 @@ def _pattern_files(pattern: str) -> list[str]:
             "%" in p for p in pieces if not _PIECES.fullmatch(p)):
         raise InputError(f"sequence pattern {pattern!r}: the file name needs exactly one integer "
                          "conversion such as %d or %04d (write %% for a literal percent sign)")
+    width = next(int(m.group(1) or 0) for p in pieces if (m := _CONVERSION.fullmatch(p)))
+    if width > MAX_WIDTH:
+        raise InputError(f"sequence pattern {pattern!r}: field width {width} is too large "
+                         f"(at most {MAX_WIDTH})")
     folder = directory or "."
     if not os.path.isdir(folder):
+        if os.path.lexists(folder):
+            list_directory(folder)      # raises with the reason: a symlink loop, not a directory...
         raise InputError(f"sequence pattern {pattern!r}: directory {folder!r} does not exist")
     # Candidate numbers from the listing; keep only exact renderings of the pattern.
     regex = re.compile("".join(r" *(\d+)" if _CONVERSION.fullmatch(p) else
                                re.escape("%" if p == "%%" else p) for p in pieces))
-    numbers = sorted({int(m.group(1)) for entry in os.listdir(folder)
+    numbers = sorted({int(m.group(1)) for entry in list_directory(folder)
                       if (m := regex.fullmatch(entry)) and base % int(m.group(1)) == entry})
     if not numbers:
         raise InputError(f"sequence pattern {pattern!r}: no file matches in {folder!r}")
@@ -70,9 +80,13 @@ def _pattern_files(pattern: str) -> list[str]:
 
 
 def _directory_files(directory: str) -> list[str]:
-    """The ``.obj`` files of a directory in natural order."""
-    names = [e for e in os.listdir(directory)
-             if e.lower().endswith(".obj") and os.path.isfile(os.path.join(directory, e))]
+    """The ``.obj`` entries of a directory in natural order, sub-directories aside.
+
+    A FIFO, a device or a dangling link named ``*.obj`` is kept, so that reading
+    it fails with its name: skipping it would silently drop a frame.
+    """
+    names = [e for e in list_directory(directory)
+             if e.lower().endswith(".obj") and not os.path.isdir(os.path.join(directory, e))]
     if not names:
         raise InputError(f"directory {directory!r} holds no .obj files")
     return [os.path.join(directory, e) for e in sorted(names, key=natural_key)]
@@ -80,7 +94,7 @@ def _directory_files(directory: str) -> list[str]:
 
 def sequence_files(source: str | os.PathLike) -> list[str]:
     """The frame files of a sequence given as a printf pattern or a directory, in frame order."""
-    name = os.fspath(source)
+    name = input_name(source)
     if is_pattern(name):
         return _pattern_files(name)
     if os.path.isdir(name):
@@ -93,12 +107,14 @@ def read_obj_sequence(source: str | os.PathLike) -> tuple[np.ndarray, np.ndarray
     """Read an OBJ sequence: ``(frames (F, V, 3) float64, faces (T, 3) int64, files)``.
 
     Every frame must have the first frame's vertex count and exactly its
-    faces; the error names the first file that differs and how.
+    faces; the error names the first file that differs and how.  Frames are
+    stacked once all are read: memory follows what the files hold, not
+    (number of files) x (vertices of the first file), which a folder of many
+    small files behind one big first frame would make enormous.
     """
     files = sequence_files(source)
     vertices, faces = read_obj(files[0])
-    frames = np.empty((len(files), len(vertices), 3), dtype=np.float64)
-    frames[0] = vertices
+    frames = [vertices]
     for t, path in enumerate(files[1:], start=1):
         v, f = read_obj(path)
         if len(v) != len(vertices):
@@ -114,5 +130,5 @@ def read_obj_sequence(source: str | os.PathLike) -> tuple[np.ndarray, np.ndarray
                           f"{(faces[k] + 1).tolist()}")
             raise InputError(f"{path}: frame {t + 1} of the sequence has different connectivity "
                              f"from frame 1 ({files[0]}): {detail}; famc needs one fixed mesh")
-        frames[t] = v
-    return frames, faces, files
+        frames.append(v)
+    return np.stack(frames), faces, files
