@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from famc.encoder.errors import InputError
+from famc.encoder.formats.files import input_name
 from famc.encoder.formats.mdd import mdd_fps, read_mdd
 from famc.encoder.formats.obj import read_obj
 from famc.encoder.formats.pc2 import read_pc2
@@ -53,9 +54,58 @@ class Animation:
         return int(self.frames.shape[1])
 
 
+#: Largest binary32 value (the decoder outputs binary32).
+BINARY32_MAX = float(np.finfo(np.float32).max)
+#: Magnitudes from here up round to infinity in binary32: halfway from BINARY32_MAX to 2^128
+#: (ties go to the even 2^128).  Below it a value rounds to a finite binary32 at most half an
+#: ulp away, like any other position.
+BINARY32_LIMIT = 2.0**128 - 2.0**103
+
+
+def _as_array(values: object, what: str, source: str) -> np.ndarray:
+    """``np.asarray(values)``, with numpy's refusals (ragged lists, odd objects) as :class:`InputError`."""
+    try:
+        return np.asarray(values)
+    except (ValueError, TypeError) as exc:
+        raise InputError(f"{source}: {what} cannot be read as an array: {exc}") from None
+
+
+def _position(p: np.ndarray) -> str:
+    """A vertex position for a message, at the precision of its dtype."""
+    return "[" + ", ".join(str(x) for x in p) + "]"
+
+
+def _where(source: str, a: np.ndarray, t: int, v: int) -> str:
+    """"SOURCE: frame t+1 of F, vertex v+1 (1-based ...)" for 0-based ``t``, ``v``."""
+    return f"{source}: frame {t + 1} of {a.shape[0]}, vertex {v + 1} (1-based, as in OBJ files)"
+
+
+def _check_range(a: np.ndarray, source: str) -> None:
+    """Refuse NaN/inf positions and magnitudes beyond binary32, naming the first frame and vertex.
+
+    The min/max pass allocates nothing; the per-vertex masks are built only
+    when something is wrong.
+    """
+    # Compared as Python floats: numpy would cast the limit to a float32 array's type (inf).
+    if a.dtype.kind != "f" or (-BINARY32_LIMIT < float(a.min()) and float(a.max()) < BINARY32_LIMIT):
+        return                                  # NaN fails both comparisons
+    finite = np.isfinite(a).all(axis=2)
+    if not finite.all():
+        t, v = (int(i) for i in np.argwhere(~finite)[0])
+        raise InputError(f"{_where(source, a, t, v)} has a non-finite position "
+                         f"{_position(a[t, v])}; {int((~finite).sum())} vertex position(s) are NaN "
+                         "or infinite in total")
+    beyond = (np.abs(a) >= BINARY32_LIMIT).any(axis=2)
+    t, v = (int(i) for i in np.argwhere(beyond)[0])
+    raise InputError(f"{_where(source, a, t, v)} has the position {_position(a[t, v])}, beyond "
+                     f"the binary32 range (|x| <= {BINARY32_MAX:.8g}) of the decoder's output; "
+                     f"{int(beyond.sum())} vertex position(s) are out of that range in total. Fix "
+                     "the outlier or rescale the animation")
+
+
 def _check_frames(frames: object, source: str) -> np.ndarray:
-    """Shape and dtype of the positions -> C-contiguous float64 (F, V, 3)."""
-    a = np.asarray(frames)
+    """Shape, dtype and range of the positions -> C-contiguous float64 (F, V, 3)."""
+    a = _as_array(frames, "frames", source)
     if a.dtype.kind not in "fiu":
         raise InputError(f"{source}: vertex positions must be real numbers, got dtype {a.dtype}")
     if a.ndim != 3 or a.shape[2] != 3:
@@ -64,19 +114,14 @@ def _check_frames(frames: object, source: str) -> np.ndarray:
     if a.shape[0] == 0 or a.shape[1] == 0:
         raise InputError(f"{source}: the animation has {a.shape[0]} frames of {a.shape[1]} "
                          "vertices; it needs at least one of each")
-    a = np.ascontiguousarray(a, dtype=np.float64)
-    finite = np.isfinite(a).all(axis=2)
-    if not finite.all():
-        t, v = (int(i) for i in np.argwhere(~finite)[0])
-        raise InputError(f"{source}: frame {t + 1} of {a.shape[0]}, vertex {v + 1} (1-based, as in "
-                         f"OBJ files) has a non-finite position {a[t, v].tolist()}; "
-                         f"{int((~finite).sum())} vertex position(s) are NaN or infinite in total")
-    return a
+    # Before the cast: a long double beyond float64 must be reported as itself, not as inf.
+    _check_range(a, source)
+    return np.ascontiguousarray(a, dtype=np.float64)
 
 
 def _check_faces(faces: object, n_vertices: int, source: str) -> np.ndarray:
     """Shape, dtype and index range of the triangles -> C-contiguous int64 (T, 3)."""
-    f = np.asarray(faces)
+    f = _as_array(faces, "faces", source)
     if f.dtype.kind not in "iu":
         raise InputError(f"{source}: faces must be integer vertex indices, got dtype {f.dtype}")
     if f.ndim != 2 or f.shape[1] != 3:
@@ -98,8 +143,9 @@ def validate_animation(frames: object, faces: object, *,
     """Check an in-memory animation; return ``(frames float64 (F,V,3), faces int64 (T,3))``.
 
     Raises :class:`InputError` for wrong shapes or dtypes, empty frames or
-    faces, NaN/inf positions (naming the first frame and vertex), and face
-    indices outside ``0..V-1``.  The returned arrays are C-contiguous copies
+    faces, NaN/inf positions and magnitudes beyond binary32 (the decoder's
+    output; both naming the first frame and vertex), and face indices
+    outside ``0..V-1``.  The returned arrays are C-contiguous copies
     only where a conversion was needed.
     """
     a = _check_frames(frames, source)
@@ -135,10 +181,10 @@ def read_animation(input: str | os.PathLike, cache: str | os.PathLike | None = N
     Raises :class:`InputError` with a message naming the file (and line,
     frame or vertex where that applies) for anything famc cannot encode.
     """
-    name = os.fspath(input)
+    name = input_name(input)
     fps = None
     if cache is not None:
-        cache_name = os.fspath(cache)
+        cache_name = input_name(cache)
         frames, faces, fps = _read_cache(name, cache_name)
         source = f"{name} + {cache_name}"
     elif is_pattern(name) or os.path.isdir(name):
