@@ -10,10 +10,14 @@ file (``-c``), in the style of the MPEG reference software.
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
 
+import numpy as np
+
 from famc.encoder.errors import OptionError
+from famc.encoder.formats.files import read_input
 
 QP_MIN, QP_MAX = 0, 60
 #: Largest residual_qstep the encoder writes (ANIMATION_SEGMENT syntax, 16 bits).
@@ -61,6 +65,15 @@ class EncoderConfig:
     effort: int = 0                         # 0: the fixed rules; 1, 2: RD search of bound/step/grid (rdsearch.py)
     keep_face_order: bool = False           # code the faces in input order and rotation (else reordered, mesh_order.py)
 
+    def __post_init__(self) -> None:
+        # numpy scalars (qp=np.int64(30), max_error=np.float32(...)) become the Python numbers
+        # they stand for; wrong types are left for check() to report.
+        for f in fields(self):
+            value = getattr(self, f.name)
+            new = _normalised(value, KINDS[f.name])
+            if new is not value:
+                object.__setattr__(self, f.name, new)
+
     def resolved(self, diagonal_steps: float | None = None) -> EncoderConfig:
         """The configuration with every ``None`` replaced by its ``qp``-derived value.
 
@@ -87,66 +100,163 @@ _RANGES = {
     "weight_bits": (0, 12), "max_influences": (1, 16), "linear_bits": (0, 20),
     "translation_bits": (0, 8), "residual_qstep": (1, QSTEP_MAX), "effort": (0, 2),
 }
+_FLOATS = ("max_error", "deadzone", "transform_lambda")      # rules in _FLOAT_RULES
+_BOOLS = ("crc", "hashes", "rdoq", "refit_transforms", "keep_face_order")
+_CHOICES = {"criterion": ("paper", "increase")}
+#: The type each option is parsed as from a config file.
+KINDS: dict[str, type] = {**{n: int for n in _RANGES}, **{n: float for n in _FLOATS},
+                          **{n: bool for n in _BOOLS}, **{n: str for n in _CHOICES}}
+
+
+def _show(value: object, limit: int = 60, typed: bool = True) -> str:
+    """``repr(value)`` cut to one short line, with the type (``typed``) of a bool or str."""
+    if isinstance(value, str):
+        text = repr(value[:limit]) + ("..." if len(value) > limit else "")
+    else:
+        text = " ".join(repr(value).split())
+        text = text[:limit] + ("..." if len(text) > limit else "")
+    return f"{text} ({type(value).__name__})" if typed and isinstance(value, (bool, np.bool_, str)) \
+        else text
+
+
+def _normalised(value: object, kind: type) -> object:
+    """numpy scalars as the Python ``kind`` they stand for; anything else unchanged (for check)."""
+    if kind is int and isinstance(value, np.integer):
+        return int(value)
+    if kind is float and isinstance(value, (int, float, np.integer, np.floating)) \
+            and not isinstance(value, (bool, np.bool_)):
+        return float(value)
+    if kind is bool and isinstance(value, np.bool_):
+        return bool(value)
+    return value
+
+
+def _check_int(name: str, value: object) -> None:
+    lo, hi = _RANGES[name]
+    # bool is an int subclass: qp=True must not pass for 1.
+    if value is not None and not (isinstance(value, int) and not isinstance(value, bool)
+                                  and lo <= value <= hi):
+        raise OptionError(f"{name} must be an integer in {lo}..{hi}, got {_show(value)}")
+
+
+# What each number option must satisfy beyond being a finite float, and how to say it.
+_FLOAT_RULES = {
+    "max_error": (lambda x: x > 0, "a positive number"),
+    "deadzone": (lambda x: 0.5 <= x <= 1.0, "a number in 0.5..1 (0.5 = plain rounding)"),
+    "transform_lambda": (lambda x: x >= 0.0, "a number >= 0 (0 = plain rounding)"),
+}
+
+
+def _check_float(name: str, value: object) -> None:
+    if value is None and name == "max_error":
+        return                              # derived from qp
+    rule, what = _FLOAT_RULES[name]
+    # bool and str were not turned into floats by _normalised, so they fail here.
+    if not (isinstance(value, float) and math.isfinite(value) and rule(value)):
+        raise OptionError(f"{name} must be {what}, got {_show(value)}")
+
+
+def _check_value(name: str, value: object) -> None:
+    """Raise :class:`OptionError` (one line) unless ``value`` is valid for option ``name``."""
+    if name in _RANGES:
+        _check_int(name, value)
+    elif name in _FLOATS:
+        _check_float(name, value)
+    elif name in _BOOLS:
+        # crc="no" would otherwise be true.
+        if not isinstance(value, bool):
+            raise OptionError(f"{name} must be True or False, got {_show(value)}")
+    elif value not in _CHOICES[name]:
+        choices = " or ".join(repr(c) for c in _CHOICES[name])
+        raise OptionError(f"{name} must be {choices}, got {_show(value)}")
 
 
 def check(cfg: EncoderConfig) -> None:
-    """Raise :class:`OptionError` for a value outside its documented range."""
-    for name, (lo, hi) in _RANGES.items():
-        value = getattr(cfg, name)
-        if value is not None and not (isinstance(value, int) and lo <= value <= hi):
-            raise OptionError(f"{name} must be an integer in {lo}..{hi}, got {value!r}")
-    if cfg.max_error is not None and not (math.isfinite(cfg.max_error) and cfg.max_error > 0):
-        raise OptionError(f"max_error must be a positive number, got {cfg.max_error!r}")
-    if not 0.5 <= cfg.deadzone <= 1.0:
-        raise OptionError(f"deadzone must be in 0.5..1 (0.5 = plain rounding), got {cfg.deadzone!r}")
-    if not (math.isfinite(cfg.transform_lambda) and cfg.transform_lambda >= 0.0):
-        raise OptionError(f"transform_lambda must be a number >= 0 (0 = plain rounding), "
-                          f"got {cfg.transform_lambda!r}")
-    if cfg.criterion not in ("paper", "increase"):
-        raise OptionError(f"criterion must be 'paper' or 'increase', got {cfg.criterion!r}")
+    """Raise :class:`OptionError` for a value of the wrong type or outside its documented range.
+
+    Integer options refuse ``bool``; number options refuse ``bool`` and
+    ``str``; numpy scalars were already turned into Python numbers by
+    :class:`EncoderConfig` itself.
+    """
+    for f in fields(cfg):
+        _check_value(f.name, getattr(cfg, f.name))
+
+
+_TRUE, _FALSE = ("1", "true", "yes", "on"), ("0", "false", "no", "off")
+_NUMBER = {int: re.compile(r"[+-]?[0-9]+"),
+           float: re.compile(r"[+-]?([0-9]+\.?[0-9]*|\.[0-9]+)([eE][+-]?[0-9]+)?|[+-]?(nan|inf|infinity)",
+                             re.IGNORECASE)}
 
 
 def _parse_value(name: str, text: str, kind: type) -> object:
+    """A config file's value text as ``kind``; OptionError unless it is written plainly.
+
+    Python's int() and float() also take "1_000" and other scripts' digits; a
+    config file is read as ASCII numbers only, as every other tool would.
+    """
     if kind is bool:
-        if text.lower() in ("1", "true", "yes", "on"):
+        if text.lower() in _TRUE:
             return True
-        if text.lower() in ("0", "false", "no", "off"):
+        if text.lower() in _FALSE:
             return False
-        raise OptionError(f"{name}: expected true/false, got {text!r}")
+        raise OptionError(f"{name}: expected true/false, got {_show(text, typed=False)}")
+    if kind is str:
+        return text
+    if not _NUMBER[kind].fullmatch(text):
+        what = "an integer" if kind is int else "a number"
+        raise OptionError(f"{name}: expected {what}, got {_show(text, typed=False)}")
     try:
         return kind(text)
-    except ValueError:
-        raise OptionError(f"{name}: expected {kind.__name__}, got {text!r}") from None
+    except ValueError:              # int() refuses more than 4300 digits
+        raise OptionError(f"{name}: {_show(text, typed=False)} has too many digits") from None
+
+
+def _read_config_lines(config_file: object) -> tuple[str, list[str]]:
+    """``(name, lines)`` of a text config file; OptionError for unreadable, binary or non-UTF-8 files."""
+    name, data = read_input(config_file, "a config file", OptionError)
+    if b"\0" in data:
+        raise OptionError(f"{name}: not a text config file (it contains NUL bytes)")
+    try:
+        text = data.decode("utf-8-sig")    # a BOM from Windows editors is not part of the first key
+    except UnicodeDecodeError as exc:
+        raise OptionError(f"{name}: not a text config file (invalid UTF-8 at byte {exc.start})") from None
+    return name, text.splitlines()
+
+
+def _file_values(config_file: object) -> dict[str, object]:
+    """The ``key = value`` lines of a config file, each checked, errors naming file and line."""
+    known = {f.name for f in fields(EncoderConfig)}
+    name, lines = _read_config_lines(config_file)
+    values: dict[str, object] = {}
+    for number, line in enumerate(lines, 1):
+        line = line.split("#", 1)[0].strip()
+        if not line:
+            continue
+        key, sep, text = line.partition("=")
+        key = key.strip().replace("-", "_")
+        if not sep or key not in known:
+            got = (f"unknown key {_show(key, typed=False)}" if sep else
+                   f"no '=' in {_show(line, typed=False)}")
+            raise OptionError(f"{name}:{number}: expected 'key = value' with a key among "
+                              f"{', '.join(sorted(known))}; {got}")
+        try:
+            value = _parse_value(key, text.strip(), KINDS[key])
+            _check_value(key, value)
+        except OptionError as exc:
+            raise OptionError(f"{name}:{number}: {exc}") from None
+        values[key] = value
+    return values
 
 
 def from_options(config_file: str | Path | None = None, **options: object) -> EncoderConfig:
     """A configuration from a ``key = value`` file (``#`` comments) and then ``options``.
 
     Options given explicitly (not ``None``) override the file; unknown keys are errors.
+    Every error is an :class:`OptionError` with a one-line message; those about the
+    file name it and the line.
     """
-    known = {f.name: f for f in fields(EncoderConfig)}
-    kinds = {"qp": int, "segment_frames": int, "position_bits": int, "max_error": float,
-             "criterion": str, "weight_bits": int, "max_influences": int, "linear_bits": int,
-             "translation_bits": int, "residual_qstep": int, "deadzone": float, "crc": bool,
-             "hashes": bool, "transform_lambda": float, "refit_transforms": bool,
-             "rdoq": bool, "effort": int,
-             "keep_face_order": bool}
-    values: dict[str, object] = {}
-    if config_file is not None:
-        try:
-            lines = Path(config_file).read_text(encoding="utf-8").splitlines()
-        except OSError as exc:
-            raise OptionError(f"cannot read config file {config_file}: {exc.strerror}") from None
-        for number, line in enumerate(lines, 1):
-            line = line.split("#", 1)[0].strip()
-            if not line:
-                continue
-            key, sep, text = line.partition("=")
-            key = key.strip().replace("-", "_")
-            if not sep or key not in known:
-                raise OptionError(f"{config_file}:{number}: expected 'key = value' with a key among "
-                                  f"{', '.join(sorted(known))}")
-            values[key] = _parse_value(key, text.strip(), kinds[key])
+    known = {f.name for f in fields(EncoderConfig)}
+    values = _file_values(config_file) if config_file is not None else {}
     for key, value in options.items():
         if key not in known:
             raise OptionError(f"unknown encoder option {key!r}")
