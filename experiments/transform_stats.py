@@ -1,6 +1,6 @@
 """Statistics of the per-part transforms and what their coding could exploit (docs/transforms.md).
 
-    python benchmarks/transform_stats.py [--qps 24 30 36] [--sequences chicken cow ...]
+    python experiments/transform_stats.py [--qps 24 30 36] [--sequences chicken cow ...]
 
 For each sequence and qp, the quantised transforms of the encoder
 (``build_model``: the fit at the configured precision, 64-frame segments) are

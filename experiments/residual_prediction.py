@@ -1,6 +1,6 @@
 """What predicting a vertex's residual levels from its decoded mesh neighbours would buy.
 
-    python benchmarks/residual_prediction.py [--sequences chicken cow dance horse-gallop] [--qp 30]
+    python experiments/residual_prediction.py [--sequences chicken cow dance horse-gallop] [--qp 30]
 
 Measurement only (no normative change).  For every segment the encoder codes
 at ``--qp`` (its own levels: transforms, RDOQ and all), each vertex v gets a
