@@ -377,12 +377,5 @@ def read_structure(fn: StructureFn, target: type[T] | T, reader: BitReader) -> T
     return s
 
 
-def write_structure(fn: StructureFn, s: Any, writer: BitWriter | None = None) -> BitWriter:
-    """Serialise ``s`` with ``fn``; returns the writer (``.to_bytes()`` once aligned)."""
-    engine = SyntaxWriter(writer)
-    fn(engine, s)
-    return engine.w
-
-
 __all__ = ["STRUCTURES", "SyntaxEngine", "SyntaxReader", "SyntaxTracer", "SyntaxWriter",
-           "TraceLine", "read_structure", "syntax_structure", "write_structure"]
+           "TraceLine", "read_structure", "syntax_structure"]

@@ -31,11 +31,6 @@ class UnitType(IntEnum):
     DECODED_HASH = 0x05
     END_OF_STREAM = 0x0F
 
-    @staticmethod
-    def is_reserved(value: int) -> bool:
-        """Types 0x10..0xFF are reserved or private; decoders skip them (6.3)."""
-        return value >= 0x10 or value not in UnitType._value2member_map_
-
 
 @dataclass
 class StreamHeader:
