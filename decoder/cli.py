@@ -18,6 +18,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--frames", help="decode only frames A:B (0-based, B excluded; A: to the end, :B from "
                                     "the start; the segments covering them are decoded)")
     p.add_argument("--md5", action="store_true", help="print the MD5 of the decoded positions")
+    p.add_argument("--gltf-float", action="store_true",
+                   help="GLB: raw float32 morph targets, core glTF only (about twice the size of the default "
+                        "KHR_mesh_quantization targets, which stay within half the stream's grid step)")
     return p
 
 
@@ -84,7 +87,11 @@ def _decode(args: argparse.Namespace, frame_range: tuple[int, int | None] | None
         from famc.bitstream.headers import decoded_md5
         from famc.decoder.api import decode
         info = decode(data, frame_range)
-        if args.output:
+        if args.output and args.output.lower().endswith(".glb"):
+            from famc.decoder.formats.gltf import stream_max_error, write_glb
+            write_glb(args.output, info.frames, info.faces, info.fps, quantize=not args.gltf_float,
+                      max_error=stream_max_error(data))
+        elif args.output:
             from famc.decoder.formats import write_animation
             write_animation(args.output, info.frames, info.faces, fps=info.fps)
         digest, first, faces = decoded_md5(info.frames).hex(), info.frames[0], info.faces

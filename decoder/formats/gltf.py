@@ -1,114 +1,196 @@
-"""glTF 2.0 binary (``.glb``) of a decoded animation: one mesh, one morph target per frame.
+"""glTF 2.0 binary (``.glb``) of a decoded animation: morph targets driven by one animation.
 
-The choice (docs/evaluation.md): the first frame is the mesh's POSITION;
-frame t (t = 2..F) is morph target t-1, stored as the displacement from the
-first frame; one animation channel drives the mesh's morph ``weights`` with
-a LINEAR sampler whose key t is the one-hot vector of frame t (key 1 all
-zero).  Blender imports this as shape keys with animated values and
-three.js's GLTFLoader as morph targets; both play it back frame by frame
-(interpolating between neighbouring frames, which is what a point cache
-player does too).  The alternative, one mesh per frame shown by animating
-node scales with STEP keys, duplicates the index buffer's users and breaks
-Blender's timeline (F objects); morph targets keep one object.
+The layout is described in ``docs/gltf.md``; in short:
 
-Limits: the weights keys take ``F·(F-1)`` floats (1.5 MB at F = 640, 16 MB
-at F = 2000); three.js keeps all targets in one texture array (WebGL 2
-guarantees 256 layers, desktop GPUs allow 2048), so very long animations
-should be cut with ``famc-decode --frames``.  Positions are float32, as
-decoded; no normals are written (viewers compute flat or smooth normals).
-Times are ``(t - 1) / fps`` seconds (fps from the stream, else 25).
+* the frames are cut into *chunks* of at most ``max_targets`` (256) morph
+  targets, one mesh and one node each (three.js keeps a mesh's targets in
+  one texture array and WebGL 2 guarantees 256 layers).  Consecutive chunks
+  share a frame; with several chunks a STEP animation of each node's
+  ``scale`` shows exactly one at a time (0 hides a node);
+* quantised (default): ``KHR_mesh_quantization`` targets in grid units of
+  ``S = 2 · max_error``, the node's ``scale`` and ``translation`` being the
+  dequantisation (:mod:`famc.decoder.formats.gltf_quant`); every coordinate
+  stays within ``max_error`` of the decoded one;
+* float (``quantize=False``): one float32 target per frame, the displacement
+  from the chunk's first frame, core glTF only;
+* one LINEAR sampler per chunk drives the mesh's morph ``weights``; key ``k``
+  is at ``(first_frame + k) / fps`` seconds (fps from the stream, else 25), so
+  the animation lasts what the frames do and viewers blend neighbouring
+  frames between keys; the weights are a sparse accessor when that is
+  smaller (glTF 2.0 "Animations" recommends it for morph weights);
+* ``mesh.extras.targetNames`` names every target after its frame.
+
+No normals are written (viewers compute them).
 """
 from __future__ import annotations
 
-import json
+import math
 import os
-import struct
 
 import numpy as np
 
 from famc.bitstream.fileio import OutputError, atomic_write
+from famc.decoder.formats.gltf_buffer import ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER, GLB_MAGIC, Builder, pack_glb
+from famc.decoder.formats.gltf_quant import Chunk, float_chunks, quantised_chunks
 
-__all__ = ["write_glb", "build_glb", "GLB_MAGIC"]
+__all__ = ["write_glb", "build_glb", "default_max_error", "stream_max_error", "GLB_MAGIC"]
 
-GLB_MAGIC = 0x46546C67          # "glTF"
-_JSON, _BIN = 0x4E4F534A, 0x004E4942
-_FLOAT, _UINT32 = 5126, 5125
-_ARRAY_BUFFER, _ELEMENT_ARRAY_BUFFER = 34962, 34963
-
-
-def _pad4(b: bytes, fill: bytes) -> bytes:
-    return b + fill * (-len(b) % 4)
+QUANTIZATION = "KHR_mesh_quantization"
+DEFAULT_MAX_TARGETS = 256
+_DEFAULT_REL_ERROR = 2.0 ** -14      # half a grid step of a 13-bit grid over the first frame's box
 
 
-class _Builder:
-    """Collects bufferViews and accessors over one binary buffer (4-byte aligned)."""
+def default_max_error(frames: np.ndarray) -> float:
+    """``2^-14`` of the largest side of the first frame's box: the bound when no stream grid is known.
 
-    def __init__(self) -> None:
-        self.blob = bytearray()
-        self.views: list[dict] = []
-        self.accessors: list[dict] = []
-
-    def add(self, array: np.ndarray, kind: str, component: int, target: int | None = None,
-            minmax: bool = False) -> int:
-        data = np.ascontiguousarray(array).tobytes()
-        view = {"buffer": 0, "byteOffset": len(self.blob), "byteLength": len(data)}
-        if target is not None:
-            view["target"] = target
-        self.blob += _pad4(data, b"\0")
-        self.views.append(view)
-        count = array.shape[0] if kind != "SCALAR" or array.ndim == 1 else array.size
-        acc = {"bufferView": len(self.views) - 1, "componentType": component, "count": int(count),
-               "type": kind}
-        if minmax:
-            flat = array.reshape(int(count), -1)
-            acc["min"] = [float(x) for x in flat.min(axis=0)]
-            acc["max"] = [float(x) for x in flat.max(axis=0)]
-        self.accessors.append(acc)
-        return len(self.accessors) - 1
+    That is half the grid step of a 13-bit famc grid, a quarter of the
+    12-bit grid of the default ``--qp 30``.
+    """
+    extent = float(np.ptp(frames[0], axis=0).max()) if frames.shape[1] else 0.0
+    return _DEFAULT_REL_ERROR * (extent if extent > 0 else max(1.0, float(np.abs(frames[0]).max())))
 
 
-def build_glb(frames: object, faces: object, fps: float | None = None) -> bytes:
-    """The ``.glb`` bytes of ``frames`` (F, V, 3) over ``faces`` (T, 3) (see the module doc)."""
+def stream_max_error(data: bytes) -> float:
+    """Half the geometry grid step of a famc stream: the first frame's own rounding error.
+
+    ``famc-decode`` quantises the GLB to this bound, so no coordinate moves by
+    more than the stream's own grid rounding (``step`` of mesh_payload,
+    clause 7.2.1 of docs/mesh.md).
+    """
+    from famc.bitstream import payloads  # noqa: F401  (registers the unit syntaxes)
+    from famc.bitstream.process import float32_from_bits
+    from famc.bitstream.stream import DecodingContext, parse_payload
+    from famc.bitstream.units import UnitType, split_units
+    ctx = DecodingContext()
+    for unit in split_units(data):
+        if unit.unit_type in (UnitType.SEQUENCE_HEADER, UnitType.MESH):
+            obj, _ = parse_payload(data, unit, ctx)
+            ctx.remember(unit.unit_type, obj)
+            if unit.unit_type == UnitType.MESH:
+                return 0.5 * float(float32_from_bits(obj.step))
+    raise OutputError("the stream has no mesh unit")
+
+
+def _checked(frames: object, faces: object) -> tuple[np.ndarray, np.ndarray]:
     a = np.asarray(frames, dtype=np.float32)
     f = np.asarray(faces)
     if a.ndim != 3 or a.shape[2] != 3 or 0 in a.shape[:2]:
         raise OutputError(f"frames must be a non-empty (F, V, 3) array, got shape {a.shape}")
     if f.ndim != 2 or f.shape[1] != 3 or (f.size and (f.min() < 0 or f.max() >= a.shape[1])):
         raise OutputError(f"faces must be (T, 3) indices of the {a.shape[1]} vertices")
-    F = a.shape[0]
+    if not np.isfinite(a).all():
+        raise OutputError("frames contain NaN or infinite values (glTF forbids them)")
+    return a, f
+
+
+def _times(count: int, first_frame: int, fps: float | None) -> np.ndarray:
     rate = 25.0 if not fps else float(fps)
-    b = _Builder()
-    prim: dict = {"attributes": {"POSITION": b.add(a[0], "VEC3", _FLOAT, _ARRAY_BUFFER, True)},
-                  "mode": 4}
+    times = ((first_frame + np.arange(count, dtype=np.float64)) / rate).astype(np.float32)
+    if count > 1 and not np.all(np.diff(times) > 0):
+        raise OutputError(f"frame times {first_frame}/{rate} s onwards are not increasing in float32")
+    return times
+
+
+def _chunks(a: np.ndarray, quantize: bool, max_error: float | None, max_targets: int,
+            names: list[str]) -> list[Chunk]:
+    if not isinstance(max_targets, (int, np.integer)) or max_targets < 2:
+        raise OutputError(f"max_targets must be an integer >= 2, got {max_targets!r}")
+    if not quantize or len(a) == 1:             # one frame: nothing to quantise
+        return float_chunks(a, int(max_targets), names)
+    tol = default_max_error(a) if max_error is None else float(max_error)
+    frames = a.astype(np.float64)
+    span = float(np.abs(frames - frames.mean(axis=(0, 1))).max())
+    if not (math.isfinite(tol) and tol > 0) or span / tol > 2.0 ** 30:
+        raise OutputError(f"max_error must be positive and above 2^-30 of the coordinates, got {max_error!r}")
+    return quantised_chunks(frames, tol, int(max_targets), names)
+
+
+def _mesh(b: Builder, ch: Chunk, indices: int | None) -> dict:
+    """The chunk's mesh: base POSITION, its targets, their names (glTF "Morph Targets")."""
+    V = len(ch.base)
+    prim: dict = {"attributes": {"POSITION": b.dense(ch.base, ARRAY_BUFFER, True)}, "mode": 4}
+    if indices is not None:
+        prim["indices"] = indices
+    mesh: dict = {"name": f"famc_{ch.first}", "primitives": [prim]}
+    if ch.targets:
+        prim["targets"] = [{"POSITION": b.dense(t.values, ARRAY_BUFFER, True) if t.indices is None
+                            else b.sparse(V, t.indices, t.values, True)} for t in ch.targets]
+        mesh["weights"] = [0.0] * len(ch.targets)
+        mesh["extras"] = {"targetNames": [t.name for t in ch.targets]}
+    return mesh
+
+
+def _node(c: int, ch: Chunk, visible: bool) -> dict:
+    node: dict = {"mesh": c, "name": f"famc_{ch.first}"}
+    if np.any(ch.translation):
+        node["translation"] = [float(v) for v in ch.translation]
+    if ch.scale != 1.0 or not visible:
+        node["scale"] = [float(ch.scale) if visible else 0.0] * 3
+    return node
+
+
+def _visibility(b: Builder, times: np.ndarray, chunks: list[Chunk], c: int) -> dict:
+    """STEP keys of chunk ``c``'s node scale: ``S`` from its first frame to the next chunk's, else 0."""
+    ch = chunks[c]
+    keys, values = [0], [0.0]
+    if ch.first > 0:
+        keys.append(ch.first); values.append(ch.scale)
+    else:
+        values[0] = ch.scale
+    if c + 1 < len(chunks):
+        keys.append(chunks[c + 1].first); values.append(0.0)
+    out = np.repeat(np.asarray(values, dtype=np.float32), 3).reshape(-1, 3)
+    return {"input": b.dense(times[keys], minmax=True), "output": b.dense(out), "interpolation": "STEP"}
+
+
+def _animation(b: Builder, times: np.ndarray, chunks: list[Chunk]) -> dict:
+    samplers, channels = [], []
+    for c, ch in enumerate(chunks):
+        span = times[ch.first:ch.first + ch.count]
+        samplers.append({"input": b.dense(span, minmax=True), "output": b.sparse_or_dense(ch.weights),
+                         "interpolation": "LINEAR"})
+        channels.append({"sampler": len(samplers) - 1, "target": {"node": c, "path": "weights"}})
+        if len(chunks) > 1:
+            samplers.append(_visibility(b, times, chunks, c))
+            channels.append({"sampler": len(samplers) - 1, "target": {"node": c, "path": "scale"}})
+    return {"name": "famc", "samplers": samplers, "channels": channels}
+
+
+def build_glb(frames: object, faces: object, fps: float | None = None, *, quantize: bool = True,
+              max_error: float | None = None, max_targets: int = DEFAULT_MAX_TARGETS,
+              first_frame: int = 0) -> bytes:
+    """The ``.glb`` bytes of ``frames`` (F, V, 3) over ``faces`` (T, 3) (see the module doc).
+
+    ``max_error`` bounds every coordinate's difference from ``frames`` in the
+    quantised layout (default :func:`default_max_error`); ``first_frame``
+    numbers the frames (target names and key times).
+    """
+    a, f = _checked(frames, faces)
+    F, V = a.shape[:2]
+    names = [f"frame_{first_frame + t:04d}" for t in range(F)]
+    chunks = _chunks(a, quantize, max_error, max_targets, names)
+    times = _times(F, first_frame, fps)
+    b = Builder()
+    indices = None
     if len(f):
-        prim["indices"] = b.add(f.astype(np.uint32).reshape(-1), "SCALAR", _UINT32,
-                                _ELEMENT_ARRAY_BUFFER)
-    mesh: dict = {"name": "famc", "primitives": [prim]}
+        itype = np.uint16 if V <= 65535 else np.uint32      # 65535 is primitive restart ("Meshes")
+        indices = b.dense(f.astype(itype).reshape(-1), ELEMENT_ARRAY_BUFFER)
+    meshes = [_mesh(b, ch, indices) for ch in chunks]
+    nodes = [_node(c, ch, c == 0) for c, ch in enumerate(chunks)]
     gltf: dict = {"asset": {"version": "2.0", "generator": "famc-decode"}, "scene": 0,
-                  "scenes": [{"nodes": [0]}], "nodes": [{"mesh": 0, "name": "famc"}]}
+                  "scenes": [{"nodes": list(range(len(nodes)))}], "nodes": nodes, "meshes": meshes}
     if F > 1:
-        prim["targets"] = [{"POSITION": b.add(a[t] - a[0], "VEC3", _FLOAT, _ARRAY_BUFFER, True)}
-                           for t in range(1, F)]
-        mesh["weights"] = [0.0] * (F - 1)
-        times = (np.arange(F, dtype=np.float64) / rate).astype(np.float32)
-        weights = np.zeros((F, F - 1), dtype=np.float32)
-        weights[np.arange(1, F), np.arange(F - 1)] = 1.0
-        sampler = {"input": b.add(times, "SCALAR", _FLOAT, minmax=True),
-                   "output": b.add(weights.reshape(-1), "SCALAR", _FLOAT), "interpolation": "LINEAR"}
-        gltf["animations"] = [{"name": "famc", "samplers": [sampler],
-                               "channels": [{"sampler": 0, "target": {"node": 0, "path": "weights"}}]}]
-    gltf["meshes"] = [mesh]
+        gltf["animations"] = [_animation(b, times, chunks)]
+    if any(t.values.dtype != np.float32 for ch in chunks for t in ch.targets):
+        gltf["extensionsUsed"] = gltf["extensionsRequired"] = [QUANTIZATION]
     gltf["accessors"], gltf["bufferViews"] = b.accessors, b.views
     gltf["buffers"] = [{"byteLength": len(b.blob)}]
-    js = _pad4(json.dumps(gltf, separators=(",", ":")).encode("utf-8"), b" ")
-    body = bytes(b.blob)
-    total = 12 + 8 + len(js) + 8 + len(body)
-    return (struct.pack("<III", GLB_MAGIC, 2, total) + struct.pack("<II", len(js), _JSON) + js
-            + struct.pack("<II", len(body), _BIN) + body)
+    return pack_glb(gltf, b.blob)
 
 
-def write_glb(path: str | os.PathLike, frames: object, faces: object, fps: float | None = None) -> None:
-    """Write :func:`build_glb` of the animation to ``path`` (atomically)."""
-    data = build_glb(frames, faces, fps)
+def write_glb(path: str | os.PathLike, frames: object, faces: object, fps: float | None = None,
+              **options: object) -> None:
+    """Write :func:`build_glb` of the animation to ``path`` (atomically); ``options`` as there."""
+    data = build_glb(frames, faces, fps, **options)
     with atomic_write(path) as fh:
         fh.write(data)
