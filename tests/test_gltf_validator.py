@@ -1,0 +1,139 @@
+"""famc's GLB output through the Khronos glTF validator (npm ``gltf-validator``): 0 errors, 0 warnings.
+
+The validator is a JavaScript library; the test runs it with node on GLBs
+written to a temporary folder.  It is taken from ``.cache/node`` (where
+``.ci/run`` installs it), installed there with npm when missing, and the
+tests skip only when node or npm is not on the PATH.
+"""
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from famc.decoder.formats.gltf import build_glb, stream_max_error
+
+_ROOT = Path(__file__).resolve().parent.parent
+_PREFIX = Path(os.environ.get("FAMC_NODE_PREFIX", _ROOT / ".cache" / "node"))
+_PACKAGE = _PREFIX / "node_modules" / "gltf-validator"
+
+# One node process validates every file given; it prints one JSON report per file.
+_SCRIPT = """
+const fs = require('fs');
+const validator = require(process.argv[2]);
+(async () => {
+  const reports = [];
+  for (const file of process.argv.slice(3)) {
+    const r = await validator.validateBytes(new Uint8Array(fs.readFileSync(file)),
+                                            {uri: file, maxIssues: 0, writeTimestamp: false});
+    reports.push({file: file, version: validator.version(), issues: r.issues});
+  }
+  console.log(JSON.stringify(reports));
+})().catch((e) => { console.error(String(e)); process.exit(1); });
+"""
+
+
+def _install() -> None:
+    npm = shutil.which("npm")
+    if npm is None:
+        pytest.skip("npm is not on the PATH: cannot install the Khronos validator (npm install gltf-validator)")
+    _PREFIX.mkdir(parents=True, exist_ok=True)
+    done = subprocess.run([npm, "install", "--no-audit", "--no-fund", "--prefix", str(_PREFIX), "gltf-validator"],
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0 and _PACKAGE.is_dir(), f"npm install gltf-validator failed:\n{done.stderr}"
+
+
+@pytest.fixture(scope="module")
+def validate(tmp_path_factory):
+    """``validate({name: glb_bytes}) -> {name: issues}`` through one node run."""
+    node = shutil.which("node")
+    if node is None:
+        pytest.skip("node is not on the PATH: the Khronos glTF validator is a JavaScript library")
+    if not _PACKAGE.is_dir():
+        _install()
+    folder = tmp_path_factory.mktemp("gltf_validator")
+    script = folder / "validate.js"
+    script.write_text(_SCRIPT)
+
+    def run(files: dict[str, bytes]) -> dict[str, dict]:
+        paths = []
+        for name, data in files.items():
+            (folder / name).write_bytes(data)
+            paths.append(str(folder / name))
+        done = subprocess.run([node, str(script), str(_PACKAGE), *paths], capture_output=True, text=True,
+                              timeout=600)
+        assert done.returncode == 0, done.stderr
+        return {Path(r["file"]).name: r["issues"] for r in json.loads(done.stdout)}
+    return run
+
+
+def assert_clean(reports: dict[str, dict]) -> None:
+    for name, issues in reports.items():
+        bad = [m for m in issues["messages"] if m["severity"] <= 1]          # 0 error, 1 warning
+        assert issues["numErrors"] == issues["numWarnings"] == 0, f"{name}: {json.dumps(bad, indent=1)}"
+
+
+def _chain(frames: int):
+    from famc.encoder.samples import make_sample
+    s = make_sample("articulated_chain", segments=2, around=6, along=9, frames=frames)
+    return s.frames.astype(np.float32), s.faces
+
+
+def test_small_glbs_are_clean(validate):
+    frames, faces = _chain(12)
+    tol = 1e-3 * np.ptp(frames[0], axis=0).max()
+    assert_clean(validate({
+        "quantised.glb": build_glb(frames, faces, fps=24.0, max_error=tol),
+        "fine.glb": build_glb(frames, faces, fps=24.0, max_error=1e-6 * tol),        # SHORT and FLOAT targets
+        "float.glb": build_glb(frames, faces, fps=24.0, quantize=False),
+        "still.glb": build_glb(np.repeat(frames[:1], 4, axis=0), faces),
+        "one_frame.glb": build_glb(frames[:1], faces),
+    }))
+
+
+def test_long_animation_split_is_clean(validate):
+    frames, faces = _chain(60)
+    tol = 1e-3 * np.ptp(frames[0], axis=0).max()
+    assert_clean(validate({
+        "split_quantised.glb": build_glb(frames, faces, max_error=tol, max_targets=8),
+        "split_float.glb": build_glb(frames, faces, quantize=False, max_targets=8),
+    }))
+
+
+def test_conformance_streams_are_clean(validate):
+    """Every conformance stream as famc-decode writes it (grid bound, fps, no faces, one frame)."""
+    from famc.conformance.runner import package_streams
+    from famc.decoder.api import decode
+    files = {}
+    for path in sorted(package_streams().glob("*.famc")):
+        data = path.read_bytes()
+        anim = decode(data)
+        files[path.stem + ".glb"] = build_glb(anim.frames, anim.faces, anim.fps, max_error=stream_max_error(data))
+    assert len(files) >= 10
+    assert_clean(validate(files))
+
+
+def test_validator_sees_errors(validate):
+    """A GLB with a wrong accessor bound is reported: the check is not vacuous."""
+    frames, faces = _chain(5)
+    data = bytearray(build_glb(frames, faces, quantize=False))
+    at = data.index(b'"max":[') + len(b'"max":[')
+    data[at] = ord("9") if data[at] != ord("9") else ord("8")
+    (issues,) = validate({"broken.glb": bytes(data)}).values()
+    assert issues["numErrors"] > 0
+
+
+def test_real_animation_is_clean(validate):
+    from conftest import shared_sequence
+
+    from famc.encoder.formats import read_animation
+    obj, pc2 = shared_sequence("horse-gallop")
+    anim = read_animation(str(obj), str(pc2))
+    frames = np.asarray(anim.frames, dtype=np.float32)
+    tol = 0.5 * np.ptp(frames[0], axis=0).max() / (2 ** 12 - 1)           # half the qp-30 grid step
+    assert_clean(validate({"horse.glb": build_glb(frames, anim.faces, max_error=tol)}))
