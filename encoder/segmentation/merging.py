@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from famc.encoder.segmentation.kernels import pair_costs
+from famc.encoder.segmentation.table_kernels import error_rows_direct
 from famc.encoder.segmentation.stats import PartStats, affine_transforms, group_stats, residual
 
 @dataclass
@@ -42,16 +43,17 @@ class Motion:
 class Partition:
     """A K-part partition with its statistics, residuals and error matrix.
 
-    ``D`` may be wider than K: part k's column is ``D[:, cols[k]]`` (``cols``
-    increasing), the columns of removed parts are +inf and left in place —
-    the part removal masks a column instead of copying the matrix.
+    The error matrix is stored part-major, ``DT[k, v] = D[v, k]``.  It may
+    have more than K rows: part k's is ``DT[rows[k]]`` (``rows``
+    increasing), the rows of removed parts are +inf and left in place — the
+    part removal masks a part instead of copying the matrix.
     """
 
     labels: np.ndarray       # (V,) in [0, K)
     stats: PartStats         # K parts
     errors: np.ndarray       # (K,) residual of each part
-    D: np.ndarray            # (V, ≥ K) error of every vertex under every part's motion
-    cols: np.ndarray | None = None   # (K,) column of each part in D; None: 0..K-1
+    DT: np.ndarray           # (≥ K, V) error of every vertex under every part's motion
+    rows: np.ndarray | None = None   # (K,) row of each part in DT; None: 0..K-1
 
     @property
     def num_parts(self) -> int:
@@ -62,25 +64,33 @@ class Partition:
         return float(self.errors.sum())
 
     @property
-    def columns(self) -> np.ndarray:
-        """(K,) the column of every part in ``D``."""
-        return np.arange(self.num_parts) if self.cols is None else self.cols
+    def table_rows(self) -> np.ndarray:
+        """(K,) the row of every part in ``DT``."""
+        return np.arange(self.num_parts) if self.rows is None else self.rows
 
 
-#: Entries of the (V, 4·parts) product one call of :func:`error_columns` makes
+#: Below this many frames :func:`error_rows` evaluates term by term (measured:
+#: BLAS is 2-5x faster at 48-400 frames, the loop 2-3x faster at 5).
+DIRECT_FRAMES = 16
+#: Entries of the (V, 4·parts) product one call of :func:`error_rows` makes
 #: at most; beyond it the columns are computed in blocks of parts.
 _BLOCK_ENTRIES = 1 << 23
 
 
-def error_columns(motion: Motion, stats: PartStats) -> np.ndarray:
-    """``D[:, k]`` for the parts of ``stats`` (in blocks of parts for large V·K)."""
+def error_rows(motion: Motion, stats: PartStats) -> np.ndarray:
+    """(K, V) ``DT[k]`` for the parts of ``stats``, many at a time.
+
+    BLAS products (in blocks of parts for large V·K) over many frames; over
+    few frames the products are too thin to pay for their (V, 4K)
+    intermediate, and the compiled term-by-term loop is faster.
+    """
     K, V = len(stats), motion.x.shape[0]
+    if motion.y.shape[0] < DIRECT_FRAMES:
+        return few_error_rows(motion, stats)
     step = max(16, _BLOCK_ENTRIES // max(1, 4 * V))
-    if K <= step:
-        return _error_block(motion, stats)
-    out = np.empty((V, K))
+    out = np.empty((K, V))
     for lo in range(0, K, step):
-        out[:, lo:lo + step] = _error_block(motion, stats.take(slice(lo, lo + step)))
+        out[lo:lo + step] = _error_block(motion, stats.take(slice(lo, lo + step))).T
     return out
 
 
@@ -102,24 +112,29 @@ def _error_block(motion: Motion, stats: PartStats) -> np.ndarray:
     return np.maximum(motion.ynorm[:, None] - 2.0 * cross + quad, 0.0)
 
 
+def few_error_rows(motion: Motion, stats: PartStats) -> np.ndarray:
+    """(K, V) ``DT[k]`` for a few parts (a refit): one compiled pass over the vertices."""
+    return error_rows_direct(motion.x, motion.yv, affine_transforms(stats))
+
+
 def build_partition(motion: Motion, labels: np.ndarray) -> Partition:
     """Statistics, residuals and error matrix of the partition ``labels``."""
     labels = _compact(labels)
     K = int(labels.max()) + 1 if labels.size else 0
     stats = group_stats(motion.x, motion.y, labels, K, yv=motion.yv)
-    return Partition(labels, stats, residual(stats), error_columns(motion, stats))
+    return Partition(labels, stats, residual(stats), error_rows(motion, stats))
 
 
 def canonical_order(part: Partition) -> Partition:
     """The same partition with parts numbered in order of their first vertex
-    (and ``D`` compacted to those K columns)."""
+    (and ``DT`` compacted to those K rows)."""
     first = np.full(part.num_parts, part.labels.size, dtype=np.int64)
     np.minimum.at(first, part.labels, np.arange(part.labels.size))
     order = np.argsort(first, kind="stable")
     rank = np.empty_like(order)
     rank[order] = np.arange(order.size)
     return Partition(rank[part.labels], part.stats.take(order), part.errors[order],
-                     part.D[:, part.columns[order]])
+                     part.DT[part.table_rows[order]])
 
 
 def _compact(labels: np.ndarray) -> np.ndarray:

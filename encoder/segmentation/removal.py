@@ -35,7 +35,7 @@ from __future__ import annotations
 import numpy as np
 
 from famc.encoder.segmentation.errortable import ErrorTable
-from famc.encoder.segmentation.merging import Motion, Partition, error_columns, removal_gains
+from famc.encoder.segmentation.merging import Motion, Partition, few_error_rows, removal_gains
 from famc.encoder.segmentation.stats import PartStats, group_stats, residual
 
 #: A vertex moves only if its error drops by more than this fraction of its
@@ -46,28 +46,29 @@ _MOVE_TOL = 1e-10
 class Removal:
     """The partition being reduced, with parts numbered as at construction.
 
-    A part keeps its id (its column in D) for the whole removal; removed
+    A part keeps its id (its row in the error table) for the whole removal; removed
     parts are marked dead.  Ids are in the order of the partition's parts, so
     "lowest id first" ties break as on the compacted partition.
     """
 
     def __init__(self, motion: Motion, part: Partition) -> None:
         self.motion = motion
-        cols = part.columns
+        cols = part.table_rows
         if cols.size and np.any(np.diff(cols) <= 0):        # id order must be part order
-            part = Partition(part.labels, part.stats, part.errors, part.D[:, cols])
-            cols = part.columns
-        K0 = part.D.shape[1]
+            part = Partition(part.labels, part.stats, part.errors, part.DT[cols])
+            cols = part.table_rows
+        K0 = part.DT.shape[0]
         alive = np.zeros(K0, dtype=bool)
         alive[cols] = True
         self.labels = cols[part.labels]
         self.stats = _widen(part.stats, cols, K0)
         self.errors = np.zeros(K0)
         self.errors[cols] = part.errors
-        self.table = ErrorTable(part.D, alive)
+        self.table = ErrorTable(part.DT, alive)
         self.gains = np.zeros(K0)
         self.dest = np.zeros_like(self.labels)
         self._journal: tuple | None = None
+        self.error_tried = np.inf           # E(Π) of the last trial
 
     # ------------------------------------------------------------- state
 
@@ -82,11 +83,11 @@ class Removal:
         return float(self.errors[self.table.alive].sum())
 
     def partition(self) -> Partition:
-        """The current partition (D shared, not copied)."""
+        """The current partition (its error matrix shared, not copied)."""
         ids = self.ids
         rank = np.cumsum(self.table.alive) - 1
         return Partition(rank[self.labels], self.stats.take(ids), self.errors[ids].copy(),
-                         self.table.D, ids)
+                         self.table.DT, ids)
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """(ids, E(Π) after removing each of them with refitted receivers)."""
@@ -96,9 +97,9 @@ class Removal:
 
     # ------------------------------------------------------------- changes
 
-    def refit(self, touched: np.ndarray) -> None:
-        """Recompute statistics, residuals and D columns of the parts ``touched``
-        (sorted ids); parts left empty die."""
+    def refit(self, touched: np.ndarray, dead: np.ndarray | None = None) -> None:
+        """Recompute statistics, residuals and error-table rows of the parts ``touched``
+        (sorted ids); parts left empty die, and so do the parts ``dead``."""
         sel = np.isin(self.labels, touched)
         remap = np.full(self.errors.size, -1, dtype=np.int64)
         remap[touched] = np.arange(touched.size)
@@ -107,8 +108,9 @@ class Removal:
         self._save(touched)
         self.stats.put(touched, st)
         self.errors[touched] = residual(st)
-        self.table.set_columns(touched, error_columns(self.motion, st))
-        self.table.kill(touched[st.n == 0])
+        empty = touched[st.n == 0]
+        self.table.change(touched, few_error_rows(self.motion, st),
+                          empty if dead is None else np.union1d(dead, empty))
 
     def refine(self, max_iter: int) -> None:
         """Alternate reassignment (k_0 = argmin_k D[v, k]) and refitting (eq. 2).
@@ -128,14 +130,31 @@ class Removal:
             labels[moved] = t.top1[moved]
             self.refit(touched)
 
-    def remove(self, k: int, max_iter: int) -> None:
-        """Remove part ``k`` (its vertices to their destinations) and refine."""
-        members = np.flatnonzero(self.labels == k)
+    def remove(self, parts: np.ndarray, max_iter: int) -> None:
+        """Remove ``parts`` (sorted ids, none a destination of another's vertices):
+        their vertices go to their destinations, the receivers are refitted, then refine."""
+        members = np.flatnonzero(np.isin(self.labels, parts))
         self.labels[members] = self.dest[members]
-        self._save(np.array([k]))
-        self.table.kill(np.array([k]))
-        self.refit(np.unique(self.dest[members]))
+        self._save(parts)
+        self.refit(np.unique(self.dest[members]), dead=parts)
         self.refine(max_iter)
+
+    def independent(self, parts: np.ndarray) -> np.ndarray:
+        """The parts of ``parts`` kept greedily, in order, so that no kept part
+        receives vertices of another: they can be removed together."""
+        sel = np.flatnonzero(np.isin(self.labels, parts))
+        pairs = np.unique(np.stack([self.labels[sel], self.dest[sel]], axis=1), axis=0)
+        starts = np.r_[0, np.flatnonzero(np.diff(pairs[:, 0])) + 1]
+        receivers = dict(zip(pairs[starts, 0].tolist(),
+                             (r.tolist() for r in np.split(pairs[:, 1], starts[1:]))))
+        kept: set[int] = set()
+        receiving: set[int] = set()
+        for k in parts.tolist():
+            if k in receiving or not kept.isdisjoint(receivers[k]):
+                continue
+            kept.add(k)
+            receiving.update(receivers[k])
+        return np.array(sorted(kept), dtype=np.int64)
 
     def refresh(self, changed: np.ndarray | None = None) -> None:
         """Destinations and removal gains after the parts ``changed`` (sorted ids)
@@ -196,28 +215,55 @@ def _widen(st: PartStats, cols: np.ndarray, K0: int) -> PartStats:
 
 def remove_parts(motion: Motion, part: Partition, budget: float, *, max_iter: int = 10,
                  candidates: int = 1) -> Partition:
-    """Remove parts while the refined E(Π) stays within ``budget`` (module docstring)."""
+    """Remove parts while the refined E(Π) stays within ``budget`` (module docstring).
+
+    When several parts tie for the least bound — exact ties, as when pieces
+    that move alike fit each other exactly (a soup of rigid fragments) — the
+    independent ones among them are first tried together, and kept if the
+    refined E(Π) is within the budget and no more than the bound of removing
+    the first of them alone; otherwise the removal proceeds one part at a time.
+    """
     state = Removal(motion, part)
     state.refine(max_iter)
     state.refresh()
     while state.table.num_alive > 1:
         ids, bound = state.bounds()
-        order = [int(np.argmin(bound))] if candidates == 1 else \
-            np.argsort(bound, kind="stable")[:candidates].tolist()
+        if _batch(state, ids[bound == bound.min()], max_iter, min(budget, float(bound.min()))):
+            continue
+        if candidates == 1:
+            if not _try(state, ids[np.argmin(bound)].reshape(1), max_iter, budget):
+                break
+            continue
         best, best_error = None, np.inf
-        for k in ids[order].tolist():
-            state.begin()
-            state.remove(k, max_iter)
-            error = state.error
-            if error <= budget and (best is None or error < best_error):
-                best, best_error = k, error
-            if len(order) == 1 and best is not None:
-                break                       # the only candidate is kept: no replay
-            state.rollback()
+        for k in ids[np.argsort(bound, kind="stable")[:candidates]].tolist():
+            _try(state, np.array([k]), max_iter, budget, keep=False)
+            if state.error_tried <= budget and (best is None or state.error_tried < best_error):
+                best, best_error = k, state.error_tried
         if best is None:
             break
-        if len(order) > 1:                  # replay the winner (deterministic)
-            state.begin()
-            state.remove(best, max_iter)
-        state.refresh(state.commit())
+        _try(state, np.array([best]), max_iter, np.inf)      # replay the winner (deterministic)
     return state.partition()
+
+
+def _batch(state: Removal, tied: np.ndarray, max_iter: int, limit: float) -> bool:
+    """Remove as many of the ``tied`` parts together as keeps E(Π) ≤ ``limit``:
+    the independent ones, then the first half of them, and so on down to two."""
+    batch = state.independent(tied) if tied.size > 1 else tied
+    while batch.size > 1:
+        if _try(state, batch, max_iter, limit):
+            return True
+        batch = batch[:batch.size // 2]
+    return False
+
+
+def _try(state: Removal, parts: np.ndarray, max_iter: int, limit: float, keep: bool = True) -> bool:
+    """Remove ``parts``; keep the result (and refresh the bounds) if ``keep`` and
+    the refined E(Π) ≤ ``limit``, else undo it.  ``state.error_tried`` holds the error."""
+    state.begin()
+    state.remove(parts, max_iter)
+    state.error_tried = state.error
+    if keep and state.error_tried <= limit:
+        state.refresh(state.commit())
+        return True
+    state.rollback()
+    return False

@@ -1,0 +1,161 @@
+"""Compiled row loops of the part removal's error table (numba).
+
+Every removal step recomputes a few columns of the (V, K) error matrix and
+updates each row's two best parts.  In numpy that is some twenty passes
+over V-long arrays per step, each with its temporaries; with thousands of
+steps (a triangle soup) their overhead is the whole cost.  Here each is one
+loop over the rows.
+
+The order of "best" is ``(value, column)`` lexicographic — ``numpy.argmin``'s
+first minimum — so the result equals an argmin of the whole row.
+"""
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def error_rows_direct(x: np.ndarray, yv: np.ndarray, A: np.ndarray) -> np.ndarray:
+    """(K, V) ``Σ_t ||A_t^k x̃_v − y_t^v||²`` summed term by term.
+
+    ``x`` (V, 3) frame 1, ``yv`` (V, F, 3) trajectories, ``A`` (K, F, 3, 4);
+    no ``||y||² − 2 y·Ax̃ + ...`` expansion, so no cancellation either.
+    """
+    V, F = yv.shape[0], yv.shape[1]
+    K = A.shape[0]
+    out = np.empty((K, V))
+    for v in range(V):
+        x0, x1, x2 = x[v, 0], x[v, 1], x[v, 2]
+        for k in range(K):
+            acc = 0.0
+            for t in range(F):
+                for i in range(3):
+                    r = A[k, t, i, 0] * x0 + A[k, t, i, 1] * x1 + A[k, t, i, 2] * x2 \
+                        + A[k, t, i, 3] - yv[v, t, i]
+                    acc += r * r
+            out[k, v] = acc
+    return out
+
+
+@njit(cache=True)
+def _offer(ids: np.ndarray, vals: np.ndarray, n: int, k: int, d: float) -> tuple[int, float]:
+    """Insert (d, k) into the sorted list ``ids/vals[:n]`` of capacity ``ids.size``.
+
+    Returns the new length and the value pushed out of a full list (+inf if none).
+    """
+    m = ids.size
+    j = n
+    while j > 0 and (d < vals[j - 1] or (d == vals[j - 1] and k < ids[j - 1])):
+        j -= 1
+    if j == m:
+        return n, d
+    out = vals[m - 1] if n == m else np.inf
+    last = min(n, m - 1)
+    for i in range(last, j, -1):
+        ids[i], vals[i] = ids[i - 1], vals[i - 1]
+    ids[j], vals[j] = k, d
+    return min(n + 1, m), out
+
+
+@njit(cache=True)
+def _before(d: float, k: int, e: float, j: int) -> bool:
+    """``(d, k) < (e, j)`` lexicographically."""
+    return d < e or (d == e and k < j)
+
+
+@njit(cache=True)
+def rescan_rows(DT: np.ndarray, rows: np.ndarray, ids: np.ndarray, vals: np.ndarray,
+                rest: np.ndarray, rest_id: np.ndarray) -> None:
+    """The M best parts of the vertices ``rows`` from scratch (``ids``, ``vals``:
+    (V, M), sorted; unused slots id -1, value +inf), and as ``(rest, rest_id)``
+    the best of the others.
+
+    Parts in the outer loop: each pass reads one row of ``DT``.
+    """
+    K = DT.shape[0]
+    M = ids.shape[1]
+    count = np.zeros(rows.size, dtype=np.int64)
+    for j in range(rows.size):
+        v = rows[j]
+        ids[v, :] = -1
+        vals[v, :] = np.inf
+        rest[v], rest_id[v] = np.inf, K
+    for k in range(K):                        # parts outer: one row of DT per pass
+        for j in range(rows.size):
+            v = rows[j]
+            d = DT[k, v]
+            if count[j] < M:
+                count[j], _ = _offer(ids[v], vals[v], count[j], k, d)
+                continue
+            # Full list: k comes after every listed part, so it enters only if strictly less.
+            if d < vals[v, M - 1]:
+                pd, pk = vals[v, M - 1], ids[v, M - 1]
+                _offer(ids[v], vals[v], M, k, d)
+            else:
+                pd, pk = d, k
+            if _before(pd, pk, rest[v], rest_id[v]):
+                rest[v], rest_id[v] = pd, pk
+
+
+@njit(cache=True)
+def update_rows(DT: np.ndarray, parts: np.ndarray, changed: np.ndarray, ids: np.ndarray,
+                vals: np.ndarray, rest: np.ndarray, rest_id: np.ndarray) -> int:
+    """Restore every vertex's M best after the parts ``parts`` changed.
+
+    ``changed`` (K,) flags ``parts``; every part of v not in its list comes
+    after ``(rest[v], rest_id[v])`` in the (value, part) order (or is it).  The
+    known entries — the unchanged ones of the list and the changed parts' new
+    values — that come before that bound are exact, in order.  A vertex keeps
+    them if there are at least two (its best and second best); otherwise its
+    best parts got worse than what the others might hold, and it is
+    rescanned.  Returns how many were.
+    """
+    V, M = ids.shape
+    stale = np.zeros(V, dtype=np.bool_)
+    li = np.empty(M, dtype=np.int64)
+    lv = np.empty(M)
+    for v in range(V):
+        bound, bound_id = rest[v], rest_id[v]
+        # Fast path: no kept part changed and no changed part comes before the bound.
+        hit = False
+        for j in range(M):
+            if ids[v, j] >= 0 and changed[ids[v, j]]:
+                hit = True
+        for j in range(parts.size):
+            if _before(DT[parts[j], v], parts[j], bound, bound_id):
+                hit = True
+        if not hit:
+            continue
+        n = 0
+        for j in range(M + parts.size):
+            if j < M:
+                k = ids[v, j]
+                if k < 0 or changed[k]:
+                    continue
+                d = vals[v, j]
+            else:
+                k = parts[j - M]
+                d = DT[k, v]
+            if not _before(d, k, bound, bound_id):
+                continue                      # after the bound: the bound still holds
+            if n == M:                        # full: the last one or this one is pushed out
+                if _before(d, k, lv[M - 1], li[M - 1]):
+                    pd, pk = lv[M - 1], li[M - 1]
+                    n, _ = _offer(li, lv, n, k, d)
+                else:
+                    pd, pk = d, k
+                if _before(pd, pk, rest[v], rest_id[v]):
+                    rest[v], rest_id[v] = pd, pk
+                continue
+            n, _ = _offer(li, lv, n, k, d)
+        if n < 2:
+            stale[v] = True
+            continue
+        ids[v, :n] = li[:n]
+        vals[v, :n] = lv[:n]
+        ids[v, n:] = -1
+        vals[v, n:] = np.inf
+    rows = np.flatnonzero(stale)
+    rescan_rows(DT, rows, ids, vals, rest, rest_id)
+    return rows.size
