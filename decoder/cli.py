@@ -21,6 +21,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--gltf-float", action="store_true",
                    help="GLB: raw float32 morph targets, core glTF only (about twice the size of the default "
                         "KHR_mesh_quantization targets, which stay within half the stream's grid step)")
+    p.add_argument("--gltf-meshopt", action="store_true",
+                   help="GLB: also EXT_meshopt_compression (lossless, about half the size again; viewers need "
+                        "its decoder, e.g. three.js GLTFLoader.setMeshoptDecoder)")
     return p
 
 
@@ -90,7 +93,7 @@ def _decode(args: argparse.Namespace, frame_range: tuple[int, int | None] | None
         if args.output and args.output.lower().endswith(".glb"):
             from famc.decoder.formats.gltf import stream_max_error, write_glb
             write_glb(args.output, info.frames, info.faces, info.fps, quantize=not args.gltf_float,
-                      max_error=stream_max_error(data))
+                      max_error=stream_max_error(data), meshopt=args.gltf_meshopt)
         elif args.output:
             from famc.decoder.formats import write_animation
             write_animation(args.output, info.frames, info.faces, fps=info.fps)

@@ -18,7 +18,9 @@ The layout is described in ``docs/gltf.md``; in short:
   the animation lasts what the frames do and viewers blend neighbouring
   frames between keys; the weights are a sparse accessor when that is
   smaller (glTF 2.0 "Animations" recommends it for morph weights);
-* ``mesh.extras.targetNames`` names every target after its frame.
+* ``mesh.extras.targetNames`` names every target after its frame;
+* ``meshopt=True`` (``famc-decode --gltf-meshopt``) adds the lossless
+  ``EXT_meshopt_compression`` (:mod:`famc.decoder.formats.gltf_meshopt`).
 
 No normals are written (viewers compute them).
 """
@@ -31,6 +33,7 @@ import numpy as np
 
 from famc.bitstream.fileio import OutputError, atomic_write
 from famc.decoder.formats.gltf_buffer import ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER, GLB_MAGIC, Builder, pack_glb
+from famc.decoder.formats.gltf_meshopt import compress
 from famc.decoder.formats.gltf_quant import Chunk, float_chunks, quantised_chunks
 
 __all__ = ["write_glb", "build_glb", "default_max_error", "stream_max_error", "GLB_MAGIC"]
@@ -108,7 +111,9 @@ def _chunks(a: np.ndarray, quantize: bool, max_error: float | None, max_targets:
 def _mesh(b: Builder, ch: Chunk, indices: int | None) -> dict:
     """The chunk's mesh: base POSITION, its targets, their names (glTF "Morph Targets")."""
     V = len(ch.base)
-    prim: dict = {"attributes": {"POSITION": b.dense(ch.base, ARRAY_BUFFER, True)}, "mode": 4}
+    # Without faces the vertices are drawn as points (TRIANGLES would need a multiple of 3 of them).
+    prim: dict = {"attributes": {"POSITION": b.dense(ch.base, ARRAY_BUFFER, True)},
+                  "mode": 0 if indices is None else 4}
     if indices is not None:
         prim["indices"] = indices
     mesh: dict = {"name": f"famc_{ch.first}", "primitives": [prim]}
@@ -158,12 +163,13 @@ def _animation(b: Builder, times: np.ndarray, chunks: list[Chunk]) -> dict:
 
 def build_glb(frames: object, faces: object, fps: float | None = None, *, quantize: bool = True,
               max_error: float | None = None, max_targets: int = DEFAULT_MAX_TARGETS,
-              first_frame: int = 0) -> bytes:
+              first_frame: int = 0, meshopt: bool = False) -> bytes:
     """The ``.glb`` bytes of ``frames`` (F, V, 3) over ``faces`` (T, 3) (see the module doc).
 
     ``max_error`` bounds every coordinate's difference from ``frames`` in the
     quantised layout (default :func:`default_max_error`); ``first_frame``
-    numbers the frames (target names and key times).
+    numbers the frames (target names and key times); ``meshopt`` adds the
+    lossless ``EXT_meshopt_compression`` (:mod:`famc.decoder.formats.gltf_meshopt`).
     """
     a, f = _checked(frames, faces)
     F, V = a.shape[:2]
@@ -185,7 +191,10 @@ def build_glb(frames: object, faces: object, fps: float | None = None, *, quanti
         gltf["extensionsUsed"] = gltf["extensionsRequired"] = [QUANTIZATION]
     gltf["accessors"], gltf["bufferViews"] = b.accessors, b.views
     gltf["buffers"] = [{"byteLength": len(b.blob)}]
-    return pack_glb(gltf, b.blob)
+    blob = bytes(b.blob)
+    if meshopt:
+        gltf, blob = compress(gltf, blob)
+    return pack_glb(gltf, blob)
 
 
 def write_glb(path: str | os.PathLike, frames: object, faces: object, fps: float | None = None,
