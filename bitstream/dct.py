@@ -23,6 +23,7 @@ import numpy as np
 from numba import njit
 
 from famc.bitstream.errors import BitstreamError
+from famc.bitstream.limits import LEVEL_BITS, MAX_RESIDUAL_QSTEP, MAX_SEGMENT_FRAMES
 
 #: Fractional bits of the integer basis table (8.5).
 BASIS_BITS = 14
@@ -31,12 +32,10 @@ COEFF_FRAC_BITS = 4
 #: Right shift of the inverse transform: table bits + coefficient bits.
 INVERSE_SHIFT = BASIS_BITS + COEFF_FRAC_BITS
 #: Largest transform length (the largest segment_frames of any level, clause 10).
-MAX_DCT_FRAMES = 1024
-#: Levels are bounded by |level| < 2^LEVEL_BITS (7.4).
-LEVEL_BITS = 20
-#: Largest residual_qstep the inverse transform admits: with |level| < 2^20,
-#: |B_int| <= 2^14 and N <= 2^10 every sum stays below 2^20 * 2^16 * 2^14 * 2^10 = 2^60.
-MAX_QSTEP = 1 << 16
+MAX_DCT_FRAMES = MAX_SEGMENT_FRAMES
+#: Largest residual_qstep (7.4.1).  With |level| < 2^20, |B_int| <= 2^14 and N <= 2^10
+#: every sum of the inverse stays below 2^20 * 2^16 * 2^14 * 2^10 = 2^60: no int64 overflow.
+MAX_QSTEP = MAX_RESIDUAL_QSTEP
 
 
 def round_half_away(x: np.ndarray) -> np.ndarray:

@@ -26,6 +26,7 @@ import numpy as np
 
 from famc.bitstream.cabac import jitcache
 from famc.bitstream.cabac.engine import D_ERR, D_OVERREAD, E_BINS, cabac_jit
+from famc.bitstream.limits import MAX_LEVEL
 from famc.bitstream.cabac.sink import (SINK_COUNT, SINK_DECODE, SINK_ENCODE, element_start, s_decision,
                                        s_uegk, trace_element)
 
@@ -49,8 +50,6 @@ CTX_SIGN = CTX_REM + REM_CTX_PER_CLASS * NUM_BAND_CLASSES   # nbr sum sign x pre
 NUM_SIGN_CONTEXTS = 9
 NUM_CONTEXTS = CTX_SIGN + NUM_SIGN_CONTEXTS
 
-#: Largest |level| (7.4): |level| < 2^20.
-MAX_LEVEL = (1 << 20) - 1
 
 #: ``info[0]`` codes left by the decoding kernel.
 RES_OK = 0

@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from famc.bitstream.limits import MAX_LINEAR_BITS, MAX_RESIDUAL_QSTEP, MAX_TRANSLATION_BITS
 from famc.bitstream.residual_coding import ResidualCodec
 from famc.bitstream.stream import DecodingContext, register_payload
 from famc.bitstream.syntax import SyntaxEngine, syntax_structure
@@ -22,9 +23,6 @@ TRANSFORMS = TransformCodec(ctx_base=0)
 RESIDUALS = ResidualCodec(ctx_base=TRANSFORMS.num_contexts)
 SEGMENT_PRE_CTX_STATE = np.concatenate([TRANSFORMS.pre_ctx_state, RESIDUALS.pre_ctx_state]).astype(np.uint8)
 
-MAX_LINEAR_BITS = 20
-MAX_TRANSLATION_BITS = 8
-MAX_RESIDUAL_QSTEP = (1 << 16) - 1
 
 
 @dataclass

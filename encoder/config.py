@@ -16,12 +16,14 @@ from pathlib import Path
 
 import numpy as np
 
+from famc.bitstream.limits import (MAX_LINEAR_BITS, MAX_POSITION_BITS, MAX_RESIDUAL_QSTEP,
+                                   MAX_SEGMENT_FRAMES, MAX_TRANSLATION_BITS, MAX_WEIGHT_BITS)
 from famc.encoder.errors import OptionError
 from famc.encoder.formats.files import read_input
 
 QP_MIN, QP_MAX = 0, 60
-#: Largest residual_qstep the encoder writes (ANIMATION_SEGMENT syntax, 16 bits).
-QSTEP_MAX = 65535
+#: Largest residual_qstep the encoder writes (the ANIMATION_SEGMENT syntax's limit).
+QSTEP_MAX = MAX_RESIDUAL_QSTEP
 #: Default quality: visually lossless (KG error about 0.1-0.2 % on the test animations).
 DEFAULT_QP = 30
 DEFAULT_SEGMENT_FRAMES = 64
@@ -84,7 +86,7 @@ class EncoderConfig:
         delta = residual_step_rel(self.qp)
         bits = self.position_bits
         if bits is None:
-            bits = min(18, max(8, math.ceil(math.log2(4.0 / delta))))
+            bits = min(MAX_POSITION_BITS, max(8, math.ceil(math.log2(4.0 / delta))))
         cfg = replace(self, position_bits=bits,
                       max_error=self.max_error if self.max_error is not None else segmentation_bound(delta),
                       linear_bits=self.linear_bits if self.linear_bits is not None else max(4, bits - 5),
@@ -96,9 +98,10 @@ class EncoderConfig:
 
 
 _RANGES = {
-    "qp": (QP_MIN, QP_MAX), "segment_frames": (1, 1024), "position_bits": (1, 18),
-    "weight_bits": (0, 12), "max_influences": (1, 16), "linear_bits": (0, 20),
-    "translation_bits": (0, 8), "residual_qstep": (1, QSTEP_MAX), "effort": (0, 2),
+    "qp": (QP_MIN, QP_MAX), "segment_frames": (1, MAX_SEGMENT_FRAMES),
+    "position_bits": (1, MAX_POSITION_BITS), "weight_bits": (0, MAX_WEIGHT_BITS),
+    "max_influences": (1, 16), "linear_bits": (0, MAX_LINEAR_BITS),
+    "translation_bits": (0, MAX_TRANSLATION_BITS), "residual_qstep": (1, QSTEP_MAX), "effort": (0, 2),
 }
 _FLOATS = ("max_error", "deadzone", "transform_lambda")      # rules in _FLOAT_RULES
 _BOOLS = ("crc", "hashes", "rdoq", "refit_transforms", "keep_face_order")

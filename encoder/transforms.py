@@ -21,6 +21,7 @@ from __future__ import annotations
 import numpy as np
 from scipy import sparse
 
+from famc.bitstream.limits import MAX_LINEAR_BITS, MAX_TRANSLATION_BITS
 from famc.encoder.errors import InputError, OptionError
 
 __all__ = ["fit_part_transforms", "refit_for_skinning", "quantise_transforms",
@@ -197,9 +198,9 @@ def refit_for_skinning(frames_grid: np.ndarray, q1: np.ndarray, centroids: np.nd
 
 def transform_ranges(bl: int, bt: int) -> tuple[int, int]:
     """Largest magnitudes of a linear and a translation entry of ``tq`` (7.4.3)."""
-    if not (0 <= bl <= 20 and 0 <= bt <= 8):
-        raise OptionError(f"transform_linear_bits must be 0..20 and transform_translation_bits "
-                          f"0..8 (got {bl}, {bt})")
+    if not (0 <= bl <= MAX_LINEAR_BITS and 0 <= bt <= MAX_TRANSLATION_BITS):
+        raise OptionError(f"transform_linear_bits must be 0..{MAX_LINEAR_BITS} and "
+                          f"transform_translation_bits 0..{MAX_TRANSLATION_BITS} (got {bl}, {bt})")
     return (1 << (bl + 3)) - 1, (1 << (20 + bt)) - 1
 
 
