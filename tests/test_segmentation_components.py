@@ -117,7 +117,9 @@ def test_incremental_state_equals_recomputation():
         np.testing.assert_allclose(st.N, state.stats.N[ids], rtol=1e-12, atol=1e-15)
         np.testing.assert_allclose(residual(st), state.errors[ids], rtol=1e-9, atol=1e-15)
         D = state.table.DT
-        np.testing.assert_allclose(D[ids], few_error_rows(motion, st), rtol=1e-9, atol=1e-15)
+        # The first table is one BLAS product (its rounding ~1e-16 of ||y||²).
+        np.testing.assert_allclose(D[ids], few_error_rows(motion, st), rtol=1e-9,
+                                   atol=1e-13 * motion.ynorm.max())
         assert np.all(np.isinf(np.delete(D, ids, axis=0)))
         other = D.T.copy()
         other[np.arange(V), state.labels] = np.inf

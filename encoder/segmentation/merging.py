@@ -44,9 +44,9 @@ class Partition:
     """A K-part partition with its statistics, residuals and error matrix.
 
     The error matrix is stored part-major, ``DT[k, v] = D[v, k]``.  It may
-    have more than K rows: part k's is ``DT[rows[k]]`` (``rows``
-    increasing), the rows of removed parts are +inf and left in place — the
-    part removal masks a part instead of copying the matrix.
+    have more than K rows: part k's is ``DT[rows[k]]``, the rows of removed
+    parts are +inf and left in place — the part removal masks a part instead
+    of copying the matrix, and renumbering the parts permutes ``rows`` only.
     """
 
     labels: np.ndarray       # (V,) in [0, K)
@@ -69,9 +69,10 @@ class Partition:
         return np.arange(self.num_parts) if self.rows is None else self.rows
 
 
-#: Below this many frames :func:`error_rows` evaluates term by term (measured:
-#: BLAS is 2-5x faster at 48-400 frames, the loop 2-3x faster at 5).
-DIRECT_FRAMES = 16
+#: Below this many frames :func:`error_rows` makes one product of
+#: (V, 12F + 16) features instead (measured: the (V, 4K) intermediate of the
+#: other form is 2-5x faster at 48-400 frames, 3-6x slower at 5).
+THIN_FRAMES = 16
 #: Entries of the (V, 4·parts) product one call of :func:`error_rows` makes
 #: at most; beyond it the columns are computed in blocks of parts.
 _BLOCK_ENTRIES = 1 << 23
@@ -80,13 +81,13 @@ _BLOCK_ENTRIES = 1 << 23
 def error_rows(motion: Motion, stats: PartStats) -> np.ndarray:
     """(K, V) ``DT[k]`` for the parts of ``stats``, many at a time.
 
-    BLAS products (in blocks of parts for large V·K) over many frames; over
-    few frames the products are too thin to pay for their (V, 4K)
-    intermediate, and the compiled term-by-term loop is faster.
+    BLAS products (in blocks of parts for large V·K); over few frames the
+    (V, 3F) @ (3F, 4K) product is too thin to pay for its (V, 4K) result, and
+    :func:`_thin_error_rows` is faster.
     """
     K, V = len(stats), motion.x.shape[0]
-    if motion.y.shape[0] < DIRECT_FRAMES:
-        return few_error_rows(motion, stats)
+    if motion.y.shape[0] < THIN_FRAMES:
+        return _thin_error_rows(motion, stats)
     step = max(16, _BLOCK_ENTRIES // max(1, 4 * V))
     out = np.empty((K, V))
     for lo in range(0, K, step):
@@ -112,6 +113,21 @@ def _error_block(motion: Motion, stats: PartStats) -> np.ndarray:
     return np.maximum(motion.ynorm[:, None] - 2.0 * cross + quad, 0.0)
 
 
+def _thin_error_rows(motion: Motion, stats: PartStats) -> np.ndarray:
+    """(K, V) ``||y||² − 2 ⟨y ⊗ x̃, A⟩ + ⟨x̃ ⊗ x̃, G⟩`` as one (K, 12F+16) @ (12F+16, V) product."""
+    A = affine_transforms(stats)                               # (K, F, 3, 4)
+    K, V = A.shape[0], motion.x.shape[0]
+    xt = np.concatenate([motion.x, np.ones((V, 1))], axis=1)
+    flat = A.reshape(K, -1, 4)
+    G = np.matmul(flat.transpose(0, 2, 1), flat).reshape(K, 16)
+    left = np.concatenate([-2.0 * A.reshape(K, -1), G], axis=1)
+    right = np.concatenate([(motion.yv[..., None] * xt[:, None, None, :]).reshape(V, -1),
+                            (xt[:, :, None] * xt[:, None, :]).reshape(V, 16)], axis=1)
+    out = left @ right.T
+    out += motion.ynorm[None]
+    return np.maximum(out, 0.0, out=out)
+
+
 def few_error_rows(motion: Motion, stats: PartStats) -> np.ndarray:
     """(K, V) ``DT[k]`` for a few parts (a refit): one compiled pass over the vertices."""
     return error_rows_direct(motion.x, motion.yv, affine_transforms(stats))
@@ -127,14 +143,14 @@ def build_partition(motion: Motion, labels: np.ndarray) -> Partition:
 
 def canonical_order(part: Partition) -> Partition:
     """The same partition with parts numbered in order of their first vertex
-    (and ``DT`` compacted to those K rows)."""
+    (``DT`` is shared: only the parts' row numbers are permuted)."""
     first = np.full(part.num_parts, part.labels.size, dtype=np.int64)
     np.minimum.at(first, part.labels, np.arange(part.labels.size))
     order = np.argsort(first, kind="stable")
     rank = np.empty_like(order)
     rank[order] = np.arange(order.size)
     return Partition(rank[part.labels], part.stats.take(order), part.errors[order],
-                     part.DT[part.table_rows[order]])
+                     part.DT, part.table_rows[order])
 
 
 def _compact(labels: np.ndarray) -> np.ndarray:

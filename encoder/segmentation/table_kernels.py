@@ -105,50 +105,48 @@ def update_rows(DT: np.ndarray, parts: np.ndarray, changed: np.ndarray, ids: np.
 
     ``changed`` (K,) flags ``parts``; every part of v not in its list comes
     after ``(rest[v], rest_id[v])`` in the (value, part) order (or is it).  The
-    known entries — the unchanged ones of the list and the changed parts' new
-    values — that come before that bound are exact, in order.  A vertex keeps
-    them if there are at least two (its best and second best); otherwise its
-    best parts got worse than what the others might hold, and it is
+    known entries — the unchanged ones of the list and the changed parts
+    whose new value comes before that bound — are exact, in order; a changed
+    part after the bound leaves the bound true.  A vertex keeps its known
+    entries if there are at least two (its best and second best); otherwise
+    its best parts got worse than what the others might hold, and it is
     rescanned.  Returns how many were.
     """
     V, M = ids.shape
+    hit = np.zeros(V, dtype=np.bool_)
+    for v in range(V):
+        for j in range(M):
+            if ids[v, j] >= 0 and changed[ids[v, j]]:
+                hit[v] = True
+    # The changed parts that come before each vertex's bound, gathered part by
+    # part (contiguous rows of DT) into per-vertex lists.
+    count = np.zeros(V + 1, dtype=np.int64)
+    for p in parts:
+        for v in range(V):
+            if _before(DT[p, v], p, rest[v], rest_id[v]):
+                count[v + 1] += 1
+    start = np.cumsum(count)
+    fill = start[:-1].copy()
+    entry = np.empty(start[-1], dtype=np.int64)
+    for p in parts:
+        for v in range(V):
+            if _before(DT[p, v], p, rest[v], rest_id[v]):
+                entry[fill[v]] = p
+                fill[v] += 1
     stale = np.zeros(V, dtype=np.bool_)
     li = np.empty(M, dtype=np.int64)
     lv = np.empty(M)
     for v in range(V):
-        bound, bound_id = rest[v], rest_id[v]
-        # Fast path: no kept part changed and no changed part comes before the bound.
-        hit = False
-        for j in range(M):
-            if ids[v, j] >= 0 and changed[ids[v, j]]:
-                hit = True
-        for j in range(parts.size):
-            if _before(DT[parts[j], v], parts[j], bound, bound_id):
-                hit = True
-        if not hit:
-            continue
+        if not hit[v] and start[v + 1] == start[v]:
+            continue                          # nothing known changed, nothing came before the bound
         n = 0
-        for j in range(M + parts.size):
-            if j < M:
-                k = ids[v, j]
-                if k < 0 or changed[k]:
-                    continue
-                d = vals[v, j]
-            else:
-                k = parts[j - M]
-                d = DT[k, v]
-            if not _before(d, k, bound, bound_id):
-                continue                      # after the bound: the bound still holds
-            if n == M:                        # full: the last one or this one is pushed out
-                if _before(d, k, lv[M - 1], li[M - 1]):
-                    pd, pk = lv[M - 1], li[M - 1]
-                    n, _ = _offer(li, lv, n, k, d)
-                else:
-                    pd, pk = d, k
-                if _before(pd, pk, rest[v], rest_id[v]):
-                    rest[v], rest_id[v] = pd, pk
-                continue
-            n, _ = _offer(li, lv, n, k, d)
+        for j in range(M):
+            k = ids[v, j]
+            if k >= 0 and not changed[k]:
+                n = _keep(li, lv, n, k, vals[v, j], v, rest, rest_id)
+        for j in range(start[v], start[v + 1]):
+            k = entry[j]
+            n = _keep(li, lv, n, k, DT[k, v], v, rest, rest_id)
         if n < 2:
             stale[v] = True
             continue
@@ -159,3 +157,22 @@ def update_rows(DT: np.ndarray, parts: np.ndarray, changed: np.ndarray, ids: np.
     rows = np.flatnonzero(stale)
     rescan_rows(DT, rows, ids, vals, rest, rest_id)
     return rows.size
+
+
+@njit(cache=True)
+def _keep(li: np.ndarray, lv: np.ndarray, n: int, k: int, d: float, v: int,
+          rest: np.ndarray, rest_id: np.ndarray) -> int:
+    """Offer (d, k), known to come before v's bound, to the list ``li/lv[:n]``;
+    what a full list pushes out lowers the bound.  Returns the new length."""
+    M = li.size
+    if n == M:
+        if _before(d, k, lv[M - 1], li[M - 1]):
+            pd, pk = lv[M - 1], li[M - 1]
+            _offer(li, lv, n, k, d)
+        else:
+            pd, pk = d, k
+        if _before(pd, pk, rest[v], rest_id[v]):
+            rest[v], rest_id[v] = pd, pk
+        return n
+    n, _ = _offer(li, lv, n, k, d)
+    return n
