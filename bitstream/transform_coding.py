@@ -7,8 +7,10 @@ sizes come from the decoding context only: N frames from
 and the first frame's grid ``q1`` from the MESH unit gives the identity
 transforms that predict the segment's first frame (so that every segment
 decodes on its own).  The part graph's tree (:func:`part_parents`, from the
-MESH faces and the SKINNING_MODEL labels) selects the contexts.  The value coding itself runs in
-:mod:`famc.bitstream.transform_kernels`.
+MESH faces and the SKINNING_MODEL labels) selects the contexts.  The syntax itself is
+the one compiled walk of :mod:`famc.bitstream.transform_kernels`, which decodes,
+encodes, counts (:func:`count_transforms`, the encoder's rate model) and traces
+(:meth:`TransformCodec.decode_elements`, ``famc-trace --elements``).
 """
 from __future__ import annotations
 
@@ -17,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from famc.bitstream import transform_kernels as tk
+from famc.bitstream.cabac import sink
 from famc.bitstream.derived import derived
 from famc.bitstream.errors import BitstreamError
 from famc.bitstream.process import identity_transforms, part_centroids
@@ -24,7 +27,8 @@ from famc.bitstream.units import UnitType
 
 __all__ = ["TransformCodec", "NUM_CONTEXTS", "transform_limits", "segment_sizes",
            "choose_modes", "predict_frame", "transform_residuals", "part_parents",
-           "residual_contexts", "ENTRY_CLASS", "PRE_CTX_STATE"]
+           "residual_contexts", "ENTRY_CLASS", "PRE_CTX_STATE", "encode_transforms", "decode_transforms",
+           "count_transforms"]
 
 #: Contexts of the codec: magnitude sets (class × magnitude × direction × prefix bin), signs, modes.
 NUM_CONTEXTS = tk.MODE_CTX_OFFSET + tk.NUM_CLASSES * tk.MODE_CTX_PER_CLASS
@@ -46,6 +50,12 @@ def _pre_ctx_state() -> np.ndarray:
 
 
 PRE_CTX_STATE = _pre_ctx_state()
+
+_BLOCK = "segment_transforms"
+
+#: The stream placeholder of an encoding walk (read-only, like the decoder's data).
+_NO_DATA = np.zeros(1, dtype=np.uint8)
+_NO_DATA.setflags(write=False)
 
 
 def transform_limits(bl: int, bt: int) -> tuple[int, int]:
@@ -188,6 +198,71 @@ def choose_modes(tq: np.ndarray, ident: np.ndarray) -> np.ndarray:
     return np.argmin(cost, axis=1).astype(np.int64)
 
 
+def encode_transforms(enc: Any, tq: np.ndarray, ident: np.ndarray, modes: np.ndarray, parent: np.ndarray,
+                      ctx_base: int = 0, trace: np.ndarray | None = None) -> None:
+    """Code ``modes`` (3,) and ``tq`` (N, K, 12) int64 into the open block ``enc`` with
+    :func:`tk.walk_transforms`.  Ranges and the part tree are the caller's to check."""
+    tr = sink.new_trace() if trace is None else trace
+    enc.run(tk.encode_transforms, tq, ident, modes, parent, np.zeros_like(tq), np.int64(ctx_base),
+            sink.new_accumulator(meter=tr.shape[0] > 0), tr, _NO_DATA, np.zeros(5, dtype=np.int64),
+            element=_BLOCK)
+
+
+def decode_transforms(dec: Any, shape: tuple[int, int], ident: np.ndarray, parent: np.ndarray,
+                      limits: tuple[int, int], ctx_base: int = 0,
+                      trace: np.ndarray | None = None) -> tuple[np.ndarray, int]:
+    """Decode the (N, K, 12) ``tq`` from the open block ``dec``: ``(tq, trace rows written)``.
+
+    ``limits`` = (lin_max, tr_max) of 7.4.3.4.  With a ``trace`` buffer
+    (:func:`sink.new_trace`), every element is recorded there with its indices,
+    value, context and cost.  Corrupt data raises BitstreamError naming the value.
+    """
+    tr = sink.new_trace() if trace is None else trace
+    acc = sink.new_accumulator(meter=tr.shape[0] > 0)
+    tq = np.zeros(tuple(shape) + (12,), dtype=np.int64)
+    where = np.zeros(5, dtype=np.int64)
+    try:
+        code = dec.run(tk.decode_transforms, tq, ident, np.zeros(tk.NUM_CLASSES, dtype=np.int64), parent,
+                       np.zeros_like(tq), np.int64(ctx_base), np.int64(limits[0]), np.int64(limits[1]),
+                       where, acc, tr, np.zeros(1, dtype=np.uint8), element=_BLOCK)
+    except BitstreamError as exc:   # engine error: name the value it stopped at
+        raise _renamed(exc, _where_name(where)) from None
+    n, k, e, pos = (int(v) for v in where[:4])
+    if code == tk.TERR_RANGE:
+        top = limits[1] if e >= 9 else limits[0]
+        raise BitstreamError("decoded transform entry out of range", element=f"tq[{n}][{k}][{e}]",
+                             bitpos=pos, value=int(where[4]), allowed=f"-{top}..{top}")
+    if code != tk.TERR_NONE:
+        raise BitstreamError(f"transform decoding error {code}", element=_where_name(where), bitpos=pos)
+    return tq, int(acc[sink.A_ROWS])
+
+
+def count_transforms(ctx: np.ndarray, tq: np.ndarray, ident: np.ndarray, modes: np.ndarray,
+                     parent: np.ndarray, ctx_base: int = 0) -> float:
+    """Bits ``modes`` and ``tq`` cost from the context states ``ctx`` (advanced in place as the
+    encoder would): the same walk as the coder, through the counting sink."""
+    acc = sink.new_accumulator(meter=True)
+    st, data, out = sink.count_state()
+    data.setflags(write=False)
+    tq = np.ascontiguousarray(tq, dtype=np.int64)
+    tk.count_transforms(st, data, out, ctx, tq, np.ascontiguousarray(ident, dtype=np.int64),
+                        np.ascontiguousarray(modes, dtype=np.int64), _checked_parents(parent, tq.shape[1]),
+                        np.zeros_like(tq), np.int64(ctx_base), acc, sink.new_trace(),
+                        np.zeros(5, dtype=np.int64))
+    return acc[sink.A_COST] / sink.ONE_BIT
+
+
+def _element_name(row: np.ndarray) -> str:
+    name = tk.ELEMENT_NAMES.get(int(row[sink.T_ELEMENT]), "element")
+    return name + "".join(f"[{int(i)}]" for i in row[sink.T_I0:sink.T_I2 + 1] if i >= 0)
+
+
+def _element_value(row: np.ndarray) -> str:
+    ctx = int(row[sink.T_CTX])
+    where = f"ctx {ctx}, " if ctx >= 0 else ""
+    return f"{int(row[sink.T_VALUE])}  ({where}{row[sink.T_COST] / sink.ONE_BIT:.3f} bits)"
+
+
 class TransformCodec:
     """The block codec of ``segment_transforms()`` (7.4.3) on contexts ``ctx_base`` ... + NUM_CONTEXTS - 1."""
 
@@ -211,10 +286,7 @@ class TransformCodec:
         N, K = segment_sizes(s)
         tq = self._checked(tq, N, K, *_precisions(s))
         ident = _identity(s, K)
-        modes = choose_modes(tq, ident)
-        res = np.zeros_like(tq)
-        enc.run(tk.encode_transforms, tq, ident, modes, _parents(s, K), res, np.int64(self.ctx_base),
-                element="segment_transforms")
+        encode_transforms(enc, tq, ident, choose_modes(tq, ident), _parents(s, K), self.ctx_base)
 
     @staticmethod
     def _checked(tq: Any, N: int, K: int, bl: int, bt: int) -> np.ndarray:
@@ -233,32 +305,28 @@ class TransformCodec:
                                      value=int(arr[n, k, e]), allowed=f"-{top}..{top}")
         return arr
 
-    def decode(self, dec: Any, s: Any) -> np.ndarray:
-        """Decode the (N, K, 12) int64 ``tq`` of segment ``s``; corrupt data raises BitstreamError."""
+    def _decode(self, dec: Any, s: Any, trace: np.ndarray | None = None) -> tuple[np.ndarray, int]:
         self._check_contexts(dec.ctx)
         N, K = segment_sizes(s)
-        bl, bt = _precisions(s)
-        ident = _identity(s, K)
-        tq = np.zeros((N, K, 12), dtype=np.int64)
-        res = np.zeros((N, K, 12), dtype=np.int64)
-        modes = np.zeros(tk.NUM_CLASSES, dtype=np.int64)
-        where = np.zeros(5, dtype=np.int64)
-        lin_max, tr_max = transform_limits(bl, bt)
-        try:
-            code = dec.run(tk.decode_transforms, tq, ident, modes, _parents(s, K), res,
-                           np.int64(self.ctx_base),
-                           np.int64(lin_max), np.int64(tr_max), where, element=_BLOCK)
-        except BitstreamError as exc:   # engine error: name the value it stopped at
-            raise _renamed(exc, _where_name(where)) from None
-        n, k, e, pos = (int(v) for v in where[:4])
-        if code == tk.TERR_RANGE:
-            top = tr_max if e >= 9 else lin_max
-            raise BitstreamError("decoded transform entry out of range", element=f"tq[{n}][{k}][{e}]",
-                                 bitpos=pos, value=int(where[4]), allowed=f"-{top}..{top}")
-        if code != tk.TERR_NONE:
-            raise BitstreamError(f"transform decoding error {code}", element=_where_name(where),
-                                 bitpos=pos)
-        return tq
+        return decode_transforms(dec, (N, K), _identity(s, K), _parents(s, K),
+                                 transform_limits(*_precisions(s)), self.ctx_base, trace)
+
+    def decode(self, dec: Any, s: Any) -> np.ndarray:
+        """Decode the (N, K, 12) int64 ``tq`` of segment ``s``; corrupt data raises BitstreamError."""
+        return self._decode(dec, s)[0]
+
+    def decode_elements(self, dec: Any, s: Any) -> tuple[np.ndarray, list]:
+        """``tq`` of segment ``s`` and one trace line per syntax element (``famc-trace --elements``).
+
+        The trace buffer holds the most elements the block can have (3 modes, then
+        prefix, lsb and sign of each of the 12·N·K values), so one decode suffices.
+        """
+        from famc.bitstream.syntax import TraceLine
+        N, K = segment_sizes(s)
+        trace = sink.new_trace(tk.NUM_CLASSES + 3 * 12 * N * K)
+        tq, rows = self._decode(dec, s, trace)
+        return tq, [TraceLine(int(r[sink.T_BITPOS]), _element_name(r), None, _element_value(r))
+                    for r in trace[:rows]]
 
     def summary(self, tq: Any) -> str:
         arr = np.asarray(tq)
@@ -267,9 +335,6 @@ class TransformCodec:
         return (f"transforms {arr.shape[0]} frames x {arr.shape[1]} parts, "
                 f"|linear| <= {int(np.abs(arr[..., :9]).max())}, "
                 f"|translation| <= {int(np.abs(arr[..., 9:]).max())}")
-
-
-_BLOCK = "segment_transforms"
 
 
 def _where_name(where: np.ndarray) -> str:

@@ -1,8 +1,13 @@
-"""Compiled kernels of the transform coding of an animation segment (docs/transforms.md, 7.4.3).
+"""The transform syntax of an animation segment (docs/transforms.md 7.4.3), written once as a compiled walk.
 
-The values of ``tq`` (N, K, 12) are coded frame by frame, part by part, entry by
-entry.  Each is predicted along time from the decoded values of the same part
-and entry (7.4.3.2), and the prediction residual ``r`` is binarised as
+:func:`walk_transforms` is the one description of ``segment_transforms( )``: it
+asks a bin sink (:mod:`famc.bitstream.cabac.sink`) for every bin, so the same
+code decodes, encodes, counts bits for the encoder's decisions and traces every
+element.  It codes ``transform_pred_mode[c]`` (TU, cMax 2) per parameter class,
+then the values of ``tq`` (N, K, 12) frame by frame, part by part, entry by
+entry (:func:`code_residual`).  Each value is predicted along time from the
+decoded values of the same part and entry (7.4.3.2), and its residual ``r`` is
+binarised as
 
 * ``transform_residual_abs_prefix`` = ``Abs(r) >> kR``: UEG0 (uCoff 12), its TU
   prefix on a context set chosen by the parameter class, the magnitudes of the
@@ -25,15 +30,13 @@ Errors never raise inside compiled code: the decoder records one of the
 """
 from __future__ import annotations
 
-
-from numba import njit
-
-from famc.bitstream.cabac import binarization as bz
-from famc.bitstream.cabac import engine as en
 from famc.bitstream.cabac import jitcache
+from famc.bitstream.cabac.engine import D_POS, E_ERR, cabac_jit, dec_status
+from famc.bitstream.cabac.sink import (SINK_COUNT, SINK_DECODE, SINK_ENCODE, element_start, s_decision, s_fl,
+                                       s_tu, s_uegk, trace_element)
 
 #: Decorator of the kernels: cached, no reference-counting runtime (they allocate nothing).
-transform_jit = njit(cache=True, _nrt=False)
+transform_jit = cabac_jit
 
 NUM_CLASSES = 3          #: parameter classes: diagonal linear, off-diagonal linear, translation
 NUM_MAG_SETS = 6         #: magnitude sets per class, by the bit length of the context magnitude
@@ -51,9 +54,13 @@ MODE_CTX_OFFSET = NUM_VALUE_CONTEXTS + NUM_SIGN_CONTEXTS
 
 #: Decoder error codes of the kernels (beyond the engine's own).
 TERR_NONE = 0
-TERR_ENGINE = 1          #: the CABAC engine reported an error (en.dec_status)
+TERR_ENGINE = 1          #: the CABAC engine reported an error (dec_status / es[E_ERR])
 TERR_RANGE = 2           #: a reconstructed value lies outside its legal range
-TERR_MODE = 3            #: transform_pred_mode > MAX_MODE (cannot happen with TU cMax 2)
+
+#: Element ids of the trace rows (famc.bitstream.cabac.sink.TRACE_COLS), names in ELEMENT_NAMES.
+EL_MODE, EL_PREFIX, EL_LSB, EL_SIGN = 1, 2, 3, 4
+ELEMENT_NAMES = {EL_MODE: "transform_pred_mode", EL_PREFIX: "transform_residual_abs_prefix",
+                 EL_LSB: "transform_residual_abs_lsb", EL_SIGN: "transform_residual_sign"}
 
 
 @transform_jit
@@ -128,7 +135,7 @@ def sign_context(res, parent, n, k, e, ctx_base):
 
 @transform_jit
 def context_table(res, parent, ctx_base, out):
-    """(kR, prefix ctxIdx, sign ctxIdx) of every residual into ``out`` (N, K, 12, 3): for rate models and tests."""
+    """(kR, prefix ctxIdx, sign ctxIdx) of every residual into ``out`` (N, K, 12, 3): for tests."""
     for n in range(res.shape[0]):
         for k in range(res.shape[1]):
             for e in range(12):
@@ -137,76 +144,125 @@ def context_table(res, parent, ctx_base, out):
 
 
 @transform_jit
-def encode_transforms(es, out, ctx, tq, ident, modes, parent, res, ctx_base):
-    """Code ``modes`` (3,) then every value of ``tq`` (N, K, 12); ``res`` (N, K, 12) is scratch.
-
-    ``parent`` (K,) is the part graph's tree (7.4.3.1, ``-1 <= parent[k] < k``).
-    The caller has checked every value's range; an error left by the engine is
-    in ``es[E_ERR]``.
-    """
-    mode_base = ctx_base + MODE_CTX_OFFSET
+def _pred_modes(mode, st, data, out, ctx, acc, trace, modes, ctx_base):
+    """``transform_pred_mode[c]`` for c = 0..2: TU (cMax 2) on the class's two contexts (7.4.3.3)."""
     for c in range(NUM_CLASSES):
-        bz.enc_tu(es, out, ctx, modes[c], mode_base + c * MODE_CTX_PER_CLASS,
-                  MODE_CTX_PER_CLASS, MAX_MODE)
-    N, K = tq.shape[0], tq.shape[1]
-    for n in range(N):
-        for k in range(K):
-            for e in range(12):
-                r = tq[n, k, e] - prediction(tq, ident, n, k, e, modes[param_class(e)])
-                res[n, k, e] = r
-                krice, cbase = value_params(res, parent, n, k, e, ctx_base)
-                mag = abs(r)
-                bz.enc_uegk(es, out, ctx, mag >> krice, cbase, CTX_PER_SET, 0, PREFIX_UCOFF, False)
-                if krice > 0:
-                    bz.enc_fl(es, out, mag & ((1 << krice) - 1), krice)
-                if r != 0:
-                    en.enc_decision(es, out, ctx, sign_context(res, parent, n, k, e, ctx_base),
-                                    1 if r < 0 else 0)
-            if es[en.E_ERR] != 0:
-                return
+        base = ctx_base + MODE_CTX_OFFSET + c * MODE_CTX_PER_CLASS
+        cost, pos = element_start(mode, st, acc)
+        m = s_tu(mode, st, data, out, ctx, acc, modes[c], base, MODE_CTX_PER_CLASS, MAX_MODE)
+        trace_element(trace, acc, cost, pos, EL_MODE, c, -1, -1, m, base)
+        if mode == SINK_DECODE:
+            modes[c] = m
 
 
 @transform_jit
-def decode_transforms(ds, data, ctx, tq, ident, modes, parent, res, ctx_base, lin_max, tr_max, where):
-    """Decode ``modes`` and ``tq`` in place; returns a TERR_* code, ``where`` = (n, k, e, bitpos, value).
+def code_residual(mode, st, data, out, ctx, acc, trace, res, parent, n, k, e, r, ctx_base):
+    """The three elements of the residual ``r[n][k][e]`` (7.4.3.2, 7.4.3.3); returns the residual.
 
-    Stops at the first error: an engine error (over-read, impossible bin string)
-    or a reconstructed value outside ``|x| <= lin_max`` (linear) / ``tr_max``.
-    ``parent`` as for :func:`encode_transforms` (the caller checks it).
+    Encoding and counting code ``r``; decoding ignores it and returns the residual
+    read.  Its contexts come from ``res[n-1][k][e]`` and ``res[n][parent[k]][e]``,
+    coded before it, never from ``res[n][k][e]``: an encoder may price several
+    candidates of one entry against the same ``res`` (famc.encoder.transform_rdo).
+    The prefix's trace row names the context of its first bin (that choice is what
+    the contexts of 7.4.3.3 decide; the later bins follow from it).
     """
-    mode_base = ctx_base + MODE_CTX_OFFSET
-    for c in range(NUM_CLASSES):
-        where[3] = ds[en.D_POS]
-        modes[c] = bz.dec_tu(ds, data, ctx, mode_base + c * MODE_CTX_PER_CLASS,
-                             MODE_CTX_PER_CLASS, MAX_MODE)
-        if en.dec_status(ds) != 0:
-            where[0] = -1
-            return TERR_ENGINE
-    N, K = tq.shape[0], tq.shape[1]
-    for n in range(N):
-        for k in range(K):
-            for e in range(12):
-                where[0] = n
-                where[1] = k
-                where[2] = e
-                where[3] = ds[en.D_POS]
-                krice, cbase = value_params(res, parent, n, k, e, ctx_base)
-                mag = bz.dec_uegk(ds, data, ctx, cbase, CTX_PER_SET, 0, PREFIX_UCOFF, False)
-                if krice > 0:
-                    mag = (mag << krice) | bz.dec_fl(ds, data, krice)
-                if mag != 0 and en.dec_decision(ds, data, ctx,
-                                                sign_context(res, parent, n, k, e, ctx_base)) == 1:
-                    mag = -mag
-                if en.dec_status(ds) != 0:
-                    return TERR_ENGINE
-                res[n, k, e] = mag
-                x = prediction(tq, ident, n, k, e, modes[param_class(e)]) + mag
-                top = tr_max if e >= 9 else lin_max
-                if x > top or x < -top:
-                    where[4] = x
-                    return TERR_RANGE
-                tq[n, k, e] = x
+    krice, cbase = value_params(res, parent, n, k, e, ctx_base)
+    mag = abs(r)
+    cost, pos = element_start(mode, st, acc)
+    got = s_uegk(mode, st, data, out, ctx, acc, mag >> krice, cbase, CTX_PER_SET, 0, PREFIX_UCOFF, False)
+    trace_element(trace, acc, cost, pos, EL_PREFIX, n, k, e, got, cbase)
+    if krice > 0:
+        cost, pos = element_start(mode, st, acc)
+        low = s_fl(mode, st, data, out, acc, mag & ((1 << krice) - 1), krice)
+        trace_element(trace, acc, cost, pos, EL_LSB, n, k, e, low, -1)
+        got = (got << krice) | low
+    if got != 0:
+        sctx = sign_context(res, parent, n, k, e, ctx_base)
+        cost, pos = element_start(mode, st, acc)
+        neg = s_decision(mode, st, data, out, ctx, acc, sctx, 1 if r < 0 else 0)
+        trace_element(trace, acc, cost, pos, EL_SIGN, n, k, e, neg, sctx)
+        if neg == 1:
+            got = -got
+    return got
+
+
+@transform_jit
+def _reconstruct(tq, res, n, k, e, x, r, lin_max, tr_max, where):
+    """Decoding: keep ``x = pred + r`` as ``tq[n][k][e]`` if it is in range (7.4.3.4), else TERR_RANGE."""
+    top = tr_max if e >= 9 else lin_max
+    res[n, k, e] = r
+    if x > top or x < -top:
+        where[4] = x
+        return TERR_RANGE
+    tq[n, k, e] = x
     return TERR_NONE
 
-# numba checks only this file's source; the engine it inlines lives elsewhere.
+
+@transform_jit
+def _mark(mode, st, where, n, k, e):
+    """Decoding: remember which value is being read, for the error message."""
+    if mode == SINK_DECODE:
+        where[0] = n
+        where[1] = k
+        where[2] = e
+        where[3] = st[D_POS]
+
+
+@transform_jit
+def walk_transforms(mode, st, data, out, ctx, acc, trace, tq, ident, modes, parent, res, ctx_base,
+                    lin_max, tr_max, where):
+    """segment_transforms( ) (7.4.3.2) over the sink ``mode``; returns a TERR_* code.
+
+    Decoding fills ``modes`` (3,), ``tq`` and ``res`` (N, K, 12) and stops at the
+    first engine error or value outside ``|x| <= lin_max`` (linear) / ``tr_max``,
+    ``where`` = (n, k, e, bitpos, value) naming it (n = -1: a mode).  Encoding and
+    counting read ``modes`` and ``tq`` (ranges checked by the caller) and fill
+    ``res``.  ``parent`` (K,) is the part tree (7.4.3.1, ``-1 <= parent[k] < k``).
+    """
+    _mark(mode, st, where, -1, -1, -1)
+    _pred_modes(mode, st, data, out, ctx, acc, trace, modes, ctx_base)
+    if mode == SINK_DECODE and dec_status(st) != 0:
+        return TERR_ENGINE
+    for n in range(tq.shape[0]):
+        for k in range(tq.shape[1]):
+            for e in range(12):
+                _mark(mode, st, where, n, k, e)
+                pred = prediction(tq, ident, n, k, e, modes[param_class(e)])
+                r = code_residual(mode, st, data, out, ctx, acc, trace, res, parent, n, k, e,
+                                  tq[n, k, e] - pred, ctx_base)
+                if mode != SINK_DECODE:
+                    res[n, k, e] = r
+                elif dec_status(st) != 0:
+                    return TERR_ENGINE
+                elif _reconstruct(tq, res, n, k, e, pred + r, r, lin_max, tr_max, where) != TERR_NONE:
+                    return TERR_RANGE
+            if mode == SINK_ENCODE and st[E_ERR] != 0:
+                return TERR_ENGINE
+    return TERR_NONE
+
+
+@transform_jit
+def encode_transforms(es, out, ctx, tq, ident, modes, parent, res, ctx_base, acc, trace, no_data, where):
+    """:func:`walk_transforms` encoding (the ``CabacEncoder.run`` signature)."""
+    return walk_transforms(SINK_ENCODE, es, no_data, out, ctx, acc, trace, tq, ident, modes, parent, res,
+                           ctx_base, 0, 0, where)
+
+
+@transform_jit
+def decode_transforms(ds, data, ctx, tq, ident, modes, parent, res, ctx_base, lin_max, tr_max, where,
+                      acc, trace, no_out):
+    """:func:`walk_transforms` decoding (the ``CabacDecoder.run`` signature)."""
+    return walk_transforms(SINK_DECODE, ds, data, no_out, ctx, acc, trace, tq, ident, modes, parent, res,
+                           ctx_base, lin_max, tr_max, where)
+
+
+@transform_jit
+def count_transforms(st, data, out, ctx, tq, ident, modes, parent, res, ctx_base, acc, trace, where):
+    """:func:`walk_transforms` counting: the cost of ``modes`` and ``tq`` from the states in ``ctx``
+    (advanced as the encoder would), added to ``acc[A_COST]``."""
+    return walk_transforms(SINK_COUNT, st, data, out, ctx, acc, trace, tq, ident, modes, parent, res,
+                           ctx_base, 0, 0, where)
+
+
+# numba checks only this file's source; the engine and the sinks it inlines live elsewhere.
 jitcache.refresh_kernels(__file__, decode_transforms)
