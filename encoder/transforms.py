@@ -173,20 +173,19 @@ def refit_for_skinning(frames_grid: np.ndarray, q1: np.ndarray, centroids: np.nd
     and undetermined unknowns (no vertex) stay at ``A0``.  A (frame, part)
     whose refit leaves ``|L| ≤ LINEAR_LIMIT`` keeps ``A0``.
     """
-    from scipy.linalg import cho_factor, cho_solve
     y = np.asarray(frames_grid, dtype=np.float64)
     A0 = np.asarray(A0, dtype=np.float64)
     N, V, _ = y.shape
     K = A0.shape[1]
     phi = _skinning_design(q1, centroids, influences, weights, weight_bits)
-    G = (phi.T @ phi).toarray()
-    d = np.diag(G).copy()
+    G = (phi.T @ phi).tocsc()
+    d = G.diagonal().copy()
     reg = (prior + RIDGE) * d
     reg[d <= 0.0] = 1.0                # unknowns of parts without a vertex: exactly A0
     theta0 = np.concatenate([A0[..., :9].reshape(N, K, 3, 3), A0[..., 9:, None]], axis=3)
     theta0 = theta0.transpose(1, 3, 0, 2).reshape(4 * K, N * 3)           # column (n, i)
     rhs = phi.T @ y.transpose(1, 0, 2).reshape(V, N * 3) + reg[:, None] * theta0
-    theta = cho_solve(cho_factor(G + np.diag(reg)), rhs)
+    theta = _solve_normal(G, reg, rhs)
     theta = theta.reshape(K, 4, N, 3).transpose(2, 0, 3, 1)                # (N, K, i, j)
     out = np.empty_like(A0)
     out[..., :9] = theta[..., :3].reshape(N, K, 9)
@@ -194,6 +193,21 @@ def refit_for_skinning(frames_grid: np.ndarray, q1: np.ndarray, centroids: np.nd
     bad = np.abs(out[..., :9]).max(axis=2) > LINEAR_LIMIT
     out[bad] = A0[bad]
     return out
+
+
+#: Above this many unknowns (4 per part) :func:`refit_for_skinning` factors
+#: its normal matrix sparse: a dense Cholesky is O(K³) (a soup of 1400 parts:
+#: 5 s), while G only couples parts that share a vertex.
+SPARSE_UNKNOWNS = 2048
+
+
+def _solve_normal(G: sparse.csc_matrix, reg: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """``(G + diag(reg))⁻¹ rhs``: dense Cholesky up to :data:`SPARSE_UNKNOWNS`, sparse LU beyond."""
+    if G.shape[0] <= SPARSE_UNKNOWNS:
+        from scipy.linalg import cho_factor, cho_solve
+        return cho_solve(cho_factor(G.toarray() + np.diag(reg)), rhs)
+    from scipy.sparse.linalg import splu
+    return splu((G + sparse.diags(reg)).tocsc()).solve(rhs)
 
 
 def transform_ranges(bl: int, bt: int) -> tuple[int, int]:
