@@ -25,6 +25,7 @@ and never stops the others.
 from __future__ import annotations
 
 import csv
+import functools
 import glob
 import os
 from collections.abc import Collection, Iterable
@@ -67,12 +68,19 @@ def _stream(out_dir: str, path: str) -> str:
     return os.path.join(out_dir, os.path.splitext(os.path.basename(path))[0] + ".famc")
 
 
+@functools.lru_cache(maxsize=64)
+def _names(folder: str) -> tuple[str, ...]:
+    """``os.listdir(folder)``, listed once per :func:`discover` (a library of thousands of pairs
+    would otherwise be listed once per file)."""
+    return tuple(os.listdir(folder))
+
+
 def _beside(path: str, extensions: Iterable[str]) -> list[str]:
     """The files ``BASE.ext`` beside ``path`` (any case of ``ext``), for each ext that exists."""
     stem, folder = os.path.splitext(os.path.basename(path))[0], os.path.dirname(path) or "."
     wanted = {e.lower() for e in extensions}
     try:
-        names = os.listdir(folder)
+        names = _names(folder)
     except OSError:
         return []
     found = [n for n in names if os.path.splitext(n)[0] == stem and os.path.splitext(n)[1].lower() in wanted]
@@ -131,7 +139,7 @@ def _library(folder: str, out_dir: str, notes: list[str]) -> list[Job]:
     """
     jobs: list[Job] = []
     lone: list[str] = []
-    for name in sorted(os.listdir(folder), key=natural_key):
+    for name in sorted(_names(folder), key=natural_key):
         path = os.path.join(folder, name)
         ext = os.path.splitext(name)[1].lower()
         if os.path.isdir(path):
@@ -222,6 +230,7 @@ def discover(inputs: Iterable[str], out_dir: str, known: Collection[str]) -> tup
     """
     jobs: list[Job] = []
     notes: list[str] = []
+    _names.cache_clear()            # folders may have changed since the last call
     for item in inputs:
         if item.lower().endswith(".csv") and os.path.isfile(item):
             jobs += read_manifest(item, out_dir, known, notes)
