@@ -123,8 +123,11 @@ def add_encoder_options(parser: argparse.ArgumentParser) -> EncoderOptions:
                 exclusive[id(mutex)] = target.add_mutually_exclusive_group(required=mutex.required)
             container = target if mutex is None else exclusive[id(mutex)]
             copies[id(action)] = _copy_action(action, container)
-            found.actions.update({option_key(s): copies[id(action)] for s in action.option_strings
-                                  if s.startswith("--")})
+            # Only options that store a value configure an encode; --version and the
+            # like act on the command line and are no manifest column.
+            if isinstance(action, (argparse._StoreAction, argparse._StoreConstAction)):
+                found.actions.update({option_key(s): copies[id(action)] for s in action.option_strings
+                                      if s.startswith("--")})
     for mutex in source._mutually_exclusive_groups:
         dests = [a.dest for a in mutex._group_actions]
         for dest in dests:
