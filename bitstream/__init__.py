@@ -7,4 +7,8 @@ functions so its reconstruction equals the decoder's output bit for bit.
 from famc.bitstream.errors import (BitstreamError, ChecksumError, FamcError,
                                    LevelError, TruncatedError)
 
-__all__ = ["FamcError", "BitstreamError", "TruncatedError", "LevelError", "ChecksumError"]
+from famc.bitstream.tool import version as _version
+
+__version__ = _version()
+
+__all__ = ["__version__", "FamcError", "BitstreamError", "TruncatedError", "LevelError", "ChecksumError"]

@@ -19,6 +19,7 @@ never runs it as part of decoding; it is not normative.
 """
 from __future__ import annotations
 
+import argparse
 import contextlib
 import signal
 import sys
@@ -26,7 +27,8 @@ from collections.abc import Callable, Iterator
 
 from famc.bitstream.errors import FamcError
 
-__all__ = ["EXIT_OK", "EXIT_DATA", "EXIT_USAGE", "EXIT_INTERRUPT", "Interrupted", "run", "one_line"]
+__all__ = ["EXIT_OK", "EXIT_DATA", "EXIT_USAGE", "EXIT_INTERRUPT", "Interrupted", "run", "one_line",
+           "version", "add_version"]
 
 EXIT_OK, EXIT_DATA, EXIT_USAGE, EXIT_INTERRUPT = 0, 1, 2, 130
 _INTERRUPTED = "interrupted; no partial output is left and existing files are unchanged"
@@ -38,6 +40,22 @@ class Interrupted(KeyboardInterrupt):
     def __init__(self, signum: int) -> None:
         super().__init__(signal.Signals(signum).name)
         self.signum = signum
+
+
+def version() -> str:
+    """The installed distribution's version (``famc --version``, ``famc.<pkg>.__version__``)."""
+    from importlib.metadata import PackageNotFoundError
+    from importlib.metadata import version as dist_version
+    try:
+        return dist_version("famc")
+    except PackageNotFoundError:          # run from a source tree that is not installed
+        return "unknown"
+
+
+def add_version(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """``--version``: print ``PROG VERSION`` and exit 0, as every famc-* tool does."""
+    parser.add_argument("--version", action="version", version=f"%(prog)s {version()}")
+    return parser
 
 
 def one_line(message: object) -> str:

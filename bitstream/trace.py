@@ -87,6 +87,8 @@ def main(argv: list[str] | None = None) -> int:
                              "indices, value, context, bits), one line each")
     parser.add_argument("--check", action="store_true",
                         help="only check the syntax and semantics; report every violation")
+    from famc.bitstream.tool import add_version
+    add_version(parser)
     args = parser.parse_args(argv)
     if (args.stream is None) == (args.stream_opt is None):
         parser.error("name one bitstream, as an argument or with -b")

@@ -64,7 +64,8 @@ def _parser() -> argparse.ArgumentParser:
                    help="bytes of the stream holding the first frame and connectivity; adds the "
                         "rate without them (as the FAMC literature reports it)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
-    return p
+    from famc.bitstream.tool import add_version
+    return add_version(p)
 
 
 def _report(m: dict) -> str:

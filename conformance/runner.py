@@ -109,6 +109,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--regenerate", type=Path, metavar="DIR",
                    help=f"write the suite's streams, descriptions and {MD5_LIST} into DIR, then run them "
                         f"(also: environment variable {REGENERATE_ENV}=DIR)")
+    from famc.bitstream.tool import add_version
+    add_version(p)
     args = p.parse_args(argv)
     target = args.regenerate or (Path(os.environ[REGENERATE_ENV]) if os.environ.get(REGENERATE_ENV) else None)
     from famc.bitstream.tool import run

@@ -14,4 +14,8 @@ def decode(data: bytes, frames: tuple[int, int] | None = None) -> Any:
     return _decode(data, frames)
 
 
-__all__ = ["decode"]
+from famc.bitstream.tool import version as _version
+
+__version__ = _version()
+
+__all__ = ["__version__", "decode"]

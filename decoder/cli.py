@@ -24,7 +24,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--gltf-meshopt", action="store_true",
                    help="GLB: also EXT_meshopt_compression (lossless, about half the size again; viewers need "
                         "its decoder, e.g. three.js GLTFLoader.setMeshoptDecoder)")
-    return p
+    p.add_argument("-q", "--quiet", action="store_true", help="no summary line on standard error")
+    from famc.bitstream.tool import add_version
+    return add_version(p)
 
 
 def _frames(text: str | None, parser: argparse.ArgumentParser) -> tuple[int, int | None] | None:
@@ -102,8 +104,9 @@ def _decode(args: argparse.Namespace, frame_range: tuple[int, int | None] | None
     if args.mesh:
         from famc.decoder.formats import write_obj
         write_obj(args.mesh, first, faces)
-    print(f"famc-decode: {args.bitstream}: frames {info.first_frame}:{info.first_frame + count} of "
-          f"{info.num_frames_total}, {V} vertices, {len(faces)} triangles", file=sys.stderr)
+    if not args.quiet:
+        print(f"famc-decode: {args.bitstream}: frames {info.first_frame}:{info.first_frame + count} of "
+              f"{info.num_frames_total}, {V} vertices, {len(faces)} triangles", file=sys.stderr)
     if args.md5:
         print("MD5 " + digest)
     return 0

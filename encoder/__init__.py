@@ -12,4 +12,8 @@ def encode(frames, faces, **options) -> bytes:
     return _encode(frames, faces, **options)
 
 
-__all__ = ["encode"]
+from famc.bitstream.tool import version as _version
+
+__version__ = _version()
+
+__all__ = ["__version__", "encode"]

@@ -52,7 +52,8 @@ def build_parser() -> argparse.ArgumentParser:
                       help="code the faces in input order and rotation (default: reordered, cheaper)")
     fine.add_argument("--no-crc", action="store_true", help="leave out the unit CRCs")
     fine.add_argument("--no-hash", action="store_true", help="leave out the decoded-output MD5 units")
-    return p
+    from famc.bitstream.tool import add_version
+    return add_version(p)
 
 
 def _read_input(args: argparse.Namespace):
@@ -78,8 +79,9 @@ def _config(args: argparse.Namespace):
                         crc=False if args.no_crc else None, hashes=False if args.no_hash else None)
 
 
-def summary(result, frames: int, vertices: int, seconds: float) -> str:
-    """The encoder's report: sizes per component and the rates of BRIEF §4."""
+def summary(result, frames: int, vertices: int, seconds: float, original=None) -> str:
+    """The encoder's report: sizes per component, the rates and (given the ``original``
+    frames) the distortion of BRIEF §4."""
     total = len(result.data)
     bpvf = 8 * total / (vertices * frames)
     no_mesh = 8 * (total - result.mesh_bytes) / (vertices * frames)
@@ -92,6 +94,11 @@ def summary(result, frames: int, vertices: int, seconds: float) -> str:
         lines += [f"  {name:<18} {bits / 8:>10.0f}" for name, bits in result.block_bits.items()]
     lines.append(f"total {total} bytes: {bpvf:.3f} bpvf, {no_mesh:.3f} bpvf without the first frame "
                  f"and connectivity; {seconds:.2f} s")
+    if original is not None and result.reconstruction is not None:
+        from famc.encoder.metrics import compare
+        m = compare(original, result.reconstruction)
+        lines.append(f"distortion: KG {m['kg_error']:.4f} %, RMSE {m['rmse_rel']:.3e} of the bbox "
+                     "diagonal")
     if result.max_error is not None:
         error, frame, vertex = result.max_error
         lines.append(f"largest vertex error {error:.3g} of the bbox diagonal (frame {frame}, "
@@ -132,7 +139,7 @@ def _encode(args: argparse.Namespace) -> int:
     if not args.quiet:
         print(f"{source} -> {'standard output' if args.bitstream == STDIO else args.bitstream}",
               file=sys.stderr)
-        print(summary(result, frames.shape[0], frames.shape[1], seconds), file=sys.stderr)
+        print(summary(result, frames.shape[0], frames.shape[1], seconds, frames), file=sys.stderr)
     if args.md5:
         # The stream itself may be on standard output: the MD5 line goes to stderr then.
         print(f"MD5 {result.md5}", file=sys.stderr if args.bitstream == STDIO else sys.stdout)

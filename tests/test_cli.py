@@ -99,3 +99,37 @@ def test_encode_summary_and_refusals(tmp_path, capsys):
     assert "unknown sample" in capsys.readouterr().err
     assert encode_main(["--sample", "rigid_parts", "-b", str(out), "--qp", "99"]) == 1
     assert "qp" in capsys.readouterr().err
+
+
+def _mains():
+    from famc.bitstream.trace import main as trace
+    from famc.conformance.evaluation.cli import main as evaluate
+    from famc.conformance.metrics import main as metrics
+    from famc.conformance.runner import main as conformance
+    from famc.encoder.segmentation.cli import main as segment
+    return {"famc-encode": encode_main, "famc-decode": decode_main, "famc-trace": trace,
+            "famc-segment": segment, "famc-metrics": metrics, "famc-conformance": conformance,
+            "famc-eval": evaluate}
+
+
+@pytest.mark.parametrize("prog", sorted(_mains()))
+def test_every_tool_has_version(prog, capsys):
+    import famc.encoder
+    with pytest.raises(SystemExit) as exc:
+        _mains()[prog](["--version"])
+    assert exc.value.code == 0
+    assert capsys.readouterr().out.strip() == f"{prog} {famc.encoder.__version__}"
+
+
+def test_decode_quiet_prints_nothing(tmp_path, capsys):
+    stream = tmp_path / "c.famc"
+    assert encode_main(["--sample", "single_triangle", "-b", str(stream), "-q"]) == 0
+    capsys.readouterr()
+    assert decode_main(["-b", str(stream), "-o", str(tmp_path / "d.pc2"), "-q"]) == 0
+    assert capsys.readouterr() == ("", "")
+
+
+def test_the_encoder_summary_reports_its_distortion(tmp_path, capsys):
+    assert encode_main(["--sample", "articulated_chain", "-b", str(tmp_path / "c.famc")]) == 0
+    err = capsys.readouterr().err
+    assert "distortion: KG " in err and "RMSE " in err and "largest vertex error" in err

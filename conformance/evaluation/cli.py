@@ -38,7 +38,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--surface", type=int, default=0, metavar="N",
                    help="also measure the surface distance (Hausdorff, RMS) on N evenly spaced frames")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
-    return p
+    from famc.bitstream.tool import add_version
+    return add_version(p)
 
 
 def _sequences(args: argparse.Namespace):

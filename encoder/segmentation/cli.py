@@ -35,7 +35,8 @@ def _parser() -> argparse.ArgumentParser:
                    help=f"collapse order (default {DEFAULT_CRITERION.value})")
     p.add_argument("--png", help="write a picture of the first frame, one colour per part")
     p.add_argument("--labels", help="write the (V,) part labels as a .npy file")
-    return p
+    from famc.bitstream.tool import add_version
+    return add_version(p)
 
 
 def _load(args: argparse.Namespace) -> tuple[np.ndarray, np.ndarray, str]:
