@@ -211,3 +211,21 @@ def test_bad_input():
             build_glb(np.ones((2, 3, 3)), np.array([[0, 1, 2]]), max_error=bad)
     with pytest.raises(OutputError):
         build_glb(np.ones((2, 3, 3)), np.array([[0, 1, 2]]), max_targets=1)
+
+
+@pytest.mark.parametrize("name", ["chicken", "cow", "dance", "horse-gallop"])
+def test_real_animations_size_and_error(name):
+    """On the test animations at half the qp-30 grid step: GLB <= 0.55 of the PC2, <= 0.30 with meshopt."""
+    from conftest import shared_sequence
+
+    from famc.encoder.formats import read_animation
+    obj, pc2 = shared_sequence(name)
+    anim = read_animation(str(obj), str(pc2))
+    frames = np.asarray(anim.frames, dtype=np.float32)
+    tol = 0.5 * np.ptp(frames[0], axis=0).max() / (2 ** 12 - 1)
+    data = build_glb(frames, anim.faces, max_error=tol)
+    assert len(data) <= 0.55 * pc2.stat().st_size
+    assert len(build_glb(frames, anim.faces, max_error=tol, meshopt=True)) <= 0.30 * pc2.stat().st_size
+    assert worst_error(data, frames) <= tol * (1 + 1e-9)
+    gltf, blob = parse_glb(data)
+    assert max(len(m["primitives"][0]["targets"]) for m in gltf["meshes"]) <= 256

@@ -120,7 +120,7 @@ def test_small_glbs_are_clean(validate):
     tol = 1e-3 * np.ptp(frames[0], axis=0).max()
     assert_clean(validate({
         "quantised.glb": build_glb(frames, faces, fps=24.0, max_error=tol),
-        "fine.glb": build_glb(frames, faces, fps=24.0, max_error=1e-6 * tol),        # SHORT and FLOAT targets
+        "fine.glb": build_glb(frames, faces, fps=24.0, max_error=1e-3 * tol),        # SHORT and FLOAT targets
         "float.glb": build_glb(frames, faces, fps=24.0, quantize=False),
         "still.glb": build_glb(np.repeat(frames[:1], 4, axis=0), faces),
         "one_frame.glb": build_glb(frames[:1], faces),
@@ -192,7 +192,7 @@ def test_meshopt_views_decode_with_meshoptimizer(tmp_path):
     script.write_text(_MESHOPT_SCRIPT)
     frames, faces = _chain(40)
     tol = 1e-3 * np.ptp(frames[0], axis=0).max()
-    for options in ({"max_error": tol, "max_targets": 8}, {"max_error": 1e-6 * tol}, {"quantize": False}):
+    for options in ({"max_error": tol, "max_targets": 8}, {"max_error": 1e-3 * tol}, {"quantize": False}):
         plain = parse_glb(build_glb(frames, faces, **options))
         packed = build_glb(frames, faces, meshopt=True, **options)
         (tmp_path / "m.glb").write_bytes(packed)

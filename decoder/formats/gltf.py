@@ -101,11 +101,13 @@ def _chunks(a: np.ndarray, quantize: bool, max_error: float | None, max_targets:
     if not quantize or len(a) == 1:             # one frame: nothing to quantise
         return float_chunks(a, int(max_targets), names)
     tol = default_max_error(a) if max_error is None else float(max_error)
-    frames = a.astype(np.float64)
-    span = float(np.abs(frames - frames.mean(axis=(0, 1))).max())
-    if not (math.isfinite(tol) and tol > 0) or span / tol > 2.0 ** 30:
-        raise OutputError(f"max_error must be positive and above 2^-30 of the coordinates, got {max_error!r}")
-    return quantised_chunks(frames, tol, int(max_targets), names)
+    span = float((a.max(axis=(0, 1)).astype(np.float64) - a.min(axis=(0, 1))).max())
+    if not (math.isfinite(tol) and tol > 0) or span / tol > 2.0 ** 23:
+        # Positions are float32 in grid units (2 max_error): past 2^22 units float32's spacing
+        # reaches half a unit and a viewer's morph sum would round by the bound itself.
+        raise OutputError(f"max_error must be positive and at least 2^-23 of the animation's extent "
+                          f"({span:.6g}), got {max_error!r}; use quantize=False for raw float32")
+    return quantised_chunks(a, tol, int(max_targets), names)
 
 
 def _mesh(b: Builder, ch: Chunk, indices: int | None) -> dict:

@@ -104,7 +104,7 @@ def _residual(name: str, diff: np.ndarray) -> tuple[list[Target], np.ndarray]:
         return [Target(name, values)], values.astype(np.float64)
     idx = 2 if V <= 65536 else 4
     nz, big = np.flatnonzero(m), np.flatnonzero(m > _I8)
-    cost = {"i16": 8 * V, "sparse": len(nz) * (idx + 6) + (0 if m.max() > _I8 else -3 * len(nz))}
+    cost = {"i16": 8 * V, "sparse": len(nz) * (idx + (3 if m.max() <= _I8 else 6))}
     if len(big) == 0:
         cost["i8"] = 4 * V
     else:
@@ -125,22 +125,27 @@ def _residual(name: str, diff: np.ndarray) -> tuple[list[Target], np.ndarray]:
 
 @dataclass
 class _Coder:
-    """Closed-loop coding of one chunk in grid units ``x`` (frames, V, 3) with key spacing ``g``."""
-    x: np.ndarray
+    """Closed-loop coding of the chunk starting at ``frames[first]``, in grid units, key spacing ``g``."""
+    frames: np.ndarray                      # (F, V, 3) float32, the whole animation
     first: int
+    origin: np.ndarray
+    step: float
     names: list[str]
     g: int
     max_targets: int
     targets: list[Target] = field(default_factory=list)
     rows: list[dict[int, float]] = field(default_factory=list)
 
+    def x(self, t: int) -> np.ndarray:
+        """Local frame ``t`` in grid units, float64 (one frame at a time: memory stays one frame)."""
+        return (self.frames[self.first + t].astype(np.float64) - self.origin) / self.step
+
     def code(self) -> int:
         """Code groups of ``g`` frames while they fit in ``max_targets``; return the last frame coded."""
-        base = self.x[0].astype(np.float32).astype(np.float64)
-        self.base = base
-        keys: dict[int, tuple[np.ndarray, list[int]]] = {0: (np.zeros_like(base), [])}
+        self.base = self.x(0).astype(np.float32).astype(np.float64)
+        keys: dict[int, tuple[np.ndarray, list[int]]] = {0: (np.zeros_like(self.base), [])}
         self.rows = [{}]
-        a, last = 0, len(self.x) - 1
+        a, last = 0, len(self.frames) - 1 - self.first
         while a < last:
             b = min(a + self.g, last)
             mark = (len(self.targets), len(self.rows))
@@ -152,6 +157,7 @@ class _Coder:
                 # The group does not fit: the chunk ends at key a (the next chunk starts there).
                 del self.targets[mark[0]:], self.rows[mark[1]:]
                 break
+            keys.pop(a)
             a = b
         return a
 
@@ -160,7 +166,7 @@ class _Coder:
         return list(range(len(self.targets) - len(targets), len(self.targets)))
 
     def _key(self, b: int) -> tuple[np.ndarray, list[int]]:
-        targets, recon = _residual(self.names[b], self.x[b] - self.base)
+        targets, recon = _residual(self.names[self.first + b], self.x(b) - self.base)
         return recon, self._add(targets)
 
     def _between(self, t: int, a: int, b: int, keys: dict) -> None:
@@ -168,7 +174,7 @@ class _Coder:
         alpha, beta = np.float32((b - t) / (b - a)), np.float32((t - a) / (b - a))
         (ka, ta), (kb, tb) = keys[a], keys[b]
         pred = self.base + float(alpha) * ka + float(beta) * kb
-        targets, _ = _residual(self.names[t] + "_res", self.x[t] - pred)
+        targets, _ = _residual(self.names[self.first + t] + "_res", self.x(t) - pred)
         row = {k: float(alpha) for k in ta} | {k: float(beta) for k in tb}
         self.rows.append(row | {k: 1.0 for k in self._add(targets)})
 
@@ -184,17 +190,16 @@ def _weights(rows: list[dict[int, float]], num_targets: int) -> np.ndarray:
 def _quantised_chunk(frames: np.ndarray, first: int, step: float, g: int, max_targets: int,
                      names: list[str]) -> Chunk:
     """The chunk starting at frame ``first`` with key spacing ``g`` (as many frames as fit)."""
-    lo, hi = frames[first].min(axis=0), frames[first].max(axis=0)
+    lo, hi = frames[first].min(axis=0).astype(np.float64), frames[first].max(axis=0).astype(np.float64)
     origin = (lo + hi) / 2          # centred: the float32 base keeps the most precision
-    x = (frames[first:] - origin) / step
-    coder = _Coder(x, first, names[first:], g, max_targets)
+    coder = _Coder(frames, first, origin, step, names, g, max_targets)
     end = coder.code()
-    return Chunk(first, coder.base[:].astype(np.float32), coder.targets,
+    return Chunk(first, coder.base.astype(np.float32), coder.targets,
                  _weights(coder.rows[:end + 1], len(coder.targets)), step, origin)
 
 
 def quantised_chunks(frames: np.ndarray, max_error: float, max_targets: int, names: list[str]) -> list[Chunk]:
-    """Chunks covering ``frames`` (F, V, 3) float64 with every coordinate within ``max_error``.
+    """Chunks covering ``frames`` (F, V, 3) float32 with every coordinate within ``max_error``.
 
     Consecutive chunks share a frame (the last of one is the base of the next)
     so that playback interpolates across the switch.  Each chunk takes the key
