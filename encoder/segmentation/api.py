@@ -16,7 +16,7 @@ import numpy as np
 
 from famc.encoder.errors import InputError, OptionError
 from famc.encoder.segmentation.decimation import Criterion, decimate
-from famc.encoder.segmentation.loose import loose_edges
+from famc.encoder.segmentation.loose import loose_edges, loose_vertices
 from famc.encoder.segmentation.merging import Motion, Partition, build_partition, canonical_order
 from famc.encoder.segmentation.removal import remove_parts
 from famc.encoder.segmentation.stats import affine_transforms, singleton_stats
@@ -124,6 +124,7 @@ def iter_segmentations(frames: np.ndarray, faces: np.ndarray, max_errors: Sequen
     y = (frames - frames.mean(axis=1, keepdims=True)) / scale
     motion = Motion.from_frames(y)
     components = _components(faces, V)
+    loose = loose_vertices(faces, V)
     part: Partition | None = None
     for max_error in max_errors:
         budget = float(max_error) ** 2 * (diag / scale) ** 2 * V * F
@@ -133,7 +134,8 @@ def iter_segmentations(frames: np.ndarray, faces: np.ndarray, max_errors: Sequen
                            loose_edges(motion.y, faces))
             decimated = time.perf_counter()
             part = build_partition(motion, dec.labels)
-        part = canonical_order(remove_parts(motion, part, budget, max_iter=max_iter, candidates=candidates))
+        part = canonical_order(remove_parts(motion, part, budget, max_iter=max_iter,
+                                            candidates=candidates, loose=loose))
         transforms = _to_input_coordinates(affine_transforms(part.stats), frames, scale)
         yield Segmentation(
             labels=part.labels, transforms=transforms, part_errors=part.errors * scale ** 2,

@@ -8,7 +8,8 @@ its error matrix would be V × thousands.  The decimation graph is extended
 instead: every vertex of a loose piece is linked to its :data:`NEIGHBOURS`
 nearest vertices of other components, nearest by trajectory (positions at a
 few frames), so a piece joins the neighbours it moves with when that is the
-cheapest collapse, under the same error budget.  Meshes without loose
+cheapest collapse, under the same error budget.  The part removal, too,
+treats parts made of loose pieces in bulk (:mod:`.batches`).  Meshes without loose
 pieces get no edge, and decimate exactly as before.
 """
 from __future__ import annotations
@@ -35,11 +36,19 @@ def component_labels(faces: np.ndarray, V: int) -> np.ndarray:
     return connected_components(g, directed=False)[1]
 
 
-def loose_edges(y: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """(E, 2) edges ``a < b`` from every loose vertex to its nearest vertices elsewhere.
+def loose_vertices(faces: np.ndarray, V: int) -> np.ndarray:
+    """(V,) bool: the vertex belongs to a component of at most :data:`LOOSE_SIZE` vertices."""
+    comp = component_labels(faces, V)
+    return np.bincount(comp)[comp] <= LOOSE_SIZE
 
-    ``y`` (F, V, 3) the normalised frames; returns no edge when the mesh has
-    no loose piece or nothing else to link to.
+
+def loose_edges(y: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(E, 2) edges ``a < b`` from loose vertices to their nearest vertices elsewhere.
+
+    ``y`` (F, V, 3) the normalised frames.  Two pieces are linked once, by
+    their closest pair: collapses join parts, so more edges between the
+    same two pieces would only be pushed and popped again.  No edge when
+    the mesh has no loose piece or nothing else to link to.
     """
     from scipy.spatial import cKDTree
     F, V, _ = y.shape
@@ -50,12 +59,16 @@ def loose_edges(y: np.ndarray, faces: np.ndarray) -> np.ndarray:
         return np.zeros((0, 2), dtype=np.int64)
     frames = np.unique(np.linspace(0, F - 1, min(F, SAMPLED_FRAMES)).round().astype(np.int64))
     traj = np.ascontiguousarray(y[frames].transpose(1, 0, 2).reshape(V, -1))
-    _, nb = cKDTree(traj).query(traj[loose], k=k)
-    nb = nb.reshape(loose.size, k)
+    dist, nb = cKDTree(traj).query(traj[loose], k=k)
+    dist, nb = dist.reshape(loose.size, k), nb.reshape(loose.size, k)
     other = comp[nb] != comp[loose][:, None]
     # The first NEIGHBOURS of each row that lie in another component.
     keep = other & (np.cumsum(other, axis=1) <= NEIGHBOURS)
-    a = np.repeat(loose, k).reshape(loose.size, k)[keep]
-    b = nb[keep]
-    e = np.sort(np.stack([a, b], axis=1), axis=1)
-    return np.unique(e, axis=0) if e.size else np.zeros((0, 2), dtype=np.int64)
+    a, b, d = np.broadcast_to(loose[:, None], nb.shape)[keep], nb[keep], dist[keep]
+    if a.size == 0:
+        return np.zeros((0, 2), dtype=np.int64)
+    ca, cb = np.minimum(comp[a], comp[b]), np.maximum(comp[a], comp[b])
+    order = np.lexsort((d, cb, ca))                 # by piece pair, closest first
+    key = ca[order] * np.int64(V) + cb[order]
+    first = order[np.r_[True, key[1:] != key[:-1]]]
+    return np.unique(np.sort(np.stack([a[first], b[first]], axis=1), axis=1), axis=0)

@@ -24,7 +24,9 @@ triangle soup, loose vertices) stay affordable:
 - a refit recomputes the statistics and columns of the parts it touches;
 - the removal gains are kept per part and refreshed only for the parts whose
   vertices, destinations or receivers changed;
-- a rejected trial is undone from a journal of what it overwrote.
+- a rejected trial is undone from a journal of what it overwrote;
+- exact ties and parts made of loose pieces are removed in batches
+  (:mod:`.batches`).
 
 Every quantity is computed with the same floating-point operations, in the
 same order, as a from-scratch evaluation would, so the result is the one of
@@ -34,6 +36,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from famc.encoder.segmentation import batches
 from famc.encoder.segmentation.errortable import ErrorTable
 from famc.encoder.segmentation.merging import Motion, Partition, few_error_rows, removal_gains
 from famc.encoder.segmentation.stats import PartStats, group_stats, residual
@@ -51,8 +54,9 @@ class Removal:
     "lowest id first" ties break as on the compacted partition.
     """
 
-    def __init__(self, motion: Motion, part: Partition) -> None:
+    def __init__(self, motion: Motion, part: Partition, loose: np.ndarray | None = None) -> None:
         self.motion = motion
+        self.loose = loose if loose is not None and loose.any() else None   # (V,) loose vertices
         cols = part.table_rows
         if cols.size and np.any(np.diff(cols) <= 0):        # id order must be part order
             part = Partition(part.labels, part.stats, part.errors, part.DT[cols])
@@ -139,23 +143,6 @@ class Removal:
         self.refit(np.unique(self.dest[members]), dead=parts)
         self.refine(max_iter)
 
-    def independent(self, parts: np.ndarray) -> np.ndarray:
-        """The parts of ``parts`` kept greedily, in order, so that no kept part
-        receives vertices of another: they can be removed together."""
-        sel = np.flatnonzero(np.isin(self.labels, parts))
-        pairs = np.unique(np.stack([self.labels[sel], self.dest[sel]], axis=1), axis=0)
-        starts = np.r_[0, np.flatnonzero(np.diff(pairs[:, 0])) + 1]
-        receivers = dict(zip(pairs[starts, 0].tolist(),
-                             (r.tolist() for r in np.split(pairs[:, 1], starts[1:]))))
-        kept: set[int] = set()
-        receiving: set[int] = set()
-        for k in parts.tolist():
-            if k in receiving or not kept.isdisjoint(receivers[k]):
-                continue
-            kept.add(k)
-            receiving.update(receivers[k])
-        return np.array(sorted(kept), dtype=np.int64)
-
     def refresh(self, changed: np.ndarray | None = None) -> None:
         """Destinations and removal gains after the parts ``changed`` (sorted ids)
         changed — or of every part when ``changed`` is None."""
@@ -186,9 +173,9 @@ class Removal:
 
     def rollback(self) -> None:
         """Undo the trial."""
-        labels, _, batches = self._journal
+        labels, _, entries = self._journal
         self.labels[:] = labels
-        for ids, st, err in batches:
+        for ids, st, err in entries:
             self.stats.put(ids, st)
             self.errors[ids] = err
         self.table.rollback()
@@ -198,11 +185,11 @@ class Removal:
         """Journal the statistics and residuals of ``parts`` before a trial overwrites them."""
         if self._journal is None:
             return
-        _, saved, batches = self._journal
+        _, saved, entries = self._journal
         new = np.array([p for p in parts.tolist() if p not in saved], dtype=np.int64)
         if new.size:
             saved.update(new.tolist())
-            batches.append((new, self.stats.take(new), self.errors[new].copy()))
+            entries.append((new, self.stats.take(new), self.errors[new].copy()))
 
 
 def _widen(st: PartStats, cols: np.ndarray, K0: int) -> PartStats:
@@ -214,21 +201,21 @@ def _widen(st: PartStats, cols: np.ndarray, K0: int) -> PartStats:
 
 
 def remove_parts(motion: Motion, part: Partition, budget: float, *, max_iter: int = 10,
-                 candidates: int = 1) -> Partition:
+                 candidates: int = 1, loose: np.ndarray | None = None) -> Partition:
     """Remove parts while the refined E(Π) stays within ``budget`` (module docstring).
 
-    When several parts tie for the least bound — exact ties, as when pieces
-    that move alike fit each other exactly (a soup of rigid fragments) — the
-    independent ones among them are first tried together, and kept if the
-    refined E(Π) is within the budget and no more than the bound of removing
-    the first of them alone; otherwise the removal proceeds one part at a time.
+    Exact ties of the least bound and parts made of ``loose`` vertices (V,)
+    are removed in batches when they can be (:mod:`.batches`).
     """
-    state = Removal(motion, part)
+    state = Removal(motion, part, loose)
     state.refine(max_iter)
     state.refresh()
     while state.table.num_alive > 1:
         ids, bound = state.bounds()
-        if _batch(state, ids[bound == bound.min()], max_iter, min(budget, float(bound.min()))):
+        least = float(bound.min())
+        if _halving(state, batches.tied(state, ids, bound), max_iter, min(budget, least)):
+            continue
+        if _halving(state, batches.loose(state, ids, bound, budget), max_iter, budget):
             continue
         if candidates == 1:
             if not _try(state, ids[np.argmin(bound)].reshape(1), max_iter, budget):
@@ -245,10 +232,9 @@ def remove_parts(motion: Motion, part: Partition, budget: float, *, max_iter: in
     return state.partition()
 
 
-def _batch(state: Removal, tied: np.ndarray, max_iter: int, limit: float) -> bool:
-    """Remove as many of the ``tied`` parts together as keeps E(Π) ≤ ``limit``:
-    the independent ones, then the first half of them, and so on down to two."""
-    batch = state.independent(tied) if tied.size > 1 else tied
+def _halving(state: Removal, batch: np.ndarray, max_iter: int, limit: float) -> bool:
+    """Remove ``batch`` (sorted ids, more than one) together if E(Π) stays within
+    ``limit``, else its first half, and so on down to two; False if none."""
     while batch.size > 1:
         if _try(state, batch, max_iter, limit):
             return True
