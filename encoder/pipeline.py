@@ -257,18 +257,19 @@ def encode_animation(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig |
             return verified(choice.result, frames)
         cfg, labels = choice.config, choice.labels
     cfg = cfg.resolved()
-    bar = tqdm(total=2, desc="famc-encode", unit="stage", disable=not progress, leave=False)
-    model, tq, cfg = build_model(frames, faces, cfg, fps, labels)
-    bar.update(1)
-    seq = model.ctx.seq
-    bar.reset(total=seq.num_segments)
+    # The bar is closed whatever happens: a refusal's one-line message must not follow half a bar.
+    with tqdm(total=2, desc="famc-encode", unit="stage", disable=not progress, leave=False) as bar:
+        model, tq, cfg = build_model(frames, faces, cfg, fps, labels)
+        bar.update(1)
+        seq = model.ctx.seq
+        bar.reset(total=seq.num_segments)
 
-    def coded() -> Iterator[tuple[AnimationSegmentPayload, np.ndarray]]:
-        for index in range(seq.num_segments):
-            yield best_segment(model, model.transforms, index, cfg)
-            bar.update(1)
-    data, recon, digest, sizes, blocks = assemble_stream(model, coded(), crc=cfg.crc, hashes=cfg.hashes)
-    bar.close()
+        def coded() -> Iterator[tuple[AnimationSegmentPayload, np.ndarray]]:
+            for index in range(seq.num_segments):
+                yield best_segment(model, model.transforms, index, cfg)
+                bar.update(1)
+        data, recon, digest, sizes, blocks = assemble_stream(model, coded(), crc=cfg.crc,
+                                                             hashes=cfg.hashes)
     result = EncodeResult(data, cfg, model.skin.num_parts, sizes, blocks, recon, digest,
                           geometry=model.geometry)
     return verified(result, frames)
