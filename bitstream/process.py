@@ -23,8 +23,6 @@ from famc.bitstream.errors import BitstreamError
 
 #: Fractional bits of the fixed-point transform evaluation (8.3).
 TRANSFORM_FRAC_BITS = 20
-#: Frames of a segment evaluated per chunk (bounds the memory of the prediction).
-_CHUNK_SAMPLES = 1 << 20
 
 
 def part_centroids(q1: np.ndarray, labels: np.ndarray, num_parts: int) -> np.ndarray:
@@ -49,24 +47,9 @@ def identity_transforms(centroids: np.ndarray, linear_bits: int, translation_bit
     return tq
 
 
-def apply_transforms(tq: np.ndarray, q1: np.ndarray, centroids: np.ndarray, part: np.ndarray,
-                     linear_bits: int, translation_bits: int) -> np.ndarray:
-    """8.3: fixed-point ``p_fx`` of vertices ``q1`` under part ``part``'s transform.
-
-    ``tq`` is (N, K, 12); ``q1`` (M, 3) and ``part`` (M,) select, per vertex, the
-    part whose transform applies.  Returns (N, M, 3) int64 with S fractional bits.
-    """
-    S = TRANSFORM_FRAC_BITS
-    L = tq[:, :, 0:9].reshape(tq.shape[0], tq.shape[1], 3, 3) << (S - linear_bits)
-    T = tq[:, :, 9:12] << (S - translation_bits)
-    rel = q1 - centroids[part]                                  # (M, 3)
-    Lp = L[:, part]                                             # (N, M, 3, 3)
-    return (Lp * rel[None, :, None, :]).sum(axis=3) + T[:, part]
-
-
 @njit(cache=True, nogil=True)
 def _predict_kernel(tq, q1, centroids, influences, weights, lin_shift, tr_shift, shift, out):
-    """8.3-8.4 vertex by vertex: the same int64 operations as :func:`predict_reference`."""
+    """8.3-8.4 vertex by vertex, in int64 (tests/process_reference.py evaluates the same in numpy)."""
     N, V, L = tq.shape[0], q1.shape[0], influences.shape[1]
     half = np.int64(1) << (shift - 1)
     rel = np.empty(3, dtype=np.int64)
@@ -104,7 +87,7 @@ def predict(tq: np.ndarray, q1: np.ndarray, centroids: np.ndarray, influences: n
 
     ``influences`` (V, L) are part indices (-1 = unused), ``weights`` (V, L) the
     integer weights of the same columns (their row sums equal ``2^W``; with
-    ``W = 0`` the single weight is 1).  Compiled; :func:`predict_reference`
+    ``W = 0`` the single weight is 1).  Compiled; tests/process_reference.py's ``predict_reference``
     is the same computation in numpy (the tests hold the two equal).
     """
     S = TRANSFORM_FRAC_BITS
@@ -116,30 +99,6 @@ def predict(tq: np.ndarray, q1: np.ndarray, centroids: np.ndarray, influences: n
                     np.ascontiguousarray(weights, dtype=np.int64),
                     np.int64(S - linear_bits), np.int64(S - translation_bits),
                     np.int64(S + weight_bits), out)
-    return out
-
-
-def predict_reference(tq: np.ndarray, q1: np.ndarray, centroids: np.ndarray, influences: np.ndarray,
-                      weights: np.ndarray, weight_bits: int, linear_bits: int,
-                      translation_bits: int) -> np.ndarray:
-    """:func:`predict` written with numpy array operations (the tests' reference)."""
-    tq = np.asarray(tq, dtype=np.int64)
-    q1 = np.asarray(q1, dtype=np.int64)
-    N, V = tq.shape[0], q1.shape[0]
-    shift = TRANSFORM_FRAC_BITS + weight_bits
-    out = np.empty((N, V, 3), dtype=np.int64)
-    step = max(1, _CHUNK_SAMPLES // max(V * influences.shape[1], 1))
-    for n0 in range(0, N, step):
-        acc = np.zeros((min(step, N - n0), V, 3), dtype=np.int64)
-        for col in range(influences.shape[1]):
-            used = influences[:, col] >= 0
-            if not used.any():
-                continue
-            idx = np.flatnonzero(used)
-            p = apply_transforms(tq[n0:n0 + step], q1[idx], centroids, influences[idx, col],
-                                 linear_bits, translation_bits)
-            acc[:, idx] += weights[idx, col][None, :, None] * p
-        out[n0:n0 + step] = (acc + (1 << (shift - 1))) >> shift
     return out
 
 

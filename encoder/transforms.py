@@ -2,7 +2,7 @@
 
 The decoder maps a first-frame vertex of part k to ``p = L (q1 - c_k) + T`` in
 grid units (docs/transforms.md, 7.4.2; prediction in
-:func:`famc.bitstream.process.apply_transforms`).  The encoder fits ``L`` and
+:func:`famc.bitstream.process.predict`, clause 8.3).  The encoder fits ``L`` and
 ``T`` per part and frame by least squares over the part's vertices (paper
 eq. 2, with the first frame's *decoded* integer grid ``q1`` as the input, as the
 decoder has it), then rounds them to ``tq`` with ``bl`` / ``bt`` fractional bits.

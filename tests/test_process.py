@@ -5,9 +5,10 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from famc.bitstream.process import (TRANSFORM_FRAC_BITS, apply_transforms, float32_bits,
-                                    float32_from_bits, grid_to_positions, identity_transforms,
-                                    part_centroids, predict, predict_reference)
+from process_reference import apply_transforms, predict_reference
+
+from famc.bitstream.process import (TRANSFORM_FRAC_BITS, float32_bits, float32_from_bits,
+                                    grid_to_positions, identity_transforms, part_centroids, predict)
 
 
 def _model(rng, V=40, K=3, L=3, W=8):
