@@ -14,7 +14,7 @@ templates).  The same function therefore
 Elements are addressed as ``(obj, key)``: an attribute of a dataclass (``key``
 a string), or an entry of a list (``key`` an int, with ``name=`` giving the
 element's name).  ``docs/bitstream.md``'s syntax tables are generated from these
-functions by :mod:`famc.bitstream.spec`, so code and specification cannot drift.
+functions by :mod:`famc.conformance.spec`, so code and specification cannot drift.
 """
 from __future__ import annotations
 

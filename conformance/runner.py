@@ -4,7 +4,7 @@ and compare the MD5 of its decoded output with the recorded one (docs/conformanc
 By default the streams are those installed with the package (``famc.conformance``'s
 ``streams/`` folder, found through :mod:`importlib.resources`); a directory given
 on the command line is used instead.  Each stream is also run through the
-syntax checker (:mod:`famc.bitstream.check`).  The exit status is 1 when any
+syntax checker (:mod:`famc.conformance.check`).  The exit status is 1 when any
 stream fails, 0 when all pass.  ``--regenerate DIR`` rewrites the suite into DIR
 (an explicit act: nothing else regenerates it).
 """
@@ -48,7 +48,7 @@ def _md5_list(folder: Path) -> dict[str, str]:
 
 def run_stream(path: Path, expected: str | None) -> StreamResult:
     """Check the syntax of ``path``, decode it and compare its output's MD5 with ``expected``."""
-    from famc.bitstream.check import check_stream
+    from famc.conformance.check import check_stream
     from famc.bitstream.headers import decoded_md5
     from famc.decoder import decode
     name = path.name

@@ -7,7 +7,7 @@ from face_sets import same_faces
 
 from famc.bitstream.headers import DecodedHash, EndOfStream, SequenceHeader
 from famc.bitstream.stream import build_stream
-from famc.bitstream.trace import main as trace_main
+from famc.conformance.trace import main as trace_main
 from famc.bitstream.units import UnitType
 from famc.decoder.cli import main as decode_main
 from famc.encoder.cli import main as encode_main
@@ -102,7 +102,7 @@ def test_encode_summary_and_refusals(tmp_path, capsys):
 
 
 def _mains():
-    from famc.bitstream.trace import main as trace
+    from famc.conformance.trace import main as trace
     from famc.conformance.evaluation.cli import main as evaluate
     from famc.conformance.metrics import main as metrics
     from famc.conformance.runner import main as conformance

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from famc.bitstream import tool
-from famc.bitstream.check import check_stream
+from famc.conformance.check import check_stream
 from famc.bitstream.errors import BitstreamError
 from famc.bitstream.stream import build_stream
 from famc.bitstream.units import UnitType, split_units

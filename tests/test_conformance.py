@@ -9,10 +9,10 @@ import sys
 import pytest
 
 from famc.bitstream import levels
-from famc.bitstream.check import check_stream
+from famc.conformance.check import check_stream
 from famc.bitstream.headers import DecodedHash, HashScope, decoded_md5
 from famc.bitstream.stream import write_payload
-from famc.bitstream.trace import main as trace_main
+from famc.conformance.trace import main as trace_main
 from famc.bitstream.units import UnitType, serialize_stream, split_units
 from famc.conformance import runner
 from famc.conformance.coverage import REQUIRED, stream_features
@@ -59,7 +59,7 @@ def test_suite_covers_every_required_feature():
 
 def test_suite_covers_every_payload_syntax_element():
     """Every element of every payload syntax table appears in the traces of the suite."""
-    from famc.bitstream.spec import elements
+    from famc.conformance.spec import elements
     from famc.bitstream.stream import parse_stream
     from famc.bitstream.syntax import STRUCTURES
     seen = set()

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from famc.bitstream import spec
+from famc.conformance import spec
 from famc.bitstream.syntax import STRUCTURES
 
 DOCS = Path(__file__).resolve().parent.parent / "docs"

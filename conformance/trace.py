@@ -2,7 +2,7 @@
 
 Each line is ``bitpos element nbits = value`` so that two streams can be
 compared with ``diff``.  ``--check`` parses the whole stream, checking every
-range and constraint of the specification (:mod:`famc.bitstream.check`), and
+range and constraint of the specification (:mod:`famc.conformance.check`), and
 reports every violation it finds with its bit position; it does not
 reconstruct the animation.
 """
@@ -61,7 +61,7 @@ def trace_stream(data: bytes, show_bits: bool = False, out: TextIO | None = None
 
 def _check(path: Path, data: bytes) -> int:
     """``--check``: every violation and a verdict (stderr; "syntax OK" on stdout); 1 when not conforming."""
-    from famc.bitstream.check import check_stream
+    from famc.conformance.check import check_stream
     report = check_stream(data)
     for v in report.violations:
         print(f"{path}: error: {v}", file=sys.stderr)

@@ -10,7 +10,7 @@ table's control flow.  ``docs/*.md`` hold these tables between markers::
     ...generated...
     <!-- /syntax -->
 
-``python -m famc.bitstream.spec --update docs/bitstream.md`` rewrites them and
+``python -m famc.conformance.spec --update docs/bitstream.md`` rewrites them and
 ``--check`` (run by the tests) fails when code and document disagree.
 """
 from __future__ import annotations
@@ -227,7 +227,7 @@ def check(paths: list[Path]) -> list[str]:
                 problems.append(f"{path}: documents unknown syntax structure {name!r}")
         if not problems and update(text) != text:
             problems.append(f"{path}: syntax tables differ from the code; run "
-                            f"python -m famc.bitstream.spec --update {path}")
+                            f"python -m famc.conformance.spec --update {path}")
         names += documented(text)
     for name in STRUCTURES:
         if name not in names:
