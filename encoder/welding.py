@@ -1,0 +1,76 @@
+"""Coincident vertices: the UV-seam copies an exporter makes (BRIEF §7, issue 11).
+
+An exporter that splits vertices per UV chart leaves copies that coincide in
+every frame.  :func:`coincident_groups` finds them — exactly, or within a
+tolerance the user sets — and returns, for every vertex, the first vertex (in
+input order) of its group: its *representative*.  Coding only the
+representatives and copying them back is what makes seams decode without a
+crack and cost neither time nor bits.
+
+Candidate pairs are the first frame's pairs within the tolerance (a k-d tree;
+0 finds equal positions, -0.0 equal to 0.0), kept only where they stay within
+it in every frame, and joined transitively (connected components): with a
+positive tolerance a group's spread can be a few times the tolerance along a
+chain of close vertices; with 0 it is exact.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
+
+from famc.encoder.errors import OptionError
+
+__all__ = ["coincident_groups", "welded"]
+
+#: Frames compared per block when checking candidate pairs (bounds the temporaries).
+_BLOCK_VALUES = 1 << 22
+
+
+def _close_pairs(frames: np.ndarray, tolerance: float) -> np.ndarray:
+    """(P, 2) vertex pairs within ``tolerance`` of each other in every frame."""
+    pairs = cKDTree(frames[0]).query_pairs(tolerance, output_type="ndarray")
+    if len(pairs) == 0:
+        return pairs.reshape(0, 2)
+    keep = np.ones(len(pairs), dtype=bool)
+    step = max(1, _BLOCK_VALUES // max(3 * len(pairs), 1))
+    for t in range(1, frames.shape[0], step):
+        d = frames[t:t + step, pairs[:, 0]] - frames[t:t + step, pairs[:, 1]]
+        keep &= (np.einsum("tpi,tpi->tp", d, d) <= tolerance * tolerance).all(axis=0)
+    return pairs[keep]
+
+
+def coincident_groups(frames: np.ndarray, tolerance: float = 0.0) -> np.ndarray:
+    """(V,) int64: for each vertex, the first vertex of its group of coincident vertices.
+
+    ``tolerance`` 0 groups vertices whose positions are equal in every frame;
+    a positive one groups vertices within that distance of each other in every
+    frame, transitively.  A vertex without a copy is its own representative.
+    """
+    frames = np.asarray(frames, dtype=np.float64)
+    if frames.ndim != 3 or frames.shape[2] != 3:
+        raise OptionError(f"frames must be (F, V, 3), got shape {frames.shape}")
+    if not (np.isfinite(tolerance) and tolerance >= 0):
+        raise OptionError(f"the weld tolerance must be a number >= 0, got {tolerance!r}")
+    V = frames.shape[1]
+    pairs = _close_pairs(frames, float(tolerance))
+    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(V, V))
+    _, label = connected_components(graph, directed=False)
+    first = np.full(label.max() + 1, V, dtype=np.int64)
+    np.minimum.at(first, label, np.arange(V))
+    return first[label]
+
+
+def welded(representative: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The welded mesh: ``(kept (V_w,) input indices of the representatives, faces over them)``.
+
+    Faces keep their corners' order; a face that welding makes degenerate
+    (two corners on one representative) is kept, since the face list is
+    what the output reproduces.
+    """
+    rep = np.asarray(representative, dtype=np.int64)
+    kept = np.flatnonzero(rep == np.arange(rep.size))
+    index = np.full(rep.size, -1, dtype=np.int64)
+    index[kept] = np.arange(kept.size)
+    return kept, index[rep][np.asarray(faces, dtype=np.int64)]
