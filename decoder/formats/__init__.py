@@ -7,9 +7,10 @@
 * a printf pattern ending in ``.obj`` (``'out/%04d.obj'``) or a directory
   (an existing one, or a name ending in ``/``): one OBJ per frame, numbered
   from 1;
-* ``*.glb``: glTF 2.0 binary, mesh + one morph target per frame and an
-  animation of the morph weights, for any glTF viewer
-  (:mod:`famc.decoder.formats.gltf`);
+* ``*.glb``: glTF 2.0 binary with a morph-target animation, the targets
+  quantised (``KHR_mesh_quantization``) within half the stream's grid step,
+  split into meshes of at most 256 targets (:mod:`famc.decoder.formats.gltf`,
+  docs/gltf.md);
 * a plain ``*.obj``: a single frame (an error for F > 1, since the other
   frames would be lost).
 
