@@ -19,18 +19,16 @@ Nothing here costs V × K per removal, so that thousands of components (a
 triangle soup, loose vertices) stay affordable:
 
 - the error matrix is an :class:`.errortable.ErrorTable` — a removed part's
-  column is masked, the rows' two best parts are updated from the columns
-  that changed;
-- a refit recomputes the statistics and columns of the parts it touches;
+  row is masked, every vertex's best parts are updated from the parts that
+  changed;
+- a refit recomputes the statistics and error rows of the parts it touches;
 - the removal gains are kept per part and refreshed only for the parts whose
-  vertices, destinations or receivers changed;
+  vertices, destinations or receivers changed (each gain is the same float a
+  from-scratch evaluation gives, so the ranking is the one of recomputing
+  everything at every step);
 - a rejected trial is undone from a journal of what it overwrote;
 - exact ties and parts made of loose pieces are removed in batches
-  (:mod:`.batches`).
-
-Every quantity is computed with the same floating-point operations, in the
-same order, as a from-scratch evaluation would, so the result is the one of
-recomputing everything at every step.
+  (:mod:`.batches`); without either, the removal is one part at a time.
 """
 from __future__ import annotations
 
@@ -49,9 +47,9 @@ _MOVE_TOL = 1e-10
 class Removal:
     """The partition being reduced, with parts numbered as at construction.
 
-    A part keeps its id (its row in the error table) for the whole removal; removed
-    parts are marked dead.  Ids are in the order of the partition's parts, so
-    "lowest id first" ties break as on the compacted partition.
+    A part keeps its id (its row in the error table) for the whole removal;
+    removed parts are marked dead.  Ids are in the order of the partition's
+    parts, so "lowest id first" ties break as on the compacted partition.
     """
 
     def __init__(self, motion: Motion, part: Partition, loose: np.ndarray | None = None) -> None:
@@ -136,7 +134,8 @@ class Removal:
 
     def remove(self, parts: np.ndarray, max_iter: int) -> None:
         """Remove ``parts`` (sorted ids, none a destination of another's vertices):
-        their vertices go to their destinations, the receivers are refitted, then refine."""
+        their vertices go to their destinations, the receivers are refitted,
+        then refine."""
         members = np.flatnonzero(np.isin(self.labels, parts))
         self.labels[members] = self.dest[members]
         self._save(parts)
