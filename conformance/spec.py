@@ -12,6 +12,20 @@ table's control flow.  ``docs/*.md`` hold these tables between markers::
 
 ``python -m famc.conformance.spec --update docs/bitstream.md`` rewrites them and
 ``--check`` (run by the tests) fails when code and document disagree.
+
+The tables speak the specification's language, not Python's: a name the
+expression takes from the module (``MAX_LINEAR_BITS``, ``int(Profile.MAIN)``,
+``HashScope.SEGMENT``, ``MD5_BYTES``) is printed as its value; an attribute of
+the payload being parsed (``s.ctx.seq.num_segments``) as the syntax element or
+inferred value it names (``num_segments``); a level limit (``level.max_parts``)
+as the variable of Table 10-1 (``MaxParts``); ``min``/``max``/``//`` as the
+functions of clause 5.1 (``Min``, ``Max``, ``Floor(a ÷ b)``).  A unit payload
+whose syntax does not end with a CABAC block gets the ``byte_alignment( )`` the
+decoder reads after every payload (clause 6.3).
+
+Two more generated blocks: Table 10-1 (``<!-- levels -->``) from the level
+table, and the table of conformance bitstreams of docs/conformance.md
+(``<!-- streams -->``) from the streams and their descriptions.
 """
 from __future__ import annotations
 
@@ -29,6 +43,7 @@ from famc.bitstream.syntax import STRUCTURES, StructureFn
 _ELEMENT_CALLS = {"u", "flag", "ue", "se", "f", "bytes", "ae"}
 _BLOCK = re.compile(r"<!-- syntax: (\w+) -->\n.*?<!-- /syntax -->", re.S)
 _LEVELS = re.compile(r"<!-- levels -->\n.*?<!-- /levels -->", re.S)
+_STREAMS = re.compile(r"<!-- streams -->\n.*?<!-- /streams -->", re.S)
 _INDENT = "&nbsp;" * 4
 
 
@@ -42,9 +57,95 @@ class Row:
     element: str | None = None
 
 
+#: Names of the payload being parsed (``s.x``, ``h.x``): printed as their last attribute.
+_PAYLOAD_NAMES = {"s", "h", "self"}
+#: The functions of clause 5.1 that Python's builtins stand for.
+_SPEC_FUNCTIONS = {"min": "Min", "max": "Max", "abs": "Abs"}
+
+
+def level_variable(field_name: str) -> str:
+    """The specification's name of a level limit: ``max_segment_frames`` -> ``MaxSegmentFrames``."""
+    return "".join(part.capitalize() for part in field_name.split("_"))
+
+
+def _format_value(value: object, pattern: bool = False) -> str:
+    """A constant as the tables print it: decimal, or hexadecimal for bit patterns
+    (``f(n)`` values, and large values that are neither 2^n nor 2^n - 1)."""
+    value = int(value)  # type: ignore[call-overload]
+    if value < 0:
+        return str(value)
+    if pattern or (value > 0xFFFF and value & (value + 1) and value & (value - 1)):
+        return f"0x{value:X}"
+    return str(value)
+
+
+class _Spec(ast.NodeTransformer):
+    """Rewrites an expression of a syntax function into the specification's terms."""
+
+    def __init__(self, fn: StructureFn | None) -> None:
+        self.globals = getattr(fn, "__globals__", {})
+        self.locals = _local_names(fn) if fn is not None else set()
+
+    def _constant(self, node: ast.AST) -> object | None:
+        """The value of ``node`` when it depends on module-level names only."""
+        names = {n.id for n in ast.walk(node) if isinstance(n, ast.Name)}
+        if not names or names & (self.locals | _PAYLOAD_NAMES):
+            return None
+        try:
+            value = eval(compile(ast.Expression(node), "<spec>", "eval"), dict(self.globals))
+        except Exception:
+            return None
+        return value if isinstance(value, int) else None
+
+    def visit(self, node: ast.AST) -> ast.AST:
+        if isinstance(node, ast.expr) and not isinstance(node, ast.Constant):
+            value = self._constant(node)
+            if value is not None:
+                return ast.Name(id=_format_value(value))
+        return super().visit(node)
+
+    def visit_Attribute(self, node: ast.Attribute) -> ast.AST:
+        root = node
+        while isinstance(root, ast.Attribute):
+            root = root.value
+        if isinstance(root, ast.Name) and root.id == "level" and isinstance(node.value, ast.Name):
+            return ast.Name(id=level_variable(node.attr))
+        if isinstance(root, ast.Name) and (root.id in _PAYLOAD_NAMES or root.id in self.locals):
+            return ast.Name(id=node.attr)
+        raise ValueError(f"no specification name for {ast.unparse(node)!r}")
+
+    def visit_Call(self, node: ast.Call) -> ast.AST:
+        self.generic_visit(node)
+        if isinstance(node.func, ast.Name) and node.func.id in _SPEC_FUNCTIONS:
+            node.func = ast.Name(id=_SPEC_FUNCTIONS[node.func.id])
+        return node
+
+    def visit_BinOp(self, node: ast.BinOp) -> ast.AST:
+        self.generic_visit(node)
+        if isinstance(node.op, ast.FloorDiv):
+            return ast.Call(ast.Name(id="Floor"), [ast.BinOp(node.left, ast.Div(), node.right)], [])
+        return node
+
+
+def _local_names(fn: StructureFn) -> set[str]:
+    """Arguments and assigned names of ``fn`` (the rest of its names are module-level)."""
+    tree = ast.parse(textwrap.dedent(inspect.getsource(fn)))
+    out: set[str] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.arg):
+            out.add(node.arg)
+        elif isinstance(node, ast.Name) and isinstance(node.ctx, ast.Store):
+            out.add(node.id)
+    return out
+
+
+#: The structure whose expressions are being rendered (set by :func:`structure_rows`).
+_CURRENT: list[StructureFn | None] = [None]
+
+
 def _src(node: ast.AST) -> str:
-    text = ast.unparse(node)
-    text = re.sub(r"\bs\.|\bself\.|\bh\.", "", text)
+    node = _Spec(_CURRENT[0]).visit(ast.parse(ast.unparse(node), mode="eval").body)
+    text = ast.unparse(node).replace(" / ", " ÷ ")
     return (text.replace(" and ", " && ").replace(" or ", " || ").replace("not ", "!")
             .replace("True", "1").replace("False", "0"))
 
@@ -67,6 +168,11 @@ def _arg(call: ast.Call, index: int, keyword: str) -> ast.AST | None:
     return call.args[index] if len(call.args) > index else None
 
 
+def _span(lo: str, hi: str) -> str:
+    """A legal range ``lo .. hi``; ``= v`` when it holds one value."""
+    return f"= {lo}" if lo == hi else f"{lo} .. {hi}"
+
+
 def _describe(call: ast.Call) -> tuple[str, str]:
     """Descriptor and legal range of an element call, from its arguments."""
     kind = call.func.attr
@@ -74,19 +180,21 @@ def _describe(call: ast.Call) -> tuple[str, str]:
     if kind == "u":
         n = _src(call.args[2])
         top = f"2^{n} - 1" if not n.isdigit() else str((1 << int(n)) - 1)
-        return f"u({n})", f"{_src(lo) if lo else 0} .. {_src(hi) if hi else top}"
+        return f"u({n})", _span(_src(lo) if lo else "0", _src(hi) if hi else top)
     if kind == "flag":
         return "u(1)", "0 .. 1"
     if kind == "f":
-        return f"f({_src(call.args[1])})", f"= {_src(call.args[2])}"
+        pattern = _Spec(_CURRENT[0])._constant(call.args[2])
+        shown = _src(call.args[2]) if pattern is None else _format_value(pattern, pattern=pattern > 1)
+        return f"f({_src(call.args[1])})", f"= {shown}"
     if kind in ("ue", "se"):
         lo, hi = _arg(call, 2, "lo"), _arg(call, 3, "hi")
-        return f"{kind}(v)", f"{_src(lo) if lo else 0} .. {_src(hi) if hi else '2^32 - 2'}"
+        return f"{kind}(v)", _span(_src(lo) if lo else "0", _src(hi) if hi else "2^32 - 2")
     if kind == "bytes":
         return "b(8)", "0 .. 255"
     if kind == "ae":
         lo, hi = _arg(call, 3, "lo"), _arg(call, 4, "hi")
-        return "ae(v)", f"{_src(lo)} .. {_src(hi)}"
+        return "ae(v)", _span(_src(lo), _src(hi))
     raise ValueError(kind)
 
 
@@ -148,7 +256,7 @@ def _call_rows(call: ast.Call, depth: int) -> list[Row]:
     if func.attr == "cabac_begin":
         return [Row(depth, "byte_alignment( )"), Row(depth, "/* CABAC block to the end of the payload (9.1) */")]
     if func.attr == "cabac_end":
-        return [Row(depth, "end_of_cabac_block_bin /* terminate bin, equal to 1 (9.3.6) */", "ae(v)")]
+        return [Row(depth, _CABAC_END, "ae(v)")]
     if func.attr == "ae_block":
         kw = {k.arg: k.value for k in call.keywords}
         shown = ast.literal_eval(kw["name"]) if "name" in kw else ast.literal_eval(call.args[1])
@@ -160,14 +268,34 @@ def _call_rows(call: ast.Call, depth: int) -> list[Row]:
     return []
 
 
+_CABAC_END = "end_of_cabac_block_bin /* terminate bin, equal to 1 (9.3.6) */"
+
+
+def _is_unit_payload(fn: StructureFn) -> bool:
+    from famc.bitstream.stream import PAYLOAD_SYNTAX
+    return any(syntax is fn for syntax, _ in PAYLOAD_SYNTAX.values())
+
+
 def structure_rows(fn: StructureFn) -> list[Row]:
-    """The rows of ``fn``'s syntax table, enclosed in ``name( ) { ... }``."""
+    """The rows of ``fn``'s syntax table, enclosed in ``name( ) { ... }``.
+
+    A unit payload is followed by ``byte_alignment( )`` when it is parsed
+    (``famc.bitstream.stream``): the table shows it unless the payload ends
+    with a CABAC block, which runs to the end of the payload (9.1).
+    """
     tree = ast.parse(textwrap.dedent(inspect.getsource(fn)))
     body = tree.body[0].body  # type: ignore[attr-defined]
     if body and isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant):
         body = body[1:]
     name = fn.syntax_name  # type: ignore[attr-defined]
-    return [Row(0, f"{name}( ) {{")] + _rows(body, 1) + [Row(0, "}")]
+    _CURRENT[0] = fn
+    try:
+        rows = _rows(body, 1)
+    finally:
+        _CURRENT[0] = None
+    if _is_unit_payload(fn) and not (rows and rows[-1].syntax == _CABAC_END):
+        rows.append(Row(1, "byte_alignment( ) /* end of the payload (6.3) */"))
+    return [Row(0, f"{name}( ) {{")] + rows + [Row(0, "}")]
 
 
 def elements(fn: StructureFn) -> dict[str, str]:
@@ -193,23 +321,67 @@ def render(name: str) -> str:
 
 
 def render_levels() -> str:
-    """Table 10-1 from :data:`famc.bitstream.levels.LEVELS`."""
-    from famc.bitstream.levels import LEVELS
+    """Table 10-1 from :data:`famc.bitstream.levels.LEVELS`, one column per limit variable."""
+    from dataclasses import fields
+
+    from famc.bitstream.levels import LEVELS, Level
+    limits = [f.name for f in fields(Level) if f.name != "level_idc"]
     out = ["<!-- levels -->", "",
-           "| level_idc | vertices | faces | frames | parts | influences per vertex "
-           "| segment_frames | stream bytes | vertices × segment_frames |",
-           "|---|---|---|---|---|---|---|---|---|"]
+           "| level_idc | " + " | ".join(level_variable(n) for n in limits) + " |",
+           "|---" * (len(limits) + 1) + "|"]
     for lv in LEVELS.values():
-        out.append(f"| {lv.level_idc} | {lv.max_vertices} | {lv.max_faces} | {lv.max_frames} "
-                   f"| {lv.max_parts} | {lv.max_influences} | {lv.max_segment_frames} "
-                   f"| {lv.max_stream_bytes} | {lv.max_segment_samples} |")
+        out.append(f"| {lv.level_idc} | " + " | ".join(str(getattr(lv, n)) for n in limits) + " |")
     return "\n".join(out + ["", "<!-- /levels -->"])
 
 
+def _description(text: str) -> tuple[str, list[str]]:
+    """Purpose and features of a stream's description file (conformance/generate.py's layout)."""
+    purpose, features, in_features = "", [], False
+    for line in text.splitlines():
+        if line.startswith("Purpose:"):
+            purpose = line.partition(":")[2].strip()
+        elif line.startswith("Features exercised:"):
+            in_features = True
+        elif in_features and line.startswith("  - "):
+            features.append(line[4:].strip())
+        else:
+            in_features = False
+    return purpose, features
+
+
+def render_streams(folder: Path | None = None) -> str:
+    """The table of conformance bitstreams (docs/conformance.md) from the streams themselves:
+    sizes and counts parsed from each ``NAME.famc``, purpose and features from ``NAME.txt``."""
+    from famc.bitstream.stream import parse_stream
+    from famc.bitstream.units import UnitType
+    if folder is None:
+        from famc.conformance.runner import package_streams
+        folder = package_streams()
+    out = ["<!-- streams -->", "",
+           "| stream | bytes | units | F / V / T | parts | segment_frames (segments) | W / L "
+           "| purpose; features exercised |",
+           "|---|---:|---:|---|---:|---|---|---|"]
+    for path in sorted(Path(folder).glob("*.famc")):
+        data = path.read_bytes()
+        parsed = parse_stream(data)
+        seq = parsed.sequence_header
+        skin = parsed.of_type(UnitType.SKINNING_MODEL)[0]
+        described = path.with_suffix(".txt")
+        purpose, features = _description(described.read_text(encoding="utf-8")) if described.is_file() \
+            else ("(no description file)", [])
+        text = "; ".join([purpose] + features).replace("|", "\\|")
+        out.append(f"| `{path.stem}` | {len(data)} | {len(parsed.units)} "
+                   f"| {seq.num_frames} / {seq.num_vertices} / {seq.num_faces} | {skin.num_parts} "
+                   f"| {seq.segment_frames} ({seq.num_segments}) | {skin.weight_bits} / {skin.max_influences} "
+                   f"| {text} |")
+    return "\n".join(out + ["", "<!-- /streams -->"])
+
+
 def update(text: str) -> str:
-    """``text`` with every generated block rewritten from the code."""
+    """``text`` with every generated block rewritten from the code (and the streams)."""
     text = _BLOCK.sub(lambda m: render(m.group(1)), text)
-    return _LEVELS.sub(lambda m: render_levels(), text)
+    text = _LEVELS.sub(lambda m: render_levels(), text)
+    return _STREAMS.sub(lambda m: render_streams(), text)
 
 
 def documented(text: str) -> list[str]:
@@ -226,7 +398,7 @@ def check(paths: list[Path]) -> list[str]:
             if name not in STRUCTURES:
                 problems.append(f"{path}: documents unknown syntax structure {name!r}")
         if not problems and update(text) != text:
-            problems.append(f"{path}: syntax tables differ from the code; run "
+            problems.append(f"{path}: generated tables differ from the code (or the conformance streams); run "
                             f"python -m famc.conformance.spec --update {path}")
         names += documented(text)
     for name in STRUCTURES:
