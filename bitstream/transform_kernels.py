@@ -9,7 +9,7 @@ entry (:func:`code_residual`).  Each value is predicted along time from the
 decoded values of the same part and entry (7.4.3.2), and its residual ``r`` is
 binarised as
 
-* ``transform_residual_abs_prefix`` = ``Abs(r) >> kR``: UEG0 (uCoff 12), its TU
+* ``transform_residual_abs_quotient`` = ``Abs(r) >> kR``: UEG0 (uCoff 12), its TU
   prefix on a context set chosen by the parameter class, the magnitudes of the
   previous residual of the same parameter and of the same-frame residual of
   the part's parent in the part graph, and which of the two is larger (7.4.3.3);
@@ -59,7 +59,7 @@ TERR_RANGE = 2           #: a reconstructed value lies outside its legal range
 
 #: Element ids of the trace rows (famc.bitstream.cabac.sink.TRACE_COLS), names in ELEMENT_NAMES.
 EL_MODE, EL_PREFIX, EL_LSB, EL_SIGN = 1, 2, 3, 4
-ELEMENT_NAMES = {EL_MODE: "transform_pred_mode", EL_PREFIX: "transform_residual_abs_prefix",
+ELEMENT_NAMES = {EL_MODE: "transform_pred_mode", EL_PREFIX: "transform_residual_abs_quotient",
                  EL_LSB: "transform_residual_abs_lsb", EL_SIGN: "transform_residual_sign"}
 
 
