@@ -1,7 +1,7 @@
 """The residual coefficient levels of an animation segment as one bulk ``ae(v)`` structure.
 
 :class:`ResidualCodec` is the block codec the ANIMATION_SEGMENT payload passes to
-``rw.ae_block(s, "levels", codec, name="residual_levels")``: it takes the sizes
+``rw.ae_block(s, "levels", codec, name="segment_residuals")``: it takes the sizes
 from the decoding context (N frames of the segment, V vertices of the sequence,
 the mesh faces for the neighbour contexts), checks them and the levels' range,
 and runs the compiled kernels of :mod:`famc.bitstream.residual_kernels`.
@@ -19,7 +19,7 @@ from famc.bitstream.derived import derived
 from famc.bitstream.errors import BitstreamError
 from famc.bitstream.units import UnitType
 
-ELEMENT = "residual_levels"
+ELEMENT = "segment_residuals"
 
 #: The stream placeholder of an encoding walk (read-only, like the decoder's data).
 _NO_DATA = np.zeros(1, dtype=np.uint8)
@@ -111,7 +111,7 @@ def count_levels(ctx: np.ndarray, levels: np.ndarray, nbr: tuple[np.ndarray, np.
 
 
 def element_count(levels: np.ndarray) -> int:
-    """How many syntax elements ``residual_levels( )`` of ``levels`` has (an upper bound:
+    """How many syntax elements ``segment_residuals( )`` of ``levels`` has (an upper bound:
     inferred flags are counted as coded)."""
     nz = levels != 0
     vertex_sig = nz.any(axis=2)
@@ -133,7 +133,7 @@ def _element_value(row: np.ndarray) -> str:
 
 
 class ResidualCodec:
-    """Block codec of ``residual_levels`` (N, V, 3) int64, |level| <= 2^20 - 1 (7.4.2).
+    """Block codec of ``segment_residuals( )`` (N, V, 3) int64, |level| <= 2^20 - 1 (7.4.2).
 
     ``ctx_base`` is the index of the codec's first context variable in the
     enclosing CABAC block; the block's preCtxState holds :attr:`pre_ctx_state`

@@ -1,6 +1,6 @@
 """The residual coefficient syntax (docs/residuals.md 7.4.2), written once as a compiled walk.
 
-:func:`walk_levels` is the one description of ``residual_levels( )``: it asks
+:func:`walk_levels` is the one description of ``segment_residuals( )``: it asks
 a bin sink (:mod:`famc.bitstream.cabac.sink`) for every bin, so the same code
 decodes, encodes, counts bits for the encoder's decisions and traces every
 element.  It walks a segment's levels (N, V, 3) in the order of paper eq. 10 — frequency, then vertex, then x, y, z — and code, per
@@ -40,7 +40,7 @@ REM_CTX_PER_CLASS = 2
 #: Largest Exp-Golomb order of the remainder.
 REM_MAX_K = 12
 
-# Context offsets (relative to the codec's ctx_base), Table 7-x of docs/residuals.md.
+# Context offsets (relative to the codec's ctx_base), Table 9-3 of docs/residuals.md.
 CTX_BAND_SIG = 0                                           # band class x previous band sig
 CTX_VERTEX_SIG = CTX_BAND_SIG + 2 * NUM_BAND_CLASSES        # band class x prev sig x nbr class
 CTX_COEFF_SIG = CTX_VERTEX_SIG + 6 * NUM_BAND_CLASSES       # band class x coeff class
@@ -248,7 +248,7 @@ def _vertex(mode, st, data, out, ctx, acc, trace, levels, k, v, bc, base, tpl, i
 
 @cabac_jit
 def walk_levels(mode, st, data, out, ctx, acc, trace, levels, nbr_ptr, nbr_idx, base, tpl, info):
-    """residual_levels( ) (7.4.2) over the sink ``mode`` (famc.bitstream.cabac.sink).
+    """segment_residuals( ) (7.4.2) over the sink ``mode`` (famc.bitstream.cabac.sink).
 
     Decoding fills the zeroed ``levels`` (N, V, 3); encoding and counting read
     them (ranges checked by the caller).  ``info[0]`` = RES_* on return.
