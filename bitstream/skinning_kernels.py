@@ -1,31 +1,37 @@
-"""Compiled CABAC kernels of the skinning model (clause 7.3.2, 7.3.3; docs/skinning-model.md).
+"""The skinning model's CABAC syntax (clause 7.3.2, 7.3.3; docs/skinning-model.md), written once.
 
-Two pairs of kernels, run by :class:`~famc.bitstream.cabac.coder.CabacEncoder` /
-:class:`~famc.bitstream.cabac.coder.CabacDecoder` ``.run``:
+Each bulk structure is one compiled walk over its syntax elements that asks a
+bin sink (:mod:`famc.bitstream.cabac.sink`) for every bin, so the same code
+decodes, encodes, counts bits and traces every element:
 
-* ``part_labels``: every vertex's part, in vertex order, predicted from the
-  labels of its already decoded mesh neighbours (ranked by how many of them
-  carry each label) and from the previous vertex's label;
-* ``vertex_influences``: per vertex, which of its candidate parts θ(v) are used
-  (at most ``max_influences - 1``) and their signed weights, predicted from the
-  weights of the already decoded neighbours of the same part.
+* :func:`walk_labels` — ``part_labels( )``: every vertex's part, in vertex
+  order, predicted from the labels of its already decoded mesh neighbours
+  (ranked by how many of them carry each label) and from the previous vertex's;
+* :func:`walk_influences` — ``vertex_influences( )``: per vertex, which of its
+  candidate parts θ(v) are used (at most ``max_influences - 1``) and their
+  signed weights, predicted from the already decoded neighbours of the same part.
 
-Encoder and decoder share the derivations (:func:`rank_labels`,
-:func:`neighbour_context`), so the contexts cannot drift apart.  Decoders
-never raise: an impossible value stops the kernel with a code in ``status``
-(``[code, vertex, value]``, codes ``ST_*``) that the Python wrapper turns into
-a :class:`~famc.bitstream.errors.BitstreamError`.  Every loop is bounded by V,
-the mesh's edges and the candidate sets, known before the kernel runs.
+The derivations (:func:`rank_labels`, :func:`neighbour_context`) read only what
+both sides know at that point, so the contexts cannot drift apart.  Decoding
+never raises: an impossible value stops the walk with a code in ``status``
+(``[code, vertex, value]``, codes ``ST_*``) that the Python side turns into a
+:class:`~famc.bitstream.errors.BitstreamError`.  Every loop is bounded by V,
+the mesh's edges and the candidate sets, known before the walk runs.
+
+Trace rows (``sink.TRACE_COLS``): element ``EL_*``, vertex, candidate part
+(-1 for labels), value, and the ctxIdx of the element's first bin (-1:
+bypass); the later bins of ``part_label_rank`` and ``weight_delta`` use the
+contexts that follow it (Table 7-3).
 """
 from __future__ import annotations
 
-
 import numpy as np
+from numba import njit
 
 from famc.bitstream.cabac import jitcache
-from famc.bitstream.cabac.binarization import (dec_fl, dec_tu, dec_uegk, enc_fl, enc_tu,
-                                               enc_uegk)
-from famc.bitstream.cabac.engine import cabac_jit, dec_decision, dec_status, enc_decision
+from famc.bitstream.cabac.engine import cabac_jit, dec_status
+from famc.bitstream.cabac.sink import (SINK_COUNT, SINK_DECODE, SINK_ENCODE, element_start,
+                                       s_decision, s_fl, s_tu, s_uegk, trace_element)
 
 # -- context layout (Table 7-4 of docs/skinning-model.md) --------------------------------
 #: part_label_rank: 3 classes (1, 2, >= 3 distinct neighbour labels) x bins 0, 1, >= 2.
@@ -40,14 +46,28 @@ CTX_WNONE = 23
 NUM_CTX = 27
 #: Distinct neighbour labels that the rank can select (the rest are escapes).
 MAX_RANK = 8
-#: uCoff of the weight_delta UEGk binarisation.
+#: uCoff of the weight_delta UEGk binarisation, and its prefix contexts per set.
 WEIGHT_UCOFF = 4
+WEIGHT_CTX = 4
 
-#: status codes of the decoders
+#: The walks' own helpers are inlined into them at numba's IR level: a call per element
+#: with a dozen array arguments cost the walks 20-35 % of their time (measured against
+#: the kernel pairs they replace); the per-bin engine and sinks stay cabac_jit.
+_inline = njit(cache=True, _nrt=False, inline="always")
+
+#: status codes of decoding
 ST_OK = 0
 ST_LABEL_RANGE = 1       #: part_label_value >= num_parts
 ST_LABEL_REDUNDANT = 2   #: part_label_value that the rank or the previous-label flag codes
 ST_WEIGHT_RANGE = 3      #: |influence weight| >= 2^(W+3)
+
+#: Element ids of the trace rows, names in ELEMENT_NAMES.
+EL_RANK, EL_PREV, EL_VALUE, EL_USED, EL_WEIGHT = 1, 2, 3, 4, 5
+ELEMENT_NAMES = {EL_RANK: "part_label_rank", EL_PREV: "part_label_prev_flag",
+                 EL_VALUE: "part_label_value", EL_USED: "influence_used_flag",
+                 EL_WEIGHT: "weight_delta"}
+#: Elements whose bins use several contexts from the traced one on.
+MULTI_CTX_ELEMENTS = (EL_RANK, EL_WEIGHT)
 
 
 @cabac_jit
@@ -62,7 +82,7 @@ def weight_k_none(weight_bits):
     return max(0, weight_bits - 4)
 
 
-@cabac_jit
+@_inline
 def rank_labels(v, adj_ptr, adj, labels, cnt, ranked):
     """8.2.3: distinct labels of v's decoded neighbours (u < v), most frequent first.
 
@@ -94,12 +114,13 @@ def rank_labels(v, adj_ptr, adj, labels, cnt, ranked):
     return n
 
 
-@cabac_jit
-def _rank_ctx(n_all):
+@_inline
+def rank_ctx(n_all):
+    """ctxIdx of bin 0 of part_label_rank: 3 · (Min(|R(v)|, 3) − 1) (Table 7-3)."""
     return CTX_RANK + 3 * (min(n_all, 3) - 1)
 
 
-@cabac_jit
+@_inline
 def _in(values, n, x):
     for i in range(n):
         if values[i] == x:
@@ -107,71 +128,7 @@ def _in(values, n, x):
     return -1
 
 
-@cabac_jit
-def enc_labels(es, out, ctx, labels, num_parts, adj_ptr, adj, cnt, ranked, nbits):
-    """7.3.2 part_labels( ) encoder; ``labels`` already checked by the caller."""
-    if num_parts == 1:
-        return 0
-    for i in range(cnt.shape[0]):
-        cnt[i] = 0
-    for v in range(labels.shape[0]):
-        lab = labels[v]
-        n_all = rank_labels(v, adj_ptr, adj, labels, cnt, ranked)
-        n = min(n_all, MAX_RANK)
-        if n > 0:
-            r = _in(ranked, n, lab)
-            if r < 0:
-                r = n
-            enc_tu(es, out, ctx, r, _rank_ctx(n_all), 3, n)
-            if r < n:
-                continue
-        if v > 0 and _in(ranked, n, labels[v - 1]) < 0:
-            same = 1 if lab == labels[v - 1] else 0
-            enc_decision(es, out, ctx, CTX_PREV + (1 if n > 0 else 0), same)
-            if same:
-                continue
-        enc_fl(es, out, lab, nbits)
-    return 0
-
-
-@cabac_jit
-def dec_labels(ds, data, ctx, labels, num_parts, adj_ptr, adj, cnt, ranked, nbits, status):
-    """7.3.2 part_labels( ) decoder: fills ``labels`` (V,), stops at the first error."""
-    for i in range(status.shape[0]):
-        status[i] = 0
-    if num_parts == 1:
-        for v in range(labels.shape[0]):
-            labels[v] = 0
-        return 0
-    for i in range(cnt.shape[0]):
-        cnt[i] = 0
-    for v in range(labels.shape[0]):
-        if dec_status(ds) != 0:
-            return 0
-        n_all = rank_labels(v, adj_ptr, adj, labels, cnt, ranked)
-        n = min(n_all, MAX_RANK)
-        if n > 0:
-            r = dec_tu(ds, data, ctx, _rank_ctx(n_all), 3, n)
-            if r < n:
-                labels[v] = ranked[r]
-                continue
-        prev_coded = v > 0 and _in(ranked, n, labels[v - 1]) < 0
-        if prev_coded:
-            if dec_decision(ds, data, ctx, CTX_PREV + (1 if n > 0 else 0)) == 1:
-                labels[v] = labels[v - 1]
-                continue
-        lab = dec_fl(ds, data, nbits)
-        if lab >= num_parts:
-            status[0], status[1], status[2] = ST_LABEL_RANGE, v, lab
-            return 0
-        if _in(ranked, n, lab) >= 0 or (prev_coded and lab == labels[v - 1]):
-            status[0], status[1], status[2] = ST_LABEL_REDUNDANT, v, lab
-            return 0
-        labels[v] = lab
-    return 0
-
-
-@cabac_jit
+@_inline
 def neighbour_context(v, k, own, adj_ptr, adj, labels, infl, wts):
     """8.2.4: (class, predicted weight) of candidate part k at vertex v of part ``own``.
 
@@ -207,73 +164,224 @@ def neighbour_context(v, k, own, adj_ptr, adj, labels, infl, wts):
     return 3, 0
 
 
-@cabac_jit
-def enc_influences(es, out, ctx, labels, infl, wts, weight_bits, adj_ptr, adj, cptr, cand):
-    """7.3.3 vertex_influences( ) encoder; ``infl``/``wts`` already checked by the caller."""
-    m_max = infl.shape[1] - 1
-    kp = weight_k_pred(weight_bits)
-    kn = weight_k_none(weight_bits)
-    for v in range(labels.shape[0]):
-        own = labels[v]
-        nused = 0
-        for ci in range(cptr[own], cptr[own + 1]):
-            if nused == m_max:
-                break
-            k = cand[ci]
-            cls, pred = neighbour_context(v, k, own, adj_ptr, adj, labels, infl, wts)
-            used = 1 if infl[v, 1 + nused] == k else 0
-            enc_decision(es, out, ctx, CTX_USED + 2 * cls + min(nused, 1), used)
-            if used:
-                base = CTX_WPRED if cls == 0 else CTX_WNONE
-                enc_uegk(es, out, ctx, wts[v, 1 + nused] - pred, base, 4,
-                         kp if cls == 0 else kn, WEIGHT_UCOFF, True)
-                nused += 1
-    return 0
+# -- the walks ---------------------------------------------------------------------------------
+
+@_inline
+def _flag(mode, st, data, out, ctx, acc, trace, idx, value, element, v, k):
+    """One context-coded flag, traced when ``trace`` has rows."""
+    if trace.shape[0] == 0:
+        return s_decision(mode, st, data, out, ctx, acc, idx, value)
+    cost, pos = element_start(mode, st, acc)
+    b = s_decision(mode, st, data, out, ctx, acc, idx, value)
+    trace_element(trace, acc, cost, pos, element, v, k, -1, b, idx)
+    return b
+
+
+@_inline
+def _fail(status, code, v, value):
+    status[0] = code
+    status[1] = v
+    status[2] = value
+    return code
+
+
+@_inline
+def _label_value(mode, st, data, out, acc, trace, v, lab, nbits, num_parts, ranked, n, prev,
+                 status):
+    """part_label_value of vertex v (FL, bypass): ``(ST_*, label)``.  Decoding checks it is
+    neither out of range nor a label that the rank or, when coded (``prev`` >= 0), the
+    previous-label flag codes: every model has exactly one coding."""
+    cost, pos = element_start(mode, st, acc)
+    lab = s_fl(mode, st, data, out, acc, lab, nbits)
+    if trace.shape[0] > 0:
+        trace_element(trace, acc, cost, pos, EL_VALUE, v, -1, -1, lab, -1)
+    if mode != SINK_DECODE:
+        return ST_OK, lab
+    if lab >= num_parts:
+        return _fail(status, ST_LABEL_RANGE, v, lab), lab
+    if _in(ranked, n, lab) >= 0 or lab == prev:
+        return _fail(status, ST_LABEL_REDUNDANT, v, lab), lab
+    return ST_OK, lab
+
+
+@_inline
+def _label(mode, st, data, out, ctx, acc, trace, labels, v, n_all, ranked, nbits, num_parts,
+           status):
+    """The label of vertex v (7.3.2): part_label_rank, part_label_prev_flag, part_label_value.
+
+    Decoding stores it in ``labels[v]``; returns ST_OK or the ST_* code it stopped at.
+    """
+    n = min(n_all, MAX_RANK)
+    lab = labels[v] if mode != SINK_DECODE else 0
+    if n > 0:
+        r = _in(ranked, n, lab) if mode != SINK_DECODE else 0
+        cost, pos = element_start(mode, st, acc)
+        r = s_tu(mode, st, data, out, ctx, acc, n if r < 0 else r, rank_ctx(n_all), 3, n)
+        if trace.shape[0] > 0:
+            trace_element(trace, acc, cost, pos, EL_RANK, v, -1, -1, r, rank_ctx(n_all))
+        if r < n:
+            if mode == SINK_DECODE:
+                labels[v] = ranked[r]
+            return ST_OK
+    prev = -1
+    if v > 0 and _in(ranked, n, labels[v - 1]) < 0:
+        prev = labels[v - 1]
+        if _flag(mode, st, data, out, ctx, acc, trace, CTX_PREV + (1 if n > 0 else 0),
+                 1 if lab == prev else 0, EL_PREV, v, -1) == 1:
+            if mode == SINK_DECODE:
+                labels[v] = prev
+            return ST_OK
+    code, lab = _label_value(mode, st, data, out, acc, trace, v, lab, nbits, num_parts, ranked,
+                             n, prev, status)
+    if mode == SINK_DECODE:
+        labels[v] = lab
+    return code
 
 
 @cabac_jit
-def dec_influences(ds, data, ctx, labels, infl, wts, weight_bits, adj_ptr, adj, cptr, cand,
-                   status):
-    """7.3.3 vertex_influences( ) decoder: fills columns 1.. of ``infl`` (-1 padded) and ``wts``."""
+def walk_labels(mode, st, data, out, ctx, acc, trace, labels, num_parts, adj_ptr, adj, cnt,
+                ranked, nbits, status):
+    """part_labels( ) (7.3.2) over the sink ``mode`` (famc.bitstream.cabac.sink).
+
+    Decoding fills ``labels`` (V,) and stops at the first engine error or ST_*
+    code (in ``status``); encoding and counting read them (checked by the caller).
+    ``cnt`` and ``ranked`` are scratch arrays of K entries.
+    """
     for i in range(status.shape[0]):
         status[i] = 0
+    if num_parts == 1:                  # nothing coded: every label is 0
+        if mode == SINK_DECODE:
+            for v in range(labels.shape[0]):
+                labels[v] = 0
+        return
+    for i in range(cnt.shape[0]):
+        cnt[i] = 0
+    for v in range(labels.shape[0]):
+        if mode == SINK_DECODE and dec_status(st) != 0:
+            return                      # corrupt data must not run on
+        n_all = rank_labels(v, adj_ptr, adj, labels, cnt, ranked)
+        if _label(mode, st, data, out, ctx, acc, trace, labels, v, n_all, ranked, nbits,
+                  num_parts, status) != ST_OK:
+            return
+
+
+@_inline
+def _weight(mode, st, data, out, ctx, acc, trace, delta, cls, kp, kn, v, k):
+    """weight_delta of candidate k at vertex v (signed UEGk; the contexts by cls == 0)."""
+    base = CTX_WPRED if cls == 0 else CTX_WNONE
+    cost, pos = element_start(mode, st, acc)
+    d = s_uegk(mode, st, data, out, ctx, acc, delta, base, WEIGHT_CTX, kp if cls == 0 else kn,
+               WEIGHT_UCOFF, True)
+    if trace.shape[0] > 0:
+        trace_element(trace, acc, cost, pos, EL_WEIGHT, v, k, -1, d, base)
+    return d
+
+
+@_inline
+def _influences(mode, st, data, out, ctx, acc, trace, v, labels, infl, wts, kp, kn, limit,
+                adj_ptr, adj, cptr, cand, status):
+    """The influences of vertex v (7.3.3): per candidate k of θ(v), influence_used_flag and
+    weight_delta.  Decoding fills row v of ``infl`` / ``wts`` (-1 / 0 padded)."""
+    own = labels[v]
     m_max = infl.shape[1] - 1
+    if mode == SINK_DECODE:
+        infl[v, 0] = own
+        for c in range(1, m_max + 1):
+            infl[v, c] = -1
+            wts[v, c] = 0
+    nused = 0
+    for ci in range(cptr[own], cptr[own + 1]):
+        if nused == m_max:
+            break
+        k = cand[ci]
+        cls, pred = neighbour_context(v, k, own, adj_ptr, adj, labels, infl, wts)
+        used = 1 if mode != SINK_DECODE and infl[v, 1 + nused] == k else 0
+        if _flag(mode, st, data, out, ctx, acc, trace, CTX_USED + 2 * cls + min(nused, 1), used,
+                 EL_USED, v, k) == 0:
+            continue
+        delta = wts[v, 1 + nused] - pred if mode != SINK_DECODE else 0
+        w = pred + _weight(mode, st, data, out, ctx, acc, trace, delta, cls, kp, kn, v, k)
+        if mode == SINK_DECODE:
+            if w >= limit or w <= -limit:
+                return _fail(status, ST_WEIGHT_RANGE, v, w)
+            infl[v, 1 + nused] = k
+            wts[v, 1 + nused] = w
+        nused += 1
+    return ST_OK
+
+
+@cabac_jit
+def walk_influences(mode, st, data, out, ctx, acc, trace, labels, infl, wts, weight_bits,
+                    adj_ptr, adj, cptr, cand, status):
+    """vertex_influences( ) (7.3.3) over the sink ``mode`` (famc.bitstream.cabac.sink).
+
+    Decoding fills ``infl`` (V, L) and columns 1.. of ``wts`` (the own weight is
+    the caller's, 8.2.5) and stops at the first engine error or ST_* code (in ``status``);
+    encoding and counting read them (checked by the caller).  θ(v) is row
+    ``labels[v]`` of the part graph ``(cptr, cand)``.
+    """
+    for i in range(status.shape[0]):
+        status[i] = 0
     kp = weight_k_pred(weight_bits)
     kn = weight_k_none(weight_bits)
     limit = np.int64(1) << (weight_bits + 3)
     for v in range(labels.shape[0]):
-        own = labels[v]
-        infl[v, 0] = own
-        for c in range(1, infl.shape[1]):
-            infl[v, c] = -1
-            wts[v, c] = 0
-        if dec_status(ds) != 0:
-            return 0
-        nused = 0
-        for ci in range(cptr[own], cptr[own + 1]):
-            if nused == m_max:
-                break
-            k = cand[ci]
-            cls, pred = neighbour_context(v, k, own, adj_ptr, adj, labels, infl, wts)
-            if dec_decision(ds, data, ctx, CTX_USED + 2 * cls + min(nused, 1)) == 0:
-                continue
-            base = CTX_WPRED if cls == 0 else CTX_WNONE
-            w = pred + dec_uegk(ds, data, ctx, base, 4, kp if cls == 0 else kn,
-                                WEIGHT_UCOFF, True)
-            if w >= limit or w <= -limit:
-                status[0], status[1], status[2] = ST_WEIGHT_RANGE, v, w
-                return 0
-            infl[v, 1 + nused] = k
-            wts[v, 1 + nused] = w
-            nused += 1
+        if mode == SINK_DECODE and dec_status(st) != 0:
+            return                      # corrupt data must not run on
+        if _influences(mode, st, data, out, ctx, acc, trace, v, labels, infl, wts, kp, kn, limit,
+                       adj_ptr, adj, cptr, cand, status) != ST_OK:
+            return
+
+
+# -- the walks in each mode, with the signatures of CabacEncoder.run / CabacDecoder.run -----
+
+@cabac_jit
+def encode_labels(es, out, ctx, no_data, acc, trace, labels, num_parts, adj_ptr, adj, cnt, ranked,
+                  nbits, status):
+    walk_labels(SINK_ENCODE, es, no_data, out, ctx, acc, trace, labels, num_parts, adj_ptr, adj,
+                cnt, ranked, nbits, status)
     return 0
 
 
-# -- numba cache coherence ---------------------------------------------------------------
-# These kernels embed the CABAC engine and binarisations: their cache must be dropped when
-# those sources change, not only this file (see famc.bitstream.cabac.jitcache).  A stamp
-# of our own name keeps other modules of this folder from invalidating it.
+@cabac_jit
+def decode_labels(ds, data, ctx, no_out, acc, trace, labels, num_parts, adj_ptr, adj, cnt, ranked,
+                  nbits, status):
+    walk_labels(SINK_DECODE, ds, data, no_out, ctx, acc, trace, labels, num_parts, adj_ptr, adj,
+                cnt, ranked, nbits, status)
+    return 0
 
 
-# numba checks only this file's source; the engine it inlines lives elsewhere.
-jitcache.refresh_kernels(__file__, enc_labels)
+@cabac_jit
+def count_labels(st, data, out, ctx, acc, trace, labels, num_parts, adj_ptr, adj, cnt, ranked,
+                 nbits, status):
+    walk_labels(SINK_COUNT, st, data, out, ctx, acc, trace, labels, num_parts, adj_ptr, adj,
+                cnt, ranked, nbits, status)
+    return 0
+
+
+@cabac_jit
+def encode_influences(es, out, ctx, no_data, acc, trace, labels, infl, wts, weight_bits, adj_ptr,
+                      adj, cptr, cand, status):
+    walk_influences(SINK_ENCODE, es, no_data, out, ctx, acc, trace, labels, infl, wts,
+                    weight_bits, adj_ptr, adj, cptr, cand, status)
+    return 0
+
+
+@cabac_jit
+def decode_influences(ds, data, ctx, no_out, acc, trace, labels, infl, wts, weight_bits, adj_ptr,
+                      adj, cptr, cand, status):
+    walk_influences(SINK_DECODE, ds, data, no_out, ctx, acc, trace, labels, infl, wts,
+                    weight_bits, adj_ptr, adj, cptr, cand, status)
+    return 0
+
+
+@cabac_jit
+def count_influences(st, data, out, ctx, acc, trace, labels, infl, wts, weight_bits, adj_ptr,
+                     adj, cptr, cand, status):
+    walk_influences(SINK_COUNT, st, data, out, ctx, acc, trace, labels, infl, wts, weight_bits,
+                    adj_ptr, adj, cptr, cand, status)
+    return 0
+
+
+# numba checks only this file's source; the engine and the sinks it inlines live elsewhere.
+jitcache.refresh_kernels(__file__, encode_labels)

@@ -6,8 +6,11 @@ influences a vertex may have; a CABAC block then carries every vertex's part
 it and with which weights (``vertex_influences``).  θ(v) is derived from the
 mesh and the decoded labels (:mod:`famc.bitstream.influences`, 8.2.2); the
 vertex's own weight is derived from the coded ones so that every row of
-weights sums to 2^W exactly (8.2.5).  The kernels are in
-:mod:`famc.bitstream.skinning_kernels`; docs/skinning-model.md is the clause.
+weights sums to 2^W exactly (8.2.5).  Each block is one compiled walk of
+:mod:`famc.bitstream.skinning_kernels`, run here to decode, encode, count bits
+(``count``, for the encoder's decisions) or trace every element
+(``decode_elements``, for ``famc-trace --elements``); docs/skinning-model.md is
+the clause.
 """
 from __future__ import annotations
 
@@ -17,12 +20,14 @@ from typing import Any
 import numpy as np
 
 from famc.bitstream import skinning_kernels as sk
+from famc.bitstream.cabac import sink
 from famc.bitstream.cabac.coder import CabacEncoder
+from famc.bitstream.derived import derived
 from famc.bitstream.errors import BitstreamError
 from famc.bitstream.influences import part_graph, vertex_adjacency
 from famc.bitstream.levels import get_level
 from famc.bitstream.stream import DecodingContext, register_payload
-from famc.bitstream.syntax import SyntaxEngine, syntax_structure
+from famc.bitstream.syntax import SyntaxEngine, TraceLine, syntax_structure
 from famc.bitstream.units import UnitType
 
 #: Largest weight_bits (weights in units of 2^-W).
@@ -85,16 +90,24 @@ def _mesh(s: SkinningModelPayload) -> tuple[int, np.ndarray]:
     return V, faces.astype(np.int64)
 
 
+def _adjacency(s: SkinningModelPayload, V: int, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """8.2.2 vertex adjacency, derived once per mesh (both blocks and the encoder's passes use it)."""
+    mesh = s.ctx.get(UnitType.MESH)
+    return derived(s.ctx, f"vertex_adjacency/{V}", (mesh,), lambda: vertex_adjacency(faces, V))
+
+
 def _fail(element: str, message: str, bitpos: int | None, value: object, allowed: str) -> None:
     raise BitstreamError(message, element=element, bitpos=bitpos, value=value, allowed=allowed)
 
 
-def _int_array(value: Any, shape: tuple[int, ...], element: str, bitpos: int) -> np.ndarray:
+def _int_array(value: Any, shape: tuple[int, ...], element: str, bitpos: int | None) -> np.ndarray:
+    """``value`` as a writable C int64 array: the walks have one numba signature for every mode."""
     a = np.asarray(value) if value is not None else None
     if a is None or a.shape != shape or not (np.issubdtype(a.dtype, np.integer) or a.size == 0):
         _fail(element, "array has the wrong shape or type", bitpos,
               None if a is None else f"{a.dtype} {a.shape}", f"int {shape}")
-    return np.ascontiguousarray(a, dtype=np.int64)
+    a = np.ascontiguousarray(a, dtype=np.int64)
+    return a if a.flags.writeable else a.copy()
 
 
 def _label_bits(num_parts: int) -> int:
@@ -102,30 +115,88 @@ def _label_bits(num_parts: int) -> int:
     return int(num_parts - 1).bit_length()
 
 
+# -- running the walks of skinning_kernels in each sink mode ------------------------------
+#: The stream placeholder of an encoding walk (read-only, like the decoder's data), the
+#: output placeholder of a decoding walk, and the trace of an untraced walk.
+_NO_DATA = np.zeros(1, dtype=np.uint8)
+_NO_DATA.setflags(write=False)
+_NO_TRACE = sink.new_trace()
+
+
+def _encode(enc: CabacEncoder, kernel: Any, args: tuple, element: str) -> None:
+    enc.run(kernel, _NO_DATA, sink.new_accumulator(), _NO_TRACE, *args, element=element)
+
+
+def _decode(dec: Any, kernel: Any, args: tuple, rows: int, element: str) -> np.ndarray:
+    """Decode with ``kernel``; the trace of every element when ``rows`` (a bound) > 0."""
+    trace = sink.new_trace(rows) if rows > 0 else _NO_TRACE
+    acc = sink.new_accumulator(meter=rows > 0)
+    dec.run(kernel, np.zeros(1, dtype=np.uint8), acc, trace, *args, element=element)
+    return trace[:acc[sink.A_ROWS]]
+
+
+def _count(kernel: Any, ctx: np.ndarray, args: tuple) -> float:
+    """Bits of the walk from the context states ``ctx`` (advanced in place as the encoder would)."""
+    acc = sink.new_accumulator(meter=True)
+    st, data, out = sink.count_state()
+    data.setflags(write=False)
+    kernel(st, data, out, ctx, acc, _NO_TRACE, *args)
+    return acc[sink.A_COST] / sink.ONE_BIT
+
+
+def _trace_lines(trace: np.ndarray) -> list[TraceLine]:
+    """One line per traced element: name[vertex][part], value, ctxIdx of its first bin
+    (``+``: its later bins use the following contexts) and its cost in bits."""
+    lines = []
+    for el, v, k, _, value, ctx, cost, pos in trace.tolist():
+        name = sk.ELEMENT_NAMES[el] + f"[{v}]" + (f"[{k}]" if k >= 0 else "")
+        where = "" if ctx < 0 else f"ctx {ctx}{'+' if el in sk.MULTI_CTX_ELEMENTS else ''}, "
+        lines.append(TraceLine(pos, name, None, f"{value}  ({where}{cost / sink.ONE_BIT:.3f} bits)"))
+    return lines
+
+
 class PartLabelsCodec:
-    """7.3.2 part_labels( ): the part of every vertex (kernels in skinning_kernels)."""
+    """7.3.2 part_labels( ): the part of every vertex (walk: skinning_kernels.walk_labels)."""
+
+    element = "part_labels"
+
+    def _args(self, s: SkinningModelPayload, value: Any, bitpos: int | None) -> tuple:
+        """The walk's arguments after ``labels``, and the checked labels (None: decoding)."""
+        V, faces = _mesh(s)
+        K = int(s.num_parts)
+        if value is None:
+            labels = np.zeros(V, dtype=np.int64)
+        else:
+            labels = _int_array(value, (V,), "labels", bitpos)
+            if labels.min() < 0 or labels.max() >= K:
+                _fail("labels", "part label out of range", bitpos,
+                      int(labels.min() if labels.min() < 0 else labels.max()), f"0..{K - 1}")
+            _check_nonempty(labels, K, bitpos)
+        scratch = np.zeros(K, np.int64), np.zeros(K, np.int64)
+        return (labels, K, *_adjacency(s, V, faces), *scratch, _label_bits(K),
+                np.zeros(3, np.int64))
 
     def encode(self, enc: CabacEncoder, s: SkinningModelPayload, value: Any) -> None:
-        V, faces = _mesh(s)
-        K = int(s.num_parts)
-        labels = _int_array(value, (V,), "labels", enc.bitpos)
-        if labels.min() < 0 or labels.max() >= K:
-            _fail("labels", "part label out of range", enc.bitpos,
-                  int(labels.min() if labels.min() < 0 else labels.max()), f"0..{K - 1}")
-        _check_nonempty(labels, K, enc.bitpos)
-        ptr, adj = vertex_adjacency(faces, V)
-        enc.run(sk.enc_labels, labels, K, ptr, adj, np.zeros(K, np.int64), np.zeros(K, np.int64),
-                _label_bits(K), element="part_labels")
+        _encode(enc, sk.encode_labels, self._args(s, value, enc.bitpos), self.element)
+
+    def count(self, ctx: np.ndarray, s: SkinningModelPayload, value: Any) -> float:
+        """Bits ``value`` costs from the context states ``ctx`` (advanced in place)."""
+        return _count(sk.count_labels, ctx, self._args(s, value, None))
 
     def decode(self, dec: Any, s: SkinningModelPayload) -> np.ndarray:
-        V, faces = _mesh(s)
-        K = int(s.num_parts)
-        ptr, adj = vertex_adjacency(faces, V)
-        labels = np.zeros(V, dtype=np.int64)
-        status = np.zeros(3, dtype=np.int64)
-        dec.run(sk.dec_labels, labels, K, ptr, adj, np.zeros(K, np.int64), np.zeros(K, np.int64),
-                _label_bits(K), status, element="part_labels")
-        code, v, val = (int(x) for x in status)
+        return self._decode(dec, s, traced=False)[0]
+
+    def decode_elements(self, dec: Any, s: SkinningModelPayload) -> tuple[np.ndarray, list]:
+        """The labels and one trace line per element (``famc-trace --elements``)."""
+        labels, trace = self._decode(dec, s, traced=True)
+        return labels, _trace_lines(trace)
+
+    def _decode(self, dec: Any, s: SkinningModelPayload, traced: bool) -> tuple[np.ndarray, np.ndarray]:
+        args = self._args(s, None, None)
+        labels, K = args[0], args[1]
+        # At most three elements per vertex: rank, previous-label flag, value.
+        trace = _decode(dec, sk.decode_labels, args, 3 * labels.size if traced else 0, self.element)
+        code, v, val = (int(x) for x in args[-1])
         if code == sk.ST_LABEL_RANGE:
             _fail("part_label_value", f"part label of vertex {v} out of range", dec.bitpos,
                   val, f"0..{K - 1}")
@@ -134,51 +205,63 @@ class PartLabelsCodec:
                   "part_label_rank or part_label_prev_flag codes it", dec.bitpos, val,
                   "a label neither ranked nor the previous vertex's")
         _check_nonempty(labels, K, dec.bitpos)
-        return labels
+        return labels, trace
 
     def summary(self, value: Any) -> str:
         a = np.asarray(value)
         return f"{a.size} labels in {int(a.max()) + 1 if a.size else 0} parts"
 
 
-def _check_nonempty(labels: np.ndarray, K: int, bitpos: int) -> None:
+def _check_nonempty(labels: np.ndarray, K: int, bitpos: int | None) -> None:
     empty = np.flatnonzero(np.bincount(labels, minlength=K) == 0)
     if empty.size:
         _fail("part_labels", f"{empty.size} part(s) without a vertex", bitpos, int(empty[0]),
               f"every part 0..{K - 1} has a vertex")
 
 
-def _candidates(faces: np.ndarray, labels: np.ndarray, K: int) -> tuple[np.ndarray, np.ndarray]:
-    return part_graph(faces, labels, K)
-
-
 class VertexInfluencesCodec:
-    """7.3.3 vertex_influences( ): used candidates and weights (sets ``s.weights`` too)."""
+    """7.3.3 vertex_influences( ): used candidates and weights (sets ``s.weights`` too;
+    walk: skinning_kernels.walk_influences)."""
+
+    element = "vertex_influences"
+
+    def _args(self, s: SkinningModelPayload, value: Any, bitpos: int | None) -> tuple:
+        """The walk's arguments: labels, influences and weights (checked; -1 / 0 when
+        decoding, ``value`` None), W, the vertex adjacency, the part graph, the status."""
+        V, faces = _mesh(s)
+        K, W, M = int(s.num_parts), int(s.weight_bits), int(s.max_influences)
+        labels = _int_array(s.labels, (V,), "labels", bitpos)
+        cptr, cand = part_graph(faces, labels, K)
+        if value is None:
+            infl, wts = np.full((V, M), -1, dtype=np.int64), np.zeros((V, M), dtype=np.int64)
+        else:
+            infl = _int_array(value, (V, M), "influences", bitpos)
+            wts = _int_array(s.weights, (V, M), "weights", bitpos)
+            check_influences(labels, infl, wts, K, W, cptr, cand, bitpos)
+        return labels, infl, wts, W, *_adjacency(s, V, faces), cptr, cand, np.zeros(3, np.int64)
 
     def encode(self, enc: CabacEncoder, s: SkinningModelPayload, value: Any) -> None:
-        V, faces = _mesh(s)
-        K, W, M = int(s.num_parts), int(s.weight_bits), int(s.max_influences)
-        labels = _int_array(s.labels, (V,), "labels", enc.bitpos)
-        infl = _int_array(value, (V, M), "influences", enc.bitpos)
-        wts = _int_array(s.weights, (V, M), "weights", enc.bitpos)
-        cptr, cand = _candidates(faces, labels, K)
-        check_influences(labels, infl, wts, K, W, cptr, cand, enc.bitpos)
-        ptr, adj = vertex_adjacency(faces, V)
-        enc.run(sk.enc_influences, labels, infl, wts, W, ptr, adj, cptr, cand,
-                element="vertex_influences")
+        _encode(enc, sk.encode_influences, self._args(s, value, enc.bitpos), self.element)
+
+    def count(self, ctx: np.ndarray, s: SkinningModelPayload, value: Any) -> float:
+        """Bits ``value`` (with ``s.weights``) costs from the context states ``ctx`` (advanced in place)."""
+        return _count(sk.count_influences, ctx, self._args(s, value, None))
 
     def decode(self, dec: Any, s: SkinningModelPayload) -> np.ndarray:
-        V, faces = _mesh(s)
-        K, W, M = int(s.num_parts), int(s.weight_bits), int(s.max_influences)
-        labels = np.asarray(s.labels, dtype=np.int64)
-        cptr, cand = _candidates(faces, labels, K)
-        ptr, adj = vertex_adjacency(faces, V)
-        infl = np.full((V, M), -1, dtype=np.int64)
-        wts = np.zeros((V, M), dtype=np.int64)
-        status = np.zeros(3, dtype=np.int64)
-        dec.run(sk.dec_influences, labels, infl, wts, W, ptr, adj, cptr, cand, status,
-                element="vertex_influences")
-        code, v, val = (int(x) for x in status)
+        return self._decode(dec, s, traced=False)[0]
+
+    def decode_elements(self, dec: Any, s: SkinningModelPayload) -> tuple[np.ndarray, list]:
+        """The influences and one trace line per element (``famc-trace --elements``)."""
+        infl, trace = self._decode(dec, s, traced=True)
+        return infl, _trace_lines(trace)
+
+    def _decode(self, dec: Any, s: SkinningModelPayload, traced: bool) -> tuple[np.ndarray, np.ndarray]:
+        args = self._args(s, None, dec.bitpos)
+        labels, infl, wts, W = args[:4]
+        # At most a flag and a weight per candidate of θ(v).
+        rows = 2 * int(np.diff(args[6])[labels].sum()) if traced else 0
+        trace = _decode(dec, sk.decode_influences, args, rows, self.element)
+        code, v, val = (int(x) for x in args[-1])
         if code == sk.ST_WEIGHT_RANGE:
             lim = 1 << (W + WEIGHT_RANGE_BITS)
             _fail("weight_delta", f"influence weight of vertex {v} out of range", dec.bitpos,
@@ -186,7 +269,7 @@ class VertexInfluencesCodec:
         infl[:, 0] = labels
         wts[:, 0] = (1 << W) - wts[:, 1:].sum(axis=1)
         s.weights = wts
-        return infl
+        return infl, trace
 
     def summary(self, value: Any) -> str:
         a = np.asarray(value)
@@ -195,7 +278,7 @@ class VertexInfluencesCodec:
 
 
 def check_influences(labels: np.ndarray, infl: np.ndarray, wts: np.ndarray, K: int, W: int,
-                     cptr: np.ndarray, cand: np.ndarray, bitpos: int) -> None:
+                     cptr: np.ndarray, cand: np.ndarray, bitpos: int | None) -> None:
     """The writer's checks of 7.3.3 semantics: what the decoder would reconstruct is ``infl``/``wts``."""
     V, M = infl.shape
     if not np.array_equal(infl[:, 0], labels):

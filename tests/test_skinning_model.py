@@ -10,6 +10,7 @@ from hypothesis import given, settings, strategies as st
 
 from famc.bitstream import BitstreamError, FamcError
 from famc.bitstream import skinning_kernels as sk
+from famc.bitstream.cabac import sink
 from famc.bitstream.cabac.coder import CabacDecoder, CabacEncoder
 from famc.bitstream.headers import SequenceHeader
 from famc.bitstream.influences import padded_candidates, vertex_adjacency
@@ -201,7 +202,10 @@ def test_decoder_rejects_an_empty_part():
     labels = random_labels(rng, V, 3)                       # part 3 has no vertex
     ptr, adj = vertex_adjacency(faces, V)
     enc = CabacEncoder(PRE_CTX_STATE)
-    enc.run(sk.enc_labels, labels, K, ptr, adj, np.zeros(K, np.int64), np.zeros(K, np.int64), 2)
+    no_data = np.zeros(1, np.uint8)
+    no_data.setflags(write=False)
+    enc.run(sk.encode_labels, no_data, sink.new_accumulator(), sink.new_trace(), labels, K, ptr, adj,
+            np.zeros(K, np.int64), np.zeros(K, np.int64), 2, np.zeros(3, np.int64))
     data = enc.finish()
     s = SkinningModelPayload(ctx=context(V, faces), num_parts=K)
     dec = CabacDecoder(data, pre_ctx_state=PRE_CTX_STATE)
