@@ -346,18 +346,8 @@ def skinning_model(rw: SyntaxEngine, s: SkinningModelPayload) -> None:
     rw.cabac_end("skinning_model_data")
 
 
-def coded_bits(s: SkinningModelPayload) -> dict[str, int]:
-    """Bits of ``part_labels`` and ``vertex_influences`` of ``s`` (for measurements)."""
-    enc = CabacEncoder(PRE_CTX_STATE)
-    LABELS.encode(enc, s, s.labels)
-    label_bits = enc.bit_estimate()
-    if s.weight_bits > 0:
-        INFLUENCES.encode(enc, s, s.influences)
-    return {"part_labels": label_bits - 9, "vertex_influences": enc.bit_estimate() - label_bits}
-
-
 register_payload(UnitType.SKINNING_MODEL, skinning_model, SkinningModelPayload)
 
 __all__ = ["SkinningModelPayload", "skinning_model", "PartLabelsCodec", "VertexInfluencesCodec",
            "LABELS", "INFLUENCES", "PRE_CTX_STATE", "MAX_WEIGHT_BITS", "WEIGHT_RANGE_BITS",
-           "check_influences", "coded_bits"]
+           "check_influences"]

@@ -23,13 +23,14 @@ from typing import Any
 
 import numpy as np
 
+from famc.bitstream.cabac.coder import CabacEncoder
 from famc.bitstream.influences import part_graph
-from famc.bitstream.skinning_model import (MAX_WEIGHT_BITS, WEIGHT_RANGE_BITS,
-                                           SkinningModelPayload)
+from famc.bitstream.skinning_model import (INFLUENCES, LABELS, MAX_WEIGHT_BITS, PRE_CTX_STATE,
+                                           WEIGHT_RANGE_BITS, SkinningModelPayload)
 from famc.encoder.errors import InputError, OptionError
 from famc.encoder.skinning import fit_weights
 
-__all__ = ["quantise_skinning", "outside_candidates", "dequantised_weights"]
+__all__ = ["quantise_skinning", "outside_candidates", "dequantised_weights", "coded_bits"]
 
 
 def _check(labels: np.ndarray, num_parts: int, faces: np.ndarray, weights_real: np.ndarray,
@@ -169,3 +170,17 @@ def dequantised_weights(s: SkinningModelPayload) -> tuple[np.ndarray, np.ndarray
     infl = np.asarray(s.influences, dtype=np.int64)
     idx = np.where(infl >= 0, infl, infl[:, :1])
     return idx, np.asarray(s.weights, dtype=np.float64) / float(1 << s.weight_bits)
+
+
+def coded_bits(s: SkinningModelPayload) -> dict[str, int]:
+    """Bits of ``part_labels`` and ``vertex_influences`` of ``s`` as coded (for measurements).
+
+    The block is really coded (the 9 bits of its end are left out); ``LABELS.count``
+    and ``INFLUENCES.count`` give the same from the counting sink without coding.
+    """
+    enc = CabacEncoder(PRE_CTX_STATE)
+    LABELS.encode(enc, s, s.labels)
+    label_bits = enc.bit_estimate()
+    if s.weight_bits > 0:
+        INFLUENCES.encode(enc, s, s.influences)
+    return {"part_labels": label_bits - 9, "vertex_influences": enc.bit_estimate() - label_bits}

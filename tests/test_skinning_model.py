@@ -14,13 +14,13 @@ from famc.bitstream.cabac import sink
 from famc.bitstream.cabac.coder import CabacDecoder, CabacEncoder
 from famc.bitstream.headers import SequenceHeader
 from famc.bitstream.influences import padded_candidates, vertex_adjacency
-from famc.bitstream.skinning_model import (LABELS, PRE_CTX_STATE, SkinningModelPayload,
-                                           coded_bits)
+from famc.bitstream.skinning_model import LABELS, PRE_CTX_STATE, SkinningModelPayload
 from famc.bitstream.stream import DecodingContext, read_payload, write_payload
 from famc.bitstream.units import UnitType
 from famc.encoder.errors import InputError, OptionError
 from famc.encoder.skinning import InfluenceMode, influence_sets
-from famc.encoder.skinning_quant import dequantised_weights, outside_candidates, quantise_skinning
+from famc.encoder.skinning_quant import (coded_bits, dequantised_weights, outside_candidates,
+                                        quantise_skinning)
 
 
 # -- helpers -----------------------------------------------------------------------------
