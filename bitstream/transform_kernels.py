@@ -58,8 +58,8 @@ TERR_ENGINE = 1          #: the CABAC engine reported an error (dec_status / es[
 TERR_RANGE = 2           #: a reconstructed value lies outside its legal range
 
 #: Element ids of the trace rows (famc.bitstream.cabac.sink.TRACE_COLS), names in ELEMENT_NAMES.
-EL_MODE, EL_PREFIX, EL_LSB, EL_SIGN = 1, 2, 3, 4
-ELEMENT_NAMES = {EL_MODE: "transform_pred_mode", EL_PREFIX: "transform_residual_abs_quotient",
+EL_MODE, EL_QUOTIENT, EL_LSB, EL_SIGN = 1, 2, 3, 4
+ELEMENT_NAMES = {EL_MODE: "transform_pred_mode", EL_QUOTIENT: "transform_residual_abs_quotient",
                  EL_LSB: "transform_residual_abs_lsb", EL_SIGN: "transform_residual_sign"}
 
 
@@ -163,14 +163,14 @@ def code_residual(mode, st, data, out, ctx, acc, trace, res, parent, n, k, e, r,
     read.  Its contexts come from ``res[n-1][k][e]`` and ``res[n][parent[k]][e]``,
     coded before it, never from ``res[n][k][e]``: an encoder may price several
     candidates of one entry against the same ``res`` (famc.encoder.transform_rdo).
-    The prefix's trace row names the context of its first bin (that choice is what
+    The quotient's trace row names the context of its first bin (that choice is what
     the contexts of 7.4.3.3 decide; the later bins follow from it).
     """
     krice, cbase = value_params(res, parent, n, k, e, ctx_base)
     mag = abs(r)
     cost, pos = element_start(mode, st, acc)
     got = s_uegk(mode, st, data, out, ctx, acc, mag >> krice, cbase, CTX_PER_SET, 0, PREFIX_UCOFF, False)
-    trace_element(trace, acc, cost, pos, EL_PREFIX, n, k, e, got, cbase)
+    trace_element(trace, acc, cost, pos, EL_QUOTIENT, n, k, e, got, cbase)
     if krice > 0:
         cost, pos = element_start(mode, st, acc)
         low = s_fl(mode, st, data, out, acc, mag & ((1 << krice) - 1), krice)

@@ -23,7 +23,7 @@ from famc.bitstream.transform_coding import (PRE_CTX_STATE, count_transforms, de
 from famc.bitstream.units import UnitType
 
 STREAMS = Path(__file__).resolve().parent.parent / "conformance" / "streams"
-MODE, PRE, LSB, SGN = tk.EL_MODE, tk.EL_PREFIX, tk.EL_LSB, tk.EL_SIGN
+MODE, QUO, LSB, SGN = tk.EL_MODE, tk.EL_QUOTIENT, tk.EL_LSB, tk.EL_SIGN
 
 # ---- the tiny block: N = 2 frames, K = 2 parts, part 1's parent is part 0 --------------------
 PARENT = np.array([-1, 0], dtype=np.int64)
@@ -41,33 +41,34 @@ TQ = IDENT[None] + np.cumsum(RES, axis=0)
 
 # The contexts, by hand from 7.4.3.3 (ctxBase 0).  With b = BitLength, a the context magnitude,
 # s = Min(b(a), 5), kR = Max(0, b(a) - 2), d the direction (1 when only one of rt, rq exists):
-# prefix ctx = 4 · (3 · (6 · cls + s) + d) + Min(binIdx, 3); sign ctx = 216 + 9 · cls + 3 · sq + st.
-# An entry whose a is 0 (s 0, d 1) has its prefix on 4 / 76 / 148 for class 0 / 1 / 2; every
-# entry not listed below is such a zero (prefix 0, no lsb since kR = 0, no sign).
+# quotient ctx = 4 · (3 · (6 · cls + s) + d) + Min(binIdx, 3) (its TU bins); sign ctx =
+# 216 + 9 · cls + 3 · sq + st.
+# An entry whose a is 0 (s 0, d 1) has its quotient on 4 / 76 / 148 for class 0 / 1 / 2; every
+# entry not listed below is such a zero (quotient 0, no lsb since kR = 0, no sign).
 ZERO_CTX = {0: 4, 1: 76, 2: 148}
 #: (n, k, e) -> rows (element, value, ctxIdx, FL length) of the entries that are not plain zeros.
 BY_HAND = {
     # frame 0, part 0: no rt (n = 0), no rq (no parent): a = 0, sq = st = 1 -> sign ctx 216 + 9 cls + 4
-    (0, 0, 0): [(PRE, 3, 4, 0), (SGN, 0, 220, 0)],
-    (0, 0, 4): [(PRE, 6, 4, 0), (SGN, 0, 220, 0)],
-    (0, 0, 9): [(PRE, 1, 148, 0), (SGN, 1, 238, 0)],
-    (0, 0, 10): [(PRE, 13, 148, 0), (SGN, 0, 238, 0)],     # 13 >= uCoff 12: EG0 suffix 1
+    (0, 0, 0): [(QUO, 3, 4, 0), (SGN, 0, 220, 0)],
+    (0, 0, 4): [(QUO, 6, 4, 0), (SGN, 0, 220, 0)],
+    (0, 0, 9): [(QUO, 1, 148, 0), (SGN, 1, 238, 0)],
+    (0, 0, 10): [(QUO, 13, 148, 0), (SGN, 0, 238, 0)],     # 13 >= uCoff 12: EG0 suffix 1
     # frame 0, part 1: a = q = |r[0][0][e]|, d = 1; sq = 1 + Sign(r[0][0][e]), st = 1
-    (0, 1, 0): [(PRE, 2, 28, 0), (SGN, 0, 223, 0)],        # q 3: b 2, s 2 -> 4 * (3 * 2 + 1)
-    (0, 1, 1): [(PRE, 4, 76, 0), (SGN, 0, 229, 0)],        # q 0: class 1 zero set; sign 216 + 9 + 4
-    (0, 1, 4): [(PRE, 0, 40, 0), (LSB, 0, -1, 1)],         # q 6: b 3, s 3, kR 1 -> 4 * (3 * 3 + 1)
-    (0, 1, 9): [(PRE, 0, 160, 0)],                         # q 1: b 1, s 1 -> 4 * (3 * 13 + 1)
-    (0, 1, 10): [(PRE, 0, 196, 0), (LSB, 0, -1, 2)],       # q 13: b 4, s 4, kR 2 -> 4 * (3 * 16 + 1)
+    (0, 1, 0): [(QUO, 2, 28, 0), (SGN, 0, 223, 0)],        # q 3: b 2, s 2 -> 4 * (3 * 2 + 1)
+    (0, 1, 1): [(QUO, 4, 76, 0), (SGN, 0, 229, 0)],        # q 0: class 1 zero set; sign 216 + 9 + 4
+    (0, 1, 4): [(QUO, 0, 40, 0), (LSB, 0, -1, 1)],         # q 6: b 3, s 3, kR 1 -> 4 * (3 * 3 + 1)
+    (0, 1, 9): [(QUO, 0, 160, 0)],                         # q 1: b 1, s 1 -> 4 * (3 * 13 + 1)
+    (0, 1, 10): [(QUO, 0, 196, 0), (LSB, 0, -1, 2)],       # q 13: b 4, s 4, kR 2 -> 4 * (3 * 16 + 1)
     # frame 1, part 0: a = t = |r[0][0][e]|, d = 1; sq = 1 (no parent), st = 1 + Sign(r[0][0][e])
-    (1, 0, 0): [(PRE, 5, 28, 0), (SGN, 1, 221, 0)],        # t 3 -> set of 28; st 2 -> 216 + 3 + 2
-    (1, 0, 4): [(PRE, 3, 40, 0), (LSB, 1, -1, 1), (SGN, 0, 221, 0)],   # t 6: kR 1, 7 = 3 << 1 | 1
-    (1, 0, 9): [(PRE, 0, 160, 0), ],                       # t 1 -> set of 160
-    (1, 0, 10): [(PRE, 0, 196, 0), (LSB, 0, -1, 2)],       # t 13 -> kR 2
+    (1, 0, 0): [(QUO, 5, 28, 0), (SGN, 1, 221, 0)],        # t 3 -> set of 28; st 2 -> 216 + 3 + 2
+    (1, 0, 4): [(QUO, 3, 40, 0), (LSB, 1, -1, 1), (SGN, 0, 221, 0)],   # t 6: kR 1, 7 = 3 << 1 | 1
+    (1, 0, 9): [(QUO, 0, 160, 0), ],                       # t 1 -> set of 160
+    (1, 0, 10): [(QUO, 0, 196, 0), (LSB, 0, -1, 2)],       # t 13 -> kR 2
     # frame 1, part 1: both: a = (t + q + 1) >> 1, d = 1 + Clip3(-1, 1, b(q) - b(t))
-    (1, 1, 0): [(PRE, 0, 44, 0), (LSB, 1, -1, 1), (SGN, 1, 218, 0)],   # t 2, q 5: a 4, kR 1, d 2;
+    (1, 1, 0): [(QUO, 0, 44, 0), (LSB, 1, -1, 1), (SGN, 1, 218, 0)],   # t 2, q 5: a 4, kR 1, d 2;
                                                                        # sq 0 (r -5), st 2 (r 2)
-    (1, 1, 1): [(PRE, 0, 96, 0)],                          # t 4, q 0: a 2, s 2, d 0 -> 4 * (3 * 8)
-    (1, 1, 4): [(PRE, 0, 44, 0), (LSB, 0, -1, 1)],         # t 0, q 7: a 4, kR 1, d 2
+    (1, 1, 1): [(QUO, 0, 96, 0)],                          # t 4, q 0: a 2, s 2, d 0 -> 4 * (3 * 8)
+    (1, 1, 4): [(QUO, 0, 44, 0), (LSB, 0, -1, 1)],         # t 0, q 7: a 4, kR 1, d 2
 }
 
 
@@ -78,7 +79,7 @@ def _expected() -> list[tuple[int, int, int, int, int, int, int]]:
         for k in range(2):
             for e in range(12):
                 cls = int(tk.param_class(e))
-                for el, value, ctx, nbits in BY_HAND.get((n, k, e), [(PRE, 0, ZERO_CTX[cls], 0)]):
+                for el, value, ctx, nbits in BY_HAND.get((n, k, e), [(QUO, 0, ZERO_CTX[cls], 0)]):
                     rows.append((el, n, k, e, value, ctx, nbits))
     return rows
 
@@ -107,7 +108,7 @@ def test_its_bins_are_the_hand_computed_ones():
     for el, i0, _, _, value, ctx, nbits in _expected():
         if el == MODE:
             by_hand.tu(value, ctx, 2, 2)
-        elif el == PRE:
+        elif el == QUO:
             by_hand.uegk(value, ctx, tk.CTX_PER_SET, 0, tk.PREFIX_UCOFF)
         elif el == LSB:
             by_hand.fl(value, nbits)
@@ -121,7 +122,8 @@ def test_decoding_the_tiny_block_traces_the_same_elements():
     encode_transforms(enc, TQ, IDENT, MODES, PARENT)
     dec = CabacDecoder(enc.finish(), pre_ctx_state=PRE_CTX_STATE)
     trace = sink.new_trace(200)
-    tq, rows = decode_transforms(dec, (2, 2), IDENT, PARENT, transform_limits(4, 0), trace=trace)  # |x| <= 127
+    # any precision whose range holds the values will do: bl = 4 allows |x| <= 127
+    tq, rows = decode_transforms(dec, (2, 2), IDENT, PARENT, transform_limits(4, 0), trace=trace)
     dec.finish()
     assert np.array_equal(tq, TQ)
     assert _rows(trace, rows) == [r[:6] for r in _expected()]
@@ -179,7 +181,7 @@ def test_one_residual_priced_alone_costs_what_the_walk_charges_it():
 
 
 def _tq_from_trace(lines: list, ident: np.ndarray, parent: np.ndarray, N: int) -> np.ndarray:
-    """Rebuild ``tq`` from the element lines alone (modes, prefixes, lsbs and signs), with
+    """Rebuild ``tq`` from the element lines alone (modes, quotients, lsbs and signs), with
     kR of 7.4.3.3 from the residuals rebuilt so far and the prediction of 7.4.3.2."""
     K = ident.shape[0]
     modes = np.zeros(3, dtype=np.int64)
@@ -199,7 +201,7 @@ def _tq_from_trace(lines: list, ident: np.ndarray, parent: np.ndarray, N: int) -
             for e in range(12):
                 got = parts[(n, k, e)]
                 krice = int(tk.value_params(res, parent, n, k, e, 0)[0])
-                mag = (got["prefix"] << krice) | got.get("lsb", 0)
+                mag = (got["quotient"] << krice) | got.get("lsb", 0)
                 res[n, k, e] = -mag if got.get("sign", 0) else mag
         tq[n] = predict_frame(tq, n, ident, modes) + res[n]
     return tq
@@ -219,7 +221,8 @@ def test_the_element_trace_is_complete(name):
                 ctx.remember(unit.unit_type, payload)
             continue
         obj, rw = parse_payload(data, unit, ctx, lambda r: SyntaxTracer(r, elements=True))
-        lines = [ln for ln in rw.lines if ln.element.startswith(("transform_pred_mode[", "transform_residual_"))]
+        lines = [ln for ln in rw.lines
+                 if ln.element.startswith(("transform_pred_mode[", "transform_residual_"))]
         N, K = segment_sizes(obj)
         rebuilt = _tq_from_trace(lines, _identity(obj, K), _parents(obj, K), N)
         assert np.array_equal(rebuilt, obj.tq)
