@@ -19,8 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["mesh_edges", "vertex_adjacency", "part_graph", "candidate_sets",
-           "padded_candidates"]
+__all__ = ["mesh_edges", "vertex_adjacency", "part_graph", "padded_candidates"]
 
 
 def mesh_edges(faces: np.ndarray) -> np.ndarray:
@@ -33,7 +32,12 @@ def mesh_edges(faces: np.ndarray) -> np.ndarray:
 
 def _csr(rows: np.ndarray, cols: np.ndarray, n_rows: int, n_cols: int) -> tuple[np.ndarray, np.ndarray]:
     """CSR of the set of pairs (rows, cols): rows sorted, each row's columns sorted and unique."""
-    keys = np.unique(rows * np.int64(n_cols) + cols)
+    # np.unique, but sorting and dropping repeats directly: numpy 2.4's np.unique hashes
+    # first and took 9x longer on a mesh's 10^5 edges (31 ms against 3.4 ms).
+    keys = np.sort(rows * np.int64(n_cols) + cols)
+    first = np.ones(keys.size, dtype=bool)
+    first[1:] = keys[1:] != keys[:-1]
+    keys = keys[first]
     r, c = np.divmod(keys, np.int64(n_cols))
     ptr = np.zeros(n_rows + 1, dtype=np.int64)
     np.cumsum(np.bincount(r, minlength=n_rows), out=ptr[1:])
@@ -53,16 +57,6 @@ def part_graph(faces: np.ndarray, labels: np.ndarray, num_parts: int) -> tuple[n
     la, lb = labels[e[:, 0]], labels[e[:, 1]]
     cross = la != lb
     return _csr(la[cross], lb[cross], num_parts, max(num_parts, 1))
-
-
-def candidate_sets(faces: np.ndarray, labels: np.ndarray,
-                   num_parts: int) -> tuple[np.ndarray, np.ndarray]:
-    """θ(v) for every vertex, as the part graph (all vertices of a part share one row).
-
-    θ(v) is row ``labels[v]`` of the returned CSR: the decoder never needs it
-    per vertex, see :func:`padded_candidates` for the (V, Lmax) form.
-    """
-    return part_graph(faces, labels, num_parts)
 
 
 def padded_candidates(faces: np.ndarray, labels: np.ndarray, num_parts: int) -> np.ndarray:
