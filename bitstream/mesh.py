@@ -2,7 +2,7 @@
 
 ``mesh_payload`` carries the geometry grid (origin, step, position_bits) in
 fixed-length syntax, then one CABAC block with two bulk structures coded by the
-kernels of :mod:`famc.bitstream.mesh_kernels`: ``mesh_faces( )`` (the T
+walks of :mod:`famc.bitstream.mesh_kernels`: ``mesh_faces( )`` (the T
 triangles, in order, each with its own rotation) and ``mesh_first_frame( )``
 (the V first-frame grid coordinates ``q1``, in vertex order).  Sizes come from
 the active sequence header (``num_vertices``, ``num_faces``), which the level
@@ -16,10 +16,11 @@ from typing import Any
 import numpy as np
 
 from famc.bitstream import mesh_kernels as mk
+from famc.bitstream.cabac import sink
 from famc.bitstream.errors import BitstreamError
 from famc.bitstream.headers import SequenceHeader
 from famc.bitstream.stream import DecodingContext, register_payload
-from famc.bitstream.syntax import SyntaxEngine, syntax_structure
+from famc.bitstream.syntax import SyntaxEngine, TraceLine, syntax_structure
 from famc.bitstream.units import UnitType
 
 #: Largest bit pattern of a positive finite binary32 (0x7F7FFFFF = FLT_MAX).
@@ -74,13 +75,118 @@ _KERNEL_ERRORS = {mk.MERR_INDEX: "vertex index", mk.MERR_CACHE: "vertex cache in
 
 
 def _raise_kernel_error(info: np.ndarray, element: str, bitpos: int) -> None:
-    """The kernel's error report (mesh_kernels.MERR_*) as a BitstreamError with the decoded value."""
+    """The walk's error report (mesh_kernels.MERR_*) as a BitstreamError with the decoded value."""
     if info[0] != mk.MERR_NONE:
         i = int(info[1])
         what = _KERNEL_ERRORS.get(int(info[0]), "value")
         raise BitstreamError(f"decoded {what} out of range at {element}[{i // 3}][{i % 3}]",
                              element=element, bitpos=bitpos, value=int(info[2]),
                              allowed=f"0..{int(info[3])}")
+
+
+# ---- the walks of mesh_kernels run by the block coders and by the counting sink ------------
+
+#: The stream placeholder of an encoding walk (read-only, like the decoder's data) and the
+#: output placeholder of a decoding one (the walks' typing trick, see mesh_kernels).
+_NO_DATA = np.zeros(1, dtype=np.uint8)
+_NO_DATA.setflags(write=False)
+_NO_OUT = np.zeros(1, dtype=np.uint8)
+
+
+def _counting(kernel: Any, ctx: np.ndarray, *args: Any) -> float:
+    """Bits of a counting ``kernel`` from the states ``ctx`` (advanced in place)."""
+    acc = sink.new_accumulator(meter=True)
+    st, data, out = sink.count_state()
+    data.setflags(write=False)
+    kernel(st, data, out, ctx, acc, None, *args)
+    return acc[sink.A_COST] / sink.ONE_BIT
+
+
+def _trace_or_none(trace: np.ndarray | None) -> tuple[np.ndarray | None, np.ndarray]:
+    """The trace buffer (None: no trace, see mesh_kernels) and an accumulator metered if tracing."""
+    tr = None if trace is None or trace.shape[0] == 0 else trace
+    return tr, sink.new_accumulator(meter=tr is not None)
+
+
+def _face_work(T: int, V: int) -> tuple[np.ndarray, ...]:
+    """Work arrays of walk_faces: head, nxt, cache, cand, seen (reset by the walk)."""
+    return (np.empty(V, np.int64), np.empty(3 * T, np.int64), np.zeros(mk.CACHE_SIZE, np.int64),
+            np.zeros(mk.MAX_CANDIDATES, np.int64), np.empty(V, np.int64))
+
+
+def encode_faces(enc: Any, faces: np.ndarray, num_vertices: int, trace: np.ndarray | None = None) -> int:
+    """Code ``faces`` (T, 3) int64 (indices checked by the caller) into the open block ``enc``
+    with :func:`mk.walk_faces`; returns the trace rows written."""
+    tr, acc = _trace_or_none(trace)
+    enc.run(mk.encode_faces, acc, tr, _NO_DATA, faces, int(num_vertices),
+            *_face_work(faces.shape[0], num_vertices), np.zeros(4, np.int64), element="mesh_faces")
+    return int(acc[sink.A_ROWS])
+
+
+def decode_faces(dec: Any, num_faces: int, num_vertices: int,
+                 trace: np.ndarray | None = None) -> tuple[np.ndarray, int]:
+    """Decode T faces from the open block ``dec``: ``(faces, trace rows written)``."""
+    tr, acc = _trace_or_none(trace)
+    faces = np.zeros((num_faces, 3), dtype=np.int64)
+    info = np.zeros(4, dtype=np.int64)
+    start = dec.bitpos
+    dec.run(mk.decode_faces, acc, tr, _NO_OUT, faces, int(num_vertices), *_face_work(num_faces, num_vertices),
+            info, element="mesh_faces")
+    _raise_kernel_error(info, "mesh_faces", start)
+    return faces, int(acc[sink.A_ROWS])
+
+
+def count_faces(ctx: np.ndarray, faces: np.ndarray, num_vertices: int) -> float:
+    """Bits ``mesh_faces( )`` of ``faces`` costs from the context states ``ctx`` (advanced
+    in place as the encoder would): the coder's own walk, through the counting sink."""
+    faces = np.ascontiguousarray(faces, dtype=np.int64)
+    return _counting(mk.count_faces, ctx, faces, int(num_vertices), *_face_work(faces.shape[0], num_vertices),
+                     np.zeros(4, np.int64))
+
+
+def encode_first_frame(enc: Any, q1: np.ndarray, recipe: mk.Recipe, position_bits: int,
+                       trace: np.ndarray | None = None) -> int:
+    """Code ``q1`` (V, 3) int64 (range checked by the caller) into the open block ``enc``
+    with :func:`mk.walk_first_frame`; returns the trace rows written."""
+    tr, acc = _trace_or_none(trace)
+    enc.run(mk.encode_first_frame, acc, tr, _NO_DATA, q1, recipe.kind, recipe.ptr, recipe.refs,
+            int(position_bits), np.zeros_like(q1), np.zeros(4, np.int64), element="mesh_first_frame")
+    return int(acc[sink.A_ROWS])
+
+
+def decode_first_frame(dec: Any, num_vertices: int, recipe: mk.Recipe, position_bits: int,
+                       trace: np.ndarray | None = None) -> tuple[np.ndarray, int, np.ndarray]:
+    """Decode (V, 3) grid coordinates from the open block ``dec``:
+    ``(q1, trace rows written, |residual| of every coordinate)``."""
+    tr, acc = _trace_or_none(trace)
+    q1 = np.zeros((num_vertices, 3), dtype=np.int64)
+    res_abs = np.zeros_like(q1)
+    info = np.zeros(4, dtype=np.int64)
+    start = dec.bitpos
+    dec.run(mk.decode_first_frame, acc, tr, _NO_OUT, q1, recipe.kind, recipe.ptr, recipe.refs,
+            int(position_bits), res_abs, info, element="mesh_first_frame")
+    _raise_kernel_error(info, "mesh_first_frame", start)
+    return q1, int(acc[sink.A_ROWS]), res_abs
+
+
+def count_first_frame(ctx: np.ndarray, q1: np.ndarray, recipe: mk.Recipe, position_bits: int) -> float:
+    """Bits ``mesh_first_frame( )`` of ``q1`` costs from the states ``ctx`` (see :func:`count_faces`)."""
+    q1 = np.ascontiguousarray(q1, dtype=np.int64)
+    return _counting(mk.count_first_frame, ctx, q1, recipe.kind, recipe.ptr, recipe.refs, int(position_bits),
+                     np.zeros_like(q1), np.zeros(4, np.int64))
+
+
+def _trace_lines(trace: np.ndarray, rows: int) -> list[TraceLine]:
+    """One ``famc-trace --elements`` line per traced element: name[indices] value (ctx, bits)."""
+    lines = []
+    for r in trace[:rows]:
+        name = mk.ELEMENT_NAMES.get(int(r[sink.T_ELEMENT]), "element")
+        idx = "".join(f"[{int(i)}]" for i in r[sink.T_I0:sink.T_I2 + 1] if i >= 0)
+        ctx = int(r[sink.T_CTX])
+        where = f"ctx {ctx}, " if ctx >= 0 else ""
+        value = f"{int(r[sink.T_VALUE])}  ({where}{r[sink.T_COST] / sink.ONE_BIT:.3f} bits)"
+        lines.append(TraceLine(int(r[sink.T_BITPOS]), name + idx, None, value))
+    return lines
 
 
 class FacesCodec:
@@ -93,22 +199,18 @@ class FacesCodec:
             raise BitstreamError("face index out of range", element="mesh_faces",
                                  value=(int(faces.min()), int(faces.max())),
                                  allowed=f"0..{seq.num_vertices - 1}")
-        T, V = faces.shape[0], seq.num_vertices
-        enc.run(mk.enc_faces, faces, np.full(V, -1, np.int64), np.empty(3 * T, np.int64),
-                np.zeros(mk.CACHE_SIZE, np.int64), np.zeros(mk.MAX_CANDIDATES, np.int64),
-                np.zeros(V, np.int64), element="mesh_faces")
+        encode_faces(enc, faces, seq.num_vertices)
 
     def decode(self, dec: Any, s: MeshPayload) -> np.ndarray:
         seq = _sequence(s)
-        T, V = seq.num_faces, seq.num_vertices
-        faces = np.zeros((T, 3), dtype=np.int64)
-        info = np.zeros(4, dtype=np.int64)
-        start = dec.bitpos
-        dec.run(mk.dec_faces, faces, V, np.full(V, -1, np.int64), np.empty(3 * T, np.int64),
-                np.zeros(mk.CACHE_SIZE, np.int64), np.zeros(mk.MAX_CANDIDATES, np.int64), np.zeros(V, np.int64), info,
-                element="mesh_faces")
-        _raise_kernel_error(info, "mesh_faces", start)
-        return faces
+        return decode_faces(dec, seq.num_faces, seq.num_vertices)[0]
+
+    def decode_elements(self, dec: Any, s: MeshPayload) -> tuple[np.ndarray, list[TraceLine]]:
+        """The faces and one trace line per element (``famc-trace --elements``)."""
+        seq = _sequence(s)
+        trace = sink.new_trace(mk.MAX_FACE_ELEMENTS * seq.num_faces)
+        faces, rows = decode_faces(dec, seq.num_faces, seq.num_vertices, trace)
+        return faces, _trace_lines(trace, rows)
 
     def summary(self, value: Any) -> str:
         return f"{np.shape(value)[0]} faces"
@@ -125,20 +227,26 @@ class FirstFrameCodec:
             raise BitstreamError("first-frame grid coordinate out of range",
                                  element="mesh_first_frame",
                                  value=(int(q1.min()), int(q1.max())), allowed=f"0..{top}")
-        r = mk.prediction_recipe(s.faces, seq.num_vertices)
-        enc.run(mk.enc_first_frame, q1, r.kind, r.ptr, r.refs, int(s.position_bits),
-                np.zeros_like(q1), element="mesh_first_frame")
+        encode_first_frame(enc, q1, mk.prediction_recipe(s.faces, seq.num_vertices), s.position_bits)
 
     def decode(self, dec: Any, s: MeshPayload) -> np.ndarray:
         V = _sequence(s).num_vertices
-        q1 = np.zeros((V, 3), dtype=np.int64)
-        info = np.zeros(4, dtype=np.int64)
-        start = dec.bitpos
-        r = mk.prediction_recipe(s.faces, V)
-        dec.run(mk.dec_first_frame, q1, r.kind, r.ptr, r.refs, int(s.position_bits),
-                np.zeros_like(q1), info, element="mesh_first_frame")
-        _raise_kernel_error(info, "mesh_first_frame", start)
-        return q1
+        return decode_first_frame(dec, V, mk.prediction_recipe(s.faces, V), s.position_bits)[0]
+
+    def decode_elements(self, dec: Any, s: MeshPayload) -> tuple[np.ndarray, list[TraceLine]]:
+        """The grid coordinates and one trace line per element (``famc-trace --elements``).
+
+        A first plain decode from the same state gives every |residual|, hence the
+        number of elements (res_len + res_msb_bit + res_low_bit's + res_sign_flag =
+        bitLength(|r|) + 1 a coordinate): the trace buffer is allocated exactly.
+        """
+        V = _sequence(s).num_vertices
+        recipe = mk.prediction_recipe(s.faces, V)
+        res_abs = decode_first_frame(dec.fork(), V, recipe, s.position_bits)[2]
+        n_bits = (res_abs[..., None] >> np.arange(mk.MAX_POSITION_BITS + 1)).astype(bool).sum()
+        trace = sink.new_trace(int(res_abs.size + n_bits))
+        q1, rows, _ = decode_first_frame(dec, V, recipe, s.position_bits, trace)
+        return q1, _trace_lines(trace, rows)
 
     def summary(self, value: Any) -> str:
         return f"{np.shape(value)[0]} vertices"
@@ -164,5 +272,6 @@ def mesh_payload(rw: SyntaxEngine, s: MeshPayload) -> None:
 
 register_payload(UnitType.MESH, mesh_payload, MeshPayload)
 
-__all__ = ["MeshPayload", "mesh_payload", "FacesCodec", "FirstFrameCodec", "FACES_CODEC",
+__all__ = ["MeshPayload", "mesh_payload", "FacesCodec", "FirstFrameCodec", "FACES_CODEC", "encode_faces",
+           "decode_faces", "count_faces", "encode_first_frame", "decode_first_frame", "count_first_frame",
            "FIRST_FRAME_CODEC", "MESH_PRE_CTX_STATE", "MAX_POSITION_BITS", "FLOAT32_MAX_BITS"]

@@ -1,27 +1,32 @@
-"""Compiled coding of the MESH unit (docs/mesh.md 7.2.2, 8.1): faces and the first frame.
+"""The MESH unit's bulk syntax (docs/mesh.md 7.2.2, 7.2.3, 8.1), written once as compiled walks.
 
-Two pairs of numba kernels run inside the mesh payload's CABAC block:
+:func:`walk_faces` is the one description of ``mesh_faces( )`` and
+:func:`walk_first_frame` that of ``mesh_first_frame( )``.  Each asks a bin sink
+(:mod:`famc.bitstream.cabac.sink`) for every bin, so the same code decodes,
+encodes, counts bits for the encoder's decisions and traces every element:
 
-* :func:`enc_faces` / :func:`dec_faces` — connectivity (8.1.1).  Each face index
-  is coded, in face order and corner order, as a position in a short list of
-  *adjacency candidates* (vertices that previous faces place next to the
-  corners already coded, orientation-consistent ones first), else as a position
-  in a move-to-front *cache* of recently used vertices, else as the signed
-  difference to ``last_new + 1`` (last_new: the last vertex that a face used
-  for the first time).
-* :func:`enc_first_frame` / :func:`dec_first_frame` — first-frame grid
-  coordinates (8.1.3), each vertex predicted by its *recipe* (multi-way
-  parallelogram, mean of decoded neighbours, previous vertex or the box centre)
-  and its residual coded per coordinate with context sets chosen from the
-  residual magnitudes of the vertices the prediction used.
+* faces (8.1.1) — each face index is coded, in face order and corner order, as
+  a position in a short list of *adjacency candidates* (vertices that previous
+  faces place next to the corners already coded, orientation-consistent ones
+  first), else as a position in a move-to-front *cache* of recently used
+  vertices, else as the signed difference to ``lastNew + 1`` (lastNew: the last
+  vertex that a face used for the first time).  :func:`walk_face` is one face of
+  that walk, which the encoder's face-order search prices with the count sink;
+* first frame (8.1.3) — grid coordinates, each vertex predicted by its *recipe*
+  (multi-way parallelogram, mean of decoded neighbours, previous vertex or the
+  box centre) and its residual coded per coordinate with context sets chosen
+  from the residual magnitudes of the vertices the prediction used.
 
 The recipe depends on the connectivity only and is derived vectorised with
-numpy by :func:`prediction_recipe` (8.1.2); the kernels only follow it.
+numpy by :func:`prediction_recipe` (8.1.2); the walk only follows it.
 
-Kernels take the CABAC state first (``es, out, ctx`` or ``ds, data, ctx``, the
-signature of :meth:`CabacEncoder.run`), allocate nothing (work arrays are
-passed in) and report a decoding error through ``info = [code, index]`` while
-the engine's own errors stay in ``ds`` (the Python wrapper checks both).
+The walks follow the engine's conventions: they allocate nothing (work arrays
+are passed in) and never raise.  Decoding stops at the first engine error or
+out-of-range value and reports the latter through ``info`` = [MERR_*, index of
+the face corner / vertex coordinate, decoded value, largest allowed value].
+Every walk takes both ``data`` (read-only, the stream; a placeholder when not
+decoding) and ``out`` (writable, the coder's output; a placeholder when not
+encoding) so that numba compiles one version for every sink.
 """
 from __future__ import annotations
 
@@ -31,11 +36,14 @@ import numpy as np
 from numba import njit
 
 from famc.bitstream.cabac import jitcache
-from famc.bitstream.cabac.binarization import dec_tu, dec_uegk, enc_tu, enc_uegk
-from famc.bitstream.cabac.engine import (dec_bypass, dec_decision, dec_status, enc_bypass,
-                                         enc_decision)
+from famc.bitstream.cabac.engine import cabac_jit, dec_status
+from famc.bitstream.cabac.sink import (A_COST, A_ROWS, SINK_COUNT, SINK_DECODE, SINK_ENCODE, element_start,
+                                       s_bypass, s_decision, s_tu, s_uegk, trace_element)
 
-mesh_jit = njit(cache=True, _nrt=False)
+#: The per-face and per-coordinate functions are inlined by numba itself: LLVM will not
+#: inline them (they take many arrays), and a call passing ~95 words per face cost ~10 %
+#: of the walk.
+inline_jit = njit(cache=True, _nrt=False, inline="always")
 
 # ---- face coding (8.1.1) ------------------------------------------------------------------
 CACHE_SIZE = 256         #: entries of the move-to-front vertex cache
@@ -66,12 +74,83 @@ CTX_LEN = NUM_FACE_CTX
 CTX_MSB = CTX_LEN + NUM_SETS * NB_LEN   # first mantissa bin, by res_len
 NUM_MESH_CTX = CTX_MSB + NB_LEN + 1
 
-#: Decoding errors left in info[0]: the index of the face corner / vertex in info[1], the
-#: decoded value in info[2] and the largest allowed one in info[3] (the smallest is 0).
+#: Decoding errors left in info[0]: the index of the face corner / vertex coordinate in
+#: info[1], the decoded value in info[2] and the largest allowed one in info[3] (the
+#: smallest is 0).
 MERR_NONE, MERR_INDEX, MERR_POSITION, MERR_CACHE = 0, 1, 2, 3
 
+#: Element ids of the trace rows (famc.bitstream.cabac.sink.TRACE_COLS), names in ELEMENT_NAMES.
+EL_ADJ, EL_HIT, EL_CACHE, EL_NEW = 1, 2, 3, 4
+EL_LEN, EL_MSB, EL_LOW, EL_SIGN = 5, 6, 7, 8
+ELEMENT_NAMES = {EL_ADJ: "face_adj_idx", EL_HIT: "face_cache_hit_flag", EL_CACHE: "face_cache_idx",
+                 EL_NEW: "face_new_delta", EL_LEN: "res_len", EL_MSB: "res_msb_bit",
+                 EL_LOW: "res_low_bit", EL_SIGN: "res_sign_flag"}
+#: Most elements a face can have (corner 0: 2; corners 1 and 2: 3 each), for trace buffers.
+MAX_FACE_ELEMENTS = 8
 
-@mesh_jit
+
+# ---- elements over the sinks, traced unless ``trace`` is None --------------------------------
+# ``trace`` None is a type of its own to numba: the untraced walks are compiled without the
+# trace code, so that these helpers stay small enough to inline.
+
+@cabac_jit
+def _flag(mode, st, data, out, ctx, acc, trace, ctx_idx, value, element, i0, i1):
+    """One context-coded bin as an element."""
+    if trace is None:
+        return s_decision(mode, st, data, out, ctx, acc, ctx_idx, value)
+    cost, pos = element_start(mode, st, acc)
+    b = s_decision(mode, st, data, out, ctx, acc, ctx_idx, value)
+    trace_element(trace, acc, cost, pos, element, i0, i1, -1, b, ctx_idx)
+    return b
+
+
+@cabac_jit
+def _bypass(mode, st, data, out, acc, trace, value, element, i0, i1, i2):
+    """One bypass bin as an element."""
+    if trace is None:
+        return s_bypass(mode, st, data, out, acc, value)
+    cost, pos = element_start(mode, st, acc)
+    b = s_bypass(mode, st, data, out, acc, value)
+    trace_element(trace, acc, cost, pos, element, i0, i1, i2, b, -1)
+    return b
+
+
+@cabac_jit
+def _tu(mode, st, data, out, ctx, acc, trace, value, ctx_base, n_ctx, cmax, element, i0, i1):
+    """A TU element (9.5.3); traced with ctxIdx -1 (its bins use several contexts)."""
+    if trace is None:
+        return s_tu(mode, st, data, out, ctx, acc, value, ctx_base, n_ctx, cmax)
+    cost, pos = element_start(mode, st, acc)
+    got = s_tu(mode, st, data, out, ctx, acc, value, ctx_base, n_ctx, cmax)
+    trace_element(trace, acc, cost, pos, element, i0, i1, -1, got, -1)
+    return got
+
+
+@cabac_jit
+def _uegk(mode, st, data, out, ctx, acc, trace, value, ctx_base, n_ctx, k, ucoff, signed, element, i0, i1):
+    """A UEGk element (9.5.5); traced with ctxIdx -1."""
+    if trace is None:
+        return s_uegk(mode, st, data, out, ctx, acc, value, ctx_base, n_ctx, k, ucoff, signed)
+    cost, pos = element_start(mode, st, acc)
+    got = s_uegk(mode, st, data, out, ctx, acc, value, ctx_base, n_ctx, k, ucoff, signed)
+    trace_element(trace, acc, cost, pos, element, i0, i1, -1, got, -1)
+    return got
+
+
+@cabac_jit
+def _report(info, code, index, value, top):
+    """Record a decoding error (the first one only); returns -1, the walk's "no vertex"."""
+    if info[0] == MERR_NONE:
+        info[0] = code
+        info[1] = index
+        info[2] = value
+        info[3] = top
+    return -1
+
+
+# ---- faces (7.2.2, 8.1.1) -------------------------------------------------------------------
+
+@cabac_jit
 def _walk_add(faces, head, nxt, v, shift, exclude0, exclude1, cand, n):
     """Append to ``cand`` the vertex ``shift`` corners after ``v`` in v's recent faces."""
     c = head[v]
@@ -93,7 +172,7 @@ def _walk_add(faces, head, nxt, v, shift, exclude0, exclude1, cand, n):
     return n
 
 
-@mesh_jit
+@cabac_jit
 def candidates(faces, head, nxt, j, i0, i1, cand):
     """8.1.1: adjacency candidates of corner j (1 or 2) given the corners i0 (and i1).
 
@@ -110,7 +189,7 @@ def candidates(faces, head, nxt, j, i0, i1, cand):
     return _walk_add(faces, head, nxt, i0, 2, i0, i1, cand, n)
 
 
-@mesh_jit
+@cabac_jit
 def find_index(arr, n, v):
     for i in range(n):
         if arr[i] == v:
@@ -118,9 +197,9 @@ def find_index(arr, n, v):
     return n
 
 
-@mesh_jit
+@cabac_jit
 def after_face(faces, f, head, nxt, cache, fill):
-    """Register face f's corners as incident and move its vertices to the cache front."""
+    """8.1.1: register face f's corners as incident and move its vertices to the cache front."""
     for j in range(3):
         v = faces[f, j]
         nxt[3 * f + j] = head[v]
@@ -138,96 +217,87 @@ def after_face(faces, f, head, nxt, cache, fill):
     return fill
 
 
-@mesh_jit
-def enc_faces(es, out, ctx, faces, head, nxt, cache, cand, seen):
-    """Encode faces (T, 3); work arrays ``head``, ``seen`` (V,), ``nxt`` (3T,), ``cache``, ``cand``.
+@inline_jit
+def _corner(mode, st, data, out, ctx, acc, trace, faces, f, j, head, nxt, cache, fill, cand,
+            last_new, num_vertices, info):
+    """The vertex index of corner j of face f (7.2.2, 8.1.1): face_adj_idx, else
+    face_cache_hit_flag and face_cache_idx or face_new_delta.  -1 after a decoding error."""
+    v = faces[f, j] if mode != SINK_DECODE else -1
+    if j > 0:
+        n = candidates(faces, head, nxt, j, faces[f, 0], faces[f, 1], cand)
+        if n > 0:
+            p = find_index(cand, n, v) if mode != SINK_DECODE else 0
+            p = _tu(mode, st, data, out, ctx, acc, trace, p, CTX_ADJ + (j - 1) * NB_ADJ, NB_ADJ, n,
+                    EL_ADJ, f, j)
+            if p < n:
+                return cand[p]
+    g = 0 if j == 0 else 1
+    p = find_index(cache, fill, v) if mode != SINK_DECODE else 0
+    hit = 0
+    if fill > 0:       # inferred 0 when the cache is empty
+        hit = _flag(mode, st, data, out, ctx, acc, trace, CTX_HIT + g, 1 if p < fill else 0, EL_HIT, f, j)
+    if hit == 1:
+        p = _uegk(mode, st, data, out, ctx, acc, trace, p, CTX_CACHE + g * NB_CACHE, NB_CACHE,
+                  K_CACHE, UCOFF_CACHE, False, EL_CACHE, f, j)
+        if p >= fill:
+            return _report(info, MERR_CACHE, 3 * f + j, p, fill - 1)
+        return cache[p]
+    v = last_new + 1 + _uegk(mode, st, data, out, ctx, acc, trace, v - (last_new + 1), CTX_NEW + g * NB_NEW,
+                             NB_NEW, K_NEW, UCOFF_NEW, True, EL_NEW, f, j)
+    if v < 0 or v >= num_vertices:
+        return _report(info, MERR_INDEX, 3 * f + j, v, num_vertices - 1)
+    return v
 
-    The work arrays are reset here: :meth:`CabacEncoder.run` reruns a kernel
-    whose output buffer overflowed, and the rerun must start from scratch.
+
+@inline_jit
+def walk_face(mode, st, data, out, ctx, acc, trace, faces, f, head, nxt, cache, fill, cand, seen,
+              last_new, num_vertices, info):
+    """Face f's three corners over the sink ``mode`` (8.1.1); returns lastNew after it.
+
+    Decoding stores the corners into ``faces[f]``; every mode marks the new
+    vertices in ``seen``.  The caller registers the face with :func:`after_face`.
+    """
+    for j in range(3):
+        v = _corner(mode, st, data, out, ctx, acc, trace, faces, f, j, head, nxt, cache, fill, cand,
+                    last_new, num_vertices, info)
+        if v < 0:
+            return last_new
+        if mode == SINK_DECODE:
+            faces[f, j] = v
+        if seen[v] == 0:
+            seen[v] = 1
+            last_new = v
+    return last_new
+
+
+@cabac_jit
+def walk_faces(mode, st, data, out, ctx, acc, trace, faces, num_vertices, head, nxt, cache, cand, seen,
+               info):
+    """mesh_faces( ) (7.2.2) over the sink ``mode`` (famc.bitstream.cabac.sink).
+
+    Decoding fills ``faces`` (T, 3); encoding and counting read it (indices
+    checked by the caller).  Work arrays: ``head``, ``seen`` (V,), ``nxt`` (3T,),
+    ``cache`` (CACHE_SIZE,), ``cand`` (MAX_CANDIDATES,); they are reset here,
+    because :meth:`CabacEncoder.run` reruns a walk whose output buffer overflowed.
     """
     head[:] = -1
     seen[:] = 0
+    info[0] = MERR_NONE
     fill = 0
     last_new = -1
     for f in range(faces.shape[0]):
-        for j in range(3):
-            v = faces[f, j]
-            done = False
-            if j > 0:
-                n = candidates(faces, head, nxt, j, faces[f, 0], faces[f, 1], cand)
-                if n > 0:
-                    p = find_index(cand, n, v)
-                    enc_tu(es, out, ctx, p, CTX_ADJ + (j - 1) * NB_ADJ, NB_ADJ, n)
-                    done = p < n
-            if not done:
-                g = 0 if j == 0 else 1
-                p = find_index(cache, fill, v)
-                if fill > 0:
-                    enc_decision(es, out, ctx, CTX_HIT + g, 1 if p < fill else 0)
-                if p < fill:
-                    enc_uegk(es, out, ctx, p, CTX_CACHE + g * NB_CACHE, NB_CACHE,
-                             K_CACHE, UCOFF_CACHE, False)
-                else:
-                    enc_uegk(es, out, ctx, v - (last_new + 1), CTX_NEW + g * NB_NEW, NB_NEW,
-                             K_NEW, UCOFF_NEW, True)
-            if seen[v] == 0:
-                seen[v] = 1
-                last_new = v
-        fill = after_face(faces, f, head, nxt, cache, fill)
-
-
-@mesh_jit
-def dec_faces(ds, data, ctx, faces, num_vertices, head, nxt, cache, cand, seen, info):
-    """Decode faces into ``faces`` (T, 3); an index outside 0..V-1 stops with MERR_INDEX."""
-    head[:] = -1
-    seen[:] = 0
-    fill = 0
-    last_new = -1
-    for f in range(faces.shape[0]):
-        if dec_status(ds) != 0:
+        if mode == SINK_DECODE and dec_status(st) != 0:
             return
-        for j in range(3):
-            v = -1
-            if j > 0:
-                n = candidates(faces, head, nxt, j, faces[f, 0], faces[f, 1], cand)
-                if n > 0:
-                    p = dec_tu(ds, data, ctx, CTX_ADJ + (j - 1) * NB_ADJ, NB_ADJ, n)
-                    if p < n:
-                        v = cand[p]
-            if v < 0:
-                g = 0 if j == 0 else 1
-                hit = 0
-                if fill > 0:
-                    hit = dec_decision(ds, data, ctx, CTX_HIT + g)
-                if hit == 1:
-                    p = dec_uegk(ds, data, ctx, CTX_CACHE + g * NB_CACHE, NB_CACHE,
-                                 K_CACHE, UCOFF_CACHE, False)
-                    if p >= fill:
-                        info[0] = MERR_CACHE
-                        info[1] = 3 * f + j
-                        info[2] = p
-                        info[3] = fill - 1
-                        return
-                    v = cache[p]
-                else:
-                    v = last_new + 1 + dec_uegk(ds, data, ctx, CTX_NEW + g * NB_NEW, NB_NEW,
-                                                K_NEW, UCOFF_NEW, True)
-                    if v < 0 or v >= num_vertices:
-                        info[0] = MERR_INDEX
-                        info[1] = 3 * f + j
-                        info[2] = v
-                        info[3] = num_vertices - 1
-                        return
-            faces[f, j] = v
-            if seen[v] == 0:
-                seen[v] = 1
-                last_new = v
+        last_new = walk_face(mode, st, data, out, ctx, acc, trace, faces, f, head, nxt, cache, fill, cand,
+                             seen, last_new, num_vertices, info)
+        if info[0] != MERR_NONE:
+            return
         fill = after_face(faces, f, head, nxt, cache, fill)
 
 
-# ---- first frame (8.1.3) ------------------------------------------------------------------
+# ---- first frame (7.2.3, 8.1.3) --------------------------------------------------------------
 
-@mesh_jit
+@cabac_jit
 def _predict(q, kind, ptr, refs, v, c, top):
     """8.1.3: prediction of coordinate c of vertex v from decoded vertices (top = 2^pb - 1)."""
     k = kind[v]
@@ -248,7 +318,7 @@ def _predict(q, kind, ptr, refs, v, c, top):
     return min(max(p, 0), top)
 
 
-@mesh_jit
+@cabac_jit
 def _context_set(res_abs, kind, ptr, refs, v):
     """8.1.3: context set of vertex v from the mean residual magnitude of its references."""
     k = kind[v]
@@ -266,8 +336,9 @@ def _context_set(res_abs, kind, ptr, refs, v):
     return cls if k == KIND_PARA else NUM_CLASSES + cls
 
 
-@mesh_jit
-def _bit_length(m):
+@cabac_jit
+def bit_length(m):
+    """bitLength(m) of 8.1.3 (0 for 0)."""
     n = 0
     while m > 0:
         m >>= 1
@@ -275,56 +346,111 @@ def _bit_length(m):
     return n
 
 
-@mesh_jit
-def enc_first_frame(es, out, ctx, q, kind, ptr, refs, position_bits, res_abs):
-    """Encode q (V, 3) in [0, 2^pb); ``res_abs`` (V, 3) int64 work array (see enc_faces)."""
+@inline_jit
+def _residual(mode, st, data, out, ctx, acc, trace, r, base, position_bits, v, c):
+    """One coordinate's residual r (7.2.3): res_len, res_msb_bit, res_low_bit's, res_sign_flag."""
+    mag = abs(r)
+    n = _tu(mode, st, data, out, ctx, acc, trace, bit_length(mag), base, NB_LEN, position_bits, EL_LEN, v, c)
+    if n == 0:
+        return 0
+    m = 1
+    if n >= 2:
+        # The leading one is implied by res_len; the next bit is context-coded by res_len.
+        m = 2 | _flag(mode, st, data, out, ctx, acc, trace, CTX_MSB + n, (mag >> (n - 2)) & 1, EL_MSB, v, c)
+        for i in range(n - 3, -1, -1):
+            m = (m << 1) | _bypass(mode, st, data, out, acc, trace, (mag >> i) & 1, EL_LOW, v, c, n - 3 - i)
+    if _bypass(mode, st, data, out, acc, trace, 1 if r < 0 else 0, EL_SIGN, v, c, -1) == 1:
+        return -m
+    return m
+
+
+@cabac_jit
+def walk_first_frame(mode, st, data, out, ctx, acc, trace, q, kind, ptr, refs, position_bits, res_abs,
+                     info):
+    """mesh_first_frame( ) (7.2.3, 8.1.3) over the sink ``mode`` (famc.bitstream.cabac.sink).
+
+    Decoding fills ``q`` (V, 3); encoding and counting read it (range checked by
+    the caller).  ``res_abs`` (V, 3) int64 is a work array (reset here, see
+    :func:`walk_faces`); afterwards it holds every coordinate's |residual|.
+    """
     res_abs[:] = 0
+    info[0] = MERR_NONE
     top = (1 << position_bits) - 1
     for v in range(q.shape[0]):
-        base = CTX_LEN + _context_set(res_abs, kind, ptr, refs, v) * NB_LEN
-        for c in range(3):
-            r = q[v, c] - _predict(q, kind, ptr, refs, v, c, top)
-            m = abs(r)
-            n = _bit_length(m)
-            enc_tu(es, out, ctx, n, base, NB_LEN, position_bits)
-            if n >= 2:
-                enc_decision(es, out, ctx, CTX_MSB + n, (m >> (n - 2)) & 1)
-                for i in range(n - 3, -1, -1):
-                    enc_bypass(es, out, (m >> i) & 1)
-            if n > 0:
-                enc_bypass(es, out, 1 if r < 0 else 0)
-            res_abs[v, c] = m
-
-
-@mesh_jit
-def dec_first_frame(ds, data, ctx, q, kind, ptr, refs, position_bits, res_abs, info):
-    """Decode q (V, 3); a coordinate outside 0..2^pb-1 stops with MERR_POSITION."""
-    top = (1 << position_bits) - 1
-    for v in range(q.shape[0]):
-        if dec_status(ds) != 0:
+        if mode == SINK_DECODE and dec_status(st) != 0:
             return
         base = CTX_LEN + _context_set(res_abs, kind, ptr, refs, v) * NB_LEN
         for c in range(3):
-            n = dec_tu(ds, data, ctx, base, NB_LEN, position_bits)
-            m = 0
-            if n >= 1:
-                m = 1
-            if n >= 2:
-                m = 2 | dec_decision(ds, data, ctx, CTX_MSB + n)
-                for _ in range(n - 2):
-                    m = (m << 1) | dec_bypass(ds, data)
-            r = m
-            if n > 0 and dec_bypass(ds, data) == 1:
-                r = -m
-            x = _predict(q, kind, ptr, refs, v, c, top) + r
-            if x < 0 or x > top:
-                info[0] = MERR_POSITION
-                info[1] = 3 * v + c
-                info[2] = x
-                info[3] = top
-                return
-            q[v, c] = x
-            res_abs[v, c] = m
+            pred = _predict(q, kind, ptr, refs, v, c, top)
+            r = _residual(mode, st, data, out, ctx, acc, trace, q[v, c] - pred if mode != SINK_DECODE else 0,
+                          base, position_bits, v, c)
+            if mode == SINK_DECODE:
+                if pred + r < 0 or pred + r > top:
+                    _report(info, MERR_POSITION, 3 * v + c, pred + r, top)
+                    return
+                q[v, c] = pred + r
+            res_abs[v, c] = abs(r)
+
+
+# ---- entry points: the walks over each sink --------------------------------------------------
+# The sink is a global constant here, so numba compiles the walks (and the sink functions
+# they call) once per sink with ``mode`` a literal: the branches of the other sinks fold
+# away and the per-bin functions inline.  Called from Python with a plain int ``mode``,
+# a walk would compile one generic version that is several times slower.
+
+@cabac_jit
+def _restart(acc):
+    """Cost and trace rows from zero: CabacEncoder.run reruns a call whose buffer overflowed,
+    and the rerun must not append to the first run's trace."""
+    acc[A_COST] = 0
+    acc[A_ROWS] = 0
+
+
+@cabac_jit
+def encode_faces(es, out, ctx, acc, trace, no_data, faces, num_vertices, head, nxt, cache, cand, seen,
+                 info):
+    """:func:`walk_faces` encoding (the ``CabacEncoder.run`` signature)."""
+    _restart(acc)
+    walk_faces(SINK_ENCODE, es, no_data, out, ctx, acc, trace, faces, num_vertices, head, nxt, cache, cand,
+               seen, info)
+
+
+@cabac_jit
+def decode_faces(ds, data, ctx, acc, trace, no_out, faces, num_vertices, head, nxt, cache, cand, seen,
+                 info):
+    """:func:`walk_faces` decoding (the ``CabacDecoder.run`` signature)."""
+    walk_faces(SINK_DECODE, ds, data, no_out, ctx, acc, trace, faces, num_vertices, head, nxt, cache, cand,
+               seen, info)
+
+
+@cabac_jit
+def count_faces(st, data, out, ctx, acc, trace, faces, num_vertices, head, nxt, cache, cand, seen, info):
+    """:func:`walk_faces` counting: the cost of ``faces`` from the states ``ctx`` (advanced
+    as the encoder would), added to ``acc[A_COST]``."""
+    walk_faces(SINK_COUNT, st, data, out, ctx, acc, trace, faces, num_vertices, head, nxt, cache, cand,
+               seen, info)
+
+
+@cabac_jit
+def encode_first_frame(es, out, ctx, acc, trace, no_data, q, kind, ptr, refs, position_bits, res_abs, info):
+    """:func:`walk_first_frame` encoding."""
+    _restart(acc)
+    walk_first_frame(SINK_ENCODE, es, no_data, out, ctx, acc, trace, q, kind, ptr, refs, position_bits,
+                     res_abs, info)
+
+
+@cabac_jit
+def decode_first_frame(ds, data, ctx, acc, trace, no_out, q, kind, ptr, refs, position_bits, res_abs, info):
+    """:func:`walk_first_frame` decoding."""
+    walk_first_frame(SINK_DECODE, ds, data, no_out, ctx, acc, trace, q, kind, ptr, refs, position_bits,
+                     res_abs, info)
+
+
+@cabac_jit
+def count_first_frame(st, data, out, ctx, acc, trace, q, kind, ptr, refs, position_bits, res_abs, info):
+    """:func:`walk_first_frame` counting (see :func:`count_faces`)."""
+    walk_first_frame(SINK_COUNT, st, data, out, ctx, acc, trace, q, kind, ptr, refs, position_bits,
+                     res_abs, info)
 
 
 # ---- the prediction recipe (8.1.2), vectorised ----------------------------------------------
@@ -393,11 +519,12 @@ def prediction_recipe(faces: np.ndarray, num_vertices: int) -> Recipe:
 
 # ---- numba cache coherence ------------------------------------------------------------------
 
-# numba checks only this file's source; the engine it inlines lives elsewhere.
-jitcache.refresh_kernels(__file__, enc_faces)
+# numba checks only this file's source; the engine and sinks it inlines live elsewhere.
+jitcache.refresh_kernels(__file__, walk_faces)
 
-__all__ = ["Recipe", "prediction_recipe", "enc_faces", "dec_faces", "candidates", "after_face",
-           "find_index", "enc_first_frame",
-           "dec_first_frame", "NUM_MESH_CTX", "MAX_POSITION_BITS", "CACHE_SIZE",
-           "MAX_CANDIDATES", "MERR_NONE", "MERR_INDEX", "MERR_POSITION", "MERR_CACHE",
-           "KIND_CONST", "KIND_PREV", "KIND_MEAN", "KIND_PARA"]
+__all__ = ["Recipe", "prediction_recipe", "walk_faces", "walk_face", "walk_first_frame", "encode_faces",
+           "decode_faces", "count_faces", "encode_first_frame", "decode_first_frame", "count_first_frame",
+           "candidates", "after_face",
+           "find_index", "bit_length", "ELEMENT_NAMES", "MAX_FACE_ELEMENTS", "NUM_FACE_CTX", "NUM_MESH_CTX",
+           "MAX_POSITION_BITS", "CACHE_SIZE", "MAX_CANDIDATES", "MERR_NONE", "MERR_INDEX", "MERR_POSITION",
+           "MERR_CACHE", "KIND_CONST", "KIND_PREV", "KIND_MEAN", "KIND_PARA"]
