@@ -18,14 +18,17 @@ Candidate orders, each coded with the normative coder and the smallest kept
   then first used in index order (``face_new_delta`` = 0) by a face whose other
   corners are older, and the faces around it follow at once, while it is at
   the front of the cache;
-* ``greedy1``, ``greedy2`` — the same groups of faces (one group per largest
+* ``greedy1``, ``greedy2``, … — the same groups of faces (one group per largest
   vertex), but inside each group the next face and its rotation are the
-  cheapest under a running estimate of the coder's rates (:func:`_greedy_kernel`),
-  which follows the normative candidate lists, cache and ``lastNew`` exactly;
-  the second pass starts from the estimate the first ended with.
+  cheapest as the coder itself prices them (:func:`_greedy_kernel`): one face of
+  the normative walk, ``mesh_kernels.walk_face``, over the counting sink, from
+  the context states the faces chosen so far leave; the second pass starts from
+  the states the first ended with.
 
+Every candidate is priced by the whole walk over the counting sink
+(:func:`faces_cost`), so the search has no model of the syntax of its own.
 Measured bits per triangle (docs/mesh.md): 18.2 / 13.2 / 11.0 / 13.5 in the
-file order of chicken / cow / dance / horse-gallop, 7.6 / 5.4 / 3.8 / 7.0 in
+file order of chicken / cow / dance / horse-gallop, 7.5 / 5.3 / 3.7 / 7.0 in
 the chosen order.
 """
 from __future__ import annotations
@@ -37,23 +40,27 @@ import numpy as np
 from numba import njit
 
 from famc.bitstream import mesh_kernels as mk
-from famc.bitstream.cabac import jitcache
+from famc.bitstream.cabac import jitcache, sink
 from famc.bitstream.cabac.coder import CabacEncoder
+from famc.bitstream.cabac.sink import A_COST, A_METER, SINK_COUNT
 from famc.bitstream.headers import SequenceHeader
-from famc.bitstream.mesh import FACES_CODEC, MESH_PRE_CTX_STATE, MeshPayload
+from famc.bitstream.mesh import FACES_CODEC, MESH_PRE_CTX_STATE, MeshPayload, count_faces
 from famc.bitstream.stream import DecodingContext
 
 #: Faces of a group compared at each greedy step (the first ones left, in ``newest`` order).
 WINDOW = 12
-#: Greedy passes, each a candidate order (see :func:`greedy_orders`).
-PASSES = 2
+#: Most greedy passes, each a candidate order (see :func:`greedy_orders`).
+MAX_PASSES = 6
+#: Largest pStateIdx a context has while the greedy step compares faces (p_LPS >= 1/33):
+#: near-certain states lock the greedy choice into one habit (dance: 1 % more bits
+#: uncapped; any cap from 48 to 58 does as well as this one).  The states the chosen
+#: faces advance are the coder's own, uncapped.
+MAX_TRIAL_STATE = 54
 #: The last order chosen, by (V, T, digest of the input faces).
 _MEMO: dict[tuple[int, int, bytes], np.ndarray] = {}
-#: Counts of a bin estimate are halved past this total (each kept >= 1), so that the
-#: estimate adapts about as fast as a CABAC context does and never calls a bin value
-#: rarer than about 1/33 (the engine's most skewed state is about 1/50): near-certain
-#: estimates lock the greedy choice into one habit.
-COUNT_LIMIT = 32.0
+#: The stream placeholder of a counting walk (read-only, the typing of mesh_kernels' walks).
+_NO_DATA = np.zeros(1, dtype=np.uint8)
+_NO_DATA.setflags(write=False)
 
 
 def rotate_newest_last(faces: np.ndarray) -> np.ndarray:
@@ -69,103 +76,40 @@ def newest_order(faces: np.ndarray) -> np.ndarray:
     return rotate_newest_last(faces[order])
 
 
-# ---- the greedy order: a rate estimate that follows the normative coder --------------------
+# ---- the greedy order: priced by the coder's own walk, through its counting sink ----------
 
-@njit(cache=True)
-def _bin_cost(counts, i, b, update):
-    """Estimated bits of bin value ``b`` in context ``i`` (adaptive counts); optionally learn it."""
-    c = np.log2((counts[i, 0] + counts[i, 1]) / counts[i, b])
-    if update:
-        counts[i, b] += 1.0
-        if counts[i, 0] + counts[i, 1] > COUNT_LIMIT:
-            counts[i, 0] = max(0.5 * counts[i, 0], 1.0)
-            counts[i, 1] = max(0.5 * counts[i, 1], 1.0)
-    return c
+@njit(cache=True, _nrt=False)
+def _face_cost(out, f, head, nxt, cache, fill, cand, seen, last_new, num_vertices, ctx, trial, acc,
+               no_st, no_data, no_out, info):
+    """Bits (fixed point) of ``out[f]`` coded next, from the states ``ctx`` (left unchanged).
 
-
-@njit(cache=True)
-def _tu_cost(counts, value, base, n_ctx, cmax, update):
-    """Estimated bits of a TU value (9.5): ones then a zero unless value == cmax."""
-    c = 0.0
-    for i in range(value):
-        c += _bin_cost(counts, base + min(i, n_ctx - 1), 1, update)
-    if value < cmax:
-        c += _bin_cost(counts, base + min(value, n_ctx - 1), 0, update)
-    return c
-
-
-@njit(cache=True)
-def _uegk_cost(counts, value, base, n_ctx, k, ucoff, signed, update):
-    """Estimated bits of a UEGk value: TU prefix, EGk suffix and sign in bypass bins."""
-    m = abs(value)
-    c = _tu_cost(counts, min(m, ucoff), base, n_ctx, ucoff, update)
-    if m >= ucoff:
-        x = m - ucoff
-        while x >= (1 << k):       # EGk: one bin per doubling, a stop bin, then k bits
-            c += 1.0
-            x -= 1 << k
-            k += 1
-        c += 1.0 + k
-    if signed and value != 0:
-        c += 1.0
-    return c
-
-
-@njit(cache=True)
-def _face_cost(faces, f, head, nxt, cache, fill, cand, seen, last_new, counts, update):
-    """Estimated bits of face ``faces[f]`` coded now (8.1.1, as in enc_faces); its lastNew after.
-
-    ``seen`` is restored unless ``update``; the caller registers the face afterwards.
+    mesh_kernels.walk_face over the counting sink, on a copy of the face contexts
+    capped at MAX_TRIAL_STATE; the ``seen`` marks it makes are undone.
     """
-    bits = 0.0
-    marked = np.full(3, -1, np.int64)
-    for j in range(3):
-        v = faces[f, j]
-        done = False
-        if j > 0:
-            n = mk.candidates(faces, head, nxt, j, faces[f, 0], faces[f, 1], cand)
-            if n > 0:
-                p = mk.find_index(cand, n, v)
-                bits += _tu_cost(counts, p, mk.CTX_ADJ + (j - 1) * mk.NB_ADJ, mk.NB_ADJ, n, update)
-                done = p < n
-        if not done:
-            g = 0 if j == 0 else 1
-            p = mk.find_index(cache, fill, v)
-            if fill > 0:
-                bits += _bin_cost(counts, mk.CTX_HIT + g, 1 if p < fill else 0, update)
-            if p < fill:
-                bits += _uegk_cost(counts, p, mk.CTX_CACHE + g * mk.NB_CACHE, mk.NB_CACHE,
-                                   mk.K_CACHE, mk.UCOFF_CACHE, False, update)
-            else:
-                bits += _uegk_cost(counts, v - (last_new + 1), mk.CTX_NEW + g * mk.NB_NEW,
-                                   mk.NB_NEW, mk.K_NEW, mk.UCOFF_NEW, True, update)
-        if seen[v] == 0:
-            seen[v] = 1
-            marked[j] = v
-            last_new = v
-    if not update:
-        for j in range(3):
-            if marked[j] >= 0:
-                seen[marked[j]] = 0
-    return bits, last_new
+    for i in range(trial.shape[0]):
+        trial[i] = min(ctx[i], (MAX_TRIAL_STATE << 1) | (ctx[i] & 1))
+    s0, s1, s2 = seen[out[f, 0]], seen[out[f, 1]], seen[out[f, 2]]
+    acc[A_COST] = 0
+    mk.walk_face(SINK_COUNT, no_st, no_data, no_out, trial, acc, None, out, f, head, nxt, cache, fill, cand,
+                 seen, last_new, num_vertices, info)
+    seen[out[f, 2]], seen[out[f, 1]], seen[out[f, 0]] = s2, s1, s0
+    return acc[A_COST]
 
 
-@njit(cache=True)
-def _greedy_kernel(src, gptr, num_vertices, window, counts, out):
+@njit(cache=True, _nrt=False)
+def _greedy_kernel(src, gptr, num_vertices, window, ctx, out, work, no_data, no_out):
     """Fill ``out`` with the faces of ``src`` (newest order), each group greedily reordered.
 
     Group g is ``src[gptr[g]:gptr[g+1]]`` (one largest vertex).  At each step
     the first ``window`` faces left in the group are tried in their 3 rotations
-    and the cheapest estimate is coded; ties keep the ``newest`` order and
-    rotation.  ``counts`` (the rate estimate) is learnt as the faces are coded.
+    and the cheapest under the context states ``ctx`` is coded (the states then
+    advance as the coder's would); ties keep the ``newest`` order and rotation.
+    ``work``: head, nxt, cache, cand, seen, left, trial, acc, st, info.
     """
-    T = src.shape[0]
-    head = np.full(num_vertices, -1, np.int64)
-    nxt = np.empty(3 * T, np.int64)
-    cache = np.zeros(mk.CACHE_SIZE, np.int64)
-    cand = np.zeros(mk.MAX_CANDIDATES, np.int64)
-    seen = np.zeros(num_vertices, np.int64)
-    left = np.empty(T, np.int64)
+    head, nxt, cache, cand, seen, left, trial, acc, st, info = work
+    head[:] = -1
+    seen[:] = 0
+    acc[A_METER] = 1
     fill = 0
     last_new = -1
     f = 0
@@ -174,19 +118,19 @@ def _greedy_kernel(src, gptr, num_vertices, window, counts, out):
         for i in range(n_left):
             left[i] = gptr[g] + i
         while n_left > 0:
-            best, best_i, best_r = np.inf, 0, 0
+            best, best_i, best_r = -1, 0, 0
             for i in range(min(n_left, window)):
                 for r in range(3):
                     for j in range(3):
                         out[f, j] = src[left[i], (r + j) % 3]
-                    c, _ = _face_cost(out, f, head, nxt, cache, fill, cand, seen, last_new,
-                                      counts, False)
-                    if c < best:
+                    c = _face_cost(out, f, head, nxt, cache, fill, cand, seen, last_new, num_vertices, ctx,
+                                   trial, acc, st, no_data, no_out, info)
+                    if best < 0 or c < best:
                         best, best_i, best_r = c, i, r
             for j in range(3):
                 out[f, j] = src[left[best_i], (best_r + j) % 3]
-            _, last_new = _face_cost(out, f, head, nxt, cache, fill, cand, seen, last_new,
-                                     counts, True)
+            last_new = mk.walk_face(SINK_COUNT, st, no_data, no_out, ctx, acc, None, out, f, head, nxt, cache,
+                                    fill, cand, seen, last_new, num_vertices, info)
             fill = mk.after_face(out, f, head, nxt, cache, fill)
             for i in range(best_i, n_left - 1):    # keep the rest in newest order
                 left[i] = left[i + 1]
@@ -194,30 +138,55 @@ def _greedy_kernel(src, gptr, num_vertices, window, counts, out):
             f += 1
 
 
-def greedy_orders(faces: np.ndarray, num_vertices: int, passes: int = PASSES,
-                  window: int = WINDOW) -> list[np.ndarray]:
-    """The ``newest`` groups reordered and rotated greedily by estimated rate, one order per pass.
+def _initial_states() -> np.ndarray:
+    """The mesh block's context states at its start (Table 7-3)."""
+    return np.array(CabacEncoder(MESH_PRE_CTX_STATE).ctx)
 
-    Each pass starts from the rate estimate the previous pass ended with, so a
+
+def _greedy_work(T: int, V: int) -> tuple[np.ndarray, ...]:
+    """Work arrays of :func:`_greedy_kernel` (see its docstring)."""
+    return (np.empty(V, np.int64), np.empty(3 * T, np.int64), np.zeros(mk.CACHE_SIZE, np.int64),
+            np.zeros(mk.MAX_CANDIDATES, np.int64), np.empty(V, np.int64), np.empty(T, np.int64),
+            np.empty(mk.NUM_FACE_CTX, np.int64), sink.new_accumulator(meter=True), sink.count_state()[0],
+            np.zeros(4, np.int64))
+
+
+def greedy_orders(faces: np.ndarray, num_vertices: int, passes: int = MAX_PASSES,
+                  window: int = WINDOW) -> list[np.ndarray]:
+    """The ``newest`` groups reordered and rotated greedily by the coder's rate, one order per pass.
+
+    Each pass starts from the context states the previous pass ended with, so a
     later pass chooses with the statistics its own kind of order produces (the
     first pass starts from equiprobable bins and can settle on a poorer habit).
+    The passes stop at the first that repeats its predecessor's order (a fixed
+    point: on the test meshes every later pass repeats it too), after 2-5 passes.
     """
     src = np.ascontiguousarray(newest_order(faces), dtype=np.int64)
     newest = src[:, 2]
     gptr = np.r_[np.flatnonzero(np.r_[True, newest[1:] != newest[:-1]]), len(src)]
-    counts = np.ones((mk.NUM_FACE_CTX, 2), np.float64)
-    orders = []
+    ctx = _initial_states()[:mk.NUM_FACE_CTX].copy()
+    work = _greedy_work(len(src), int(num_vertices))
+    orders: list[np.ndarray] = []
     for _ in range(passes):
         out = np.empty_like(src)
-        _greedy_kernel(src, gptr.astype(np.int64), int(num_vertices), int(window), counts, out)
+        _greedy_kernel(src, gptr.astype(np.int64), int(num_vertices), int(window), ctx, out, work,
+                       _NO_DATA, np.zeros(1, np.uint8))
+        if orders and np.array_equal(out, orders[-1]):
+            break
         orders.append(out)
     return orders
 
 
 # ---- choosing the order ----------------------------------------------------------------------
 
+def faces_cost(faces: np.ndarray, num_vertices: int) -> float:
+    """Bits of ``mesh_faces( )`` for ``faces`` in this order, alone in a block: the normative
+    walk over the counting sink (the coder's ideal code length, a few bits from its output)."""
+    return count_faces(_initial_states(), faces, num_vertices)
+
+
 def faces_bits(faces: np.ndarray, num_vertices: int) -> int:
-    """Bits of ``mesh_faces( )`` for ``faces`` in this order (the normative coder, alone in a block)."""
+    """Bits of ``mesh_faces( )`` for ``faces`` in this order (coded for real, alone in a block)."""
     ctx = DecodingContext(seq=SequenceHeader(num_vertices=int(num_vertices),
                                              num_faces=int(faces.shape[0])))
     enc = CabacEncoder(MESH_PRE_CTX_STATE, capacity=2 * faces.shape[0] + 64)
@@ -246,7 +215,7 @@ def order_faces(faces: np.ndarray, num_vertices: int, keep_order: bool = False) 
     key = (int(num_vertices), faces.shape[0], hashlib.sha256(faces.tobytes()).digest())
     if key not in _MEMO:
         orders = candidate_orders(faces, num_vertices)
-        bits = {name: faces_bits(order, num_vertices) for name, order in orders.items()}
+        bits = {name: faces_cost(order, num_vertices) for name, order in orders.items()}
         _MEMO.clear()
         _MEMO[key] = orders[min(bits, key=bits.__getitem__)]   # ties: the first, "input"
     return _MEMO[key].copy()
@@ -260,4 +229,4 @@ if _cache_path:
                      modules=(_src.stem,), stamp_name=f"famc-{_src.stem}-sources.sha256")
 
 __all__ = ["order_faces", "candidate_orders", "newest_order", "greedy_orders",
-           "rotate_newest_last", "faces_bits"]
+           "rotate_newest_last", "faces_cost", "faces_bits"]

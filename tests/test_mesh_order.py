@@ -9,7 +9,8 @@ from face_sets import canonical_faces, same_faces
 from famc.decoder import decode
 from famc.encoder.cli import main as encode_main
 from famc.encoder.config import EncoderConfig, from_options
-from famc.encoder.mesh_order import candidate_orders, faces_bits, newest_order, order_faces
+from famc.encoder.mesh_order import (MAX_PASSES, candidate_orders, faces_bits, faces_cost, newest_order,
+                                     order_faces)
 from famc.encoder.pipeline import encode_animation
 from famc.encoder.samples import make_sample
 
@@ -81,6 +82,21 @@ def test_reordering_pays_on_a_scrambled_grid():
     # The vertex order is respected: by newest vertex already beats the scramble by far,
     # and the chosen order is at least as good as that.
     assert after <= faces_bits(newest_order(faces), V) < 0.6 * before
+
+
+def test_candidates_are_priced_by_the_coders_counting_walk():
+    """The search has no rate model of its own: every candidate is priced by the normative
+    walk over the counting sink, which tracks the coded size, and the cheapest is kept."""
+    faces = scrambled(grid_faces(12, 10), seed=3)
+    V = 13 * 11
+    orders = candidate_orders(faces, V)
+    cost = {name: faces_cost(order, V) for name, order in orders.items()}
+    for name, order in orders.items():
+        assert abs(cost[name] - faces_bits(order, V)) <= 0.01 * cost[name] + 16, name
+    assert np.array_equal(order_faces(faces, V), orders[min(cost, key=cost.__getitem__)])
+    greedy = [order for name, order in orders.items() if name.startswith("greedy")]
+    assert 1 <= len(greedy) <= MAX_PASSES            # the passes stop once one repeats the last
+    assert not any(np.array_equal(a, b) for a, b in zip(greedy, greedy[1:]))
 
 
 def test_round_trip_reorders_by_default_and_keeps_order_on_request():
