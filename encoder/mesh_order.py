@@ -79,15 +79,15 @@ def newest_order(faces: np.ndarray) -> np.ndarray:
 # ---- the greedy order: priced by the coder's own walk, through its counting sink ----------
 
 @njit(cache=True, _nrt=False)
-def _face_cost(out, f, head, nxt, cache, fill, cand, seen, last_new, num_vertices, ctx, trial, acc,
+def _face_cost(out, f, head, nxt, cache, fill, cand, seen, last_new, num_vertices, capped, trial, acc,
                no_st, no_data, no_out, info):
-    """Bits (fixed point) of ``out[f]`` coded next, from the states ``ctx`` (left unchanged).
+    """Bits (fixed point) of ``out[f]`` coded next, from the states ``capped`` (left unchanged).
 
-    mesh_kernels.walk_face over the counting sink, on a copy of the face contexts
-    capped at MAX_TRIAL_STATE; the ``seen`` marks it makes are undone.
+    mesh_kernels.walk_face over the counting sink, on a copy of the face contexts;
+    the ``seen`` marks it makes are undone.
     """
     for i in range(trial.shape[0]):
-        trial[i] = min(ctx[i], (MAX_TRIAL_STATE << 1) | (ctx[i] & 1))
+        trial[i] = capped[i]
     s0, s1, s2 = seen[out[f, 0]], seen[out[f, 1]], seen[out[f, 2]]
     acc[A_COST] = 0
     mk.walk_face(SINK_COUNT, no_st, no_data, no_out, trial, acc, None, out, f, head, nxt, cache, fill, cand,
@@ -104,9 +104,9 @@ def _greedy_kernel(src, gptr, num_vertices, window, ctx, out, work, no_data, no_
     the first ``window`` faces left in the group are tried in their 3 rotations
     and the cheapest under the context states ``ctx`` is coded (the states then
     advance as the coder's would); ties keep the ``newest`` order and rotation.
-    ``work``: head, nxt, cache, cand, seen, left, trial, acc, st, info.
+    ``work``: head, nxt, cache, cand, seen, left, capped, trial, acc, st, info.
     """
-    head, nxt, cache, cand, seen, left, trial, acc, st, info = work
+    head, nxt, cache, cand, seen, left, capped, trial, acc, st, info = work
     head[:] = -1
     seen[:] = 0
     acc[A_METER] = 1
@@ -118,12 +118,14 @@ def _greedy_kernel(src, gptr, num_vertices, window, ctx, out, work, no_data, no_
         for i in range(n_left):
             left[i] = gptr[g] + i
         while n_left > 0:
+            for i in range(capped.shape[0]):
+                capped[i] = min(ctx[i], (MAX_TRIAL_STATE << 1) | (ctx[i] & 1))
             best, best_i, best_r = -1, 0, 0
             for i in range(min(n_left, window)):
                 for r in range(3):
                     for j in range(3):
                         out[f, j] = src[left[i], (r + j) % 3]
-                    c = _face_cost(out, f, head, nxt, cache, fill, cand, seen, last_new, num_vertices, ctx,
+                    c = _face_cost(out, f, head, nxt, cache, fill, cand, seen, last_new, num_vertices, capped,
                                    trial, acc, st, no_data, no_out, info)
                     if best < 0 or c < best:
                         best, best_i, best_r = c, i, r
@@ -147,7 +149,7 @@ def _greedy_work(T: int, V: int) -> tuple[np.ndarray, ...]:
     """Work arrays of :func:`_greedy_kernel` (see its docstring)."""
     return (np.empty(V, np.int64), np.empty(3 * T, np.int64), np.zeros(mk.CACHE_SIZE, np.int64),
             np.zeros(mk.MAX_CANDIDATES, np.int64), np.empty(V, np.int64), np.empty(T, np.int64),
-            np.empty(mk.NUM_FACE_CTX, np.int64), sink.new_accumulator(meter=True), sink.count_state()[0],
+            np.empty(mk.NUM_FACE_CTX, np.int64), np.empty(mk.NUM_FACE_CTX, np.int64), sink.new_accumulator(meter=True), sink.count_state()[0],
             np.zeros(4, np.int64))
 
 
@@ -159,7 +161,7 @@ def greedy_orders(faces: np.ndarray, num_vertices: int, passes: int = MAX_PASSES
     later pass chooses with the statistics its own kind of order produces (the
     first pass starts from equiprobable bins and can settle on a poorer habit).
     The passes stop at the first that repeats its predecessor's order (a fixed
-    point: on the test meshes every later pass repeats it too), after 2-5 passes.
+    point: on the test meshes every later pass repeats it too), after 3-5 passes.
     """
     src = np.ascontiguousarray(newest_order(faces), dtype=np.int64)
     newest = src[:, 2]
