@@ -244,3 +244,19 @@ def test_loose_edges_only_from_loose_pieces():
     assert np.all(e.max(axis=1) >= V)                           # every edge touches a loose vertex
     lone_triangle = (e >= V) & (e <= V + 2)
     assert not np.any(lone_triangle.all(axis=1))                # never inside its own piece
+
+
+def test_refit_sparse_solve_equals_dense(monkeypatch):
+    """Many parts: the joint transform refit factors sparse, to the dense result."""
+    from famc.encoder import transforms
+    rng = np.random.default_rng(0)
+    K, V = 60, 400
+    influences = np.stack([rng.integers(0, K, V), rng.integers(0, K, V)], axis=1)
+    phi = transforms._skinning_design(rng.integers(0, 1000, (V, 3)), rng.integers(0, 1000, (K, 3)),
+                                      influences, np.full((V, 2), 128), 8)
+    G = (phi.T @ phi).tocsc()
+    reg = 1e-3 * G.diagonal() + 1e-9
+    rhs = rng.normal(size=(4 * K, 6))
+    dense = transforms._solve_normal(G, reg, rhs)
+    monkeypatch.setattr(transforms, "SPARSE_UNKNOWNS", 0)
+    np.testing.assert_allclose(transforms._solve_normal(G, reg, rhs), dense, rtol=1e-8, atol=1e-10)
