@@ -1,4 +1,4 @@
-"""The vertex × part error matrix of the part removal, with each vertex's two best parts.
+"""The vertex × part error matrix of the part removal, with each vertex's best parts.
 
 The removal needs, for every vertex v, the part that predicts it best
 (refinement: ``k_0 = argmin_k D[v, k]``) and the best part other than its
@@ -8,7 +8,7 @@ V × K, and so does compacting D when a part disappears; with thousands of
 components that is V × K² over the whole removal.
 
 :class:`ErrorTable` keeps D at its first width instead: a removed part's
-entries are set to +inf (a mask, not a copy), and the two best entries of
+entries are set to +inf (a mask, not a copy), and the best entries of
 every vertex are updated from the parts that changed only.  The order is
 ``(value, part)`` lexicographic, which is ``numpy.argmin``'s rule on the
 compacted matrix (its first minimum), so results equal a from-scratch

@@ -1,13 +1,13 @@
-"""Compiled row loops of the part removal's error table (numba).
+"""Compiled loops of the part removal's error table (numba).
 
-Every removal step recomputes a few columns of the (V, K) error matrix and
-updates each row's two best parts.  In numpy that is some twenty passes
-over V-long arrays per step, each with its temporaries; with thousands of
-steps (a triangle soup) their overhead is the whole cost.  Here each is one
-loop over the rows.
+Every removal step recomputes the error rows of a few parts (``DT[k, v]``,
+all vertices) and updates every vertex's best parts.  In numpy that is some
+twenty passes over V-long arrays per step, each with its temporaries; with
+thousands of steps (a triangle soup) their overhead is the whole cost.
+Here each is one loop.
 
-The order of "best" is ``(value, column)`` lexicographic — ``numpy.argmin``'s
-first minimum — so the result equals an argmin of the whole row.
+The order of "best" is ``(value, part)`` lexicographic — ``numpy.argmin``'s
+first minimum — so the result equals an argmin over all parts.
 """
 from __future__ import annotations
 
