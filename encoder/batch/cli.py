@@ -157,11 +157,25 @@ def dask_client(scheduler: str | None = None, workers: int | None = None) -> Ite
     # Loopback only and no dashboard: nothing of the batch is reachable from the network.
     # The scheduler's HTTP server (health, metrics) starts even without a dashboard, on
     # port 8787 unless told otherwise: any free port, so batches and clusters never clash.
-    with LocalCluster(n_workers=workers or cores(), threads_per_worker=1, processes=True,
-                      host="127.0.0.1", dashboard_address=None,
-                      scheduler_kwargs={"dashboard_address": "127.0.0.1:0"}) as cluster, \
+    with _glibc_malloc_defaults(), \
+            LocalCluster(n_workers=workers or cores(), threads_per_worker=1, processes=True,
+                         host="127.0.0.1", dashboard_address=None,
+                         scheduler_kwargs={"dashboard_address": "127.0.0.1:0"}) as cluster, \
             Client(cluster) as client:
         yield client
+
+
+def _glibc_malloc_defaults() -> contextlib.AbstractContextManager:
+    """Dask configuration under which the nannies spawn workers with glibc's own malloc tuning.
+
+    Dask sets MALLOC_TRIM_THRESHOLD_=65536 in its workers to hand memory back to
+    the system; that also turns off glibc's adaptive mmap threshold, so every
+    large numpy temporary of an encode is mapped and faulted in afresh.
+    Measured on chicken: 20x the page faults and 5x the system time (+20 %
+    CPU).  Workers started by hand for --scheduler should leave it unset too.
+    """
+    import dask
+    return dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None})
 
 
 def _outcome(future: object, retries: int) -> Outcome:
