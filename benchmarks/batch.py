@@ -18,7 +18,9 @@ versions of the built-in procedural samples.  Printed:
 * the speed-up, serial / cluster, and a check that both wrote the same bytes;
   with ``--rounds R`` the two alternate R times (the median speed-up is
   printed), since other work on the machine changes its speed from minute
-  to minute; each run prints the load average before it and its CPU seconds.
+  to minute; each run prints the load average before it and its CPU seconds,
+  and the round the speed-up its CPU seconds allow (serial CPU / (cluster
+  CPU / workers): what the run would reach with the cores to itself).
 """
 from __future__ import annotations
 
@@ -140,12 +142,16 @@ def _round(clips: list, tmp: Path, args: argparse.Namespace, k: int) -> tuple[fl
           f"cpu {serial_cpu:.1f} s; load before {load:.1f})")
     load, cpu = os.getloadavg()[0], _cpu()
     t = _cluster(_tasks(clips, cluster_dir, args.qp), args.workers)
-    whole, tasks = t["end"] - t["begin"], t["tasks"] - t["warm"]
+    whole, tasks, cluster_cpu = t["end"] - t["begin"], t["tasks"] - t["warm"], _cpu() - cpu
     print(f"round {k}: cluster, whole:      {whole:7.2f} s (start + warm-up {t['warm'] - t['begin']:.2f}, "
-          f"tasks {tasks:.2f}, shutdown {t['end'] - t['tasks']:.2f}; cpu {_cpu() - cpu:.1f} s; "
+          f"tasks {tasks:.2f}, shutdown {t['end'] - t['tasks']:.2f}; cpu {cluster_cpu:.1f} s; "
           f"load before {load:.1f})")
     print(f"round {k}: speed-up serial / cluster {serial / whole:.2f}x whole, {serial / tasks:.2f}x "
           f"tasks alone; streams identical: {_same_streams(serial_dir, cluster_dir)}")
+    # On a machine busy with other work the wall times say little; the CPU seconds
+    # bound what the same run could reach with its cores to itself.
+    print(f"round {k}: bound from the CPU seconds, serial cpu / (cluster cpu / {args.workers}): "
+          f"{serial_cpu / (cluster_cpu / args.workers):.2f}x")
     return serial / whole, serial / tasks
 
 
