@@ -137,6 +137,10 @@ def _decode(dec: Any, kernel: Any, args: tuple, rows: int, element: str) -> np.n
 
 def _count(kernel: Any, ctx: np.ndarray, args: tuple) -> float:
     """Bits of the walk from the context states ``ctx`` (advanced in place as the encoder would)."""
+    if not (isinstance(ctx, np.ndarray) and ctx.dtype == np.uint8 and ctx.shape == (sk.NUM_CTX,)
+            and ctx.flags.c_contiguous and ctx.flags.writeable):
+        # The compiled walk indexes ctx unchecked and advances it.
+        raise ValueError(f"ctx must be the block's {sk.NUM_CTX} writable uint8 context states")
     acc = sink.new_accumulator(meter=True)
     st, data, out = sink.count_state()
     data.setflags(write=False)
@@ -161,7 +165,8 @@ class PartLabelsCodec:
     element = "part_labels"
 
     def _args(self, s: SkinningModelPayload, value: Any, bitpos: int | None) -> tuple:
-        """The walk's arguments after ``labels``, and the checked labels (None: decoding)."""
+        """The walk's arguments: ``value`` checked, or zeros to decode into (``value`` None),
+        K, the vertex adjacency, two scratch arrays, the label bits, the status."""
         V, faces = _mesh(s)
         K = int(s.num_parts)
         if value is None:
@@ -258,8 +263,10 @@ class VertexInfluencesCodec:
     def _decode(self, dec: Any, s: SkinningModelPayload, traced: bool) -> tuple[np.ndarray, np.ndarray]:
         args = self._args(s, None, dec.bitpos)
         labels, infl, wts, W = args[:4]
-        # At most a flag and a weight per candidate of θ(v).
-        rows = 2 * int(np.diff(args[6])[labels].sum()) if traced else 0
+        rows = 0
+        if traced:          # at most a flag per candidate of θ(v) and L - 1 weights per vertex
+            theta = np.diff(args[6])[labels]
+            rows = int((theta + np.minimum(theta, infl.shape[1] - 1)).sum())
         trace = _decode(dec, sk.decode_influences, args, rows, self.element)
         code, v, val = (int(x) for x in args[-1])
         if code == sk.ST_WEIGHT_RANGE:

@@ -210,6 +210,8 @@ def test_the_counting_sink_prices_what_the_coder_spends(seed):
     estimate = LABELS.count(ctx, s, s.labels) + INFLUENCES.count(ctx, s, s.influences)
     assert abs(estimate - real) <= 0.02 * real + 16
     assert np.array_equal(ctx, enc.ctx)           # the states advanced exactly as the coder's
+    with pytest.raises(ValueError):               # the compiled walk would index it unchecked
+        LABELS.count(ctx[:5].copy(), s, s.labels)
 
 
 def test_trace_costs_add_up_to_the_count():
