@@ -159,7 +159,7 @@ def dask_client(scheduler: str | None = None, workers: int | None = None) -> Ite
     # Loopback only and no dashboard: nothing of the batch is reachable from the network.
     # The scheduler's HTTP server (health, metrics) starts even without a dashboard, on
     # port 8787 unless told otherwise: any free port, so batches and clusters never clash.
-    with _glibc_malloc_defaults(), \
+    with _cluster_config(), \
             LocalCluster(n_workers=workers or cores(), threads_per_worker=1, processes=True,
                          host="127.0.0.1", dashboard_address=None,
                          scheduler_kwargs={"dashboard_address": "127.0.0.1:0"}) as cluster, \
@@ -167,17 +167,24 @@ def dask_client(scheduler: str | None = None, workers: int | None = None) -> Ite
         yield client
 
 
-def _glibc_malloc_defaults() -> contextlib.AbstractContextManager:
-    """Dask configuration under which the nannies spawn workers with glibc's own malloc tuning.
+def _cluster_config() -> contextlib.AbstractContextManager:
+    """Dask configuration of the LocalCluster's nannies and workers, for long CPU-bound tasks.
 
-    Dask sets MALLOC_TRIM_THRESHOLD_=65536 in its workers to hand memory back to
-    the system; that also turns off glibc's adaptive mmap threshold, so every
-    large numpy temporary of an encode is mapped and faulted in afresh.
-    Measured on chicken: 20x the page faults and 5x the system time (+20 %
-    CPU).  Workers started by hand for --scheduler should leave it unset too.
+    * Dask sets MALLOC_TRIM_THRESHOLD_=65536 in its workers to hand memory back
+      to the system; that also turns off glibc's adaptive mmap threshold, so
+      every large numpy temporary of an encode is mapped and faulted in afresh
+      (measured on chicken: 20x the page faults, 5x the system time).  Workers
+      started by hand for --scheduler should leave it unset too.
+    * Its monitors (statistical profiler every 10 ms, event-loop tick 20 ms,
+      system monitor 500 ms, memory 100 ms) cost an idle 2-worker cluster 8 %
+      of a core, 2 % at the intervals below; nothing shows their data here.
     """
     import dask
-    return dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None})
+    return dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
+                            "distributed.worker.profile.enabled": False,
+                            "distributed.admin.tick.interval": "200ms",
+                            "distributed.admin.system-monitor.interval": "2s",
+                            "distributed.worker.memory.monitor-interval": "500ms"})
 
 
 def _outcome(future: object, retries: int) -> Outcome:
