@@ -155,7 +155,8 @@ def dask_client(scheduler: str | None = None, workers: int | None = None) -> Ite
         with Client(scheduler) as client:
             yield client
         return
-    # One thread per process: the kernels hold the GIL, so threads would not share a core.
+    # One thread per process: most of an encode holds the GIL (Python, and numba kernels
+    # compiled without nogil), so two threads of one process would not use two cores.
     # Loopback only and no dashboard: nothing of the batch is reachable from the network.
     # The scheduler's HTTP server (health, metrics) starts even without a dashboard, on
     # port 8787 unless told otherwise: any free port, so batches and clusters never clash.
@@ -225,8 +226,9 @@ def warm_up(config: object) -> float:
     """Encode a small sample in this process; its seconds.
 
     numba compiles the kernels on first use and caches them on disk; done once
-    here, the LocalCluster's workers load them (about 2.5 s each) instead of
-    each compiling them (30-50 s each on a cold cache).
+    here, the LocalCluster's workers load them (their first task takes 1-4 s
+    more, measured) instead of each compiling them (45-110 s each on a cold
+    cache on this 2-core machine, benchmarks/batch.py).
     """
     from famc.encoder.pipeline import encode_animation
     from famc.encoder.samples import make_sample
