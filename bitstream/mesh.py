@@ -95,6 +95,10 @@ _NO_OUT = np.zeros(1, dtype=np.uint8)
 
 def _counting(kernel: Any, ctx: np.ndarray, *args: Any) -> float:
     """Bits of a counting ``kernel`` from the states ``ctx`` (advanced in place)."""
+    if not (isinstance(ctx, np.ndarray) and ctx.dtype == np.uint8 and ctx.shape == (mk.NUM_MESH_CTX,)
+            and ctx.flags.c_contiguous and ctx.flags.writeable):
+        # The compiled walk indexes ctx unchecked and advances it.
+        raise ValueError(f"ctx must be the mesh block's {mk.NUM_MESH_CTX} writable uint8 context states")
     acc = sink.new_accumulator(meter=True)
     st, data, out = sink.count_state()
     data.setflags(write=False)
@@ -140,6 +144,9 @@ def count_faces(ctx: np.ndarray, faces: np.ndarray, num_vertices: int) -> float:
     """Bits ``mesh_faces( )`` of ``faces`` costs from the context states ``ctx`` (advanced
     in place as the encoder would): the coder's own walk, through the counting sink."""
     faces = np.ascontiguousarray(faces, dtype=np.int64)
+    if faces.ndim != 2 or faces.shape[1] != 3 or (faces.size and not 0 <= faces.min() <= faces.max() < num_vertices):
+        # The walk indexes its per-vertex arrays by these unchecked.
+        raise ValueError(f"faces must be (T, 3) vertex indices in 0..{num_vertices - 1}")
     return _counting(mk.count_faces, ctx, faces, int(num_vertices), *_face_work(faces.shape[0], num_vertices),
                      np.zeros(4, np.int64))
 
@@ -172,6 +179,9 @@ def decode_first_frame(dec: Any, num_vertices: int, recipe: mk.Recipe, position_
 def count_first_frame(ctx: np.ndarray, q1: np.ndarray, recipe: mk.Recipe, position_bits: int) -> float:
     """Bits ``mesh_first_frame( )`` of ``q1`` costs from the states ``ctx`` (see :func:`count_faces`)."""
     q1 = np.ascontiguousarray(q1, dtype=np.int64)
+    top = (1 << position_bits) - 1 if 1 <= position_bits <= mk.MAX_POSITION_BITS else -1
+    if q1.shape != (recipe.kind.shape[0], 3) or (q1.size and not 0 <= q1.min() <= q1.max() <= top):
+        raise ValueError(f"q1 must be ({recipe.kind.shape[0]}, 3) grid coordinates in 0..2^position_bits - 1")
     return _counting(mk.count_first_frame, ctx, q1, recipe.kind, recipe.ptr, recipe.refs, int(position_bits),
                      np.zeros_like(q1), np.zeros(4, np.int64))
 

@@ -147,9 +147,10 @@ def _initial_states() -> np.ndarray:
 
 def _greedy_work(T: int, V: int) -> tuple[np.ndarray, ...]:
     """Work arrays of :func:`_greedy_kernel` (see its docstring)."""
+    states = np.empty(mk.NUM_FACE_CTX, np.uint8)        # the coder's context type
     return (np.empty(V, np.int64), np.empty(3 * T, np.int64), np.zeros(mk.CACHE_SIZE, np.int64),
             np.zeros(mk.MAX_CANDIDATES, np.int64), np.empty(V, np.int64), np.empty(T, np.int64),
-            np.empty(mk.NUM_FACE_CTX, np.int64), np.empty(mk.NUM_FACE_CTX, np.int64), sink.new_accumulator(meter=True), sink.count_state()[0],
+            states, states.copy(), sink.new_accumulator(meter=True), sink.count_state()[0],
             np.zeros(4, np.int64))
 
 
@@ -164,6 +165,9 @@ def greedy_orders(faces: np.ndarray, num_vertices: int, passes: int = MAX_PASSES
     point: on the test meshes every later pass repeats it too), after 3-5 passes.
     """
     src = np.ascontiguousarray(newest_order(faces), dtype=np.int64)
+    if src.size and not 0 <= src.min() <= src.max() < num_vertices:
+        # The compiled search indexes its per-vertex arrays by these unchecked.
+        raise ValueError(f"face indices must lie in 0..{num_vertices - 1}")
     newest = src[:, 2]
     gptr = np.r_[np.flatnonzero(np.r_[True, newest[1:] != newest[:-1]]), len(src)]
     ctx = _initial_states()[:mk.NUM_FACE_CTX].copy()

@@ -68,6 +68,12 @@ def test_random_face_soups_keep_their_triangles(V, T, seed):
         assert same_faces(order, faces)
 
 
+def test_indices_outside_the_vertices_are_refused():
+    # The compiled search indexes its per-vertex arrays by them unchecked.
+    with pytest.raises(ValueError, match="0..3"):
+        order_faces(np.array([[0, 1, 2], [2, 1, 4]]), 4)
+
+
 def test_keep_order_is_the_identity():
     faces, V = awkward_mesh()
     assert np.array_equal(order_faces(faces, V, keep_order=True), faces)

@@ -310,3 +310,20 @@ def test_decoding_errors_report_the_value_and_the_allowed_maximum():
     with pytest.raises(BitstreamError, match=r"vertex index out of range at mesh_faces\[1\]\[2\]") as e:
         read_payload(UnitType.MESH, data, ctx3)
     assert (e.value.value, e.value.allowed) == (3, "0..2")
+
+
+def test_the_counting_sink_refuses_what_the_walk_would_index_unchecked():
+    good = np.array(CabacEncoder(MESH_PRE_CTX_STATE).ctx)
+    recipe = mk.prediction_recipe(FF_FACES, 4)
+    for ctx in (good[:-1], good.astype(np.int64), np.asarray(good)[::-1].copy()[::-1]):
+        with pytest.raises(ValueError, match="context states"):
+            count_faces(ctx, FACES, 6)
+    read_only = good.copy()
+    read_only.setflags(write=False)
+    with pytest.raises(ValueError, match="context states"):
+        count_first_frame(read_only, Q1, recipe, 3)
+    with pytest.raises(ValueError, match="vertex indices"):
+        count_faces(good, FACES, 5)                   # index 5 with V = 5
+    with pytest.raises(ValueError, match="grid coordinates"):
+        count_first_frame(good, Q1, recipe, 2)         # 7 > 2^2 - 1
+    assert count_faces(good, FACES, 6) > 0
