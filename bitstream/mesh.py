@@ -144,11 +144,11 @@ def count_faces(ctx: np.ndarray, faces: np.ndarray, num_vertices: int) -> float:
     """Bits ``mesh_faces( )`` of ``faces`` costs from the context states ``ctx`` (advanced
     in place as the encoder would): the coder's own walk, through the counting sink."""
     faces = np.ascontiguousarray(faces, dtype=np.int64)
-    if faces.ndim != 2 or faces.shape[1] != 3 or (faces.size and not 0 <= faces.min() <= faces.max() < num_vertices):
+    V = int(num_vertices)
+    if faces.ndim != 2 or faces.shape[1] != 3 or (faces.size and not 0 <= faces.min() <= faces.max() < V):
         # The walk indexes its per-vertex arrays by these unchecked.
-        raise ValueError(f"faces must be (T, 3) vertex indices in 0..{num_vertices - 1}")
-    return _counting(mk.count_faces, ctx, faces, int(num_vertices), *_face_work(faces.shape[0], num_vertices),
-                     np.zeros(4, np.int64))
+        raise ValueError(f"faces must be (T, 3) vertex indices in 0..{V - 1}")
+    return _counting(mk.count_faces, ctx, faces, V, *_face_work(faces.shape[0], V), np.zeros(4, np.int64))
 
 
 def encode_first_frame(enc: Any, q1: np.ndarray, recipe: mk.Recipe, position_bits: int,
