@@ -30,13 +30,20 @@ Errors never raise inside compiled code: the decoder records one of the
 """
 from __future__ import annotations
 
+import numpy as np
+from numba import njit
+
 from famc.bitstream.cabac import jitcache
 from famc.bitstream.cabac.engine import D_POS, E_ERR, cabac_jit, dec_status
-from famc.bitstream.cabac.sink import (SINK_COUNT, SINK_DECODE, SINK_ENCODE, element_start, s_decision, s_fl,
-                                       s_tu, s_uegk, trace_element)
+from famc.bitstream.cabac.sink import (A_COST, A_ROWS, SINK_COUNT, SINK_DECODE, SINK_ENCODE, element_start,
+                                       s_decision, s_fl, s_tu, s_uegk, trace_element)
 
 #: Decorator of the kernels: cached, no reference-counting runtime (they allocate nothing).
 transform_jit = cabac_jit
+#: The walk's own helpers are inlined into it at numba's IR level: LLVM does not inline
+#: functions of a dozen array arguments, and a call per value cost the walk about a fifth
+#: of its time against the kernel pair it replaces; the engine and the sinks stay calls.
+_inline = njit(cache=True, _nrt=False, inline="always")
 
 NUM_CLASSES = 3          #: parameter classes: diagonal linear, off-diagonal linear, translation
 NUM_MAG_SETS = 6         #: magnitude sets per class, by the bit length of the context magnitude
@@ -63,7 +70,7 @@ ELEMENT_NAMES = {EL_MODE: "transform_pred_mode", EL_QUOTIENT: "transform_residua
                  EL_LSB: "transform_residual_abs_lsb", EL_SIGN: "transform_residual_sign"}
 
 
-@transform_jit
+@_inline
 def param_class(e):
     """7.4.3.3: class 0 for the diagonal of L (entries 0, 4, 8), 1 off-diagonal, 2 translation."""
     if e >= 9:
@@ -73,7 +80,7 @@ def param_class(e):
     return 1
 
 
-@transform_jit
+@_inline
 def bit_length(a):
     """Number of bits of a >= 0 (0 for 0)."""
     b = 0
@@ -83,7 +90,7 @@ def bit_length(a):
     return b
 
 
-@transform_jit
+@_inline
 def prediction(tq, ident, n, k, e, mode):
     """7.4.3.2: identity at n = 0, x[n-1] at n = 1, else x1 + (mode * (x1 - x2)) >> 1."""
     if n == 0:
@@ -94,13 +101,13 @@ def prediction(tq, ident, n, k, e, mode):
     return x1 + ((mode * (x1 - tq[n - 2, k, e])) >> 1)
 
 
-@transform_jit
+@_inline
 def _sign3(v):
     """0, 1, 2 for v < 0, v = 0, v > 0."""
     return 0 if v < 0 else (2 if v > 0 else 1)
 
 
-@transform_jit
+@_inline
 def value_params(res, parent, n, k, e, ctx_base):
     """7.4.3.3: (kR, ctxIdx of the prefix's first bin) of ``r[n][k][e]``.
 
@@ -124,7 +131,7 @@ def value_params(res, parent, n, k, e, ctx_base):
     return krice, ctx_base + cset * CTX_PER_SET
 
 
-@transform_jit
+@_inline
 def sign_context(res, parent, n, k, e, ctx_base):
     """7.4.3.3: ctxIdx of ``transform_residual_sign[n][k][e]`` from the parent's and the previous sign."""
     p = parent[k]
@@ -143,19 +150,35 @@ def context_table(res, parent, ctx_base, out):
                 out[n, k, e, 2] = sign_context(res, parent, n, k, e, ctx_base)
 
 
-@transform_jit
+@_inline
+def _start(mode, st, acc, trace):
+    """(cost, bit position) before an element when tracing (sink.element_start), else nothing:
+    untraced walks make no call per element."""
+    if trace.shape[0] == 0:
+        return np.int64(0), np.int64(-1)
+    return element_start(mode, st, acc)
+
+
+@_inline
+def _row(trace, acc, cost, pos, element, i0, i1, i2, value, ctx_idx):
+    """One trace row when tracing (sink.trace_element)."""
+    if trace.shape[0] > 0:
+        trace_element(trace, acc, cost, pos, element, i0, i1, i2, value, ctx_idx)
+
+
+@_inline
 def _pred_modes(mode, st, data, out, ctx, acc, trace, modes, ctx_base):
     """``transform_pred_mode[c]`` for c = 0..2: TU (cMax 2) on the class's two contexts (7.4.3.3)."""
     for c in range(NUM_CLASSES):
         base = ctx_base + MODE_CTX_OFFSET + c * MODE_CTX_PER_CLASS
-        cost, pos = element_start(mode, st, acc)
+        cost, pos = _start(mode, st, acc, trace)
         m = s_tu(mode, st, data, out, ctx, acc, modes[c], base, MODE_CTX_PER_CLASS, MAX_MODE)
-        trace_element(trace, acc, cost, pos, EL_MODE, c, -1, -1, m, base)
+        _row(trace, acc, cost, pos, EL_MODE, c, -1, -1, m, base)
         if mode == SINK_DECODE:
             modes[c] = m
 
 
-@transform_jit
+@_inline
 def code_residual(mode, st, data, out, ctx, acc, trace, res, parent, n, k, e, r, ctx_base):
     """The three elements of the residual ``r[n][k][e]`` (7.4.3.2, 7.4.3.3); returns the residual.
 
@@ -168,25 +191,25 @@ def code_residual(mode, st, data, out, ctx, acc, trace, res, parent, n, k, e, r,
     """
     krice, cbase = value_params(res, parent, n, k, e, ctx_base)
     mag = abs(r)
-    cost, pos = element_start(mode, st, acc)
+    cost, pos = _start(mode, st, acc, trace)
     got = s_uegk(mode, st, data, out, ctx, acc, mag >> krice, cbase, CTX_PER_SET, 0, PREFIX_UCOFF, False)
-    trace_element(trace, acc, cost, pos, EL_QUOTIENT, n, k, e, got, cbase)
+    _row(trace, acc, cost, pos, EL_QUOTIENT, n, k, e, got, cbase)
     if krice > 0:
-        cost, pos = element_start(mode, st, acc)
+        cost, pos = _start(mode, st, acc, trace)
         low = s_fl(mode, st, data, out, acc, mag & ((1 << krice) - 1), krice)
-        trace_element(trace, acc, cost, pos, EL_LSB, n, k, e, low, -1)
+        _row(trace, acc, cost, pos, EL_LSB, n, k, e, low, -1)
         got = (got << krice) | low
     if got != 0:
         sctx = sign_context(res, parent, n, k, e, ctx_base)
-        cost, pos = element_start(mode, st, acc)
+        cost, pos = _start(mode, st, acc, trace)
         neg = s_decision(mode, st, data, out, ctx, acc, sctx, 1 if r < 0 else 0)
-        trace_element(trace, acc, cost, pos, EL_SIGN, n, k, e, neg, sctx)
+        _row(trace, acc, cost, pos, EL_SIGN, n, k, e, neg, sctx)
         if neg == 1:
             got = -got
     return got
 
 
-@transform_jit
+@_inline
 def _reconstruct(tq, res, n, k, e, x, r, lin_max, tr_max, where):
     """Decoding: keep ``x = pred + r`` as ``tq[n][k][e]`` if it is in range (7.4.3.4), else TERR_RANGE."""
     top = tr_max if e >= 9 else lin_max
@@ -198,7 +221,7 @@ def _reconstruct(tq, res, n, k, e, x, r, lin_max, tr_max, where):
     return TERR_NONE
 
 
-@transform_jit
+@_inline
 def _mark(mode, st, where, n, k, e):
     """Decoding: remember which value is being read, for the error message."""
     if mode == SINK_DECODE:
@@ -244,6 +267,9 @@ def walk_transforms(mode, st, data, out, ctx, acc, trace, tq, ident, modes, pare
 @transform_jit
 def encode_transforms(es, out, ctx, tq, ident, modes, parent, res, ctx_base, acc, trace, no_data, where):
     """:func:`walk_transforms` encoding (the ``CabacEncoder.run`` signature)."""
+    # CabacEncoder.run reruns a call whose buffer overflowed: cost and trace start afresh.
+    acc[A_COST] = 0
+    acc[A_ROWS] = 0
     return walk_transforms(SINK_ENCODE, es, no_data, out, ctx, acc, trace, tq, ident, modes, parent, res,
                            ctx_base, 0, 0, where)
 
