@@ -230,3 +230,17 @@ def test_the_element_trace_is_complete(name):
         assert write_payload(UnitType.ANIMATION_SEGMENT, obj) == unit.payload
         segments += 1
     assert segments > 0
+
+
+def test_a_rerun_after_a_full_buffer_traces_each_element_once():
+    # CabacEncoder.run reruns a call whose output buffer overflowed; the trace must not double.
+    tq, ident, parent = _random_block(3)
+    trace = sink.new_trace(20000)
+    small = CabacEncoder(PRE_CTX_STATE, capacity=16)
+    encode_transforms(small, tq, ident, MODES, parent, trace=trace)
+    rows = int(np.count_nonzero(trace[:, sink.T_ELEMENT]))
+    again = sink.new_trace(20000)
+    big = CabacEncoder(PRE_CTX_STATE, capacity=1 << 16)
+    encode_transforms(big, tq, ident, MODES, parent, trace=again)
+    assert small.finish() == big.finish()
+    assert np.array_equal(trace, again) and rows > 3
