@@ -4,35 +4,50 @@ The transforms are most of a famc stream (57–87 % of the bits on the test
 animations), and their least-squares fits jitter from frame to frame by more
 than the rate can afford: rounding each frame's fit on its own codes that
 jitter at full precision.  This quantiser instead chooses, frame by frame in
-closed loop with the normative temporal prediction
-(:func:`famc.bitstream.transform_coding.predict_frame`, 7.4.3.2), the residual
+closed loop with the normative temporal prediction (7.4.3.2), the residual
 ``r`` of every (part, entry) that minimises
 
-    J(r) = S[k, e] · (pred + r − x*)² + λ · bits(r)
+    J(r) = S[k, e] · (pred + r − x*)² + λ · bits(r) + min over r' of J'(r' | r)
 
 where ``x*`` is the fitted entry in quantiser units, ``S[k, e]`` the squared
 grid error one unit of that entry causes on the part's vertices (through the
-skinning weights, :func:`sensitivities`), and ``bits(r)`` the cost of ``r``
-in the transform coder's binarisation with adaptive statistics measured on
-the segment itself (:class:`RateModel`).  Candidates are the rounded residual,
-one step towards zero, and zero.  λ is in squared grid units per bit, tied to
-the residual quantiser step (``λ = c · Δ²``; ``c`` is the encoder option
-``transform_lambda``, measured in docs/codec.md).
+skinning weights, :func:`sensitivities`), ``bits(r)`` the cost of ``r`` and
+``J'`` the same criterion for the entry one frame later, predicted from
+``pred + r``.  The bits are priced by the normative walk itself,
+:func:`famc.bitstream.transform_kernels.code_residual` through the counting
+sink, from the context states the coder will have at that entry: the entries
+are chosen in coding order, so the parent's residual at the same frame and
+every state are final by then.  The rate model is the coder and cannot drift
+from it.  The look-ahead is what keeps the closed loop stable: with adaptive
+states a zero after zeros costs a fraction of a bit and a correction several,
+so a choice of one frame alone leaves deviations uncorrected, and the
+extrapolating prediction (7.4.3.2) doubles them at the next frame until a large
+correction is due.  Candidates are the rounded residual, one step towards zero,
+and zero.  λ is in squared grid units per bit, tied to the residual quantiser
+step (``λ = c · Δ²``; ``c`` is the encoder option ``transform_lambda``,
+measured in docs/codec.md).
 
 What a coarse transform loses the residual coder can still correct, so this is
 the transform half of one rate–distortion trade-off, not a separate one.
 """
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
+from numba import njit
 
 from famc.bitstream import transform_kernels as tk
-from famc.bitstream.transform_coding import (ENTRY_CLASS, choose_modes, predict_frame, transform_limits,
-                                            transform_residuals)
+from famc.bitstream.cabac import engine as en
+from famc.bitstream.cabac import jitcache, sink
+from famc.bitstream.cabac.engine import cabac_jit
+from famc.bitstream.transform_coding import PRE_CTX_STATE, choose_modes, transform_limits
 
-__all__ = ["sensitivities", "RateModel", "rdo_quantise"]
-#: Prefix values counted separately by the rate model (TU bins up to uCoff, then an escape).
-_PREFIX_BINS = tk.PREFIX_UCOFF + 1
+__all__ = ["sensitivities", "rdo_quantise", "closed_loop"]
+
+#: The per-entry helpers are inlined into the loop at numba's IR level (a call with a dozen
+#: array arguments per candidate is what LLVM will not inline).
+_inline = njit(cache=True, _nrt=False, inline="always")
 
 
 def sensitivities(q1: np.ndarray, centroids: np.ndarray, influences: np.ndarray,
@@ -59,106 +74,153 @@ def sensitivities(q1: np.ndarray, centroids: np.ndarray, influences: np.ndarray,
     return S
 
 
-def _bit_length(a: np.ndarray) -> np.ndarray:
-    """Bits of each a >= 0 (0 for 0), as in the kernels' context derivation (7.4.3.3)."""
-    out = np.zeros(a.shape, dtype=np.int64)
-    nz = a > 0
-    out[nz] = np.floor(np.log2(a[nz].astype(np.float64))).astype(np.int64) + 1
-    return out
-
-
-def _context_magnitudes(res: np.ndarray) -> np.ndarray:
-    """7.4.3.3: ``a`` of every residual: the same parameter one frame earlier; at n = 0 the previous part's."""
-    a = np.zeros_like(res)
-    a[1:] = np.abs(res[:-1])
-    a[0, 1:] = np.abs(res[0, :-1])
-    return a
-
-
-class RateModel:
-    """Bits of a transform residual given its context, from counts on a set of residuals.
-
-    The transform coder sends ``p = |r| >> kR`` with a TU prefix on the context
-    set (class, ``Min(b, 5)``) and an EG0 escape beyond uCoff, ``kR`` bypass
-    bits and a bypass sign (7.4.3.3).  The prefix's adaptive contexts are
-    modelled by the empirical distribution of ``Min(p, uCoff)`` per context set
-    (add-half smoothing); everything bypass-coded costs one bit per bin.
-    """
-
-    def __init__(self, residuals: np.ndarray) -> None:
-        res = np.asarray(residuals, dtype=np.int64)
-        b = _bit_length(_context_magnitudes(res))
-        kr = np.maximum(0, b - tk.RICE_OFFSET)
-        p = np.minimum(np.abs(res) >> kr, tk.PREFIX_UCOFF)
-        cset = ENTRY_CLASS[None, None, :] * tk.NUM_MAG_SETS + np.minimum(b, tk.NUM_MAG_SETS - 1)
-        counts = np.full((tk.NUM_CLASSES * tk.NUM_MAG_SETS, _PREFIX_BINS), 0.5)
-        np.add.at(counts, (cset.ravel(), p.ravel()), 1.0)
-        self.prefix_bits = -np.log2(counts / counts.sum(axis=1, keepdims=True))
-
-    def bits(self, r: np.ndarray, a: np.ndarray, cls: np.ndarray) -> np.ndarray:
-        """Estimated bits of residuals ``r`` with context magnitudes ``a`` and entry classes ``cls``."""
-        b = _bit_length(a)
-        kr = np.maximum(0, b - tk.RICE_OFFSET)
-        mag = np.abs(r)
-        p = mag >> kr
-        cset = cls * tk.NUM_MAG_SETS + np.minimum(b, tk.NUM_MAG_SETS - 1)
-        bits = self.prefix_bits[cset, np.minimum(p, tk.PREFIX_UCOFF)]
-        esc = np.maximum(p - tk.PREFIX_UCOFF, 0)
-        bits = bits + np.where(p >= tk.PREFIX_UCOFF, 2.0 * _bit_length(esc) + 1.0, 0.0)
-        return bits + kr + (mag != 0)
-
-
-def _round(x: np.ndarray) -> np.ndarray:
+@_inline
+def _round(x):
     """Round half away from zero, as :func:`famc.encoder.transforms.quantise_transforms`."""
-    return (np.sign(x) * np.floor(np.abs(x) + 0.5)).astype(np.int64)
+    m = np.int64(np.floor(abs(x) + 0.5))
+    return -m if x < 0 else m
 
 
-def _one_pass(target: np.ndarray, ident: np.ndarray, modes: np.ndarray, S: np.ndarray,
-              lam: float, model: RateModel, limits: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Frame-by-frame closed-loop choice of ``tq``; returns (tq, residuals)."""
-    N, K, _ = target.shape
-    tq = np.zeros((N, K, 12), dtype=np.int64)
-    res = np.zeros((N, K, 12), dtype=np.int64)
-    cls = np.broadcast_to(ENTRY_CLASS, (K, 12))
-    for n in range(N):
-        pred = predict_frame(tq, n, ident, modes)
-        d = target[n] - pred
-        r0 = _round(d)
-        cand = np.stack([r0, r0 - np.sign(r0), np.zeros_like(r0)])           # (3, K, 12)
-        # Keep every candidate value in the coded range (7.4.3.4).
-        cand = np.clip(pred + cand, -limits, limits) - pred
-        if n > 0:
-            a = np.abs(res[n - 1])
-        else:   # the previous part's first-frame residual: take it from the rounded candidates
-            a = np.zeros((K, 12), dtype=np.int64)
-            a[1:] = np.abs(cand[0, :-1])
-        J = S * np.square(cand - d) + lam * model.bits(cand, a, cls)
-        pick = np.argmin(J, axis=0)
-        r = np.take_along_axis(cand, pick[None], axis=0)[0]
-        res[n] = r
-        tq[n] = pred + r
-    return tq, res
+@_inline
+def _price(ctx, scratch, acc, st, data, out, trace, res, parent, n, k, e, r):
+    """Cost of ``r`` as ``r[n][k][e]`` (fixed point) from the live states ``ctx``, left unchanged.
+
+    The walk's own element on a copy of the states (a few hundred bytes): the TU
+    prefix's later bins share a context, so the states must evolve within the
+    element to price it exactly.
+    """
+    for i in range(ctx.shape[0]):
+        scratch[i] = ctx[i]
+    acc[sink.A_COST] = 0
+    tk.code_residual(sink.SINK_COUNT, st, data, out, scratch, acc, trace, res, parent, n, k, e, r, 0)
+    return acc[sink.A_COST]
+
+
+@_inline
+def _candidate(r0, i, pred, top):
+    """Candidate i of a residual rounded to r0: r0, one step towards zero, zero; each kept
+    within ``|pred + r| <= top`` (7.4.3.4)."""
+    r = r0 if i == 0 else (r0 - np.sign(r0) if i == 1 else 0)
+    return min(max(pred + r, -top), top) - pred
+
+
+@_inline
+def _next_least(ctx, scratch, acc, st, data, out, trace, tq, res, ident, modes, parent, target, S,
+                lam_fixed, limits, n, k, e):
+    """The least ``J`` of entry (n, k, e) with the frames before it as they stand now (its parent's
+    residual at frame n, not chosen yet, counts as zero; the states are those of frame n − 1's
+    entry, close enough for a look-ahead)."""
+    pred = tk.prediction(tq, ident, n, k, e, modes[tk.param_class(e)])
+    d = target[n, k, e] - pred
+    r0 = _round(d)
+    best_j, last = np.inf, -(1 << 62)
+    for i in range(3):
+        r = _candidate(r0, i, pred, limits[e])
+        if r == last:
+            continue
+        last = r
+        j = S[k, e] * (r - d) ** 2 + lam_fixed * _price(ctx, scratch, acc, st, data, out, trace, res,
+                                                        parent, n, k, e, r)
+        best_j = min(best_j, j)
+    return best_j
+
+
+@_inline
+def _choose(ctx, scratch, acc, st, data, out, trace, tq, res, ident, modes, parent, target, S, lam_fixed,
+            limits, n, k, e):
+    """The residual of entry (n, k, e) of least ``J = S · (r − d)² + λ · bits(r)`` (d = x* − pred)
+    plus the least J of the same entry one frame later given r: a residual left uncorrected
+    shifts the next prediction (by up to twice itself with extrapolation), which a choice of
+    this frame alone would not see; the zeros it favours then drift off the target."""
+    pred = tk.prediction(tq, ident, n, k, e, modes[tk.param_class(e)])
+    d = target[n, k, e] - pred
+    r0 = _round(d)
+    best, best_j, last = 0, np.inf, -(1 << 62)
+    for i in range(3):
+        r = _candidate(r0, i, pred, limits[e])
+        if r == last:                 # r0 = 0 or ±1: the same candidate again
+            continue
+        last = r
+        j = S[k, e] * (r - d) ** 2 + lam_fixed * _price(ctx, scratch, acc, st, data, out, trace, res,
+                                                        parent, n, k, e, r)
+        if n + 1 < tq.shape[0]:
+            res[n, k, e] = r
+            tq[n, k, e] = pred + r
+            j += _next_least(ctx, scratch, acc, st, data, out, trace, tq, res, ident, modes, parent,
+                             target, S, lam_fixed, limits, n + 1, k, e)
+        if j < best_j:
+            best, best_j = r, j
+    res[n, k, e] = best
+    tq[n, k, e] = pred + best
+    return best
+
+
+@cabac_jit
+def _closed_loop(target, ident, modes, parent, S, lam, limits, tq, res, ctx, scratch, acc, st, data, out,
+                 trace):
+    """Choose ``tq`` frame by frame, entry by entry in coding order; returns the chosen residuals'
+    cost (fixed point) as the counting sink charges it, the states in ``ctx`` advanced."""
+    lam_fixed = lam / sink.ONE_BIT
+    total = 0
+    for n in range(tq.shape[0]):
+        for k in range(tq.shape[1]):
+            for e in range(12):
+                r = _choose(ctx, scratch, acc, st, data, out, trace, tq, res, ident, modes, parent, target,
+                            S, lam_fixed, limits, n, k, e)
+                acc[sink.A_COST] = 0      # advance the live states by the value chosen
+                tk.code_residual(sink.SINK_COUNT, st, data, out, ctx, acc, trace, res, parent,
+                                 n, k, e, r, 0)
+                total += acc[sink.A_COST]
+    return total
+
+
+def closed_loop(target: np.ndarray, ident: np.ndarray, modes: np.ndarray, parent: np.ndarray,
+                S: np.ndarray, lam: float, limits: np.ndarray) -> tuple[np.ndarray, float]:
+    """``(tq, bits of its residuals)``: the RD choice of every entry of ``target`` (N, K, 12) float,
+    priced from the states of a block whose ``segment_transforms`` start with :data:`PRE_CTX_STATE`.
+
+    The states start as the coder's: the transforms open the segment's CABAC
+    block on contexts of their own (7.4, 9.2.1), and the mode bins that precede
+    the values use other contexts again, so they change no price.
+    """
+    target = np.ascontiguousarray(target, dtype=np.float64)
+    ints = [np.ascontiguousarray(a, dtype=np.int64) for a in (ident, modes, parent)]
+    tq = np.zeros(target.shape, dtype=np.int64)
+    ctx = en.init_contexts(PRE_CTX_STATE)
+    st, data, out = sink.count_state()
+    data.setflags(write=False)
+    total = _closed_loop(target, *ints, np.ascontiguousarray(S, dtype=np.float64), float(lam),
+                         np.ascontiguousarray(limits, dtype=np.int64), tq, np.zeros_like(tq), ctx,
+                         np.empty_like(ctx), sink.new_accumulator(meter=True), st, data, out, sink.new_trace())
+    return tq, total / sink.ONE_BIT
 
 
 def rdo_quantise(A_scaled: np.ndarray, ident: np.ndarray, S: np.ndarray, lam: float,
-                 bl: int, bt: int, passes: int = 1) -> np.ndarray:
+                 bl: int, bt: int, parent: np.ndarray | None = None) -> np.ndarray:
     """``tq`` (N, K, 12) int64 of a segment chosen for least ``Σ S·err² + λ·bits``.
 
     ``A_scaled`` are the fitted transforms in quantiser units (linear × 2^bl,
     translation × 2^bt), ``ident`` the segment's identity transforms (8.3),
-    ``S`` from :func:`sensitivities` at the same (bl, bt).  The prediction modes
-    are those the transform coder picks for the plainly rounded fit; the rate
-    model is re-estimated on each pass's residuals.  ``λ = 0`` gives the plain rounding.
+    ``S`` from :func:`sensitivities` at the same (bl, bt), ``parent`` the part
+    tree of the contexts (7.4.3.1, :func:`famc.bitstream.transform_coding.part_parents`;
+    without it the chain ``k − 1``, the tree of parts that touch no lower part).
+    The prediction modes are those the transform coder picks for the plainly
+    rounded fit.  ``λ = 0`` gives the plain rounding.
     """
     target = np.asarray(A_scaled, dtype=np.float64)
     lin_max, tr_max = transform_limits(bl, bt)
     limits = np.array([lin_max] * 9 + [tr_max] * 3, dtype=np.int64)
-    plain = np.clip(_round(target), -limits, limits)
+    plain = np.clip(np.sign(target) * np.floor(np.abs(target) + 0.5), -limits, limits).astype(np.int64)
     if lam <= 0.0:
         return plain
-    modes = choose_modes(plain, ident)
-    res = transform_residuals(plain, ident, modes)
-    tq = plain
-    for _ in range(passes):
-        tq, res = _one_pass(target, ident, modes, S, lam, RateModel(res), limits)
-    return tq
+    K = target.shape[1]
+    tree = np.arange(K, dtype=np.int64) - 1 if parent is None else np.asarray(parent, dtype=np.int64)
+    return closed_loop(target, ident, choose_modes(plain, ident), tree, S, lam, limits)[0]
+
+
+# numba checks only this file's source; the walk and the sinks it inlines live elsewhere.
+_cache = getattr(getattr(_closed_loop, "_cache", None), "cache_path", None)
+if _cache:
+    jitcache.refresh(Path(_cache), (Path(__file__).resolve(), Path(tk.__file__).resolve(),
+                                    *jitcache.CABAC_SOURCES),
+                     modules=("transform_rdo",), stamp_name="famc-transform_rdo-sources.sha256")

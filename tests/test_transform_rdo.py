@@ -7,10 +7,12 @@ import numpy as np
 
 from famc.bitstream.process import identity_transforms, part_centroids
 from famc.bitstream.stream import DecodingContext
-from famc.bitstream.transform_coding import TransformCodec, predict_frame
+from famc.bitstream.transform_coding import (PRE_CTX_STATE, TransformCodec, count_transforms,
+                                            predict_frame, transform_limits)
+from famc.bitstream.cabac import engine as en
 from famc.bitstream.cabac.coder import CabacEncoder
 from famc.bitstream.units import UnitType
-from famc.encoder.transform_rdo import RateModel, rdo_quantise, sensitivities
+from famc.encoder.transform_rdo import closed_loop, rdo_quantise, sensitivities
 from famc.encoder.transforms import fit_part_transforms, quantise_transforms, refit_for_skinning
 
 
@@ -130,11 +132,38 @@ def test_rd_quantiser_trades_jitter_for_rate_and_lambda_zero_is_rounding():
     assert sse(tq) < 20 * sse(plain)
 
 
-def test_rate_model_prices_zeros_cheaply_where_zeros_are_common():
-    res = np.zeros((20, 3, 12), dtype=np.int64)
-    res[::5, :, :] = 7
-    model = RateModel(res)
-    cls = np.zeros((3, 12), dtype=np.int64)
-    zero = model.bits(np.zeros((3, 12), np.int64), np.zeros((3, 12), np.int64), cls)
-    seven = model.bits(np.full((3, 12), 7), np.zeros((3, 12), np.int64), cls)
-    assert (zero < 1.0).all() and (seven > zero + 2.0).all()
+def _jittery(rng: np.random.Generator, N: int = 40, K: int = 5, bl: int = 7):
+    ident = np.zeros((K, 12), dtype=np.int64)
+    ident[:, [0, 4, 8]] = 1 << bl
+    ident[:, 9:] = rng.integers(0, 1 << 12, (K, 3))
+    t = np.arange(N)[:, None, None]
+    target = ident[None] + 0.5 * t + rng.laplace(scale=2.0, size=(N, K, 12))
+    S = rng.uniform(0.05, 2.0, (K, 12))
+    parent = np.array([-1] + [int(rng.integers(-1, k)) for k in range(1, K)], dtype=np.int64)
+    lin, tr = transform_limits(bl, 0)
+    return target, ident, S, parent, np.array([lin] * 9 + [tr] * 3, dtype=np.int64)
+
+
+def test_the_quantiser_prices_with_the_coder_itself():
+    # The bits it optimises are the counting sink's of the normative walk on the coder's live
+    # states: the sum over its choices is what the whole segment costs less the mode bins.
+    rng = np.random.default_rng(6)
+    target, ident, S, parent, limits = _jittery(rng)
+    modes = np.array([2, 1, 0], dtype=np.int64)
+    tq, bits = closed_loop(target, ident, modes, parent, S, 3.0, limits)
+    ctx = en.init_contexts(PRE_CTX_STATE)
+    modes_only = count_transforms(ctx.copy(), tq[:0], ident, modes, parent)
+    assert bits == count_transforms(ctx, tq, ident, modes, parent) - modes_only > 0
+
+
+def test_each_choice_is_the_cheapest_candidate():
+    # λ large: every entry takes the cheapest of its candidates; λ = 0: the nearest (with mode 0
+    # the next frame's rounding error, which the look-ahead adds, does not depend on the choice).
+    rng = np.random.default_rng(7)
+    target, ident, S, parent, limits = _jittery(rng, N=12, K=3)
+    modes = np.zeros(3, dtype=np.int64)
+    near, _ = closed_loop(target, ident, modes, parent, S, 0.0, limits)
+    assert np.abs(near - target).max() <= 0.5 + 1e-9
+    cheap, bits = closed_loop(target, ident, modes, parent, S, 1e9, limits)
+    res = cheap - np.stack([predict_frame(cheap, n, ident, modes) for n in range(12)])
+    assert np.all(res == 0) and bits < 0.2 * 12 * 3 * 12     # zeros everywhere, far under a bit each
