@@ -27,8 +27,8 @@ import numpy as np
 from famc.bitstream.cabac import jitcache
 from famc.bitstream.cabac.engine import D_ERR, D_OVERREAD, E_BINS, cabac_jit
 from famc.bitstream.limits import MAX_LEVEL
-from famc.bitstream.cabac.sink import (SINK_COUNT, SINK_DECODE, SINK_ENCODE, element_start, s_decision,
-                                       s_uegk, trace_element)
+from famc.bitstream.cabac.sink import (A_COST, A_ROWS, SINK_COUNT, SINK_DECODE, SINK_ENCODE,
+                                       element_start, s_decision, s_uegk, trace_element)
 
 #: Band classes of a frequency k: 0 (k = 0), 1 (1..2), 2 (3..7), 3 (8..).
 NUM_BAND_CLASSES = 4
@@ -287,7 +287,13 @@ def walk_levels(mode, st, data, out, ctx, acc, trace, levels, nbr_ptr, nbr_idx, 
 
 @cabac_jit
 def encode_levels(es, out, ctx, levels, nbr_ptr, nbr_idx, base, tpl, acc, trace, no_data, info):
-    """:func:`walk_levels` encoding (the ``CabacEncoder.run`` signature); returns the bins coded."""
+    """:func:`walk_levels` encoding (the ``CabacEncoder.run`` signature); returns the bins coded.
+
+    The cost and the trace start afresh: ``CabacEncoder.run`` reruns the kernel
+    from the same state when the output buffer was too small.
+    """
+    acc[A_COST] = 0
+    acc[A_ROWS] = 0
     bins0 = es[E_BINS]
     walk_levels(SINK_ENCODE, es, no_data, out, ctx, acc, trace, levels, nbr_ptr, nbr_idx, base, tpl, info)
     return es[E_BINS] - bins0

@@ -181,3 +181,15 @@ def test_the_sink_binarisations_code_what_the_engine_pair_codes():
     both(es_a, out_a, es_b, no_data, out_b, ctx_a, ctx_b, sink.new_accumulator(), values)
     n_a, n_b = en.enc_finish(es_a, out_a), en.enc_finish(es_b, out_b)
     assert n_a == n_b and np.array_equal(out_a[:n_a], out_b[:n_b])
+
+
+def test_a_rerun_after_a_full_buffer_traces_each_element_once():
+    levels = _random_levels(7, shape=(16, 60, 3))
+    nbr = lower_neighbours(None, 60)
+    small = CabacEncoder(CODEC.pre_ctx_state, capacity=16)      # forces the rerun
+    big = CabacEncoder(CODEC.pre_ctx_state, capacity=1 << 20)
+    t_small, t_big = sink.new_trace(200000), sink.new_trace(200000)
+    encode_levels(small, levels, nbr, trace=t_small)
+    encode_levels(big, levels, nbr, trace=t_big)
+    assert small.finish() == big.finish()
+    assert np.array_equal(t_small, t_big)
