@@ -65,24 +65,23 @@ def grow_charts(faces: np.ndarray, num_charts: int, seed: int = 0) -> np.ndarray
     for c, f in enumerate(rng.choice(T, size=min(num_charts, T), replace=False)):
         chart[f] = c
         queue.append(int(f))
+    _flood(chart, adj, queue)
+    # Faces of components no seed reached become charts of their own.
+    for f in np.flatnonzero(chart < 0):
+        if chart[f] < 0:
+            chart[f] = chart.max() + 1
+            _flood(chart, adj, deque([int(f)]))
+    return chart
+
+
+def _flood(chart: np.ndarray, adj: list[list[int]], queue: deque[int]) -> None:
+    """Breadth-first growth: every face reached from ``queue`` takes its predecessor's chart."""
     while queue:
         f = queue.popleft()
         for g in adj[f]:
             if chart[g] < 0:
                 chart[g] = chart[f]
                 queue.append(g)
-    # Faces of components no seed reached become charts of their own.
-    for f in np.flatnonzero(chart < 0):
-        if chart[f] < 0:
-            chart[f] = chart.max() + 1
-            queue.append(int(f))
-            while queue:
-                h = queue.popleft()
-                for g in adj[h]:
-                    if chart[g] < 0:
-                        chart[g] = chart[f]
-                        queue.append(g)
-    return chart
 
 
 def split_seams(frames: np.ndarray, faces: np.ndarray, charts: np.ndarray) -> Variant:
