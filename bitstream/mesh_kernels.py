@@ -72,7 +72,17 @@ NUM_SETS = 2 * NUM_CLASSES + 1   #: parallelogram classes, mean classes, the res
 
 CTX_LEN = NUM_FACE_CTX
 CTX_MSB = CTX_LEN + NUM_SETS * NB_LEN   # first mantissa bin, by res_len
-NUM_MESH_CTX = CTX_MSB + NB_LEN + 1
+NUM_MAIN_MESH_CTX = CTX_MSB + NB_LEN + 1
+
+# ---- context ranges of the Asset profile's structures (docs/mesh.md 7.2.1) --------------------
+# Each structure's walk indexes the block's one context array from its own base; the ranges
+# are fixed here so that the structures' modules never overlap.  A Main-profile stream uses
+# none of them (its bits do not depend on how many unused contexts the block has).
+CTX_FAN = NUM_MAIN_MESH_CTX             #: face_fan_flag (mesh_faces( ), 8.1.4): 4 contexts
+CTX_COPY = CTX_FAN + 4                  #: vertex_copies( ) (8.1.5): 16 contexts
+CTX_TEXCOORD = CTX_COPY + 16            #: corner_texcoords( ) (8.1.6): 128 contexts
+CTX_MATERIAL = CTX_TEXCOORD + 128       #: face_materials( ) (8.1.7): 8 contexts
+NUM_MESH_CTX = CTX_MATERIAL + 8
 
 #: Decoding errors left in info[0]: the index of the face corner / vertex coordinate in
 #: info[1], the decoded value in info[2] and the largest allowed one in info[3] (the
@@ -526,5 +536,6 @@ __all__ = ["Recipe", "prediction_recipe", "walk_faces", "walk_face", "walk_first
            "decode_faces", "count_faces", "encode_first_frame", "decode_first_frame", "count_first_frame",
            "candidates", "after_face",
            "find_index", "bit_length", "ELEMENT_NAMES", "MAX_FACE_ELEMENTS", "NUM_FACE_CTX", "NUM_MESH_CTX",
-           "MAX_POSITION_BITS", "CACHE_SIZE", "MAX_CANDIDATES", "MERR_NONE", "MERR_INDEX", "MERR_POSITION",
+           "MAX_POSITION_BITS", "NUM_MAIN_MESH_CTX", "CTX_FAN", "CTX_COPY", "CTX_TEXCOORD",
+           "CTX_MATERIAL", "CACHE_SIZE", "MAX_CANDIDATES", "MERR_NONE", "MERR_INDEX", "MERR_POSITION",
            "MERR_CACHE", "KIND_CONST", "KIND_PREV", "KIND_MEAN", "KIND_PARA"]
