@@ -190,8 +190,9 @@ def _side_entries(v, step, d, x, first, work, ent, n_ent):
 def candidates(v, prev, nxt, vclass, first, work, ent, cand):
     """8.1.5: the seam candidates of v (group heads, in ``cand``) and copy_flag's context.
 
-    Returns (nCand, flagCtx).  The nearer side's entries come first (the previous
-    side on a tie); duplicates of a group are dropped, at most MAX_COPY_CAND kept.
+    Returns (nCand, flagCtx).  Entries: the nearer side's first (the previous side
+    on a tie); candidates: their distinct groups, single-member groups first, at
+    most MAX_COPY_CAND.
     """
     if vclass[v] != CLASS_BOUNDARY:
         return 0, (FLAG_INTERIOR if vclass[v] == CLASS_INTERIOR else FLAG_ISOLATED)
