@@ -13,9 +13,11 @@ lossless mode), the entries' integer coordinates and every corner's entry.
 * ``precision=p``: the same rule with bound p; ``step=s``: that grid step;
 * ``lossless=True``: the binary32 values themselves, decoded bit-exactly.
 
-Entries no corner uses are dropped (the bitstream has no way to carry them);
-the others keep the input's order unless ``first_use_order`` renumbers them in
-the order the corners first use them (which costs nothing to code, see 8.1.6).
+Entries no corner uses are dropped (the bitstream has no way to carry them).
+By default the others are renumbered in the order the coded corners first use
+them, which costs almost nothing to code (8.1.6 a) and is the identity when the
+input is in that order already; ``first_use_order=False`` keeps the input's
+order at the price of tc_new_delta bits (docs/texcoords.md, measurements).
 """
 from __future__ import annotations
 
@@ -51,7 +53,8 @@ def _check_input(texcoords: np.ndarray, corner_texcoords: np.ndarray) -> tuple[n
     if ctc.min() < 0 or ctc.max() >= uv.shape[0]:
         raise InputError(f"texture coordinate index {int(ctc.max() if ctc.max() >= uv.shape[0] else ctc.min())} "
                          f"is out of range: there are {uv.shape[0]} texture coordinates")
-    uv32 = uv.astype(np.float32)
+    with np.errstate(over="ignore", invalid="ignore"):   # beyond binary32: infinite, refused below
+        uv32 = uv.astype(np.float32)
     bad = ~np.isfinite(uv32).all(axis=1)
     if bad.any():
         i = int(np.flatnonzero(bad)[0])
@@ -93,7 +96,7 @@ def _lossless(uv: np.ndarray, ctc: np.ndarray, kept: np.ndarray) -> QuantisedTex
 
 def quantise_texcoords(texcoords: np.ndarray, corner_texcoords: np.ndarray, *, precision: float | None = None,
                        step: float | None = None, lossless: bool = False,
-                       first_use_order: bool = False) -> QuantisedTexcoords:
+                       first_use_order: bool = True) -> QuantisedTexcoords:
     """The header and value of ``corner_texcoords( )`` for (N, 2) ``texcoords`` and (C,)
     ``corner_texcoords`` (indices, in the order of the coded polygons' corners).
 

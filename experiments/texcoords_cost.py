@@ -181,8 +181,8 @@ def main() -> None:
     for name in names:
         for charts in counts:
             for layout, (polygons, coded, q1, uv, vt) in layouts(name, charts).items():
-                d = measure(polygons, coded, q1, uv, vt)
-                f = measure(polygons, coded, q1, uv, vt, first_use_order=True)
+                d = measure(polygons, coded, q1, uv, vt, first_use_order=False)
+                f = measure(polygons, coded, q1, uv, vt)
                 lo = measure(polygons, coded, q1, uv, vt, lossless=True)
                 print(f"| {name} | {charts} | {layout} | {polygons.corners.shape[0]} | {uv.shape[0]} | "
                       f"{d[0]:.3f} ({d[1]:.3f}) | {f[0]:.3f} ({f[1]:.3f}) | {lo[0]:.3f} ({lo[1]:.3f}) | {d[2]:.2e} / {lo[2]:.0f} | "
