@@ -4,6 +4,16 @@ Positions are written with enough digits to read back bit-exactly:
 ``%.9g`` for float32 arrays (the decoder's output), ``%.17g`` for float64.
 Faces are written 1-based, ``f i j k``.  Formatting is one ``%`` operation
 per block of rows (C-level), not a Python loop per vertex.
+
+With a :class:`~famc.bitstream.surface.Surface` (the Asset profile's polygons,
+texture coordinates and materials) the file is what the encoder read, in
+the reader's terms (:mod:`famc.encoder.formats.obj`): ``mtllib`` first, then
+the positions, ``vt u v`` for each texture coordinate (the shortest decimal
+that reads back as the same float32), and the polygons as written, same
+corners and first corner, ``f v/vt ...``, each run of faces of one material
+after its ``usemtl name`` (a bare ``usemtl`` returns to no material, which
+is how the reader reads it back).  No normals are written: viewers compute
+them from the positions.
 """
 from __future__ import annotations
 
@@ -13,9 +23,11 @@ import re
 import numpy as np
 
 from famc.bitstream.fileio import OutputError, atomic_write
+from famc.bitstream.surface import Surface
 from famc.decoder.formats.pc2 import check_frames
 
-__all__ = ["write_obj", "write_obj_sequence", "sequence_files", "is_pattern", "FIRST_FRAME_NUMBER"]
+__all__ = ["write_obj", "write_obj_sequence", "sequence_files", "is_pattern", "check_surface",
+           "float32_text", "FIRST_FRAME_NUMBER"]
 
 #: Number of the first file of a written sequence (as in ``data/``: "frame 1").
 FIRST_FRAME_NUMBER = 1
@@ -54,17 +66,133 @@ def _face_lines(faces: object, n_vertices: int, what: str) -> bytes:
     return _rows("f", "%d", (f.astype(np.int64) + 1).ravel().tolist(), 3)
 
 
+def _name_problem(name: object) -> str | None:
+    """Why ``name`` cannot be a ``usemtl``/``mtllib`` name the reader gives back as it is, or ``None``."""
+    if not isinstance(name, str) or not name:
+        return "must be a non-empty str"
+    if name != name.strip() or any(c in name for c in "\n\r"):
+        return "must not start or end with white space or hold a line break"
+    try:
+        name.encode("utf-8")
+    except UnicodeEncodeError:
+        return "is not UTF-8 encodable"
+    return None
+
+
+def _index_array(x: object, shape: tuple, lo: int, hi: int, what: str, name: str) -> np.ndarray:
+    a = np.asarray(x)
+    if a.dtype.kind not in "iu" or a.shape != shape:
+        raise OutputError(f"{name}: {what} must be an integer array of shape {shape}, got {a.dtype} {a.shape}")
+    if a.size and (a.min() < lo or a.max() > hi):
+        raise OutputError(f"{name}: {what} span {a.min()}..{a.max()}, allowed {lo}..{hi}")
+    return a.astype(np.int64, copy=False)
+
+
+def check_surface(surface: Surface, n_vertices: int, what: str) -> None:
+    """Refuse (:class:`OutputError`) a :class:`Surface` the writers cannot write faithfully.
+
+    Polygons of 3+ corners over ``0..n_vertices-1``, finite (N, 2) float32
+    texture coordinates with one index per corner, one material index per
+    polygon in ``-1..len(materials)-1``, names that read back as written.
+    """
+    p = surface.polygons
+    offsets = np.asarray(p.offsets)
+    if offsets.ndim != 1 or offsets.size < 2 or offsets[0] != 0 or (np.diff(offsets) < 3).any():
+        raise OutputError(f"{what}: polygon offsets must start at 0 and grow by 3 or more per polygon")
+    C = int(offsets[-1])
+    _index_array(p.corners, (C,), 0, n_vertices - 1, "polygon corners", what)
+    if surface.texcoords is not None:
+        uv = np.asarray(surface.texcoords)
+        if uv.dtype != np.float32 or uv.ndim != 2 or uv.shape[1] != 2 or not np.isfinite(uv).all():
+            raise OutputError(f"{what}: texture coordinates must be finite float32 (N, 2), got {uv.dtype} {uv.shape}")
+        _index_array(surface.corner_texcoords, (C,), 0, len(uv) - 1, "corner texture coordinates", what)
+    if surface.face_materials is not None:
+        _index_array(surface.face_materials, (p.count,), -1, len(surface.materials) - 1, "face materials", what)
+    for label, name in [("material name", m) for m in surface.materials] + (
+            [("mtllib", surface.mtllib)] if surface.mtllib is not None else []):
+        problem = _name_problem(name)
+        if problem:
+            raise OutputError(f"{what}: {label} {name!r} {problem}")
+
+
+def float32_text(values: np.ndarray) -> list[str]:
+    """The shortest ``%.Ng`` text (N = 6..9) of each float32 that reads back as the same float32."""
+    x = np.ascontiguousarray(values, dtype=np.float32).ravel()
+    out = np.empty(x.size, dtype=object)
+    todo = np.arange(x.size)
+    for digits in (6, 7, 8):
+        if not todo.size:
+            break
+        texts = np.array((f"%.{digits}g\n" * todo.size % tuple(x[todo].astype(np.float64).tolist())).split(),
+                         dtype=object)
+        same = np.array(texts, dtype=np.float64).astype(np.float32) == x[todo]
+        out[todo[same]] = texts[same]
+        todo = todo[~same]
+    out[todo] = ["%.9g" % v for v in x[todo].astype(np.float64).tolist()]   # always exact
+    return out.tolist()
+
+
+def _polygon_lines(surface: Surface) -> bytes:
+    """``vt``, ``usemtl`` and ``f`` lines of a surface (1-based ``v/vt`` corners)."""
+    p = surface.polygons
+    head = b""
+    corners = np.asarray(p.corners, dtype=np.int64) + 1
+    if surface.texcoords is not None:
+        head += _rows("vt", "%s", float32_text(surface.texcoords), 2)
+        corner = " %d/%d"
+        values = np.stack([corners, np.asarray(surface.corner_texcoords, dtype=np.int64) + 1], axis=1)
+    else:
+        corner, values = " %d", corners[:, None]
+    fm = (np.asarray(surface.face_materials, dtype=np.int64) if surface.face_materials is not None
+          else np.full(p.count, -1, dtype=np.int64))
+    # A usemtl line where the material changes (none needed before the first named one).
+    switch = np.flatnonzero(np.diff(np.concatenate([[-1], fm])) != 0).tolist()
+    usemtl = {k: "usemtl" + ("" if fm[k] < 0 else " " + surface.materials[fm[k]].replace("%", "%%")) + "\n"
+              for k in switch}
+    rows = {int(d): "f" + corner * int(d) + "\n" for d in np.unique(p.degrees).tolist()}
+    degrees, offsets = p.degrees.tolist(), np.asarray(p.offsets)
+    parts = [head]
+    for s in range(0, p.count, _ROWS_PER_BLOCK):
+        e = min(s + _ROWS_PER_BLOCK, p.count)
+        template = "".join([usemtl.get(k, "") + rows[degrees[k]] for k in range(s, e)])
+        block = values[offsets[s]:offsets[e]].ravel().tolist()
+        parts.append((template % tuple(block)).encode("utf-8"))
+    return b"".join(parts)
+
+
+def _body(faces: object, surface: Surface | None, n_vertices: int, what: str) -> tuple[bytes, bytes, int]:
+    """(lines before the positions, lines after them, face count) for ``faces`` or ``surface``."""
+    if surface is None:
+        body = _face_lines(faces, n_vertices, what)
+        return b"", body, body.count(b"\n")
+    check_surface(surface, n_vertices, what)
+    if faces is not None:
+        fans = surface.polygons.fans()[0]
+        f = np.asarray(faces)
+        if f.shape != fans.shape or not np.array_equal(f, fans):
+            raise OutputError(f"{what}: the faces are not the fan triangles of the surface's polygons")
+    mtllib = f"mtllib {surface.mtllib}\n".encode("utf-8") if surface.mtllib is not None else b""
+    return mtllib, _polygon_lines(surface), surface.polygons.count
+
+
 def _header(n_vertices: int, n_faces: int, note: str = "") -> bytes:
     return f"# famc: {n_vertices} vertices, {n_faces} faces{note}\n".encode("ascii")
 
 
-def write_obj(path: str | os.PathLike, vertices: object, faces: object) -> None:
-    """Write one mesh as OBJ, atomically: ``vertices`` (V, 3), ``faces`` (T, 3) 0-based."""
+def write_obj(path: str | os.PathLike, vertices: object, faces: object,
+              surface: Surface | None = None) -> None:
+    """Write one mesh as OBJ, atomically: ``vertices`` (V, 3), ``faces`` (T, 3) 0-based.
+
+    With ``surface`` its polygons, texture coordinates and materials are
+    written instead of ``faces`` (which may be ``None``, else must be the
+    polygons' fan triangles).
+    """
     what = os.fspath(path)
     v = check_frames(np.asarray(vertices)[None], what)[0]
-    body = _face_lines(faces, len(v), what)
+    before, body, n_faces = _body(faces, surface, len(v), what)
     with atomic_write(path, "wb") as out:
-        out.write(_header(len(v), body.count(b"\n")))
+        out.write(_header(len(v), n_faces))
+        out.write(before)
         out.write(_vertex_lines(v))
         out.write(body)
 
@@ -91,8 +219,12 @@ def sequence_files(target: str | os.PathLike, n_frames: int) -> list[str]:
     return [pattern % (FIRST_FRAME_NUMBER + t) for t in range(n_frames)]
 
 
-def write_obj_sequence(target: str | os.PathLike, frames: object, faces: object) -> list[str]:
+def write_obj_sequence(target: str | os.PathLike, frames: object, faces: object,
+                       surface: Surface | None = None) -> list[str]:
     """Write one OBJ per frame; return the paths, in frame order.
+
+    ``surface`` as in :func:`write_obj`: every file gets the same polygons,
+    texture coordinates and materials.
 
     ``target`` is a printf pattern (``'out/%04d.obj'``) or a directory (files
     ``frame_0001.obj``, ...; at least 4 digits, more when F needs them).
@@ -104,14 +236,14 @@ def write_obj_sequence(target: str | os.PathLike, frames: object, faces: object)
     name = os.fspath(target)
     a = check_frames(frames, name)
     paths = sequence_files(name, a.shape[0])
-    body = _face_lines(faces, a.shape[1], name)
-    n_faces = body.count(b"\n")
+    before, body, n_faces = _body(faces, surface, a.shape[1], name)
     directory = os.path.dirname(paths[0])
     if directory:
         os.makedirs(directory, exist_ok=True)
     for t, path in enumerate(paths):
         with atomic_write(path, "wb") as out:
             out.write(_header(a.shape[1], n_faces, f", frame {t + 1} of {a.shape[0]}"))
+            out.write(before)
             out.write(_vertex_lines(a[t]))
             out.write(body)
     return paths

@@ -9,6 +9,10 @@ dispatches on the name:
 * a printf pattern (``'frames/%04d.obj'``) or a directory: an OBJ sequence;
 * a lone ``.obj``: a one-frame animation.
 
+OBJ input may have polygons, texture coordinates and materials
+(:mod:`famc.encoder.formats.obj`): :attr:`Animation.surface` then holds them
+and :attr:`Animation.faces` the triangles of the polygons' fans.
+
 :func:`validate_animation` checks in-memory arrays; the encoder's Python API
 calls it on what users hand over, and :func:`read_animation` on what it read.
 """
@@ -19,15 +23,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from famc.bitstream.surface import Surface
 from famc.encoder.errors import InputError
 from famc.encoder.formats.files import input_name
 from famc.encoder.formats.mdd import mdd_fps, read_mdd
-from famc.encoder.formats.obj import read_obj
+from famc.encoder.formats.obj import ObjMesh, read_obj, read_obj_mesh
 from famc.encoder.formats.pc2 import read_pc2
-from famc.encoder.formats.sequence import is_pattern, read_obj_sequence
+from famc.encoder.formats.sequence import is_pattern, read_obj_sequence, read_sequence
 
-__all__ = ["Animation", "read_animation", "validate_animation",
-           "read_obj", "read_pc2", "read_mdd", "read_obj_sequence"]
+__all__ = ["Animation", "read_animation", "validate_animation", "ObjMesh",
+           "read_obj", "read_obj_mesh", "read_pc2", "read_mdd", "read_obj_sequence"]
 
 CACHE_EXTENSIONS = (".pc2", ".mdd")
 
@@ -38,12 +43,16 @@ class Animation:
 
     ``source`` says where it came from (for messages and reports); ``fps``
     is the frame rate when the format records one (MDD), else ``None``.
+    ``surface`` holds what an OBJ had beyond triangles (polygons, texture
+    coordinates, materials), else ``None``; ``faces`` are then
+    ``surface.polygons.fans()[0]``.
     """
 
     frames: np.ndarray
     faces: np.ndarray
     source: str
     fps: float | None = None
+    surface: Surface | None = None
 
     @property
     def n_frames(self) -> int:
@@ -152,8 +161,8 @@ def validate_animation(frames: object, faces: object, *,
     return a, _check_faces(faces, a.shape[1], source)
 
 
-def _read_cache(mesh: str, cache: str) -> tuple[np.ndarray, np.ndarray, float | None]:
-    """A base OBJ plus a PC2/MDD point cache -> (frames, faces, fps)."""
+def _read_cache(mesh: str, cache: str) -> tuple[np.ndarray, ObjMesh, float | None]:
+    """A base OBJ plus a PC2/MDD point cache -> (frames, the OBJ's mesh, fps)."""
     if is_pattern(mesh) or os.path.isdir(mesh) or not mesh.lower().endswith(".obj"):
         raise InputError(f"{mesh!r}: with a point cache the input must be the single .obj "
                          f"holding the mesh connectivity (got the cache {cache!r})")
@@ -161,18 +170,18 @@ def _read_cache(mesh: str, cache: str) -> tuple[np.ndarray, np.ndarray, float | 
     if ext not in CACHE_EXTENSIONS:
         raise InputError(f"cache {cache!r}: unsupported extension {ext or '(none)'!r}; "
                          "use a .pc2 or .mdd point cache")
-    vertices, faces = read_obj(mesh)
+    obj = read_obj_mesh(mesh)
     if ext == ".pc2":
         frames, _start, _step = read_pc2(cache)
         fps = None  # PC2's sampleRate is a frame step, not a rate.
     else:
         frames, times = read_mdd(cache)
         fps = mdd_fps(times)
-    if frames.shape[1] != len(vertices):
-        raise InputError(f"{mesh!r} has {len(vertices)} vertices but the cache {cache!r} has "
+    if frames.shape[1] != len(obj.vertices):
+        raise InputError(f"{mesh!r} has {len(obj.vertices)} vertices but the cache {cache!r} has "
                          f"{frames.shape[1]}; export both from the same mesh (modifiers that add "
                          "or remove vertices must be applied in both, or in neither)")
-    return frames, faces, fps
+    return frames, obj, fps
 
 
 def read_animation(input: str | os.PathLike, cache: str | os.PathLike | None = None) -> Animation:
@@ -185,14 +194,14 @@ def read_animation(input: str | os.PathLike, cache: str | os.PathLike | None = N
     fps = None
     if cache is not None:
         cache_name = input_name(cache)
-        frames, faces, fps = _read_cache(name, cache_name)
+        frames, mesh, fps = _read_cache(name, cache_name)
         source = f"{name} + {cache_name}"
     elif is_pattern(name) or os.path.isdir(name):
-        frames, faces, files = read_obj_sequence(name)
+        frames, mesh, files = read_sequence(name)
         source = f"{name} ({len(files)} files)"
     elif name.lower().endswith(".obj"):
-        vertices, faces = read_obj(name)
-        frames, source = vertices[None], name
+        mesh = read_obj_mesh(name)
+        frames, source = mesh.vertices[None], name
     elif name.lower().endswith(CACHE_EXTENSIONS):
         raise InputError(f"{name!r} is a point cache: it holds positions but no triangles; give "
                          "the mesh as input and this file as the cache (famc-encode -i mesh.obj "
@@ -201,5 +210,5 @@ def read_animation(input: str | os.PathLike, cache: str | os.PathLike | None = N
         raise InputError(f"{name!r}: unsupported input; give an .obj (one frame), an OBJ "
                          "sequence ('frames/%04d.obj' or a directory) or an .obj with a .pc2/.mdd "
                          "cache")
-    frames, faces = validate_animation(frames, faces, source=source)
-    return Animation(frames=frames, faces=faces, source=source, fps=fps)
+    frames, faces = validate_animation(frames, mesh.faces, source=source)
+    return Animation(frames=frames, faces=faces, source=source, fps=fps, surface=mesh.surface)

@@ -1,4 +1,4 @@
-"""OBJ sequences: one ``.obj`` file per frame, all with the same connectivity.
+"""OBJ sequences: one ``.obj`` file per frame, all with the same polygons, UVs and materials.
 
 A sequence is named either by a printf pattern with one integer conversion
 (``'frames/%04d.obj'``, ``'out/frame_%d.obj'``), numbered from the first
@@ -12,11 +12,12 @@ import re
 
 import numpy as np
 
+from famc.bitstream.surface import Polygons, Surface
 from famc.encoder.errors import InputError
 from famc.encoder.formats.files import input_name, list_directory
-from famc.encoder.formats.obj import read_obj
+from famc.encoder.formats.obj import ObjMesh, read_obj_mesh
 
-__all__ = ["is_pattern", "sequence_files", "read_obj_sequence", "natural_key"]
+__all__ = ["is_pattern", "sequence_files", "read_sequence", "read_obj_sequence", "natural_key"]
 
 # One printf integer conversion: %d, %4d, %04d (``%%`` is a literal percent).
 _CONVERSION = re.compile(r"%(0?\d*)d")
@@ -103,32 +104,93 @@ def sequence_files(source: str | os.PathLike) -> list[str]:
                      "directory of .obj files")
 
 
-def read_obj_sequence(source: str | os.PathLike) -> tuple[np.ndarray, np.ndarray, list[str]]:
-    """Read an OBJ sequence: ``(frames (F, V, 3) float64, faces (T, 3) int64, files)``.
+def _polygon_difference(p: Polygons, q: Polygons) -> str | None:
+    """How polygons ``q`` differ from the first frame's ``p`` (1-based, as in the files), or ``None``."""
+    if p.count != q.count:
+        return f"{q.count} faces, frame 1 has {p.count}"
+    if np.array_equal(p.offsets, q.offsets) and np.array_equal(p.corners, q.corners):
+        return None
+    d = np.flatnonzero(p.degrees != q.degrees)
+    k = int(d[0]) if d.size else p.count
+    n = int(p.offsets[k])                       # corners before polygon k line up
+    c = np.flatnonzero(p.corners[:n] != q.corners[:n])
+    if c.size:
+        k = int(np.searchsorted(p.offsets, c[0], side="right") - 1)
+    first, this = (np.asarray(x.corners[x.offsets[k]:x.offsets[k + 1]]) + 1 for x in (p, q))
+    return f"face {k + 1} is {this.tolist()}, in frame 1 it is {first.tolist()}"
 
-    Every frame must have the first frame's vertex count and exactly its
-    faces; the error names the first file that differs and how.  Frames are
-    stacked once all are read: memory follows what the files hold, not
-    (number of files) x (vertices of the first file), which a folder of many
-    small files behind one big first frame would make enormous.
+
+def _corner_uv(s: Surface) -> np.ndarray:
+    return s.texcoords[s.corner_texcoords].view(np.uint32)     # bits: -0.0 differs from 0.0
+
+
+def _face_names(s: Surface | None, count: int) -> np.ndarray:
+    """(P,) each face's material name, "" for none (no usemtl name is empty)."""
+    if s is None or not s.has_materials:
+        return np.full(count, "", dtype=object)
+    return np.array([""] + s.materials, dtype=object)[s.face_materials + 1]
+
+
+def _polygons(mesh: ObjMesh) -> Polygons:
+    return mesh.surface.polygons if mesh.surface is not None else Polygons.from_triangles(mesh.faces)
+
+
+def _attribute_difference(s: Surface | None, t: Surface | None, count: int) -> str | None:
+    """How the texture coordinates or materials of ``t`` differ from frame 1's ``s``, or ``None``.
+
+    Compared per corner (UV) and per face (material name), not as indexed
+    lists: frames that write the same values in another ``vt`` order agree.
+    ``mtllib`` is a reference, not part of the mesh; frame 1's is kept.
+    """
+    uv = [x is not None and x.has_texcoords for x in (s, t)]
+    if uv[0] != uv[1]:
+        return "texture coordinates " + ("missing, frame 1 has them" if uv[0] else "present, frame 1 has none")
+    if uv[0]:
+        bad = np.flatnonzero((_corner_uv(s) != _corner_uv(t)).any(axis=1))
+        if bad.size:
+            face = int(np.searchsorted(s.polygons.offsets, bad[0], side="right"))
+            return f"the texture coordinates of face {face} differ"
+    first, this = (_face_names(x, count) for x in (s, t))
+    bad = np.flatnonzero(first != this)
+    if bad.size:
+        k = int(bad[0])
+        return f"face {k + 1} has material {this[k] or '(none)'!r}, in frame 1 {first[k] or '(none)'!r}"
+    return None
+
+
+def read_sequence(source: str | os.PathLike) -> tuple[np.ndarray, ObjMesh, list[str]]:
+    """Read an OBJ sequence: ``(frames (F, V, 3) float64, frame 1's mesh, files)``.
+
+    Every frame must have the first frame's vertex count, exactly its faces
+    (polygons, corner by corner), the same texture coordinate per corner and
+    the same material per face; the error names the first file that differs
+    and how.  Frames are stacked once all are read: memory follows what the
+    files hold, not (number of files) x (vertices of the first file), which a
+    folder of many small files behind one big first frame would make enormous.
     """
     files = sequence_files(source)
-    vertices, faces = read_obj(files[0])
-    frames = [vertices]
+    mesh = read_obj_mesh(files[0])
+    polygons = _polygons(mesh)
+    frames = [mesh.vertices]
     for t, path in enumerate(files[1:], start=1):
-        v, f = read_obj(path)
-        if len(v) != len(vertices):
-            raise InputError(f"{path}: frame {t + 1} of the sequence has {len(v)} vertices, "
-                             f"frame 1 ({files[0]}) has {len(vertices)}; every frame needs the "
+        m = read_obj_mesh(path)
+        if len(m.vertices) != len(mesh.vertices):
+            raise InputError(f"{path}: frame {t + 1} of the sequence has {len(m.vertices)} vertices, "
+                             f"frame 1 ({files[0]}) has {len(mesh.vertices)}; every frame needs the "
                              "same vertices in the same order")
-        if f.shape != faces.shape or not np.array_equal(f, faces):
-            if f.shape != faces.shape:
-                detail = f"{len(f)} faces, frame 1 has {len(faces)}"
-            else:
-                k = int(np.flatnonzero((f != faces).any(axis=1))[0])
-                detail = (f"face {k + 1} is {(f[k] + 1).tolist()}, in frame 1 it is "
-                          f"{(faces[k] + 1).tolist()}")
+        detail = _polygon_difference(polygons, _polygons(m))
+        if detail:
             raise InputError(f"{path}: frame {t + 1} of the sequence has different connectivity "
                              f"from frame 1 ({files[0]}): {detail}; famc needs one fixed mesh")
-        frames.append(v)
-    return np.stack(frames), faces, files
+        detail = _attribute_difference(mesh.surface, m.surface, polygons.count)
+        if detail:
+            raise InputError(f"{path}: frame {t + 1} of the sequence differs from frame 1 ({files[0]}): "
+                             f"{detail}; famc codes the texture coordinates and materials once")
+        frames.append(m.vertices)
+    return np.stack(frames), mesh, files
+
+
+def read_obj_sequence(source: str | os.PathLike) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """``(frames (F, V, 3) float64, faces (T, 3) int64, files)`` of :func:`read_sequence`."""
+    frames, mesh, files = read_sequence(source)
+    return frames, mesh.faces, files
