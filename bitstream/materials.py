@@ -14,9 +14,9 @@ from typing import Any, Callable
 import numpy as np
 
 from famc.bitstream import material_kernels as matk
+from famc.bitstream import mesh_kernels as mk
 from famc.bitstream.cabac import sink
 from famc.bitstream.errors import BitstreamError
-from famc.bitstream.mesh import MESH_PRE_CTX_STATE
 from famc.bitstream.syntax import SyntaxEngine, TraceLine, syntax_structure
 from famc.bitstream.texcoords import trace_lines
 
@@ -133,9 +133,9 @@ def decode_face_materials(dec: Any, num_polygons: int, num_materials: int,
 
 def count_face_materials(ctx: np.ndarray, materials: np.ndarray, num_materials: int) -> float:
     """Bits face_materials( ) costs from the states ``ctx`` (advanced in place)."""
-    if not (isinstance(ctx, np.ndarray) and ctx.dtype == np.uint8 and ctx.shape == MESH_PRE_CTX_STATE.shape
+    if not (isinstance(ctx, np.ndarray) and ctx.dtype == np.uint8 and ctx.shape == (mk.NUM_MESH_CTX,)
             and ctx.flags.c_contiguous and ctx.flags.writeable):
-        raise ValueError(f"ctx must be the mesh block's {MESH_PRE_CTX_STATE.shape[0]} writable uint8 context states")
+        raise ValueError(f"ctx must be the mesh block's {mk.NUM_MESH_CTX} writable uint8 context states")
     m = _checked(materials, int(num_materials))
     acc = sink.new_accumulator(meter=True)
     st, data, out = sink.count_state()

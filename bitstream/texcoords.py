@@ -18,13 +18,16 @@ from typing import Any, Callable
 
 import numpy as np
 
+from famc.bitstream import mesh_kernels as mk
 from famc.bitstream import texcoord_kernels as tk
 from famc.bitstream.cabac import sink
 from famc.bitstream.errors import BitstreamError
-from famc.bitstream.mesh import FLOAT32_MAX_BITS, MESH_PRE_CTX_STATE
 from famc.bitstream.surface import Polygons
 from famc.bitstream.syntax import SyntaxEngine, TraceLine, syntax_structure
 
+#: Largest bit pattern of a positive finite binary32 (as mesh.FLOAT32_MAX_BITS; not imported
+#: from there: mesh_payload( ) imports this module).
+FLOAT32_MAX_BITS = 0x7F7FFFFF
 MAX_GRID_BITS = 24            #: texcoord_bits of the grid mode
 LOSSLESS_BITS = tk.MAX_TEXCOORD_BITS
 #: Largest num_texcoords when the caller gives no level bound (every entry needs a corner).
@@ -241,9 +244,9 @@ def count_corner_texcoords(ctx: np.ndarray, polygons: Polygons, coded_of_output:
                            bits: int, tc: CornerTexcoords) -> float:
     """Bits corner_texcoords( ) of ``tc`` costs from the mesh block's context states ``ctx``
     (advanced in place as the encoder would): the coder's own walk through the counting sink."""
-    if not (isinstance(ctx, np.ndarray) and ctx.dtype == np.uint8 and ctx.shape == MESH_PRE_CTX_STATE.shape
+    if not (isinstance(ctx, np.ndarray) and ctx.dtype == np.uint8 and ctx.shape == (mk.NUM_MESH_CTX,)
             and ctx.flags.c_contiguous and ctx.flags.writeable):
-        raise ValueError(f"ctx must be the mesh block's {MESH_PRE_CTX_STATE.shape[0]} writable uint8 context states")
+        raise ValueError(f"ctx must be the mesh block's {mk.NUM_MESH_CTX} writable uint8 context states")
     N = int(np.shape(tc.values)[0])
     offsets, corners, coded, q = _inputs(polygons, coded_of_output, q1, N)
     ctc, vals = _check_value(tc, corners.shape[0], int(bits))
