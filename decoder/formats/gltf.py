@@ -20,7 +20,13 @@ The layout is described in ``docs/gltf.md``; in short:
   smaller (glTF 2.0 "Animations" recommends it for morph weights);
 * ``mesh.extras.targetNames`` names every target after its frame;
 * ``meshopt=True`` (``famc-decode --gltf-meshopt``) adds the lossless
-  ``EXT_meshopt_compression`` (:mod:`famc.decoder.formats.gltf_meshopt`).
+  ``EXT_meshopt_compression`` (:mod:`famc.decoder.formats.gltf_meshopt`);
+* with a ``surface`` (the Asset profile's polygons, texture coordinates and
+  materials, :mod:`famc.decoder.formats.gltf_surface`): ``TEXCOORD_0``, the
+  polygons as their fan triangles, one primitive per material (glTF
+  materials named as in the OBJ, no textures).  glTF has one UV per vertex,
+  so a vertex whose corners have different UVs is split: **the GLB may have
+  more vertices than the stream**, the copies moving together.
 
 No normals are written (viewers compute them).
 """
@@ -32,9 +38,12 @@ import os
 import numpy as np
 
 from famc.bitstream.fileio import OutputError, atomic_write
+from famc.bitstream.surface import Surface
 from famc.decoder.formats.gltf_buffer import ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER, GLB_MAGIC, Builder, pack_glb
 from famc.decoder.formats.gltf_meshopt import compress
 from famc.decoder.formats.gltf_quant import Chunk, float_chunks, quantised_chunks
+from famc.decoder.formats.gltf_surface import Layout, layout, materials_json, split_chunk
+from famc.decoder.formats.obj import check_surface
 
 __all__ = ["write_glb", "build_glb", "default_max_error", "stream_max_error", "GLB_MAGIC"]
 
@@ -74,16 +83,24 @@ def stream_max_error(data: bytes) -> float:
     raise OutputError("the stream has no mesh unit")
 
 
-def _checked(frames: object, faces: object) -> tuple[np.ndarray, np.ndarray]:
+def _checked(frames: object, faces: object, surface: Surface | None) -> tuple[np.ndarray, Layout]:
+    """The frames as float32 and the glTF vertices and primitives of ``faces`` or ``surface``."""
     a = np.asarray(frames, dtype=np.float32)
-    f = np.asarray(faces)
     if a.ndim != 3 or a.shape[2] != 3 or 0 in a.shape[:2]:
         raise OutputError(f"frames must be a non-empty (F, V, 3) array, got shape {a.shape}")
-    if f.ndim != 2 or f.shape[1] != 3 or (f.size and (f.min() < 0 or f.max() >= a.shape[1])):
-        raise OutputError(f"faces must be (T, 3) indices of the {a.shape[1]} vertices")
     if not np.isfinite(a).all():
         raise OutputError("frames contain NaN or infinite values (glTF forbids them)")
-    return a, f
+    V = a.shape[1]
+    if surface is not None:
+        check_surface(surface, V, "glTF surface")
+        fans = surface.polygons.fans()[0]
+        if faces is not None and not np.array_equal(np.asarray(faces), fans):
+            raise OutputError("faces are not the fan triangles of the surface's polygons")
+        return a, layout(surface, V)
+    f = np.asarray(faces)
+    if f.ndim != 2 or f.shape[1] != 3 or (f.size and (f.min() < 0 or f.max() >= V)):
+        raise OutputError(f"faces must be (T, 3) indices of the {V} vertices")
+    return a, Layout(np.arange(V), None, [(-1, f)] if len(f) else [])
 
 
 def _times(count: int, first_frame: int, fps: float | None) -> np.ndarray:
@@ -110,18 +127,31 @@ def _chunks(a: np.ndarray, quantize: bool, max_error: float | None, max_targets:
     return quantised_chunks(a, tol, int(max_targets), names)
 
 
-def _mesh(b: Builder, ch: Chunk, indices: int | None) -> dict:
-    """The chunk's mesh: base POSITION, its targets, their names (glTF "Morph Targets")."""
+def _mesh(b: Builder, ch: Chunk, primitives: list[tuple[int, int]], texcoords: int | None) -> dict:
+    """The chunk's mesh: base POSITION, its targets, their names (glTF "Morph Targets").
+
+    ``primitives`` are (material or -1, index accessor); they all share the
+    attributes and targets.  Without them the vertices are drawn as points
+    (TRIANGLES would need a multiple of 3 of them).
+    """
     V = len(ch.base)
-    # Without faces the vertices are drawn as points (TRIANGLES would need a multiple of 3 of them).
-    prim: dict = {"attributes": {"POSITION": b.dense(ch.base, ARRAY_BUFFER, True)},
-                  "mode": 0 if indices is None else 4}
-    if indices is not None:
-        prim["indices"] = indices
-    mesh: dict = {"name": f"famc_{ch.first}", "primitives": [prim]}
+    attributes = {"POSITION": b.dense(ch.base, ARRAY_BUFFER, True)}
+    if texcoords is not None:
+        attributes["TEXCOORD_0"] = texcoords
+    targets = [{"POSITION": b.dense(t.values, ARRAY_BUFFER, True) if t.indices is None
+                else b.sparse(V, t.indices, t.values, True)} for t in ch.targets]
+    prims = []
+    for material, indices in primitives or [(-1, None)]:
+        prim: dict = {"attributes": dict(attributes), "mode": 0 if indices is None else 4}
+        if indices is not None:
+            prim["indices"] = indices
+        if material >= 0:
+            prim["material"] = material
+        if targets:
+            prim["targets"] = targets
+        prims.append(prim)
+    mesh: dict = {"name": f"famc_{ch.first}", "primitives": prims}
     if ch.targets:
-        prim["targets"] = [{"POSITION": b.dense(t.values, ARRAY_BUFFER, True) if t.indices is None
-                            else b.sparse(V, t.indices, t.values, True)} for t in ch.targets]
         mesh["weights"] = [0.0] * len(ch.targets)
         mesh["extras"] = {"targetNames": [t.name for t in ch.targets]}
     return mesh
@@ -165,28 +195,35 @@ def _animation(b: Builder, times: np.ndarray, chunks: list[Chunk]) -> dict:
 
 def build_glb(frames: object, faces: object, fps: float | None = None, *, quantize: bool = True,
               max_error: float | None = None, max_targets: int = DEFAULT_MAX_TARGETS,
-              first_frame: int = 0, meshopt: bool = False) -> bytes:
+              first_frame: int = 0, meshopt: bool = False, surface: Surface | None = None) -> bytes:
     """The ``.glb`` bytes of ``frames`` (F, V, 3) over ``faces`` (T, 3) (see the module doc).
 
     ``max_error`` bounds every coordinate's difference from ``frames`` in the
     quantised layout (default :func:`default_max_error`); ``first_frame``
     numbers the frames (target names and key times); ``meshopt`` adds the
     lossless ``EXT_meshopt_compression`` (:mod:`famc.decoder.formats.gltf_meshopt`).
+    ``surface`` (polygons, texture coordinates, materials) is drawn instead of
+    ``faces``, which may then be ``None`` or must be its polygons' fans.
     """
-    a, f = _checked(frames, faces)
-    F, V = a.shape[:2]
+    a, lay = _checked(frames, faces, surface)
+    F = a.shape[0]
     names = [f"frame_{first_frame + t:04d}" for t in range(F)]
     chunks = _chunks(a, quantize, max_error, max_targets, names)
+    if lay.is_split:
+        chunks = [split_chunk(ch, lay.source) for ch in chunks]
     times = _times(F, first_frame, fps)
     b = Builder()
-    indices = None
-    if len(f):
-        itype = np.uint16 if V <= 65535 else np.uint32      # 65535 is primitive restart ("Meshes")
-        indices = b.dense(f.astype(itype).reshape(-1), ELEMENT_ARRAY_BUFFER)
-    meshes = [_mesh(b, ch, indices) for ch in chunks]
+    itype = np.uint16 if len(lay.source) <= 65535 else np.uint32   # 65535 is primitive restart ("Meshes")
+    primitives = [(m, b.dense(t.astype(itype).reshape(-1), ELEMENT_ARRAY_BUFFER)) for m, t in lay.primitives]
+    texcoords = None if lay.texcoords is None else b.dense(lay.texcoords, ARRAY_BUFFER)
+    meshes = [_mesh(b, ch, primitives, texcoords) for ch in chunks]
     nodes = [_node(c, ch, c == 0) for c, ch in enumerate(chunks)]
     gltf: dict = {"asset": {"version": "2.0", "generator": "famc-decode"}, "scene": 0,
                   "scenes": [{"nodes": list(range(len(nodes)))}], "nodes": nodes, "meshes": meshes}
+    if surface is not None and surface.materials:
+        gltf["materials"] = materials_json(surface.materials)
+    if surface is not None and surface.mtllib is not None:
+        gltf["scenes"][0]["extras"] = {"mtllib": surface.mtllib}
     if F > 1:
         gltf["animations"] = [_animation(b, times, chunks)]
     if any(t.values.dtype != np.float32 for ch in chunks for t in ch.targets):
