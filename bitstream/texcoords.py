@@ -22,6 +22,7 @@ from famc.bitstream import mesh_kernels as mk
 from famc.bitstream import texcoord_kernels as tk
 from famc.bitstream.cabac import sink
 from famc.bitstream.errors import BitstreamError
+from famc.bitstream.levels import LEVELS
 from famc.bitstream.surface import Polygons
 from famc.bitstream.syntax import SyntaxEngine, TraceLine, syntax_structure
 
@@ -30,21 +31,20 @@ from famc.bitstream.syntax import SyntaxEngine, TraceLine, syntax_structure
 FLOAT32_MAX_BITS = 0x7F7FFFFF
 MAX_GRID_BITS = 24            #: texcoord_bits of the grid mode
 LOSSLESS_BITS = tk.MAX_TEXCOORD_BITS
-#: Largest num_texcoords when the caller gives no level bound (every entry needs a corner).
-MAX_TEXCOORDS = 1 << 24
+#: Largest num_texcoords: 3 corners per fan triangle of the largest level (Table 10-1); the
+#: decoder checks N <= C, the stream's corner count, before allocating anything for N.
+MAX_TEXCOORDS = 3 * max(level.max_faces for level in LEVELS.values())
 STEP_2_POW_M13 = 0x39000000   #: binary32 2^-13, the encoder's default grid step
 
 
 @dataclass
 class TexcoordHeader:
-    """7.2.6 texcoord_header( ).  ``max_texcoords`` is not coded: the bound on num_texcoords
-    the caller derives from the level (the number of corners bounds it too, see 8.1.6)."""
+    """7.2.6 texcoord_header( )."""
     texcoord_lossless_flag: bool = False
     texcoord_origin: list = field(default_factory=lambda: [0, 0])
     texcoord_step: int = STEP_2_POW_M13
     texcoord_bits: int = 14
     num_texcoords: int = 1
-    max_texcoords: int = MAX_TEXCOORDS
 
 
 def _check_finite(rw: SyntaxEngine, value: int, element: str) -> None:
@@ -64,7 +64,7 @@ def texcoord_header(rw: SyntaxEngine, s: TexcoordHeader) -> None:
         rw.u(s, "texcoord_bits", 5, 1, MAX_GRID_BITS)
     else:
         rw.infer(s, "texcoord_bits", LOSSLESS_BITS)
-    rw.ue(s, "num_texcoords", 1, s.max_texcoords)
+    rw.ue(s, "num_texcoords", 1, MAX_TEXCOORDS)
 
 
 @dataclass
