@@ -24,6 +24,7 @@ from famc.decoder.formats.obj import float32_text, write_obj, write_obj_sequence
 from famc.encoder.errors import InputError
 from famc.encoder.formats import read_animation, read_obj, read_obj_mesh
 from famc.encoder.formats.obj_faces import line_problem
+from test_robustness_readers import assert_valid, mutated, run_reader
 
 SETTINGS = settings(max_examples=int(os.environ.get("FAMC_FUZZ_EXAMPLES", 60)), deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 QUAD = b"v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\n"
@@ -219,6 +220,34 @@ def test_bulk_parse_agrees_with_line_checker(tmp_path, lines, vt_first, sep):
         assert mesh.surface.texcoords[mesh.surface.corner_texcoords].tolist() == uv
     else:
         assert mesh.surface is None or not mesh.surface.has_texcoords
+
+
+ASSET_OBJ = (b"mtllib a.mtl\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nusemtl red\n"
+             b"f 1/1 2/2 3/3 4/1\nusemtl\nf 1/1/1 3/3/1 -1/-2/1\nusemtl blue\nf 4//1 3//1 2//1\n")
+
+
+@settings(max_examples=int(os.environ.get("FAMC_FUZZ_EXAMPLES", 120)), deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+@given(data=mutated(ASSET_OBJ))
+def test_fuzz_asset_obj(tmp_path, data):
+    """Mutated asset OBJs: a valid animation with a consistent surface, or one-line FamcError naming the file."""
+    path = _write(tmp_path, data)
+    anim = run_reader(lambda: read_animation(path), [str(path)], len(data))
+    if anim is None:
+        return
+    assert_valid(anim)
+    s = anim.surface
+    if s is not None:
+        assert np.array_equal(anim.faces, s.polygons.fans()[0])
+        assert (s.polygons.degrees >= 3).all() and s.polygons.corners.max() < anim.n_vertices
+        if s.has_texcoords:
+            assert s.texcoords.dtype == np.float32 and np.isfinite(s.texcoords).all()
+            assert s.corner_texcoords.shape == s.polygons.corners.shape
+            # First-use order: each new entry is the next one.
+            used, first = np.unique(s.corner_texcoords, return_index=True)
+            assert np.array_equal(used, np.arange(len(s.texcoords))) and (np.diff(first) > 0).all()
+        if s.has_materials:
+            assert s.face_materials.max() < len(s.materials) and s.face_materials.min() >= -1
 
 
 # ---------------------------------------------------------------- round trips
