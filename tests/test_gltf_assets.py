@@ -15,7 +15,8 @@ import subprocess
 
 import numpy as np
 import pytest
-from test_gltf_validator import _MESHOPT, _MESHOPT_SCRIPT, _PREFIX, _install, _node, assert_clean, validate  # noqa: F401
+from test_gltf_validator import (_MESHOPT, _MESHOPT_SCRIPT, _PREFIX, _install, _node, assert_clean,  # noqa: F401
+                                 validate)
 
 from famc.bitstream.fileio import OutputError
 from famc.bitstream.surface import Polygons, Surface
@@ -205,7 +206,9 @@ new GLTFLoader().parse(data.buffer.slice(data.byteOffset, data.byteOffset + data
       const v = new THREE.Vector3(), p = [];
       for (let i = 0; i < g.attributes.position.count; i++) {
         v.fromBufferAttribute(g.attributes.position, i);
-        morphs.forEach((m, k) => { if (inf[k]) { v.x += m.getX(i) * inf[k]; v.y += m.getY(i) * inf[k]; v.z += m.getZ(i) * inf[k]; } });
+        morphs.forEach((m, k) => {
+          if (inf[k]) { v.x += m.getX(i) * inf[k]; v.y += m.getY(i) * inf[k]; v.z += m.getZ(i) * inf[k]; }
+        });
         v.applyMatrix4(o.matrixWorld);
         p.push(v.x, v.y, v.z);
       }

@@ -26,7 +26,9 @@ from famc.encoder.formats import read_animation, read_obj, read_obj_mesh
 from famc.encoder.formats.obj_faces import line_problem
 from test_robustness_readers import assert_valid, mutated, run_reader
 
-SETTINGS = settings(max_examples=int(os.environ.get("FAMC_FUZZ_EXAMPLES", 60)), deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+# FAMC_FUZZ_EXAMPLES=5000 for a deeper run than CI's few seconds.
+SETTINGS = settings(max_examples=int(os.environ.get("FAMC_FUZZ_EXAMPLES", 60)), deadline=None,
+                    suppress_health_check=[HealthCheck.function_scoped_fixture])
 QUAD = b"v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\n"
 
 

@@ -182,13 +182,16 @@ def _mtllib(path: str, lines: list[bytes], idx: np.ndarray) -> str | None:
     return " ".join(seen) or None
 
 
-def _surface(path: str, lines: list[bytes], stmts: dict, corners, vertices: np.ndarray,
+def _surface(path: str, lines: list[bytes], stmts: dict, degrees: np.ndarray, corner_vertex: np.ndarray,
              texcoords: tuple[np.ndarray, np.ndarray] | None) -> Surface | None:
-    """The :class:`Surface` of the parsed faces, or ``None`` for plain triangles."""
+    """The :class:`Surface` of the parsed faces, or ``None`` for plain triangles.
+
+    ``texcoords`` is (the file's vt list, the 0-based vt index of each corner).
+    """
     f_idx = stmts[b"f"]
-    offsets = np.zeros(len(corners.degrees) + 1, dtype=np.int64)
-    np.cumsum(corners.degrees, out=offsets[1:])
-    polygons = Polygons(offsets, vertices)
+    offsets = np.zeros(len(degrees) + 1, dtype=np.int64)
+    np.cumsum(degrees, out=offsets[1:])
+    polygons = Polygons(offsets, corner_vertex)
     materials, face_materials = _materials(path, lines, stmts, f_idx)
     if texcoords is None and face_materials is None and polygons.is_triangles():
         return None
@@ -200,8 +203,10 @@ def _surface(path: str, lines: list[bytes], stmts: dict, corners, vertices: np.n
     return Surface(polygons, uv, corner_uv, materials, face_materials, _mtllib(path, lines, stmts[b"mtllib"]))
 
 
-def _faces(path: str, lines: list[bytes], stmts: dict, n_vertices: int):
-    """Parse and check every ``f`` line -> (corners, vertex index per corner, vt list and index or None)."""
+def _faces(path: str, lines: list[bytes], stmts: dict, n_vertices: int
+           ) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray] | None]:
+    """Parse and check every ``f`` line -> (corners per face, 0-based vertex of each corner,
+    (the vt list, 0-based vt index of each corner) or ``None`` when no corner has one)."""
     v_idx, vt_idx, f_idx = stmts[b"v"], stmts[b"vt"], stmts[b"f"]
     c = parse_corners(lines, f_idx.tolist())
     before = (np.searchsorted(v_idx, f_idx), np.searchsorted(vt_idx, f_idx))
@@ -216,7 +221,7 @@ def _faces(path: str, lines: list[bytes], stmts: dict, n_vertices: int):
     if bad_line.any():
         raise _face_error(path, lines, f_idx, int(np.argmax(bad_line)), before, counts, mode)
     uv = (_texcoords(path, lines, vt_idx), texcoord) if with_uv else None
-    return c, vertex, uv
+    return c.degrees, vertex, uv
 
 
 def read_obj_mesh(path: str | os.PathLike) -> ObjMesh:
@@ -238,12 +243,9 @@ def read_obj_mesh(path: str | os.PathLike) -> ObjMesh:
     if not stmts[b"f"].size:
         raise InputError(f"{name}: no faces ('f i j k' lines) found; famc needs the mesh connectivity")
     vertices = _numbers(name, lines, stmts[b"v"], 3, "vertex", "x y z", "vertex coordinate")
-    corners, vertex, uv = _faces(name, lines, stmts, len(vertices))
-    surface = _surface(name, lines, stmts, corners, vertex, uv)
-    if surface is None:
-        faces = vertex.reshape(-1, 3)
-    else:
-        faces = surface.polygons.fans()[0]
+    degrees, corner_vertex, uv = _faces(name, lines, stmts, len(vertices))
+    surface = _surface(name, lines, stmts, degrees, corner_vertex, uv)
+    faces = corner_vertex.reshape(-1, 3) if surface is None else surface.polygons.fans()[0]
     return ObjMesh(vertices, faces, surface)
 
 
