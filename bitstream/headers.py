@@ -45,7 +45,7 @@ class SequenceHeader:
 
 @syntax_structure("sequence_header")
 def sequence_header(rw: SyntaxEngine, s: SequenceHeader) -> None:
-    rw.u(s, "profile_idc", 8, int(Profile.MAIN), int(Profile.MAIN))
+    rw.u(s, "profile_idc", 8, int(Profile.MAIN), int(Profile.ASSET))
     pos = rw.pos
     rw.u(s, "level_idc", 8)
     level = get_level(s.level_idc, pos)

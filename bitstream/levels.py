@@ -13,8 +13,14 @@ from famc.bitstream.errors import LevelError
 
 
 class Profile(IntEnum):
-    """``profile_idc`` wire values (frozen)."""
+    """``profile_idc`` wire values (frozen), clause 10.1.
+
+    Main: one triangle surface, positions only.  Asset: Main plus what
+    production assets carry in the MESH unit (docs/mesh.md 7.2.1): polygons,
+    vertex copies (UV seams decoded coincident), texture coordinates, materials.
+    """
     MAIN = 1
+    ASSET = 2
 
 
 @dataclass(frozen=True)
