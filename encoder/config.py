@@ -66,6 +66,9 @@ class EncoderConfig:
     refit_transforms: bool = True           # refit the transforms to the skinned prediction (eq. 6)
     effort: int = 0                         # 0: the fixed rules; 1, 2: RD search of bound/step/grid (rdsearch.py)
     keep_face_order: bool = False           # code the faces in input order and rotation (else reordered, mesh_order.py)
+    weld: bool = True                       # code coincident vertices once (vertex_copies( ), docs/copies.md)
+    weld_tolerance: float = 0.0             # weld vertices this close in every frame (input units); 0 = equal only
+    texcoord_precision: float = 1e-4        # largest texture-coordinate error; 0 = lossless (binary32 exact)
 
     def __post_init__(self) -> None:
         # numpy scalars (qp=np.int64(30), max_error=np.float32(...)) become the Python numbers
@@ -103,8 +106,9 @@ _RANGES = {
     "max_influences": (1, 16), "linear_bits": (0, MAX_LINEAR_BITS),
     "translation_bits": (0, MAX_TRANSLATION_BITS), "residual_qstep": (1, QSTEP_MAX), "effort": (0, 2),
 }
-_FLOATS = ("max_error", "deadzone", "transform_lambda")      # rules in _FLOAT_RULES
-_BOOLS = ("crc", "hashes", "rdoq", "refit_transforms", "keep_face_order")
+#: Number options; the rule each must satisfy is in _FLOAT_RULES.
+_FLOATS = ("max_error", "deadzone", "transform_lambda", "weld_tolerance", "texcoord_precision")
+_BOOLS = ("crc", "hashes", "rdoq", "refit_transforms", "keep_face_order", "weld")
 _CHOICES = {"criterion": ("paper", "increase")}
 #: The type each option is parsed as from a config file.
 KINDS: dict[str, type] = {**{n: int for n in _RANGES}, **{n: float for n in _FLOATS},
@@ -147,6 +151,8 @@ _FLOAT_RULES = {
     "max_error": (lambda x: x > 0, "a positive number"),
     "deadzone": (lambda x: 0.5 <= x <= 1.0, "a number in 0.5..1 (0.5 = plain rounding)"),
     "transform_lambda": (lambda x: x >= 0.0, "a number >= 0 (0 = plain rounding)"),
+    "weld_tolerance": (lambda x: x >= 0.0, "a distance >= 0 (0 = weld equal positions only)"),
+    "texcoord_precision": (lambda x: 0.0 <= x <= 0.5, "a number in 0..0.5 (0 = lossless)"),
 }
 
 

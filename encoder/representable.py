@@ -54,6 +54,7 @@ class Grid:
     qp: int
     qstep: int            # residual_qstep, units of 2^-4 grid steps
     qstep_given: bool     # set explicitly (then the advice is about --residual-qstep)
+    weld_tolerance: float = 0.0   # welded copies may sit this far from the vertex coded for them
 
     @property
     def delta(self) -> float:
@@ -142,10 +143,11 @@ def error_bound(g: Grid, frames: np.ndarray) -> float:
     """Largest vertex error (input units) the quality setting can explain.
 
     ``ERROR_STEPS`` residual steps plus a grid step per coordinate, plus the
-    binary32 rounding of the output (8.6) at the largest coordinate.
+    binary32 rounding of the output (8.6) at the largest coordinate, plus the
+    weld tolerance the user allowed (a copy decodes at its group's coded vertex).
     """
     ulp = float(np.spacing(np.float32(np.abs(frames).max(initial=0.0))))
-    return math.sqrt(3.0) * ((ERROR_STEPS * g.delta + 1.0) * g.step + ulp)
+    return math.sqrt(3.0) * ((ERROR_STEPS * g.delta + 1.0) * g.step + ulp) + g.weld_tolerance
 
 
 def check_reconstruction(frames: np.ndarray, recon: np.ndarray, g: Grid) -> tuple[float, int, int]:

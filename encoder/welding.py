@@ -9,9 +9,11 @@ crack and cost neither time nor bits.
 
 Candidate pairs are the first frame's pairs within the tolerance (a k-d tree;
 0 finds equal positions, -0.0 equal to 0.0), kept only where they stay within
-it in every frame, and joined transitively (connected components): with a
-positive tolerance a group's spread can be a few times the tolerance along a
-chain of close vertices; with 0 it is exact.
+it in every frame, and joined into connected components.  Every vertex of a
+group stays within the tolerance of its representative in every frame (the
+copy decodes at the representative's position, so that is the error welding
+adds): a component whose chain of close vertices reaches farther is split,
+its far members grouped again among themselves.
 """
 from __future__ import annotations
 
@@ -55,11 +57,37 @@ def coincident_groups(frames: np.ndarray, tolerance: float = 0.0) -> np.ndarray:
         raise OptionError(f"the weld tolerance must be a number >= 0, got {tolerance!r}")
     V = frames.shape[1]
     pairs = _close_pairs(frames, float(tolerance))
+    rep = _components(pairs, V)
+    if tolerance > 0:
+        rep = _within_reach(frames, pairs, rep, float(tolerance))
+    return rep
+
+
+def _components(pairs: np.ndarray, V: int) -> np.ndarray:
+    """(V,) the smallest vertex of each vertex's connected component over ``pairs``."""
     graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(V, V))
     _, label = connected_components(graph, directed=False)
     first = np.full(label.max() + 1, V, dtype=np.int64)
     np.minimum.at(first, label, np.arange(V))
     return first[label]
+
+
+def _within_reach(frames: np.ndarray, pairs: np.ndarray, rep: np.ndarray, tolerance: float) -> np.ndarray:
+    """``rep`` with every member farther than ``tolerance`` from its representative in some
+    frame regrouped, over the pairs among such members only, until none is."""
+    V = rep.size
+    loose = np.zeros(V, dtype=bool)
+    while True:
+        members = np.flatnonzero(rep != np.arange(V))
+        d = frames[:, members] - frames[:, rep[members]]
+        far = members[(np.einsum("fvi,fvi->fv", d, d) > tolerance * tolerance).any(axis=0)]
+        if far.size == 0:
+            return rep
+        loose[:] = False
+        loose[far] = True
+        keep = pairs[loose[pairs[:, 0]] & loose[pairs[:, 1]]]
+        sub = _components(keep, V)
+        rep[far] = sub[far]
 
 
 def welded(representative: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -1,0 +1,76 @@
+"""What the stream must give back, and the welded mesh the codec works on (issue 11, docs/copies.md).
+
+An exporter's asset has *output* vertices (in its order, seam copies
+included), polygons over them and per-corner attributes.  The codec predicts
+and codes the *welded* vertices only — one per group of vertices that
+coincide in every frame — so seams cost neither bits nor time and decode
+bit-identical.  :func:`plan` finds the groups and says whether the stream
+needs the Asset profile (docs/bitstream.md 10.1); :class:`Layout` maps
+between the two vertex sets.
+
+Coded vertex order is output order restricted to each group's first member,
+which is what ``vertex_copies( )`` (8.1.5) derives on the decoder side.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from famc.bitstream.surface import Polygons, Surface
+from famc.encoder.welding import coincident_groups
+
+
+@dataclass
+class Layout:
+    """The output side of an asset and its welded, coded side."""
+    num_output_vertices: int
+    first: np.ndarray          # (Vout,) the first output vertex of each vertex's group
+    kept: np.ndarray           # (V,) output index of every coded vertex (the groups' first members)
+    coded_index: np.ndarray    # (Vout,) coded vertex of every output vertex
+    surface: Surface           # polygons over the output vertices, texcoords, materials
+
+    @property
+    def num_coded_vertices(self) -> int:
+        return int(self.kept.size)
+
+    @property
+    def has_copies(self) -> bool:
+        return self.num_coded_vertices < self.num_output_vertices
+
+    @property
+    def has_polygons(self) -> bool:
+        return not self.surface.polygons.is_triangles()
+
+    @property
+    def needs_asset_profile(self) -> bool:
+        """Anything beyond one triangle list over distinct vertices (what Main codes)."""
+        return self.has_copies or not self.surface.is_plain()
+
+    def expand(self, coded: np.ndarray) -> np.ndarray:
+        """Per-vertex values ``(..., V, k)`` of the coded vertices as ``(..., Vout, k)`` (8.6)."""
+        return coded[..., self.coded_index, :]
+
+    def welded(self, triangles: np.ndarray) -> np.ndarray:
+        """Triangles over output vertices as triangles over coded vertices."""
+        return self.coded_index[np.asarray(triangles, dtype=np.int64)]
+
+
+def plan(frames: np.ndarray, faces: np.ndarray, surface: Surface | None, weld: bool = True,
+         tolerance: float = 0.0) -> Layout:
+    """The layout of ``frames`` (F, Vout, 3) over ``faces`` (T, 3) (the fans of ``surface``'s polygons).
+
+    With ``weld``, vertices equal in every frame (or within ``tolerance`` of each
+    other in every frame, transitively) are coded once.
+    """
+    Vout = int(frames.shape[1])
+    if surface is None:
+        surface = Surface(Polygons.from_triangles(faces))
+    first = coincident_groups(frames, tolerance) if weld else np.arange(Vout, dtype=np.int64)
+    kept = np.flatnonzero(first == np.arange(Vout))
+    rank = np.full(Vout, -1, dtype=np.int64)
+    rank[kept] = np.arange(kept.size)
+    return Layout(Vout, first, kept, rank[first], surface)
+
+
+__all__ = ["Layout", "plan"]
