@@ -3,7 +3,8 @@
 ``mesh_payload`` carries the geometry grid (origin, step, position_bits) in
 fixed-length syntax, then one CABAC block with two bulk structures coded by the
 walks of :mod:`famc.bitstream.mesh_kernels`: ``mesh_faces( )`` (the T
-triangles, in order, each with its own rotation) and ``mesh_first_frame( )``
+triangles, in order, each with its own rotation; with polygons_flag, the fans of
+the polygons, 8.1.4) and ``mesh_first_frame( )``
 (the V first-frame grid coordinates ``q1``, in vertex order).  Sizes come from
 the active sequence header (``num_vertices``, ``num_faces``), which the level
 has already bounded.
@@ -42,6 +43,10 @@ class MeshPayload:
     position_bits: int = 16
     faces: np.ndarray = field(default_factory=lambda: np.zeros((0, 3), dtype=np.int64))
     q1: np.ndarray = field(default_factory=lambda: np.zeros((0, 3), dtype=np.int64))
+    #: 7.2.1 polygons_flag (Asset profile; written by mesh_payload( )): ``faces`` are the
+    #: fans of polygons, ``fan_start`` (T,) bool marks each polygon's first triangle (8.1.4).
+    polygons_flag: bool = False
+    fan_start: np.ndarray | None = None
 
 
 def _sequence(s: MeshPayload) -> SequenceHeader:
@@ -118,37 +123,77 @@ def _face_work(T: int, V: int) -> tuple[np.ndarray, ...]:
             np.zeros(mk.MAX_CANDIDATES, np.int64), np.empty(V, np.int64))
 
 
-def encode_faces(enc: Any, faces: np.ndarray, num_vertices: int, trace: np.ndarray | None = None) -> int:
+def fan_errors(faces: np.ndarray, fan_start: np.ndarray) -> str | None:
+    """Why ``fan_start`` cannot be coded with ``faces`` (8.1.4), or None: the first triangle
+    starts a polygon, and each other one that does not is (c0, ck, ck+1) after (c0, ., ck)."""
+    if fan_start.shape != (faces.shape[0],):
+        return f"fan_start has shape {fan_start.shape}, not ({faces.shape[0]},)"
+    if faces.shape[0] and not fan_start[0]:
+        return "the first triangle does not start a polygon"
+    cont = ~fan_start[1:]
+    ok = (faces[1:, 0] == faces[:-1, 0]) & (faces[1:, 1] == faces[:-1, 2])
+    bad = np.flatnonzero(cont & ~ok)
+    if bad.size:
+        return f"triangle {int(bad[0]) + 1} continues a polygon but is not the next triangle of its fan"
+    return None
+
+
+def _fan_flags(faces: np.ndarray, fan_start: np.ndarray | None) -> np.ndarray | None:
+    """The walk's face_fan_flag array for ``fan_start`` (None: polygons_flag 0, see walk_faces)."""
+    if fan_start is None:
+        return None
+    fan_start = np.asarray(fan_start, dtype=bool)
+    why = fan_errors(faces, fan_start)
+    if why is not None:
+        # The walk would infer corners 0 and 1 and code a different mesh.
+        raise ValueError(why)
+    return (~fan_start).astype(np.int64)
+
+
+def encode_faces(enc: Any, faces: np.ndarray, num_vertices: int, trace: np.ndarray | None = None,
+                 fan_start: np.ndarray | None = None) -> int:
     """Code ``faces`` (T, 3) int64 (indices checked by the caller) into the open block ``enc``
-    with :func:`mk.walk_faces`; returns the trace rows written."""
+    with :func:`mk.walk_faces`; returns the trace rows written.  ``fan_start`` (T,) bool:
+    code polygons_flag 1 syntax, the triangles being fans (8.1.4; ValueError if not)."""
+    fan = _fan_flags(faces, fan_start)
     tr, acc = _trace_or_none(trace)
-    enc.run(mk.encode_faces, acc, tr, _NO_DATA, faces, int(num_vertices),
+    enc.run(mk.encode_faces, acc, tr, _NO_DATA, faces, fan, int(num_vertices),
             *_face_work(faces.shape[0], num_vertices), np.zeros(4, np.int64), element="mesh_faces")
     return int(acc[sink.A_ROWS])
 
 
-def decode_faces(dec: Any, num_faces: int, num_vertices: int,
-                 trace: np.ndarray | None = None) -> tuple[np.ndarray, int]:
-    """Decode T faces from the open block ``dec``: ``(faces, trace rows written)``."""
+def decode_faces(dec: Any, num_faces: int, num_vertices: int, trace: np.ndarray | None = None,
+                 fan_start: np.ndarray | None = None) -> tuple[np.ndarray, int]:
+    """Decode T faces from the open block ``dec``: ``(faces, trace rows written)``.
+
+    With ``fan_start`` (a writable (T,) bool array) the polygons_flag 1 syntax is
+    decoded and ``fan_start`` filled (True: the triangle starts a polygon, 8.1.4).
+    """
     tr, acc = _trace_or_none(trace)
     faces = np.zeros((num_faces, 3), dtype=np.int64)
+    fan = None if fan_start is None else np.zeros(num_faces, dtype=np.int64)
     info = np.zeros(4, dtype=np.int64)
     start = dec.bitpos
-    dec.run(mk.decode_faces, acc, tr, _NO_OUT, faces, int(num_vertices), *_face_work(num_faces, num_vertices),
-            info, element="mesh_faces")
+    dec.run(mk.decode_faces, acc, tr, _NO_OUT, faces, fan, int(num_vertices),
+            *_face_work(num_faces, num_vertices), info, element="mesh_faces")
     _raise_kernel_error(info, "mesh_faces", start)
+    if fan is not None:
+        fan_start[:] = fan == 0
     return faces, int(acc[sink.A_ROWS])
 
 
-def count_faces(ctx: np.ndarray, faces: np.ndarray, num_vertices: int) -> float:
+def count_faces(ctx: np.ndarray, faces: np.ndarray, num_vertices: int,
+                fan_start: np.ndarray | None = None) -> float:
     """Bits ``mesh_faces( )`` of ``faces`` costs from the context states ``ctx`` (advanced
-    in place as the encoder would): the coder's own walk, through the counting sink."""
+    in place as the encoder would): the coder's own walk, through the counting sink.
+    ``fan_start``: with polygons_flag 1 (see :func:`encode_faces`)."""
     faces = np.ascontiguousarray(faces, dtype=np.int64)
     V = int(num_vertices)
     if faces.ndim != 2 or faces.shape[1] != 3 or (faces.size and not 0 <= faces.min() <= faces.max() < V):
         # The walk indexes its per-vertex arrays by these unchecked.
         raise ValueError(f"faces must be (T, 3) vertex indices in 0..{V - 1}")
-    return _counting(mk.count_faces, ctx, faces, V, *_face_work(faces.shape[0], V), np.zeros(4, np.int64))
+    return _counting(mk.count_faces, ctx, faces, _fan_flags(faces, fan_start), V,
+                     *_face_work(faces.shape[0], V), np.zeros(4, np.int64))
 
 
 def encode_first_frame(enc: Any, q1: np.ndarray, recipe: mk.Recipe, position_bits: int,
@@ -200,7 +245,8 @@ def _trace_lines(trace: np.ndarray, rows: int) -> list[TraceLine]:
 
 
 class FacesCodec:
-    """7.2.2 mesh_faces( ): the (T, 3) vertex indices, coded per 8.1.1."""
+    """7.2.2 mesh_faces( ): the (T, 3) vertex indices, coded per 8.1.1; with polygons_flag
+    (``s.polygons_flag``) also ``s.fan_start``, the polygons' fans (8.1.4)."""
 
     def encode(self, enc: Any, s: MeshPayload, value: Any) -> None:
         seq = _sequence(s)
@@ -209,17 +255,31 @@ class FacesCodec:
             raise BitstreamError("face index out of range", element="mesh_faces",
                                  value=(int(faces.min()), int(faces.max())),
                                  allowed=f"0..{seq.num_vertices - 1}")
-        encode_faces(enc, faces, seq.num_vertices)
+        fan_start = None
+        if s.polygons_flag:
+            fan_start = np.asarray(s.fan_start if s.fan_start is not None else np.ones(0), dtype=bool)
+            why = fan_errors(faces, fan_start)
+            if why is not None:
+                raise BitstreamError(why, element="face_fan_flag",
+                                     allowed="0 for triangle 0; 1 only for the next triangle of a fan")
+        encode_faces(enc, faces, seq.num_vertices, fan_start=fan_start)
+
+    def _decode(self, dec: Any, s: MeshPayload, trace: np.ndarray | None) -> tuple[np.ndarray, int]:
+        seq = _sequence(s)
+        fan_start = np.ones(seq.num_faces, dtype=bool) if s.polygons_flag else None
+        faces, rows = decode_faces(dec, seq.num_faces, seq.num_vertices, trace, fan_start=fan_start)
+        if s.polygons_flag:
+            s.fan_start = fan_start
+        return faces, rows
 
     def decode(self, dec: Any, s: MeshPayload) -> np.ndarray:
-        seq = _sequence(s)
-        return decode_faces(dec, seq.num_faces, seq.num_vertices)[0]
+        return self._decode(dec, s, None)[0]
 
     def decode_elements(self, dec: Any, s: MeshPayload) -> tuple[np.ndarray, list[TraceLine]]:
         """The faces and one trace line per element (``famc-trace --elements``)."""
-        seq = _sequence(s)
-        trace = sink.new_trace(mk.MAX_FACE_ELEMENTS * seq.num_faces)
-        faces, rows = decode_faces(dec, seq.num_faces, seq.num_vertices, trace)
+        per_face = mk.MAX_POLYGON_FACE_ELEMENTS if s.polygons_flag else mk.MAX_FACE_ELEMENTS
+        trace = sink.new_trace(per_face * _sequence(s).num_faces)
+        faces, rows = self._decode(dec, s, trace)
         return faces, _trace_lines(trace, rows)
 
     def summary(self, value: Any) -> str:
@@ -283,5 +343,6 @@ def mesh_payload(rw: SyntaxEngine, s: MeshPayload) -> None:
 register_payload(UnitType.MESH, mesh_payload, MeshPayload)
 
 __all__ = ["MeshPayload", "mesh_payload", "FacesCodec", "FirstFrameCodec", "FACES_CODEC", "encode_faces",
-           "decode_faces", "count_faces", "encode_first_frame", "decode_first_frame", "count_first_frame",
+           "decode_faces", "count_faces", "fan_errors", "encode_first_frame", "decode_first_frame",
+           "count_first_frame",
            "FIRST_FRAME_CODEC", "MESH_PRE_CTX_STATE", "MAX_POSITION_BITS", "FLOAT32_MAX_BITS"]

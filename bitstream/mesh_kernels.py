@@ -12,6 +12,9 @@ encodes, counts bits for the encoder's decisions and traces every element:
   vertices, else as the signed difference to ``lastNew + 1`` (lastNew: the last
   vertex that a face used for the first time).  :func:`walk_face` is one face of
   that walk, which the encoder's face-order search prices with the count sink;
+* polygons (8.1.4) — with polygons_flag, each triangle after the first starts
+  with ``face_fan_flag``: 1 continues the previous triangle's polygon as its fan,
+  corners 0 and 1 inferred, only corner 2 coded (with the same candidates);
 * first frame (8.1.3) — grid coordinates, each vertex predicted by its *recipe*
   (multi-way parallelogram, mean of decoded neighbours, previous vertex or the
   box centre) and its residual coded per coordinate with context sets chosen
@@ -79,6 +82,7 @@ NUM_MAIN_MESH_CTX = CTX_MSB + NB_LEN + 1
 # are fixed here so that the structures' modules never overlap.  A Main-profile stream uses
 # none of them (its bits do not depend on how many unused contexts the block has).
 CTX_FAN = NUM_MAIN_MESH_CTX             #: face_fan_flag (mesh_faces( ), 8.1.4): 4 contexts
+NB_FAN = 4
 CTX_COPY = CTX_FAN + 4                  #: vertex_copies( ) (8.1.5): 16 contexts
 CTX_TEXCOORD = CTX_COPY + 16            #: corner_texcoords( ) (8.1.6): 128 contexts
 CTX_MATERIAL = CTX_TEXCOORD + 128       #: face_materials( ) (8.1.7): 8 contexts
@@ -92,11 +96,15 @@ MERR_NONE, MERR_INDEX, MERR_POSITION, MERR_CACHE = 0, 1, 2, 3
 #: Element ids of the trace rows (famc.bitstream.cabac.sink.TRACE_COLS), names in ELEMENT_NAMES.
 EL_ADJ, EL_HIT, EL_CACHE, EL_NEW = 1, 2, 3, 4
 EL_LEN, EL_MSB, EL_LOW, EL_SIGN = 5, 6, 7, 8
+EL_FAN = 9
 ELEMENT_NAMES = {EL_ADJ: "face_adj_idx", EL_HIT: "face_cache_hit_flag", EL_CACHE: "face_cache_idx",
+                 EL_FAN: "face_fan_flag",
                  EL_NEW: "face_new_delta", EL_LEN: "res_len", EL_MSB: "res_msb_bit",
                  EL_LOW: "res_low_bit", EL_SIGN: "res_sign_flag"}
 #: Most elements a face can have (corner 0: 2; corners 1 and 2: 3 each), for trace buffers.
 MAX_FACE_ELEMENTS = 8
+#: ... and with polygons_flag (face_fan_flag before them).
+MAX_POLYGON_FACE_ELEMENTS = MAX_FACE_ELEMENTS + 1
 
 
 # ---- elements over the sinks, traced unless ``trace`` is None --------------------------------
@@ -259,15 +267,66 @@ def _corner(mode, st, data, out, ctx, acc, trace, faces, f, j, head, nxt, cache,
     return v
 
 
-@inline_jit
-def walk_face(mode, st, data, out, ctx, acc, trace, faces, f, head, nxt, cache, fill, cand, seen,
-              last_new, num_vertices, info):
-    """Face f's three corners over the sink ``mode`` (8.1.1); returns lastNew after it.
+@cabac_jit
+def _edge_elsewhere(faces, head, nxt, g):
+    """8.1.4: whether the edge {corner 0, corner 2} of face g is an edge of another decoded
+    face, among the MAX_WALK most recent corners incident to corner 0's vertex."""
+    a, c = faces[g, 0], faces[g, 2]
+    x = head[a]
+    for _ in range(MAX_WALK):
+        if x < 0:
+            break
+        h = x // 3
+        if h != g:
+            k = x % 3
+            if faces[h, (k + 1) % 3] == c or faces[h, (k + 2) % 3] == c:
+                return True
+        x = nxt[x]
+    return False
 
+
+@cabac_jit
+def fan_context(faces, head, nxt, f, run, prev):
+    """8.1.4: ctxIdx of face_fan_flag of triangle f > 0 (triangle f - 1 registered).
+
+    ``run``: triangles of the polygon of f - 1 so far; ``prev``: triangles of the
+    polygon before it (0: none).  A fan continues across the edge {corner 0,
+    corner 2} of f - 1, so an edge another face already has (a manifold mesh has
+    two faces on an edge) all but rules it out: its own context; then a polygon
+    of one triangle so far, after a triangle or after a larger polygon (triangles
+    and quads come in runs), and a polygon of two or more.
+    """
+    if _edge_elsewhere(faces, head, nxt, f - 1):
+        return CTX_FAN + 3
+    if run == 1:
+        return CTX_FAN + (0 if prev == 1 else 1)
+    return CTX_FAN + 2
+
+
+@inline_jit
+def walk_face(mode, st, data, out, ctx, acc, trace, faces, f, fan, fan_ctx, head, nxt, cache, fill, cand,
+              seen, last_new, num_vertices, info):
+    """Triangle f over the sink ``mode`` (8.1.1, 8.1.4); returns lastNew after it.
+
+    ``fan_ctx`` >= 0: face_fan_flag is coded first with that context (``fan[f]``,
+    decoded into it); a 1 infers corners 0 and 1 from triangle f - 1 (checked by
+    the caller when encoding) and codes only corner 2.  ``fan_ctx`` -1 (f = 0) or
+    ``fan`` None (polygons_flag 0, compiled without this code): no flag.
     Decoding stores the corners into ``faces[f]``; every mode marks the new
     vertices in ``seen``.  The caller registers the face with :func:`after_face`.
     """
-    for j in range(3):
+    j0 = 0
+    if fan is not None and fan_ctx >= 0:
+        b = _flag(mode, st, data, out, ctx, acc, trace, fan_ctx, fan[f], EL_FAN, f, -1)
+        if mode == SINK_DECODE:
+            fan[f] = b
+        if b == 1:
+            # Both inferred corners are corners of f - 1: already seen, lastNew unchanged.
+            if mode == SINK_DECODE:
+                faces[f, 0] = faces[f - 1, 0]
+                faces[f, 1] = faces[f - 1, 2]
+            j0 = 2
+    for j in range(j0, 3):
         v = _corner(mode, st, data, out, ctx, acc, trace, faces, f, j, head, nxt, cache, fill, cand,
                     last_new, num_vertices, info)
         if v < 0:
@@ -281,27 +340,45 @@ def walk_face(mode, st, data, out, ctx, acc, trace, faces, f, head, nxt, cache, 
 
 
 @cabac_jit
-def walk_faces(mode, st, data, out, ctx, acc, trace, faces, num_vertices, head, nxt, cache, cand, seen,
+def walk_faces(mode, st, data, out, ctx, acc, trace, faces, fan, num_vertices, head, nxt, cache, cand, seen,
                info):
     """mesh_faces( ) (7.2.2) over the sink ``mode`` (famc.bitstream.cabac.sink).
 
     Decoding fills ``faces`` (T, 3); encoding and counting read it (indices
-    checked by the caller).  Work arrays: ``head``, ``seen`` (V,), ``nxt`` (3T,),
-    ``cache`` (CACHE_SIZE,), ``cand`` (MAX_CANDIDATES,); they are reset here,
-    because :meth:`CabacEncoder.run` reruns a walk whose output buffer overflowed.
+    checked by the caller).  ``fan`` None is polygons_flag 0 (a type of its own:
+    compiled without the fan code, as ``trace``); else polygons_flag 1 and
+    ``fan`` (T,) int64 holds face_fan_flag of every triangle (decoded into it;
+    fan[0] = 0 and a 1 only where triangle t continues t - 1's fan, both checked
+    by the caller when encoding).  Work arrays: ``head``, ``seen`` (V,),
+    ``nxt`` (3T,), ``cache`` (CACHE_SIZE,), ``cand`` (MAX_CANDIDATES,); they are
+    reset here, because :meth:`CabacEncoder.run` reruns a walk whose output
+    buffer overflowed.
     """
     head[:] = -1
     seen[:] = 0
     info[0] = MERR_NONE
     fill = 0
     last_new = -1
+    run = 0
+    prev = 0
+    if fan is not None and mode == SINK_DECODE and fan.shape[0] > 0:
+        fan[0] = 0
     for f in range(faces.shape[0]):
         if mode == SINK_DECODE and dec_status(st) != 0:
             return
-        last_new = walk_face(mode, st, data, out, ctx, acc, trace, faces, f, head, nxt, cache, fill, cand,
-                             seen, last_new, num_vertices, info)
+        fan_ctx = -1
+        if fan is not None and f > 0:
+            fan_ctx = fan_context(faces, head, nxt, f, run, prev)
+        last_new = walk_face(mode, st, data, out, ctx, acc, trace, faces, f, fan, fan_ctx, head, nxt, cache,
+                             fill, cand, seen, last_new, num_vertices, info)
         if info[0] != MERR_NONE:
             return
+        if fan is not None:
+            if fan_ctx >= 0 and fan[f] == 1:
+                run += 1
+            else:
+                prev = run
+                run = 1
         fill = after_face(faces, f, head, nxt, cache, fill)
 
 
@@ -417,28 +494,29 @@ def _restart(acc):
 
 
 @cabac_jit
-def encode_faces(es, out, ctx, acc, trace, no_data, faces, num_vertices, head, nxt, cache, cand, seen,
-                 info):
+def encode_faces(es, out, ctx, acc, trace, no_data, faces, fan, num_vertices, head, nxt, cache,
+                 cand, seen, info):
     """:func:`walk_faces` encoding (the ``CabacEncoder.run`` signature)."""
     _restart(acc)
-    walk_faces(SINK_ENCODE, es, no_data, out, ctx, acc, trace, faces, num_vertices, head, nxt, cache, cand,
-               seen, info)
+    walk_faces(SINK_ENCODE, es, no_data, out, ctx, acc, trace, faces, fan, num_vertices, head, nxt,
+               cache, cand, seen, info)
 
 
 @cabac_jit
-def decode_faces(ds, data, ctx, acc, trace, no_out, faces, num_vertices, head, nxt, cache, cand, seen,
-                 info):
+def decode_faces(ds, data, ctx, acc, trace, no_out, faces, fan, num_vertices, head, nxt, cache,
+                 cand, seen, info):
     """:func:`walk_faces` decoding (the ``CabacDecoder.run`` signature)."""
-    walk_faces(SINK_DECODE, ds, data, no_out, ctx, acc, trace, faces, num_vertices, head, nxt, cache, cand,
-               seen, info)
+    walk_faces(SINK_DECODE, ds, data, no_out, ctx, acc, trace, faces, fan, num_vertices, head, nxt,
+               cache, cand, seen, info)
 
 
 @cabac_jit
-def count_faces(st, data, out, ctx, acc, trace, faces, num_vertices, head, nxt, cache, cand, seen, info):
+def count_faces(st, data, out, ctx, acc, trace, faces, fan, num_vertices, head, nxt, cache, cand,
+                seen, info):
     """:func:`walk_faces` counting: the cost of ``faces`` from the states ``ctx`` (advanced
     as the encoder would), added to ``acc[A_COST]``."""
-    walk_faces(SINK_COUNT, st, data, out, ctx, acc, trace, faces, num_vertices, head, nxt, cache, cand,
-               seen, info)
+    walk_faces(SINK_COUNT, st, data, out, ctx, acc, trace, faces, fan, num_vertices, head, nxt,
+               cache, cand, seen, info)
 
 
 @cabac_jit
@@ -534,8 +612,8 @@ jitcache.refresh_kernels(__file__, walk_faces)
 
 __all__ = ["Recipe", "prediction_recipe", "walk_faces", "walk_face", "walk_first_frame", "encode_faces",
            "decode_faces", "count_faces", "encode_first_frame", "decode_first_frame", "count_first_frame",
-           "candidates", "after_face",
-           "find_index", "bit_length", "ELEMENT_NAMES", "MAX_FACE_ELEMENTS", "NUM_FACE_CTX", "NUM_MESH_CTX",
-           "MAX_POSITION_BITS", "NUM_MAIN_MESH_CTX", "CTX_FAN", "CTX_COPY", "CTX_TEXCOORD",
+           "candidates", "after_face", "fan_context", "find_index", "bit_length", "ELEMENT_NAMES",
+           "MAX_FACE_ELEMENTS", "MAX_POLYGON_FACE_ELEMENTS", "NUM_FACE_CTX", "NUM_MESH_CTX",
+           "MAX_POSITION_BITS", "NUM_MAIN_MESH_CTX", "CTX_FAN", "NB_FAN", "CTX_COPY", "CTX_TEXCOORD",
            "CTX_MATERIAL", "CACHE_SIZE", "MAX_CANDIDATES", "MERR_NONE", "MERR_INDEX", "MERR_POSITION",
            "MERR_CACHE", "KIND_CONST", "KIND_PREV", "KIND_MEAN", "KIND_PARA"]

@@ -30,10 +30,21 @@ Every candidate is priced by the whole walk over the counting sink
 Measured bits per triangle (docs/mesh.md): 18.2 / 13.2 / 11.0 / 13.5 in the
 file order of chicken / cow / dance / horse-gallop, 7.5 / 5.3 / 3.7 / 7.0 in
 the chosen order.
+
+Polygons (:func:`order_polygons`, the Asset profile's polygons_flag, 8.1.4) are
+coded as their fans, which stay consecutive, so the unit of every candidate is
+a polygon: the polygons are ordered and each keeps its cyclic corner order
+(its orientation) but may start at any corner, which chooses its fan's
+diagonals.  ``newest`` sorts them by their three largest indices, the largest
+last; the greedy step tries each polygon in each rotation, prices its whole fan
+(face_fan_flag included) with the same walk, one triangle after the other, and
+keeps the cheapest per triangle.  Triangles without polygons_flag are that
+search with polygons of 3 corners, which is exactly :func:`order_faces`.
 """
 from __future__ import annotations
 
 import hashlib
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -46,6 +57,7 @@ from famc.bitstream.cabac.sink import A_COST, A_METER, SINK_COUNT
 from famc.bitstream.headers import SequenceHeader
 from famc.bitstream.mesh import FACES_CODEC, MESH_PRE_CTX_STATE, MeshPayload, count_faces
 from famc.bitstream.stream import DecodingContext
+from famc.bitstream.surface import Polygons
 
 #: Faces of a group compared at each greedy step (the first ones left, in ``newest`` order).
 WINDOW = 12
@@ -56,11 +68,67 @@ MAX_PASSES = 6
 #: uncapped; any cap from 48 to 58 does as well as this one).  The states the chosen
 #: faces advance are the coder's own, uncapped.
 MAX_TRIAL_STATE = 54
-#: The last order chosen, by (V, T, digest of the input faces).
-_MEMO: dict[tuple[int, int, bytes], np.ndarray] = {}
+#: Polygons of more corners are tried in their ``newest`` rotation only: pricing every
+#: rotation of a fan costs d·(d − 2) triangles.
+MAX_ROTATED_DEGREE = 16
+#: The last order chosen, by (V, polygons_flag, digest of the input polygons).
+_MEMO: dict[tuple[int, bool, bytes], "PolygonOrder"] = {}
 #: The stream placeholder of a counting walk (read-only, the typing of mesh_kernels' walks).
 _NO_DATA = np.zeros(1, dtype=np.uint8)
 _NO_DATA.setflags(write=False)
+
+
+@dataclass(frozen=True)
+class PolygonOrder:
+    """Polygons in the order and rotation the coder is given them (:func:`order_polygons`).
+
+    Coded polygon q is input polygon ``order[q]`` starting at its corner
+    ``rotation[q]`` (its cyclic corner order, hence its orientation, kept);
+    ``triangles`` (T, 3) and ``fan_start`` (T,) bool are their fans (8.1.4).
+    """
+    triangles: np.ndarray
+    fan_start: np.ndarray
+    order: np.ndarray
+    rotation: np.ndarray
+
+    def corner_order(self, polygons: Polygons) -> np.ndarray:
+        """(C,) the input corner (index into ``polygons.corners``) of every coded corner:
+        what per-corner attributes are permuted by."""
+        return _corner_index(polygons, self.order, self.rotation)
+
+    def polygons(self, polygons: Polygons) -> Polygons:
+        """The coded polygons (what the decoder outputs) of the input ``polygons``."""
+        return _coded(polygons, self.order, self.rotation)
+
+    def copy(self) -> "PolygonOrder":
+        return PolygonOrder(self.triangles.copy(), self.fan_start.copy(), self.order.copy(),
+                            self.rotation.copy())
+
+
+def _corner_index(polygons: Polygons, order: np.ndarray, rotation: np.ndarray) -> np.ndarray:
+    """(C,) input corner of every corner of the polygons ``order`` rotated by ``rotation``."""
+    d = polygons.degrees[order]
+    first = np.zeros(d.shape[0] + 1, dtype=np.int64)
+    np.cumsum(d, out=first[1:])
+    q = np.repeat(np.arange(d.shape[0]), d)
+    k = np.arange(first[-1]) - first[q]
+    return polygons.offsets[order][q] + (rotation[q] + k) % d[q]
+
+
+def _coded(polygons: Polygons, order: np.ndarray, rotation: np.ndarray) -> Polygons:
+    """The polygons ``order`` of ``polygons``, each from its corner ``rotation``."""
+    d = polygons.degrees[order]
+    offsets = np.zeros(d.shape[0] + 1, dtype=np.int64)
+    np.cumsum(d, out=offsets[1:])
+    return Polygons(offsets, polygons.corners[_corner_index(polygons, order, rotation)])
+
+
+def arrange(polygons: Polygons, order: np.ndarray, rotation: np.ndarray) -> PolygonOrder:
+    """The :class:`PolygonOrder` of ``polygons`` coded in ``order`` with first corners ``rotation``."""
+    order = np.asarray(order, dtype=np.int64)
+    rotation = np.asarray(rotation, dtype=np.int64)
+    triangles, fan_start = _coded(polygons, order, rotation).fans()
+    return PolygonOrder(np.ascontiguousarray(triangles, dtype=np.int64), fan_start, order, rotation)
 
 
 def rotate_newest_last(faces: np.ndarray) -> np.ndarray:
@@ -76,68 +144,174 @@ def newest_order(faces: np.ndarray) -> np.ndarray:
     return rotate_newest_last(faces[order])
 
 
+def newest_polygons(polygons: Polygons) -> tuple[np.ndarray, np.ndarray]:
+    """(order, rotation) of :func:`newest_order` for polygons: sorted by their three largest
+    vertex indices (largest first; ties in input order), each starting after its first
+    largest corner, so that the largest is the last corner (of its fan's last triangle)."""
+    d = polygons.degrees
+    P = d.shape[0]
+    pid = np.repeat(np.arange(P), d)
+    sorted_corners = polygons.corners[np.lexsort((polygons.corners, pid))]
+    end = polygons.offsets[1:]
+    top = sorted_corners[end - 1]
+    order = np.lexsort((sorted_corners[end - 3], sorted_corners[end - 2], top))
+    at_top = np.flatnonzero(polygons.corners == np.repeat(top, d))
+    first_top = at_top[np.unique(pid[at_top], return_index=True)[1]] - polygons.offsets[:-1]
+    return order, ((first_top + 1) % d)[order]
+
+
 # ---- the greedy order: priced by the coder's own walk, through its counting sink ----------
 
 @njit(cache=True, _nrt=False)
-def _face_cost(out, f, head, nxt, cache, fill, cand, seen, last_new, num_vertices, capped, trial, acc,
-               no_st, no_data, no_out, info):
-    """Bits (fixed point) of ``out[f]`` coded next, from the states ``capped`` (left unchanged).
+def _put_fan(corners, s, d, r, out, fan, f):
+    """Polygon ``corners[s:s + d]`` from its corner r as the fan out[f:f + d - 2] (8.1.4)."""
+    i = r + 1 if r + 1 < d else 0     # corner r + k + 1 mod d, without a division per corner
+    for k in range(d - 2):
+        out[f + k, 0] = corners[s + r]
+        out[f + k, 1] = corners[s + i]
+        i = i + 1 if i + 1 < d else 0
+        out[f + k, 2] = corners[s + i]
+        if fan is not None:
+            fan[f + k] = 0 if k == 0 else 1
 
-    mesh_kernels.walk_face over the counting sink, on a copy of the face contexts;
-    the ``seen`` marks it makes are undone.
-    """
-    for i in range(trial.shape[0]):
+
+@njit(cache=True, _nrt=False)
+def _cap_states(src, dst, fans):
+    """The face contexts (and the fan contexts with polygons_flag) of ``src`` into ``dst``,
+    pStateIdx capped at MAX_TRIAL_STATE."""
+    for i in range(mk.NUM_FACE_CTX):
+        dst[i] = min(src[i], (MAX_TRIAL_STATE << 1) | (src[i] & 1))
+    if fans:
+        for i in range(mk.CTX_FAN, mk.CTX_FAN + mk.NB_FAN):
+            dst[i] = min(src[i], (MAX_TRIAL_STATE << 1) | (src[i] & 1))
+
+
+@njit(cache=True, _nrt=False)
+def _face_cost(out, f, fan, fan_ctx, head, nxt, cache, fill, cand, seen, last_new, num_vertices, capped,
+               trial, acc, no_st, no_data, no_out, info):
+    """Bits (fixed point) of the triangle ``out[f]`` coded next (its face_fan_flag with
+    ``fan_ctx`` >= 0), from the states ``capped`` (left unchanged): :func:`_fan_cost` of a
+    triangle without the registrations to undo, as the search prices every triangle
+    3 × WINDOW times."""
+    for i in range(mk.NUM_FACE_CTX):
         trial[i] = capped[i]
+    if fan is not None:
+        for i in range(mk.CTX_FAN, mk.CTX_FAN + mk.NB_FAN):
+            trial[i] = capped[i]
     s0, s1, s2 = seen[out[f, 0]], seen[out[f, 1]], seen[out[f, 2]]
     acc[A_COST] = 0
-    mk.walk_face(SINK_COUNT, no_st, no_data, no_out, trial, acc, None, out, f, head, nxt, cache, fill, cand,
-                 seen, last_new, num_vertices, info)
+    mk.walk_face(SINK_COUNT, no_st, no_data, no_out, trial, acc, None, out, f, fan, fan_ctx, head, nxt, cache,
+                 fill, cand, seen, last_new, num_vertices, info)
     seen[out[f, 2]], seen[out[f, 1]], seen[out[f, 0]] = s2, s1, s0
     return acc[A_COST]
 
 
 @njit(cache=True, _nrt=False)
-def _greedy_kernel(src, gptr, num_vertices, window, ctx, out, work, no_data, no_out):
-    """Fill ``out`` with the faces of ``src`` (newest order), each group greedily reordered.
+def _fan_cost(corners, s, d, out, fan, f, run, prev, head, nxt, cache, tcache, fill, cand, seen,
+              saved, last_new, num_vertices, capped, trial, acc, no_st, no_data, no_out, info):
+    """Bits (fixed point) of the fan in ``out[f:f + d - 2]`` of polygon ``corners[s:s + d]`` coded
+    next, from the states ``capped`` (left unchanged).
 
-    Group g is ``src[gptr[g]:gptr[g+1]]`` (one largest vertex).  At each step
-    the first ``window`` faces left in the group are tried in their 3 rotations
-    and the cheapest under the context states ``ctx`` is coded (the states then
-    advance as the coder's would); ties keep the ``newest`` order and rotation.
-    ``work``: head, nxt, cache, cand, seen, left, capped, trial, acc, st, info.
+    mesh_kernels.walk_face over the counting sink for each triangle (with its
+    face_fan_flag), on a copy of the contexts, each triangle but the last registered
+    (mk.after_face, on a copy of the cache) before the next is priced; the
+    registrations and the ``seen`` marks are undone.
     """
-    head, nxt, cache, cand, seen, left, capped, trial, acc, st, info = work
+    for i in range(mk.NUM_FACE_CTX):
+        trial[i] = capped[i]
+    if fan is not None:
+        for i in range(mk.CTX_FAN, mk.CTX_FAN + mk.NB_FAN):
+            trial[i] = capped[i]
+    n = d - 2
+    for k in range(d):
+        saved[k] = seen[corners[s + k]]
+    c = cache
+    if n > 1:
+        for i in range(fill):
+            tcache[i] = cache[i]
+        c = tcache
+    acc[A_COST] = 0
+    for k in range(n):
+        fan_ctx = mk.fan_context(out, head, nxt, f + k, run, prev) if f + k > 0 else -1
+        last_new = mk.walk_face(SINK_COUNT, no_st, no_data, no_out, trial, acc, None, out, f + k, fan,
+                                fan_ctx, head, nxt, c, fill, cand, seen, last_new, num_vertices, info)
+        if k < n - 1:
+            fill = mk.after_face(out, f + k, head, nxt, c, fill)
+            run, prev = (1, run) if k == 0 else (run + 1, prev)
+    for k in range(n - 2, -1, -1):
+        for j in range(2, -1, -1):
+            head[out[f + k, j]] = nxt[3 * (f + k) + j]
+    for k in range(d - 1, -1, -1):
+        seen[corners[s + k]] = saved[k]
+    return acc[A_COST]
+
+
+@njit(cache=True, _nrt=False)
+def _greedy_kernel(soff, corners, gptr, num_vertices, window, ctx, out, fan, pick, work, no_data, no_out):
+    """Fill ``out``/``fan`` with the fans of the polygons ``corners[soff[p]:soff[p+1]]``
+    (``newest`` order and rotation), each group greedily reordered and rotated.
+
+    Group g is polygons gptr[g] .. gptr[g+1] - 1 (one largest vertex).  At each
+    step the first ``window`` polygons left in the group are tried in each rotation
+    (the first only above MAX_ROTATED_DEGREE corners) and the cheapest per
+    triangle under the context states ``ctx`` is coded (the states then advance as
+    the coder's would); ties keep the ``newest`` order and rotation.  ``pick[q]``
+    = (polygon, rotation) of the q-th coded.  ``fan`` None: polygons_flag 0 (every
+    polygon a triangle, no face_fan_flag; compiled apart, as in the walk), else
+    the face_fan_flag of every triangle.  ``work``: head, nxt,
+    cache, tcache, cand, seen, saved, left, capped, trial, acc, st, info.
+    """
+    head, nxt, cache, tcache, cand, seen, saved, left, capped, trial, acc, st, info = work
     head[:] = -1
     seen[:] = 0
     acc[A_METER] = 1
     fill = 0
     last_new = -1
+    run, prev = 0, 0
     f = 0
+    q = 0
     for g in range(gptr.shape[0] - 1):
         n_left = gptr[g + 1] - gptr[g]
         for i in range(n_left):
             left[i] = gptr[g] + i
         while n_left > 0:
-            for i in range(capped.shape[0]):
-                capped[i] = min(ctx[i], (MAX_TRIAL_STATE << 1) | (ctx[i] & 1))
-            best, best_i, best_r = -1, 0, 0
+            _cap_states(ctx, capped, fan is not None)
+            best, best_n, best_i, best_r = -1, 1, 0, 0
             for i in range(min(n_left, window)):
-                for r in range(3):
-                    for j in range(3):
-                        out[f, j] = src[left[i], (r + j) % 3]
-                    c = _face_cost(out, f, head, nxt, cache, fill, cand, seen, last_new, num_vertices, capped,
-                                   trial, acc, st, no_data, no_out, info)
-                    if best < 0 or c < best:
-                        best, best_i, best_r = c, i, r
-            for j in range(3):
-                out[f, j] = src[left[best_i], (best_r + j) % 3]
-            last_new = mk.walk_face(SINK_COUNT, st, no_data, no_out, ctx, acc, None, out, f, head, nxt, cache,
-                                    fill, cand, seen, last_new, num_vertices, info)
-            fill = mk.after_face(out, f, head, nxt, cache, fill)
+                p = left[i]
+                s, d = soff[p], soff[p + 1] - soff[p]
+                for r in range(d if d <= MAX_ROTATED_DEGREE else 1):
+                    _put_fan(corners, s, d, r, out, fan, f)
+                    # fan None (triangles) is compiled apart, without the fan code (as the walk).
+                    if fan is None:
+                        c = _face_cost(out, f, fan, -1, head, nxt, cache, fill, cand, seen, last_new,
+                                       num_vertices, capped, trial, acc, st, no_data, no_out, info)
+                    elif d == 3:
+                        fan_ctx = mk.fan_context(out, head, nxt, f, run, prev) if f > 0 else -1
+                        c = _face_cost(out, f, fan, fan_ctx, head, nxt, cache, fill, cand, seen, last_new,
+                                       num_vertices, capped, trial, acc, st, no_data, no_out, info)
+                    else:
+                        c = _fan_cost(corners, s, d, out, fan, f, run, prev, head, nxt, cache, tcache,
+                                      fill, cand, seen, saved, last_new, num_vertices, capped, trial, acc, st,
+                                      no_data, no_out, info)
+                    if best < 0 or c * best_n < best * (d - 2):     # cheapest per triangle
+                        best, best_n, best_i, best_r = c, d - 2, i, r
+            p = left[best_i]
+            s, d = soff[p], soff[p + 1] - soff[p]
+            _put_fan(corners, s, d, best_r, out, fan, f)
+            for k in range(d - 2):
+                fan_ctx = mk.fan_context(out, head, nxt, f, run, prev) if f > 0 else -1
+                last_new = mk.walk_face(SINK_COUNT, st, no_data, no_out, ctx, acc, None, out, f, fan, fan_ctx,
+                                        head, nxt, cache, fill, cand, seen, last_new, num_vertices, info)
+                fill = mk.after_face(out, f, head, nxt, cache, fill)
+                run, prev = (1, run) if k == 0 else (run + 1, prev)
+                f += 1
+            pick[q, 0] = p
+            pick[q, 1] = best_r
+            q += 1
             for i in range(best_i, n_left - 1):    # keep the rest in newest order
                 left[i] = left[i + 1]
             n_left -= 1
-            f += 1
 
 
 def _initial_states() -> np.ndarray:
@@ -145,17 +319,35 @@ def _initial_states() -> np.ndarray:
     return np.array(CabacEncoder(MESH_PRE_CTX_STATE).ctx)
 
 
-def _greedy_work(T: int, V: int) -> tuple[np.ndarray, ...]:
+def _greedy_work(polygons: Polygons, V: int) -> tuple[np.ndarray, ...]:
     """Work arrays of :func:`_greedy_kernel` (see its docstring)."""
-    states = np.empty(mk.NUM_FACE_CTX, np.uint8)        # the coder's context type
+    T, P = polygons.num_triangles, polygons.count
+    states = _initial_states()                    # the coder's context type and size
+    max_degree = int(polygons.degrees.max()) if P else 3
     return (np.empty(V, np.int64), np.empty(3 * T, np.int64), np.zeros(mk.CACHE_SIZE, np.int64),
-            np.zeros(mk.MAX_CANDIDATES, np.int64), np.empty(V, np.int64), np.empty(T, np.int64),
-            states, states.copy(), sink.new_accumulator(meter=True), sink.count_state()[0],
-            np.zeros(4, np.int64))
+            np.zeros(mk.CACHE_SIZE, np.int64), np.zeros(mk.MAX_CANDIDATES, np.int64), np.empty(V, np.int64),
+            np.zeros(max_degree, np.int64), np.empty(P, np.int64), states, states.copy(),
+            sink.new_accumulator(meter=True), sink.count_state()[0], np.zeros(4, np.int64))
 
 
-def greedy_orders(faces: np.ndarray, num_vertices: int, passes: int = MAX_PASSES,
-                  window: int = WINDOW) -> list[np.ndarray]:
+def _checked(polygons: Polygons, num_vertices: int, polygons_flag: bool | None) -> bool:
+    """polygons_flag for ``polygons`` (None: whether any polygon is not a triangle), else ValueError."""
+    d = polygons.degrees
+    if d.size and d.min() < 3:
+        raise ValueError("every polygon needs at least 3 corners")
+    c = polygons.corners
+    if c.size and not 0 <= c.min() <= c.max() < num_vertices:
+        # The compiled search indexes its per-vertex arrays by these unchecked.
+        raise ValueError(f"face indices must lie in 0..{num_vertices - 1}")
+    if polygons_flag is None:
+        return not polygons.is_triangles()
+    if not polygons_flag and not polygons.is_triangles():
+        raise ValueError("polygons other than triangles need polygons_flag")
+    return bool(polygons_flag)
+
+
+def greedy_polygon_orders(polygons: Polygons, num_vertices: int, polygons_flag: bool,
+                          passes: int = MAX_PASSES, window: int = WINDOW) -> list[PolygonOrder]:
     """The ``newest`` groups reordered and rotated greedily by the coder's rate, one order per pass.
 
     Each pass starts from the context states the previous pass ended with, so a
@@ -164,48 +356,94 @@ def greedy_orders(faces: np.ndarray, num_vertices: int, passes: int = MAX_PASSES
     The passes stop at the first that repeats its predecessor's order (a fixed
     point: on the test meshes every later pass repeats it too), after 3-5 passes.
     """
-    src = np.ascontiguousarray(newest_order(faces), dtype=np.int64)
-    if src.size and not 0 <= src.min() <= src.max() < num_vertices:
-        # The compiled search indexes its per-vertex arrays by these unchecked.
-        raise ValueError(f"face indices must lie in 0..{num_vertices - 1}")
-    newest = src[:, 2]
-    gptr = np.r_[np.flatnonzero(np.r_[True, newest[1:] != newest[:-1]]), len(src)]
-    ctx = _initial_states()[:mk.NUM_FACE_CTX].copy()
-    work = _greedy_work(len(src), int(num_vertices))
-    orders: list[np.ndarray] = []
+    fans = _checked(polygons, num_vertices, polygons_flag)
+    order, rotation = newest_polygons(polygons)
+    src = arrange(polygons, order, rotation).polygons(polygons)
+    newest = src.corners[src.offsets[1:] - 1]
+    gptr = np.r_[np.flatnonzero(np.r_[True, newest[1:] != newest[:-1]]), src.count].astype(np.int64)
+    ctx = _initial_states()
+    work = _greedy_work(polygons, int(num_vertices))
+    orders: list[PolygonOrder] = []
     for _ in range(passes):
-        out = np.empty_like(src)
-        _greedy_kernel(src, gptr.astype(np.int64), int(num_vertices), int(window), ctx, out, work,
-                       _NO_DATA, np.zeros(1, np.uint8))
-        if orders and np.array_equal(out, orders[-1]):
+        out = np.empty((polygons.num_triangles, 3), np.int64)
+        fan = np.zeros(polygons.num_triangles, np.int64) if fans else None
+        pick = np.empty((src.count, 2), np.int64)
+        _greedy_kernel(src.offsets, src.corners, gptr, int(num_vertices), int(window), ctx, out, fan, pick,
+                       work, _NO_DATA, np.zeros(1, np.uint8))
+        if orders and np.array_equal(out, orders[-1].triangles):
             break
-        orders.append(out)
+        p = pick[:, 0]
+        fan_start = fan == 0 if fan is not None else np.ones(out.shape[0], dtype=bool)
+        rot = (rotation[p] + pick[:, 1]) % polygons.degrees[order[p]]
+        orders.append(PolygonOrder(out, fan_start, order[p], rot))
     return orders
+
+
+def greedy_orders(faces: np.ndarray, num_vertices: int, passes: int = MAX_PASSES,
+                  window: int = WINDOW) -> list[np.ndarray]:
+    """:func:`greedy_polygon_orders` of triangles (polygons_flag 0): the faces of each pass."""
+    tris = Polygons.from_triangles(np.ascontiguousarray(faces, dtype=np.int64))
+    return [o.triangles for o in greedy_polygon_orders(tris, num_vertices, False, passes, window)]
 
 
 # ---- choosing the order ----------------------------------------------------------------------
 
-def faces_cost(faces: np.ndarray, num_vertices: int) -> float:
+def faces_cost(faces: np.ndarray, num_vertices: int, fan_start: np.ndarray | None = None) -> float:
     """Bits of ``mesh_faces( )`` for ``faces`` in this order, alone in a block: the normative
-    walk over the counting sink (the coder's ideal code length, a few bits from its output)."""
-    return count_faces(_initial_states(), faces, num_vertices)
+    walk over the counting sink (the coder's ideal code length, a few bits from its output).
+    ``fan_start``: polygons_flag 1, the faces being the fans it marks (8.1.4)."""
+    return count_faces(_initial_states(), faces, num_vertices, fan_start)
 
 
-def faces_bits(faces: np.ndarray, num_vertices: int) -> int:
+def faces_bits(faces: np.ndarray, num_vertices: int, fan_start: np.ndarray | None = None) -> int:
     """Bits of ``mesh_faces( )`` for ``faces`` in this order (coded for real, alone in a block)."""
     ctx = DecodingContext(seq=SequenceHeader(num_vertices=int(num_vertices),
                                              num_faces=int(faces.shape[0])))
     enc = CabacEncoder(MESH_PRE_CTX_STATE, capacity=2 * faces.shape[0] + 64)
-    FACES_CODEC.encode(enc, MeshPayload(ctx=ctx), faces)
+    FACES_CODEC.encode(enc, MeshPayload(ctx=ctx, polygons_flag=fan_start is not None, fan_start=fan_start),
+                       faces)
     return 8 * len(enc.finish())
 
 
-def candidate_orders(faces: np.ndarray, num_vertices: int) -> dict[str, np.ndarray]:
-    """The candidate face orders of the module docstring, by name."""
-    orders = {"input": faces, "newest": newest_order(faces)}
-    for i, order in enumerate(greedy_orders(faces, num_vertices)):
+def candidate_polygon_orders(polygons: Polygons, num_vertices: int,
+                             polygons_flag: bool | None = None) -> dict[str, PolygonOrder]:
+    """The candidate orders of the module docstring, by name, for ``polygons``."""
+    fans = _checked(polygons, num_vertices, polygons_flag)
+    P = polygons.count
+    orders = {"input": arrange(polygons, np.arange(P), np.zeros(P, np.int64)),
+              "newest": arrange(polygons, *newest_polygons(polygons))}
+    for i, order in enumerate(greedy_polygon_orders(polygons, num_vertices, fans)):
         orders[f"greedy{i + 1}"] = order
     return orders
+
+
+def candidate_orders(faces: np.ndarray, num_vertices: int) -> dict[str, np.ndarray]:
+    """The candidate face orders of the module docstring, by name (triangles, polygons_flag 0)."""
+    tris = Polygons.from_triangles(np.ascontiguousarray(faces, dtype=np.int64))
+    return {name: o.triangles for name, o in candidate_polygon_orders(tris, num_vertices, False).items()}
+
+
+def order_polygons(polygons: Polygons, num_vertices: int, keep_order: bool = False,
+                   polygons_flag: bool | None = None) -> PolygonOrder:
+    """The candidate order of ``polygons`` whose fans code smallest (the input order and first
+    corners if ``keep_order``), priced with polygons_flag (None: whether any polygon is not a
+    triangle; 0 needs triangles).  Triangles with polygons_flag 0 get :func:`order_faces`'s order.
+    """
+    fans = _checked(polygons, num_vertices, polygons_flag)
+    P = polygons.count
+    if keep_order or P < 2:
+        return arrange(polygons, np.arange(P), np.zeros(P, np.int64))
+    # Rate searches build the model of one animation several times: order it once.
+    digest = hashlib.sha256(polygons.offsets.astype(np.int64).tobytes())
+    digest.update(polygons.corners.astype(np.int64).tobytes())
+    key = (int(num_vertices), fans, digest.digest())
+    if key not in _MEMO:
+        orders = candidate_polygon_orders(polygons, num_vertices, fans)
+        bits = {name: faces_cost(o.triangles, num_vertices, o.fan_start if fans else None)
+                for name, o in orders.items()}
+        _MEMO.clear()
+        _MEMO[key] = orders[min(bits, key=bits.__getitem__)]   # ties: the first, "input"
+    return _MEMO[key].copy()
 
 
 def order_faces(faces: np.ndarray, num_vertices: int, keep_order: bool = False) -> np.ndarray:
@@ -217,14 +455,7 @@ def order_faces(faces: np.ndarray, num_vertices: int, keep_order: bool = False) 
     faces = np.ascontiguousarray(faces, dtype=np.int64).reshape(-1, 3)
     if keep_order or faces.shape[0] < 2:
         return faces
-    # Rate searches build the model of one animation several times: order it once.
-    key = (int(num_vertices), faces.shape[0], hashlib.sha256(faces.tobytes()).digest())
-    if key not in _MEMO:
-        orders = candidate_orders(faces, num_vertices)
-        bits = {name: faces_cost(order, num_vertices) for name, order in orders.items()}
-        _MEMO.clear()
-        _MEMO[key] = orders[min(bits, key=bits.__getitem__)]   # ties: the first, "input"
-    return _MEMO[key].copy()
+    return order_polygons(Polygons.from_triangles(faces), num_vertices, polygons_flag=False).triangles
 
 
 # numba checks only this file's source; the mesh kernels it inlines live elsewhere.
@@ -234,5 +465,6 @@ if _cache_path:
     jitcache.refresh(Path(_cache_path), (_src, Path(mk.__file__).resolve(), *jitcache.CABAC_SOURCES),
                      modules=(_src.stem,), stamp_name=f"famc-{_src.stem}-sources.sha256")
 
-__all__ = ["order_faces", "candidate_orders", "newest_order", "greedy_orders",
-           "rotate_newest_last", "faces_cost", "faces_bits"]
+__all__ = ["order_faces", "order_polygons", "PolygonOrder", "arrange", "candidate_orders",
+           "candidate_polygon_orders", "newest_order", "newest_polygons", "greedy_orders",
+           "greedy_polygon_orders", "rotate_newest_last", "faces_cost", "faces_bits"]

@@ -19,10 +19,11 @@ from famc.bitstream.cabac import sink
 from famc.bitstream.cabac.coder import CabacDecoder, CabacEncoder
 from famc.bitstream.errors import BitstreamError
 from famc.bitstream.headers import SequenceHeader
-from famc.bitstream.mesh import (MESH_PRE_CTX_STATE, MeshPayload, count_faces, count_first_frame,
+from famc.bitstream.mesh import (FACES_CODEC, MESH_PRE_CTX_STATE, MeshPayload, count_faces, count_first_frame,
                                  decode_faces, decode_first_frame, encode_faces, encode_first_frame)
 from famc.bitstream.stream import (DecodingContext, parse_payload, parse_stream, read_payload,
                                    write_payload)
+from famc.bitstream.surface import Polygons
 from famc.bitstream.syntax import SyntaxTracer
 from famc.bitstream.units import UnitType
 
@@ -186,11 +187,12 @@ def test_the_counting_sink_prices_what_the_coder_spends(seed):
 
 
 def _corner_elements(lines: list) -> dict[tuple[int, int], dict[str, int]]:
-    """{(f, j): {element name: value}} from the face lines of an element trace."""
+    """{(f, j): {element name: value}} from the face lines of an element trace
+    (face_fan_flag[f] under (f, -1))."""
     out: dict[tuple[int, int], dict[str, int]] = {}
     for line in lines:
         name, _, rest = line.element.partition("[")
-        f, j = (int(x) for x in rest.rstrip("]").split("]["))
+        f, j = ([int(x) for x in rest.rstrip("]").split("][")] + [-1])[:2]
         out.setdefault((f, j), {})[name] = int(str(line.value).split()[0])
     return out
 
@@ -208,7 +210,8 @@ def _candidates(incident: dict, faces: list, j: int, i0: int, i1: int) -> list[i
 
 
 def _faces_from_trace(lines: list, T: int) -> np.ndarray:
-    """8.1.1 run on the traced element values (no bins, no compiled code)."""
+    """8.1.1 run on the traced element values (no bins, no compiled code); a triangle with
+    face_fan_flag 1 has corners 0 and 1 of 8.1.4 (corners 0 and 2 of the one before)."""
     corners = _corner_elements(lines)
     faces: list[list[int]] = []
     incident: dict[int, list[tuple[int, int]]] = {}
@@ -216,8 +219,9 @@ def _faces_from_trace(lines: list, T: int) -> np.ndarray:
     seen: set[int] = set()
     last_new = -1
     for f in range(T):
-        face: list[int] = []
-        for j in range(3):
+        fan = corners.get((f, -1), {}).get("face_fan_flag", 0)
+        face: list[int] = [faces[-1][0], faces[-1][2]] if fan else []
+        for j in range(len(face), 3):
             el = corners[(f, j)]
             cand = _candidates(incident, faces, j, face[0], face[-1]) if j else []
             if j and cand and el["face_adj_idx"] < len(cand):
@@ -300,6 +304,25 @@ def test_the_element_trace_is_complete(name):
         assert write_payload(UnitType.MESH, obj) == unit.payload
         meshes += 1
     assert meshes == 1
+
+
+def test_the_element_trace_of_polygons_is_complete():
+    """With polygons_flag the trace adds face_fan_flag[t] (t > 0); the triangles (fans) and
+    their fan_start are rebuilt from it alone."""
+    quads = [[5 * y + x, 5 * y + x + 1, 5 * y + x + 6, 5 * y + x + 5] for y in range(4) for x in range(4)]
+    polygons = quads[:5] + [[0, 1, 6], [6, 5, 0]] + quads[6:] + [[1, 2, 3, 8, 13, 12, 11, 6]]
+    tris, fan_start = Polygons.from_lists(polygons).fans()
+    seq = DecodingContext(seq=SequenceHeader(num_vertices=25, num_faces=tris.shape[0]))
+    enc = CabacEncoder(MESH_PRE_CTX_STATE)
+    FACES_CODEC.encode(enc, MeshPayload(ctx=seq, polygons_flag=True, fan_start=fan_start), tris)
+    s = MeshPayload(ctx=seq, polygons_flag=True)
+    dec = CabacDecoder(enc.finish(), pre_ctx_state=MESH_PRE_CTX_STATE)
+    faces, lines = FACES_CODEC.decode_elements(dec, s)
+    flags = [ln for ln in lines if ln.element.startswith("face_fan_flag")]
+    assert len(flags) == tris.shape[0] - 1
+    assert [int(str(ln.value).split()[0]) for ln in flags] == (~fan_start[1:]).astype(int).tolist()
+    assert np.array_equal(_faces_from_trace(lines, tris.shape[0]), tris) and np.array_equal(faces, tris)
+    assert Polygons.from_fans(faces, s.fan_start).to_lists() == polygons
 
 
 def test_decoding_errors_report_the_value_and_the_allowed_maximum():
