@@ -279,7 +279,9 @@ def _greedy_kernel(soff, corners, gptr, num_vertices, window, ctx, out, fan, pic
             best, best_n, best_i, best_r = -1, 1, 0, 0
             for i in range(min(n_left, window)):
                 p = left[i]
-                s, d = soff[p], soff[p + 1] - soff[p]
+                # d a constant without polygons_flag: the loops over rotations and fan triangles
+                # unroll as for triangles (the search was ~15 % slower with d read).
+                s, d = soff[p], (3 if fan is None else soff[p + 1] - soff[p])
                 for r in range(d if d <= MAX_ROTATED_DEGREE else 1):
                     _put_fan(corners, s, d, r, out, fan, f)
                     # fan None (triangles) is compiled apart, without the fan code (as the walk).

@@ -27,7 +27,7 @@ from famc.bitstream.mesh import (FACES_CODEC, MESH_PRE_CTX_STATE, MeshPayload, c
                                  encode_faces)
 from famc.bitstream.stream import DecodingContext
 from famc.bitstream.surface import Polygons
-from famc.encoder.mesh_order import faces_cost, order_faces, order_polygons
+from famc.encoder.mesh_order import MAX_ROTATED_DEGREE, faces_cost, order_faces, order_polygons
 
 ADJ, HIT, CACHE, NEW, FAN = mk.EL_ADJ, mk.EL_HIT, mk.EL_CACHE, mk.EL_NEW, mk.EL_FAN
 F0 = mk.CTX_FAN          # 525: after one triangle of a polygon that follows a triangle
@@ -290,11 +290,13 @@ def test_a_mixed_grid_round_trips_in_both_orders_and_reordering_pays():
     for q in (quads[i] for i in rng.permutation(len(quads))):
         r = int(rng.integers(0, 4))
         q = q[r:] + q[:r]
-        # A fifth of the quads as two triangles, and one hexagon with a repeated vertex.
+        # A fifth of the quads as two triangles; a hexagon with a repeated vertex, and a
+        # 20-gon (above MAX_ROTATED_DEGREE: the search keeps its newest rotation).
         polygons += [q[:3], [q[0], q[2], q[3]]] if rng.random() < 0.2 else [q]
-    polygons.append([3, 4, 5, 4, 17, 16])
+    polygons += [[3, 4, 5, 4, 17, 16], list(range(100, 110)) + list(range(120, 110, -1))]
     P = Polygons.from_lists(polygons)
     V = 11 * 11
+    assert P.degrees.max() > MAX_ROTATED_DEGREE
     _round_trip(P, V, keep_order=True)
     _round_trip(P, V, keep_order=False)
     kept = order_polygons(P, V, keep_order=True)
