@@ -1,21 +1,26 @@
-"""Production-style assets against the welded originals (issue 11): cracks, time, bytes, KG.
+"""Production-style assets against the welded originals (issue 11): cracks, polygons, UVs, time, bytes.
 
     python benchmarks/assets.py [--sequences chicken cow dance horse-gallop] [--charts 100 300]
-                                [--qp 30]
+                                [--qp 30] [--seed 0]
 
-For every test animation it builds the variant an exporter writes
-(:mod:`famc.conformance.evaluation.variants`: UV charts grown over the faces,
-every chart-border vertex split once per chart), encodes the welded original
-and the variant in the same process, decodes both and prints
+For every test animation it builds what an exporter writes
+(:mod:`famc.conformance.evaluation.variants`): UV charts grown over the faces
+with every chart-border vertex split once per chart ("seams"), the same with
+triangle pairs merged into quads ("quads"), and the quads with a texture
+coordinate on every corner ("uvs").  It encodes the welded original and each
+variant in the same process, at default settings, decodes them and prints
 
-* cracks: the largest distance, over all frames, between the decoded copies
-  of one welded vertex (0 when seams decode coincident), and the share of
-  seam pairs that open at all;
-* encode time and stream bytes of the variant relative to the original
-  (targets: time <= 1.3x, bytes <= 1.05x);
-* the KG error of each against its own input.
+* crack: the largest distance over all frames between the decoded copies of
+  one welded vertex, relative to the diagonal (must be 0: copies decode
+  bit-identical);
+* time x, bytes x: encode time and stream bytes of the variant relative to
+  the original (targets for seams and quads: time <= 1.3x, bytes <= 1.05x);
+* KG x: the variant's KG error against its input over the original's;
+* poly: whether the decoded polygons are the input's (same corners, same
+  orientation), uv err: the largest texture-coordinate error, uv B/c: bytes
+  of corner_texcoords( ) per corner.
 
-Targets and the measured figures are in the closing notes of issue 11.
+The figures are in the closing notes of issue 11.
 """
 from __future__ import annotations
 
@@ -25,26 +30,64 @@ from pathlib import Path
 
 import numpy as np
 
-from famc.conformance.evaluation.variants import grow_charts, split_seams
+from famc.bitstream.surface import Polygons, Surface
+from famc.conformance.evaluation.variants import corner_uvs, grow_charts, merge_quads, split_seams
 from famc.decoder import decode
-from famc.encoder.config import EncoderConfig
 from famc.encoder.formats import read_animation
 from famc.encoder.metrics import kg_error
-from famc.encoder.pipeline import encode_animation
+from famc.encoder.pipeline import EncodeResult, encode_animation
+from famc.encoder.config import EncoderConfig
 
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
 
 
-def _coded(frames: np.ndarray, faces: np.ndarray, qp: int) -> tuple[int, float, np.ndarray]:
+def _coded(frames: np.ndarray, faces: np.ndarray, qp: int,
+           surface: Surface | None = None) -> tuple[EncodeResult, float, object]:
     start = time.perf_counter()
-    data = encode_animation(frames, faces, EncoderConfig(qp=qp)).data
+    r = encode_animation(frames, faces, EncoderConfig(qp=qp), surface=surface)
     seconds = time.perf_counter() - start
-    return len(data), seconds, decode(data).frames.astype(np.float64)
+    return r, seconds, decode(r.data)
 
 
-def _cracks(decoded: np.ndarray, pairs: np.ndarray, diagonal: float) -> tuple[float, float]:
-    gap = np.linalg.norm(decoded[:, pairs[:, 0]] - decoded[:, pairs[:, 1]], axis=2).max(axis=0)
-    return float(gap.max(initial=0.0)) / diagonal, float(np.mean(gap > 0)) if gap.size else 0.0
+def _crack(decoded: np.ndarray, pairs: np.ndarray, diagonal: float) -> float:
+    gap = np.linalg.norm(decoded[:, pairs[:, 0]].astype(np.float64) - decoded[:, pairs[:, 1]], axis=2)
+    return float(gap.max(initial=0.0)) / diagonal
+
+
+def _cyclic(p: list[int]) -> tuple[int, ...]:
+    i = p.index(min(p))
+    return tuple(p[i:] + p[:i])
+
+
+def _uv_error(got: Surface, polygons: list[list[int]], uv_of_vertex: np.ndarray) -> float:
+    """Largest |decoded − input| texture coordinate over every corner (input UVs per split vertex)."""
+    decoded = got.texcoords[got.corner_texcoords].astype(np.float64)
+    return float(np.abs(decoded - uv_of_vertex[got.polygons.corners]).max())
+
+
+def _variants(frames: np.ndarray, faces: np.ndarray, charts: int, seed: int):
+    """The split variant, its quads and the three cases coded: (variant, quads, cases, uv per vertex)."""
+    v = split_seams(frames, faces, grow_charts(faces, charts, seed=seed + charts))
+    quads = merge_quads(v.faces, seed=seed)
+    polygons = Polygons.from_lists(quads)
+    uv_lists = corner_uvs(v, quads, seed=seed)
+    uv_of_vertex = np.zeros((v.frames.shape[1], 2))
+    uv_of_vertex[polygons.corners] = np.array([uv for q in uv_lists for uv in q])
+    uv32 = uv_of_vertex.astype(np.float32)
+    cases = [("seams", v.faces, None),
+             ("quads", polygons.fans()[0], Surface(polygons)),
+             ("uvs", polygons.fans()[0], Surface(polygons, uv32, polygons.corners.copy()))]
+    return v, quads, cases, uv_of_vertex
+
+
+def _warm_up(qp: int) -> None:
+    """Compile every kernel the cases use (numba caches, imports), so the first timing is not a compile."""
+    from famc.encoder.samples import make_sample
+    s = make_sample("articulated_chain")
+    _coded(s.frames, s.faces, qp)
+    v, _, cases, _ = _variants(s.frames, np.asarray(s.faces, np.int64), 8, 0)
+    for _, faces, surface in cases:
+        _coded(v.frames, faces, qp, surface)
 
 
 def main() -> None:
@@ -52,21 +95,32 @@ def main() -> None:
     p.add_argument("--sequences", nargs="+", default=["chicken", "cow", "dance", "horse-gallop"])
     p.add_argument("--charts", type=int, nargs="+", default=[100, 300])
     p.add_argument("--qp", type=int, default=30)
+    p.add_argument("--seed", type=int, default=0)
     args = p.parse_args()
-    print(f"{'sequence':<13} {'charts':>6} {'V':>6} {'V split':>7} {'crack/diag':>10} {'open':>6} "
-          f"{'time x':>7} {'bytes x':>7} {'KG orig':>8} {'KG split':>8}")
+    _warm_up(args.qp)
+    print(f"{'sequence':<13} {'charts':>6} {'V':>5} {'V out':>5} {'variant':<6} {'crack':>6} "
+          f"{'time x':>6} {'bytes x':>7} {'KG x':>6} {'poly':>5} {'uv err':>8} {'uv B/c':>6}")
     for name in args.sequences:
         a = read_animation(DATA / f"{name}.obj", DATA / f"{name}.pc2")
         diagonal = float(np.linalg.norm(a.frames[0].max(axis=0) - a.frames[0].min(axis=0)))
-        size0, time0, dec0 = _coded(a.frames, a.faces, args.qp)
-        kg0 = kg_error(a.frames, dec0)
+        r0, t0, d0 = _coded(a.frames, a.faces, args.qp)
+        kg0 = kg_error(a.frames, d0.frames)
         for charts in args.charts:
-            v = split_seams(a.frames, a.faces, grow_charts(a.faces, charts, seed=charts))
-            size1, time1, dec1 = _coded(v.frames, v.faces, args.qp)
-            crack, share = _cracks(dec1, v.seam_pairs, diagonal)
-            print(f"{name:<13} {charts:>6} {a.n_vertices:>6} {v.frames.shape[1]:>7} {crack:>10.2e} "
-                  f"{share:>6.1%} {time1 / time0:>7.2f} {size1 / size0:>7.3f} {kg0:>8.4f} "
-                  f"{kg_error(v.frames, dec1):>8.4f}", flush=True)
+            v, quads, cases, uv_of_vertex = _variants(a.frames, a.faces, charts, args.seed)
+            for label, faces, surface in cases:
+                r, t, d = _coded(v.frames, faces, args.qp, surface)
+                poly, uv_err, uv_bytes = "-", "-", "-"
+                if surface is not None:
+                    got = d.surface.polygons.to_lists()
+                    poly = "same" if sorted(map(_cyclic, got)) == sorted(map(_cyclic, quads)) else "DIFF"
+                if surface is not None and surface.texcoords is not None:
+                    uv_err = f"{_uv_error(d.surface, quads, uv_of_vertex):.1e}"
+                    corners = sum(len(q) for q in quads)
+                    uv_bytes = f"{r.block_bits.get('corner_texcoords', 0) / 8 / corners:.3f}"
+                print(f"{name:<13} {charts:>6} {a.n_vertices:>5} {v.frames.shape[1]:>5} {label:<6} "
+                      f"{_crack(d.frames, v.seam_pairs, diagonal):>6.0e} {t / t0:>6.2f} "
+                      f"{len(r.data) / len(r0.data):>7.3f} {kg_error(v.frames, d.frames) / kg0:>6.3f} "
+                      f"{poly:>5} {uv_err:>8} {uv_bytes:>6}", flush=True)
 
 
 if __name__ == "__main__":

@@ -1,13 +1,16 @@
 """The MESH unit (docs/mesh.md, clauses 7.2 and 8.1): connectivity and the first frame.
 
 ``mesh_payload`` carries the geometry grid (origin, step, position_bits) in
-fixed-length syntax, then one CABAC block with two bulk structures coded by the
-walks of :mod:`famc.bitstream.mesh_kernels`: ``mesh_faces( )`` (the T
-triangles, in order, each with its own rotation; with polygons_flag, the fans of
-the polygons, 8.1.4) and ``mesh_first_frame( )``
-(the V first-frame grid coordinates ``q1``, in vertex order).  Sizes come from
-the active sequence header (``num_vertices``, ``num_faces``), which the level
-has already bounded.
+fixed-length syntax — in the Asset profile also the flags of its structures,
+the output vertex count and the texcoord / material headers — then one CABAC
+block: ``mesh_faces( )`` (the T triangles over the output vertices, in order,
+each with its own rotation; with polygons_flag, the fans of the polygons,
+8.1.4), ``vertex_copies( )`` (8.1.5, :mod:`famc.bitstream.copies`),
+``mesh_first_frame( )`` (the V coded vertices' first-frame grid coordinates
+``q1``, predicted over the welded triangles), ``corner_texcoords( )`` and
+``face_materials( )`` (8.1.6-8.1.7, :mod:`famc.bitstream.texcoords`,
+:mod:`famc.bitstream.materials`).  Sizes come from the active sequence header
+(``num_vertices``, ``num_faces``), which the level has already bounded.
 """
 from __future__ import annotations
 
@@ -18,9 +21,14 @@ import numpy as np
 
 from famc.bitstream import mesh_kernels as mk
 from famc.bitstream.cabac import sink
+from famc.bitstream.copies import CopiesCodec, coded_index
 from famc.bitstream.errors import BitstreamError
 from famc.bitstream.headers import SequenceHeader
+from famc.bitstream.levels import Profile, get_level
+from famc.bitstream.materials import MATERIALS_CODEC, MaterialHeader, from_wire, material_header
+from famc.bitstream.texcoords import TEXCOORDS_CODEC, TexcoordHeader, dequantise_texcoords, texcoord_header
 from famc.bitstream.stream import DecodingContext, register_payload
+from famc.bitstream.surface import Polygons, Surface
 from famc.bitstream.syntax import SyntaxEngine, TraceLine, syntax_structure
 from famc.bitstream.units import UnitType
 
@@ -47,6 +55,56 @@ class MeshPayload:
     #: fans of polygons, ``fan_start`` (T,) bool marks each polygon's first triangle (8.1.4).
     polygons_flag: bool = False
     fan_start: np.ndarray | None = None
+    #: 7.2.1 vertex_copies_flag and num_output_vertices (Asset profile): ``faces`` index the
+    #: output vertices; ``first`` (Vout,) is vertex_copies( )'s result (8.1.5).
+    vertex_copies_flag: bool = False
+    num_output_vertices: int | None = None    # None: num_vertices (no copies)
+    first: np.ndarray | None = None
+    #: 7.2.1 texcoords_flag / materials_flag (Asset profile) and what their structures decoded.
+    texcoords_flag: bool = False
+    materials_flag: bool = False
+    texcoord_header: Any = None
+    texcoords: Any = None
+    material_header: Any = None
+    face_materials: Any = None
+
+    @property
+    def coded_index(self) -> np.ndarray | None:
+        """(Vout,) the coded vertex of every output vertex (8.1.5), or None without copies."""
+        if not self.vertex_copies_flag or self.first is None:
+            return None
+        return coded_index(self.first)
+
+    @property
+    def output_vertices(self) -> int:
+        """Vout (7.2.1): num_output_vertices with vertex copies, else num_vertices."""
+        if self.vertex_copies_flag and self.num_output_vertices is not None:
+            return int(self.num_output_vertices)
+        return int(_sequence(self).num_vertices)
+
+    @property
+    def coded_of_output(self) -> np.ndarray:
+        """(Vout,) the coded vertex of every output vertex (the identity without copies)."""
+        index = self.coded_index
+        return np.arange(self.output_vertices, dtype=np.int64) if index is None else index
+
+    @property
+    def polygons(self) -> Polygons:
+        """The decoded polygons (8.1.4): the fans of ``faces`` with polygons_flag, else its triangles."""
+        if self.polygons_flag and self.fan_start is not None:
+            return Polygons.from_fans(self.faces, self.fan_start)
+        return Polygons.from_triangles(self.faces)
+
+    @property
+    def coded_faces(self) -> np.ndarray:
+        """The triangles over the coded vertices: what the first frame's recipe, the skinning
+        model and the segments use (``faces`` themselves without copies)."""
+        index = self.coded_index
+        return self.faces if index is None else index[self.faces]
+
+    def surface(self) -> Surface | None:
+        """The decoded polygons and attributes (famc.bitstream.surface.Surface), None for Main."""
+        return _surface(self)
 
 
 def _sequence(s: MeshPayload) -> SequenceHeader:
@@ -250,11 +308,11 @@ class FacesCodec:
 
     def encode(self, enc: Any, s: MeshPayload, value: Any) -> None:
         seq = _sequence(s)
+        V = s.output_vertices          # faces index the output vertices (7.2.1)
         faces = _int_array(value, (seq.num_faces, 3), "mesh_faces")
-        if faces.size and (faces.min() < 0 or faces.max() >= seq.num_vertices):
+        if faces.size and (faces.min() < 0 or faces.max() >= V):
             raise BitstreamError("face index out of range", element="mesh_faces",
-                                 value=(int(faces.min()), int(faces.max())),
-                                 allowed=f"0..{seq.num_vertices - 1}")
+                                 value=(int(faces.min()), int(faces.max())), allowed=f"0..{V - 1}")
         fan_start = None
         if s.polygons_flag:
             fan_start = np.asarray(s.fan_start if s.fan_start is not None else np.ones(0), dtype=bool)
@@ -262,12 +320,12 @@ class FacesCodec:
             if why is not None:
                 raise BitstreamError(why, element="face_fan_flag",
                                      allowed="0 for triangle 0; 1 only for the next triangle of a fan")
-        encode_faces(enc, faces, seq.num_vertices, fan_start=fan_start)
+        encode_faces(enc, faces, V, fan_start=fan_start)
 
     def _decode(self, dec: Any, s: MeshPayload, trace: np.ndarray | None) -> tuple[np.ndarray, int]:
         seq = _sequence(s)
         fan_start = np.ones(seq.num_faces, dtype=bool) if s.polygons_flag else None
-        faces, rows = decode_faces(dec, seq.num_faces, seq.num_vertices, trace, fan_start=fan_start)
+        faces, rows = decode_faces(dec, seq.num_faces, s.output_vertices, trace, fan_start=fan_start)
         if s.polygons_flag:
             s.fan_start = fan_start
         return faces, rows
@@ -297,11 +355,11 @@ class FirstFrameCodec:
             raise BitstreamError("first-frame grid coordinate out of range",
                                  element="mesh_first_frame",
                                  value=(int(q1.min()), int(q1.max())), allowed=f"0..{top}")
-        encode_first_frame(enc, q1, mk.prediction_recipe(s.faces, seq.num_vertices), s.position_bits)
+        encode_first_frame(enc, q1, mk.prediction_recipe(s.coded_faces, seq.num_vertices), s.position_bits)
 
     def decode(self, dec: Any, s: MeshPayload) -> np.ndarray:
         V = _sequence(s).num_vertices
-        return decode_first_frame(dec, V, mk.prediction_recipe(s.faces, V), s.position_bits)[0]
+        return decode_first_frame(dec, V, mk.prediction_recipe(s.coded_faces, V), s.position_bits)[0]
 
     def decode_elements(self, dec: Any, s: MeshPayload) -> tuple[np.ndarray, list[TraceLine]]:
         """The grid coordinates and one trace line per element (``famc-trace --elements``).
@@ -311,7 +369,7 @@ class FirstFrameCodec:
         bitLength(|r|) + 1 a coordinate): the trace buffer is allocated exactly.
         """
         V = _sequence(s).num_vertices
-        recipe = mk.prediction_recipe(s.faces, V)
+        recipe = mk.prediction_recipe(s.coded_faces, V)
         res_abs = decode_first_frame(dec.fork(), V, recipe, s.position_bits)[2]
         n_bits = (res_abs[..., None] >> np.arange(mk.MAX_POSITION_BITS + 1)).astype(bool).sum()
         trace = sink.new_trace(int(res_abs.size + n_bits))
@@ -324,19 +382,46 @@ class FirstFrameCodec:
 
 FACES_CODEC = FacesCodec()
 FIRST_FRAME_CODEC = FirstFrameCodec()
+#: 7.2.5 vertex_copies( ) over the decoded output triangles; the groups' first members must
+#: number num_vertices (the coded vertices of the sequence header).
+COPIES_CODEC = CopiesCodec(num_coded=lambda s: _sequence(s).num_vertices)
+
+
+def _asset_flags(rw: SyntaxEngine, s: MeshPayload, seq: SequenceHeader) -> None:
+    """7.2.1: which of the Asset profile's structures the block holds (all 0 in Main)."""
+    asset = seq.profile_idc == Profile.ASSET
+    for name in ("polygons_flag", "vertex_copies_flag", "texcoords_flag", "materials_flag"):
+        if asset:
+            rw.flag(s, name)
+        else:
+            rw.infer(s, name, False)
+    if s.vertex_copies_flag:
+        # Copies add output vertices: at least one more than the coded ones, within the level.
+        rw.ue(s, "num_output_vertices", seq.num_vertices + 1, get_level(seq.level_idc).max_vertices)
+    if s.texcoords_flag:
+        rw.sub(s, "texcoord_header", texcoord_header, TexcoordHeader)
+    if s.materials_flag:
+        rw.sub(s, "material_header", material_header, MaterialHeader)
 
 
 @syntax_structure("mesh_payload")
 def mesh_payload(rw: SyntaxEngine, s: MeshPayload) -> None:
-    _sequence(s)
+    seq = _sequence(s)
     for i in range(3):
         rw.u(s.origin, i, 32, name="origin")
         _check_finite(rw, s.origin[i], f"origin[{i}]")
     rw.u(s, "step", 32, 1, FLOAT32_MAX_BITS)
     rw.u(s, "position_bits", 5, 1, MAX_POSITION_BITS)
+    _asset_flags(rw, s, seq)
     rw.cabac_begin("mesh_cabac", MESH_PRE_CTX_STATE)
     rw.ae_block(s, "faces", FACES_CODEC, name="mesh_faces")
+    if s.vertex_copies_flag:
+        rw.ae_block(s, "first", COPIES_CODEC, name="vertex_copies")
     rw.ae_block(s, "q1", FIRST_FRAME_CODEC, name="mesh_first_frame")
+    if s.texcoords_flag:
+        rw.ae_block(s, "texcoords", TEXCOORDS_CODEC, name="corner_texcoords")
+    if s.materials_flag:
+        rw.ae_block(s, "face_materials", MATERIALS_CODEC, name="face_materials")
     rw.cabac_end("mesh_cabac")
 
 
@@ -346,3 +431,20 @@ __all__ = ["MeshPayload", "mesh_payload", "FacesCodec", "FirstFrameCodec", "FACE
            "decode_faces", "count_faces", "fan_errors", "encode_first_frame", "decode_first_frame",
            "count_first_frame",
            "FIRST_FRAME_CODEC", "MESH_PRE_CTX_STATE", "MAX_POSITION_BITS", "FLOAT32_MAX_BITS"]
+
+
+# ---- the Asset profile's decoded surface (8.1.4, 8.1.6, 8.1.7) ----------------------------------
+
+def _surface(s: MeshPayload) -> Surface | None:
+    """The Surface of an Asset-profile payload (None if it has nothing beyond triangles)."""
+    if not (s.polygons_flag or s.texcoords_flag or s.materials_flag):
+        return None
+    surface = Surface(s.polygons)
+    if s.texcoords_flag:
+        surface.texcoords = dequantise_texcoords(s.texcoord_header, s.texcoords.values)
+        surface.corner_texcoords = np.asarray(s.texcoords.corner_tc, dtype=np.int64)
+    if s.materials_flag:
+        h = s.material_header
+        surface.materials, surface.mtllib = h.names(), h.library()
+        surface.face_materials = from_wire(s.face_materials, h.num_materials)
+    return surface

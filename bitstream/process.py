@@ -136,6 +136,16 @@ def grid_to_positions(q: np.ndarray, origin: np.ndarray, step: float) -> np.ndar
     return x.astype(np.float32)
 
 
+def output_positions(positions: np.ndarray, coded_index: np.ndarray | None) -> np.ndarray:
+    """8.6: the output vertices' positions (N, Vout, 3) from the coded vertices' (N, V, 3).
+
+    Without vertex copies the output is the coded vertices; with them (8.1.5)
+    output vertex v takes the position of coded vertex ``coded_index[v]``, so
+    the copies of one vertex are bit-identical in every frame.
+    """
+    return positions if coded_index is None else positions[..., coded_index, :]
+
+
 def float32_bits(value: float) -> int:
     """The IEEE 754 binary32 bit pattern of ``value`` (how origin and step are coded)."""
     return int(np.array(value, dtype=np.float32).view(np.uint32))

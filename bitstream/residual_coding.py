@@ -171,7 +171,7 @@ class ResidualCodec:
     def _neighbours(s: Any, V: int) -> tuple[np.ndarray, np.ndarray]:
         mesh = s.ctx.get(UnitType.MESH)
         return derived(s.ctx, f"lower_neighbours/{V}", (mesh,),
-                       lambda: lower_neighbours(None if mesh is None else mesh.faces, V))
+                       lambda: lower_neighbours(None if mesh is None else mesh.coded_faces, V))
 
     def _check_block(self, coder: Any) -> None:
         coder._check_ctx(self.ctx_base, rk.NUM_CONTEXTS, ELEMENT)

@@ -82,7 +82,7 @@ def _mesh(s: SkinningModelPayload) -> tuple[int, np.ndarray]:
         raise BitstreamError("skinning_model needs the sequence header and the mesh unit before it",
                              element="skinning_model")
     V = int(ctx.seq.num_vertices)
-    faces = np.asarray(mesh.faces)
+    faces = np.asarray(mesh.coded_faces)
     if (faces.ndim != 2 or faces.shape[1] != 3 or not np.issubdtype(faces.dtype, np.integer)
             or (faces.size and (faces.min() < 0 or faces.max() >= V))):
         raise BitstreamError("mesh faces do not index the sequence's vertices", element="faces",

@@ -145,7 +145,7 @@ def _parents(s: Any, K: int) -> np.ndarray:
     """7.4.3.1: the part tree of the segment's context (MESH faces, SKINNING_MODEL labels)."""
     mesh, model = s.ctx.get(UnitType.MESH), s.ctx.get(UnitType.SKINNING_MODEL)
     return derived(s.ctx, f"part_parents/{K}", (mesh, model), lambda: part_parents(
-        np.asarray(mesh.faces, dtype=np.int64), np.asarray(model.labels, dtype=np.int64), K))
+        np.asarray(mesh.coded_faces, dtype=np.int64), np.asarray(model.labels, dtype=np.int64), K))
 
 
 #: Parameter class of each of the 12 entries (7.4.3.1): diagonal 0, off-diagonal 1, translation 2.

@@ -17,18 +17,26 @@ from famc.bitstream.errors import BitstreamError, ChecksumError, LevelError
 from famc.bitstream.levels import get_level
 from famc.bitstream.headers import HashScope, SequenceHeader, decoded_md5
 from famc.bitstream.stream import DecodingContext, check_unit_order, parse_payload
+from famc.bitstream.surface import Surface
 from famc.bitstream.units import Unit, UnitType, split_units
 
 
 @dataclass
 class Animation:
-    """Decoded frames ``[first_frame, first_frame + F)`` of an animation."""
+    """Decoded frames ``[first_frame, first_frame + F)`` of an animation.
+
+    ``frames`` and ``faces`` are over the output vertices (the input's, seam
+    copies included); ``surface`` holds an Asset-profile stream's polygons,
+    texture coordinates and materials (None for a Main-profile stream: the
+    faces are all there is).
+    """
     frames: np.ndarray                 # (F, V, 3) float32
-    faces: np.ndarray                  # (T, 3) int64
+    faces: np.ndarray                  # (T, 3) int64 triangles (a polygon's fan, 8.1.4)
     fps: float | None = None
     first_frame: int = 0
     num_frames_total: int = 0
     num_vertices: int = 0
+    surface: Surface | None = None
 
 
 class _Stream:
@@ -85,9 +93,20 @@ class _Stream:
             raise BitstreamError("segment out of order", element="segment_index",
                                  bitpos=unit.payload_bitpos, value=seg.segment_index, allowed=str(index))
         q = process.reconstruct_segment(seg, self.mesh.q1, self.centroids, self.skin)
-        positions = process.grid_to_positions(q, self.origin, self.step)
+        positions = process.output_positions(process.grid_to_positions(q, self.origin, self.step),
+                                             self.mesh.coded_index)
         self._check_hash(index, positions)
         return positions
+
+    @property
+    def num_output_vertices(self) -> int:
+        return self.mesh.output_vertices
+
+    def animation(self, frames: np.ndarray, a: int) -> Animation:
+        """The decoded ``frames`` (starting at frame ``a``) with the stream's description."""
+        seq = self.seq
+        return Animation(frames, self.mesh.faces, seq.fps, a, seq.num_frames, self.num_output_vertices,
+                         self.mesh.surface())
 
     def covering(self, a: int, b: int) -> Iterator[tuple[int, np.ndarray]]:
         """``(first frame, positions)`` of each segment that holds a frame of ``[a, b)``."""
@@ -138,8 +157,7 @@ def iter_frames(data: bytes, frames: tuple[int, int] | None = None) -> tuple[Ani
     stream = _Stream(data)
     seq = stream.seq
     a, b = _frame_range(frames, seq.num_frames)
-    info = Animation(np.empty((b - a, 0, 3), dtype=np.float32), stream.mesh.faces, seq.fps, a,
-                     seq.num_frames, seq.num_vertices)
+    info = stream.animation(np.empty((b - a, 0, 3), dtype=np.float32), a)
     return info, _blocks(stream, a, b)
 
 
@@ -148,13 +166,14 @@ def decode(data: bytes, frames: tuple[int, int] | None = None) -> Animation:
     stream = _Stream(data)
     seq = stream.seq
     a, b = _frame_range(frames, seq.num_frames)
+    V = stream.num_output_vertices
     try:
-        out = np.empty((b - a, seq.num_vertices, 3), dtype=np.float32)
+        out = np.empty((b - a, V, 3), dtype=np.float32)
     except MemoryError:
         # The level bounds V and F, not the product (clause 10): say how to decode in pieces.
         from famc.decoder.errors import DecodeOptionError
-        raise DecodeOptionError(f"{b - a} frames of {seq.num_vertices} vertices "
-                                f"({12 * (b - a) * seq.num_vertices} bytes) do not fit in memory; "
+        raise DecodeOptionError(f"{b - a} frames of {V} vertices "
+                                f"({12 * (b - a) * V} bytes) do not fit in memory; "
                                 "decode a frame range (--frames A:B) or segment by segment "
                                 "(famc.decoder.api.iter_frames)") from None
     at = 0
@@ -163,4 +182,4 @@ def decode(data: bytes, frames: tuple[int, int] | None = None) -> Animation:
         at += len(block)
     if (a, b) == (0, seq.num_frames):
         stream._check_hash(None, out)
-    return Animation(out, stream.mesh.faces, seq.fps, a, seq.num_frames, seq.num_vertices)
+    return stream.animation(out, a)

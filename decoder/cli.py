@@ -95,18 +95,20 @@ def _decode(args: argparse.Namespace, frame_range: tuple[int, int | None] | None
         if args.output and args.output.lower().endswith(".glb"):
             from famc.decoder.formats.gltf import stream_max_error, write_glb
             write_glb(args.output, info.frames, info.faces, info.fps, quantize=not args.gltf_float,
-                      max_error=stream_max_error(data), meshopt=args.gltf_meshopt)
+                      max_error=stream_max_error(data), meshopt=args.gltf_meshopt, surface=info.surface)
         elif args.output:
             from famc.decoder.formats import write_animation
-            write_animation(args.output, info.frames, info.faces, fps=info.fps)
+            write_animation(args.output, info.frames, info.faces, fps=info.fps, surface=info.surface)
         digest, first, faces = decoded_md5(info.frames).hex(), info.frames[0], info.faces
         count, V = info.frames.shape[0], info.frames.shape[1]
     if args.mesh:
         from famc.decoder.formats import write_obj
-        write_obj(args.mesh, first, faces)
+        write_obj(args.mesh, first, faces, surface=info.surface)
     if not args.quiet:
+        shape = (f"{len(faces)} triangles" if info.surface is None
+                 else f"{info.surface.polygons.count} polygons")
         print(f"famc-decode: {args.bitstream}: frames {info.first_frame}:{info.first_frame + count} of "
-              f"{info.num_frames_total}, {V} vertices, {len(faces)} triangles", file=sys.stderr)
+              f"{info.num_frames_total}, {V} vertices, {shape}", file=sys.stderr)
     if args.md5:
         print("MD5 " + digest)
     return 0

@@ -50,6 +50,13 @@ def build_parser() -> argparse.ArgumentParser:
                       help="dead-zone quantiser instead of rate-distortion optimised residual levels")
     fine.add_argument("--keep-face-order", action="store_true",
                       help="code the faces in input order and rotation (default: reordered, cheaper)")
+    fine.add_argument("--weld-tolerance", type=float,
+                      help="code vertices this close in every frame once (input units; default 0: "
+                           "only vertices equal in every frame, such as UV-seam copies)")
+    fine.add_argument("--no-weld", action="store_true",
+                      help="code every vertex, even copies that coincide in every frame")
+    fine.add_argument("--texcoord-precision", type=float,
+                      help="largest texture coordinate error (default 1e-4; 0: lossless, binary32 exact)")
     fine.add_argument("--no-crc", action="store_true", help="leave out the unit CRCs")
     fine.add_argument("--no-hash", action="store_true", help="leave out the decoded-output MD5 units")
     from famc.bitstream.tool import add_version
@@ -60,10 +67,10 @@ def _read_input(args: argparse.Namespace):
     if args.sample:
         from famc.encoder.samples import make_sample
         s = make_sample(args.sample)
-        return s.frames, s.faces, None, f"sample {args.sample}"
+        return s.frames, s.faces, None, f"sample {args.sample}", None
     from famc.encoder.formats import read_animation
     anim = read_animation(args.input, args.cache)
-    return anim.frames, anim.faces, anim.fps, args.input
+    return anim.frames, anim.faces, anim.fps, args.input, anim.surface
 
 
 def _config(args: argparse.Namespace):
@@ -76,6 +83,8 @@ def _config(args: argparse.Namespace):
                         rdoq=False if args.no_rdoq else None, transform_lambda=args.transform_lambda,
                         refit_transforms=False if args.no_refit else None,
                         keep_face_order=True if args.keep_face_order else None,
+                        weld=False if args.no_weld else None, weld_tolerance=args.weld_tolerance,
+                        texcoord_precision=args.texcoord_precision,
                         crc=False if args.no_crc else None, hashes=False if args.no_hash else None)
 
 
@@ -121,18 +130,19 @@ def _encode(args: argparse.Namespace) -> int:
     from famc.bitstream.fileio import STDIO, atomic_write, check_paths
     check_paths([args.bitstream], _inputs(args))
     cfg = _config(args)
-    frames, faces, fps, source = _read_input(args)
+    frames, faces, fps, source, surface = _read_input(args)
     from famc.encoder.pipeline import encode_animation
     start = time.perf_counter()
     if args.target_kg is not None or args.target_rmse is not None:
         from famc.encoder.ratecontrol import encode_to_target
         kind, goal = ("kg", args.target_kg) if args.target_kg is not None else ("rmse", args.target_rmse)
-        result, reached = encode_to_target(frames, faces, cfg, kind=kind, target=goal, fps=fps)
+        result, reached = encode_to_target(frames, faces, cfg, kind=kind, target=goal, fps=fps,
+                                           surface=surface)
         if not args.quiet:
             print(f"rate control: {kind} target {goal:g}, reached {reached:.4g} at qp {result.config.qp}",
                   file=sys.stderr)
     else:
-        result = encode_animation(frames, faces, cfg, fps=fps, progress=not args.quiet)
+        result = encode_animation(frames, faces, cfg, fps=fps, progress=not args.quiet, surface=surface)
     seconds = time.perf_counter() - start
     with atomic_write(args.bitstream) as f:
         f.write(result.data)

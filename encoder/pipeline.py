@@ -17,7 +17,8 @@ import numpy as np
 
 from famc.bitstream import process
 from famc.bitstream.headers import DecodedHash, EndOfStream, HashScope, SequenceHeader, decoded_md5
-from famc.bitstream.levels import level_for
+from famc.bitstream.levels import Profile, level_for
+from famc.bitstream.surface import Surface
 from famc.bitstream.payloads import AnimationSegmentPayload, MeshPayload, SkinningModelPayload
 from famc.bitstream.stream import DecodingContext, build_stream
 from famc.bitstream.units import UnitType
@@ -25,6 +26,7 @@ from famc.encoder import residuals, transform_rdo, transforms
 from famc.encoder.config import EncoderConfig
 from famc.encoder.formats import validate_animation
 from famc.encoder.geometry import quantise_first_frame
+from famc.encoder.layout import Layout, plan
 from famc.encoder.mesh_order import order_faces
 from famc.encoder.representable import (Grid, check_coefficients, check_levels, check_reach,
                                         check_reconstruction)
@@ -62,6 +64,7 @@ class _Model:
     grid: np.ndarray          # (F, V, 3) float64 input positions in grid units
     transforms: np.ndarray    # (F, K, 12) float64 fitted transforms, before quantisation
     geometry: Grid            # the grid and the residual step, for the range checks
+    layout: Layout | None = None   # the output side of an Asset-profile stream (else output = coded)
 
     @cached_property
     def sensitivity(self) -> np.ndarray:
@@ -71,11 +74,15 @@ class _Model:
                                            skin.weights, skin.weight_bits, 0, 0)
 
 
-def _sequence_header(F: int, V: int, T: int, cfg: EncoderConfig, K: int, fps: float | None) -> SequenceHeader:
+def _sequence_header(F: int, V: int, T: int, cfg: EncoderConfig, K: int, fps: float | None,
+                     layout: Layout | None = None) -> SequenceHeader:
     seg = min(cfg.segment_frames, F)
     level = level_for(V, T, F, K, cfg.max_influences, seg)
+    if layout is not None:      # the output vertices must fit the level too (7.2.1)
+        level = max(level, level_for(layout.num_output_vertices, T, F), key=lambda lv: lv.level_idc)
     seq = SequenceHeader(level_idc=level.level_idc, num_vertices=V, num_faces=T, num_frames=F,
-                         segment_frames=seg)
+                         segment_frames=seg,
+                         profile_idc=int(Profile.ASSET if layout is not None else Profile.MAIN))
     if fps:
         seq.frame_rate_present_flag, seq.time_scale, seq.num_units_in_frame = True, round(fps * 1000), 1000
     return seq
@@ -112,14 +119,24 @@ def _homogeneous_transforms(tq: np.ndarray, centroids: np.ndarray, bl: int, bt: 
 
 
 def build_model(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, fps: float | None,
-                labels: np.ndarray | None = None) -> tuple[_Model, np.ndarray, EncoderConfig]:
+                labels: np.ndarray | None = None,
+                layout: Layout | None = None) -> tuple[_Model, np.ndarray, EncoderConfig]:
     """Grid, segmentation, quantised transforms for every frame, and the coded skinning model.
 
-    ``labels`` replaces the motion-based segmentation by a given partition
-    (e.g. k-means of the trajectories, to measure what the paper's segmentation buys).
+    ``frames`` (F, V, 3) are the coded vertices' and ``faces`` triangles over them;
+    an Asset-profile ``layout`` gives the output side (its polygons are what the
+    faces are coded from; ``faces`` is then ignored).  ``labels`` replaces the
+    motion-based segmentation by a given partition (e.g. k-means of the
+    trajectories, to measure what the paper's segmentation buys).
     """
     F, V, _ = frames.shape
-    faces = order_faces(faces, V, keep_order=cfg.keep_face_order)   # the order the decoder sees
+    if layout is None:
+        faces = order_faces(faces, V, keep_order=cfg.keep_face_order)   # the order the decoder sees
+        output_faces, asset = faces, {}
+    else:
+        from famc.encoder.asset_mesh import coded_surface
+        output_faces, asset = coded_surface(layout, cfg)
+        faces = layout.welded(output_faces)       # what every later structure works on
     origin_bits, step_bits, q1 = quantise_first_frame(frames[0], cfg.position_bits)
     origin = np.array([process.float32_from_bits(b) for b in origin_bits])
     step = process.float32_from_bits(step_bits)
@@ -128,7 +145,7 @@ def build_model(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, fps: 
     qstep_given = cfg.residual_qstep is not None
     cfg = cfg.resolved(diagonal_steps=max(diagonal / step, 1.0))
     geometry = Grid(origin, step, diagonal if diagonal > 0 else step, cfg.qp, cfg.residual_qstep,
-                    qstep_given)
+                    qstep_given, cfg.weld_tolerance if layout is not None and layout.has_copies else 0.0)
     check_reach(grid, q1, geometry, min(cfg.segment_frames, F))
     if labels is None:
         labels, K = _segmentation(frames, faces, cfg)
@@ -137,18 +154,18 @@ def build_model(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, fps: 
     centroids = process.part_centroids(q1, labels, K)
     A = transforms.fit_part_transforms(grid, q1, labels, K, centroids)
     tq = transforms.quantise_transforms(A, cfg.linear_bits, cfg.translation_bits)
-    seq = _sequence_header(F, V, len(faces), cfg, K, fps)
+    seq = _sequence_header(F, V, len(faces), cfg, K, fps, layout)
     ctx = DecodingContext()
     ctx.remember(UnitType.SEQUENCE_HEADER, seq)
     mesh = MeshPayload(ctx=ctx, origin=list(origin_bits), step=step_bits,
-                       position_bits=cfg.position_bits, faces=faces, q1=q1)
+                       position_bits=cfg.position_bits, faces=output_faces, q1=q1, **asset)
     ctx.remember(UnitType.MESH, mesh)
     skin = _skinning(grid, q1, faces, labels, K, tq, centroids, cfg, ctx)
     ctx.remember(UnitType.SKINNING_MODEL, skin)
     if cfg.refit_transforms and K > 1 and skin.weight_bits > 0:
         A = transforms.refit_for_skinning(grid, q1, centroids, skin.influences, skin.weights,
                                           skin.weight_bits, A)
-    return _Model(ctx, mesh, skin, centroids, grid, A, geometry), tq, cfg
+    return _Model(ctx, mesh, skin, centroids, grid, A, geometry, layout), tq, cfg
 
 
 def _skinning(grid, q1, faces, labels, K, tq, centroids, cfg, ctx) -> SkinningModelPayload:
@@ -183,7 +200,8 @@ def encode_segment(model: _Model, tq: np.ndarray, index: int, cfg: EncoderConfig
     residual = model.grid[first:end] - P
     coeffs = residuals.forward_dct(residual)
     check_coefficients(coeffs, residual, model.geometry, first)
-    levels = residuals.choose_levels(coeffs, cfg.residual_qstep, cfg.deadzone, model.mesh.faces, cfg.rdoq)
+    levels = residuals.choose_levels(coeffs, cfg.residual_qstep, cfg.deadzone, model.mesh.coded_faces,
+                                     cfg.rdoq)
     levels, _ = residuals.refine_levels(levels, residual, cfg.residual_qstep)
     check_levels(levels, model.geometry, first)
     payload = AnimationSegmentPayload(ctx=model.ctx, segment_index=index, transform_linear_bits=bl,
@@ -238,28 +256,64 @@ def best_segment(model: _Model, A: np.ndarray, index: int,
     return best
 
 
+def _asset_layout(frames: np.ndarray, faces: np.ndarray, surface: Surface | None,
+                  cfg: EncoderConfig) -> Layout | None:
+    """The Asset-profile layout of the input, or None when Main codes it as it is."""
+    from famc.encoder.config import check
+    from famc.encoder.errors import InputError
+    check(cfg)                  # weld options are read before the rest is resolved
+    if surface is not None:
+        tris = surface.polygons.fans()[0]
+        if tris.shape != faces.shape or not np.array_equal(tris, faces):
+            raise InputError("faces must be the fan triangles of surface.polygons "
+                             "(famc.bitstream.surface.Polygons.fans)")
+    layout = plan(frames, faces, surface, cfg.weld, cfg.weld_tolerance)
+    return layout if layout.needs_asset_profile else None
+
+
+def _coded_labels(labels: np.ndarray | None, layout: Layout | None) -> np.ndarray | None:
+    """A caller's partition of the output vertices as one of the coded vertices."""
+    if labels is None or layout is None:
+        return labels
+    labels = np.asarray(labels)
+    if labels.shape != (layout.num_output_vertices,):
+        from famc.encoder.errors import InputError
+        raise InputError(f"labels must be {layout.num_output_vertices} integers, one part per vertex; "
+                         f"got shape {labels.shape}")
+    return labels[layout.kept]
+
+
 def encode_animation(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig | None = None, *,
                      fps: float | None = None, progress: bool = False,
-                     labels: np.ndarray | None = None) -> EncodeResult:
+                     labels: np.ndarray | None = None, surface: Surface | None = None) -> EncodeResult:
     """Encode ``frames`` (F, V, 3) over ``faces`` (T, 3) into a famc stream.
 
-    ``labels`` (V,) imposes a partition instead of the motion-based segmentation.
-    At ``cfg.effort`` ≥ 1 the segmentation bound and the quantisers are first
-    chosen per sequence (:mod:`famc.encoder.rdsearch`).
+    ``surface`` gives the asset's polygons (``faces`` are then their fan
+    triangles), texture coordinates and materials.  Vertices that coincide in
+    every frame are coded once (``cfg.weld``, ``cfg.weld_tolerance``); either
+    makes the stream Asset profile.  ``labels`` (V,) imposes a partition
+    instead of the motion-based segmentation.  At ``cfg.effort`` ≥ 1 the
+    segmentation bound and the quantisers are first chosen per sequence
+    (:mod:`famc.encoder.rdsearch`), on the coded vertices.
     """
     from tqdm import tqdm
     frames, faces = validate_animation(frames, faces)
     cfg = cfg or EncoderConfig()
+    layout = _asset_layout(frames, faces, surface, cfg)
+    coded_frames, coded_faces = frames, faces
+    if layout is not None:
+        coded_frames, coded_faces = frames[:, layout.kept], layout.welded(faces)
+    labels = _coded_labels(labels, layout)
     if cfg.effort > 0:
         from famc.encoder.rdsearch import search
-        choice = search(frames, faces, cfg, fps=fps, labels=labels)
-        if choice.result is not None:       # the search's winner already covered every frame
+        choice = search(coded_frames, coded_faces, cfg, fps=fps, labels=labels)
+        if choice.result is not None and layout is None:   # the winner already covered every frame
             return verified(choice.result, frames)
         cfg, labels = choice.config, choice.labels
     cfg = cfg.resolved()
     # The bar is closed whatever happens: a refusal's one-line message must not follow half a bar.
     with tqdm(total=2, desc="famc-encode", unit="stage", disable=not progress, leave=False) as bar:
-        model, tq, cfg = build_model(frames, faces, cfg, fps, labels)
+        model, tq, cfg = build_model(coded_frames, coded_faces, cfg, fps, labels, layout)
         bar.update(1)
         seq = model.ctx.seq
         bar.reset(total=seq.num_segments)
@@ -299,12 +353,15 @@ def assemble_stream(model: _Model, segments: Iterable[tuple[AnimationSegmentPayl
     seq = model.ctx.seq
     units: list[tuple[UnitType, object]] = [(UnitType.SEQUENCE_HEADER, seq), (UnitType.MESH, model.mesh),
                                             (UnitType.SKINNING_MODEL, model.skin)]
-    recon = np.empty((seq.num_frames, seq.num_vertices, 3), dtype=np.float32)
+    layout = model.layout
+    V_out = seq.num_vertices if layout is None else layout.num_output_vertices
+    recon = np.empty((seq.num_frames, V_out, 3), dtype=np.float32)
     origin = np.array([process.float32_from_bits(b) for b in model.mesh.origin])
     step = process.float32_from_bits(model.mesh.step)
     for index, (payload, q) in enumerate(segments):
         first, end = seq.segment_range(index)
-        recon[first:end] = process.grid_to_positions(q, origin, step)
+        positions = process.grid_to_positions(q, origin, step)
+        recon[first:end] = positions if layout is None else layout.expand(positions)
         units.append((UnitType.ANIMATION_SEGMENT, payload))
         if hashes:
             units.append((UnitType.DECODED_HASH, DecodedHash(

@@ -21,6 +21,7 @@ from __future__ import annotations
 import os
 
 from famc.bitstream.fileio import OutputError
+from famc.bitstream.surface import Surface
 from famc.decoder.formats.gltf import write_glb
 from famc.decoder.formats.mdd import write_mdd
 from famc.decoder.formats.obj import (FIRST_FRAME_NUMBER, is_pattern, sequence_files, write_obj,
@@ -66,24 +67,26 @@ def output_files(output: str | os.PathLike, num_frames: int) -> list[str]:
 
 
 def write_animation(output: str | os.PathLike, frames: object, faces: object, *,
-                    fps: float | None = None) -> list[str]:
+                    fps: float | None = None, surface: Surface | None = None) -> list[str]:
     """Write a decoded animation, choosing the format from ``output``; return the files written.
 
     ``fps`` sets the MDD sample times (default 25); the other formats have
-    no frame rate field.
+    no frame rate field.  ``surface`` (an Asset-profile stream's polygons,
+    texture coordinates and materials) goes into OBJ and glTF output; a point
+    cache holds positions only.
     """
     name = os.fspath(output)
     a = check_frames(frames, name)
     files = output_files(name, a.shape[0])
     ext = os.path.splitext(name)[1].lower()
     if _is_sequence(name):
-        return write_obj_sequence(name, a, faces)
+        return write_obj_sequence(name, a, faces, surface=surface)
     if ext == ".pc2":
         write_pc2(name, a)
     elif ext == ".mdd":
         write_mdd(name, a, 25.0 if fps is None else fps)
     elif ext == ".glb":
-        write_glb(name, a, faces, fps)
+        write_glb(name, a, faces, fps, surface=surface)
     else:
-        write_obj(name, a[0], faces)
+        write_obj(name, a[0], faces, surface=surface)
     return files

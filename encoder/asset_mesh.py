@@ -1,0 +1,66 @@
+"""The Asset profile's MESH payload fields (docs/mesh.md 7.2.1): polygons, copies, texcoords, materials.
+
+Given the :class:`~famc.encoder.layout.Layout` of an asset, :func:`coded_surface`
+chooses the order and first corner in which the polygons are coded
+(:func:`~famc.encoder.mesh_order.order_polygons`), permutes the per-corner and
+per-polygon attributes with them, quantises the texture coordinates
+(:mod:`famc.encoder.texcoords`) and returns the payload's fields.  The
+decoder gives back the polygons in that order (with ``keep_face_order`` in the
+input's order and first corners).
+"""
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from famc.bitstream.surface import Polygons
+from famc.encoder.config import EncoderConfig
+from famc.encoder.layout import Layout
+from famc.encoder.mesh_order import order_polygons
+
+
+def coded_surface(layout: Layout, cfg: EncoderConfig) -> tuple[np.ndarray, dict[str, Any]]:
+    """The output triangles (T, 3) in coding order and the MeshPayload fields of ``layout``."""
+    surface = layout.surface
+    polygons = surface.polygons
+    polygons_flag = not polygons.is_triangles()
+    order = order_polygons(polygons, layout.num_output_vertices, keep_order=cfg.keep_face_order,
+                           polygons_flag=polygons_flag)
+    fields: dict[str, Any] = {"polygons_flag": polygons_flag,
+                              "fan_start": order.fan_start if polygons_flag else None,
+                              "vertex_copies_flag": layout.has_copies,
+                              "num_output_vertices": layout.num_output_vertices,
+                              "first": layout.first if layout.has_copies else None}
+    coded = order.polygons(polygons)
+    corners = order.corner_order(polygons)
+    fields.update(_texcoord_fields(layout, coded, corners, cfg))
+    fields.update(_material_fields(surface, order.order))
+    return order.triangles, fields
+
+
+def _texcoord_fields(layout: Layout, coded: Polygons, corners: np.ndarray,
+                     cfg: EncoderConfig) -> dict[str, Any]:
+    """texcoords_flag, texcoord_header( ) and corner_texcoords( )'s value, corners in coding order."""
+    surface = layout.surface
+    if surface.texcoords is None:
+        return {"texcoords_flag": False}
+    from famc.encoder.texcoords import quantise_texcoords
+    precision = cfg.texcoord_precision if cfg.texcoord_precision > 0 else None
+    q = quantise_texcoords(surface.texcoords, surface.corner_texcoords[corners], precision=precision,
+                           lossless=cfg.texcoord_precision == 0)
+    return {"texcoords_flag": True, "texcoord_header": q.header, "texcoords": q.value}
+
+
+def _material_fields(surface: Any, order: np.ndarray) -> dict[str, Any]:
+    """materials_flag, material_header( ) and face_materials( )'s value, polygons in coding order."""
+    if surface.face_materials is None:
+        return {"materials_flag": False}
+    from famc.bitstream.materials import MaterialHeader, to_wire
+    header = MaterialHeader.from_names(surface.materials, surface.mtllib)
+    coded = np.asarray(surface.face_materials, dtype=np.int64)[order]
+    return {"materials_flag": True, "material_header": header,
+            "face_materials": to_wire(coded, header.num_materials)}
+
+
+__all__ = ["coded_surface"]
