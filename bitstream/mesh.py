@@ -387,23 +387,6 @@ FIRST_FRAME_CODEC = FirstFrameCodec()
 COPIES_CODEC = CopiesCodec(num_coded=lambda s: _sequence(s).num_vertices)
 
 
-def _asset_flags(rw: SyntaxEngine, s: MeshPayload, seq: SequenceHeader) -> None:
-    """7.2.1: which of the Asset profile's structures the block holds (all 0 in Main)."""
-    asset = seq.profile_idc == Profile.ASSET
-    for name in ("polygons_flag", "vertex_copies_flag", "texcoords_flag", "materials_flag"):
-        if asset:
-            rw.flag(s, name)
-        else:
-            rw.infer(s, name, False)
-    if s.vertex_copies_flag:
-        # Copies add output vertices: at least one more than the coded ones, within the level.
-        rw.ue(s, "num_output_vertices", seq.num_vertices + 1, get_level(seq.level_idc).max_vertices)
-    if s.texcoords_flag:
-        rw.sub(s, "texcoord_header", texcoord_header, TexcoordHeader)
-    if s.materials_flag:
-        rw.sub(s, "material_header", material_header, MaterialHeader)
-
-
 @syntax_structure("mesh_payload")
 def mesh_payload(rw: SyntaxEngine, s: MeshPayload) -> None:
     seq = _sequence(s)
@@ -412,7 +395,25 @@ def mesh_payload(rw: SyntaxEngine, s: MeshPayload) -> None:
         _check_finite(rw, s.origin[i], f"origin[{i}]")
     rw.u(s, "step", 32, 1, FLOAT32_MAX_BITS)
     rw.u(s, "position_bits", 5, 1, MAX_POSITION_BITS)
-    _asset_flags(rw, s, seq)
+    # The Asset profile's structures (10.1); a Main-profile stream has none of them.
+    if s.ctx.seq.profile_idc == Profile.ASSET:
+        rw.flag(s, "polygons_flag")
+        rw.flag(s, "vertex_copies_flag")
+        rw.flag(s, "texcoords_flag")
+        rw.flag(s, "materials_flag")
+    else:
+        rw.infer(s, "polygons_flag", False)
+        rw.infer(s, "vertex_copies_flag", False)
+        rw.infer(s, "texcoords_flag", False)
+        rw.infer(s, "materials_flag", False)
+    if s.vertex_copies_flag:
+        # Copies add output vertices: at least one more than the coded ones, within the level.
+        level = get_level(s.ctx.seq.level_idc)
+        rw.ue(s, "num_output_vertices", s.ctx.seq.num_vertices + 1, level.max_vertices)
+    if s.texcoords_flag:
+        rw.sub(s, "texcoord_header", texcoord_header, TexcoordHeader)
+    if s.materials_flag:
+        rw.sub(s, "material_header", material_header, MaterialHeader)
     rw.cabac_begin("mesh_cabac", MESH_PRE_CTX_STATE)
     rw.ae_block(s, "faces", FACES_CODEC, name="mesh_faces")
     if s.vertex_copies_flag:
