@@ -169,7 +169,7 @@ HEADER_CASES = {
     "segment_longer_than_animation": ([("8", 1), ("8", 10), ("ue", 34), ("ue", 64), ("ue", 12), ("ue", 13),
                                        ("1", 0)], "segment_frames"),
     "unknown_level": ([("8", 1), ("8", 11), ("ue", 34), ("ue", 64), ("ue", 12), ("ue", 5), ("1", 0)], "level_idc"),
-    "unknown_profile": ([("8", 2), ("8", 10), ("ue", 34), ("ue", 64), ("ue", 12), ("ue", 5), ("1", 0)],
+    "unknown_profile": ([("8", 3), ("8", 10), ("ue", 34), ("ue", 64), ("ue", 12), ("ue", 5), ("1", 0)],
                         "profile_idc"),
     "zero_time_scale": ([("8", 1), ("8", 10), ("ue", 34), ("ue", 64), ("ue", 12), ("ue", 5), ("1", 1), ("32", 0),
                          ("32", 1)], "time_scale"),

@@ -46,3 +46,14 @@ def test_negative_zero_equals_zero_and_bad_tolerances_are_refused():
     for bad in (-1.0, float("nan"), float("inf")):
         with pytest.raises(OptionError):
             coincident_groups(frames, bad)
+
+
+def test_a_chain_of_close_vertices_is_split_where_it_reaches_beyond_the_tolerance():
+    # Each vertex 0.6 tolerances from the next: transitively one chain, but every member
+    # must stay within the tolerance of the vertex it is coded as (its group's first).
+    x = np.array([[0.0, 0, 0], [0.6, 0, 0], [1.2, 0, 0], [1.8, 0, 0], [2.4, 0, 0]])
+    frames = np.stack([x, x + 1.0])
+    rep = coincident_groups(frames, tolerance=1.0)
+    assert rep.tolist() == [0, 0, 2, 2, 4]
+    d = np.linalg.norm(frames - frames[:, rep], axis=2)
+    assert d.max() <= 1.0
