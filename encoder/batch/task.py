@@ -71,9 +71,10 @@ def _encode(task: Task):
         from famc.encoder.ratecontrol import encode_to_target
         kind, goal = task.target
         result, _reached = encode_to_target(anim.frames, anim.faces, task.config, kind=kind,
-                                            target=goal, fps=anim.fps)
+                                            target=goal, fps=anim.fps, surface=anim.surface)
     else:
-        result = encode_animation(anim.frames, anim.faces, task.config, fps=anim.fps)
+        result = encode_animation(anim.frames, anim.faces, task.config, fps=anim.fps,
+                                  surface=anim.surface)
     return anim, result, time.perf_counter() - start
 
 
