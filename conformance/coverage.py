@@ -23,7 +23,11 @@ REQUIRED: frozenset[str] = frozenset(
      "segment_length=1", "influences_used=1", "influences_used>1", "negative_weight",
      "components>1", "faces=0", "reserved_unit", "crc_present", "crc_absent", "no_hash",
      "hash_animation", "hash_segment", "frame_rate", "no_frame_rate", "residual_nonzero",
-     "residual_qstep=1", "residual_qstep=65535"]
+     "residual_qstep=1", "residual_qstep=65535",
+     # the corners of the face coder and the models (issue 17): a full vertex cache, a walk
+     # longer than its cap, more candidates than MAX_CANDIDATES, degenerate and repeated faces,
+     # more distinct neighbour labels than part_label_rank ranks
+     "vertices>256", "vertex_degree>8", "degenerate_face", "repeated_face", "neighbour_labels>8"]
     + [f"weight_bits={w}" for w in range(MAX_WEIGHT_BITS + 1)]
     + [f"transform_linear_bits={b}" for b in range(21)]
     + [f"transform_translation_bits={b}" for b in range(9)]
@@ -37,6 +41,26 @@ def _components(faces: np.ndarray, V: int) -> int:
     rows = np.repeat(np.arange(V), np.diff(ptr))
     graph = coo_matrix((np.ones(nbr.size), (rows, nbr)), shape=(V, V))
     return int(connected_components(graph, directed=False)[0])
+
+
+def _mesh_tags(faces: np.ndarray, V: int, labels: np.ndarray) -> set[str]:
+    """Tags of the connectivity: sizes and shapes the face coder and part_labels( ) cap."""
+    tags = {"vertices>256"} if V > 256 else set()
+    if faces.size == 0:
+        return tags
+    ptr, nbr = vertex_adjacency(faces, V)
+    if np.diff(ptr).max(initial=0) > 8:
+        tags.add("vertex_degree>8")
+    if np.any((faces[:, 0] == faces[:, 1]) | (faces[:, 1] == faces[:, 2]) | (faces[:, 0] == faces[:, 2])):
+        tags.add("degenerate_face")
+    if len(np.unique(np.sort(faces, axis=1), axis=0)) < len(faces):
+        tags.add("repeated_face")
+    rows = np.repeat(np.arange(V), np.diff(ptr))
+    lower = nbr < rows                       # the decoded neighbours of each vertex (8.2.3)
+    pairs = np.unique(np.stack([rows[lower], labels[nbr[lower]]], axis=1), axis=0)
+    if pairs.size and np.bincount(pairs[:, 0]).max() > 8:
+        tags.add("neighbour_labels>8")
+    return tags
 
 
 def stream_features(data: bytes) -> set[str]:
@@ -57,6 +81,8 @@ def stream_features(data: bytes) -> set[str]:
         tags.add("faces=0")
     elif _components(mesh.faces, seq.num_vertices) > 1:
         tags.add("components>1")
+    tags |= _mesh_tags(np.asarray(mesh.faces, dtype=np.int64), seq.num_vertices,
+                       np.asarray(skin.labels, dtype=np.int64))
     used = (np.asarray(skin.influences) >= 0).sum(axis=1).max()
     tags.add("influences_used=1" if used == 1 else "influences_used>1")
     if (np.asarray(skin.weights) < 0).any():

@@ -6,6 +6,15 @@ features the encoder has no option for (reserved units to skip, CRCs on some
 units only, a different transform precision in every segment, a mesh without
 faces), a *build* step that assembles the stream from the encoder's payloads
 with :func:`famc.bitstream.stream.build_stream` / :func:`serialize_stream`.
+A spec without a sample names a builder of :mod:`famc.conformance.corners`,
+which writes the payloads itself to reach the corners of the decoding process
+that the encoder never produces (the mutation test,
+:mod:`famc.conformance.mutations`, finds which).
+
+To add a stream: append a :class:`StreamSpec` to :data:`SUITE` (its name says
+what it tests; names are never reused), with a builder in :data:`BUILDERS` when
+the encoder cannot make it; regenerate that stream alone (``--only NAME``) and
+its row of docs/conformance.md; the committed streams stay as they are.
 
 Regeneration is an explicit act: ``python -m famc.conformance --regenerate DIR``
 (:func:`regenerate`); nothing here runs as a side effect of a test.
@@ -23,7 +32,9 @@ from famc.bitstream import process
 from famc.bitstream.headers import decoded_md5
 from famc.bitstream.levels import LEVELS
 from famc.bitstream.stream import parse_stream
+from famc.bitstream.levels import Profile
 from famc.bitstream.units import UnitType, serialize_stream, split_units
+from famc.conformance.corners import CORNER_BUILDERS
 from famc.encoder.config import EncoderConfig
 from famc.encoder.samples import SampleAnimation, make_sample
 
@@ -39,7 +50,7 @@ class StreamSpec:
     name: str
     purpose: str
     features: tuple[str, ...]
-    sample: str
+    sample: str = ""                       # "": the builder writes the payloads itself
     sample_args: dict = field(default_factory=dict)
     config: EncoderConfig = EncoderConfig()
     first_frames: int | None = None        # keep only the first frames of the sample
@@ -55,6 +66,9 @@ class StreamSpec:
 
     def command(self) -> str:
         """The Python call that produces the stream (the runner's --regenerate runs it)."""
+        if not self.sample:
+            return (f"famc.conformance.corners.{self.build}(): every payload chosen directly and "
+                    "written by the syntax writers of famc.bitstream (no encoder)")
         cfg = ", ".join(f"{f.name}={getattr(self.config, f.name)!r}"
                         for f in dataclasses.fields(EncoderConfig)
                         if getattr(self.config, f.name) != f.default)
@@ -183,6 +197,7 @@ BUILDERS: dict[str, Callable[[StreamSpec], bytes]] = {
     "mixed_crc": _mixed_crc,
     "segment_precisions": _segment_precisions,
     "no_faces": _no_faces,
+    **{key: (lambda spec, fn=fn: fn()) for key, fn in CORNER_BUILDERS.items()},
 }
 
 
@@ -235,7 +250,9 @@ SUITE: tuple[StreamSpec, ...] = (
                "rigid_parts", {"parts": 3, "resolution": 4, "frames": 8, "seed": 3},
                _cfg(qp=30, segment_frames=3, weight_bits=1, max_influences=2, crc=False, hashes=False)),
     StreamSpec("famc_c10_reserved_units", "reserved and private unit types that a decoder skips",
-               ("unit types 0x06-0x0E, 0x10-0x7F, 0x80-0xFF skipped", "reserved unit with an empty payload",
+               ("reserved unit types skipped (6.3): 0x06 and 0x0E (of 0x06-0x0E) and 0x10 and 0x7F "
+                "(of 0x10-0x7F), reserved for future versions; 0x9A (of 0x80-0xFF), private use",
+                "reserved unit with an empty payload",
                 "reserved units with and without CRC", "weight_bits 3"),
                "rigid_parts", {"parts": 2, "resolution": 4, "frames": 7, "seed": 1},
                _cfg(qp=30, segment_frames=4, weight_bits=3, max_influences=2), build="reserved_units"),
@@ -265,6 +282,29 @@ SUITE: tuple[StreamSpec, ...] = (
                ("segment of 40 frames", "5 parts", "weight_bits 11", "max_influences 3"),
                "articulated_chain", {"segments": 5, "around": 6, "along": 11, "frames": 40},
                _cfg(qp=30, segment_frames=40, weight_bits=11, max_influences=3)),
+    # Streams written syntax element by syntax element (famc.conformance.corners).
+    StreamSpec("famc_c17_mesh_corners", "the caps and orders of the face coder and degenerate faces",
+               ("272-vertex grid: the vertex cache fills, a cache hit at index 255 (CACHE_SIZE 256)",
+                "repeated faces: candidate walks cut by MAX_WALK 16, a degenerate face between the cut",
+                "a vertex of degree 12: MAX_CANDIDATES 8 full, then an escape",
+                "corner 2 found by the third of the four walks (order of the walks)",
+                "degenerate faces: opp( ) and MEAN neighbours (8.1.2)"),
+               build="mesh_corners"),
+    StreamSpec("famc_c18_part_corners", "part labels, influences and the part tree at their corners",
+               ("16 parts; vertices with 10 distinct neighbour labels (part_label_rank 7, escape)",
+                "part_label_prev_flag for a label beyond R(v)[7]; without decoded neighbours",
+                "the influence cap reached with candidates left; a weight of 20 at weight_bits 2",
+                "a negative weight mean (Floor); same-part neighbours decoded later",
+                "part tree: counts of repeated faces, a tie, a most-connected parent above the lowest"),
+               build="part_corners"),
+    StreamSpec("famc_c19_residual_corners", "residual levels at every context branch and transforms at "
+               "their range limits",
+               ("open grid (edges in one or two faces); levels up to 3000, both signs",
+                "every band class; a band whose only significant vertex is the last; a zero band "
+                "between significant ones; z alone significant",
+                "transform_linear_bits 2: linear entries of +-31 and beyond +-16",
+                "translations of +-(2^20 - 1) grid steps: negative positions"),
+               build="residual_corners"),
 )
 
 
@@ -290,7 +330,7 @@ def describe(spec: StreamSpec, data: bytes, md5: str) -> str:
         f"Bitstream file name: {spec.name}{STREAM_SUFFIX}",
         f"Purpose: {spec.purpose}",
         "Specification: docs/bitstream.md, famc bitstream version 1",
-        f"Profile: Main (profile_idc {seq.profile_idc})",
+        f"Profile: {Profile(seq.profile_idc).name.title()} (profile_idc {seq.profile_idc})",
         f"Level: {level.level_idc / 10:.1f} (level_idc {seq.level_idc})",
         f"Size: {len(data)} bytes, {len(parsed.units)} units",
         f"Animation: {seq.num_frames} frames, {seq.num_vertices} vertices, {seq.num_faces} faces, "
