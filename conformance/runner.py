@@ -6,7 +6,9 @@ By default the streams are those installed with the package (``famc.conformance`
 on the command line is used instead.  Each stream is also run through the
 syntax checker (:mod:`famc.conformance.check`).  The exit status is 1 when any
 stream fails, 0 when all pass.  ``--regenerate DIR`` rewrites the suite into DIR
-(an explicit act: nothing else regenerates it).
+(an explicit act: nothing else regenerates it).  ``--mutations`` runs the mutation
+test of the suite instead (:mod:`famc.conformance.mutations`): every alternative
+reading of the decoding process must make some stream fail.
 """
 from __future__ import annotations
 
@@ -109,9 +111,26 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--regenerate", type=Path, metavar="DIR",
                    help=f"write the suite's streams, descriptions and {MD5_LIST} into DIR, then run them "
                         f"(also: environment variable {REGENERATE_ENV}=DIR)")
+    m = p.add_argument_group("mutation test (famc.conformance.mutations)")
+    m.add_argument("--mutations", action="store_true",
+                   help="apply each alternative reading of the decoding process to a copy of the decoder "
+                        "and report the stream that detects it, and the kill rate (exit status 1 below 100 %%)")
+    m.add_argument("--mutation", nargs="+", metavar="NAME", help="only these mutations (see --list-mutations)")
+    m.add_argument("--list-mutations", action="store_true", help="list the mutations and exit")
+    m.add_argument("--jobs", type=int, default=2, choices=(1, 2), help="decoding subprocesses at a time")
+    m.add_argument("--all-streams", action="store_true",
+                   help="decode every stream for every mutation (slower; lists every stream that detects it)")
     from famc.bitstream.tool import add_version
     add_version(p)
     args = p.parse_args(argv)
+    if args.mutations or args.list_mutations:
+        from famc.conformance import mutations
+        forwarded = (["--streams", str(args.folder)] if args.folder else []) \
+            + (["--only", *args.only] if args.only else []) \
+            + (["--mutation", *args.mutation] if args.mutation else []) \
+            + ["--jobs", str(args.jobs)] + (["--all-streams"] if args.all_streams else []) \
+            + (["--list"] if args.list_mutations else [])
+        return mutations.main(forwarded)
     target = args.regenerate or (Path(os.environ[REGENERATE_ENV]) if os.environ.get(REGENERATE_ENV) else None)
     from famc.bitstream.tool import run
     return run("famc-conformance", lambda: _run(args, target))

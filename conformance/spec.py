@@ -23,9 +23,11 @@ functions of clause 5.1 (``Min``, ``Max``, ``Floor(a ÷ b)``).  A unit payload
 whose syntax does not end with a CABAC block gets the ``byte_alignment( )`` the
 decoder reads after every payload (clause 6.3).
 
-Two more generated blocks: Table 10-1 (``<!-- levels -->``) from the level
-table, and the table of conformance bitstreams of docs/conformance.md
-(``<!-- streams -->``) from the streams and their descriptions.
+Three more generated blocks: Table 10-1 (``<!-- levels -->``) from the level
+table, the table of conformance bitstreams of docs/conformance.md
+(``<!-- streams -->``) from the streams and their descriptions, and the list of
+alternative readings of the mutation test (``<!-- mutations -->``) from
+:data:`famc.conformance.mutations.MUTATIONS`.
 """
 from __future__ import annotations
 
@@ -44,6 +46,7 @@ _ELEMENT_CALLS = {"u", "flag", "ue", "se", "f", "bytes", "ae"}
 _BLOCK = re.compile(r"<!-- syntax: (\w+) -->\n.*?<!-- /syntax -->", re.S)
 _LEVELS = re.compile(r"<!-- levels -->\n.*?<!-- /levels -->", re.S)
 _STREAMS = re.compile(r"<!-- streams -->\n.*?<!-- /streams -->", re.S)
+_MUTATIONS = re.compile(r"<!-- mutations -->\n.*?<!-- /mutations -->", re.S)
 _INDENT = "&nbsp;" * 4
 
 
@@ -377,10 +380,19 @@ def render_streams(folder: Path | None = None) -> str:
     return "\n".join(out + ["", "<!-- /streams -->"])
 
 
+def render_mutations() -> str:
+    """The alternative readings of the mutation test (docs/conformance.md), in list order."""
+    from famc.conformance.mutations import MUTATIONS
+    out = ["<!-- mutations -->", "", "| mutation | clause | the decoder instead … |", "|---|---|---|"]
+    out += [f"| `{m.name}` | {m.clause} | {m.reading.replace('|', chr(92) + '|')} |" for m in MUTATIONS]
+    return "\n".join(out + ["", "<!-- /mutations -->"])
+
+
 def update(text: str) -> str:
     """``text`` with every generated block rewritten from the code (and the streams)."""
     text = _BLOCK.sub(lambda m: render(m.group(1)), text)
     text = _LEVELS.sub(lambda m: render_levels(), text)
+    text = _MUTATIONS.sub(lambda m: render_mutations(), text)
     return _STREAMS.sub(lambda m: render_streams(), text)
 
 
