@@ -8,7 +8,8 @@ textual replacement in one source file of the reference decoder.  Its
 
 :func:`run_mutations` applies each one, alone, to a *copy* of the installed
 package sources in a temporary directory (the product is never touched),
-asserts that the replaced snippet occurs exactly once (a refactor that moves
+asserts that the replaced snippet occurs exactly once (or the stated number of
+times, for a rule the source writes in several places; a refactor that moves
 the code makes the mutation fail loudly instead of silently testing nothing),
 and decodes the conformance streams in a subprocess that has the copy first on
 ``sys.path``.  A mutation is *killed* when a stream fails the syntax check,
@@ -52,11 +53,13 @@ TIMEOUT = 300.0
 
 @dataclass(frozen=True)
 class Mutation:
-    """One alternative reading: replace ``old`` (exactly once in ``file``) with ``new``.
+    """One alternative reading: replace ``old`` (exactly ``count`` times in ``file``) with ``new``.
 
     ``file`` is relative to the package sources (``bitstream/mesh_kernels.py``);
     ``clause`` is the clause of docs/ the reading differs from; ``reading``
     says what the mutated decoder does instead, and why the text allows it.
+    ``count`` > 1 is for a rule the source states in several places (e.g. a
+    walk's traced and untraced paths): every place is replaced.
     """
     name: str
     clause: str
@@ -64,10 +67,11 @@ class Mutation:
     file: str
     old: str
     new: str
+    count: int = 1
 
 
-def _m(name: str, clause: str, reading: str, file: str, old: str, new: str) -> Mutation:
-    return Mutation(name, clause, reading, file, old, new)
+def _m(name: str, clause: str, reading: str, file: str, old: str, new: str, count: int = 1) -> Mutation:
+    return Mutation(name, clause, reading, file, old, new, count)
 
 
 _MK = "bitstream/mesh_kernels.py"
@@ -447,7 +451,7 @@ def _target(root: dict[str, Path] | Path, file: str) -> Path:
 
 def snippet_problems(mutations: Iterable[Mutation] = MUTATIONS,
                      root: dict[str, Path] | Path | None = None) -> list[str]:
-    """Mutations whose snippet does not occur exactly once in its file (empty: all apply)."""
+    """Mutations whose snippet does not occur exactly ``count`` times in its file (empty: all apply)."""
     root = source_dirs() if root is None else root
     problems = []
     names = set()
@@ -463,8 +467,8 @@ def snippet_problems(mutations: Iterable[Mutation] = MUTATIONS,
         except OSError as exc:
             problems.append(f"{m.name}: cannot read {m.file}: {exc.strerror}")
             continue
-        if count != 1:
-            problems.append(f"{m.name}: snippet occurs {count} times in {m.file}")
+        if count != m.count:
+            problems.append(f"{m.name}: snippet occurs {count} times in {m.file}, not {m.count}")
     return problems
 
 
@@ -476,12 +480,13 @@ def copy_sources(dest: Path) -> Path:
 
 
 def apply(mutation: Mutation, root: Path) -> None:
-    """Replace the mutation's snippet in the copy ``root``; it must occur exactly once."""
+    """Replace the mutation's snippet in the copy ``root``; it must occur exactly ``count`` times."""
     path = _target(root, mutation.file)
     text = path.read_text(encoding="utf-8")
     count = text.count(mutation.old)
-    if count != 1:
-        raise ValueError(f"mutation {mutation.name}: snippet occurs {count} times in {mutation.file}")
+    if count != mutation.count:
+        raise ValueError(f"mutation {mutation.name}: snippet occurs {count} times in {mutation.file}, "
+                         f"not {mutation.count}")
     path.write_text(text.replace(mutation.old, mutation.new), encoding="utf-8")
 
 

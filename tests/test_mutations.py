@@ -46,7 +46,7 @@ def test_apply_refuses_a_snippet_that_does_not_occur_once(tmp_path):
     assert mu.snippet_problems([twice]) == ["twice: replacement equals the snippet",
                                            f"twice: snippet occurs "
                                            f"{(mu.source_dirs()['bitstream'] / 'dct.py').read_text().count('import')}"
-                                           " times in bitstream/dct.py"]
+                                           " times in bitstream/dct.py, not 1"]
 
 
 #: Each sample mutation and the corner stream built to detect it.
