@@ -392,7 +392,16 @@ def _serialise(units: list[tuple[UnitType, object]],
 
 
 def encode(frames: np.ndarray, faces: np.ndarray, **options: object) -> bytes:
-    """``famc.encoder.encode``: the stream of ``frames`` with the command line's options."""
+    """``famc.encoder.encode``: the stream of ``frames`` with the command line's options.
+
+    ``fps`` (frames per second, 0.001..10^6, kept to 1/1000; ``famc-encode
+    --fps``) is recorded in the stream; without it the stream records no
+    rate and decoders play it at 25 fps.  Raises
+    :class:`~famc.encoder.errors.OptionError` for an ``fps`` out of range.
+    """
     from famc.encoder.config import from_options
+    from famc.encoder.formats.timing import check_fps
     config_file = options.pop("config", None)
-    return encode_animation(frames, faces, from_options(config_file, **options)).data
+    fps = options.pop("fps", None)
+    rate = None if fps is None else check_fps(fps)
+    return encode_animation(frames, faces, from_options(config_file, **options), fps=rate).data

@@ -15,6 +15,11 @@ and :attr:`Animation.faces` the triangles of the polygons' fans.
 
 :func:`validate_animation` checks in-memory arrays; the encoder's Python API
 calls it on what users hand over, and :func:`read_animation` on what it read.
+
+Timing (:mod:`famc.encoder.formats.timing`): :attr:`Animation.fps` is the
+MDD times' rate, ``25 / sampleRate`` of a PC2 whose sample rate is not 1, the
+``fps`` given to :func:`read_animation` (which replaces the file's), else
+``None`` (the outputs then use 25 fps).
 """
 from __future__ import annotations
 
@@ -26,13 +31,14 @@ import numpy as np
 from famc.bitstream.surface import Surface
 from famc.encoder.errors import InputError
 from famc.encoder.formats.files import input_name
-from famc.encoder.formats.mdd import mdd_fps, read_mdd
+from famc.encoder.formats.mdd import mdd_timing, read_mdd
 from famc.encoder.formats.obj import ObjMesh, read_obj, read_obj_mesh
-from famc.encoder.formats.pc2 import read_pc2
+from famc.encoder.formats.pc2 import pc2_timing, read_pc2
 from famc.encoder.formats.sequence import is_pattern, read_obj_sequence, read_sequence
+from famc.encoder.formats.timing import DEFAULT_FPS, check_fps
 
 __all__ = ["Animation", "read_animation", "validate_animation", "ObjMesh",
-           "read_obj", "read_obj_mesh", "read_pc2", "read_mdd", "read_obj_sequence"]
+           "read_obj", "read_obj_mesh", "read_pc2", "read_mdd", "read_obj_sequence", "DEFAULT_FPS"]
 
 CACHE_EXTENSIONS = (".pc2", ".mdd")
 
@@ -42,7 +48,10 @@ class Animation:
     """An animated mesh: ``frames`` (F, V, 3) float64 over fixed ``faces`` (T, 3) int64 (0-based).
 
     ``source`` says where it came from (for messages and reports); ``fps``
-    is the frame rate when the format records one (MDD), else ``None``.
+    is the frame rate when the files or the caller give one (module
+    docstring), else ``None``; ``start_frame`` the number the file gives its
+    first frame (PC2 ``startFrame``, MDD first time × fps; 0 otherwise), which
+    a stream does not keep.
     ``surface`` holds what an OBJ had beyond triangles (polygons, texture
     coordinates, materials), else ``None``; ``faces`` are then
     ``surface.polygons.fans()[0]``.
@@ -53,6 +62,7 @@ class Animation:
     source: str
     fps: float | None = None
     surface: Surface | None = None
+    start_frame: float = 0.0
 
     @property
     def n_frames(self) -> int:
@@ -161,8 +171,13 @@ def validate_animation(frames: object, faces: object, *,
     return a, _check_faces(faces, a.shape[1], source)
 
 
-def _read_cache(mesh: str, cache: str) -> tuple[np.ndarray, ObjMesh, float | None]:
-    """A base OBJ plus a PC2/MDD point cache -> (frames, the OBJ's mesh, fps)."""
+def _read_cache(mesh: str, cache: str,
+                timed: bool) -> tuple[np.ndarray, ObjMesh, float | None, float]:
+    """A base OBJ plus a PC2/MDD point cache -> (frames, the OBJ's mesh, fps, start frame).
+
+    Without ``timed`` (a rate given by the caller) the cache's timing fields
+    are neither read nor checked.
+    """
     if is_pattern(mesh) or os.path.isdir(mesh) or not mesh.lower().endswith(".obj"):
         raise InputError(f"{mesh!r}: with a point cache the input must be the single .obj "
                          f"holding the mesh connectivity (got the cache {cache!r})")
@@ -171,30 +186,39 @@ def _read_cache(mesh: str, cache: str) -> tuple[np.ndarray, ObjMesh, float | Non
         raise InputError(f"cache {cache!r}: unsupported extension {ext or '(none)'!r}; "
                          "use a .pc2 or .mdd point cache")
     obj = read_obj_mesh(mesh)
+    fps, start = None, 0.0
     if ext == ".pc2":
-        frames, _start, _step = read_pc2(cache)
-        fps = None  # PC2's sampleRate is a frame step, not a rate.
+        frames, start_frame, sample_rate = read_pc2(cache)
+        if timed:
+            fps, start = pc2_timing(start_frame, sample_rate, cache)
     else:
         frames, times = read_mdd(cache)
-        fps = mdd_fps(times)
+        if timed:
+            fps, start = mdd_timing(times, cache)
     if frames.shape[1] != len(obj.vertices):
         raise InputError(f"{mesh!r} has {len(obj.vertices)} vertices but the cache {cache!r} has "
                          f"{frames.shape[1]}; export both from the same mesh (modifiers that add "
                          "or remove vertices must be applied in both, or in neither)")
-    return frames, obj, fps
+    return frames, obj, fps, start
 
 
-def read_animation(input: str | os.PathLike, cache: str | os.PathLike | None = None) -> Animation:
+def read_animation(input: str | os.PathLike, cache: str | os.PathLike | None = None, *,
+                   fps: float | None = None) -> Animation:
     """Read an animation from files, dispatching on the name (see the module docstring).
 
-    Raises :class:`InputError` with a message naming the file (and line,
-    frame or vertex where that applies) for anything famc cannot encode.
+    ``fps`` (``famc-encode --fps``) replaces the files' timing, which is then
+    not read.  Raises :class:`InputError` with a message naming the file (and
+    line, frame or vertex where that applies) for anything famc cannot
+    encode, timing that is no timing included (PC2 sampleRate <= 0, MDD
+    times that do not increase evenly), and :class:`OptionError` for an
+    ``fps`` outside 0.001..10^6.
     """
     name = input_name(input)
-    fps = None
+    given = None if fps is None else check_fps(fps)
+    file_fps, start = None, 0.0
     if cache is not None:
         cache_name = input_name(cache)
-        frames, mesh, fps = _read_cache(name, cache_name)
+        frames, mesh, file_fps, start = _read_cache(name, cache_name, given is None)
         source = f"{name} + {cache_name}"
     elif is_pattern(name) or os.path.isdir(name):
         frames, mesh, files = read_sequence(name)
@@ -211,4 +235,6 @@ def read_animation(input: str | os.PathLike, cache: str | os.PathLike | None = N
                          "sequence ('frames/%04d.obj' or a directory) or an .obj with a .pc2/.mdd "
                          "cache")
     frames, faces = validate_animation(frames, mesh.faces, source=source)
-    return Animation(frames=frames, faces=faces, source=source, fps=fps, surface=mesh.surface)
+    return Animation(frames=frames, faces=faces, source=source,
+                     fps=file_fps if given is None else given, surface=mesh.surface,
+                     start_frame=start)
