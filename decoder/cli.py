@@ -1,4 +1,10 @@
-"""``famc-decode``: famc bitstream in, frames out (PC2, MDD, OBJ sequence)."""
+"""``famc-decode``: famc bitstream in, frames out (PC2, MDD, OBJ sequence, GLB).
+
+Every output carries the stream's frame rate (25 fps when it records none)
+and keeps the original frame numbers of ``--frames A:B``
+(:mod:`famc.decoder.formats`: PC2 ``startFrame`` A, MDD and glTF times from
+``A / fps``, OBJ files numbered from ``A + 1``).
+"""
 from __future__ import annotations
 
 import argparse
@@ -10,13 +16,18 @@ from famc.bitstream.fileio import STDIO
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="famc-decode", description="Decode a famc bitstream into frames.")
+    p = argparse.ArgumentParser(
+        prog="famc-decode", description="Decode a famc bitstream into frames.",
+        epilog="Timing: MDD frame times and glTF keys use the stream's frame rate, 25 fps when the "
+               "stream records none; PC2 counts frames (sampleRate 1.0) and records no rate.")
     p.add_argument("-b", "--bitstream", required=True, help="input famc bitstream ('-' for standard input)")
     p.add_argument("-o", "--output", help="decoded frames: DEC.pc2, DEC.mdd, 'dec/%%04d.obj', or DEC.glb "
                                            "(glTF 2.0 with morph-target animation, for viewers)")
     p.add_argument("--mesh", help="also write the first decoded frame and the connectivity as OBJ")
     p.add_argument("--frames", help="decode only frames A:B (0-based, B excluded; A: to the end, :B from "
-                                    "the start; the segments covering them are decoded)")
+                                    "the start; the segments covering them are decoded). The outputs keep "
+                                    "the frame numbers: PC2 startFrame A, MDD and glTF times from A/fps, "
+                                    "OBJ files numbered from A+1")
     p.add_argument("--md5", action="store_true", help="print the MD5 of the decoded positions")
     p.add_argument("--gltf-float", action="store_true",
                    help="GLB: raw float32 morph targets, core glTF only (about twice the size of the default "
@@ -68,7 +79,7 @@ def _stream_to_pc2(data: bytes, frame_range: tuple[int, int] | None, path: str):
             first[:1] = first[:1] or [block[0].copy()]
             yield block
     count = info.frames.shape[0]
-    write_pc2_segments(path, count, info.num_vertices, tapped())
+    write_pc2_segments(path, count, info.num_vertices, tapped(), start_frame=info.first_frame)
     return info, md5.hexdigest(), first[0], count
 
 
@@ -79,7 +90,7 @@ def _decode(args: argparse.Namespace, frame_range: tuple[int, int | None] | None
     data = _read_stream(args.bitstream)
     info, _ = iter_frames(data, frame_range)         # the headers: how many frames, before any work
     count = info.frames.shape[0]
-    frames_out = output_files(args.output, count) if args.output else []
+    frames_out = output_files(args.output, count, info.first_frame) if args.output else []
     mesh_out = output_files(args.mesh, 1) if args.mesh else []
     # An OBJ sequence makes its folder, which may also receive the --mesh file.
     made = {os.path.dirname(f) for f in frames_out} if frames_out != [args.output] else set()
@@ -95,10 +106,12 @@ def _decode(args: argparse.Namespace, frame_range: tuple[int, int | None] | None
         if args.output and args.output.lower().endswith(".glb"):
             from famc.decoder.formats.gltf import stream_max_error, write_glb
             write_glb(args.output, info.frames, info.faces, info.fps, quantize=not args.gltf_float,
-                      max_error=stream_max_error(data), meshopt=args.gltf_meshopt, surface=info.surface)
+                      max_error=stream_max_error(data), meshopt=args.gltf_meshopt, surface=info.surface,
+                      first_frame=info.first_frame)
         elif args.output:
             from famc.decoder.formats import write_animation
-            write_animation(args.output, info.frames, info.faces, fps=info.fps, surface=info.surface)
+            write_animation(args.output, info.frames, info.faces, fps=info.fps, surface=info.surface,
+                            first_frame=info.first_frame)
         digest, first, faces = decoded_md5(info.frames).hex(), info.frames[0], info.faces
         count, V = info.frames.shape[0], info.frames.shape[1]
     if args.mesh:
@@ -107,8 +120,10 @@ def _decode(args: argparse.Namespace, frame_range: tuple[int, int | None] | None
     if not args.quiet:
         shape = (f"{len(faces)} triangles" if info.surface is None
                  else f"{info.surface.polygons.count} polygons")
+        from famc.decoder.formats import DEFAULT_FPS
+        rate = f"{info.fps:g} fps" if info.fps else f"{DEFAULT_FPS:g} fps (the stream records no rate)"
         print(f"famc-decode: {args.bitstream}: frames {info.first_frame}:{info.first_frame + count} of "
-              f"{info.num_frames_total}, {V} vertices, {shape}", file=sys.stderr)
+              f"{info.num_frames_total} at {rate}, {V} vertices, {shape}", file=sys.stderr)
     if args.md5:
         print("MD5 " + digest)
     return 0

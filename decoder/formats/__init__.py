@@ -5,14 +5,22 @@
 * ``*.pc2`` / ``*.mdd``: a point cache (positions only; write the
   connectivity separately with :func:`write_obj` if the user needs it);
 * a printf pattern ending in ``.obj`` (``'out/%04d.obj'``) or a directory
-  (an existing one, or a name ending in ``/``): one OBJ per frame, numbered
-  from 1;
+  (an existing one, or a name ending in ``/``): one OBJ per frame, frame
+  ``k`` (0-based) numbered ``k + 1``;
 * ``*.glb``: glTF 2.0 binary with a morph-target animation, the targets
   quantised (``KHR_mesh_quantization``) within half the stream's grid step,
   split into meshes of at most 256 targets (:mod:`famc.decoder.formats.gltf`,
   docs/gltf.md);
 * a plain ``*.obj``: a single frame (an error for F > 1, since the other
   frames would be lost).
+
+Timing: ``fps`` is the stream's frame rate, :data:`DEFAULT_FPS` (25) when it
+has none; ``first_frame`` is the number of the first frame written (``A`` of
+``famc-decode --frames A:B``, 0 for the whole animation), and every format
+keeps it: PC2 ``startFrame`` = ``A`` with ``sampleRate`` 1.0 (PC2 counts in
+frames and records no frames per second), MDD times ``(A + t) / fps``, OBJ
+files numbered from ``A + 1``, glTF keys at ``(A + t) / fps`` seconds
+(docs/gltf.md).
 
 Every file is written through :func:`famc.bitstream.fileio.atomic_write`.
 """
@@ -29,7 +37,10 @@ from famc.decoder.formats.obj import (FIRST_FRAME_NUMBER, is_pattern, sequence_f
 from famc.decoder.formats.pc2 import check_frames, write_pc2
 
 __all__ = ["write_animation", "output_files", "write_glb", "write_pc2", "write_mdd", "write_obj", "write_obj_sequence",
-           "FIRST_FRAME_NUMBER"]
+           "FIRST_FRAME_NUMBER", "DEFAULT_FPS"]
+
+#: Frames per second of a stream that records no frame rate.
+DEFAULT_FPS = 25.0
 
 OUTPUT_KINDS = ("a .pc2 or .mdd cache, a .glb (glTF 2.0) file, an OBJ pattern such as 'out/%04d.obj', a directory, "
                 "or an .obj for one frame")
@@ -40,8 +51,10 @@ def _is_sequence(name: str) -> bool:
     return is_pattern(name) or name.endswith(("/", os.sep)) or os.path.isdir(name)
 
 
-def output_files(output: str | os.PathLike, num_frames: int) -> list[str]:
+def output_files(output: str | os.PathLike, num_frames: int, first_frame: int = 0) -> list[str]:
     """The files :func:`write_animation` would write for ``num_frames`` frames, in frame order.
+
+    ``first_frame`` numbers an OBJ sequence's files as :func:`write_animation` does.
 
     Raises :class:`OutputError` for a name no writer takes: a numbered pattern
     that is not ``.obj`` (``'dir/%04d.pc2'`` would otherwise be one file named
@@ -54,7 +67,7 @@ def output_files(output: str | os.PathLike, num_frames: int) -> list[str]:
             raise OutputError(f"{name!r}: a numbered sequence must be of .obj files "
                               f"(e.g. 'out/%04d.obj'); a {ext or '(none)'!r} file holds every "
                               "frame, so give it a plain name")
-        return sequence_files(name, num_frames)
+        return sequence_files(name, num_frames, first_frame)
     if ext == ".obj" and num_frames != 1:
         stem = os.path.splitext(name)[0]
         raise OutputError(f"{name!r}: one OBJ file holds one frame but the animation has "
@@ -67,26 +80,29 @@ def output_files(output: str | os.PathLike, num_frames: int) -> list[str]:
 
 
 def write_animation(output: str | os.PathLike, frames: object, faces: object, *,
-                    fps: float | None = None, surface: Surface | None = None) -> list[str]:
+                    fps: float | None = None, surface: Surface | None = None,
+                    first_frame: int = 0) -> list[str]:
     """Write a decoded animation, choosing the format from ``output``; return the files written.
 
-    ``fps`` sets the MDD sample times (default 25); the other formats have
-    no frame rate field.  ``surface`` (an Asset-profile stream's polygons,
-    texture coordinates and materials) goes into OBJ and glTF output; a point
-    cache holds positions only.
+    ``fps`` (default :data:`DEFAULT_FPS`) times the MDD samples and the glTF
+    keys; ``first_frame`` is the number of row 0 of ``frames``, kept by every
+    format (module docstring).  ``surface`` (an Asset-profile stream's
+    polygons, texture coordinates and materials) goes into OBJ and glTF
+    output; a point cache holds positions only.
     """
     name = os.fspath(output)
     a = check_frames(frames, name)
-    files = output_files(name, a.shape[0])
+    files = output_files(name, a.shape[0], first_frame)
     ext = os.path.splitext(name)[1].lower()
+    rate = DEFAULT_FPS if fps is None else fps
     if _is_sequence(name):
-        return write_obj_sequence(name, a, faces, surface=surface)
+        return write_obj_sequence(name, a, faces, surface=surface, first_frame=first_frame)
     if ext == ".pc2":
-        write_pc2(name, a)
+        write_pc2(name, a, start_frame=first_frame)
     elif ext == ".mdd":
-        write_mdd(name, a, 25.0 if fps is None else fps)
+        write_mdd(name, a, rate, first_frame=first_frame)
     elif ext == ".glb":
-        write_glb(name, a, faces, fps, surface=surface)
+        write_glb(name, a, faces, rate, surface=surface, first_frame=first_frame)
     else:
         write_obj(name, a[0], faces, surface=surface)
     return files

@@ -29,7 +29,8 @@ from famc.decoder.formats.pc2 import check_frames
 __all__ = ["write_obj", "write_obj_sequence", "sequence_files", "is_pattern", "check_surface",
            "float32_text", "FIRST_FRAME_NUMBER"]
 
-#: Number of the first file of a written sequence (as in ``data/``: "frame 1").
+#: Number of the file of frame 0 in a written sequence (as in ``data/``: "frame 1"); frame
+#: ``k`` (0-based, ``famc-decode --frames A:B`` keeps the original ``k``) is file ``k + 1``.
 FIRST_FRAME_NUMBER = 1
 
 _CONVERSION = re.compile(r"%0?\d*d")
@@ -197,7 +198,15 @@ def write_obj(path: str | os.PathLike, vertices: object, faces: object,
         out.write(body)
 
 
-def _sequence_pattern(target: str, n_frames: int) -> str:
+def _first_number(first_frame: object, where: str) -> int:
+    """The file number of 0-based frame ``first_frame``, else :class:`OutputError`."""
+    if (isinstance(first_frame, bool) or not isinstance(first_frame, (int, np.integer))
+            or first_frame < 0):
+        raise OutputError(f"{where}: first_frame must be a frame number >= 0, got {first_frame!r}")
+    return FIRST_FRAME_NUMBER + int(first_frame)
+
+
+def _sequence_pattern(target: str, n_frames: int, first_frame: int = 0) -> str:
     """The printf pattern for ``target``: itself, or ``frame_%0Nd.obj`` inside a directory."""
     if is_pattern(target):
         pieces = re.split(r"(%%|%0?\d*d)", os.path.basename(target))
@@ -209,40 +218,51 @@ def _sequence_pattern(target: str, n_frames: int) -> str:
             raise OutputError(f"sequence pattern {target!r}: the frame number must be in the "
                               "file name, not in a directory name")
         return target
-    digits = max(4, len(str(FIRST_FRAME_NUMBER + n_frames - 1)))
+    digits = max(4, len(str(FIRST_FRAME_NUMBER + first_frame + n_frames - 1)))
     return os.path.join(target, f"frame_%0{digits}d.obj")
 
 
-def sequence_files(target: str | os.PathLike, n_frames: int) -> list[str]:
-    """The files of an ``n_frames`` sequence written to ``target`` (pattern or directory)."""
-    pattern = _sequence_pattern(os.fspath(target), n_frames)
-    return [pattern % (FIRST_FRAME_NUMBER + t) for t in range(n_frames)]
+def sequence_files(target: str | os.PathLike, n_frames: int, first_frame: int = 0) -> list[str]:
+    """The files of an ``n_frames`` sequence from frame ``first_frame`` written to ``target``.
+
+    ``target`` is a pattern or a directory; frame ``k`` gets the number
+    ``FIRST_FRAME_NUMBER + k``.
+    """
+    name = os.fspath(target)
+    first = _first_number(first_frame, name)
+    pattern = _sequence_pattern(name, n_frames, first - FIRST_FRAME_NUMBER)
+    return [pattern % (first + t) for t in range(n_frames)]
 
 
 def write_obj_sequence(target: str | os.PathLike, frames: object, faces: object,
-                       surface: Surface | None = None) -> list[str]:
+                       surface: Surface | None = None, first_frame: int = 0) -> list[str]:
     """Write one OBJ per frame; return the paths, in frame order.
 
     ``surface`` as in :func:`write_obj`: every file gets the same polygons,
     texture coordinates and materials.
 
     ``target`` is a printf pattern (``'out/%04d.obj'``) or a directory (files
-    ``frame_0001.obj``, ...; at least 4 digits, more when F needs them).
-    Frames are numbered from :data:`FIRST_FRAME_NUMBER` (1).  Missing
+    ``frame_0001.obj``, ...; at least 4 digits, more when the numbers need
+    them).  Row ``t`` of ``frames`` is frame ``first_frame + t``, numbered
+    ``FIRST_FRAME_NUMBER + first_frame + t`` (:data:`FIRST_FRAME_NUMBER` = 1;
+    ``famc-decode --frames 10:20`` writes files 11 to 20).  Missing
     directories are created.  Each file is written atomically; the set is
     not (an interruption leaves the frames written so far), and files of an
     earlier, longer sequence in the same place are left as they are.
     """
     name = os.fspath(target)
     a = check_frames(frames, name)
-    paths = sequence_files(name, a.shape[0])
+    paths = sequence_files(name, a.shape[0], first_frame)
+    first = _first_number(first_frame, name)
     before, body, n_faces = _body(faces, surface, a.shape[1], name)
     directory = os.path.dirname(paths[0])
     if directory:
         os.makedirs(directory, exist_ok=True)
     for t, path in enumerate(paths):
         with atomic_write(path, "wb") as out:
-            out.write(_header(a.shape[1], n_faces, f", frame {t + 1} of {a.shape[0]}"))
+            note = (f", frame {t + 1} of {a.shape[0]}" if first == FIRST_FRAME_NUMBER
+                    else f", frame {first + t} ({t + 1} of the {a.shape[0]} written)")
+            out.write(_header(a.shape[1], n_faces, note))
             out.write(before)
             out.write(_vertex_lines(a[t]))
             out.write(body)
