@@ -11,14 +11,24 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="famc-encode", description="Encode an animated mesh into a famc bitstream.",
         epilog="--qp is the one quality knob (0..60, default 30: visually lossless); each +6 halves "
-               "the residual quantiser step. The options below it override what --qp derives.")
+               "the residual quantiser step. The options below it override what --qp derives. "
+               "Timing: the stream records the input's frame rate (MDD frame times; 25/sampleRate "
+               "for a PC2 whose sampleRate is not 1) or --fps; when nothing gives one it records "
+               "none and every output plays at 25 fps. A start frame (PC2 startFrame, a first MDD "
+               "time) is not kept: decoded frames are numbered from 0.")
     src = p.add_argument_group("input")
     src.add_argument("-i", "--input", help="OBJ (frame 1 + connectivity), an OBJ sequence "
                      "('frames/%%04d.obj') or a directory of OBJ files")
     src.add_argument("--cache", help="PC2 or MDD point cache holding every frame")
     src.add_argument("--sample", help="encode a built-in procedural animation instead of a file "
                      "(articulated_chain, rigid_parts, affine_parts, elastic_wave, components, single_triangle)")
+    src.add_argument("--fps", type=float, help="frames per second of the animation, recorded in the stream "
+                     "(0.001..1e6, kept to 1/1000); replaces the input's own timing, which is then not "
+                     "read. Default: the input's (MDD frame times, a PC2 sampleRate other than 1), "
+                     "else 25")
     p.add_argument("-b", "--bitstream", help="output famc bitstream ('-' for standard output)")
+    p.add_argument("-o", "--output", help="also write the reconstruction (the decoder's output, as "
+                   "famc-decode -o writes it) to REC.pc2 or REC.mdd; for OBJ or glTF decode the stream")
     p.add_argument("--qp", type=int, help="quality: higher means higher quality and more bits")
     p.add_argument("--segment-frames", type=int, help="frames per independently decodable segment (default 64)")
     target = p.add_mutually_exclusive_group()
@@ -64,13 +74,28 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _read_input(args: argparse.Namespace):
+    """``(frames, faces, fps, source, surface, start frame)`` of the input, ``--fps`` applied."""
     if args.sample:
         from famc.encoder.samples import make_sample
         s = make_sample(args.sample)
-        return s.frames, s.faces, None, f"sample {args.sample}", None
+        return s.frames, s.faces, args.fps, f"sample {args.sample}", None, 0.0
     from famc.encoder.formats import read_animation
-    anim = read_animation(args.input, args.cache)
-    return anim.frames, anim.faces, anim.fps, args.input, anim.surface
+    anim = read_animation(args.input, args.cache, fps=args.fps)
+    return anim.frames, anim.faces, anim.fps, args.input, anim.surface, anim.start_frame
+
+
+def timing_line(fps: float | None, given: bool, start_frame: float) -> str:
+    """The summary's line on the frame rate the stream records and where it comes from."""
+    from famc.encoder.formats.timing import DEFAULT_FPS
+    if fps is None:
+        line = (f"timing: {DEFAULT_FPS:g} fps assumed (the input records no frame rate; the stream "
+                "records none, --fps sets one)")
+    else:
+        line = f"timing: {round(fps * 1000) / 1000:g} fps ({'--fps' if given else 'from the input'})"
+    if start_frame:
+        line += (f"; the input starts at frame {start_frame:g}, which the stream does not keep "
+                 "(decoded frames are numbered from 0)")
+    return line
 
 
 def _config(args: argparse.Namespace):
@@ -128,9 +153,15 @@ def _inputs(args: argparse.Namespace) -> list[str]:
 
 def _encode(args: argparse.Namespace) -> int:
     from famc.bitstream.fileio import STDIO, atomic_write, check_paths
-    check_paths([args.bitstream], _inputs(args))
+    if args.output is not None:
+        from famc.encoder.formats.reconstruction import check_reconstruction_name
+        check_reconstruction_name(args.output)
+    if args.fps is not None:
+        from famc.encoder.formats.timing import check_fps
+        check_fps(args.fps, "--fps")
+    check_paths([args.bitstream, args.output], _inputs(args))
     cfg = _config(args)
-    frames, faces, fps, source, surface = _read_input(args)
+    frames, faces, fps, source, surface, start_frame = _read_input(args)
     from famc.encoder.pipeline import encode_animation
     start = time.perf_counter()
     if args.target_kg is not None or args.target_rmse is not None:
@@ -146,10 +177,15 @@ def _encode(args: argparse.Namespace) -> int:
     seconds = time.perf_counter() - start
     with atomic_write(args.bitstream) as f:
         f.write(result.data)
+    if args.output is not None:
+        from famc.encoder.formats.reconstruction import stream_frame_rate, write_reconstruction
+        write_reconstruction(args.output, result.reconstruction, stream_frame_rate(result.data))
     if not args.quiet:
-        print(f"{source} -> {'standard output' if args.bitstream == STDIO else args.bitstream}",
+        print(f"{source} -> {'standard output' if args.bitstream == STDIO else args.bitstream}"
+              + (f", reconstruction -> {args.output}" if args.output is not None else ""),
               file=sys.stderr)
         print(summary(result, frames.shape[0], frames.shape[1], seconds, frames), file=sys.stderr)
+        print(timing_line(fps, args.fps is not None, start_frame), file=sys.stderr)
     if args.md5:
         # The stream itself may be on standard output: the MD5 line goes to stderr then.
         print(f"MD5 {result.md5}", file=sys.stderr if args.bitstream == STDIO else sys.stdout)

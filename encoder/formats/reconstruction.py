@@ -1,0 +1,89 @@
+"""The encoder's reconstruction as a point cache: ``famc-encode -o REC.pc2`` (or ``REC.mdd``).
+
+The reconstruction is the decoder's output (``EncodeResult.reconstruction``,
+the HM reference software's convention for ``-o``), and it is written as
+``famc-decode -o`` writes the whole animation, so the two files are equal
+byte for byte:
+
+* PC2: ``startFrame`` 0, ``sampleRate`` 1.0 (one sample per frame), the
+  positions as little-endian float32 (the layout
+  :func:`famc.encoder.formats.pc2.read_pc2` reads);
+* MDD: frame ``t`` at ``t / fps`` seconds, ``fps`` the stream's frame rate
+  (its sequence header), else :data:`~famc.encoder.formats.timing.DEFAULT_FPS`;
+  big-endian float32, no rest-pose frame.
+
+OBJ and glTF reconstructions come from ``famc-decode``: the encoder does not
+carry those writers (the encoder and the decoder share only
+:mod:`famc.bitstream`).  Files go through :func:`famc.bitstream.fileio.atomic_write`.
+"""
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from famc.bitstream.fileio import OutputError, atomic_write
+from famc.encoder.formats.mdd import MDD_HEADER
+from famc.encoder.formats.pc2 import PC2_HEADER, PC2_MAGIC
+from famc.encoder.formats.timing import DEFAULT_FPS
+
+__all__ = ["RECONSTRUCTION_EXTENSIONS", "check_reconstruction_name", "stream_frame_rate",
+           "write_reconstruction"]
+
+RECONSTRUCTION_EXTENSIONS = (".pc2", ".mdd")
+_INT32_MAX = 2**31 - 1
+
+
+def check_reconstruction_name(path: str | os.PathLike) -> str:
+    """``path`` as a str when it names a .pc2 or .mdd file, else :class:`OutputError`."""
+    name = os.fspath(path)
+    ext = os.path.splitext(name)[1].lower()
+    if ext not in RECONSTRUCTION_EXTENSIONS:
+        raise OutputError(f"{name!r}: famc-encode -o writes the reconstruction as a .pc2 or .mdd "
+                          "point cache; for OBJ or glTF decode the stream (famc-decode -b "
+                          f"STREAM.famc -o {os.path.basename(name) or 'DEC.glb'})")
+    return name
+
+
+def stream_frame_rate(data: bytes) -> float | None:
+    """The frame rate a famc stream's sequence header records, or ``None``."""
+    from famc.bitstream import payloads  # noqa: F401  (registers the unit syntaxes)
+    from famc.bitstream.stream import DecodingContext, parse_payload
+    from famc.bitstream.units import UnitType, split_units
+    units = split_units(data)
+    if not units or units[0].unit_type != UnitType.SEQUENCE_HEADER:
+        raise OutputError("the stream does not start with a sequence header")
+    seq, _ = parse_payload(data, units[0], DecodingContext())
+    return seq.fps
+
+
+def _checked(frames: object, name: str) -> np.ndarray:
+    a = np.asarray(frames)
+    if a.dtype.kind not in "fiu" or a.ndim != 3 or a.shape[2] != 3 or 0 in a.shape[:2]:
+        raise OutputError(f"{name}: frames must be a non-empty real (F, V, 3) array, "
+                          f"got {a.dtype} {a.shape}")
+    if a.shape[0] * a.shape[1] * 3 > _INT32_MAX:
+        raise OutputError(f"{name}: {a.shape[0]} frames x {a.shape[1]} vertices exceed the "
+                          "int32 counts of the file header")
+    return a
+
+
+def write_reconstruction(path: str | os.PathLike, frames: object, fps: float | None) -> None:
+    """Write ``frames`` (F, V, 3) to ``path`` (.pc2 or .mdd) as ``famc-decode`` would, atomically.
+
+    ``fps`` is the stream's frame rate (``None``: the default 25) and only
+    appears in an MDD's frame times.
+    """
+    name = check_reconstruction_name(path)
+    a = _checked(frames, name)
+    if name.lower().endswith(".pc2"):
+        head = PC2_HEADER.pack(PC2_MAGIC, 1, a.shape[1], 0.0, 1.0, a.shape[0])
+        body = np.ascontiguousarray(a, dtype="<f4")
+    else:
+        rate = DEFAULT_FPS if fps is None else float(fps)
+        times = (np.arange(a.shape[0], dtype=np.float64) / rate).astype(">f4")
+        head = MDD_HEADER.pack(a.shape[0], a.shape[1]) + times.tobytes()
+        body = np.ascontiguousarray(a, dtype=">f4")
+    with atomic_write(name, "wb") as f:
+        f.write(head)
+        f.write(memoryview(body).cast("B"))
