@@ -51,7 +51,9 @@ def test_stream_decodes_to_its_recorded_md5(name):
 @pytest.mark.parametrize("spec", SUITE, ids=[s.name for s in SUITE])
 def test_description_file(spec):
     text = (FOLDER / f"{spec.name}.txt").read_text(encoding="utf-8")
-    for key in ("Bitstream file name:", "Features exercised:", "Profile: Main", "Level:", "Produced by:",
+    from famc.bitstream.stream import parse_stream
+    profile = Profile(parse_stream(_stream(spec.name)).sequence_header.profile_idc).name.title()
+    for key in ("Bitstream file name:", "Features exercised:", f"Profile: {profile}", "Level:", "Produced by:",
                 "Regenerate:", RECORDED[f"{spec.name}.famc"]):
         assert key in text, (spec.name, key)
     assert all(f in text for f in spec.features)
