@@ -80,7 +80,7 @@ def _read_input(args: argparse.Namespace):
         s = make_sample(args.sample)
         return s.frames, s.faces, args.fps, f"sample {args.sample}", None, 0.0
     from famc.encoder.formats import read_animation
-    anim = read_animation(args.input, args.cache, fps=args.fps)
+    anim = read_animation(args.input, args.cache, fps=args.fps, check_timing=True)
     return anim.frames, anim.faces, anim.fps, args.input, anim.surface, anim.start_frame
 
 

@@ -485,14 +485,16 @@ def test_pattern_field_width_is_bounded(tmp_path):
 
 
 @pytest.mark.parametrize("times", [[0.0, 1e30], [0.0, 1e-30], [0.0, float("nan")]])
-def test_absurd_mdd_times_are_refused_unless_fps_replaces_them(tmp_path, times):
-    # Issue 16: nonsense timing is refused (it was silently dropped); --fps replaces it.
+def test_absurd_mdd_times_give_no_rate_or_are_refused(tmp_path, times):
+    # Issue 16: what encodes (check_timing, famc-encode) refuses nonsense timing; --fps
+    # replaces it; readers of positions only still get no rate.
     mdd = _write(tmp_path / "a.mdd", struct.pack(">ii", 2, 4) + np.array(times, ">f4").tobytes()
                  + bytes(96))
+    assert read_animation(_obj(tmp_path), mdd).fps is None
     with pytest.raises(InputError, match=r"a\.mdd: .*; fix the file or give --fps") as info:
-        read_animation(_obj(tmp_path), mdd)
+        read_animation(_obj(tmp_path), mdd, check_timing=True)
     assert "\n" not in str(info.value)
-    assert read_animation(_obj(tmp_path), mdd, fps=25).fps == 25.0
+    assert read_animation(_obj(tmp_path), mdd, fps=25, check_timing=True).fps == 25.0
 
 
 # ---------------------------------------------------------------- config files

@@ -142,9 +142,9 @@ def test_fps_replaces_the_input_timing(files, capsys, tmp_path):
     np.testing.assert_array_equal(read_mdd(tmp_path / "d.mdd")[1], (np.arange(30) / 30.0).astype(np.float32))
     # With --fps the file's own timing is not read: a broken header does not stop the encode.
     bad = _pc2_with(tmp_path / "bad.pc2", files / "a.pc2", math.nan, 0.0)
-    assert read_animation(files / "base.obj", bad, fps=29.97).fps == 29.97
+    assert read_animation(files / "base.obj", bad, fps=29.97, check_timing=True).fps == 29.97
     backwards = _mdd_with(tmp_path / "back.mdd", files / "a24.mdd", -np.arange(30.0))
-    assert read_animation(files / "base.obj", backwards, fps=12).fps == 12.0
+    assert read_animation(files / "base.obj", backwards, fps=12, check_timing=True).fps == 12.0
 
 
 def test_encode_api_records_fps():
@@ -198,9 +198,11 @@ def test_rec_mdd_equals_the_decoded_file(files, stream24, capsys, tmp_path):
 def test_bad_pc2_timing_is_refused(files, tmp_path, start, rate, message):
     bad = _pc2_with(tmp_path / "bad.pc2", files / "a.pc2", start, rate)
     with pytest.raises(InputError, match=message) as info:
-        read_animation(files / "base.obj", bad)
+        read_animation(files / "base.obj", bad, check_timing=True)
     text = str(info.value)
     assert "\n" not in text and text.startswith(str(bad)) and "--fps" in text
+    # Readers that need only the positions (famc-metrics, famc-segment) get no rate instead.
+    assert read_animation(files / "base.obj", bad).fps is None
 
 
 @pytest.mark.parametrize("times, message", [
@@ -214,9 +216,10 @@ def test_bad_pc2_timing_is_refused(files, tmp_path, start, rate, message):
 def test_bad_mdd_times_are_refused(files, tmp_path, times, message):
     bad = _mdd_with(tmp_path / "bad.mdd", files / "a24.mdd", times)
     with pytest.raises(InputError, match=message) as info:
-        read_animation(files / "base.obj", bad)
+        read_animation(files / "base.obj", bad, check_timing=True)
     text = str(info.value)
     assert "\n" not in text and text.startswith(str(bad)) and "give --fps" in text
+    assert read_animation(files / "base.obj", bad).fps is None
 
 
 def test_bad_timing_on_the_command_line(files, capsys, tmp_path):

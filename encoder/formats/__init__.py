@@ -19,12 +19,14 @@ calls it on what users hand over, and :func:`read_animation` on what it read.
 Timing (:mod:`famc.encoder.formats.timing`): :attr:`Animation.fps` is the
 MDD times' rate, ``25 / sampleRate`` of a PC2 whose sample rate is not 1, the
 ``fps`` given to :func:`read_animation` (which replaces the file's), else
-``None`` (the outputs then use 25 fps).
+``None`` (the outputs then use 25 fps).  Broken timing is refused only with
+``check_timing=True`` (``famc-encode``).
 """
 from __future__ import annotations
 
 import os
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
@@ -171,12 +173,24 @@ def validate_animation(frames: object, faces: object, *,
     return a, _check_faces(faces, a.shape[1], source)
 
 
-def _read_cache(mesh: str, cache: str,
-                timed: bool) -> tuple[np.ndarray, ObjMesh, float | None, float]:
+def _cache_timing(check: bool, reader: Callable[..., tuple[float | None, float]],
+                  *args: object) -> tuple[float | None, float]:
+    """``reader(*args)``, a cache's ``(fps, start frame)``; its refusal raised only when ``check``."""
+    try:
+        return reader(*args)
+    except InputError:
+        if check:
+            raise
+        return None, 0.0
+
+
+def _read_cache(mesh: str, cache: str, timed: bool,
+                check: bool) -> tuple[np.ndarray, ObjMesh, float | None, float]:
     """A base OBJ plus a PC2/MDD point cache -> (frames, the OBJ's mesh, fps, start frame).
 
     Without ``timed`` (a rate given by the caller) the cache's timing fields
-    are neither read nor checked.
+    are neither read nor checked; timing that is no timing raises only with
+    ``check``, else it gives no rate.
     """
     if is_pattern(mesh) or os.path.isdir(mesh) or not mesh.lower().endswith(".obj"):
         raise InputError(f"{mesh!r}: with a point cache the input must be the single .obj "
@@ -190,11 +204,11 @@ def _read_cache(mesh: str, cache: str,
     if ext == ".pc2":
         frames, start_frame, sample_rate = read_pc2(cache)
         if timed:
-            fps, start = pc2_timing(start_frame, sample_rate, cache)
+            fps, start = _cache_timing(check, pc2_timing, start_frame, sample_rate, cache)
     else:
         frames, times = read_mdd(cache)
         if timed:
-            fps, start = mdd_timing(times, cache)
+            fps, start = _cache_timing(check, mdd_timing, times, cache)
     if frames.shape[1] != len(obj.vertices):
         raise InputError(f"{mesh!r} has {len(obj.vertices)} vertices but the cache {cache!r} has "
                          f"{frames.shape[1]}; export both from the same mesh (modifiers that add "
@@ -203,22 +217,24 @@ def _read_cache(mesh: str, cache: str,
 
 
 def read_animation(input: str | os.PathLike, cache: str | os.PathLike | None = None, *,
-                   fps: float | None = None) -> Animation:
+                   fps: float | None = None, check_timing: bool = False) -> Animation:
     """Read an animation from files, dispatching on the name (see the module docstring).
 
     ``fps`` (``famc-encode --fps``) replaces the files' timing, which is then
     not read.  Raises :class:`InputError` with a message naming the file (and
     line, frame or vertex where that applies) for anything famc cannot
-    encode, timing that is no timing included (PC2 sampleRate <= 0, MDD
-    times that do not increase evenly), and :class:`OptionError` for an
-    ``fps`` outside 0.001..10^6.
+    encode, and :class:`OptionError` for an ``fps`` outside 0.001..10^6.
+    Timing that is no timing (PC2 sampleRate <= 0, MDD times that do not
+    increase evenly) raises :class:`InputError` too with ``check_timing``
+    (what ``famc-encode`` asks, since the stream records the rate); without
+    it, for readers that need only the positions, it gives ``fps=None``.
     """
     name = input_name(input)
     given = None if fps is None else check_fps(fps)
     file_fps, start = None, 0.0
     if cache is not None:
         cache_name = input_name(cache)
-        frames, mesh, file_fps, start = _read_cache(name, cache_name, given is None)
+        frames, mesh, file_fps, start = _read_cache(name, cache_name, given is None, check_timing)
         source = f"{name} + {cache_name}"
     elif is_pattern(name) or os.path.isdir(name):
         frames, mesh, files = read_sequence(name)

@@ -17,8 +17,12 @@ time.  Where the rate comes from:
 * nothing (OBJ, OBJ sequences, a PC2 with ``sampleRate`` 1): no rate is
   written to the stream and every output then uses :data:`DEFAULT_FPS`.
 
-A file's first frame number (PC2 ``startFrame``, the first MDD time × fps)
-has no place in the stream: decoded frames are numbered from 0.
+Timing that is no timing (a PC2 ``sampleRate`` <= 0, MDD times that do not
+increase evenly, NaN) is refused by ``famc-encode``
+(``read_animation(check_timing=True)``) with a one-line message naming the
+file; readers that only need the positions get no rate instead.  A file's
+first frame number (PC2 ``startFrame``, the first MDD time × fps) has no
+place in the stream: decoded frames are numbered from 0.
 """
 from __future__ import annotations
 
