@@ -381,8 +381,7 @@ _RESIDUALS = (
     _m("krem_shift_1", "9.6", "kRem = Min(BitLength(t >> 1), 12), not t >> 2.", _RK,
        "    t >>= 2\n    while", "    t >>= 1\n    while"),
     _m("remainder_one_context", "9.6", "coeff_abs_level_minus2's prefix has one context per band "
-       "class (nCtx = 1), not 2.", _RK, "REM_CTX_PER_CLASS, _rem_order(a, b, nb)",
-       "1, _rem_order(a, b, nb)"),
+       "class (nCtx = 1), not 2.", _RK, "REM_CTX_PER_CLASS = 2", "REM_CTX_PER_CLASS = 1"),
     _m("remainder_ucoff_13", "Table 9-3", "coeff_abs_level_minus2 has uCoff 13, not 14.", _RK,
        "REM_UCOFF = 14", "REM_UCOFF = 13"),
     _m("residual_sign_of_signs", "9.6", "s_c sums the signs of the neighbours' levels, "
