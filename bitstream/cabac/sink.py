@@ -25,7 +25,10 @@ compiled code; decoding errors go to ``ds[D_ERR]``, encoding errors to ``es[E_ER
 """
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
+from numba import njit
 
 from famc.bitstream.cabac.binarization import EGK_MAX, FL_MAX_BITS, K_MAX, U_MAX
 from famc.bitstream.cabac.engine import (D_ERR, D_ERR_POS, D_POS, DERR_ARG, DERR_EGK, E_ERR, EERR_ARG,
@@ -71,9 +74,11 @@ def new_accumulator(meter: bool = False) -> np.ndarray:
 
 
 def count_state() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(st, data, out) placeholders for a SINK_COUNT walk (it touches none of them)."""
-    return (np.zeros(10, dtype=np.int64), np.zeros(1, dtype=np.uint8),
-            np.zeros(1, dtype=np.uint8))
+    """(st, data, out) placeholders for a SINK_COUNT walk (it touches none of them); ``data``
+    read-only, as the decoder's stream, so that every sink's walk has one numba signature."""
+    data = np.zeros(1, dtype=np.uint8)
+    data.setflags(write=False)
+    return np.zeros(10, dtype=np.int64), data, np.zeros(1, dtype=np.uint8)
 
 
 @cabac_jit
@@ -186,6 +191,77 @@ def s_uegk(mode, st, data, out, ctx, acc, value, ctx_base, n_ctx, k, ucoff, sign
     return got
 
 
+# -- running a walk: one pattern for every bulk structure ------------------------------------
+# A structure's kernels module compiles three entry points per walk, each calling the walk
+# with its sink as a global constant, so that numba specialises the walk per sink (the other
+# sinks' branches fold away; called with a plain int ``mode`` it would compile one generic
+# walk several times slower).  ``trace`` None is a type of its own to numba: an untraced walk
+# is compiled without its trace code.  The entry points take, after the engine's arguments
+# (those of ``CabacEncoder.run`` / ``CabacDecoder.run``), ``acc`` and ``trace``, then the
+# placeholder of the buffer the sink does not use, then the walk's own arguments:
+#
+#     encode_x(es, out, ctx, acc, trace, no_data, *args)   -> walk(SINK_ENCODE, es, no_data, out, ...)
+#     decode_x(ds, data, ctx, acc, trace, no_out, *args)   -> walk(SINK_DECODE, ds, data, no_out, ...)
+#     count_x(st, data, out, ctx, acc, trace, *args)       -> walk(SINK_COUNT, st, data, out, ...)
+#
+# and the functions below run any of them.
+
+#: The stream placeholder of an encoding walk (read-only, like the decoder's stream) and the
+#: output placeholder of a decoding walk.
+NO_DATA = np.zeros(1, dtype=np.uint8)
+NO_DATA.setflags(write=False)
+NO_OUT = np.zeros(1, dtype=np.uint8)
+
+
+@cabac_jit
+def restart(acc):
+    """Cost and trace rows from zero, for an encoding entry point: ``CabacEncoder.run`` reruns
+    a call whose output buffer overflowed, and the rerun must not append to the first run's rows."""
+    acc[A_COST] = 0
+    acc[A_ROWS] = 0
+
+
+def _traced(trace: np.ndarray | None) -> tuple[np.ndarray | None, np.ndarray]:
+    """The trace argument of a walk (None: untraced, compiled without the trace code) and an
+    accumulator that meters the bins' costs when tracing (the trace rows record them)."""
+    tr = None if trace is None or trace.shape[0] == 0 else trace
+    return tr, new_accumulator(meter=tr is not None)
+
+
+def encode_walk(enc: Any, kernel: Any, *args: Any, trace: np.ndarray | None = None,
+                element: str | None = None) -> tuple[Any, int]:
+    """Run the encoding entry point ``kernel`` in the open block ``enc`` (a CabacEncoder):
+    ``(its result, trace rows written)``; ``trace`` (:func:`new_trace`) records every element."""
+    tr, acc = _traced(trace)
+    result = enc.run(kernel, acc, tr, NO_DATA, *args, element=element)
+    return result, int(acc[A_ROWS])
+
+
+def decode_walk(dec: Any, kernel: Any, *args: Any, trace: np.ndarray | None = None,
+                element: str | None = None) -> tuple[Any, int]:
+    """Run the decoding entry point ``kernel`` in the open block ``dec`` (a CabacDecoder):
+    ``(its result, trace rows written)``; ``trace`` (:func:`new_trace`) records every element."""
+    tr, acc = _traced(trace)
+    result = dec.run(kernel, acc, tr, NO_OUT, *args, element=element)
+    return result, int(acc[A_ROWS])
+
+
+def count_bits(kernel: Any, ctx: np.ndarray, *args: Any, contexts: int) -> float:
+    """Bits the counting entry point ``kernel`` charges from the context states ``ctx``, which
+    it advances in place as the encoder would (the rate of an encoder's decision).
+
+    ``contexts`` is how many states the walk indexes: ``ctx`` must be at least that long,
+    uint8, C-contiguous and writable, since the compiled walk indexes and advances it unchecked.
+    """
+    if not (isinstance(ctx, np.ndarray) and ctx.dtype == np.uint8 and ctx.ndim == 1
+            and ctx.shape[0] >= contexts and ctx.flags.c_contiguous and ctx.flags.writeable):
+        raise ValueError(f"ctx must be the block's {contexts} (or more) writable uint8 context states")
+    acc = new_accumulator(meter=True)
+    st, data, out = count_state()
+    kernel(st, data, out, ctx, acc, None, *args)
+    return acc[A_COST] / ONE_BIT
+
+
 # -- the element trace ------------------------------------------------------------------------
 #: Columns of a trace row: element id, three indices, value, ctxIdx (-1: bypass only or
 #: several), cost (fixed point), bit position of the decoder (-1 when encoding or counting).
@@ -221,6 +297,31 @@ def trace_element(trace, acc, mark_cost, mark_pos, element, i0, i1, i2, value, c
     acc[A_ROWS] = r + 1
 
 
+
+
+#: Inlined at numba's IR level into the walks: an untraced walk then makes no call per element.
+_inline = njit(cache=True, _nrt=False, inline="always")
+
+
+@_inline
+def mark(mode, st, acc, trace):
+    """(cost, bit position) before an element when tracing (:func:`element_start`), nothing
+    when ``trace`` is None: a walk writes each element once, between :func:`mark` and
+    :func:`record`, and its untraced version is compiled without the trace code."""
+    if trace is None:
+        return np.int64(0), np.int64(-1)
+    return element_start(mode, st, acc)
+
+
+@_inline
+def record(trace, acc, mark_cost, mark_pos, element, i0, i1, i2, value, ctx_idx):
+    """The element's trace row (:func:`trace_element`) when tracing, nothing when ``trace`` is None."""
+    if trace is not None:
+        trace_element(trace, acc, mark_cost, mark_pos, element, i0, i1, i2, value, ctx_idx)
+
+
 __all__ = ["SINK_DECODE", "SINK_ENCODE", "SINK_COUNT", "COST_FRAC_BITS", "ONE_BIT", "BIN_COST",
-           "A_COST", "A_METER", "A_ROWS", "new_accumulator", "count_state", "s_decision", "s_bypass",
-           "s_fl", "s_tu", "s_egk", "s_uegk", "TRACE_COLS", "new_trace", "element_start", "trace_element"]
+           "A_COST", "A_METER", "A_ROWS", "new_accumulator", "count_state", "NO_DATA", "NO_OUT", "restart",
+           "encode_walk", "decode_walk", "count_bits", "s_decision", "s_bypass",
+           "s_fl", "s_tu", "s_egk", "s_uegk", "TRACE_COLS", "new_trace", "element_start", "trace_element",
+           "mark", "record"]
