@@ -21,10 +21,6 @@ from famc.bitstream.units import UnitType
 
 ELEMENT = "segment_residuals"
 
-#: The stream placeholder of an encoding walk (read-only, like the decoder's data).
-_NO_DATA = np.zeros(1, dtype=np.uint8)
-_NO_DATA.setflags(write=False)
-
 #: preCtxState of the residual contexts (9.2.1): band and vertex significance
 #: start biased toward 0 (most bands and vertices are zero at high frequencies);
 #: the others start equiprobable and adapt.
@@ -67,10 +63,9 @@ def encode_levels(enc: Any, levels: np.ndarray, nbr: tuple[np.ndarray, np.ndarra
                   trace: np.ndarray | None = None) -> int:
     """Code ``levels`` (N, V, 3) int64 into the open block ``enc`` with :func:`rk.walk_levels`;
     returns the bins coded.  Ranges are the caller's to check."""
-    tr = sink.new_trace() if trace is None else trace
-    return int(enc.run(rk.encode_levels, levels, nbr[0], nbr[1], ctx_base, rk.new_template(),
-                       sink.new_accumulator(meter=tr.shape[0] > 0), tr, _NO_DATA,
-                       np.zeros(4, dtype=np.int64), element=ELEMENT))
+    bins, _ = sink.encode_walk(enc, rk.encode_levels, levels, nbr[0], nbr[1], ctx_base, rk.new_template(),
+                               np.zeros(4, dtype=np.int64), trace=trace, element=ELEMENT)
+    return int(bins)
 
 
 def decode_levels(dec: Any, shape: tuple[int, int, int], nbr: tuple[np.ndarray, np.ndarray],
@@ -80,12 +75,10 @@ def decode_levels(dec: Any, shape: tuple[int, int, int], nbr: tuple[np.ndarray, 
     With a ``trace`` buffer (:func:`sink.new_trace`), every element is recorded
     there with its indices, value, context and cost.
     """
-    tr = sink.new_trace() if trace is None else trace
-    acc = sink.new_accumulator(meter=tr.shape[0] > 0)
     levels = np.zeros(shape, dtype=np.int64)
     info = np.zeros(4, dtype=np.int64)
-    dec.run(rk.decode_levels, levels, nbr[0], nbr[1], ctx_base, rk.new_template(), info, acc, tr,
-            np.zeros(1, dtype=np.uint8), element=ELEMENT)
+    _, rows = sink.decode_walk(dec, rk.decode_levels, levels, nbr[0], nbr[1], ctx_base, rk.new_template(),
+                               info, trace=trace, element=ELEMENT)
     if info[0] == rk.RES_LEVEL:
         k, v, c = (int(x) for x in info[1:4])
         raise BitstreamError("residual level out of range",
@@ -95,19 +88,22 @@ def decode_levels(dec: Any, shape: tuple[int, int, int], nbr: tuple[np.ndarray, 
         # dec.run raised already when the engine failed; anything else is ours.
         raise BitstreamError("residual decoding stopped", element=ELEMENT, bitpos=dec.bitpos,
                              value=int(info[0]))
-    return levels, int(acc[sink.A_ROWS])
+    return levels, rows
 
 
 def count_levels(ctx: np.ndarray, levels: np.ndarray, nbr: tuple[np.ndarray, np.ndarray],
                  ctx_base: int = 0) -> float:
     """Bits ``levels`` cost from the context states ``ctx`` (advanced in place as the
-    encoder would): the same walk as the coder, through the counting sink."""
-    acc = sink.new_accumulator(meter=True)
-    st, data, out = sink.count_state()
-    data.setflags(write=False)
-    rk.count_levels(st, data, out, ctx, np.ascontiguousarray(levels, dtype=np.int64), nbr[0], nbr[1],
-                    ctx_base, rk.new_template(), acc, sink.new_trace(), np.zeros(4, dtype=np.int64))
-    return acc[sink.A_COST] / sink.ONE_BIT
+    encoder would): the same walk as the coder, through the counting sink.  Levels
+    beyond the syntax's range are refused (the walk would code them unchecked)."""
+    arr = np.ascontiguousarray(levels, dtype=np.int64)
+    if arr.ndim != 3 or arr.shape[2] != 3 or (arr.size and int(np.abs(arr).max()) > rk.MAX_LEVEL):
+        raise ValueError(f"levels must be (N, V, 3) with |level| <= {rk.MAX_LEVEL}")
+    ptr, idx = nbr
+    if ptr.shape != (arr.shape[1] + 1,) or (idx.size and (idx.min() < 0 or idx.max() >= arr.shape[1])):
+        raise ValueError("the neighbours do not index the levels' vertices")
+    return sink.count_bits(rk.count_levels, ctx, arr, ptr, idx, int(ctx_base), rk.new_template(),
+                           np.zeros(4, dtype=np.int64), contexts=int(ctx_base) + rk.NUM_CONTEXTS)
 
 
 def element_count(levels: np.ndarray) -> int:

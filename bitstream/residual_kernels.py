@@ -27,8 +27,8 @@ import numpy as np
 from famc.bitstream.cabac import jitcache
 from famc.bitstream.cabac.engine import D_ERR, D_OVERREAD, E_BINS, cabac_jit
 from famc.bitstream.limits import MAX_LEVEL
-from famc.bitstream.cabac.sink import (A_COST, A_ROWS, SINK_COUNT, SINK_DECODE, SINK_ENCODE,
-                                       element_start, s_decision, s_uegk, trace_element)
+from famc.bitstream.cabac.sink import (SINK_COUNT, SINK_DECODE, SINK_ENCODE, mark, record, restart,
+                                       s_decision, s_uegk)
 
 #: Band classes of a frequency k: 0 (k = 0), 1 (1..2), 2 (3..7), 3 (8..).
 NUM_BAND_CLASSES = 4
@@ -58,7 +58,8 @@ RES_LEVEL = 2         #: a decoded |level| exceeds MAX_LEVEL; info[1:4] = k, v, 
 
 
 @cabac_jit
-def _band_class(k):
+def band_class(k):
+    """Band class of frequency k (Table 9-3): 0 (k = 0), 1 (1..2), 2 (3..7), 3 (8..)."""
     if k == 0:
         return 0
     if k <= 2:
@@ -121,7 +122,7 @@ def _sign_context(levels, k, v, c, tpl):
 
 
 @cabac_jit
-def _vertex_context(levels, k, v, nbr_ptr, nbr_idx, tpl):
+def vertex_context(levels, k, v, nbr_ptr, nbr_idx, tpl):
     """Vertex context class (0..5) at frequency k; fills tpl[0:3] with the neighbour sums
     of |level| per coordinate, tpl[3] with the neighbour count, tpl[4:7] with the
     previous frequency's |level| of v, tpl[7:10] with the neighbours' signed level sums."""
@@ -166,14 +167,14 @@ ELEMENT_NAMES = {EL_BAND_SIG: "band_sig_flag", EL_VERTEX_SIG: "vertex_sig_flag",
                  EL_REM: "coeff_abs_level_minus2", EL_SIGN: "coeff_sign_flag"}
 
 
+# ---- elements over the sinks, traced unless ``trace`` is None (sink.mark / sink.record) -------
+
 @cabac_jit
 def _flag(mode, st, data, out, ctx, acc, trace, idx, value, element, k, v, c):
-    """One context-coded flag, traced when ``trace`` has rows."""
-    if trace.shape[0] == 0:
-        return s_decision(mode, st, data, out, ctx, acc, idx, value)
-    cost, pos = element_start(mode, st, acc)
+    """One context-coded flag as an element."""
+    cost, pos = mark(mode, st, acc, trace)
     b = s_decision(mode, st, data, out, ctx, acc, idx, value)
-    trace_element(trace, acc, cost, pos, element, k, v, c, b, idx)
+    record(trace, acc, cost, pos, element, k, v, c, b, idx)
     return b
 
 
@@ -188,6 +189,13 @@ def _band_significant(levels, k):
         if _vertex_significant(levels, k, v):
             return 1
     return 0
+
+
+@cabac_jit
+def vertex_sig_inferred(v, num_vertices, nsigv):
+    """7.4.2: the vertex_sig_flag of the last vertex of a significant band with no significant
+    vertex before it is not coded: it is 1."""
+    return v == num_vertices - 1 and nsigv == 0
 
 
 @cabac_jit
@@ -206,11 +214,10 @@ def _magnitude(mode, st, data, out, ctx, acc, trace, base, bc, cc, a, b, nb, m, 
               1 if m > 1 else 0, EL_GT1, k, v, c)
     if g == 0:
         return 1
-    cost, pos = element_start(mode, st, acc)
+    cost, pos = mark(mode, st, acc, trace)
     rem = s_uegk(mode, st, data, out, ctx, acc, m - 2, base + CTX_REM + REM_CTX_PER_CLASS * bc,
                  REM_CTX_PER_CLASS, _rem_order(a, b, nb), REM_UCOFF, False)
-    if trace.shape[0] > 0:
-        trace_element(trace, acc, cost, pos, EL_REM, k, v, c, rem, -1)
+    record(trace, acc, cost, pos, EL_REM, k, v, c, rem, -1)
     if rem + 2 > MAX_LEVEL:
         info[0] = RES_LEVEL
         info[1] = k
@@ -220,7 +227,7 @@ def _magnitude(mode, st, data, out, ctx, acc, trace, base, bc, cc, a, b, nb, m, 
 
 
 @cabac_jit
-def _vertex(mode, st, data, out, ctx, acc, trace, levels, k, v, bc, base, tpl, info):
+def _coefficients(mode, st, data, out, ctx, acc, trace, levels, k, v, bc, base, tpl, info):
     """The coefficients of a significant vertex v at frequency k (x, y, z)."""
     ncoded = 0
     for c in range(3):
@@ -247,6 +254,33 @@ def _vertex(mode, st, data, out, ctx, acc, trace, levels, k, v, bc, base, tpl, i
 
 
 @cabac_jit
+def code_band(mode, st, data, out, ctx, acc, trace, sig, k, prev_band, base):
+    """``band_sig_flag[k]`` (value ``sig`` when encoding or counting); returns it."""
+    return _flag(mode, st, data, out, ctx, acc, trace, base + CTX_BAND_SIG + 2 * band_class(k) + prev_band,
+                 sig, EL_BAND_SIG, k, -1, -1)
+
+
+@cabac_jit
+def code_vertex(mode, st, data, out, ctx, acc, trace, levels, k, v, vcls, inferred, base, tpl, info):
+    """Vertex v of the significant band k: its vertex_sig_flag (not coded when ``inferred``,
+    :func:`vertex_sig_inferred`), then its coefficients if significant; returns the flag.
+
+    ``vcls`` and ``tpl`` are :func:`vertex_context` of v.  Encoding and counting code
+    ``levels[k, v]``, decoding fills it (zeroed).  The walk's step, which the encoder's
+    RDOQ (famc.encoder.rdoq) also runs over the counting sink to price a vertex's candidates.
+    """
+    bc = band_class(k)
+    vs = 1
+    if not inferred:
+        vs = _flag(mode, st, data, out, ctx, acc, trace, base + CTX_VERTEX_SIG + 6 * bc + vcls,
+                   _vertex_significant(levels, k, v) if mode != SINK_DECODE else 0,
+                   EL_VERTEX_SIG, k, v, -1)
+    if vs == 1:
+        _coefficients(mode, st, data, out, ctx, acc, trace, levels, k, v, bc, base, tpl, info)
+    return vs
+
+
+@cabac_jit
 def walk_levels(mode, st, data, out, ctx, acc, trace, levels, nbr_ptr, nbr_idx, base, tpl, info):
     """segment_residuals( ) (7.4.2) over the sink ``mode`` (famc.bitstream.cabac.sink).
 
@@ -258,10 +292,8 @@ def walk_levels(mode, st, data, out, ctx, acc, trace, levels, nbr_ptr, nbr_idx, 
     info[0] = RES_OK
     prev_band = 0
     for k in range(N):
-        bc = _band_class(k)
-        sig = _band_significant(levels, k) if mode != SINK_DECODE else 0
-        sig = _flag(mode, st, data, out, ctx, acc, trace, base + CTX_BAND_SIG + 2 * bc + prev_band,
-                    sig, EL_BAND_SIG, k, -1, -1)
+        sig = code_band(mode, st, data, out, ctx, acc, trace,
+                        _band_significant(levels, k) if mode != SINK_DECODE else 0, k, prev_band, base)
         prev_band = sig
         if sig == 0:
             continue
@@ -269,45 +301,34 @@ def walk_levels(mode, st, data, out, ctx, acc, trace, levels, nbr_ptr, nbr_idx, 
         for v in range(V):
             if _stopped(mode, st, info):
                 return
-            vcls = _vertex_context(levels, k, v, nbr_ptr, nbr_idx, tpl)
-            vs = 1
-            # The last vertex of a significant band with no significant vertex yet is inferred.
-            if v < V - 1 or nsigv > 0:
-                vs = _flag(mode, st, data, out, ctx, acc, trace, base + CTX_VERTEX_SIG + 6 * bc + vcls,
-                           _vertex_significant(levels, k, v) if mode != SINK_DECODE else 0,
-                           EL_VERTEX_SIG, k, v, -1)
-            if vs == 0:
-                continue
-            nsigv += 1
-            _vertex(mode, st, data, out, ctx, acc, trace, levels, k, v, bc, base, tpl, info)
+            vcls = vertex_context(levels, k, v, nbr_ptr, nbr_idx, tpl)
+            nsigv += code_vertex(mode, st, data, out, ctx, acc, trace, levels, k, v, vcls,
+                                 vertex_sig_inferred(v, V, nsigv), base, tpl, info)
             if info[0] != RES_OK:
                 return
     _stopped(mode, st, info)
 
 
-@cabac_jit
-def encode_levels(es, out, ctx, levels, nbr_ptr, nbr_idx, base, tpl, acc, trace, no_data, info):
-    """:func:`walk_levels` encoding (the ``CabacEncoder.run`` signature); returns the bins coded.
+# ---- entry points: the walk over each sink (famc.bitstream.cabac.sink, "running a walk") ------
 
-    The cost and the trace start afresh: ``CabacEncoder.run`` reruns the kernel
-    from the same state when the output buffer was too small.
-    """
-    acc[A_COST] = 0
-    acc[A_ROWS] = 0
+@cabac_jit
+def encode_levels(es, out, ctx, acc, trace, no_data, levels, nbr_ptr, nbr_idx, base, tpl, info):
+    """:func:`walk_levels` encoding; returns the bins coded."""
+    restart(acc)
     bins0 = es[E_BINS]
     walk_levels(SINK_ENCODE, es, no_data, out, ctx, acc, trace, levels, nbr_ptr, nbr_idx, base, tpl, info)
     return es[E_BINS] - bins0
 
 
 @cabac_jit
-def decode_levels(ds, data, ctx, levels, nbr_ptr, nbr_idx, base, tpl, info, acc, trace, no_out):
-    """:func:`walk_levels` decoding (the ``CabacDecoder.run`` signature)."""
+def decode_levels(ds, data, ctx, acc, trace, no_out, levels, nbr_ptr, nbr_idx, base, tpl, info):
+    """:func:`walk_levels` decoding."""
     walk_levels(SINK_DECODE, ds, data, no_out, ctx, acc, trace, levels, nbr_ptr, nbr_idx, base, tpl, info)
     return 0
 
 
 @cabac_jit
-def count_levels(st, data, out, ctx, levels, nbr_ptr, nbr_idx, base, tpl, acc, trace, info):
+def count_levels(st, data, out, ctx, acc, trace, levels, nbr_ptr, nbr_idx, base, tpl, info):
     """:func:`walk_levels` counting: the cost of ``levels`` from the states in ``ctx``
     (advanced as the encoder would), added to ``acc[A_COST]``."""
     walk_levels(SINK_COUNT, st, data, out, ctx, acc, trace, levels, nbr_ptr, nbr_idx, base, tpl, info)
@@ -317,10 +338,6 @@ def count_levels(st, data, out, ctx, levels, nbr_ptr, nbr_idx, base, tpl, acc, t
 #: Scratch size of ``tpl`` (neighbour |level| sums x3, neighbour count, previous |levels| x3,
 #: neighbour signed level sums x3).
 TEMPLATE_SIZE = 10
-
-# numba checks a cached kernel against this file only, but the kernels embed the CABAC
-# engine and binarisations: drop our cache files when any of those sources changed.
-
 
 # numba checks only this file's source; the engine it inlines lives elsewhere.
 jitcache.refresh_kernels(__file__, encode_levels)
@@ -332,5 +349,6 @@ def new_template() -> np.ndarray:
 
 
 __all__ = ["NUM_CONTEXTS", "MAX_LEVEL", "RES_OK", "RES_ENGINE", "RES_LEVEL", "walk_levels", "encode_levels",
-           "decode_levels", "count_levels", "ELEMENT_NAMES", "new_template", "CTX_BAND_SIG", "CTX_VERTEX_SIG", "CTX_COEFF_SIG",
+           "decode_levels", "count_levels", "code_band", "code_vertex", "vertex_context", "band_class",
+           "vertex_sig_inferred", "TEMPLATE_SIZE", "ELEMENT_NAMES", "new_template", "CTX_BAND_SIG", "CTX_VERTEX_SIG", "CTX_COEFF_SIG",
            "CTX_GT1", "CTX_REM", "CTX_SIGN", "REM_UCOFF", "REM_CTX_PER_CLASS", "REM_MAX_K"]

@@ -56,10 +56,10 @@ from famc.bitstream.residual_kernels import (CTX_BAND_SIG, CTX_COEFF_SIG, CTX_GT
 
 # The contexts' selection functions of the normative kernels: the rate model must
 # select the very contexts the coder will (private helpers, used read-only).
-_band_class = rk._band_class
+_band_class = rk.band_class
 _coeff_class = rk._coeff_class
 _rem_order = rk._rem_order
-_vertex_context = rk._vertex_context
+_vertex_context = rk.vertex_context
 _sign_context = rk._sign_context
 _NCC = rk.NUM_COEFF_CLASSES
 

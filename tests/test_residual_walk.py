@@ -7,24 +7,19 @@ traced values alone re-encode to the stream's own bits.
 """
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
+from walk_checks import Element, assert_prices_match, check_trace_complete
 
-from famc.bitstream import payloads  # noqa: F401  (registers every unit syntax)
 from famc.bitstream import residual_kernels as rk
 from famc.bitstream.cabac import sink
 from famc.bitstream.cabac.coder import CabacDecoder, CabacEncoder
 from famc.bitstream.residual_coding import (ResidualCodec, count_levels, decode_levels, encode_levels,
                                             lower_neighbours)
-from famc.bitstream.stream import DecodingContext, parse_payload, parse_stream, write_payload
-from famc.bitstream.syntax import SyntaxTracer
 from famc.bitstream.units import UnitType
 
 CODEC = ResidualCodec()
 NO_NEIGHBOURS = lower_neighbours(None, 2)
-STREAMS = Path(__file__).resolve().parent.parent / "conformance" / "streams"
 
 TINY = np.array([[[0, 0, 0], [1, 0, -2]],
                  [[0, 0, 0], [0, 0, 0]]], dtype=np.int64)
@@ -107,51 +102,33 @@ def test_the_counting_sink_prices_what_the_coder_spends():
         ctx = np.array(CabacEncoder(CODEC.pre_ctx_state).ctx)
         before = ctx.copy()
         estimate = count_levels(ctx, levels, nbr)
-        assert abs(estimate - real) <= 0.02 * real + 16
+        assert_prices_match(estimate, real)
         assert not np.array_equal(ctx, before)     # the states advanced as the coder's would
 
 
-def _levels_from_trace(lines: list, shape: tuple[int, int, int]) -> np.ndarray:
-    """Rebuild the levels from the element lines alone (flags, remainders and signs)."""
-    levels = np.zeros(shape, dtype=np.int64)
-    mag: dict[tuple[int, int, int], int] = {}
-    for line in lines:
-        name, _, rest = line.element.partition("[")
-        idx = tuple(int(x) for x in rest.rstrip("]").split("]["))
-        value = int(str(line.value).split()[0])
-        if name == "coeff_sig_flag" and value:
-            mag[idx] = 1
-        elif name == "coeff_gt1_flag" and value:
-            mag[idx] = 2
-        elif name == "coeff_abs_level_minus2":
-            mag[idx] = 2 + value
-        elif name == "coeff_sign_flag":
-            levels[idx] = -mag.get(idx, 1) if value else mag.get(idx, 1)
-    # A z inferred significant has no coeff_sig_flag but has its sign line: handled above.
-    return levels
+def _levels_from_trace(obj, found: list[Element]) -> dict[str, np.ndarray]:
+    """The levels rebuilt from the elements alone (flags, remainders and signs)."""
+    levels = np.zeros(obj.levels.shape, dtype=np.int64)
+    mag: dict[tuple[int, ...], int] = {}
+    for e in found:
+        if e.name == "coeff_sig_flag" and e.value:
+            mag[e.idx] = 1
+        elif e.name == "coeff_gt1_flag" and e.value:
+            mag[e.idx] = 2
+        elif e.name == "coeff_abs_level_minus2":
+            mag[e.idx] = 2 + e.value
+        elif e.name == "coeff_sign_flag":
+            # A z inferred significant has no coeff_sig_flag but has its sign: magnitude 1.
+            levels[e.idx] = -mag.get(e.idx, 1) if e.value else mag.get(e.idx, 1)
+    return {"levels": levels}
 
 
 @pytest.mark.parametrize("name", ["famc_c12_transform_precisions", "famc_c13_coarse_grid",
                                   "famc_c15_no_faces"])
 def test_the_element_trace_is_complete(name):
-    data = (STREAMS / f"{name}.famc").read_bytes()
-    traced = parse_stream(data)
-    plain = [u for u in traced.units if u.unit_type == UnitType.ANIMATION_SEGMENT]
-    ctx = DecodingContext()
-    nonzero = 0
-    for unit, payload in zip(traced.units, traced.payloads):
-        if unit.unit_type != UnitType.ANIMATION_SEGMENT:
-            if payload is not None:
-                ctx.remember(unit.unit_type, payload)
-            continue
-        obj, rw = parse_payload(data, unit, ctx, lambda r: SyntaxTracer(r, elements=True))
-        lines = [ln for ln in rw.lines if ln.element.startswith(("band_sig", "vertex_sig", "coeff_"))]
-        rebuilt = _levels_from_trace(lines, obj.levels.shape)
-        assert np.array_equal(rebuilt, obj.levels)
-        nonzero += int(np.count_nonzero(rebuilt))
-        obj.levels = rebuilt
-        assert write_payload(UnitType.ANIMATION_SEGMENT, obj) == unit.payload
-    assert plain and nonzero > 0
+    found = check_trace_complete(name, UnitType.ANIMATION_SEGMENT, rk.ELEMENT_NAMES.values(),
+                                 _levels_from_trace)
+    assert any(e.name == "coeff_sign_flag" for e in found)      # some level is non-zero
 
 
 def test_the_sink_binarisations_code_what_the_engine_pair_codes():
@@ -193,3 +170,20 @@ def test_a_rerun_after_a_full_buffer_traces_each_element_once():
     encode_levels(big, levels, nbr, trace=t_big)
     assert small.finish() == big.finish()
     assert np.array_equal(t_small, t_big)
+
+
+def test_the_counting_sink_refuses_what_the_walk_would_index_unchecked():
+    nbr = lower_neighbours(None, 2)
+    good = np.array(CabacEncoder(CODEC.pre_ctx_state).ctx)
+    read_only = good.copy()
+    read_only.setflags(write=False)
+    for ctx in (good[:-1].copy(), good.astype(np.int64), read_only):
+        with pytest.raises(ValueError, match="context states"):
+            count_levels(ctx, TINY, nbr)
+    with pytest.raises(ValueError, match="context states"):
+        count_levels(good.copy(), TINY, nbr, ctx_base=1)           # one context short
+    with pytest.raises(ValueError, match="level"):
+        count_levels(good.copy(), TINY * (rk.MAX_LEVEL + 1), nbr)
+    with pytest.raises(ValueError, match="neighbours"):
+        count_levels(good.copy(), TINY, lower_neighbours(None, 3))
+    assert count_levels(good, TINY, nbr) > 0
