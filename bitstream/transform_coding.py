@@ -53,10 +53,6 @@ PRE_CTX_STATE = _pre_ctx_state()
 
 _BLOCK = "segment_transforms"
 
-#: The stream placeholder of an encoding walk (read-only, like the decoder's data).
-_NO_DATA = np.zeros(1, dtype=np.uint8)
-_NO_DATA.setflags(write=False)
-
 
 def transform_limits(bl: int, bt: int) -> tuple[int, int]:
     """7.4.3.4: largest |linear entry| = 2^(bl+3) - 1, largest |translation| = 2^(20+bt) - 1."""
@@ -202,10 +198,8 @@ def encode_transforms(enc: Any, tq: np.ndarray, ident: np.ndarray, modes: np.nda
                       ctx_base: int = 0, trace: np.ndarray | None = None) -> None:
     """Code ``modes`` (3,) and ``tq`` (N, K, 12) int64 into the open block ``enc`` with
     :func:`tk.walk_transforms`.  Ranges and the part tree are the caller's to check."""
-    tr = sink.new_trace() if trace is None else trace
-    enc.run(tk.encode_transforms, tq, ident, modes, parent, np.zeros_like(tq), np.int64(ctx_base),
-            sink.new_accumulator(meter=tr.shape[0] > 0), tr, _NO_DATA, np.zeros(5, dtype=np.int64),
-            element=_BLOCK)
+    sink.encode_walk(enc, tk.encode_transforms, tq, ident, modes, parent, np.zeros_like(tq), np.int64(ctx_base),
+                     np.int64(0), np.int64(0), np.zeros(5, dtype=np.int64), trace=trace, element=_BLOCK)
 
 
 def decode_transforms(dec: Any, shape: tuple[int, int], ident: np.ndarray, parent: np.ndarray,
@@ -217,14 +211,12 @@ def decode_transforms(dec: Any, shape: tuple[int, int], ident: np.ndarray, paren
     (:func:`sink.new_trace`), every element is recorded there with its indices,
     value, context and cost.  Corrupt data raises BitstreamError naming the value.
     """
-    tr = sink.new_trace() if trace is None else trace
-    acc = sink.new_accumulator(meter=tr.shape[0] > 0)
     tq = np.zeros(tuple(shape) + (12,), dtype=np.int64)
     where = np.zeros(5, dtype=np.int64)
     try:
-        code = dec.run(tk.decode_transforms, tq, ident, np.zeros(tk.NUM_CLASSES, dtype=np.int64), parent,
-                       np.zeros_like(tq), np.int64(ctx_base), np.int64(limits[0]), np.int64(limits[1]),
-                       where, acc, tr, np.zeros(1, dtype=np.uint8), element=_BLOCK)
+        code, rows = sink.decode_walk(dec, tk.decode_transforms, tq, ident, np.zeros(tk.NUM_CLASSES, dtype=np.int64),
+                                      parent, np.zeros_like(tq), np.int64(ctx_base), np.int64(limits[0]),
+                                      np.int64(limits[1]), where, trace=trace, element=_BLOCK)
     except BitstreamError as exc:   # engine error: name the value it stopped at
         raise _renamed(exc, _where_name(where)) from None
     n, k, e, pos = (int(v) for v in where[:4])
@@ -234,22 +226,21 @@ def decode_transforms(dec: Any, shape: tuple[int, int], ident: np.ndarray, paren
                              bitpos=pos, value=int(where[4]), allowed=f"-{top}..{top}")
     if code != tk.TERR_NONE:
         raise BitstreamError(f"transform decoding error {code}", element=_where_name(where), bitpos=pos)
-    return tq, int(acc[sink.A_ROWS])
+    return tq, rows
 
 
 def count_transforms(ctx: np.ndarray, tq: np.ndarray, ident: np.ndarray, modes: np.ndarray,
                      parent: np.ndarray, ctx_base: int = 0) -> float:
     """Bits ``modes`` and ``tq`` cost from the context states ``ctx`` (advanced in place as the
     encoder would): the same walk as the coder, through the counting sink."""
-    acc = sink.new_accumulator(meter=True)
-    st, data, out = sink.count_state()
-    data.setflags(write=False)
     tq = np.ascontiguousarray(tq, dtype=np.int64)
-    tk.count_transforms(st, data, out, ctx, tq, np.ascontiguousarray(ident, dtype=np.int64),
-                        np.ascontiguousarray(modes, dtype=np.int64), _checked_parents(parent, tq.shape[1]),
-                        np.zeros_like(tq), np.int64(ctx_base), acc, sink.new_trace(),
-                        np.zeros(5, dtype=np.int64))
-    return acc[sink.A_COST] / sink.ONE_BIT
+    ident = np.ascontiguousarray(ident, dtype=np.int64)
+    modes = np.ascontiguousarray(modes, dtype=np.int64)
+    if tq.ndim != 3 or tq.shape[2] != 12 or ident.shape != (tq.shape[1], 12) or modes.shape != (tk.NUM_CLASSES,):
+        raise ValueError("tq must be (N, K, 12), ident (K, 12) and modes (3,)")
+    return sink.count_bits(tk.count_transforms, ctx, tq, ident, modes, _checked_parents(parent, tq.shape[1]),
+                           np.zeros_like(tq), np.int64(ctx_base), np.int64(0), np.int64(0),
+                           np.zeros(5, dtype=np.int64), contexts=int(ctx_base) + NUM_CONTEXTS)
 
 
 def _element_name(row: np.ndarray) -> str:

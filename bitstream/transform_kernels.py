@@ -35,8 +35,8 @@ from numba import njit
 
 from famc.bitstream.cabac import jitcache
 from famc.bitstream.cabac.engine import D_POS, E_ERR, cabac_jit, dec_status
-from famc.bitstream.cabac.sink import (A_COST, A_ROWS, SINK_COUNT, SINK_DECODE, SINK_ENCODE, element_start,
-                                       s_decision, s_fl, s_tu, s_uegk, trace_element)
+from famc.bitstream.cabac.sink import (SINK_COUNT, SINK_DECODE, SINK_ENCODE, mark, record, restart,
+                                       s_decision, s_fl, s_tu, s_uegk)
 
 #: Decorator of the kernels: cached, no reference-counting runtime (they allocate nothing).
 transform_jit = cabac_jit
@@ -151,29 +151,13 @@ def context_table(res, parent, ctx_base, out):
 
 
 @_inline
-def _start(mode, st, acc, trace):
-    """(cost, bit position) before an element when tracing (sink.element_start), else nothing:
-    untraced walks make no call per element."""
-    if trace.shape[0] == 0:
-        return np.int64(0), np.int64(-1)
-    return element_start(mode, st, acc)
-
-
-@_inline
-def _row(trace, acc, cost, pos, element, i0, i1, i2, value, ctx_idx):
-    """One trace row when tracing (sink.trace_element)."""
-    if trace.shape[0] > 0:
-        trace_element(trace, acc, cost, pos, element, i0, i1, i2, value, ctx_idx)
-
-
-@_inline
 def _pred_modes(mode, st, data, out, ctx, acc, trace, modes, ctx_base):
     """``transform_pred_mode[c]`` for c = 0..2: TU (cMax 2) on the class's two contexts (7.4.3.3)."""
     for c in range(NUM_CLASSES):
         base = ctx_base + MODE_CTX_OFFSET + c * MODE_CTX_PER_CLASS
-        cost, pos = _start(mode, st, acc, trace)
+        cost, pos = mark(mode, st, acc, trace)
         m = s_tu(mode, st, data, out, ctx, acc, modes[c], base, MODE_CTX_PER_CLASS, MAX_MODE)
-        _row(trace, acc, cost, pos, EL_MODE, c, -1, -1, m, base)
+        record(trace, acc, cost, pos, EL_MODE, c, -1, -1, m, base)
         if mode == SINK_DECODE:
             modes[c] = m
 
@@ -191,19 +175,19 @@ def code_residual(mode, st, data, out, ctx, acc, trace, res, parent, n, k, e, r,
     """
     krice, cbase = value_params(res, parent, n, k, e, ctx_base)
     mag = abs(r)
-    cost, pos = _start(mode, st, acc, trace)
+    cost, pos = mark(mode, st, acc, trace)
     got = s_uegk(mode, st, data, out, ctx, acc, mag >> krice, cbase, CTX_PER_SET, 0, PREFIX_UCOFF, False)
-    _row(trace, acc, cost, pos, EL_QUOTIENT, n, k, e, got, cbase)
+    record(trace, acc, cost, pos, EL_QUOTIENT, n, k, e, got, cbase)
     if krice > 0:
-        cost, pos = _start(mode, st, acc, trace)
+        cost, pos = mark(mode, st, acc, trace)
         low = s_fl(mode, st, data, out, acc, mag & ((1 << krice) - 1), krice)
-        _row(trace, acc, cost, pos, EL_LSB, n, k, e, low, -1)
+        record(trace, acc, cost, pos, EL_LSB, n, k, e, low, -1)
         got = (got << krice) | low
     if got != 0:
         sctx = sign_context(res, parent, n, k, e, ctx_base)
-        cost, pos = _start(mode, st, acc, trace)
+        cost, pos = mark(mode, st, acc, trace)
         neg = s_decision(mode, st, data, out, ctx, acc, sctx, 1 if r < 0 else 0)
-        _row(trace, acc, cost, pos, EL_SIGN, n, k, e, neg, sctx)
+        record(trace, acc, cost, pos, EL_SIGN, n, k, e, neg, sctx)
         if neg == 1:
             got = -got
     return got
@@ -264,30 +248,32 @@ def walk_transforms(mode, st, data, out, ctx, acc, trace, tq, ident, modes, pare
     return TERR_NONE
 
 
+# ---- entry points: the walk over each sink (famc.bitstream.cabac.sink, "running a walk") ------
+
 @transform_jit
-def encode_transforms(es, out, ctx, tq, ident, modes, parent, res, ctx_base, acc, trace, no_data, where):
-    """:func:`walk_transforms` encoding (the ``CabacEncoder.run`` signature)."""
-    # CabacEncoder.run reruns a call whose buffer overflowed: cost and trace start afresh.
-    acc[A_COST] = 0
-    acc[A_ROWS] = 0
+def encode_transforms(es, out, ctx, acc, trace, no_data, tq, ident, modes, parent, res, ctx_base, lin_max,
+                      tr_max, where):
+    """:func:`walk_transforms` encoding."""
+    restart(acc)
     return walk_transforms(SINK_ENCODE, es, no_data, out, ctx, acc, trace, tq, ident, modes, parent, res,
-                           ctx_base, 0, 0, where)
+                           ctx_base, lin_max, tr_max, where)
 
 
 @transform_jit
-def decode_transforms(ds, data, ctx, tq, ident, modes, parent, res, ctx_base, lin_max, tr_max, where,
-                      acc, trace, no_out):
-    """:func:`walk_transforms` decoding (the ``CabacDecoder.run`` signature)."""
+def decode_transforms(ds, data, ctx, acc, trace, no_out, tq, ident, modes, parent, res, ctx_base, lin_max,
+                      tr_max, where):
+    """:func:`walk_transforms` decoding."""
     return walk_transforms(SINK_DECODE, ds, data, no_out, ctx, acc, trace, tq, ident, modes, parent, res,
                            ctx_base, lin_max, tr_max, where)
 
 
 @transform_jit
-def count_transforms(st, data, out, ctx, tq, ident, modes, parent, res, ctx_base, acc, trace, where):
+def count_transforms(st, data, out, ctx, acc, trace, tq, ident, modes, parent, res, ctx_base, lin_max,
+                     tr_max, where):
     """:func:`walk_transforms` counting: the cost of ``modes`` and ``tq`` from the states in ``ctx``
     (advanced as the encoder would), added to ``acc[A_COST]``."""
     return walk_transforms(SINK_COUNT, st, data, out, ctx, acc, trace, tq, ident, modes, parent, res,
-                           ctx_base, 0, 0, where)
+                           ctx_base, lin_max, tr_max, where)
 
 
 # numba checks only this file's source; the engine and the sinks it inlines live elsewhere.

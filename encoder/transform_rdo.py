@@ -188,10 +188,10 @@ def closed_loop(target: np.ndarray, ident: np.ndarray, modes: np.ndarray, parent
     tq = np.zeros(target.shape, dtype=np.int64)
     ctx = en.init_contexts(PRE_CTX_STATE)
     st, data, out = sink.count_state()
-    data.setflags(write=False)
+    # trace None: the walk's element function is compiled without its trace code.
     total = _closed_loop(target, *ints, np.ascontiguousarray(S, dtype=np.float64), float(lam),
                          np.ascontiguousarray(limits, dtype=np.int64), tq, np.zeros_like(tq), ctx,
-                         np.empty_like(ctx), sink.new_accumulator(meter=True), st, data, out, sink.new_trace())
+                         np.empty_like(ctx), sink.new_accumulator(meter=True), st, data, out, None)
     return tq, total / sink.ONE_BIT
 
 

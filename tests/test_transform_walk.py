@@ -7,22 +7,17 @@ traced values alone re-encode to the stream's own bits.
 """
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
+from walk_checks import Element, assert_prices_match, check_trace_complete
 
-from famc.bitstream import payloads  # noqa: F401  (registers every unit syntax)
 from famc.bitstream import transform_kernels as tk
 from famc.bitstream.cabac import sink
 from famc.bitstream.cabac.coder import CabacDecoder, CabacEncoder
-from famc.bitstream.stream import DecodingContext, parse_payload, parse_stream, write_payload
-from famc.bitstream.syntax import SyntaxTracer
 from famc.bitstream.transform_coding import (PRE_CTX_STATE, count_transforms, decode_transforms,
                                             encode_transforms, predict_frame, transform_limits)
 from famc.bitstream.units import UnitType
 
-STREAMS = Path(__file__).resolve().parent.parent / "conformance" / "streams"
 MODE, QUO, LSB, SGN = tk.EL_MODE, tk.EL_QUOTIENT, tk.EL_LSB, tk.EL_SIGN
 
 # ---- the tiny block: N = 2 frames, K = 2 parts, part 1's parent is part 0 --------------------
@@ -153,7 +148,7 @@ def test_the_counting_sink_prices_what_the_coder_spends():
         ctx = np.array(_encoder().ctx)
         before = ctx.copy()
         estimate = count_transforms(ctx, tq, ident, MODES, parent)
-        assert abs(estimate - real) <= 0.02 * real + 16
+        assert_prices_match(estimate, real)
         assert np.array_equal(ctx, enc.ctx)            # the states advanced exactly as the coder's
         assert not np.array_equal(ctx, before)
 
@@ -171,7 +166,7 @@ def test_one_residual_priced_alone_costs_what_the_walk_charges_it():
     st, data, out = sink.count_state()
     data.setflags(write=False)
     acc = sink.new_accumulator(meter=True)
-    got = tk.code_residual(sink.SINK_COUNT, st, data, out, ctx, acc, sink.new_trace(), res, parent,
+    got = tk.code_residual(sink.SINK_COUNT, st, data, out, ctx, acc, None, res, parent,
                            2, 0, 0, res[2, 0, 0], 0)
     assert got == res[2, 0, 0]
     walk_cost = sum(int(r[sink.T_COST]) for r in trace[:rows]
@@ -180,20 +175,19 @@ def test_one_residual_priced_alone_costs_what_the_walk_charges_it():
     assert acc[sink.A_COST] == walk_cost > 0
 
 
-def _tq_from_trace(lines: list, ident: np.ndarray, parent: np.ndarray, N: int) -> np.ndarray:
-    """Rebuild ``tq`` from the element lines alone (modes, quotients, lsbs and signs), with
-    kR of 7.4.3.3 from the residuals rebuilt so far and the prediction of 7.4.3.2."""
-    K = ident.shape[0]
+def _tq_from_trace(obj, found: list[Element]) -> dict[str, np.ndarray]:
+    """``tq`` rebuilt from the elements alone (modes, quotients, lsbs and signs), with kR of
+    7.4.3.3 from the residuals rebuilt so far and the prediction of 7.4.3.2."""
+    from famc.bitstream.transform_coding import _identity, _parents, segment_sizes
+    N, K = segment_sizes(obj)
+    ident, parent = _identity(obj, K), _parents(obj, K)
     modes = np.zeros(3, dtype=np.int64)
     parts: dict[tuple[int, ...], dict[str, int]] = {}
-    for line in lines:
-        name, _, rest = line.element.partition("[")
-        idx = tuple(int(x) for x in rest.rstrip("]").split("]["))
-        value = int(str(line.value).split()[0])
-        if name == "transform_pred_mode":
-            modes[idx[0]] = value
+    for e in found:
+        if e.name == "transform_pred_mode":
+            modes[e.idx[0]] = e.value
         else:
-            parts.setdefault(idx, {})[name.rsplit("_", 1)[-1]] = value
+            parts.setdefault(e.idx, {})[e.name.rsplit("_", 1)[-1]] = e.value
     res = np.zeros((N, K, 12), dtype=np.int64)
     tq = np.zeros((N, K, 12), dtype=np.int64)
     for n in range(N):
@@ -204,32 +198,15 @@ def _tq_from_trace(lines: list, ident: np.ndarray, parent: np.ndarray, N: int) -
                 mag = (got["quotient"] << krice) | got.get("lsb", 0)
                 res[n, k, e] = -mag if got.get("sign", 0) else mag
         tq[n] = predict_frame(tq, n, ident, modes) + res[n]
-    return tq
+    return {"tq": tq}
 
 
 @pytest.mark.parametrize("name", ["famc_c02_rigid_segments", "famc_c12_transform_precisions",
                                   "famc_c15_no_faces"])
 def test_the_element_trace_is_complete(name):
-    from famc.bitstream.transform_coding import _identity, _parents, segment_sizes
-    data = (STREAMS / f"{name}.famc").read_bytes()
-    traced = parse_stream(data)
-    ctx = DecodingContext()
-    segments = 0
-    for unit, payload in zip(traced.units, traced.payloads):
-        if unit.unit_type != UnitType.ANIMATION_SEGMENT:
-            if payload is not None:
-                ctx.remember(unit.unit_type, payload)
-            continue
-        obj, rw = parse_payload(data, unit, ctx, lambda r: SyntaxTracer(r, elements=True))
-        lines = [ln for ln in rw.lines
-                 if ln.element.startswith(("transform_pred_mode[", "transform_residual_"))]
-        N, K = segment_sizes(obj)
-        rebuilt = _tq_from_trace(lines, _identity(obj, K), _parents(obj, K), N)
-        assert np.array_equal(rebuilt, obj.tq)
-        obj.tq = rebuilt
-        assert write_payload(UnitType.ANIMATION_SEGMENT, obj) == unit.payload
-        segments += 1
-    assert segments > 0
+    found = check_trace_complete(name, UnitType.ANIMATION_SEGMENT, tk.ELEMENT_NAMES.values(), _tq_from_trace)
+    assert {e.name for e in found} >= {"transform_pred_mode", "transform_residual_abs_quotient",
+                                       "transform_residual_sign"}
 
 
 def test_a_rerun_after_a_full_buffer_traces_each_element_once():
