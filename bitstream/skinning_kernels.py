@@ -30,8 +30,8 @@ from numba import njit
 
 from famc.bitstream.cabac import jitcache
 from famc.bitstream.cabac.engine import cabac_jit, dec_status
-from famc.bitstream.cabac.sink import (SINK_COUNT, SINK_DECODE, SINK_ENCODE, element_start,
-                                       s_decision, s_fl, s_tu, s_uegk, trace_element)
+from famc.bitstream.cabac.sink import (SINK_COUNT, SINK_DECODE, SINK_ENCODE, mark, record, restart,
+                                       s_decision, s_fl, s_tu, s_uegk)
 
 # -- context layout (Table 7-4 of docs/skinning-model.md) --------------------------------
 #: part_label_rank: 3 classes (1, 2, >= 3 distinct neighbour labels) x bins 0, 1, >= 2.
@@ -166,14 +166,15 @@ def neighbour_context(v, k, own, adj_ptr, adj, labels, infl, wts):
 
 # -- the walks ---------------------------------------------------------------------------------
 
+# Each element is written once between sink.mark and sink.record: with ``trace`` None (a type
+# of its own to numba) the walks are compiled without the trace code.
+
 @_inline
 def _flag(mode, st, data, out, ctx, acc, trace, idx, value, element, v, k):
-    """One context-coded flag, traced when ``trace`` has rows."""
-    if trace.shape[0] == 0:
-        return s_decision(mode, st, data, out, ctx, acc, idx, value)
-    cost, pos = element_start(mode, st, acc)
+    """One context-coded flag as an element."""
+    cost, pos = mark(mode, st, acc, trace)
     b = s_decision(mode, st, data, out, ctx, acc, idx, value)
-    trace_element(trace, acc, cost, pos, element, v, k, -1, b, idx)
+    record(trace, acc, cost, pos, element, v, k, -1, b, idx)
     return b
 
 
@@ -191,10 +192,9 @@ def _label_value(mode, st, data, out, acc, trace, v, lab, nbits, num_parts, rank
     """part_label_value of vertex v (FL, bypass): ``(ST_*, label)``.  Decoding checks it is
     neither out of range nor a label that the rank or, when coded (``prev`` >= 0), the
     previous-label flag codes: every model has exactly one coding."""
-    cost, pos = element_start(mode, st, acc)
+    cost, pos = mark(mode, st, acc, trace)
     lab = s_fl(mode, st, data, out, acc, lab, nbits)
-    if trace.shape[0] > 0:
-        trace_element(trace, acc, cost, pos, EL_VALUE, v, -1, -1, lab, -1)
+    record(trace, acc, cost, pos, EL_VALUE, v, -1, -1, lab, -1)
     if mode != SINK_DECODE:
         return ST_OK, lab
     if lab >= num_parts:
@@ -215,10 +215,9 @@ def _label(mode, st, data, out, ctx, acc, trace, labels, v, n_all, ranked, nbits
     lab = labels[v] if mode != SINK_DECODE else 0
     if n > 0:
         r = _in(ranked, n, lab) if mode != SINK_DECODE else 0
-        cost, pos = element_start(mode, st, acc)
+        cost, pos = mark(mode, st, acc, trace)
         r = s_tu(mode, st, data, out, ctx, acc, n if r < 0 else r, rank_ctx(n_all), 3, n)
-        if trace.shape[0] > 0:
-            trace_element(trace, acc, cost, pos, EL_RANK, v, -1, -1, r, rank_ctx(n_all))
+        record(trace, acc, cost, pos, EL_RANK, v, -1, -1, r, rank_ctx(n_all))
         if r < n:
             if mode == SINK_DECODE:
                 labels[v] = ranked[r]
@@ -269,11 +268,10 @@ def walk_labels(mode, st, data, out, ctx, acc, trace, labels, num_parts, adj_ptr
 def _weight(mode, st, data, out, ctx, acc, trace, delta, cls, kp, kn, v, k):
     """weight_delta of candidate k at vertex v (signed UEGk; the contexts by cls == 0)."""
     base = CTX_WPRED if cls == 0 else CTX_WNONE
-    cost, pos = element_start(mode, st, acc)
+    cost, pos = mark(mode, st, acc, trace)
     d = s_uegk(mode, st, data, out, ctx, acc, delta, base, WEIGHT_CTX, kp if cls == 0 else kn,
                WEIGHT_UCOFF, True)
-    if trace.shape[0] > 0:
-        trace_element(trace, acc, cost, pos, EL_WEIGHT, v, k, -1, d, base)
+    record(trace, acc, cost, pos, EL_WEIGHT, v, k, -1, d, base)
     return d
 
 
@@ -333,54 +331,57 @@ def walk_influences(mode, st, data, out, ctx, acc, trace, labels, infl, wts, wei
             return
 
 
-# -- the walks in each mode, with the signatures of CabacEncoder.run / CabacDecoder.run -----
+# -- entry points: the walks over each sink (famc.bitstream.cabac.sink, "running a walk") ------
 
 @cabac_jit
-def encode_labels(es, out, ctx, no_data, acc, trace, labels, num_parts, adj_ptr, adj, cnt, ranked,
-                  nbits, status):
+def encode_labels(es, out, ctx, acc, trace, no_data, labels, num_parts, adj_ptr, adj, cnt, ranked, nbits,
+                  status):
+    """:func:`walk_labels` encoding."""
+    restart(acc)
     walk_labels(SINK_ENCODE, es, no_data, out, ctx, acc, trace, labels, num_parts, adj_ptr, adj,
                 cnt, ranked, nbits, status)
-    return 0
 
 
 @cabac_jit
-def decode_labels(ds, data, ctx, no_out, acc, trace, labels, num_parts, adj_ptr, adj, cnt, ranked,
-                  nbits, status):
+def decode_labels(ds, data, ctx, acc, trace, no_out, labels, num_parts, adj_ptr, adj, cnt, ranked, nbits,
+                  status):
+    """:func:`walk_labels` decoding."""
     walk_labels(SINK_DECODE, ds, data, no_out, ctx, acc, trace, labels, num_parts, adj_ptr, adj,
                 cnt, ranked, nbits, status)
-    return 0
 
 
 @cabac_jit
-def count_labels(st, data, out, ctx, acc, trace, labels, num_parts, adj_ptr, adj, cnt, ranked,
-                 nbits, status):
+def count_labels(st, data, out, ctx, acc, trace, labels, num_parts, adj_ptr, adj, cnt, ranked, nbits,
+                 status):
+    """:func:`walk_labels` counting: the cost from the states ``ctx`` (advanced as the encoder
+    would), added to ``acc[A_COST]``."""
     walk_labels(SINK_COUNT, st, data, out, ctx, acc, trace, labels, num_parts, adj_ptr, adj,
                 cnt, ranked, nbits, status)
-    return 0
 
 
 @cabac_jit
-def encode_influences(es, out, ctx, no_data, acc, trace, labels, infl, wts, weight_bits, adj_ptr,
-                      adj, cptr, cand, status):
+def encode_influences(es, out, ctx, acc, trace, no_data, labels, infl, wts, weight_bits, adj_ptr, adj,
+                      cptr, cand, status):
+    """:func:`walk_influences` encoding."""
+    restart(acc)
     walk_influences(SINK_ENCODE, es, no_data, out, ctx, acc, trace, labels, infl, wts,
                     weight_bits, adj_ptr, adj, cptr, cand, status)
-    return 0
 
 
 @cabac_jit
-def decode_influences(ds, data, ctx, no_out, acc, trace, labels, infl, wts, weight_bits, adj_ptr,
-                      adj, cptr, cand, status):
+def decode_influences(ds, data, ctx, acc, trace, no_out, labels, infl, wts, weight_bits, adj_ptr, adj,
+                      cptr, cand, status):
+    """:func:`walk_influences` decoding."""
     walk_influences(SINK_DECODE, ds, data, no_out, ctx, acc, trace, labels, infl, wts,
                     weight_bits, adj_ptr, adj, cptr, cand, status)
-    return 0
 
 
 @cabac_jit
-def count_influences(st, data, out, ctx, acc, trace, labels, infl, wts, weight_bits, adj_ptr,
-                     adj, cptr, cand, status):
+def count_influences(st, data, out, ctx, acc, trace, labels, infl, wts, weight_bits, adj_ptr, adj,
+                     cptr, cand, status):
+    """:func:`walk_influences` counting (see :func:`count_labels`)."""
     walk_influences(SINK_COUNT, st, data, out, ctx, acc, trace, labels, infl, wts, weight_bits,
                     adj_ptr, adj, cptr, cand, status)
-    return 0
 
 
 # numba checks only this file's source; the engine and the sinks it inlines live elsewhere.

@@ -115,37 +115,13 @@ def _label_bits(num_parts: int) -> int:
     return int(num_parts - 1).bit_length()
 
 
-# -- running the walks of skinning_kernels in each sink mode ------------------------------
-#: The stream placeholder of an encoding walk (read-only, like the decoder's data), the
-#: output placeholder of a decoding walk, and the trace of an untraced walk.
-_NO_DATA = np.zeros(1, dtype=np.uint8)
-_NO_DATA.setflags(write=False)
-_NO_TRACE = sink.new_trace()
-
-
-def _encode(enc: CabacEncoder, kernel: Any, args: tuple, element: str) -> None:
-    enc.run(kernel, _NO_DATA, sink.new_accumulator(), _NO_TRACE, *args, element=element)
-
+# -- running the walks of skinning_kernels (famc.bitstream.cabac.sink, "running a walk") ------
 
 def _decode(dec: Any, kernel: Any, args: tuple, rows: int, element: str) -> np.ndarray:
     """Decode with ``kernel``; the trace of every element when ``rows`` (a bound) > 0."""
-    trace = sink.new_trace(rows) if rows > 0 else _NO_TRACE
-    acc = sink.new_accumulator(meter=rows > 0)
-    dec.run(kernel, np.zeros(1, dtype=np.uint8), acc, trace, *args, element=element)
-    return trace[:acc[sink.A_ROWS]]
-
-
-def _count(kernel: Any, ctx: np.ndarray, args: tuple) -> float:
-    """Bits of the walk from the context states ``ctx`` (advanced in place as the encoder would)."""
-    if not (isinstance(ctx, np.ndarray) and ctx.dtype == np.uint8 and ctx.shape == (sk.NUM_CTX,)
-            and ctx.flags.c_contiguous and ctx.flags.writeable):
-        # The compiled walk indexes ctx unchecked and advances it.
-        raise ValueError(f"ctx must be the block's {sk.NUM_CTX} writable uint8 context states")
-    acc = sink.new_accumulator(meter=True)
-    st, data, out = sink.count_state()
-    data.setflags(write=False)
-    kernel(st, data, out, ctx, acc, _NO_TRACE, *args)
-    return acc[sink.A_COST] / sink.ONE_BIT
+    trace = sink.new_trace(rows) if rows > 0 else None
+    _, n = sink.decode_walk(dec, kernel, *args, trace=trace, element=element)
+    return trace[:n] if trace is not None else sink.new_trace()
 
 
 def _trace_lines(trace: np.ndarray) -> list[TraceLine]:
@@ -182,11 +158,11 @@ class PartLabelsCodec:
                 np.zeros(3, np.int64))
 
     def encode(self, enc: CabacEncoder, s: SkinningModelPayload, value: Any) -> None:
-        _encode(enc, sk.encode_labels, self._args(s, value, enc.bitpos), self.element)
+        sink.encode_walk(enc, sk.encode_labels, *self._args(s, value, enc.bitpos), element=self.element)
 
     def count(self, ctx: np.ndarray, s: SkinningModelPayload, value: Any) -> float:
         """Bits ``value`` costs from the context states ``ctx`` (advanced in place)."""
-        return _count(sk.count_labels, ctx, self._args(s, value, None))
+        return sink.count_bits(sk.count_labels, ctx, *self._args(s, value, None), contexts=sk.NUM_CTX)
 
     def decode(self, dec: Any, s: SkinningModelPayload) -> np.ndarray:
         return self._decode(dec, s, traced=False)[0]
@@ -246,11 +222,11 @@ class VertexInfluencesCodec:
         return labels, infl, wts, W, *_adjacency(s, V, faces), cptr, cand, np.zeros(3, np.int64)
 
     def encode(self, enc: CabacEncoder, s: SkinningModelPayload, value: Any) -> None:
-        _encode(enc, sk.encode_influences, self._args(s, value, enc.bitpos), self.element)
+        sink.encode_walk(enc, sk.encode_influences, *self._args(s, value, enc.bitpos), element=self.element)
 
     def count(self, ctx: np.ndarray, s: SkinningModelPayload, value: Any) -> float:
         """Bits ``value`` (with ``s.weights``) costs from the context states ``ctx`` (advanced in place)."""
-        return _count(sk.count_influences, ctx, self._args(s, value, None))
+        return sink.count_bits(sk.count_influences, ctx, *self._args(s, value, None), contexts=sk.NUM_CTX)
 
     def decode(self, dec: Any, s: SkinningModelPayload) -> np.ndarray:
         return self._decode(dec, s, traced=False)[0]

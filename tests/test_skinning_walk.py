@@ -8,25 +8,21 @@ the model rebuilt from the traced values alone re-encodes to the stream's bits.
 """
 from __future__ import annotations
 
-import re
 import types
-from pathlib import Path
 
 import numpy as np
 import pytest
+from walk_checks import Element, assert_prices_match, check_trace_complete, element
 
-from famc.bitstream import payloads  # noqa: F401  (registers every unit syntax)
 from famc.bitstream import skinning_kernels as sk
 from famc.bitstream.cabac.coder import CabacDecoder, CabacEncoder
 from famc.bitstream.headers import SequenceHeader
 from famc.bitstream.influences import part_graph, vertex_adjacency
 from famc.bitstream.skinning_model import (INFLUENCES, LABELS, PRE_CTX_STATE,
                                            SkinningModelPayload)
-from famc.bitstream.stream import DecodingContext, parse_payload, parse_stream, write_payload
-from famc.bitstream.syntax import SyntaxTracer
+from famc.bitstream.stream import DecodingContext
 from famc.bitstream.units import UnitType
 
-STREAMS = Path(__file__).resolve().parent.parent / "conformance" / "streams"
 RANK, PREV, VALUE, USED, WEIGHT = sk.EL_RANK, sk.EL_PREV, sk.EL_VALUE, sk.EL_USED, sk.EL_WEIGHT
 
 
@@ -34,7 +30,8 @@ def payload(faces: list, labels: list, K: int, W: int = 0, M: int = 1,
             influences: list | None = None, weights: list | None = None) -> SkinningModelPayload:
     V = len(labels)
     ctx = DecodingContext(seq=SequenceHeader(num_vertices=V, num_faces=len(faces)))
-    ctx.by_type[int(UnitType.MESH)] = types.SimpleNamespace(faces=np.array(faces, dtype=np.int64))
+    f = np.array(faces, dtype=np.int64)
+    ctx.by_type[int(UnitType.MESH)] = types.SimpleNamespace(faces=f, coded_faces=f)   # no vertex copies
     lab = np.array(labels, dtype=np.int64)
     infl = np.array(influences, dtype=np.int64) if influences else lab[:, None].copy()
     wts = np.array(weights, dtype=np.int64) if weights else np.ones((V, 1), dtype=np.int64)
@@ -102,17 +99,16 @@ INFL_ELEMENTS = [
     (USED, 5, 1, 0, 15, 0),
 ]
 
-_LINE = re.compile(r"(\w+)\[(\d+)\](?:\[(\d+)\])?$")
-_VALUE = re.compile(r"(-?\d+)  \((?:ctx (\d+)\+?, )?([\d.]+) bits\)$")
 _IDS = {name: el for el, name in sk.ELEMENT_NAMES.items()}
 
 
+def row(e: Element) -> tuple[int, int, int, int, int, float]:
+    """(element, vertex, part or -1, value, ctxIdx or -1, bits) of a traced element."""
+    return _IDS[e.name], e.idx[0], e.idx[1] if len(e.idx) > 1 else -1, e.value, e.ctx, e.bits
+
+
 def parsed(line) -> tuple[int, int, int, int, int, float]:
-    """(element, vertex, part or -1, value, ctxIdx or -1, bits) of a trace line."""
-    name, v, k = _LINE.match(line.element).groups()
-    value, ctx, bits = _VALUE.match(line.value).groups()
-    return (_IDS[name], int(v), -1 if k is None else int(k), int(value),
-            -1 if ctx is None else int(ctx), float(bits))
+    return row(element(line))
 
 
 def block(codec, s, value) -> bytes:
@@ -208,7 +204,7 @@ def test_the_counting_sink_prices_what_the_coder_spends(seed):
     real = 8 * len(enc.finish())
     ctx = np.array(CabacEncoder(PRE_CTX_STATE).ctx)
     estimate = LABELS.count(ctx, s, s.labels) + INFLUENCES.count(ctx, s, s.influences)
-    assert abs(estimate - real) <= 0.02 * real + 16
+    assert_prices_match(estimate, real)
     assert np.array_equal(ctx, enc.ctx)           # the states advanced exactly as the coder's
     with pytest.raises(ValueError):               # the compiled walk would index it unchecked
         LABELS.count(ctx[:5].copy(), s, s.labels)
@@ -263,20 +259,9 @@ def rebuild(rows: list[tuple], s: SkinningModelPayload) -> tuple[np.ndarray, np.
                                          ("famc_c16_long_segment", {RANK, VALUE, USED}),
                                          ("famc_c04_one_hot_parts", {RANK, VALUE})])
 def test_the_element_trace_is_complete(name, kinds):
-    data = (STREAMS / f"{name}.famc").read_bytes()
-    stream = parse_stream(data)
-    ctx = DecodingContext()
-    for unit, obj in zip(stream.units, stream.payloads):
-        if unit.unit_type == UnitType.SKINNING_MODEL:
-            break
-        if obj is not None:
-            ctx.remember(unit.unit_type, obj)
-    got, rw = parse_payload(data, unit, ctx, lambda r: SyntaxTracer(r, elements=True))
-    rows = [parsed(ln) for ln in rw.lines if _LINE.match(ln.element)
-            and _LINE.match(ln.element).group(1) in _IDS]
-    assert got.num_parts > 1 and kinds <= {r[0] for r in rows}
-    labels, infl, wts = rebuild(rows, got)
-    assert np.array_equal(labels, got.labels)
-    assert np.array_equal(infl, got.influences) and np.array_equal(wts, got.weights)
-    got.labels, got.influences, got.weights = labels, infl, wts
-    assert write_payload(UnitType.SKINNING_MODEL, got) == unit.payload
+    def rebuilt(obj, found):
+        labels, infl, wts = rebuild([row(e) for e in found], obj)
+        return {"labels": labels, "influences": infl, "weights": wts}
+
+    found = check_trace_complete(name, UnitType.SKINNING_MODEL, sk.ELEMENT_NAMES.values(), rebuilt)
+    assert kinds <= {_IDS[e.name] for e in found}
