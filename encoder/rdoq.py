@@ -8,31 +8,29 @@ stream, so the encoder may choose, per coefficient, the level that minimises
   orthonormal (eq. 10) and the normative inverse (8.5) is its rounding, so the
   squared error of the reconstructed residual is, up to that rounding,
   ``Σ (|c| − |level|·Δ)²`` with Δ = residual_qstep / 16 grid units.
-* **Rate** follows the residual syntax and contexts of docs/residuals.md
-  (7.4.2, 9.6): each decision is priced with the bits its bins would cost in
-  the contexts the coder will select — from the already-decided levels of the
-  previous frequency and of the mesh neighbours coded before, exactly as
-  :mod:`famc.bitstream.residual_kernels` computes them.  A bin costs
-  ``−log2 p`` with ``p`` the probability of the context's *current adaptive
-  state*: the decisions are made in coding order, so the encoder's context
-  states at each decision are known exactly, and every decided bin advances
-  them as the engine will (9.3.3.2).  A fixed table (e.g. the bin statistics of
-  the dead-zone levels, :func:`bin_costs`) can be given instead; it saves about
-  as much (within ±1 % of the residual rate on the test animations,
-  ``benchmarks/rdoq.py --residual-only``) but needs a first pass.
-* **Decisions** (one sequential pass in coding order, numba): per coefficient
-  the rounded level ``l``, ``l − 1`` or 0; per vertex all-zero (one
-  ``vertex_sig_flag`` of 0) against the best significant pattern (with the
-  inferred z flag of 7.4.2); per frequency the whole band zero (one
-  ``band_sig_flag`` of 0) against the coded band.
+* **Rate** is priced by the coder itself: each candidate of a vertex is coded by
+  the residual walk's own vertex step
+  (:func:`famc.bitstream.residual_kernels.code_vertex`: its vertex_sig_flag, then
+  every coefficient's flags, remainder and sign) through the counting sink, from
+  the context states the coder will have there.  The decisions are made in
+  coding order, so the levels that select those contexts (the previous
+  frequency's, the mesh neighbours' coded before) and every state are final by
+  then, and each decided vertex advances the live states as the coder will
+  (9.3.3.2).  The rate model is the coder's walk and cannot drift from it.
+* **Decisions** (one sequential pass in coding order, numba): per vertex, every
+  combination of each coefficient's rounded level ``l``, ``l − 1`` and 0 (the
+  all-zero one being the vertex's vertex_sig_flag of 0, unless that flag is
+  inferred, 7.4.2); per frequency the whole band zero (one ``band_sig_flag`` of
+  0) against the coded band.  A vertex whose coefficients all round to zero is
+  left zero without a search (most vertices of most bands; it keeps λ = 0 exact).
 * **λ** = :data:`LAMBDA_SCALE` · Δ² (λ ∝ Δ² as in H.264/HEVC RDOQ): all costs
   are computed in units of Δ², so the decisions depend on the constant alone.
   Measured with benchmarks/rdoq.py: the residual rate at equal residual error
   (``--residual-only``: steps ×0.5…×2 of the qp-30 step) is best at 0.10–0.12
   and within 2 % of that at 0.15; the whole stream's rate ratio on/off at equal
   KG error (qp 24/30/36, ``--sweep``), mean of the four test animations, is
-  0.990 / 0.971 / 0.962 at 0.06 / 0.10 / 0.15 (0.958 / 0.950 / 0.948 at
-  0.12 / 0.16 / 0.22 on an earlier state of the encoder, where cow lost at 0.22).
+  0.990 / 0.971 / 0.962 at 0.06 / 0.10 / 0.15 (measured with the former rate
+  model, a copy of the syntax over bin counts, which priced signs at one bit).
   The whole stream's optimum lies above the residual's own.  (The transforms'
   RD quantiser, :mod:`famc.encoder.transform_rdo`, measures best at a far
   smaller constant, 0.01: its distortion counts only the error a coarser
@@ -43,338 +41,167 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from numba import njit
 
 from famc.bitstream import residual_kernels as rk
-from famc.bitstream.cabac import jitcache
-from famc.bitstream.cabac.engine import init_contexts
-from famc.bitstream.cabac.tables import PACKED_NEXT_LPS, PACKED_NEXT_MPS, RANGE_TAB_LPS
+from famc.bitstream.cabac import jitcache, sink
+from famc.bitstream.cabac.engine import cabac_jit, init_contexts
 from famc.bitstream.dct import COEFF_FRAC_BITS
 from famc.bitstream.residual_coding import ResidualCodec, lower_neighbours
-from famc.bitstream.residual_kernels import (CTX_BAND_SIG, CTX_COEFF_SIG, CTX_GT1, CTX_REM, CTX_VERTEX_SIG,
-                                             MAX_LEVEL, NUM_CONTEXTS, REM_CTX_PER_CLASS, REM_UCOFF)
-
-# The contexts' selection functions of the normative kernels: the rate model must
-# select the very contexts the coder will (private helpers, used read-only).
-_band_class = rk.band_class
-_coeff_class = rk._coeff_class
-_rem_order = rk._rem_order
-_vertex_context = rk.vertex_context
-_sign_context = rk._sign_context
-_NCC = rk.NUM_COEFF_CLASSES
+from famc.bitstream.residual_kernels import MAX_LEVEL
 
 #: λ / Δ²: the Lagrange multiplier relative to the squared quantiser step (measured,
 #: module docstring).  High-rate theory of a uniform quantiser gives 2·ln2/12 ≈ 0.116.
 LAMBDA_SCALE = 0.15
-#: Probabilities of the rate model are clipped to those the CABAC engine can
-#: represent (its most skewed state has p_LPS ≈ 0.019, docs/cabac.md 9.2.2).
-_P_MIN = 0.019
-#: Krichevsky–Trofimov prior of the bin counts: an unseen context costs 1 bit a bin.
-_PRIOR = 0.5
 
 
-def _state_bits() -> np.ndarray:
-    """Bits of a bin 0 / 1 coded with each packed context state ``(pStateIdx << 1) | valMPS``.
-
-    p_LPS of a state is rangeTabLPS over the middle of each quarter of codIRange
-    (256..511), averaged over the four quarters (9.3.3.2).
-    """
-    mid = 256 + 64 * np.arange(4) + 31.5
-    p_lps = (RANGE_TAB_LPS[:64].astype(np.float64) / mid[None, :]).mean(axis=1)
-    packed = np.arange(128)
-    p = p_lps[packed >> 1]
-    mps = packed & 1
-    bits = np.empty((128, 2))
-    bits[packed, mps] = -np.log2(1.0 - p)
-    bits[packed, 1 - mps] = -np.log2(p)
-    return bits
+@cabac_jit
+def _advance(ctx, acc, st, data, out, levels, k, v, vcls, inferred, tpl, info):
+    """Code vertex v as ``levels[k, v]`` holds it with the walk's own step over the counting
+    sink: the states ``ctx`` advance as the coder's will; returns its bits (fixed point)."""
+    acc[sink.A_COST] = 0
+    rk.code_vertex(sink.SINK_COUNT, st, data, out, ctx, acc, None, levels, k, v, vcls, inferred, 0, tpl, info)
+    return acc[sink.A_COST]
 
 
-_STATE_BITS = _state_bits()
+@cabac_jit
+def _price(ctx, scratch, acc, st, data, out, levels, k, v, vcls, inferred, tpl, info):
+    """:func:`_advance` on a copy of the live states ``ctx``, which stay as they are (the copy,
+    not a per-bin table: a coefficient's later bins may use a context its earlier ones advanced)."""
+    for i in range(ctx.shape[0]):
+        scratch[i] = ctx[i]
+    return _advance(scratch, acc, st, data, out, levels, k, v, vcls, inferred, tpl, info)
 
 
-# ----------------------------------------------------------------------------- statistics --
-
-@njit(cache=True)
-def _egk_bits(value, k):
-    """Bypass bins of an EGk code of ``value`` (9.5.4): prefix ones, the stop bin, k bits."""
-    bits = 1 + k
-    while value >= (1 << k):
-        value -= 1 << k
-        k += 1
-        bits += 2
-    return bits
+@cabac_jit
+def _band_flag(ctx, acc, st, data, out, sig, k, prev_band):
+    """Advance the live states by band_sig_flag[k] = sig; returns its bits (fixed point)."""
+    acc[sink.A_COST] = 0
+    rk.code_band(sink.SINK_COUNT, st, data, out, ctx, acc, None, sig, k, prev_band, 0)
+    return acc[sink.A_COST]
 
 
-@njit(cache=True)
-def _count_tu(counts, base, value):
-    """Bins of the TU prefix of coeff_abs_level_minus2 (cMax = uCoff, 2 contexts, 9.5.3)."""
-    u = min(value, REM_UCOFF)
-    for i in range(u):
-        counts[base + min(i, REM_CTX_PER_CLASS - 1), 1] += 1
-    if u < REM_UCOFF:
-        counts[base + min(u, REM_CTX_PER_CLASS - 1), 0] += 1
+@cabac_jit
+def _add(opts, n, m):
+    """Append level m to the first n options unless it is among them; returns the new count."""
+    for i in range(n):
+        if opts[i] == m:
+            return n
+    opts[n] = m
+    return n + 1
 
 
-@njit(cache=True)
-def _count_bins(levels, nbr_ptr, nbr_idx, tpl, counts):
-    """Add to ``counts[ctx, bin]`` every context-coded bin ``encode_levels`` would code.
-
-    Returns the number of bypass bins (EGk suffixes).  The walk, the
-    inferences and the context selection are those of
-    :func:`famc.bitstream.residual_kernels.encode_levels` (7.4.2, Table 9-6).
-    """
-    N, V = levels.shape[0], levels.shape[1]
-    bypass = 0
-    prev_band = 0
-    for k in range(N):
-        bc = _band_class(k)
-        sig = 0
-        for v in range(V):
-            if levels[k, v, 0] != 0 or levels[k, v, 1] != 0 or levels[k, v, 2] != 0:
-                sig = 1
-                break
-        counts[CTX_BAND_SIG + 2 * bc + prev_band, sig] += 1
-        prev_band = sig
-        if sig == 0:
-            continue
-        nsigv = 0
-        for v in range(V):
-            vs = 1 if (levels[k, v, 0] != 0 or levels[k, v, 1] != 0 or levels[k, v, 2] != 0) else 0
-            vcls = _vertex_context(levels, k, v, nbr_ptr, nbr_idx, tpl)
-            if v < V - 1 or nsigv > 0:
-                counts[CTX_VERTEX_SIG + 6 * bc + vcls, vs] += 1
-            if vs == 0:
-                continue
-            nsigv += 1
-            ncoded = 0
-            for c in range(3):
-                m = abs(levels[k, v, c])
-                a, b, nb = tpl[4 + c], tpl[c], tpl[3]
-                cc = _coeff_class(a, b, nb)
-                if c < 2 or ncoded > 0:
-                    counts[CTX_COEFF_SIG + _NCC * bc + cc, 1 if m > 0 else 0] += 1
-                if m == 0:
-                    continue
-                ncoded += 1
-                counts[CTX_GT1 + _NCC * bc + cc, 1 if m > 1 else 0] += 1
-                if m > 1:
-                    _count_tu(counts, CTX_REM + REM_CTX_PER_CLASS * bc, m - 2)
-                    if m - 2 >= REM_UCOFF:
-                        bypass += _egk_bits(m - 2 - REM_UCOFF, _rem_order(a, b, nb))
-                counts[_sign_context(levels, k, v, c, tpl), 1 if levels[k, v, c] < 0 else 0] += 1
-    return bypass
-
-
-def bin_costs(levels: np.ndarray, nbr_ptr: np.ndarray, nbr_idx: np.ndarray) -> np.ndarray:
-    """Bits of a bin 0 / 1 in each residual context, ``(NUM_CONTEXTS, 2)`` float64.
-
-    From the bin counts of coding ``levels`` (9.6 contexts), with a
-    Krichevsky–Trofimov prior and the engine's probability range.
-    """
-    counts = np.zeros((NUM_CONTEXTS, 2), dtype=np.int64)
-    _count_bins(np.ascontiguousarray(levels, dtype=np.int64), nbr_ptr, nbr_idx, rk.new_template(), counts)
-    p1 = (counts[:, 1] + _PRIOR) / (counts.sum(axis=1) + 2 * _PRIOR)
-    p1 = np.clip(p1, _P_MIN, 1.0 - _P_MIN)
-    return -np.log2(np.stack([1.0 - p1, p1], axis=1))
-
-
-# ------------------------------------------------------------------------------ decisions --
-
-@njit(cache=True)
-def _magnitude_bits(m, cost, bc, cc, krem):
-    """Bits of a non-zero |level| ``m`` after its coeff_sig_flag: gt1, remainder, sign (9.6).
-
-    The sign is priced at one bit: RDOQ chooses magnitudes, never signs, and a
-    sign context's state hardly depends on the magnitudes chosen.
-    """
-    g = CTX_GT1 + _NCC * bc + cc
-    if m == 1:
-        return cost[g, 0] + 1.0
-    bits = cost[g, 1] + 1.0
-    base = CTX_REM + REM_CTX_PER_CLASS * bc
-    u = min(m - 2, REM_UCOFF)
-    if u > 0:
-        bits += cost[base, 1] + (u - 1) * cost[base + 1, 1]
-    if u < REM_UCOFF:
-        bits += cost[base + min(u, 1), 0]
-    else:
-        bits += _egk_bits(m - 2 - REM_UCOFF, krem)
-    return bits
-
-
-@njit(cache=True)
-def _best_nonzero(x, cost, bc, cc, krem, kappa):
-    """(J, m) of the best non-zero level for |c|/Δ = x among round(x) and round(x) − 1.
-
-    J excludes the coeff_sig_flag.  Ties keep the rounded level (λ = 0 is rounding).
-    """
-    lr = min(max(int(np.floor(x + 0.5)), 1), MAX_LEVEL)
-    best_m = lr
-    best_j = (x - lr) ** 2 + kappa * _magnitude_bits(lr, cost, bc, cc, krem)
+@cabac_jit
+def _options(x, opts):
+    """Levels worth trying for |c| / Δ = x into ``opts``, the rounded one first: round(x), then
+    l = max(round(x), 1), l − 1 (when l > 1) and 0, each once; returns how many (2 or 3)."""
+    r0 = np.int64(min(np.floor(x + 0.5), MAX_LEVEL))
+    lr = max(r0, 1)
+    opts[0] = r0
+    n = _add(opts, 1, lr)
     if lr > 1:
-        j = (x - (lr - 1)) ** 2 + kappa * _magnitude_bits(lr - 1, cost, bc, cc, krem)
-        if j < best_j:
-            best_j, best_m = j, lr - 1
-    return best_j, best_m
+        n = _add(opts, n, lr - 1)
+    return _add(opts, n, 0)
 
 
-@njit(cache=True)
-def _vertex_choice(x, k, v, cost, bc, tpl, kappa, fs, ms):
-    """Best significant pattern of vertex v at frequency k: its cost, its levels in ms[0:3].
-
-    The cost (units of Δ², without the vertex_sig_flag) of the vertex coded
-    significant; ``tpl`` holds its context template.  Patterns: each of x, y
-    zero or not; z free, except that with x = y = 0 its flag is inferred and it
-    must be non-zero (7.4.2).  ``fs`` (9,) and ``ms`` (6,) are scratch.
-    """
+@cabac_jit
+def _vertex(x, neg, kappa, levels, k, v, vcls, inferred, tpl, ctx, scratch, acc, st, data, out, info,
+            opts, nopt):
+    """Choose vertex v's levels (written to ``levels[k, v]``): the combination of its
+    coefficients' options (:func:`_options`) of least distortion + κ·bits, each priced by
+    the walk from the live states; an inferred vertex_sig_flag excludes the all-zero one.
+    Returns its J (units of Δ², bits in fixed point scaled by ``kappa``)."""
     for c in range(3):
-        a, b, nb = tpl[4 + c], tpl[c], tpl[3]
-        cc = _coeff_class(a, b, nb)
-        s = CTX_COEFF_SIG + _NCC * bc + cc
-        xc = x[k, v, c]
-        fs[c] = xc * xc + kappa * cost[s, 0]                    # zero level, its flag 0
-        fs[3 + c] = kappa * cost[s, 1]                          # the flag 1 of a non-zero level
-        fs[6 + c], ms[3 + c] = _best_nonzero(xc, cost, bc, cc, _rem_order(a, b, nb), kappa)
+        nopt[c] = _options(x[k, v, c], opts[c])
     best = np.inf
-    for pattern in range(4):
-        nz0, nz1 = pattern & 1, pattern >> 1
-        j = (fs[6] + fs[3] if nz0 else fs[0]) + (fs[7] + fs[4] if nz1 else fs[1])
-        if nz0 or nz1:
-            nz2 = 1 if fs[8] + fs[5] < fs[2] else 0
-            j += fs[8] + fs[5] if nz2 else fs[2]
-        else:
-            nz2 = 1
-            j += fs[8]
-        if j < best:
-            best = j
-            ms[0] = ms[3] if nz0 else 0
-            ms[1] = ms[4] if nz1 else 0
-            ms[2] = ms[5] if nz2 else 0
+    b0, b1, b2 = 0, 0, 0
+    for i0 in range(nopt[0]):
+        for i1 in range(nopt[1]):
+            for i2 in range(nopt[2]):
+                m0, m1, m2 = opts[0, i0], opts[1, i1], opts[2, i2]
+                if inferred and m0 == 0 and m1 == 0 and m2 == 0:
+                    continue
+                d = (x[k, v, 0] - m0) ** 2 + (x[k, v, 1] - m1) ** 2 + (x[k, v, 2] - m2) ** 2
+                if d >= best:             # the bits cannot make up for it
+                    continue
+                levels[k, v, 0] = -m0 if neg[k, v, 0] else m0
+                levels[k, v, 1] = -m1 if neg[k, v, 1] else m1
+                levels[k, v, 2] = -m2 if neg[k, v, 2] else m2
+                j = d + kappa * _price(ctx, scratch, acc, st, data, out, levels, k, v, vcls, inferred,
+                                       tpl, info)
+                if j < best:              # ties keep the earlier: the rounded levels come first
+                    best, b0, b1, b2 = j, m0, m1, m2
+    levels[k, v, 0] = -b0 if neg[k, v, 0] else b0
+    levels[k, v, 1] = -b1 if neg[k, v, 1] else b1
+    levels[k, v, 2] = -b2 if neg[k, v, 2] else b2
     return best
 
 
-@njit(cache=True)
-def _update(ctx, cost, bits, i, b):
-    """Adapt context ``i`` to bin ``b`` as the engine does (9.3.3.2) and re-price it."""
-    s = ctx[i]
-    ctx[i] = PACKED_NEXT_MPS[s] if b == (s & 1) else PACKED_NEXT_LPS[s]
-    cost[i, 0] = bits[ctx[i], 0]
-    cost[i, 1] = bits[ctx[i], 1]
+@cabac_jit
+def _decide(x, neg, kappa, nbr_ptr, nbr_idx, tpl, levels, ctx, ctx_band, scratch, acc, st, data, out, info,
+            opts, nopt):
+    """Levels (N, V, 3) minimising Σ (x − m)² + κ·bits, greedily in coding order.
 
-
-@njit(cache=True)
-def _commit_vertex(levels, k, v, bc, tpl, ctx, cost, bits):
-    """Adapt the contexts to the coefficient bins of significant vertex v (7.4.2 order)."""
-    ncoded = 0
-    for c in range(3):
-        m = levels[k, v, c]
-        cc = _coeff_class(tpl[4 + c], tpl[c], tpl[3])
-        if c < 2 or ncoded > 0:
-            _update(ctx, cost, bits, CTX_COEFF_SIG + _NCC * bc + cc, 1 if m > 0 else 0)
-        if m == 0:
-            continue
-        ncoded += 1
-        _update(ctx, cost, bits, CTX_GT1 + _NCC * bc + cc, 1 if m > 1 else 0)
-        if m > 1:
-            base = CTX_REM + REM_CTX_PER_CLASS * bc
-            u = min(m - 2, REM_UCOFF)
-            for t in range(u):
-                _update(ctx, cost, bits, base + min(t, REM_CTX_PER_CLASS - 1), 1)
-            if u < REM_UCOFF:
-                _update(ctx, cost, bits, base + min(u, REM_CTX_PER_CLASS - 1), 0)
-
-
-@njit(cache=True)
-def _decide(x, cost, kappa, nbr_ptr, nbr_idx, tpl, levels, ctx, bits, adaptive):
-    """Magnitudes (N, V, 3) minimising Σ (x − m)² + κ·bits, greedily in coding order.
-
-    ``x`` = |c| / Δ; ``levels`` (zeroed) receives the magnitudes.  Each vertex is
-    decided with the contexts of the levels decided before it, as the coder
-    will see them; a band is zeroed when that is cheaper than coding it.  With
-    ``adaptive``, ``ctx`` (the coder's initial context states) follows every
-    decided bin and ``cost`` holds the bits ``bits[state]`` of the current states;
-    else ``cost`` is a fixed table.
+    ``x`` = |c| / Δ, ``neg`` its signs; ``levels`` (zeroed) receives the signed
+    levels and ``ctx`` (the coder's initial states) follows every decided bin.
+    ``kappa`` is per bit in the sink's fixed point.  Each vertex is decided with the
+    contexts of the levels decided before it, as the coder will see them; a band is
+    zeroed when that is cheaper than coding it.  Returns the bits of the levels
+    decided (fixed point), as the counting walk charges them from the initial states.
     """
     N, V = x.shape[0], x.shape[1]
-    fs = np.zeros(9)
-    ms = np.zeros(6, dtype=np.int64)
-    ctx_band = ctx.copy()
-    cost_band = cost.copy()
+    total = 0
     prev_band = 0
     for k in range(N):
-        bc = _band_class(k)
-        band = CTX_BAND_SIG + 2 * bc + prev_band
-        j_coded = kappa * cost[band, 1]
-        j_zero = kappa * cost[band, 0]
-        if adaptive:
-            ctx_band[:] = ctx
-            cost_band[:] = cost
-            _update(ctx, cost, bits, band, 1)
+        for i in range(ctx.shape[0]):
+            ctx_band[i] = ctx[i]
+        zero_bits = _band_flag(ctx_band, acc, st, data, out, 0, k, prev_band)   # ctx_band: after a 0
+        band_bits = _band_flag(ctx, acc, st, data, out, 1, k, prev_band)
+        j_zero = kappa * zero_bits
+        j_coded = kappa * band_bits
         nsigv = 0
         for v in range(V):
-            vcls = _vertex_context(levels, k, v, nbr_ptr, nbr_idx, tpl)
-            vctx = CTX_VERTEX_SIG + 6 * bc + vcls
-            j0 = x[k, v, 0] ** 2 + x[k, v, 1] ** 2 + x[k, v, 2] ** 2
-            j_zero += j0
-            flag = v < V - 1 or nsigv > 0
-            if flag and x[k, v, 0] < 0.5 and x[k, v, 1] < 0.5 and x[k, v, 2] < 0.5:
-                # Rounding zeroes it and any non-zero level adds distortion: no search
-                # (most vertices of most bands; it leaves λ = 0 exact).
-                j_coded += j0 + kappa * cost[vctx, 0]
-                if adaptive:
-                    _update(ctx, cost, bits, vctx, 0)
-                continue
-            j_sig = _vertex_choice(x, k, v, cost, bc, tpl, kappa, fs, ms)
-            if flag:
-                j_sig += kappa * cost[vctx, 1]
-                j0 += kappa * cost[vctx, 0]
+            vcls = rk.vertex_context(levels, k, v, nbr_ptr, nbr_idx, tpl)
+            inferred = rk.vertex_sig_inferred(v, V, nsigv)
+            d0 = x[k, v, 0] ** 2 + x[k, v, 1] ** 2 + x[k, v, 2] ** 2
+            j_zero += d0
+            if not inferred and x[k, v, 0] < 0.5 and x[k, v, 1] < 0.5 and x[k, v, 2] < 0.5:
+                # Rounding zeroes it and any level adds distortion: no search.
+                bits = _advance(ctx, acc, st, data, out, levels, k, v, vcls, inferred, tpl, info)
+                j_coded += d0 + kappa * bits
             else:
-                j0 = np.inf       # flag inferred 1: the zero band is the alternative
-            if j0 < j_sig:
-                j_coded += j0
-                if adaptive:
-                    _update(ctx, cost, bits, vctx, 0)
-                continue
-            j_coded += j_sig
-            nsigv += 1
-            levels[k, v, 0] = ms[0]
-            levels[k, v, 1] = ms[1]
-            levels[k, v, 2] = ms[2]
-            if adaptive:
-                if flag:
-                    _update(ctx, cost, bits, vctx, 1)
-                _commit_vertex(levels, k, v, bc, tpl, ctx, cost, bits)
-        if nsigv > 0 and j_zero < j_coded:
-            levels[k] = 0
-            nsigv = 0
-            if adaptive:
-                ctx[:] = ctx_band
-                cost[:] = cost_band
-                _update(ctx, cost, bits, band, 0)
-        prev_band = 1 if nsigv > 0 else 0
+                j_coded += _vertex(x, neg, kappa, levels, k, v, vcls, inferred, tpl, ctx, scratch, acc, st,
+                                   data, out, info, opts, nopt)
+                bits = _advance(ctx, acc, st, data, out, levels, k, v, vcls, inferred, tpl, info)
+            band_bits += bits
+            nsigv += 1 if (levels[k, v, 0] != 0 or levels[k, v, 1] != 0 or levels[k, v, 2] != 0) else 0
+        if j_zero < j_coded:
+            for v in range(V):
+                for c in range(3):
+                    levels[k, v, c] = 0
+            for i in range(ctx.shape[0]):
+                ctx[i] = ctx_band[i]
+            total += zero_bits
+            prev_band = 0
+        else:
+            total += band_bits
+            prev_band = 1
+    return total
 
 
-# Numba checks a cached kernel against this file only, but the kernels inline the
-# context selection of residual_kernels.py and the engine's state tables: drop our
-# cache files when any of them changed.
-_probe_path = getattr(getattr(_count_bins, "_cache", None), "cache_path", None)
+# Numba checks a cached kernel against this file only, but it inlines the residual walk
+# (residual_kernels.py) and the engine and sinks: drop our cache files when any of them changed.
+_probe_path = getattr(getattr(_decide, "_cache", None), "cache_path", None)
 if _probe_path:
     jitcache.refresh(Path(_probe_path), (Path(__file__).resolve(), Path(rk.__file__).resolve(),
                                          *jitcache.CABAC_SOURCES),
                      modules=(Path(__file__).stem,), stamp_name="famc-encoder-rdoq-sources.sha256")
 
 
-def rdoq_levels(coeffs: np.ndarray, qstep: int, faces: np.ndarray | None, kappa: float | None = None,
-                prices: np.ndarray | None = None) -> np.ndarray:
-    """RDOQ levels (N, V, 3) int64 of the coefficients ``coeffs`` (grid units) at ``qstep``.
-
-    ``faces`` are the MESH faces (the neighbour contexts); ``kappa`` is λ/Δ²
-    (default :data:`LAMBDA_SCALE`; 0 gives plain rounding).  The bins are priced
-    with the coder's adaptive context states along the coding order, or, given
-    ``prices`` (NUM_CONTEXTS, 2) bits (e.g. :func:`bin_costs` of the dead-zone
-    levels), with that fixed table.
-    """
+def decide(coeffs: np.ndarray, qstep: int, faces: np.ndarray | None,
+           kappa: float | None = None) -> tuple[np.ndarray, float]:
+    """``(levels (N, V, 3) int64, their bits)``: the RDOQ levels of the coefficients ``coeffs``
+    (grid units) at ``qstep`` and their cost as the residual walk's counting sink charges it
+    from the block's initial context states (:func:`rdoq_levels`)."""
     c = np.asarray(coeffs, dtype=np.float64)
     N, V, _ = c.shape
     kappa = LAMBDA_SCALE if kappa is None else float(kappa)
@@ -383,31 +210,25 @@ def rdoq_levels(coeffs: np.ndarray, qstep: int, faces: np.ndarray | None, kappa:
     ptr, idx = lower_neighbours(faces, V)
     x = np.ascontiguousarray(np.abs(c) * ((1 << COEFF_FRAC_BITS) / qstep))
     ctx = init_contexts(ResidualCodec(0).pre_ctx_state)
-    adaptive = prices is None
-    cost = _STATE_BITS[ctx] if adaptive else np.array(prices, dtype=np.float64)
-    if cost.shape != (NUM_CONTEXTS, 2):
-        raise ValueError(f"prices must be ({NUM_CONTEXTS}, 2) bits, got shape {cost.shape}")
-    mags = np.zeros((N, V, 3), dtype=np.int64)
-    _decide(x, cost, kappa, ptr, idx, rk.new_template(), mags, ctx, _STATE_BITS, adaptive)
-    return np.where(c < 0, -mags, mags)
+    st, data, out = sink.count_state()
+    levels = np.zeros((N, V, 3), dtype=np.int64)
+    bits = _decide(x, np.ascontiguousarray(c < 0), kappa / sink.ONE_BIT, ptr, idx, rk.new_template(), levels,
+                   ctx, np.empty_like(ctx), np.empty_like(ctx), sink.new_accumulator(meter=True), st, data,
+                   out, np.zeros(4, dtype=np.int64), np.zeros((3, 3), dtype=np.int64),
+                   np.zeros(3, dtype=np.int64))
+    return levels, bits / sink.ONE_BIT
 
 
-def model_cost(coeffs: np.ndarray, qstep: int, levels: np.ndarray, cost: np.ndarray,
-               faces: np.ndarray | None, kappa: float | None = None) -> float:
-    """``J / Δ²`` of ``levels`` under the rate model ``cost`` (bits per bin per context).
+def rdoq_levels(coeffs: np.ndarray, qstep: int, faces: np.ndarray | None,
+                kappa: float | None = None) -> np.ndarray:
+    """RDOQ levels (N, V, 3) int64 of the coefficients ``coeffs`` (grid units) at ``qstep``.
 
-    Distortion in units of Δ² plus κ times the modelled bits (context bins from
-    ``cost``, bypass bins 1 bit): the objective :func:`rdoq_levels` minimises.
+    ``faces`` are the MESH faces (the neighbour contexts); ``kappa`` is λ/Δ²
+    (default :data:`LAMBDA_SCALE`; 0 gives plain rounding).  Every candidate is
+    priced by the residual walk over the counting sink from the coder's adaptive
+    context states along the coding order.
     """
-    c = np.asarray(coeffs, dtype=np.float64)
-    kappa = LAMBDA_SCALE if kappa is None else float(kappa)
-    x = np.abs(c) * ((1 << COEFF_FRAC_BITS) / qstep)
-    L = np.asarray(levels, dtype=np.int64)
-    dist = float(np.square(x - np.abs(L)).sum())
-    ptr, idx = lower_neighbours(faces, c.shape[1])
-    counts = np.zeros((NUM_CONTEXTS, 2), dtype=np.int64)
-    bypass = _count_bins(np.ascontiguousarray(L), ptr, idx, rk.new_template(), counts)
-    return dist + kappa * (float((counts * cost).sum()) + bypass)
+    return decide(coeffs, qstep, faces, kappa)[0]
 
 
-__all__ = ["LAMBDA_SCALE", "bin_costs", "rdoq_levels", "model_cost"]
+__all__ = ["LAMBDA_SCALE", "rdoq_levels", "decide"]

@@ -9,8 +9,8 @@ import pytest
 from famc.bitstream import process
 from famc.bitstream.cabac.coder import CabacEncoder
 from famc.bitstream.headers import SequenceHeader
-from famc.bitstream.residual_coding import ResidualCodec, encode_levels, lower_neighbours
-from famc.bitstream.residual_kernels import MAX_LEVEL, NUM_CONTEXTS, new_template
+from famc.bitstream.residual_coding import ResidualCodec, count_levels, lower_neighbours
+from famc.bitstream.residual_kernels import MAX_LEVEL
 from famc.bitstream.units import UnitType
 from famc.conformance.evaluation.ratio import rate_ratio
 from famc.decoder import decode
@@ -25,7 +25,7 @@ CODEC = ResidualCodec(0)
 
 def _segment(N: int, V: int, faces: np.ndarray) -> types.SimpleNamespace:
     seq = SequenceHeader(num_vertices=V, num_frames=N, segment_frames=N)
-    mesh = types.SimpleNamespace(faces=faces)
+    mesh = types.SimpleNamespace(faces=faces, coded_faces=faces)   # no vertex copies
     ctx = types.SimpleNamespace(seq=seq, get=lambda t: mesh if t == UnitType.MESH else None)
     return types.SimpleNamespace(ctx=ctx, segment_index=0)
 
@@ -62,25 +62,19 @@ def test_rdoq_never_increases_the_cost_of_the_dead_zone_start(seed, qstep):
     levels = rdoq.rdoq_levels(c, qstep, faces)                # priced by the coder's adaptive states
     assert not np.array_equal(levels, start)                  # it did decide something
     assert real_cost(c, qstep, levels, faces, k) < real_cost(c, qstep, start, faces, k)
-    # Priced by a fixed table (the start's bin statistics), under that same model ...
-    ptr, idx = lower_neighbours(faces, c.shape[1])
-    cost = rdoq.bin_costs(start, ptr, idx)
-    fixed = rdoq.rdoq_levels(c, qstep, faces, prices=cost)
-    assert rdoq.model_cost(c, qstep, fixed, cost, faces) < rdoq.model_cost(c, qstep, start, cost, faces)
-    # ... and with the bits the normative coder really spends.
-    assert real_cost(c, qstep, fixed, faces, k) < real_cost(c, qstep, start, faces, k)
 
 
-def test_rate_model_counts_exactly_the_bins_the_coder_codes():
+def test_its_rate_is_the_residual_walks_counting_sink():
+    # The bits RDOQ charged its decisions are exactly what the walk's counting sink charges
+    # the levels it chose from the block's initial states (no second model of the syntax),
+    # and the coder spends them (up to the arithmetic coder's few bits).
     c, faces = synthetic(4)
-    levels = quantise(c, 48)
-    levels[3, 5] = [40000, -3, 0]                             # a long EGk remainder too
-    ptr, idx = lower_neighbours(faces, c.shape[1])
-    counts = np.zeros((NUM_CONTEXTS, 2), dtype=np.int64)
-    bypass = rdoq._count_bins(levels, ptr, idx, new_template(), counts)
-    enc = CabacEncoder(CODEC.pre_ctx_state)
-    bins = encode_levels(enc, levels, (ptr, idx))
-    assert counts.sum() + bypass == bins
+    for qstep in (48, 300):
+        levels, bits = rdoq.decide(c, qstep, faces)
+        ctx = np.array(CabacEncoder(CODEC.pre_ctx_state).ctx)
+        assert count_levels(ctx, levels, lower_neighbours(faces, c.shape[1])) == pytest.approx(bits, abs=1e-9)
+        real = coded_bits(levels, faces)
+        assert abs(bits - real) <= 0.02 * real + 16
 
 
 def elastic_residual() -> tuple[np.ndarray, np.ndarray, int]:
@@ -115,9 +109,6 @@ def test_zero_lambda_is_plain_rounding():
     for qstep in (16, 100, 777):
         rounded = quantise(c, qstep, deadzone=0.5)
         assert np.array_equal(rdoq.rdoq_levels(c, qstep, faces, kappa=0.0), rounded)
-        ptr, idx = lower_neighbours(faces, c.shape[1])
-        prices = rdoq.bin_costs(quantise(c, qstep), ptr, idx)
-        assert np.array_equal(rdoq.rdoq_levels(c, qstep, faces, kappa=0.0, prices=prices), rounded)
 
 
 def test_levels_stay_within_the_syntax_range():
@@ -166,7 +157,6 @@ def test_option_and_config_file(tmp_path):
 
 def test_bad_lambda_is_refused():
     c, faces = synthetic(7, N=2)
-    with pytest.raises(ValueError):
-        rdoq.rdoq_levels(c, 16, faces, kappa=-1.0)
-    with pytest.raises(ValueError):
-        rdoq.rdoq_levels(c, 16, faces, prices=np.zeros((3, 2)))
+    for kappa in (-1.0, float("nan")):
+        with pytest.raises(ValueError):
+            rdoq.rdoq_levels(c, 16, faces, kappa=kappa)
