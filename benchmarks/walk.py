@@ -1,9 +1,9 @@
 """Speed of the bulk syntax walks against an older famc in the same run (issue 13).
 
-    python benchmarks/walk.py STREAM.famc ... [--base DIR] [--rounds 5]
+    python benchmarks/walk.py STREAM.famc ... --base DIR [--rounds 5]
 
 ``--base`` is a folder holding another famc's ``famc/`` package (for example a
-``git worktree add /tmp/base ab6428b`` whose four folders are linked as
+``git archive`` of an older commit whose four folders are linked as
 ``/tmp/base_pkg/famc/{bitstream,encoder,decoder,conformance}``).  Each round
 runs this tree and the base, alternately, in fresh processes that each time
 
@@ -11,8 +11,13 @@ runs this tree and the base, alternately, in fresh processes that each time
 * re-encode every unit of it from the parsed payloads (``write_payload``, the
   best of 3): the residual, transform, skinning and mesh coders' encoders,
 
-and prints the medians over the rounds with the ratio new / base (below 1 is
-faster).  It also checks that both trees re-encode every stream to the same bytes.
+timing besides the whole calls each bulk structure's block codec on its own
+(its ``decode`` / ``encode``, summed over the stream's blocks, the best of the
+repetitions): the untraced walks and the Python around them.  It prints the
+medians over the rounds with the ratio new / base (below 1 is faster) and checks
+that both trees re-encode every stream to the same bytes.  Times are the
+process's CPU time (``time.process_time``): on a shared machine the wall time
+follows the other work.
 """
 from __future__ import annotations
 
@@ -26,21 +31,57 @@ from pathlib import Path
 
 _CHILD = r"""
 import hashlib, json, sys, time
+from collections import defaultdict
 from famc.decoder import decode
 from famc.bitstream.stream import parse_stream, write_payload
+import famc.bitstream.mesh as mesh, famc.bitstream.residual_coding as rc
+import famc.bitstream.skinning_model as sm, famc.bitstream.transform_coding as tc
+
+CODECS = {"faces": (mesh, "FacesCodec"), "first_frame": (mesh, "FirstFrameCodec"),
+          "labels": (sm, "PartLabelsCodec"), "influences": (sm, "VertexInfluencesCodec"),
+          "transforms": (tc, "TransformCodec"), "residuals": (rc, "ResidualCodec")}
+spent = defaultdict(float)
+
+def timed(name, f):
+    def run(*a, **k):
+        t0 = time.process_time()
+        try:
+            return f(*a, **k)
+        finally:
+            spent[name] += time.process_time() - t0
+    return run
+
+for name, (mod, cls) in CODECS.items():
+    c = getattr(mod, cls, None)
+    if c is not None:
+        for op in ("decode", "encode"):
+            setattr(c, op, timed(f"{op} {name}", getattr(c, op)))
+
+def best(f, n):
+    # (least seconds of f, per-codec least seconds over the n runs)
+    total, parts = float("inf"), {}
+    for _ in range(n):
+        spent.clear()
+        t0 = time.process_time()
+        f()
+        total = min(total, time.process_time() - t0)
+        for k, v in spent.items():
+            parts[k] = min(parts.get(k, float("inf")), v)
+    return total, parts
+
 out = {}
 for path in sys.argv[1:]:
     data = open(path, "rb").read()
     decode(data)                                   # compile / load the caches
-    best = min(_t for _t in [(lambda t0: (decode(data), time.perf_counter() - t0)[1])(time.perf_counter())
-                             for _ in range(5)])
+    dec, dparts = best(lambda: decode(data), 5)
     parsed = parse_stream(data)
     units = [(u, p) for u, p in zip(parsed.units, parsed.payloads) if p is not None]
     def reencode():
         return b"".join(write_payload(u.unit_type, p) for u, p in units)
     body = reencode()
-    enc = min((lambda t0: (reencode(), time.perf_counter() - t0)[1])(time.perf_counter()) for _ in range(3))
-    out[path] = {"decode": best, "encode": enc, "md5": hashlib.md5(body).hexdigest()}
+    enc, eparts = best(reencode, 3)
+    out[path] = {"decode": dec, "encode": enc, **dparts, **eparts,
+                 "md5": hashlib.md5(body).hexdigest()}
 print(json.dumps(out))
 """
 
@@ -59,23 +100,26 @@ def main() -> None:
     p.add_argument("streams", nargs="+")
     p.add_argument("--base", type=Path, required=True, help="folder holding the base famc package")
     p.add_argument("--rounds", type=int, default=5)
+    p.add_argument("--new", type=Path, default=None,
+                   help="folder holding the new famc package (default: the installed one)")
     args = p.parse_args()
     runs: dict[str, list[dict]] = {"new": [], "base": []}
-    for _ in range(args.rounds):
-        runs["new"].append(_run(None, args.streams))
-        runs["base"].append(_run(args.base, args.streams))
-    print(f"{'stream':<24} {'decode new':>11} {'base':>9} {'ratio':>6}   {'encode new':>11} {'base':>9} "
-          f"{'ratio':>6}  same bytes")
+    for i in range(args.rounds):           # alternate which tree runs first
+        for which in (("new", "base") if i % 2 == 0 else ("base", "new")):
+            runs[which].append(_run(args.new if which == "new" else args.base, args.streams))
+    print(f"{'stream':<18} {'timed':<22} {'new':>9} {'base':>9} {'ratio':>6}")
+    ratios: dict[str, list[float]] = {}
     for s in args.streams:
-        row = {}
-        for what in ("decode", "encode"):
+        keys = [k for k in runs["new"][0][s] if k != "md5" and k in runs["base"][0][s]]
+        for what in keys:
             new = statistics.median(r[s][what] for r in runs["new"])
             base = statistics.median(r[s][what] for r in runs["base"])
-            row[what] = (new, base, new / base)
-        same = runs["new"][0][s]["md5"] == runs["base"][0][s]["md5"]
-        d, e = row["decode"], row["encode"]
-        print(f"{Path(s).name:<24} {d[0] * 1e3:9.1f}ms {d[1] * 1e3:7.1f}ms {d[2]:6.3f}   "
-              f"{e[0] * 1e3:9.1f}ms {e[1] * 1e3:7.1f}ms {e[2]:6.3f}  {same}")
+            ratios.setdefault(what, []).append(new / base)
+            print(f"{Path(s).stem:<18} {what:<22} {new * 1e3:7.1f}ms {base * 1e3:7.1f}ms {new / base:6.3f}")
+        print(f"{Path(s).stem:<18} same bytes: {runs['new'][0][s]['md5'] == runs['base'][0][s]['md5']}")
+    print("geometric mean of the ratios over the streams:")
+    for what, r in ratios.items():
+        print(f"  {what:<22} {statistics.geometric_mean(r):6.3f}")
 
 
 if __name__ == "__main__":
