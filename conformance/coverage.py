@@ -27,7 +27,10 @@ REQUIRED: frozenset[str] = frozenset(
      # the corners of the face coder and the models (issue 17): a full vertex cache, a walk
      # longer than its cap, more candidates than MAX_CANDIDATES, degenerate and repeated faces,
      # more distinct neighbour labels than part_label_rank ranks
-     "vertices>256", "vertex_degree>8", "degenerate_face", "repeated_face", "neighbour_labels>8"]
+     "vertices>256", "vertex_degree>8", "degenerate_face", "repeated_face", "neighbour_labels>8",
+     # the Asset profile's structures (issue 11)
+     "asset_profile", "polygons", "vertex_copies", "texcoords_grid", "texcoords_lossless", "materials",
+     "faces_without_material"]
     + [f"weight_bits={w}" for w in range(MAX_WEIGHT_BITS + 1)]
     + [f"transform_linear_bits={b}" for b in range(21)]
     + [f"transform_translation_bits={b}" for b in range(9)]
@@ -63,6 +66,24 @@ def _mesh_tags(faces: np.ndarray, V: int, labels: np.ndarray) -> set[str]:
     return tags
 
 
+def _asset_tags(mesh) -> set[str]:
+    """Tags of the Asset profile's mesh structures (7.2.1)."""
+    tags = set()
+    if mesh.ctx.seq.profile_idc == 2:
+        tags.add("asset_profile")
+    if mesh.polygons_flag and not mesh.polygons.is_triangles():
+        tags.add("polygons")
+    if mesh.vertex_copies_flag:
+        tags.add("vertex_copies")
+    if mesh.texcoords_flag:
+        tags.add("texcoords_lossless" if mesh.texcoord_header.texcoord_lossless_flag else "texcoords_grid")
+    if mesh.materials_flag:
+        tags.add("materials")
+        if np.any(mesh.surface().face_materials < 0):
+            tags.add("faces_without_material")
+    return tags
+
+
 def stream_features(data: bytes) -> set[str]:
     """The feature tags of one stream (see :data:`REQUIRED`)."""
     parsed = parse_stream(data)
@@ -79,10 +100,11 @@ def stream_features(data: bytes) -> set[str]:
         tags.add("frames=1")
     if seq.num_faces == 0:
         tags.add("faces=0")
-    elif _components(mesh.faces, seq.num_vertices) > 1:
+    elif _components(mesh.coded_faces, seq.num_vertices) > 1:
         tags.add("components>1")
-    tags |= _mesh_tags(np.asarray(mesh.faces, dtype=np.int64), seq.num_vertices,
+    tags |= _mesh_tags(np.asarray(mesh.coded_faces, dtype=np.int64), seq.num_vertices,
                        np.asarray(skin.labels, dtype=np.int64))
+    tags |= _asset_tags(mesh)
     used = (np.asarray(skin.influences) >= 0).sum(axis=1).max()
     tags.add("influences_used=1" if used == 1 else "influences_used>1")
     if (np.asarray(skin.weights) < 0).any():

@@ -34,6 +34,7 @@ from famc.bitstream.levels import LEVELS
 from famc.bitstream.stream import parse_stream
 from famc.bitstream.levels import Profile
 from famc.bitstream.units import UnitType, serialize_stream, split_units
+from famc.conformance.asset_streams import ASSET_BUILDERS
 from famc.conformance.corners import CORNER_BUILDERS
 from famc.encoder.config import EncoderConfig
 from famc.encoder.samples import SampleAnimation, make_sample
@@ -198,6 +199,7 @@ BUILDERS: dict[str, Callable[[StreamSpec], bytes]] = {
     "segment_precisions": _segment_precisions,
     "no_faces": _no_faces,
     **{key: (lambda spec, fn=fn: fn()) for key, fn in CORNER_BUILDERS.items()},
+    **ASSET_BUILDERS,
 }
 
 
@@ -305,6 +307,23 @@ SUITE: tuple[StreamSpec, ...] = (
                 "transform_linear_bits 2: linear entries of +-31 and beyond +-16",
                 "translations of +-(2^20 - 1) grid steps: negative positions"),
                build="residual_corners"),
+    StreamSpec("famc_c20_asset_seams", "an exporter's asset: UV seams, quads, texture coordinates, materials",
+               ("Asset profile (profile_idc 2), all four mesh flags",
+                "vertex_copies( ): seam copies found by boundary-loop candidates, open-list and "
+                "explicit sources; copies decode bit-identical",
+                "face_fan_flag: quads and triangles as fans, in the encoder's order and rotation",
+                "corner_texcoords( ) on a 2^-13 grid; face_materials( ) with faces of no material "
+                "and a non-ASCII name"),
+               "elastic_wave", {}, _cfg(qp=30, segment_frames=16), use_sample_labels=False,
+               build="asset_seams"),
+    StreamSpec("famc_c21_asset_lossless", "small UV charts, lossless texture coordinates, the input's "
+               "polygon order",
+               ("vertex_copies( ) with many seams (Vout well above num_vertices)",
+                "corner_texcoords( ) lossless: binary32 keys, texcoord_bits 32",
+                "polygons in the input's order and first corners (keep_face_order)"),
+               "articulated_chain", {"along": 13, "frames": 8},
+               _cfg(qp=18, segment_frames=8, keep_face_order=True, texcoord_precision=0.0),
+               use_sample_labels=False, build="asset_lossless"),
 )
 
 
@@ -336,6 +355,7 @@ def describe(spec: StreamSpec, data: bytes, md5: str) -> str:
         f"Animation: {seq.num_frames} frames, {seq.num_vertices} vertices, {seq.num_faces} faces, "
         f"{skin.num_parts} parts, segment_frames {seq.segment_frames} ({seq.num_segments} segments), "
         f"weight_bits {skin.weight_bits}, max_influences {skin.max_influences}",
+        *_asset_lines(parsed, seq),
         "Features exercised:",
         *(f"  - {f}" for f in spec.features),
         f"Produced by: {spec.command()}",
@@ -343,6 +363,23 @@ def describe(spec: StreamSpec, data: bytes, md5: str) -> str:
         f"MD5 of the decoded output (binary32 little endian, frame, vertex, x y z): {md5}",
     ]
     return "\n".join(lines) + "\n"
+
+
+def _asset_lines(parsed, seq) -> list[str]:
+    """The description's line on an Asset-profile stream's output side (none for Main)."""
+    if seq.profile_idc != Profile.ASSET:
+        return []
+    mesh = parsed.of_type(UnitType.MESH)[0]
+    surface = mesh.surface()
+    polygons = mesh.polygons.count
+    parts = [f"{mesh.output_vertices} output vertices ({mesh.output_vertices - seq.num_vertices} copies)",
+             f"{polygons} polygons"]
+    if surface is not None and surface.texcoords is not None:
+        mode = "lossless" if mesh.texcoord_header.texcoord_lossless_flag else "grid"
+        parts.append(f"{surface.texcoords.shape[0]} texture coordinates ({mode})")
+    if surface is not None and surface.face_materials is not None:
+        parts.append(f"{len(surface.materials)} materials")
+    return ["Output: " + ", ".join(parts)]
 
 
 def regenerate(directory: str | Path, only: list[str] | None = None) -> list[Path]:

@@ -1,0 +1,63 @@
+"""Asset-profile conformance streams (docs/mesh.md 7.2.1): what an exporter's character holds.
+
+Each builder takes a procedural sample, makes of it what a glTF/OBJ exporter
+writes (:mod:`famc.conformance.evaluation.variants`: UV charts with every
+chart-border vertex split once per chart, triangle pairs merged into quads,
+a texture coordinate per corner) plus material groups, and encodes it with
+the Asset profile, so that every structure of the profile is in the suite:
+``face_fan_flag`` fans, ``vertex_copies( )`` with seam candidates, open-list
+and explicit sources, ``corner_texcoords( )`` on the grid and lossless, and
+``face_materials( )`` with faces of no material.
+"""
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from famc.bitstream.surface import Polygons, Surface
+from famc.conformance.evaluation.variants import corner_uvs, grow_charts, merge_quads, split_seams
+from famc.encoder.samples import SampleAnimation
+
+
+def _asset(s: SampleAnimation, charts: int, seed: int) -> tuple[np.ndarray, Surface]:
+    """The split frames (F, Vout, 3) and the surface: quads, one UV per split vertex, materials."""
+    faces = np.asarray(s.faces, dtype=np.int64)
+    v = split_seams(s.frames, faces, grow_charts(faces, charts, seed=seed))
+    quads = merge_quads(v.faces, seed=seed)
+    polygons = Polygons.from_lists(quads)
+    uv = np.array([c for q in corner_uvs(v, quads, seed=seed) for c in q], dtype=np.float32)
+    # Index the UVs per split vertex, as an exporter does (corners of one vertex share it).
+    texcoords = np.zeros((v.frames.shape[1], 2), dtype=np.float32)
+    texcoords[polygons.corners] = uv
+    # Materials in runs, a run of faces before any material (-1), names with a non-ASCII one.
+    runs = (np.arange(polygons.count) * 5) // max(polygons.count, 1)
+    face_materials = np.array([-1, 0, 1, 2, 0], dtype=np.int64)[runs]
+    surface = Surface(polygons, texcoords, polygons.corners.copy(), ["skin", "cloth", "métal"],
+                      face_materials, "character.mtl")
+    return v.frames, surface
+
+
+def encode_asset(spec: Any, charts: int, seed: int) -> bytes:
+    """The stream of ``spec``'s sample as an exporter's asset (labels: the sample's, per output vertex)."""
+    from famc.encoder.pipeline import encode_animation
+    s = spec.animation()
+    frames, surface = _asset(s, charts, seed)
+    return encode_animation(frames, surface.polygons.fans()[0], spec.config, fps=spec.fps,
+                            surface=surface).data
+
+
+def asset_seams(spec: Any) -> bytes:
+    """Seams, quads, UVs on the default grid, materials; the encoder's own polygon order."""
+    return encode_asset(spec, charts=12, seed=5)
+
+
+def asset_lossless(spec: Any) -> bytes:
+    """Many small charts (more copies than coded vertices on some seams), lossless UVs, the input's
+    polygon order and first corners."""
+    return encode_asset(spec, charts=40, seed=9)
+
+
+ASSET_BUILDERS = {"asset_seams": asset_seams, "asset_lossless": asset_lossless}
+
+__all__ = ["ASSET_BUILDERS", "encode_asset"]
