@@ -20,8 +20,12 @@ from famc.conformance.evaluation.variants import corner_uvs, grow_charts, merge_
 from famc.encoder.samples import SampleAnimation
 
 
-def _asset(s: SampleAnimation, charts: int, seed: int) -> tuple[np.ndarray, Surface]:
-    """The split frames (F, Vout, 3) and the surface: quads, one UV per split vertex, materials."""
+def _asset(s: SampleAnimation, charts: int, seed: int, uv_scale: float) -> tuple[np.ndarray, Surface]:
+    """The split frames (F, Vout, 3) and the surface: quads, one UV per split vertex, materials.
+
+    The UVs of :func:`corner_uvs` lie in 0..1; ``uv_scale`` s maps them to (u − 0.5)·s,
+    spread over both signs (UV tiles beyond 0..1, mirrored charts).
+    """
     faces = np.asarray(s.faces, dtype=np.int64)
     v = split_seams(s.frames, faces, grow_charts(faces, charts, seed=seed))
     quads = merge_quads(v.faces, seed=seed)
@@ -29,7 +33,7 @@ def _asset(s: SampleAnimation, charts: int, seed: int) -> tuple[np.ndarray, Surf
     uv = np.array([c for q in corner_uvs(v, quads, seed=seed) for c in q], dtype=np.float32)
     # Index the UVs per split vertex, as an exporter does (corners of one vertex share it).
     texcoords = np.zeros((v.frames.shape[1], 2), dtype=np.float32)
-    texcoords[polygons.corners] = uv
+    texcoords[polygons.corners] = (uv - 0.5) * uv_scale
     # Materials in runs, a run of faces before any material (-1), names with a non-ASCII one.
     runs = (np.arange(polygons.count) * 5) // max(polygons.count, 1)
     face_materials = np.array([-1, 0, 1, 2, 0], dtype=np.int64)[runs]
@@ -38,11 +42,11 @@ def _asset(s: SampleAnimation, charts: int, seed: int) -> tuple[np.ndarray, Surf
     return v.frames, surface
 
 
-def encode_asset(spec: Any, charts: int, seed: int) -> bytes:
+def encode_asset(spec: Any, charts: int, seed: int, uv_scale: float = 1.0) -> bytes:
     """The stream of ``spec``'s sample as an exporter's asset (labels: the sample's, per output vertex)."""
     from famc.encoder.pipeline import encode_animation
     s = spec.animation()
-    frames, surface = _asset(s, charts, seed)
+    frames, surface = _asset(s, charts, seed, uv_scale)
     return encode_animation(frames, surface.polygons.fans()[0], spec.config, fps=spec.fps,
                             surface=surface).data
 
@@ -55,7 +59,7 @@ def asset_seams(spec: Any) -> bytes:
 def asset_lossless(spec: Any) -> bytes:
     """Many small charts (more copies than coded vertices on some seams), lossless UVs, the input's
     polygon order and first corners."""
-    return encode_asset(spec, charts=40, seed=9)
+    return encode_asset(spec, charts=40, seed=9, uv_scale=-3.0)
 
 
 ASSET_BUILDERS = {"asset_seams": asset_seams, "asset_lossless": asset_lossless}

@@ -29,13 +29,13 @@ from typing import Callable
 import numpy as np
 
 from famc.bitstream import process
-from famc.bitstream.headers import decoded_md5
 from famc.bitstream.levels import LEVELS
 from famc.bitstream.stream import parse_stream
 from famc.bitstream.levels import Profile
 from famc.bitstream.units import UnitType, serialize_stream, split_units
 from famc.conformance.asset_streams import ASSET_BUILDERS
 from famc.conformance.corners import CORNER_BUILDERS
+from famc.conformance.output_hash import output_md5
 from famc.encoder.config import EncoderConfig
 from famc.encoder.samples import SampleAnimation, make_sample
 
@@ -360,7 +360,8 @@ def describe(spec: StreamSpec, data: bytes, md5: str) -> str:
         *(f"  - {f}" for f in spec.features),
         f"Produced by: {spec.command()}",
         f"Regenerate: python -m famc.conformance --regenerate DIR --only {spec.name}",
-        f"MD5 of the decoded output (binary32 little endian, frame, vertex, x y z): {md5}",
+        f"MD5 of the decoded output (binary32 little endian, frame, vertex, x y z"
+        f"{'; then the surface, docs/conformance.md' if seq.profile_idc == Profile.ASSET else ''}): {md5}",
     ]
     return "\n".join(lines) + "\n"
 
@@ -396,7 +397,8 @@ def regenerate(directory: str | Path, only: list[str] | None = None) -> list[Pat
         if only and spec.name not in only:
             continue
         data = build(spec)
-        md5 = decoded_md5(decode(data).frames).hex()
+        decoded = decode(data)
+        md5 = output_md5(decoded.frames, decoded.surface)
         path = directory / f"{spec.name}{STREAM_SUFFIX}"
         with atomic_write(path) as f:
             f.write(data)

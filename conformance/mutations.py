@@ -41,6 +41,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable, TextIO
 
+from famc.conformance.asset_mutations import ASSET_READINGS
+
 #: The packages copied into the mutated tree (what the decoder and the checker import).
 PACKAGES = ("bitstream", "decoder", "conformance", "encoder")
 #: Parts of the packages the subprocesses never need.
@@ -424,9 +426,12 @@ _CABAC = (
        "    tail = UNIT_CRC_BYTES if h.unit_crc_present_flag else 0\n"),
 )
 
+#: The Asset profile's structures (famc.conformance.asset_mutations).
+_ASSET = tuple(Mutation(*fields) for fields in ASSET_READINGS)
+
 #: Every alternative reading of the decoding process that the suite must detect.
 MUTATIONS: tuple[Mutation, ...] = (_FACES + _FIRST_FRAME + _SKINNING + _TRANSFORMS + _PROCESS + _DCT
-                                   + _RESIDUALS + _CABAC)
+                                   + _RESIDUALS + _CABAC + _ASSET)
 
 
 # ---------------------------------------------------------------------------------- applying them

@@ -51,7 +51,7 @@ def _md5_list(folder: Path) -> dict[str, str]:
 def run_stream(path: Path, expected: str | None) -> StreamResult:
     """Check the syntax of ``path``, decode it and compare its output's MD5 with ``expected``."""
     from famc.conformance.check import check_stream
-    from famc.bitstream.headers import decoded_md5
+    from famc.conformance.output_hash import output_md5
     from famc.decoder import decode
     name = path.name
     start = time.perf_counter()
@@ -65,7 +65,8 @@ def run_stream(path: Path, expected: str | None) -> StreamResult:
                                          f"({len(report.violations)} violation(s))",
                             time.perf_counter() - start)
     try:
-        md5 = decoded_md5(decode(data).frames).hex()
+        decoded = decode(data)
+        md5 = output_md5(decoded.frames, decoded.surface)
     except FamcError as exc:
         return StreamResult(name, False, f"decoding failed: {exc}", time.perf_counter() - start)
     seconds = time.perf_counter() - start

@@ -11,13 +11,14 @@ import pytest
 from famc.bitstream import levels
 from famc.bitstream.levels import Profile
 from famc.conformance.check import check_stream
-from famc.bitstream.headers import DecodedHash, HashScope, decoded_md5
+from famc.bitstream.headers import DecodedHash, HashScope
 from famc.bitstream.stream import write_payload
 from famc.conformance.trace import main as trace_main
 from famc.bitstream.units import UnitType, serialize_stream, split_units
 from famc.conformance import runner
 from famc.conformance.coverage import REQUIRED, stream_features
 from famc.conformance.generate import MD5_LIST, SUITE, read_md5_list, regenerate
+from famc.conformance.output_hash import output_md5
 from famc.decoder import decode
 
 #: Elements of mesh_payload( ) that only an Asset-profile stream codes (docs/mesh.md 7.2.1).
@@ -43,7 +44,8 @@ def test_suite_is_complete_and_small():
 
 @pytest.mark.parametrize("name", sorted(RECORDED))
 def test_stream_decodes_to_its_recorded_md5(name):
-    md5 = decoded_md5(decode((FOLDER / name).read_bytes()).frames).hex()
+    decoded = decode((FOLDER / name).read_bytes())
+    md5 = output_md5(decoded.frames, decoded.surface)
     assert md5 == RECORDED[name], (f"{name} now decodes to {md5}, recorded {RECORDED[name]}: the decoder "
                                    f"changed its output. If the change is intended, {REGENERATE}")
 

@@ -1,0 +1,54 @@
+"""Alternative readings of the Asset profile's mesh structures (docs/mesh.md 7.2.1, 8.1.4-8.1.7).
+
+Part of :data:`famc.conformance.mutations.MUTATIONS`; the Asset-profile
+streams c20 and c21 must kill each one.  Written like the other mutations:
+an exact replacement of one source snippet of the reference decoder, as the
+fields of :class:`~famc.conformance.mutations.Mutation` (name, clause,
+reading, file, old, new), which wraps them (this module imports nothing of
+it, so either can be imported first).
+"""
+from __future__ import annotations
+
+_MK = "bitstream/mesh_kernels.py"
+_CK = "bitstream/copies_kernels.py"
+_CP = "bitstream/copies.py"
+_TK = "bitstream/texcoord_kernels.py"
+_TC = "bitstream/texcoords.py"
+_MAT = "bitstream/material_kernels.py"
+_PR = "bitstream/process.py"
+
+ASSET_READINGS: tuple[tuple[str, str, str, str, str, str], ...] = (
+    ("fan_corner1_from_corner1", "8.1.4", "A continued fan's corner 1 is corner 1 of the "
+             "previous triangle, not its corner 2 (the fan's 'previous edge' read as the previous "
+             "triangle's second corner).", _MK,
+             "                faces[f, 1] = faces[f - 1, 2]", "                faces[f, 1] = faces[f - 1, 1]"),
+    ("fan_context_ignores_shared_edge", "8.1.4", "face_fan_flag's context never takes the "
+             "shared-edge class 3 (the edge test read as informative).", _MK,
+             "    if _edge_elsewhere(faces, head, nxt, f - 1):\n        return CTX_FAN + 3",
+             "    if False:\n        return CTX_FAN + 3"),
+    ("copies_farther_side_first", "8.1.5", "On equal distance the next side's entries come "
+             "first (the tie-break read the other way).", _CK,
+             "    if dn > 0 and (dp == 0 or dn < dp):", "    if dn > 0 and (dp == 0 or dn <= dp):"),
+    ("copies_no_single_member_priority", "8.1.5", "Candidates keep their entry order; groups "
+             "of a single member are not put first.", _CK,
+             "            if (work[W_SIZE, h] == 1) != single or n >= MAX_COPY_CAND:",
+             "            if not single or n >= MAX_COPY_CAND:"),
+    ("copies_walk_7_steps", "8.1.5", "The loop walk from v stops after 7 steps, not "
+             "MAX_STEPS = 8.", _CK, "MAX_STEPS = 8 ", "MAX_STEPS = 7 "),
+    ("coded_index_by_last_member", "8.1.5", "A copy takes the number of the group's last "
+             "member instead of its first (coded vertices numbered at their last copy).", _CP,
+             "    head = f == np.arange(f.size)\n    return (np.cumsum(head) - 1)[f]",
+             "    head = f == np.arange(f.size)\n    return (np.cumsum(head) - 1)[np.maximum.accumulate(f)]"),
+    ("texcoord_mean_round_down", "8.1.6", "The mean prediction of a texture coordinate is "
+             "Floor(s / n), not Floor((2s + n) / (2n)).", _TK,
+             "    return n, (2 * s + n) // (2 * n)", "    return n, s // n"),
+    ("texcoord_key_sign_plain", "8.1.6", "The lossless key maps a negative binary32 by "
+             "setting the sign bit only (b XOR 0x80000000 for both signs).", _TC,
+             "    return np.where(k >= 0x80000000, k ^ 0x80000000, k ^ 0xFFFFFFFF).astype(np.uint32)",
+             "    return (k ^ 0x80000000).astype(np.uint32)"),
+    ("material_rank_inclusive", "8.1.7", "face_material_idx r names material r when r <= "
+             "prev (the rank counted with prev).", _MAT,
+             "                m = r if r < prev else r + 1", "                m = r if r <= prev else r + 1"),
+)
+
+__all__ = ["ASSET_READINGS"]
