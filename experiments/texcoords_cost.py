@@ -11,12 +11,15 @@ then two layouts of the same UVs:
 * ``welded``: the welded vertices, one UV entry per (vertex, chart): an OBJ whose
   ``f v/vt`` shares a vt over a seam-free region and changes it across seams.
 
-The polygons are coded in the "newest" order (sorted by their largest output vertex,
-rotation kept: the shape of the order the face coder prefers); the vt order is the
-input's (entries numbered where the input polygons first use them) unless noted.
-Columns: bytes per corner at the default precision (1e-4) with the input's vt order
-and renumbered in first-use order, lossless, of which the indices (tc_vertex_idx,
-tc_new_flag, tc_new_delta, tc_old_delta), the largest UV error, encode / decode ms.
+Two UV sources: ``projection`` (corner_uvs: each chart projected on a random plane)
+and ``lscm`` (:func:`lscm_uvs`: a conformal unwrap of each chart, packed in [0, 1]^2,
+what unwrapping tools make).  The polygons are coded in the "newest" order (sorted by
+their largest output vertex, rotation kept: the shape of the order the face coder
+prefers).  Columns: bytes per corner of corner_texcoords( ) at the default precision
+(1e-4), entries renumbered in first-use order (the encoder's default), of which the
+indices (tc_vertex_idx, tc_new_flag, tc_new_delta, tc_old_delta); with the input's vt
+order kept (split_seams' order); with q1 all zero (no 3D: every unfolding degenerates to
+the plain parallelogram); lossless; the largest UV error; encode / decode ms.
 """
 from __future__ import annotations
 
@@ -140,7 +143,7 @@ def layouts(name: str, charts: int, unwrap: str = "projection") -> dict[str, tup
         key = np.maximum.reduceat(outv, offs[:-1])
         po = np.argsort(key, kind="stable")
         sel = np.concatenate([np.arange(offs[p], offs[p + 1]) for p in po])
-        lists, o = [], 0
+        lists = []
         for p in po:
             lists.append(outv[offs[p]:offs[p + 1]].tolist())
         out[layout] = (Polygons.from_lists(lists), coded_of_output, q1, uv, vt[sel])
@@ -175,18 +178,21 @@ def measure(polygons, coded, q1, uv, vt, **options) -> tuple[float, float, float
 def main() -> None:
     names = sys.argv[1].split(",") if len(sys.argv) > 1 else ["chicken", "cow", "dance", "horse-gallop"]
     counts = [int(c) for c in sys.argv[2].split(",")] if len(sys.argv) > 2 else [100, 300]
-    print("| mesh | charts | layout | C | N | default B/corner (index) | first-use vt | lossless B/corner "
-          "(index) | max err default / lossless | enc / dec ms |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    unwraps = sys.argv[3].split(",") if len(sys.argv) > 3 else ["projection", "lscm"]
+    print("| mesh | charts | UVs | layout | C | N | B/corner (of which index) | input vt order | no 3D | "
+          "lossless | max error default / lossless | encode / decode ms |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for name in names:
         for charts in counts:
-            for layout, (polygons, coded, q1, uv, vt) in layouts(name, charts).items():
-                d = measure(polygons, coded, q1, uv, vt, first_use_order=False)
-                f = measure(polygons, coded, q1, uv, vt)
-                lo = measure(polygons, coded, q1, uv, vt, lossless=True)
-                print(f"| {name} | {charts} | {layout} | {polygons.corners.shape[0]} | {uv.shape[0]} | "
-                      f"{d[0]:.3f} ({d[1]:.3f}) | {f[0]:.3f} ({f[1]:.3f}) | {lo[0]:.3f} ({lo[1]:.3f}) | {d[2]:.2e} / {lo[2]:.0f} | "
-                      f"{d[3]:.1f} / {d[4]:.1f} |", flush=True)
+            for unwrap in unwraps:
+                for layout, (polygons, coded, q1, uv, vt) in layouts(name, charts, unwrap).items():
+                    d = measure(polygons, coded, q1, uv, vt)
+                    kept = measure(polygons, coded, q1, uv, vt, first_use_order=False)
+                    flat = measure(polygons, coded, np.zeros_like(q1), uv, vt)
+                    lo = measure(polygons, coded, q1, uv, vt, lossless=True)
+                    print(f"| {name} | {charts} | {unwrap} | {layout} | {polygons.corners.shape[0]} | {uv.shape[0]} | "
+                          f"{d[0]:.3f} ({d[1]:.3f}) | {kept[0]:.3f} | {flat[0]:.3f} | {lo[0]:.3f} | "
+                          f"{d[2]:.2e} / {lo[2]:.0f} | {d[3]:.1f} / {d[4]:.1f} |", flush=True)
 
 
 if __name__ == "__main__":
