@@ -362,7 +362,7 @@ _RESIDUALS = (
        _RK, "        prev_band = sig", "        prev_band = max(prev_band, sig)"),
     _m("vertex_sig_never_inferred", "7.4.2", "vertex_sig_flag is coded for the last vertex even when "
        "no earlier vertex of the band was significant.", _RK,
-       "            if v < V - 1 or nsigv > 0:", "            if True:"),
+       "    return v == num_vertices - 1 and nsigv == 0", "    return False"),
     _m("coeff_sig_never_inferred", "7.4.2", "coeff_sig_flag of z is coded even when x and y are 0.",
        _RK, "        if c < 2 or ncoded > 0:", "        if True:"),
     _m("nsig_per_coordinate", "9.6", "nsig counts the neighbours whose x level is non-zero (one "
