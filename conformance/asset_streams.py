@@ -16,7 +16,6 @@ from typing import Any
 import numpy as np
 
 from famc.bitstream.surface import Polygons, Surface
-from famc.conformance.evaluation.variants import corner_uvs, grow_charts, merge_quads, split_seams
 from famc.encoder.samples import SampleAnimation
 
 
@@ -26,6 +25,8 @@ def _asset(s: SampleAnimation, charts: int, seed: int, uv_scale: float) -> tuple
     The UVs of :func:`corner_uvs` lie in 0..1; ``uv_scale`` s maps them to (u − 0.5)·s,
     spread over both signs (UV tiles beyond 0..1, mirrored charts).
     """
+    # Imported here: the mutation test's copy of the sources leaves the evaluation package out.
+    from famc.conformance.evaluation.variants import corner_uvs, grow_charts, merge_quads, split_seams
     faces = np.asarray(s.faces, dtype=np.int64)
     v = split_seams(s.frames, faces, grow_charts(faces, charts, seed=seed))
     quads = merge_quads(v.faces, seed=seed)

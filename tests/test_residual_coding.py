@@ -24,7 +24,7 @@ from famc.bitstream.units import UnitType
 
 def context(N: int, V: int, faces: np.ndarray | None, num_frames: int | None = None) -> Any:
     seq = SequenceHeader(num_vertices=V, num_frames=num_frames or N, segment_frames=N)
-    mesh = None if faces is None else types.SimpleNamespace(faces=faces)
+    mesh = None if faces is None else types.SimpleNamespace(faces=faces, coded_faces=faces)
     return types.SimpleNamespace(seq=seq, get=lambda t: mesh if t == UnitType.MESH else None)
 
 

@@ -38,7 +38,8 @@ def random_labels(rng: np.random.Generator, V: int, K: int) -> np.ndarray:
 
 def context(V: int, faces: np.ndarray) -> DecodingContext:
     ctx = DecodingContext(seq=SequenceHeader(num_vertices=V, num_faces=len(faces)))
-    ctx.by_type[int(UnitType.MESH)] = types.SimpleNamespace(faces=faces, q1=np.zeros((V, 3), np.int64))
+    ctx.by_type[int(UnitType.MESH)] = types.SimpleNamespace(faces=faces, coded_faces=faces,
+                                                                    q1=np.zeros((V, 3), np.int64))
     return ctx
 
 
@@ -202,10 +203,8 @@ def test_decoder_rejects_an_empty_part():
     labels = random_labels(rng, V, 3)                       # part 3 has no vertex
     ptr, adj = vertex_adjacency(faces, V)
     enc = CabacEncoder(PRE_CTX_STATE)
-    no_data = np.zeros(1, np.uint8)
-    no_data.setflags(write=False)
-    enc.run(sk.encode_labels, no_data, sink.new_accumulator(), sink.new_trace(), labels, K, ptr, adj,
-            np.zeros(K, np.int64), np.zeros(K, np.int64), 2, np.zeros(3, np.int64))
+    sink.encode_walk(enc, sk.encode_labels, labels, K, ptr, adj, np.zeros(K, np.int64), np.zeros(K, np.int64),
+                     2, np.zeros(3, np.int64))
     data = enc.finish()
     s = SkinningModelPayload(ctx=context(V, faces), num_parts=K)
     dec = CabacDecoder(data, pre_ctx_state=PRE_CTX_STATE)

@@ -34,7 +34,7 @@ def make_segment(q1: np.ndarray, labels: np.ndarray, K: int, N: int, bl: int, bt
     if faces is None:
         V = q1.shape[0]
         faces = np.stack([np.arange(V - 2), np.arange(1, V - 1), np.arange(2, V)], axis=1)
-    units = {UnitType.MESH: types.SimpleNamespace(q1=q1, faces=faces),
+    units = {UnitType.MESH: types.SimpleNamespace(q1=q1, faces=faces, coded_faces=faces),
              UnitType.SKINNING_MODEL: types.SimpleNamespace(num_parts=K, labels=labels)}
     seq = types.SimpleNamespace(segment_range=lambda i: (i * N, (i + 1) * N))
     ctx = types.SimpleNamespace(seq=seq, get=units.__getitem__)

@@ -94,7 +94,8 @@ def test_refit_keeps_a_part_without_vertices_and_one_hot_fits():
 
 def coded_bits(tq: np.ndarray, q1: np.ndarray, labels: np.ndarray, K: int, bl: int, bt: int) -> int:
     N = tq.shape[0]
-    units = {UnitType.MESH: types.SimpleNamespace(q1=q1, faces=np.zeros((0, 3), dtype=np.int64)),
+    units = {UnitType.MESH: types.SimpleNamespace(q1=q1, faces=np.zeros((0, 3), dtype=np.int64),
+                                                    coded_faces=np.zeros((0, 3), dtype=np.int64)),
              UnitType.SKINNING_MODEL: types.SimpleNamespace(num_parts=K, labels=labels)}
     ctx = types.SimpleNamespace(seq=types.SimpleNamespace(segment_range=lambda i: (0, N)),
                                 get=units.__getitem__)
