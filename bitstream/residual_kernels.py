@@ -24,11 +24,17 @@ from __future__ import annotations
 
 import numpy as np
 
+from numba import njit
+
 from famc.bitstream.cabac import jitcache
 from famc.bitstream.cabac.engine import D_ERR, D_OVERREAD, E_BINS, cabac_jit
 from famc.bitstream.limits import MAX_LEVEL
 from famc.bitstream.cabac.sink import (SINK_COUNT, SINK_DECODE, SINK_ENCODE, mark, record, restart,
                                        s_decision, s_uegk)
+
+#: The walk's per-vertex step is inlined at numba's IR level (a call per vertex passing a
+#: dozen arrays cost the encoding walk ~10 % on the largest mesh).
+_inline = njit(cache=True, _nrt=False, inline="always")
 
 #: Band classes of a frequency k: 0 (k = 0), 1 (1..2), 2 (3..7), 3 (8..).
 NUM_BAND_CLASSES = 4
@@ -253,14 +259,14 @@ def _coefficients(mode, st, data, out, ctx, acc, trace, levels, k, v, bc, base, 
             levels[k, v, c] = -m if neg == 1 else m
 
 
-@cabac_jit
+@_inline
 def code_band(mode, st, data, out, ctx, acc, trace, sig, k, prev_band, base):
     """``band_sig_flag[k]`` (value ``sig`` when encoding or counting); returns it."""
     return _flag(mode, st, data, out, ctx, acc, trace, base + CTX_BAND_SIG + 2 * band_class(k) + prev_band,
                  sig, EL_BAND_SIG, k, -1, -1)
 
 
-@cabac_jit
+@_inline
 def code_vertex(mode, st, data, out, ctx, acc, trace, levels, k, v, vcls, inferred, base, tpl, info):
     """Vertex v of the significant band k: its vertex_sig_flag (not coded when ``inferred``,
     :func:`vertex_sig_inferred`), then its coefficients if significant; returns the flag.
