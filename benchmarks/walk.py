@@ -5,7 +5,7 @@
 ``--base`` is a folder holding another famc's ``famc/`` package (for example a
 ``git archive`` of an older commit whose four folders are linked as
 ``/tmp/base_pkg/famc/{bitstream,encoder,decoder,conformance}``).  Each round
-runs this tree and the base, alternately, in fresh processes that each time
+runs this tree and the base on each stream, back to back in fresh processes, which
 
 * decode every stream in process (``famc.decoder.decode``, the best of 5), and
 * re-encode every unit of it from the parsed payloads (``write_payload``, the
@@ -14,8 +14,8 @@ runs this tree and the base, alternately, in fresh processes that each time
 timing besides the whole calls each bulk structure's block codec on its own
 (its ``decode`` / ``encode``, summed over the stream's blocks, the best of the
 repetitions): the untraced walks and the Python around them.  It prints the
-medians over the rounds with the ratio new / base (below 1 is faster) and checks
-that both trees re-encode every stream to the same bytes.  Times are the
+median over the rounds of each pair's ratio new / base (below 1 is faster) and
+checks that both trees re-encode every stream to the same bytes.  Times are the
 process's CPU time (``time.process_time``): on a shared machine the wall time
 follows the other work.
 """
@@ -103,22 +103,31 @@ def main() -> None:
     p.add_argument("--new", type=Path, default=None,
                    help="folder holding the new famc package (default: the installed one)")
     args = p.parse_args()
-    runs: dict[str, list[dict]] = {"new": [], "base": []}
-    for i in range(args.rounds):           # alternate which tree runs first
-        for which in (("new", "base") if i % 2 == 0 else ("base", "new")):
-            runs[which].append(_run(args.new if which == "new" else args.base, args.streams))
-    print(f"{'stream':<18} {'timed':<22} {'new':>9} {'base':>9} {'ratio':>6}")
-    ratios: dict[str, list[float]] = {}
+    # One fresh process per tree and stream, the two trees back to back (alternating which goes
+    # first): the load of the shared machine drifts over minutes, so each ratio is taken within
+    # a pair and the table gives the median ratio of the pairs.
+    ratios: dict[str, dict[str, list[float]]] = {s: {} for s in args.streams}
+    times: dict[str, dict[str, list[float]]] = {s: {} for s in args.streams}
+    same: dict[str, bool] = {}
+    for i in range(args.rounds):
+        for j, s in enumerate(args.streams):
+            order = ("new", "base") if (i + j) % 2 == 0 else ("base", "new")
+            got = {w: _run(args.new if w == "new" else args.base, [s])[s] for w in order}
+            same[s] = got["new"]["md5"] == got["base"]["md5"]
+            for what in got["new"]:
+                if what != "md5" and what in got["base"]:
+                    ratios[s].setdefault(what, []).append(got["new"][what] / got["base"][what])
+                    times[s].setdefault(what, []).append(got["new"][what])
+    print(f"{'stream':<18} {'timed':<22} {'new':>9} {'ratio':>6}  (median of {args.rounds} pairs)")
+    overall: dict[str, list[float]] = {}
     for s in args.streams:
-        keys = [k for k in runs["new"][0][s] if k != "md5" and k in runs["base"][0][s]]
-        for what in keys:
-            new = statistics.median(r[s][what] for r in runs["new"])
-            base = statistics.median(r[s][what] for r in runs["base"])
-            ratios.setdefault(what, []).append(new / base)
-            print(f"{Path(s).stem:<18} {what:<22} {new * 1e3:7.1f}ms {base * 1e3:7.1f}ms {new / base:6.3f}")
-        print(f"{Path(s).stem:<18} same bytes: {runs['new'][0][s]['md5'] == runs['base'][0][s]['md5']}")
+        for what, r in ratios[s].items():
+            med = statistics.median(r)
+            overall.setdefault(what, []).append(med)
+            print(f"{Path(s).stem:<18} {what:<22} {statistics.median(times[s][what]) * 1e3:7.1f}ms {med:6.3f}")
+        print(f"{Path(s).stem:<18} same bytes: {same[s]}")
     print("geometric mean of the ratios over the streams:")
-    for what, r in ratios.items():
+    for what, r in overall.items():
         print(f"  {what:<22} {statistics.geometric_mean(r):6.3f}")
 
 
