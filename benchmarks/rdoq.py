@@ -13,9 +13,8 @@ the per-sequence search adapting to it).  ``--sweep`` repeats the ratio for seve
 
 ``--residual-only`` (fast, for λ): the residuals the qp-30 encoder leaves
 (its prediction with plainly quantised transforms), quantised at 9 steps from
-0.5 to 2 times the qp-30 step by the dead-zone quantiser, by RDOQ at each
-``--sweep`` constant, and by RDOQ (default constant) priced with the fixed bin
-statistics of the dead-zone levels; rate = bits of the normative residual codec, distortion = the
+0.5 to 2 times the qp-30 step by the dead-zone quantiser and by RDOQ at each
+``--sweep`` constant; rate = bits of the normative residual codec, distortion = the
 squared error of the normative reconstruction; ratio to the dead zone at equal error.
 """
 from __future__ import annotations
@@ -36,7 +35,7 @@ import numpy as np  # noqa: E402
 from famc.bitstream import process  # noqa: E402
 from famc.bitstream.cabac.coder import CabacEncoder  # noqa: E402
 from famc.bitstream.headers import SequenceHeader  # noqa: E402
-from famc.bitstream.residual_coding import ResidualCodec, lower_neighbours  # noqa: E402
+from famc.bitstream.residual_coding import ResidualCodec  # noqa: E402
 from famc.bitstream.units import UnitType  # noqa: E402
 from famc.encoder.pipeline import build_model  # noqa: E402
 from famc.encoder.residuals import forward_dct, quantise, reconstruct  # noqa: E402
@@ -74,7 +73,6 @@ def residual_only(frames, faces, scales: list[float]) -> dict[str, float | None]
     """Residual rate ratio to the dead zone at equal residual error, per quantiser."""
     model, tq, cfg = build_model(frames, faces, EncoderConfig(qp=30).resolved(), None)
     skin, faces = model.skin, model.mesh.faces
-    ptr, idx = lower_neighbours(faces, frames.shape[1])
     segs = []
     for i in range(model.ctx.seq.num_segments):
         f0, f1 = model.ctx.seq.segment_range(i)
@@ -84,8 +82,6 @@ def residual_only(frames, faces, scales: list[float]) -> dict[str, float | None]
     quantisers = {"dead zone": lambda c, q: quantise(c, q)}
     for kappa in scales:
         quantisers[f"rdoq {kappa:g}"] = lambda c, q, kappa=kappa: rdoq.rdoq_levels(c, q, faces, kappa)
-    quantisers[f"rdoq {rdoq.LAMBDA_SCALE:g} fixed table"] = lambda c, q: rdoq.rdoq_levels(
-        c, q, faces, prices=rdoq.bin_costs(quantise(c, q), ptr, idx))
     curves: dict[str, list[tuple[float, float]]] = {name: [] for name in quantisers}
     for m in 2.0 ** (np.arange(-4, 5) / 4):
         q = max(1, round(cfg.residual_qstep * m))
