@@ -149,30 +149,9 @@ def _raise_kernel_error(info: np.ndarray, element: str, bitpos: int) -> None:
 
 # ---- the walks of mesh_kernels run by the block coders and by the counting sink ------------
 
-#: The stream placeholder of an encoding walk (read-only, like the decoder's data) and the
-#: output placeholder of a decoding one (the walks' typing trick, see mesh_kernels).
-_NO_DATA = np.zeros(1, dtype=np.uint8)
-_NO_DATA.setflags(write=False)
-_NO_OUT = np.zeros(1, dtype=np.uint8)
-
-
 def _counting(kernel: Any, ctx: np.ndarray, *args: Any) -> float:
-    """Bits of a counting ``kernel`` from the states ``ctx`` (advanced in place)."""
-    if not (isinstance(ctx, np.ndarray) and ctx.dtype == np.uint8 and ctx.shape == (mk.NUM_MESH_CTX,)
-            and ctx.flags.c_contiguous and ctx.flags.writeable):
-        # The compiled walk indexes ctx unchecked and advances it.
-        raise ValueError(f"ctx must be the mesh block's {mk.NUM_MESH_CTX} writable uint8 context states")
-    acc = sink.new_accumulator(meter=True)
-    st, data, out = sink.count_state()
-    data.setflags(write=False)
-    kernel(st, data, out, ctx, acc, None, *args)
-    return acc[sink.A_COST] / sink.ONE_BIT
-
-
-def _trace_or_none(trace: np.ndarray | None) -> tuple[np.ndarray | None, np.ndarray]:
-    """The trace buffer (None: no trace, see mesh_kernels) and an accumulator metered if tracing."""
-    tr = None if trace is None or trace.shape[0] == 0 else trace
-    return tr, sink.new_accumulator(meter=tr is not None)
+    """Bits of a counting ``kernel`` from the mesh block's states ``ctx`` (advanced in place)."""
+    return sink.count_bits(kernel, ctx, *args, contexts=mk.NUM_MESH_CTX)
 
 
 def _face_work(T: int, V: int) -> tuple[np.ndarray, ...]:
@@ -214,10 +193,9 @@ def encode_faces(enc: Any, faces: np.ndarray, num_vertices: int, trace: np.ndarr
     with :func:`mk.walk_faces`; returns the trace rows written.  ``fan_start`` (T,) bool:
     code polygons_flag 1 syntax, the triangles being fans (8.1.4; ValueError if not)."""
     fan = _fan_flags(faces, fan_start)
-    tr, acc = _trace_or_none(trace)
-    enc.run(mk.encode_faces, acc, tr, _NO_DATA, faces, fan, int(num_vertices),
-            *_face_work(faces.shape[0], num_vertices), np.zeros(4, np.int64), element="mesh_faces")
-    return int(acc[sink.A_ROWS])
+    return sink.encode_walk(enc, mk.encode_faces, faces, fan, int(num_vertices),
+                            *_face_work(faces.shape[0], num_vertices), np.zeros(4, np.int64),
+                            trace=trace, element="mesh_faces")[1]
 
 
 def decode_faces(dec: Any, num_faces: int, num_vertices: int, trace: np.ndarray | None = None,
@@ -227,17 +205,16 @@ def decode_faces(dec: Any, num_faces: int, num_vertices: int, trace: np.ndarray 
     With ``fan_start`` (a writable (T,) bool array) the polygons_flag 1 syntax is
     decoded and ``fan_start`` filled (True: the triangle starts a polygon, 8.1.4).
     """
-    tr, acc = _trace_or_none(trace)
     faces = np.zeros((num_faces, 3), dtype=np.int64)
     fan = None if fan_start is None else np.zeros(num_faces, dtype=np.int64)
     info = np.zeros(4, dtype=np.int64)
     start = dec.bitpos
-    dec.run(mk.decode_faces, acc, tr, _NO_OUT, faces, fan, int(num_vertices),
-            *_face_work(num_faces, num_vertices), info, element="mesh_faces")
+    rows = sink.decode_walk(dec, mk.decode_faces, faces, fan, int(num_vertices),
+                            *_face_work(num_faces, num_vertices), info, trace=trace, element="mesh_faces")[1]
     _raise_kernel_error(info, "mesh_faces", start)
     if fan is not None:
         fan_start[:] = fan == 0
-    return faces, int(acc[sink.A_ROWS])
+    return faces, rows
 
 
 def count_faces(ctx: np.ndarray, faces: np.ndarray, num_vertices: int,
@@ -258,25 +235,23 @@ def encode_first_frame(enc: Any, q1: np.ndarray, recipe: mk.Recipe, position_bit
                        trace: np.ndarray | None = None) -> int:
     """Code ``q1`` (V, 3) int64 (range checked by the caller) into the open block ``enc``
     with :func:`mk.walk_first_frame`; returns the trace rows written."""
-    tr, acc = _trace_or_none(trace)
-    enc.run(mk.encode_first_frame, acc, tr, _NO_DATA, q1, recipe.kind, recipe.ptr, recipe.refs,
-            int(position_bits), np.zeros_like(q1), np.zeros(4, np.int64), element="mesh_first_frame")
-    return int(acc[sink.A_ROWS])
+    return sink.encode_walk(enc, mk.encode_first_frame, q1, recipe.kind, recipe.ptr, recipe.refs,
+                            int(position_bits), np.zeros_like(q1), np.zeros(4, np.int64),
+                            trace=trace, element="mesh_first_frame")[1]
 
 
 def decode_first_frame(dec: Any, num_vertices: int, recipe: mk.Recipe, position_bits: int,
                        trace: np.ndarray | None = None) -> tuple[np.ndarray, int, np.ndarray]:
     """Decode (V, 3) grid coordinates from the open block ``dec``:
     ``(q1, trace rows written, |residual| of every coordinate)``."""
-    tr, acc = _trace_or_none(trace)
     q1 = np.zeros((num_vertices, 3), dtype=np.int64)
     res_abs = np.zeros_like(q1)
     info = np.zeros(4, dtype=np.int64)
     start = dec.bitpos
-    dec.run(mk.decode_first_frame, acc, tr, _NO_OUT, q1, recipe.kind, recipe.ptr, recipe.refs,
-            int(position_bits), res_abs, info, element="mesh_first_frame")
+    rows = sink.decode_walk(dec, mk.decode_first_frame, q1, recipe.kind, recipe.ptr, recipe.refs,
+                            int(position_bits), res_abs, info, trace=trace, element="mesh_first_frame")[1]
     _raise_kernel_error(info, "mesh_first_frame", start)
-    return q1, int(acc[sink.A_ROWS]), res_abs
+    return q1, rows, res_abs
 
 
 def count_first_frame(ctx: np.ndarray, q1: np.ndarray, recipe: mk.Recipe, position_bits: int) -> float:
