@@ -29,7 +29,7 @@ from famc.bitstream.errors import BitstreamError
 from famc.bitstream.syntax import TraceLine
 
 __all__ = ["loop_neighbours", "check_first", "coded_index", "welded_triangles", "encode_copies",
-           "decode_copies", "count_copies", "copies_trace_lines", "CopiesCodec", "COPIES_CODEC"]
+           "decode_copies", "count_copies", "CopiesCodec", "COPIES_CODEC"]
 
 
 # ---- what the walk derives from the faces (8.1.5), vectorised ------------------------------
@@ -183,18 +183,6 @@ def count_copies(ctx: np.ndarray, faces: np.ndarray, first: np.ndarray,
     return acc[sink.A_COST] / sink.ONE_BIT
 
 
-def copies_trace_lines(trace: np.ndarray, rows: int) -> list[TraceLine]:
-    """One ``famc-trace --elements`` line per traced element: name[v] value (ctx, bits)."""
-    lines = []
-    for r in trace[:rows]:
-        name = ck.ELEMENT_NAMES.get(int(r[sink.T_ELEMENT]), "element")
-        ctx = int(r[sink.T_CTX])
-        where = f"ctx {ctx}, " if ctx >= 0 else ""
-        value = f"{int(r[sink.T_VALUE])}  ({where}{r[sink.T_COST] / sink.ONE_BIT:.3f} bits)"
-        lines.append(TraceLine(int(r[sink.T_BITPOS]), f"{name}[{int(r[sink.T_I0])}]", None, value))
-    return lines
-
-
 class CopiesCodec:
     """7.2.5 vertex_copies( ): ``first`` (Vout,) of the payload, coded per 8.1.5.
 
@@ -226,7 +214,7 @@ class CopiesCodec:
         Vout = int(getattr(s, self.vout_attr))
         trace = sink.new_trace(ck.MAX_VERTEX_ELEMENTS * max(Vout, 0))
         first, rows = decode_copies(dec, getattr(s, self.faces_attr), Vout, self._expected(s), trace)
-        return first, copies_trace_lines(trace, rows)
+        return first, sink.element_lines(trace, rows, ck.ELEMENT_NAMES)
 
     def summary(self, value: Any) -> str:
         f = np.asarray(value)

@@ -18,7 +18,6 @@ from famc.bitstream import mesh_kernels as mk
 from famc.bitstream.cabac import sink
 from famc.bitstream.errors import BitstreamError
 from famc.bitstream.syntax import SyntaxEngine, TraceLine, syntax_structure
-from famc.bitstream.texcoords import trace_lines
 
 MAX_NAME_BYTES = 1024          #: longest mtllib / material name, in bytes of UTF-8
 MAX_MATERIALS = 65535
@@ -177,7 +176,7 @@ class MaterialsCodec:
         P, h = self.inputs(s)
         trace = sink.new_trace(2 * P)
         value, rows = decode_face_materials(dec, P, h.num_materials, trace)
-        return value, trace_lines(trace, rows, matk.ELEMENT_NAMES)
+        return value, sink.element_lines(trace, rows, matk.ELEMENT_NAMES)
 
     def summary(self, value: np.ndarray) -> str:
         return f"{np.shape(value)[0]} polygon materials"

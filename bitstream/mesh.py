@@ -264,19 +264,6 @@ def count_first_frame(ctx: np.ndarray, q1: np.ndarray, recipe: mk.Recipe, positi
                      np.zeros_like(q1), np.zeros(4, np.int64))
 
 
-def _trace_lines(trace: np.ndarray, rows: int) -> list[TraceLine]:
-    """One ``famc-trace --elements`` line per traced element: name[indices] value (ctx, bits)."""
-    lines = []
-    for r in trace[:rows]:
-        name = mk.ELEMENT_NAMES.get(int(r[sink.T_ELEMENT]), "element")
-        idx = "".join(f"[{int(i)}]" for i in r[sink.T_I0:sink.T_I2 + 1] if i >= 0)
-        ctx = int(r[sink.T_CTX])
-        where = f"ctx {ctx}, " if ctx >= 0 else ""
-        value = f"{int(r[sink.T_VALUE])}  ({where}{r[sink.T_COST] / sink.ONE_BIT:.3f} bits)"
-        lines.append(TraceLine(int(r[sink.T_BITPOS]), name + idx, None, value))
-    return lines
-
-
 class FacesCodec:
     """7.2.2 mesh_faces( ): the (T, 3) vertex indices, coded per 8.1.1; with polygons_flag
     (``s.polygons_flag``) also ``s.fan_start``, the polygons' fans (8.1.4)."""
@@ -313,7 +300,7 @@ class FacesCodec:
         per_face = mk.MAX_POLYGON_FACE_ELEMENTS if s.polygons_flag else mk.MAX_FACE_ELEMENTS
         trace = sink.new_trace(per_face * _sequence(s).num_faces)
         faces, rows = self._decode(dec, s, trace)
-        return faces, _trace_lines(trace, rows)
+        return faces, sink.element_lines(trace, rows, mk.ELEMENT_NAMES)
 
     def summary(self, value: Any) -> str:
         return f"{np.shape(value)[0]} faces"
@@ -349,7 +336,7 @@ class FirstFrameCodec:
         n_bits = (res_abs[..., None] >> np.arange(mk.MAX_POSITION_BITS + 1)).astype(bool).sum()
         trace = sink.new_trace(int(res_abs.size + n_bits))
         q1, rows, _ = decode_first_frame(dec, V, recipe, s.position_bits, trace)
-        return q1, _trace_lines(trace, rows)
+        return q1, sink.element_lines(trace, rows, mk.ELEMENT_NAMES)
 
     def summary(self, value: Any) -> str:
         return f"{np.shape(value)[0]} vertices"

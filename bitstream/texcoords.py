@@ -258,19 +258,6 @@ def count_corner_texcoords(ctx: np.ndarray, polygons: Polygons, coded_of_output:
     return acc[sink.A_COST] / sink.ONE_BIT
 
 
-def trace_lines(trace: np.ndarray, rows: int, names: dict[int, str]) -> list[TraceLine]:
-    """One ``famc-trace --elements`` line per traced element: name[indices] value (ctx, bits)."""
-    lines = []
-    for r in trace[:rows]:
-        name = names.get(int(r[sink.T_ELEMENT]), "element")
-        idx = "".join(f"[{int(i)}]" for i in r[sink.T_I0:sink.T_I2 + 1] if i >= 0)
-        ctx = int(r[sink.T_CTX])
-        where = f"ctx {ctx}, " if ctx >= 0 else ""
-        value = f"{int(r[sink.T_VALUE])}  ({where}{r[sink.T_COST] / sink.ONE_BIT:.3f} bits)"
-        lines.append(TraceLine(int(r[sink.T_BITPOS]), name + idx, None, value))
-    return lines
-
-
 #: What the codec reads from the payload being coded: (polygons, coded_of_output, q1, header).
 Inputs = Callable[[Any], tuple[Polygons, np.ndarray, np.ndarray, TexcoordHeader]]
 
@@ -309,7 +296,7 @@ class TexcoordsCodec:
         n_bits = (res_abs[..., None] >> np.arange(tk.MAX_TEXCOORD_BITS + 1)).astype(bool).sum()
         trace = sink.new_trace(int(3 * np.shape(polygons.corners)[0] + res_abs.size + n_bits))
         value, rows, _ = decode_corner_texcoords_full(dec, *args, trace=trace)
-        return value, trace_lines(trace, rows, tk.ELEMENT_NAMES)
+        return value, sink.element_lines(trace, rows, tk.ELEMENT_NAMES)
 
     def summary(self, value: CornerTexcoords) -> str:
         return f"{np.shape(value.corner_tc)[0]} corners, {np.shape(value.values)[0]} texture coordinates"
@@ -320,4 +307,4 @@ TEXCOORDS_CODEC = TexcoordsCodec()
 __all__ = ["TexcoordHeader", "texcoord_header", "CornerTexcoords", "float32_to_key", "key_to_float32",
            "dequantise_texcoords", "encode_corner_texcoords", "decode_corner_texcoords",
            "decode_corner_texcoords_full", "count_corner_texcoords", "TexcoordsCodec", "TEXCOORDS_CODEC",
-           "payload_inputs", "trace_lines", "MAX_GRID_BITS", "LOSSLESS_BITS", "MAX_TEXCOORDS", "STEP_2_POW_M13"]
+           "payload_inputs", "MAX_GRID_BITS", "LOSSLESS_BITS", "MAX_TEXCOORDS", "STEP_2_POW_M13"]

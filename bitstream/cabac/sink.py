@@ -320,8 +320,23 @@ def record(trace, acc, mark_cost, mark_pos, element, i0, i1, i2, value, ctx_idx)
         trace_element(trace, acc, mark_cost, mark_pos, element, i0, i1, i2, value, ctx_idx)
 
 
+def element_lines(trace: np.ndarray, rows: int, names: dict[int, str]) -> list[Any]:
+    """One ``famc-trace --elements`` line (a syntax TraceLine) per traced element of a walk:
+    name[indices] value (ctx, bits), ``names`` mapping the walk's element ids to spec names."""
+    from famc.bitstream.syntax import TraceLine   # the syntax engines import the coder, not this
+    lines = []
+    for r in trace[:rows]:
+        name = names.get(int(r[T_ELEMENT]), "element")
+        idx = "".join(f"[{int(i)}]" for i in r[T_I0:T_I2 + 1] if i >= 0)
+        ctx = int(r[T_CTX])
+        where = f"ctx {ctx}, " if ctx >= 0 else ""
+        value = f"{int(r[T_VALUE])}  ({where}{r[T_COST] / ONE_BIT:.3f} bits)"
+        lines.append(TraceLine(int(r[T_BITPOS]), name + idx, None, value))
+    return lines
+
+
 __all__ = ["SINK_DECODE", "SINK_ENCODE", "SINK_COUNT", "COST_FRAC_BITS", "ONE_BIT", "BIN_COST",
            "A_COST", "A_METER", "A_ROWS", "new_accumulator", "count_state", "NO_DATA", "NO_OUT", "restart",
            "encode_walk", "decode_walk", "count_bits", "s_decision", "s_bypass",
            "s_fl", "s_tu", "s_egk", "s_uegk", "TRACE_COLS", "new_trace", "element_start", "trace_element",
-           "mark", "record"]
+           "mark", "record", "element_lines"]
