@@ -35,7 +35,7 @@ from famc.bitstream.cabac.engine import cabac_jit, dec_status
 from famc.bitstream.cabac.sink import (A_COST, A_ROWS, SINK_COUNT, SINK_DECODE, SINK_ENCODE, element_start,
                                        s_bypass, s_decision, s_tu, trace_element)
 from famc.bitstream import mesh_kernels
-from famc.bitstream.mesh_kernels import CTX_COPY
+from famc.bitstream.mesh_kernels import CTX_COPY, bit_length
 
 #: Helpers inlined into the walk by numba (a call with a dozen array arguments per
 #: element is what the other walks measured as 10-35 % of their time).
@@ -102,16 +102,6 @@ def _tu(mode, st, data, out, ctx, acc, trace, value, ctx_base, n_ctx, cmax, elem
     got = s_tu(mode, st, data, out, ctx, acc, value, ctx_base, n_ctx, cmax)
     trace_element(trace, acc, cost, pos, element, v, -1, -1, got, -1)
     return got
-
-
-@_inline
-def bit_length(n):
-    """bitLength(n): the number of binary digits of n >= 0 (0 for 0)."""
-    k = 0
-    while n > 0:
-        n >>= 1
-        k += 1
-    return k
 
 
 @_inline
@@ -353,7 +343,7 @@ if _cache_path:
     jitcache.refresh(Path(_cache_path), (_src, Path(mesh_kernels.__file__).resolve(), *jitcache.CABAC_SOURCES),
                      modules=(_src.stem,), stamp_name=f"famc-{_src.stem}-sources.sha256")
 
-__all__ = ["walk_copies", "encode_copies", "decode_copies", "count_copies", "candidates", "bit_length",
+__all__ = ["walk_copies", "encode_copies", "decode_copies", "count_copies", "candidates",
            "MAX_STEPS", "MAX_TWINS", "MAX_COPY_CAND", "MAX_ENTRIES", "CLASS_ISOLATED", "CLASS_INTERIOR",
            "CLASS_BOUNDARY", "CTX_FLAG", "CTX_CAND", "CTX_OPEN", "NUM_COPY_CTX", "NUM_WORK", "ELEMENT_NAMES",
            "MAX_VERTEX_ELEMENTS", "EL_FLAG", "EL_CAND", "EL_OPEN_FLAG", "EL_OPEN_IDX", "EL_HEAD_IDX"]

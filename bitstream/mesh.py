@@ -67,13 +67,17 @@ class MeshPayload:
     texcoords: Any = None
     material_header: Any = None
     face_materials: Any = None
+    #: coded_index of ``first``, derived once (every segment's decoding and encoding reads it).
+    _coded_memo: tuple | None = field(default=None, repr=False, compare=False)
 
     @property
     def coded_index(self) -> np.ndarray | None:
         """(Vout,) the coded vertex of every output vertex (8.1.5), or None without copies."""
         if not self.vertex_copies_flag or self.first is None:
             return None
-        return coded_index(self.first)
+        if self._coded_memo is None or self._coded_memo[0] is not self.first:
+            self._coded_memo = (self.first, coded_index(self.first))
+        return self._coded_memo[1]
 
     @property
     def output_vertices(self) -> int:
