@@ -35,8 +35,8 @@ from famc.conformance.evaluation.variants import corner_uvs, grow_charts, merge_
 from famc.decoder import decode
 from famc.encoder.formats import read_animation
 from famc.encoder.metrics import kg_error
-from famc.encoder.pipeline import EncodeResult, encode_animation
 from famc.encoder.config import EncoderConfig
+from famc.encoder.pipeline import EncodeResult, encode_animation
 
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
 
@@ -59,7 +59,7 @@ def _cyclic(p: list[int]) -> tuple[int, ...]:
     return tuple(p[i:] + p[:i])
 
 
-def _uv_error(got: Surface, polygons: list[list[int]], uv_of_vertex: np.ndarray) -> float:
+def _uv_error(got: Surface, uv_of_vertex: np.ndarray) -> float:
     """Largest |decoded − input| texture coordinate over every corner (input UVs per split vertex)."""
     decoded = got.texcoords[got.corner_texcoords].astype(np.float64)
     return float(np.abs(decoded - uv_of_vertex[got.polygons.corners]).max())
@@ -114,7 +114,7 @@ def main() -> None:
                     got = d.surface.polygons.to_lists()
                     poly = "same" if sorted(map(_cyclic, got)) == sorted(map(_cyclic, quads)) else "DIFF"
                 if surface is not None and surface.texcoords is not None:
-                    uv_err = f"{_uv_error(d.surface, quads, uv_of_vertex):.1e}"
+                    uv_err = f"{_uv_error(d.surface, uv_of_vertex):.1e}"
                     corners = sum(len(q) for q in quads)
                     uv_bytes = f"{r.block_bits.get('corner_texcoords', 0) / 8 / corners:.3f}"
                 print(f"{name:<13} {charts:>6} {a.n_vertices:>5} {v.frames.shape[1]:>5} {label:<6} "
