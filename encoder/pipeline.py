@@ -298,6 +298,7 @@ def encode_animation(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig |
     """
     from tqdm import tqdm
     frames, faces = validate_animation(frames, faces)
+    level_for(frames.shape[1], len(faces), len(frames))   # the smallest level it needs: refused before any modelling
     cfg = cfg or EncoderConfig()
     layout = _asset_layout(frames, faces, surface, cfg)
     coded_frames, coded_faces = frames, faces

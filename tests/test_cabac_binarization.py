@@ -4,7 +4,6 @@ over its full range through the compiled functions and the Python classes, rejec
 out-of-range input, and stays bounded on corrupt data."""
 from __future__ import annotations
 
-import time
 
 import numpy as np
 import pytest
@@ -177,9 +176,12 @@ def test_encoder_rejects_out_of_range_values():
 
 
 def test_decoders_are_bounded_on_garbage():
-    """All-ones / all-zeros data: unary and Exp-Golomb stop with an error, never hang."""
+    """All-ones / all-zeros data: unary and Exp-Golomb stop with an error, never hang.
+
+    "Never hang" is checked by the bins decoded (``D_BINS``), not by a clock: each of
+    the four decoders reads at most one unary run of U_MAX + 1 bins (or an Exp-Golomb
+    prefix of at most 32) before it gives up."""
     pre = np.full(2, 126)  # MPS 1 at the most skewed state: decisions keep decoding ones
-    t0 = time.perf_counter()
     for fill in (0x00, 0xFF, 0x55):
         data = np.full(64, fill, dtype=np.uint8)
         data[0] = min(fill, 0xFE)
@@ -191,12 +193,13 @@ def test_decoders_are_bounded_on_garbage():
         bz.dec_tu(ds, data, ctx, 0, 2, bz.U_MAX)
         if fill == 0x00:  # codIOffset stays 0: every decision is the MPS 1
             assert ds[en.D_ERR] == en.DERR_UNARY and ds[en.D_OVERREAD] > 0
+        assert ds[en.D_BINS] <= 4 * (bz.U_MAX + 1 + 2 * 32), ds[en.D_BINS]
     ds, ctx = en.new_decoder_state(), en.init_contexts(pre)
     data = np.full(16, 0xFF, dtype=np.uint8)
     data[0] = 0xFE  # codIOffset 509 and ones: 2 * 509 + 1 - 510 = 509, every bypass bin is 1
     en.dec_init(ds, data, 0, 16)
     assert bz.dec_egk(ds, data, 0) == 0 and ds[en.D_ERR] == en.DERR_EGK
-    assert time.perf_counter() - t0 < 5.0
+    assert ds[en.D_BINS] <= 2 * 32 + 1, ds[en.D_BINS]
     dec = CabacDecoder(bytes(64), pre_ctx_state=np.full(2, 126))
     with pytest.raises(BitstreamError):
         dec.unary(0, 2, element="runaway")

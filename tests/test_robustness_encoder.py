@@ -36,12 +36,16 @@ def test_bad_input_is_refused_with_a_message(frames, faces, match):
         encode_animation(frames, faces, EncoderConfig())
 
 
-def test_animation_beyond_the_largest_level_is_refused_quickly():
-    import time
-    start = time.perf_counter()
+def test_animation_beyond_the_largest_level_is_refused_before_any_modelling(monkeypatch):
+    """Refused before any modelling work: the model builder must never be reached
+    (checked by a trap, not a clock)."""
+    import famc.encoder.pipeline as pipeline
+
+    def trap(*args: object, **kwargs: object) -> None:
+        raise AssertionError("the model was built before the level check")
+    monkeypatch.setattr(pipeline, "build_model", trap)
     with pytest.raises(LevelError, match="exceeds the largest level"):
         encode_animation(_frames(F=(1 << 16) + 1), TRI, EncoderConfig())
-    assert time.perf_counter() - start < 30
 
 
 @pytest.mark.parametrize("option", [dict(qp=61), dict(segment_frames=0), dict(segment_frames=1025),
