@@ -21,8 +21,9 @@ def build_parser() -> argparse.ArgumentParser:
         epilog="Timing: MDD frame times and glTF keys use the stream's frame rate, 25 fps when the "
                "stream records none; PC2 counts frames (sampleRate 1.0) and records no rate.")
     p.add_argument("-b", "--bitstream", required=True, help="input famc bitstream ('-' for standard input)")
-    p.add_argument("-o", "--output", help="decoded frames: DEC.pc2, DEC.mdd, 'dec/%%04d.obj', or DEC.glb "
-                                           "(glTF 2.0 with morph-target animation, for viewers)")
+    p.add_argument("-o", "--output", help="decoded frames: DEC.pc2, DEC.mdd, 'dec/%%04d.obj', DEC.glb "
+                                           "(glTF 2.0 with morph-target animation, for viewers), or "
+                                           "DEC.usdc / DEC.usda (USD, needs famc[usd])")
     p.add_argument("--mesh", help="also write the first decoded frame and the connectivity as OBJ")
     p.add_argument("--frames", help="decode only frames A:B (0-based, B excluded; A: to the end, :B from "
                                     "the start; the segments covering them are decoded). The outputs keep "

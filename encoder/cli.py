@@ -18,8 +18,11 @@ def build_parser() -> argparse.ArgumentParser:
                "time) is not kept: decoded frames are numbered from 0.")
     src = p.add_argument_group("input")
     src.add_argument("-i", "--input", help="OBJ (frame 1 + connectivity), an OBJ sequence "
-                     "('frames/%%04d.obj') or a directory of OBJ files")
+                     "('frames/%%04d.obj'), a directory of OBJ files, or a USD file (.usd/.usda/.usdc/.usdz, "
+                     "needs famc[usd])")
     src.add_argument("--cache", help="PC2 or MDD point cache holding every frame")
+    src.add_argument("--usd-prim", metavar="PATH", help="USD input: the UsdGeomMesh to encode, e.g. "
+                     "/Root/body (default: the first mesh of the stage)")
     src.add_argument("--sample", help="encode a built-in procedural animation instead of a file "
                      "(articulated_chain, rigid_parts, affine_parts, elastic_wave, components, single_triangle)")
     src.add_argument("--fps", type=float, help="frames per second of the animation, recorded in the stream "
@@ -80,7 +83,8 @@ def _read_input(args: argparse.Namespace):
         s = make_sample(args.sample)
         return s.frames, s.faces, args.fps, f"sample {args.sample}", None, 0.0
     from famc.encoder.formats import read_animation
-    anim = read_animation(args.input, args.cache, fps=args.fps, check_timing=True)
+    anim = read_animation(args.input, args.cache, fps=args.fps, check_timing=True,
+                          usd_prim=args.usd_prim)
     return anim.frames, anim.faces, anim.fps, args.input, anim.surface, anim.start_frame
 
 

@@ -1,4 +1,4 @@
-"""Writers of decoded animations (PC2, MDD, OBJ, OBJ sequences).
+"""Writers of decoded animations (PC2, MDD, OBJ, OBJ sequences, glTF, USD).
 
 :func:`write_animation` dispatches on the output name:
 
@@ -11,6 +11,9 @@
   quantised (``KHR_mesh_quantization``) within half the stream's grid step,
   split into meshes of at most 256 targets (:mod:`famc.decoder.formats.gltf`,
   docs/gltf.md);
+* ``*.usd``, ``*.usda``, ``*.usdc``: a ``UsdGeomMesh`` with time-sampled
+  points, polygons, ``primvars:st`` and material subsets
+  (:mod:`famc.decoder.formats.usd`, docs/usd.md; needs ``famc[usd]``);
 * a plain ``*.obj``: a single frame (an error for F > 1, since the other
   frames would be lost).
 
@@ -35,6 +38,7 @@ from famc.decoder.formats.mdd import write_mdd
 from famc.decoder.formats.obj import (FIRST_FRAME_NUMBER, is_pattern, sequence_files, write_obj,
                                       write_obj_sequence)
 from famc.decoder.formats.pc2 import check_frames, write_pc2
+from famc.decoder.formats.usd import USD_EXTENSIONS, require_usd, write_usd
 
 __all__ = ["write_animation", "output_files", "write_glb", "write_pc2", "write_mdd", "write_obj", "write_obj_sequence",
            "FIRST_FRAME_NUMBER", "DEFAULT_FPS"]
@@ -42,7 +46,8 @@ __all__ = ["write_animation", "output_files", "write_glb", "write_pc2", "write_m
 #: Frames per second of a stream that records no frame rate.
 DEFAULT_FPS = 25.0
 
-OUTPUT_KINDS = ("a .pc2 or .mdd cache, a .glb (glTF 2.0) file, an OBJ pattern such as 'out/%04d.obj', a directory, "
+OUTPUT_KINDS = ("a .pc2 or .mdd cache, a .glb (glTF 2.0) file, a .usd/.usda/.usdc file, "
+                "an OBJ pattern such as 'out/%04d.obj', a directory, "
                 "or an .obj for one frame")
 
 
@@ -73,7 +78,9 @@ def output_files(output: str | os.PathLike, num_frames: int, first_frame: int = 
         raise OutputError(f"{name!r}: one OBJ file holds one frame but the animation has "
                           f"{num_frames}; use a pattern such as '{stem}_%04d.obj', a "
                           "directory, or a .pc2/.mdd cache")
-    if ext not in (".pc2", ".mdd", ".glb", ".obj"):
+    if ext in USD_EXTENSIONS:
+        require_usd(name)                       # before any decoding: usd-core is optional
+    elif ext not in (".pc2", ".mdd", ".glb", ".obj"):
         raise OutputError(f"{name!r}: unsupported output extension {ext or '(none)'!r}; "
                           f"write {OUTPUT_KINDS}")
     return [name]
@@ -84,10 +91,10 @@ def write_animation(output: str | os.PathLike, frames: object, faces: object, *,
                     first_frame: int = 0) -> list[str]:
     """Write a decoded animation, choosing the format from ``output``; return the files written.
 
-    ``fps`` (default :data:`DEFAULT_FPS`) times the MDD samples and the glTF
-    keys; ``first_frame`` is the number of row 0 of ``frames``, kept by every
+    ``fps`` (default :data:`DEFAULT_FPS`) times the MDD samples, the glTF
+    keys and the USD time codes; ``first_frame`` is the number of row 0 of ``frames``, kept by every
     format (module docstring).  ``surface`` (an Asset-profile stream's
-    polygons, texture coordinates and materials) goes into OBJ and glTF
+    polygons, texture coordinates and materials) goes into OBJ, glTF and USD
     output; a point cache holds positions only.
     """
     name = os.fspath(output)
@@ -103,6 +110,8 @@ def write_animation(output: str | os.PathLike, frames: object, faces: object, *,
         write_mdd(name, a, rate, first_frame=first_frame)
     elif ext == ".glb":
         write_glb(name, a, faces, rate, surface=surface, first_frame=first_frame)
+    elif ext in USD_EXTENSIONS:
+        write_usd(name, a, faces, rate, surface=surface, first_frame=first_frame)
     else:
         write_obj(name, a[0], faces, surface=surface)
     return files

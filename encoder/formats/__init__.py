@@ -7,7 +7,9 @@ dispatches on the name:
   gives the connectivity (its positions are not used, exporters often write
   a rest pose there), the cache gives every frame;
 * a printf pattern (``'frames/%04d.obj'``) or a directory: an OBJ sequence;
-* a lone ``.obj``: a one-frame animation.
+* a lone ``.obj``: a one-frame animation;
+* ``.usd``, ``.usda``, ``.usdc``, ``.usdz``: a ``UsdGeomMesh`` with time-sampled
+  points (:mod:`famc.encoder.formats.usd`, needs ``famc[usd]``).
 
 OBJ input may have polygons, texture coordinates and materials
 (:mod:`famc.encoder.formats.obj`): :attr:`Animation.surface` then holds them
@@ -38,6 +40,7 @@ from famc.encoder.formats.obj import ObjMesh, read_obj, read_obj_mesh
 from famc.encoder.formats.pc2 import pc2_timing, read_pc2
 from famc.encoder.formats.sequence import is_pattern, read_obj_sequence, read_sequence
 from famc.encoder.formats.timing import DEFAULT_FPS, check_fps
+from famc.encoder.formats.usd import USD_EXTENSIONS, read_usd
 
 __all__ = ["Animation", "read_animation", "validate_animation", "ObjMesh",
            "read_obj", "read_obj_mesh", "read_pc2", "read_mdd", "read_obj_sequence", "DEFAULT_FPS"]
@@ -217,7 +220,8 @@ def _read_cache(mesh: str, cache: str, timed: bool,
 
 
 def read_animation(input: str | os.PathLike, cache: str | os.PathLike | None = None, *,
-                   fps: float | None = None, check_timing: bool = False) -> Animation:
+                   fps: float | None = None, check_timing: bool = False,
+                   usd_prim: str | None = None) -> Animation:
     """Read an animation from files, dispatching on the name (see the module docstring).
 
     ``fps`` (``famc-encode --fps``) replaces the files' timing, which is then
@@ -228,6 +232,7 @@ def read_animation(input: str | os.PathLike, cache: str | os.PathLike | None = N
     increase evenly) raises :class:`InputError` too with ``check_timing``
     (what ``famc-encode`` asks, since the stream records the rate); without
     it, for readers that need only the positions, it gives ``fps=None``.
+    A USD file (:mod:`famc.encoder.formats.usd`) gives its mesh ``usd_prim``, else its first.
     """
     name = input_name(input)
     given = None if fps is None else check_fps(fps)
@@ -239,6 +244,8 @@ def read_animation(input: str | os.PathLike, cache: str | os.PathLike | None = N
     elif is_pattern(name) or os.path.isdir(name):
         frames, mesh, files = read_sequence(name)
         source = f"{name} ({len(files)} files)"
+    elif name.lower().endswith(USD_EXTENSIONS):
+        frames, mesh, file_fps, start, source = read_usd(name, usd_prim)
     elif name.lower().endswith(".obj"):
         mesh = read_obj_mesh(name)
         frames, source = mesh.vertices[None], name
