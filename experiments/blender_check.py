@@ -1,0 +1,171 @@
+"""Blender reads famc-decode's USD and GLB as decoded (issue 16: USD topology and timing; GLB frame k at frame k).
+
+Not a test: it runs only where Blender's Python module ``bpy`` is installed
+(``pip install bpy`` in a separate Python 3.11 venv; it needs neither famc
+nor usd-core).  Decode one stream four ways, then run this with that venv::
+
+    famc-decode -b S.famc -o dec.usdc && famc-decode -b S.famc -o dec.glb
+    famc-decode -b S.famc -o dec.pc2 --mesh dec.obj
+    python experiments/blender_check.py --usd dec.usdc --glb dec.glb --pc2 dec.pc2 --obj dec.obj --fps 24
+
+(a) USD: ``wm.usd_import`` into a scene set to a different rate (so that a
+rate the importer does not set shows): vertex and polygon counts against the
+PC2 and the OBJ, the scene's frame range and fps against the PC2's frames and
+``--fps``, and the evaluated (Mesh Sequence Cache) positions at the first,
+middle and last frames against the PC2's.
+(b) GLB: ``import_scene.gltf`` into a scene at ``--fps``; at Blender frame
+``k`` (the PC2's frame numbers) every evaluated vertex must lie on PC2 frame
+``k`` (nearest-vertex distance, so UV-split glTF vertices are fine) within
+``--tolerance`` of the bounding-box diagonal, and measurably off frames
+``k - 1`` and ``k + 1`` (a blend of neighbours or a shift by one would show).
+USD positions are compared in object space (the importer puts the +Y up
+rotation and the metersPerUnit scale on the object); GLB positions in world
+space, the glTF importer turning +Y up into Blender's +Z up in the mesh data,
+so the PC2 is mapped (x, y, z) -> (x, -z, y).
+Prints one line per check (``NOTE``: what Blender itself does with a correct
+file, such as not taking the USD's frame rate) and ``ALL OK`` or the
+failures; exit status 0/1.
+"""
+from __future__ import annotations
+
+import argparse
+import struct
+import sys
+
+import numpy as np
+
+
+def read_pc2(path: str) -> tuple[np.ndarray, float]:
+    """(frames (F, V, 3) float32, startFrame) of a PC2 file."""
+    with open(path, "rb") as f:
+        magic, _, V, start, _, F = struct.unpack("<12siiffi", f.read(32))
+        assert magic == b"POINTCACHE2\0", f"{path}: not a PC2 file"
+        return np.frombuffer(f.read(F * V * 12), dtype="<f4").reshape(F, V, 3), start
+
+
+def obj_polygons(path: str) -> int:
+    with open(path, "rb") as f:
+        return sum(1 for line in f if line.startswith(b"f "))
+
+
+def _to_blender(p: np.ndarray) -> np.ndarray:
+    """Y-up positions as Blender's importers place them (Z up)."""
+    return np.stack([p[..., 0], -p[..., 2], p[..., 1]], axis=-1)
+
+
+def _world(obj, depsgraph) -> np.ndarray:
+    """The evaluated mesh's vertices in world space, (N, 3)."""
+    ev = obj.evaluated_get(depsgraph)
+    me = ev.to_mesh()
+    co = np.empty(len(me.vertices) * 3, dtype=np.float64)
+    me.vertices.foreach_get("co", co)
+    m = np.array(ev.matrix_world)
+    ev.to_mesh_clear()
+    co = co.reshape(-1, 3)
+    return co @ m[:3, :3].T + m[:3, 3]
+
+
+def _scene(bpy, fps: float):
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    scene = bpy.context.scene
+    scene.render.fps, scene.render.fps_base = int(round(fps)), 1.0
+    return scene
+
+
+def _meshes(bpy) -> list:
+    return [o for o in bpy.context.scene.objects if o.type == "MESH"]
+
+
+def _local(obj, depsgraph) -> np.ndarray:
+    """The evaluated mesh's vertices in object space, (N, 3)."""
+    ev = obj.evaluated_get(depsgraph)
+    me = ev.to_mesh()
+    co = np.empty(len(me.vertices) * 3, dtype=np.float64)
+    me.vertices.foreach_get("co", co)
+    ev.to_mesh_clear()
+    return co.reshape(-1, 3)
+
+
+def check_usd(bpy, args, frames: np.ndarray, start: float, report) -> None:
+    """(a): counts, frame range, fps and positions of the imported USD."""
+    before = 30 if round(args.fps) != 30 else 25
+    scene = _scene(bpy, before)
+    bpy.ops.wm.usd_import(filepath=args.usd)
+    (obj,) = _meshes(bpy)
+    F, V = frames.shape[:2]
+    report("usd vertices", len(obj.data.vertices) == V, f"{len(obj.data.vertices)} (PC2 {V})")
+    if args.obj:
+        P = obj_polygons(args.obj)
+        report("usd polygons", len(obj.data.polygons) == P, f"{len(obj.data.polygons)} (OBJ {P})")
+    first, last = int(start), int(start) + F - 1
+    report("usd frame range", (scene.frame_start, scene.frame_end) == (first, last),
+           f"{scene.frame_start}..{scene.frame_end} (PC2 {first}..{last})")
+    rate = scene.render.fps / scene.render.fps_base
+    report("usd fps", abs(rate - args.fps) < 1e-6, f"scene at {rate:g} after the import (stream "
+           f"{args.fps:g}; the scene was at {before} before)", note=True)
+    for t in sorted({0, F // 2, F - 1}):
+        scene.frame_set(first + t)
+        # Object space: the points as stored (the importer puts the Y-up and unit conversion
+        # on the object, reported below).
+        err = float(np.abs(_local(obj, bpy.context.evaluated_depsgraph_get()) - frames[t]).max())
+        report(f"usd positions at frame {first + t}", err <= 1e-6 * args.diagonal,
+               f"max |difference| from PC2 frame {first + t}: {err:.3g}")
+    scale = np.array(obj.matrix_world.to_scale())
+    report("usd object scale", bool(np.allclose(scale, 1.0)),
+           f"{scale.round(6).tolist()} (metersPerUnit {'not ' if scale[0] != 1 else ''}1)", note=True)
+
+
+def check_glb(bpy, args, frames: np.ndarray, start: float, report) -> None:
+    """(b): the GLB in a scene at --fps plays decoded frame k at Blender frame k."""
+    from mathutils.kdtree import KDTree
+    scene = _scene(bpy, args.fps)
+    bpy.ops.import_scene.gltf(filepath=args.glb)
+    expected = _to_blender(frames.astype(np.float64))
+    trees = []
+    for f in expected:
+        tree = KDTree(len(f))
+        for i, p in enumerate(f):
+            tree.insert(p, i)
+        tree.balance()
+        trees.append(tree)
+    F = len(frames)
+    tol = args.tolerance * args.diagonal
+    for t in sorted({1, F // 3, F // 2, F - 2} & set(range(1, F - 1))):
+        scene.frame_set(int(start) + t)
+        dg = bpy.context.evaluated_depsgraph_get()
+        got = np.concatenate([_world(o, dg) for o in _meshes(bpy) if not o.hide_render])
+        dist = {k: max(trees[k].find(p)[2] for p in got) for k in (t - 1, t, t + 1)}
+        ok = dist[t] <= tol and dist[t] < 0.5 * min(dist[t - 1], dist[t + 1])
+        report(f"glb frame {int(start) + t}", ok, f"off PC2 frame k by {dist[t]:.3g} (tolerance "
+               f"{tol:.3g}); off k-1 by {dist[t - 1]:.3g}, off k+1 by {dist[t + 1]:.3g}")
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--usd"), p.add_argument("--glb"), p.add_argument("--obj")
+    p.add_argument("--pc2", required=True)
+    p.add_argument("--fps", type=float, required=True, help="the stream's frame rate")
+    p.add_argument("--tolerance", type=float, default=1e-3, help="GLB: fraction of the bbox diagonal")
+    args = p.parse_args()
+    import bpy
+    frames, start = read_pc2(args.pc2)
+    args.diagonal = float(np.linalg.norm(frames.max(axis=(0, 1)) - frames.min(axis=(0, 1))))
+    failed = []
+
+    def report(what: str, ok: bool, detail: str, note: bool = False) -> None:
+        """One line per check; ``note``: Blender's own behaviour, printed, not a failure."""
+        print(f"{'ok  ' if ok else 'NOTE' if note else 'FAIL'} {what}: {detail}")
+        if not ok and not note:
+            failed.append(what)
+    print(f"Blender {bpy.app.version_string}; {args.pc2}: {frames.shape[0]} frames from {start:g}, "
+          f"{frames.shape[1]} vertices, bbox diagonal {args.diagonal:.4g}")
+    if args.usd:
+        check_usd(bpy, args, frames, start, report)
+    if args.glb:
+        check_glb(bpy, args, frames, start, report)
+    print("ALL OK" if not failed else "FAILED: " + ", ".join(failed))
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
