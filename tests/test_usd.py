@@ -260,3 +260,28 @@ def test_without_usd_core_both_ways_name_the_extra(tmp_path, monkeypatch, coded)
     from famc.bitstream.fileio import OutputError
     with pytest.raises(OutputError, match=r"pip install 'famc\[usd\]'"):
         output_files(tmp_path / "x.usdc", 3)
+
+
+def test_writer_keeps_material_names_and_faces_without_one(tmp_path):
+    """Names that are no USD identifiers come back through displayName; -1 faces stay without."""
+    from famc.bitstream.surface import Polygons, Surface
+    from famc.decoder.formats import write_animation
+    polygons = Polygons.from_lists([[0, 1, 2, 3], [1, 4, 2], [2, 4, 5]])
+    surface = Surface(polygons, materials=["Material.001", "Material_001"],
+                      face_materials=np.array([0, -1, 1]))
+    frames = np.random.default_rng(1).random((2, 6, 3)).astype(np.float32)
+    out = tmp_path / "m.usda"
+    assert write_animation(out, frames, polygons.fans()[0], fps=30, surface=surface) == [str(out)]
+    back = read_animation(out)
+    assert back.surface.materials == surface.materials
+    assert back.surface.face_materials.tolist() == [0, -1, 1]
+    assert back.fps == 30 and np.array_equal(back.frames, frames)
+    assert not [p for p in tmp_path.iterdir() if p.name != "m.usda"]     # no temporary left
+
+
+def test_usd_prim_with_another_input_is_refused(tmp_path):
+    from famc.encoder.errors import OptionError
+    obj = tmp_path / "t.obj"
+    obj.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    with pytest.raises(OptionError, match="is not a USD file"):
+        read_animation(obj, usd_prim="/mesh")

@@ -244,7 +244,7 @@ def read_animation(input: str | os.PathLike, cache: str | os.PathLike | None = N
     elif is_pattern(name) or os.path.isdir(name):
         frames, mesh, files = read_sequence(name)
         source = f"{name} ({len(files)} files)"
-    elif name.lower().endswith(USD_EXTENSIONS):
+    elif name.lower().endswith(USD_EXTENSIONS) or usd_prim is not None:
         frames, mesh, file_fps, start, source = read_usd(name, usd_prim)
     elif name.lower().endswith(".obj"):
         mesh = read_obj_mesh(name)

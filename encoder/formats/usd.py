@@ -37,7 +37,7 @@ import os
 import numpy as np
 
 from famc.bitstream.surface import Polygons, Surface
-from famc.encoder.errors import InputError
+from famc.encoder.errors import InputError, OptionError
 from famc.encoder.formats.files import input_name, open_input
 from famc.encoder.formats.obj import ObjMesh
 from famc.encoder.formats.usd_surface import face_materials, texcoords
@@ -198,9 +198,13 @@ def read_usd(path: str | os.PathLike, prim_path: str | None = None
     (``None`` for plain triangles); ``source`` is ``FILE:/prim/path``.
     Raises :class:`InputError` with one line naming the file and prim for
     a missing usd-core, an unreadable file, no such mesh, uneven or
-    out-of-range samples, varying topology, invalid faces, a skinned mesh.
+    out-of-range samples, varying topology, invalid faces, a skinned mesh;
+    :class:`OptionError` for a ``prim_path`` with a file that is not USD.
     """
     name = input_name(path)
+    if not name.lower().endswith(USD_EXTENSIONS):
+        raise OptionError(f"--usd-prim {prim_path!r} names a mesh of a USD input, but {name!r} is not "
+                          f"a USD file ({', '.join(USD_EXTENSIONS)})")
     stage = _open_stage(name)
     mesh = _mesh_prim(stage, name, prim_path)
     where = f"{name}:{mesh.GetPath()}"
