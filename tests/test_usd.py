@@ -285,3 +285,11 @@ def test_usd_prim_with_another_input_is_refused(tmp_path):
     obj.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
     with pytest.raises(OptionError, match="is not a USD file"):
         read_animation(obj, usd_prim="/mesh")
+
+
+def test_a_file_usd_cannot_open_is_one_line(tmp_path):
+    bad = tmp_path / "bad.usda"
+    bad.write_text("not a layer\n")
+    with pytest.raises(InputError, match=r"bad.usda: USD cannot open it: Failed to open layer") as err:
+        read_animation(bad)
+    assert "pxrInternal" not in str(err.value)

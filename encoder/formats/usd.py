@@ -33,6 +33,7 @@ skinning into ``points`` samples first).
 from __future__ import annotations
 
 import os
+import re
 
 import numpy as np
 
@@ -62,6 +63,8 @@ def _open_stage(name: str):
         stage = Usd.Stage.Open(name)
     except Tf.ErrorException as exc:
         reason = str(exc).strip().splitlines()[-1].strip()
+        # "Error in 'pxr...::UsdStage::Open' at line N in file F : 'Failed to open layer @x@'"
+        reason = re.sub(r"^Error in .* : '(.*)'$", r"\1", reason)
         raise InputError(f"{name}: USD cannot open it: {reason}") from None
     if stage is None:
         raise InputError(f"{name}: USD cannot open it")
