@@ -224,19 +224,11 @@ def test_samples_outside_the_time_range_are_not_frames(tmp_path):
     ("topology", "faceVertexIndices changes at time 103"),
     ("vertices", "vertices at time 104"),
     ("prim", "/Root is a Xform prim, not a Mesh; the stage's meshes: /Root/grid"),
-    ("skinned", "skinned with UsdSkel, which famc does not evaluate"),
 ])
 def test_refusals_are_one_line(tmp_path, kind, message):
     options = {"uneven": {"times": [1, 2, 4]}, "topology": {"counts_change": True},
                "vertices": {"points_change": True}}.get(kind, {})
     path = make_stage(tmp_path / "x.usda", **options)
-    if kind == "skinned":                    # points are the rest pose; the motion is in the skeleton
-        from pxr import UsdSkel
-        stage = Usd.Stage.Open(str(path))
-        skeleton = UsdSkel.Skeleton.Define(stage, "/Root/skeleton")
-        UsdSkel.BindingAPI.Apply(stage.GetPrimAtPath("/Root/grid")).CreateSkeletonRel().SetTargets(
-            [skeleton.GetPath()])
-        stage.Save()
     with pytest.raises(InputError, match=message) as err:
         read_animation(path, usd_prim="/Root" if kind == "prim" else None)
     assert "\n" not in str(err.value)
@@ -293,3 +285,54 @@ def test_a_file_usd_cannot_open_is_one_line(tmp_path):
     with pytest.raises(InputError, match=r"bad.usda: USD cannot open it: Failed to open layer") as err:
         read_animation(bad)
     assert "pxrInternal" not in str(err.value)
+
+
+def _skinned_stage(path):
+    """Two quads on a two-joint skeleton; joint b (pivot (0, 1, 0)) turns 20 t degrees about z at
+    time t = 1..4; the skeleton is moved by (0, 0, 2) and the mesh by (5, 0, 0)."""
+    from pxr import Gf, UsdSkel
+    stage = Usd.Stage.CreateNew(str(path))
+    stage.SetStartTimeCode(1)
+    stage.SetEndTimeCode(4)
+    UsdSkel.Root.Define(stage, "/Root")
+    skel = UsdSkel.Skeleton.Define(stage, "/Root/skel")
+    skel.CreateJointsAttr(["a", "a/b"])
+    pose = Vt.Matrix4dArray([Gf.Matrix4d(1), Gf.Matrix4d(1).SetTranslate(Gf.Vec3d(0, 1, 0))])
+    skel.CreateBindTransformsAttr(pose)
+    skel.CreateRestTransformsAttr(pose)
+    skel.AddTranslateOp().Set(Gf.Vec3d(0, 0, 2))
+    anim = UsdSkel.Animation.Define(stage, "/Root/skel/anim")
+    anim.CreateJointsAttr(["a", "a/b"])
+    anim.CreateTranslationsAttr(Vt.Vec3fArray([(0, 0, 0), (0, 1, 0)]))
+    anim.CreateScalesAttr(Vt.Vec3hArray([(1, 1, 1), (1, 1, 1)]))
+    for t in range(1, 5):
+        turn = Gf.Quatf(Gf.Rotation(Gf.Vec3d(0, 0, 1), 20 * t).GetQuat())
+        anim.GetRotationsAttr().Set(Vt.QuatfArray([Gf.Quatf(1), turn]), t)
+    UsdSkel.BindingAPI.Apply(skel.GetPrim()).CreateAnimationSourceRel().SetTargets([anim.GetPath()])
+    mesh = UsdGeom.Mesh.Define(stage, "/Root/mesh")
+    mesh.CreatePointsAttr([(0, 0, 0), (1, 0, 0), (0, 1, 0), (1, 1, 0), (0, 2, 0), (1, 2, 0)])
+    mesh.CreateFaceVertexCountsAttr([4, 4])
+    mesh.CreateFaceVertexIndicesAttr([0, 1, 3, 2, 2, 3, 5, 4])
+    mesh.AddTranslateOp().Set(Gf.Vec3d(5, 0, 0))
+    binding = UsdSkel.BindingAPI.Apply(mesh.GetPrim())
+    binding.CreateSkeletonRel().SetTargets([skel.GetPath()])
+    binding.CreateJointIndicesPrimvar(False, 1).Set([0, 0, 0, 0, 1, 1])
+    binding.CreateJointWeightsPrimvar(False, 1).Set([1.0] * 6)
+    stage.Save()
+    return path
+
+
+def test_usdskel_skinning_is_evaluated_per_frame_in_the_mesh_space(tmp_path):
+    from pxr import Gf, UsdSkel
+    path = _skinned_stage(tmp_path / "skin.usda")
+    anim = read_animation(path)
+    assert anim.frames.shape == (4, 6, 3) and anim.start_frame == 1 and anim.fps == 24
+    theta = np.radians(20 * np.arange(1, 5))
+    by_hand = np.stack([-np.sin(theta), 1 + np.cos(theta), np.zeros(4)], axis=1) + [-5, 0, 2]
+    assert np.abs(anim.frames[:, 4] - by_hand).max() < 1e-6
+    assert np.abs(anim.frames[:, 0] - [-5, 0, 2]).max() < 1e-6             # joint a does not move
+    stage = Usd.Stage.Open(str(path))                       # USD's own baking agrees
+    assert UsdSkel.BakeSkinning(UsdSkel.Root(stage.GetPrimAtPath("/Root")), Gf.Interval(1, 4))
+    points = UsdGeom.Mesh(stage.GetPrimAtPath("/Root/mesh")).GetPointsAttr()
+    baked = np.stack([np.asarray(points.Get(t)) for t in range(1, 5)])
+    assert np.abs(anim.frames - baked).max() < 1e-6

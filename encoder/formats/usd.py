@@ -26,9 +26,12 @@ format USD opens (``.usd``, ``.usda``, ``.usdc``, ``.usdz``).  What is read
   subset's name when none is bound); the mesh's own binding for faces no
   subset holds.
 
+* UsdSkel: a mesh bound to a skeleton is skinned by USD at every sample of
+  its joint transforms (:mod:`famc.encoder.formats.usd_skel`); blend shapes
+  are refused.
+
 Not read: normals, other primvars, ``subdivisionScheme`` (the control cage
-is coded as polygons), UsdSkel skinning (a skinned mesh is refused: bake the
-skinning into ``points`` samples first).
+is coded as polygons).
 """
 from __future__ import annotations
 
@@ -41,9 +44,10 @@ from famc.bitstream.surface import Polygons, Surface
 from famc.encoder.errors import InputError, OptionError
 from famc.encoder.formats.files import input_name, open_input
 from famc.encoder.formats.obj import ObjMesh
+from famc.encoder.formats.usd_skel import skinned_frames
 from famc.encoder.formats.usd_surface import face_materials, texcoords
 
-__all__ = ["USD_EXTENSIONS", "read_usd"]
+__all__ = ["USD_EXTENSIONS", "read_usd", "sample_times"]
 
 USD_EXTENSIONS = (".usd", ".usda", ".usdc", ".usdz")
 #: Relative tolerance on the spacing of the time samples (time codes are doubles).
@@ -90,42 +94,42 @@ def _mesh_prim(stage, name: str, prim_path: str | None):
     return UsdGeom.Mesh(prim)
 
 
-def _refuse_skinned(mesh, where: str) -> None:
-    """A UsdSkel-bound mesh stores its rest pose in ``points``: coding it would drop the motion."""
-    from pxr import UsdSkel
-    if UsdSkel.BindingAPI(mesh.GetPrim()).GetInheritedSkeleton():
-        raise InputError(f"{where}: the mesh is skinned with UsdSkel, which famc does not evaluate; "
-                         "bake the skinning into time-sampled points (e.g. a USD export with the "
-                         "armature applied as a modifier) and encode that")
+def sample_times(stage, samples: list[float], where: str,
+                 what: str = "points") -> tuple[list[float], float | None]:
+    """The ``samples`` within the stage's time range, checked evenly spaced, and their spacing.
 
-
-def _times(stage, attr, where: str) -> tuple[list[float | None], float | None]:
-    """The time codes to read (``[None]``: the default value) and their spacing (``None``: one)."""
-    from pxr import Gf
-    samples = list(attr.GetTimeSamples())
+    ``what`` names the sampled thing in messages; the spacing is ``None`` for one sample.
+    """
+    samples = sorted(samples)
     if stage.HasAuthoredTimeCodeRange() and samples:
         lo, hi = stage.GetStartTimeCode(), stage.GetEndTimeCode()
-        inside = list(attr.GetTimeSamplesInInterval(Gf.Interval(lo, hi)))
+        inside = [t for t in samples if lo <= t <= hi]
         if not inside:
-            raise InputError(f"{where}: points has {len(samples)} time sample(s) "
+            raise InputError(f"{where}: {what} has {len(samples)} time sample(s) "
                              f"({samples[0]:g}..{samples[-1]:g}) but none in the stage's time "
                              f"range {lo:g}..{hi:g}")
         samples = inside
-    if not samples:
-        if attr.Get() is None:
-            raise InputError(f"{where}: points has no value")
-        return [None], None
-    if len(samples) == 1:
+    if len(samples) < 2:
         return samples, None
     gaps = np.diff(np.asarray(samples, dtype=np.float64))
     step = float(gaps[0])
     uneven = np.flatnonzero(np.abs(gaps - step) > _EVEN * step)
     if uneven.size:
         k = int(uneven[0])
-        raise InputError(f"{where}: the points time samples are not evenly spaced ({samples[k]:g} "
+        raise InputError(f"{where}: the {what} time samples are not evenly spaced ({samples[k]:g} "
                          f"-> {samples[k + 1]:g} after a spacing of {step:g} time codes); famc "
                          "codes one frame per sample at a constant rate: resample the animation")
     return samples, step
+
+
+def _times(stage, attr, where: str) -> tuple[list[float | None], float | None]:
+    """The time codes of ``points`` to read (``[None]``: the default value) and their spacing."""
+    times, step = sample_times(stage, list(attr.GetTimeSamples()), where)
+    if times:
+        return times, step
+    if attr.Get() is None:
+        raise InputError(f"{where}: points has no value")
+    return [None], None
 
 
 def _frames(attr, times: list, where: str) -> np.ndarray:
@@ -201,7 +205,7 @@ def read_usd(path: str | os.PathLike, prim_path: str | None = None
     (``None`` for plain triangles); ``source`` is ``FILE:/prim/path``.
     Raises :class:`InputError` with one line naming the file and prim for
     a missing usd-core, an unreadable file, no such mesh, uneven or
-    out-of-range samples, varying topology, invalid faces, a skinned mesh;
+    out-of-range samples, varying topology, invalid faces, UsdSkel blend shapes;
     :class:`OptionError` for a ``prim_path`` with a file that is not USD.
     """
     name = input_name(path)
@@ -211,10 +215,13 @@ def read_usd(path: str | os.PathLike, prim_path: str | None = None
     stage = _open_stage(name)
     mesh = _mesh_prim(stage, name, prim_path)
     where = f"{name}:{mesh.GetPath()}"
-    _refuse_skinned(mesh, where)
-    points = mesh.GetPointsAttr()
-    times, step = _times(stage, points, where)
-    frames = _frames(points, times, where)
+    skinned = skinned_frames(stage, mesh, where)
+    if skinned is None:
+        points = mesh.GetPointsAttr()
+        times, step = _times(stage, points, where)
+        frames = _frames(points, times, where)
+    else:
+        frames, times, step = skinned
     polygons, corner = _polygons(mesh, times, frames.shape[1], where)
     uv = texcoords(mesh, times[0], polygons, corner, where)
     names, per_face = face_materials(mesh, times[0], polygons.count, where)
