@@ -55,7 +55,7 @@ _EVEN = 1e-6
 
 
 def _open_stage(name: str):
-    """The pxr modules and the stage of ``name``; one-line errors for no usd-core or no USD file."""
+    """The USD stage of ``name``; one-line errors for no usd-core or a file USD cannot open."""
     try:
         from pxr import Tf, Usd
     except ImportError:
@@ -80,6 +80,7 @@ def _mesh_prim(stage, name: str, prim_path: str | None):
     from pxr import Sdf, UsdGeom
     meshes = [p for p in stage.Traverse() if p.IsA(UsdGeom.Mesh)]
     listed = ", ".join(str(p.GetPath()) for p in meshes[:5]) or "none"
+    listed += f" and {len(meshes) - 5} more" if len(meshes) > 5 else ""
     if prim_path is None:
         if not meshes:
             raise InputError(f"{name}: the stage has no UsdGeomMesh prim; famc codes a mesh with "
@@ -209,7 +210,7 @@ def read_usd(path: str | os.PathLike, prim_path: str | None = None
     :class:`OptionError` for a ``prim_path`` with a file that is not USD.
     """
     name = input_name(path)
-    if not name.lower().endswith(USD_EXTENSIONS):
+    if prim_path is not None and not name.lower().endswith(USD_EXTENSIONS):
         raise OptionError(f"--usd-prim {prim_path!r} names a mesh of a USD input, but {name!r} is not "
                           f"a USD file ({', '.join(USD_EXTENSIONS)})")
     stage = _open_stage(name)
