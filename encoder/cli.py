@@ -18,7 +18,8 @@ def build_parser() -> argparse.ArgumentParser:
                "time) is not kept: decoded frames are numbered from 0.")
     src = p.add_argument_group("input")
     src.add_argument("-i", "--input", help="OBJ (frame 1 + connectivity), an OBJ sequence "
-                     "('frames/%%04d.obj') or a directory of OBJ files")
+                     "('frames/%%04d.obj'), a directory of OBJ files, or a glTF .glb/.gltf "
+                     "(morph-target and skinned animations, sampled at their keys or --fps)")
     src.add_argument("--cache", help="PC2 or MDD point cache holding every frame")
     src.add_argument("--sample", help="encode a built-in procedural animation instead of a file "
                      "(articulated_chain, rigid_parts, affine_parts, elastic_wave, components, single_triangle)")
@@ -26,6 +27,10 @@ def build_parser() -> argparse.ArgumentParser:
                      "(0.001..1e6, kept to 1/1000); replaces the input's own timing, which is then not "
                      "read. Default: the input's (MDD frame times, a PC2 sampleRate other than 1), "
                      "else 25")
+    src.add_argument("--gltf-mesh", metavar="NAME|INDEX",
+                     help="glTF input: the mesh to encode (default: the first)")
+    src.add_argument("--gltf-animation", metavar="NAME|INDEX",
+                     help="glTF input: the animation to sample (default: the first)")
     p.add_argument("-b", "--bitstream", help="output famc bitstream ('-' for standard output)")
     p.add_argument("-o", "--output", help="also write the reconstruction (the decoder's output, as "
                    "famc-decode -o writes it) to REC.pc2 or REC.mdd; for OBJ or glTF decode the stream")
@@ -80,7 +85,8 @@ def _read_input(args: argparse.Namespace):
         s = make_sample(args.sample)
         return s.frames, s.faces, args.fps, f"sample {args.sample}", None, 0.0
     from famc.encoder.formats import read_animation
-    anim = read_animation(args.input, args.cache, fps=args.fps, check_timing=True)
+    anim = read_animation(args.input, args.cache, fps=args.fps, check_timing=True,
+                          gltf_mesh=args.gltf_mesh, gltf_animation=args.gltf_animation)
     return anim.frames, anim.faces, anim.fps, args.input, anim.surface, anim.start_frame
 
 
@@ -197,6 +203,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if bool(args.input) == bool(args.sample) or not args.bitstream:
         parser.error("give one input (-i, or --sample) and an output bitstream (-b)")
+    if (args.gltf_mesh or args.gltf_animation) and not str(args.input).lower().endswith((".glb", ".gltf")):
+        parser.error("--gltf-mesh and --gltf-animation need a .glb or .gltf input (-i)")
     from famc.bitstream.tool import run
     return run("famc-encode", lambda: _encode(args))
 

@@ -33,6 +33,7 @@ import numpy as np
 from famc.bitstream.surface import Surface
 from famc.encoder.errors import InputError
 from famc.encoder.formats.files import input_name
+from famc.encoder.formats.gltf_input import GLTF_EXTENSIONS, read_gltf
 from famc.encoder.formats.mdd import mdd_timing, read_mdd
 from famc.encoder.formats.obj import ObjMesh, read_obj, read_obj_mesh
 from famc.encoder.formats.pc2 import pc2_timing, read_pc2
@@ -217,7 +218,9 @@ def _read_cache(mesh: str, cache: str, timed: bool,
 
 
 def read_animation(input: str | os.PathLike, cache: str | os.PathLike | None = None, *,
-                   fps: float | None = None, check_timing: bool = False) -> Animation:
+                   fps: float | None = None, check_timing: bool = False,
+                   gltf_mesh: str | int | None = None,
+                   gltf_animation: str | int | None = None) -> Animation:
     """Read an animation from files, dispatching on the name (see the module docstring).
 
     ``fps`` (``famc-encode --fps``) replaces the files' timing, which is then
@@ -228,6 +231,8 @@ def read_animation(input: str | os.PathLike, cache: str | os.PathLike | None = N
     increase evenly) raises :class:`InputError` too with ``check_timing``
     (what ``famc-encode`` asks, since the stream records the rate); without
     it, for readers that need only the positions, it gives ``fps=None``.
+    A ``.glb``/``.gltf`` input is sampled by :func:`~famc.encoder.formats.gltf_input.read_gltf`
+    (``gltf_mesh``, ``gltf_animation``: a name or an index; the first by default).
     """
     name = input_name(input)
     given = None if fps is None else check_fps(fps)
@@ -239,6 +244,10 @@ def read_animation(input: str | os.PathLike, cache: str | os.PathLike | None = N
     elif is_pattern(name) or os.path.isdir(name):
         frames, mesh, files = read_sequence(name)
         source = f"{name} ({len(files)} files)"
+    elif name.lower().endswith(GLTF_EXTENSIONS):
+        g = read_gltf(name, fps=given, mesh=gltf_mesh, animation=gltf_animation)
+        frames, faces = validate_animation(g.frames, g.faces, source=f"{name} ({g.mesh})")
+        return Animation(frames, faces, f"{name} ({g.mesh})", g.fps, g.surface, g.start_frame)
     elif name.lower().endswith(".obj"):
         mesh = read_obj_mesh(name)
         frames, source = mesh.vertices[None], name
