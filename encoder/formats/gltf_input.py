@@ -35,6 +35,7 @@ from famc.encoder.formats.gltf_surface import read_mesh
 __all__ = ["GltfAnimation", "read_gltf", "GLTF_EXTENSIONS"]
 
 GLTF_EXTENSIONS = (".glb", ".gltf")
+_SINGULAR = {"meshes": "mesh", "animations": "animation"}
 
 
 @dataclass
@@ -52,9 +53,9 @@ class GltfAnimation:
 def _pick(gltf: Gltf, key: str, choice: object, option: str) -> int:
     """The index of ``json[key]`` chosen by ``choice`` (None: the first; an index or a name)."""
     items = gltf.items(key)
+    if not items:
+        raise gltf.fail("", f"has no {key}" + ("" if choice is None else f" ({option} {choice})"))
     if choice is None:
-        if not items:
-            raise gltf.fail("", f"has no {key}")
         return 0
     names = [it.get("name") if isinstance(it, dict) else None for it in items]
     text = str(choice)
@@ -65,7 +66,7 @@ def _pick(gltf: Gltf, key: str, choice: object, option: str) -> int:
     if text in names:
         return names.index(text)
     shown = ", ".join(repr(n) for n in names[:10] if n is not None) or "none"
-    raise OptionError(f"{option} {text!r}: {gltf.name} has no {key[:-1]} of that name (names: {shown}"
+    raise OptionError(f"{option} {text!r}: {gltf.name} has no {_SINGULAR[key]} of that name (names: {shown}"
                       f"{', ...' if len(names) > 10 else ''}; or give an index 0..{len(items) - 1})")
 
 
@@ -128,7 +129,7 @@ def _check_visible(gltf: Gltf, world: np.ndarray, times: np.ndarray, mesh: int) 
 
 def _label(gltf: Gltf, key: str, index: int) -> str:
     name = gltf.item(key, index, key).get("name")
-    return f"{key[:-1]} {index}" + (f" {name!r}" if isinstance(name, str) and name else "")
+    return f"{_SINGULAR[key]} {index}" + (f" {name!r}" if isinstance(name, str) and name else "")
 
 
 def read_gltf(name: str, *, fps: float | None = None, mesh: object = None,
