@@ -154,6 +154,9 @@ def _inputs(args: argparse.Namespace) -> list[str]:
         files += sequence_files(args.input)
     else:
         files.append(args.input)
+    if args.input and args.input.lower().endswith(".gltf"):
+        from famc.encoder.formats.gltf_container import buffer_files
+        files += buffer_files(args.input)          # its .bin files are inputs too
     return [f for f in files if f]
 
 

@@ -359,3 +359,15 @@ def test_famc_decode_glb_reads_back_within_its_quantisation(tmp_path):
     err = np.abs(back.frames - dec).max()
     assert err <= bound * (1 + 1e-6) + 4 * np.finfo(np.float32).eps * np.abs(dec).max()
     assert err > 0                                     # the GLB is quantised, not a copy
+    packed = tmp_path / "packed.glb"
+    assert decode_main(["-b", str(stream), "-o", str(packed), "-q", "--gltf-meshopt"]) == 0
+    with pytest.raises(InputError, match="uses EXT_meshopt_compression.*without --gltf-meshopt"):
+        read_animation(packed)
+
+
+def test_no_output_may_overwrite_a_gltf_buffer(tmp_path, capsys):
+    from famc.encoder.cli import main
+    path = two_meshes(Writer()).gltf(tmp_path, uri="anim.bin")
+    assert main(["-i", str(path), "-b", str(tmp_path / "anim.bin")]) == 1
+    assert "anim.bin' is the same file as input" in capsys.readouterr().err
+    assert read_animation(path).n_vertices == 3          # the buffer is intact

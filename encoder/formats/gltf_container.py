@@ -31,14 +31,16 @@ from dataclasses import dataclass, field
 from famc.encoder.errors import InputError
 from famc.encoder.formats.files import read_input
 
-__all__ = ["Gltf", "load_gltf", "buffer_bytes", "GLB_MAGIC", "SUPPORTED_EXTENSIONS"]
+__all__ = ["Gltf", "load_gltf", "buffer_bytes", "buffer_files", "GLB_MAGIC", "SUPPORTED_EXTENSIONS"]
 
 GLB_MAGIC = 0x46546C67                   # b"glTF" little-endian
 _JSON_CHUNK, _BIN_CHUNK = 0x4E4F534A, 0x004E4942
 SUPPORTED_EXTENSIONS = frozenset({"KHR_mesh_quantization"})
-_COMPRESSION = {"EXT_meshopt_compression": "gltfpack -noq or meshoptimizer's gltf tools",
-                "KHR_draco_mesh_compression": "gltf-transform decompress (or Blender's glTF "
-                                              "importer, then export without Draco)"}
+_COMPRESSION = {"EXT_meshopt_compression": "; for a famc GLB, decode the stream again without "
+                                           "--gltf-meshopt",
+                "KHR_draco_mesh_compression": ""}
+_DECOMPRESS = ("re-export it uncompressed from a tool that reads it (Blender's glTF importer, "
+               "three.js GLTFLoader)")
 
 
 @dataclass
@@ -123,8 +125,8 @@ def _check_asset(gltf: Gltf) -> None:
         raise gltf.fail("asset.version", f"is {version or 'missing'}; famc reads glTF 2.0 files")
     for ext in gltf.json.get("extensionsRequired", []) or []:
         if ext in _COMPRESSION:
-            raise gltf.fail("", f"uses {ext}, which famc does not decode; decompress it first "
-                            f"({_COMPRESSION[ext]})")
+            raise gltf.fail("", f"uses {ext}, which famc does not decode; {_DECOMPRESS}"
+                            f"{_COMPRESSION[ext]}")
         if ext not in SUPPORTED_EXTENSIONS:
             raise gltf.fail("", f"requires the extension {ext!r}, which famc does not implement")
 
@@ -176,3 +178,17 @@ def load_gltf(name: str) -> Gltf:
     if binary is not None and gltf.buffers and "uri" not in gltf.item("buffers", 0, "buffers"):
         gltf.buffers[0] = binary
     return gltf
+
+
+def buffer_files(name: str) -> list[str]:
+    """The files a ``.gltf``'s buffers name (for the check that no output overwrites an input).
+
+    Anything unreadable gives ``[]``: :func:`load_gltf` reports it when the input is read.
+    """
+    try:
+        gltf = load_gltf(name)
+        uris = [b.get("uri") for b in gltf.items("buffers") if isinstance(b, dict)]
+    except InputError:
+        return []
+    return [os.path.join(os.path.dirname(name), urllib.parse.unquote(u)) for u in uris
+            if isinstance(u, str) and not u.startswith("data:")]
