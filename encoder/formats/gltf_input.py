@@ -122,9 +122,9 @@ def _check_visible(gltf: Gltf, world: np.ndarray, times: np.ndarray, mesh: int) 
     if hidden.any():
         k = int(np.argmax(hidden))
         raise gltf.fail(f"meshes[{mesh}]", f"is hidden (its node's scale is 0) at frame {k} (t = "
-                        f"{times[k]:g} s), so it is not one mesh over the whole animation; a famc GLB "
-                        "of more than 256 frames holds several meshes shown in turn: decode it in "
-                        "pieces (famc-decode --frames A:B, at most 256 frames) or encode its PC2")
+                        f"{times[k]:g} s), so it is not one mesh over the whole animation; a long famc GLB "
+                        "holds several meshes of up to 256 morph targets shown in turn: decode it "
+                        "in shorter pieces (famc-decode --frames A:B) or encode its PC2")
 
 
 def _label(gltf: Gltf, key: str, index: int) -> str:

@@ -41,11 +41,10 @@ def default_weights(gltf: Gltf, node: dict | None, mesh: dict, count: int, where
 
 def morph(mesh: MeshData, weights: np.ndarray) -> np.ndarray:
     """Positions ``(F, V, 3)`` for morph weights ``(F, W)``."""
-    F = weights.shape[0]
-    out = np.broadcast_to(mesh.positions, (F,) + mesh.positions.shape).copy()
-    for k in range(mesh.targets.shape[0]):                    # W is small; (F, V, 3) per target
-        out += weights[:, k, None, None] * mesh.targets[k][None]
-    return out
+    F, (W, V, _) = weights.shape[0], mesh.targets.shape
+    if W == 0:
+        return np.broadcast_to(mesh.positions, (F, V, 3)).copy()
+    return mesh.positions + (weights @ mesh.targets.reshape(W, 3 * V)).reshape(F, V, 3)
 
 
 def skin_joints(gltf: Gltf, skin_index: int, where: str) -> tuple[list[int], np.ndarray]:
