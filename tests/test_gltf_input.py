@@ -371,3 +371,16 @@ def test_no_output_may_overwrite_a_gltf_buffer(tmp_path, capsys):
     assert main(["-i", str(path), "-b", str(tmp_path / "anim.bin")]) == 1
     assert "anim.bin' is the same file as input" in capsys.readouterr().err
     assert read_animation(path).n_vertices == 3          # the buffer is intact
+
+
+def test_hostile_counts_are_refused_before_allocating(tmp_path):
+    w = morph_quad(Writer(), {"path": "weights", "times": [0, 1e6], "values": [0, 0, 1, 1],
+                              "interpolation": "LINEAR"})
+    path = write(tmp_path, w)
+    with pytest.raises(InputError, match="1e\\+06 s: 25000001 frames at 25 fps, more than the 65536"):
+        read_animation(path, fps=25)
+    w = two_meshes(Writer())                               # zeros without a bufferView, then sparse
+    w.doc["accessors"].append({"componentType": 5126, "count": 10**15, "type": "VEC3"})
+    w.doc["meshes"][0]["primitives"][0]["attributes"]["POSITION"] = len(w.doc["accessors"]) - 1
+    with pytest.raises(InputError, match=r"accessors\[\d+\]: count 1000000000000000 is too large"):
+        read_animation(write(tmp_path, w))

@@ -147,8 +147,11 @@ def read_accessor(gltf: Gltf, index: object, where: str, types: tuple[str, ...] 
                        dtype, cols, rows, col_bytes, False, here)
         out = _normalise(raw, normalized)
     else:
-        out = np.zeros((count, cols * rows),
-                       dtype=np.float64 if normalized or dtype.kind == "f" else np.int64)
+        try:                                            # zeros (then sparse): count is unchecked
+            out = np.zeros((count, cols * rows),
+                           dtype=np.float64 if normalized or dtype.kind == "f" else np.int64)
+        except (MemoryError, ValueError):
+            raise gltf.fail(here, f"count {count} is too large to hold in memory") from None
     if "sparse" in acc:
         if not isinstance(acc["sparse"], dict):
             raise gltf.fail(f"{here}.sparse", "must be an object")

@@ -22,10 +22,13 @@ last, ``fps`` defaulting to famc's 25.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from famc.bitstream.levels import LEVELS
+from famc.encoder.errors import InputError
 from famc.encoder.formats.gltf_accessors import read_accessor
 from famc.encoder.formats.gltf_container import Gltf
 from famc.encoder.formats.timing import DEFAULT_FPS
@@ -36,6 +39,8 @@ PATHS = {"translation": 3, "rotation": 4, "scale": 3, "weights": None}
 INTERPOLATIONS = ("LINEAR", "STEP", "CUBICSPLINE")
 #: Key times count as evenly spaced when each is within this fraction of a frame of the grid.
 UNIFORM_TOLERANCE = 1e-3
+#: The most frames any level allows (docs/bitstream.md, Table 10-1): more are refused before sampling.
+MAX_FRAMES = max(level.max_frames for level in LEVELS.values())
 
 
 @dataclass
@@ -112,7 +117,11 @@ def frame_times(channels: list[Channel], fps: float | None) -> tuple[np.ndarray,
         if np.all(np.abs(keys - grid) <= UNIFORM_TOLERANCE * step):
             return keys, 1.0 / step
         fps = DEFAULT_FPS
-    count = int(np.floor((t1 - t0) * fps + UNIFORM_TOLERANCE)) + 1
+    count = math.floor((t1 - t0) * fps + UNIFORM_TOLERANCE) + 1
+    if count > MAX_FRAMES:
+        raise InputError(f"the animation lasts {t1 - t0:g} s: {count} frames at {fps:g} fps, more "
+                         f"than the {MAX_FRAMES} a famc stream holds (level {max(LEVELS)}); give a "
+                         "lower --fps")
     return t0 + np.arange(count) / fps, fps
 
 

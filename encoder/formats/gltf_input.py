@@ -77,12 +77,12 @@ def _scene_order(gltf: Gltf) -> list[int]:
     roots = []
     if scenes:
         roots = list(gltf.item("scenes", scene, "scene").get("nodes", []))
-    parent = parents(gltf)
+    parent, root_set = parents(gltf), set(roots)
     order, stack = [], list(reversed(roots))
     while stack:
         n = stack.pop()
         node = gltf.item("nodes", n, "scene nodes")
-        if parent[n] != -1 and n in roots:
+        if parent[n] != -1 and n in root_set:
             raise gltf.fail("scenes", f"node {n} is a scene root but has a parent")
         order.append(n)
         stack.extend(reversed(node.get("children", [])))
@@ -108,10 +108,10 @@ def _target_counts(gltf: Gltf) -> dict[int, int]:
 
 def _mtllib(gltf: Gltf) -> str | None:
     """The OBJ material library famc's writer keeps in the scene's extras (docs/gltf.md)."""
-    scenes = gltf.items("scenes")
-    scene = scenes[gltf.json.get("scene", 0)] if scenes and isinstance(gltf.json.get("scene", 0), int) \
-        and 0 <= gltf.json.get("scene", 0) < len(scenes) else None
-    extras = scene.get("extras") if isinstance(scene, dict) else None
+    scenes, index = gltf.items("scenes"), gltf.json.get("scene", 0)
+    if not (isinstance(index, int) and 0 <= index < len(scenes) and isinstance(scenes[index], dict)):
+        return None
+    extras = scenes[index].get("extras")
     value = extras.get("mtllib") if isinstance(extras, dict) else None
     return value if isinstance(value, str) else None
 
