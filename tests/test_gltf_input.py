@@ -294,8 +294,10 @@ def broken(tmp_path, change) -> str:
      r"indices: index 7 \(element 2\) out of range: POSITION has 3 vertices"),
     (lambda w: w.doc["meshes"][0]["primitives"][0]["attributes"].update(POSITION=99),
      r"attributes.POSITION: index 99 out of range: the file has \d+ accessors"),
-    (lambda w: w.doc.update(extensionsRequired=["EXT_meshopt_compression"]),
-     "uses EXT_meshopt_compression, which famc does not decode"),
+    (lambda w: w.doc.update(extensionsRequired=["KHR_draco_mesh_compression"]),
+     "uses KHR_draco_mesh_compression, which famc does not decode; re-export it uncompressed"),
+    (lambda w: w.doc.update(extensionsRequired=["EXT_unknown"]),
+     "requires the extension 'EXT_unknown', which famc does not implement"),
     (lambda w: w.doc["accessors"][0].update(count=1000), "need 12000 bytes of its bufferView"),
     (lambda w: w.doc["buffers"].append({"byteLength": 4, "uri": "missing.bin"}) or
      w.doc["bufferViews"][0].update(buffer=1), "missing.bin: no such file"),
@@ -359,10 +361,45 @@ def test_famc_decode_glb_reads_back_within_its_quantisation(tmp_path):
     err = np.abs(back.frames - dec).max()
     assert err <= bound * (1 + 1e-6) + 4 * np.finfo(np.float32).eps * np.abs(dec).max()
     assert err > 0                                     # the GLB is quantised, not a copy
-    packed = tmp_path / "packed.glb"
-    assert decode_main(["-b", str(stream), "-o", str(packed), "-q", "--gltf-meshopt"]) == 0
-    with pytest.raises(InputError, match="uses EXT_meshopt_compression.*without --gltf-meshopt"):
-        read_animation(packed)
+    packed = tmp_path / "packed.glb"           # EXT_meshopt_compression: the same values, losslessly
+    assert decode_main(["-b", str(stream), "-o", str(packed), "-q", "--frames", "2:12", "--gltf-meshopt"]) == 0
+    assert b"EXT_meshopt_compression" in packed.read_bytes()
+    again = read_animation(packed)
+    np.testing.assert_array_equal(again.frames, back.frames)
+    np.testing.assert_array_equal(again.faces, back.faces)
+
+
+def meshopt_view(data: bytes, **ext) -> tuple:
+    from famc.encoder.formats.gltf_container import Gltf
+    gltf = Gltf("t.glb", {"buffers": [{"byteLength": len(data)}]}, [data])
+    return gltf, {"buffer": 0, "byteLength": len(data), **ext}
+
+
+def test_meshopt_indices_with_both_baselines_and_long_varints():
+    from famc.encoder.formats.gltf_meshopt import decode_view
+    # 5 (baseline 0), 3 (baseline 1), 10 (baseline 0: +5), 310 (baseline 0: +300, a 2-byte varint)
+    data = bytes([0xD1, 20, 13, 20, 0xB0, 0x09, 0, 0, 0, 0])
+    gltf, view = meshopt_view(data, count=4, byteStride=4, mode="INDICES")
+    out = decode_view(gltf, 0, view)
+    np.testing.assert_array_equal(np.frombuffer(out, "<u4"), [5, 3, 10, 310])
+
+
+@pytest.mark.parametrize("ext, message", [
+    ({"mode": "ATTRIBUTES", "filter": "OCTAHEDRAL"}, "filter 'OCTAHEDRAL': famc decodes ATTRIBUTES"),
+    ({"mode": "TRIANGLES"}, "mode 'TRIANGLES'"),
+])
+def test_meshopt_modes_famc_does_not_decode_are_refused(ext, message):
+    from famc.encoder.formats.gltf_meshopt import decode_view
+    gltf, view = meshopt_view(bytes(40), count=4, byteStride=4, **ext)
+    with pytest.raises(InputError, match=message):
+        decode_view(gltf, 0, view)
+
+
+def test_meshopt_truncated_attributes_are_refused():
+    from famc.encoder.formats.gltf_meshopt import decode_view
+    gltf, view = meshopt_view(bytes([0xA0, 0xFF]) + bytes(32), count=16, byteStride=4, mode="ATTRIBUTES")
+    with pytest.raises(InputError, match="ATTRIBUTES data is truncated"):
+        decode_view(gltf, 0, view)
 
 
 def test_no_output_may_overwrite_a_gltf_buffer(tmp_path, capsys):

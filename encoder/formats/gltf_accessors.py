@@ -11,6 +11,8 @@
 * ``normalized`` integers map to [0, 1] (unsigned: ``c / (2^n - 1)``) or
   [-1, 1] (signed: ``max(c / (2^(n-1) - 1), -1)``) (3.11, "Animations",
   and the table of KHR_mesh_quantization);
+* a bufferView compressed with ``EXT_meshopt_compression`` is read from
+  its decoded bytes (:mod:`~famc.encoder.formats.gltf_meshopt`);
 * an accessor without ``bufferView`` is zeros; a ``sparse`` one then
   replaces the elements at ``indices`` (strictly increasing, unsigned) by
   ``values`` (tightly packed).
@@ -24,6 +26,7 @@ from __future__ import annotations
 import numpy as np
 
 from famc.encoder.formats.gltf_container import Gltf, buffer_bytes
+from famc.encoder.formats.gltf_meshopt import EXTENSION, decode_view
 
 __all__ = ["read_accessor", "COMPONENT_TYPES", "TYPE_SIZES", "UNSIGNED"]
 
@@ -56,6 +59,12 @@ def _view(gltf: Gltf, index: object, where: str) -> tuple[bytes, int, int, int |
     """``(buffer bytes, view start, view length, byteStride or None)`` of ``bufferViews[index]``."""
     view = gltf.item("bufferViews", index, where)
     here = f"bufferViews[{index}]"
+    ext = (view.get("extensions") or {}).get(EXTENSION) if isinstance(view.get("extensions"), dict) else None
+    if ext is not None:                      # compressed: the view is its decoded bytes
+        if index not in gltf.views:
+            gltf.views[index] = decode_view(gltf, index, ext)   # type: ignore[arg-type]
+        data = gltf.views[index]
+        return data, 0, len(data), ext.get("byteStride") if isinstance(ext, dict) else None
     buf = gltf.integer(view, "buffer", here)
     data = buffer_bytes(gltf, buf, f"{here}.buffer")
     start = gltf.integer(view, "byteOffset", here, default=0)

@@ -11,9 +11,9 @@ What the glTF 2.0 specification (Khronos, 2.0.1) says and this module does:
   the data must hold at least ``byteLength`` bytes;
 * "Specifying Extensions": an extension in ``extensionsRequired`` that the
   reader does not implement makes the file unreadable.  famc reads
-  ``KHR_mesh_quantization`` (plain accessor types, nothing to decode);
-  ``EXT_meshopt_compression`` and ``KHR_draco_mesh_compression`` are refused
-  with the tool that decompresses them.
+  ``KHR_mesh_quantization`` (plain accessor types, nothing to decode) and
+  ``EXT_meshopt_compression`` (:mod:`~famc.encoder.formats.gltf_meshopt`);
+  ``KHR_draco_mesh_compression`` is refused with how to get a plain file.
 
 Every refusal is an :class:`InputError` naming the file and the JSON path
 (``meshes[0].primitives[1].indices``) of what is wrong.
@@ -35,10 +35,8 @@ __all__ = ["Gltf", "load_gltf", "buffer_bytes", "buffer_files", "GLB_MAGIC", "SU
 
 GLB_MAGIC = 0x46546C67                   # b"glTF" little-endian
 _JSON_CHUNK, _BIN_CHUNK = 0x4E4F534A, 0x004E4942
-SUPPORTED_EXTENSIONS = frozenset({"KHR_mesh_quantization"})
-_COMPRESSION = {"EXT_meshopt_compression": "; for a famc GLB, decode the stream again without "
-                                           "--gltf-meshopt",
-                "KHR_draco_mesh_compression": ""}
+SUPPORTED_EXTENSIONS = frozenset({"KHR_mesh_quantization", "EXT_meshopt_compression"})
+_COMPRESSION = {"KHR_draco_mesh_compression": ""}
 _DECOMPRESS = ("re-export it uncompressed from a tool that reads it (Blender's glTF importer, "
                "three.js GLTFLoader)")
 
@@ -49,6 +47,7 @@ class Gltf:
     name: str
     json: dict
     buffers: list[bytes | None] = field(default_factory=list)   # loaded lazily, by index
+    views: dict[int, bytes] = field(default_factory=dict)       # decompressed bufferViews
 
     def fail(self, where: str, what: str) -> InputError:
         """The error for ``what`` is wrong at JSON path ``where`` (returned, for ``raise``)."""
