@@ -23,8 +23,8 @@ bufferView whose ``extensions.EXT_meshopt_compression`` gives ``buffer``,
 * ``filter`` ``NONE`` only.
 
 Version 1 of ATTRIBUTES, mode ``TRIANGLES`` and the OCTAHEDRAL, QUATERNION
-and EXPONENTIAL filters are refused (what gltfpack writes with its default
-settings): famc's own ``--gltf-meshopt`` uses ATTRIBUTES v0 and INDICES only.
+and EXPONENTIAL filters are refused (other writers, gltfpack among them, use
+them): famc's own ``--gltf-meshopt`` uses ATTRIBUTES v0 and INDICES only.
 """
 from __future__ import annotations
 
