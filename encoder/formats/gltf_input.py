@@ -159,6 +159,7 @@ def read_gltf(name: str, *, fps: float | None = None, mesh: object = None,
         world = world_matrices(gltf, {n}, channels, times)[n]
         _check_visible(gltf, world, times, m)
         frames = transform(frames, world)
-    start = float(times[0]) * rate if rate else 0.0
+    # Key times are float32: t0 · rate is a frame number up to their rounding (2 -> 1.99999996).
+    start = round(float(times[0]) * rate, 4) if rate else 0.0
     return GltfAnimation(frames, data.faces, data.surface, rate, start, _label(gltf, "meshes", m),
                          None if a is None else _label(gltf, "animations", a))
