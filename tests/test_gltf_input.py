@@ -137,6 +137,14 @@ def test_skinned_strip_matches_the_hand_computed_skin(tmp_path):
                                np.stack([STRIP[:, 0] / 2, 1 - STRIP[:, 1] / 2], 1)[STRIP_FACES], atol=1e-7)
 
 
+def test_a_named_animation(tmp_path):
+    path = skinned_strip(tmp_path)                          # its one animation is named "bend"
+    np.testing.assert_array_equal(read_animation(path, gltf_animation="bend").frames,
+                                  read_animation(path, gltf_animation=0).frames)
+    with pytest.raises(OptionError, match="--gltf-animation 'walk': .* no animation of that name"):
+        read_animation(path, gltf_animation="walk")
+
+
 def test_fps_resamples_the_skin_with_slerp(tmp_path):
     a = read_animation(skinned_strip(tmp_path, degrees=90.0), fps=8)
     assert a.frames.shape[0] == 9 and a.fps == 8
