@@ -18,8 +18,9 @@ def build_parser() -> argparse.ArgumentParser:
                "time) is not kept: decoded frames are numbered from 0.")
     src = p.add_argument_group("input")
     src.add_argument("-i", "--input", help="OBJ (frame 1 + connectivity), an OBJ sequence "
-                     "('frames/%%04d.obj'), a directory of OBJ files, or a USD file (.usd/.usda/.usdc/.usdz, "
-                     "needs famc[usd])")
+                     "('frames/%%04d.obj'), a directory of OBJ files, a USD file (.usd/.usda/.usdc/.usdz, "
+                     "needs famc[usd]) or a glTF .glb/.gltf (morph-target and skinned animations, "
+                     "sampled at their keys or --fps)")
     src.add_argument("--cache", help="PC2 or MDD point cache holding every frame")
     src.add_argument("--usd-prim", metavar="PATH", help="USD input: the UsdGeomMesh to encode, e.g. "
                      "/Root/body (default: the first mesh of the stage)")
@@ -29,6 +30,10 @@ def build_parser() -> argparse.ArgumentParser:
                      "(0.001..1e6, kept to 1/1000); replaces the input's own timing, which is then not "
                      "read. Default: the input's (MDD frame times, a PC2 sampleRate other than 1), "
                      "else 25")
+    src.add_argument("--gltf-mesh", metavar="NAME|INDEX",
+                     help="glTF input: the mesh to encode (default: the first)")
+    src.add_argument("--gltf-animation", metavar="NAME|INDEX",
+                     help="glTF input: the animation to sample (default: the first)")
     p.add_argument("-b", "--bitstream", help="output famc bitstream ('-' for standard output)")
     p.add_argument("-o", "--output", help="also write the reconstruction (the decoder's output, as "
                    "famc-decode -o writes it) to REC.pc2 or REC.mdd; for OBJ or glTF decode the stream")
@@ -84,7 +89,8 @@ def _read_input(args: argparse.Namespace):
         return s.frames, s.faces, args.fps, f"sample {args.sample}", None, 0.0
     from famc.encoder.formats import read_animation
     anim = read_animation(args.input, args.cache, fps=args.fps, check_timing=True,
-                          usd_prim=args.usd_prim)
+                          usd_prim=args.usd_prim, gltf_mesh=args.gltf_mesh,
+                          gltf_animation=args.gltf_animation)
     return anim.frames, anim.faces, anim.fps, args.input, anim.surface, anim.start_frame
 
 
@@ -152,6 +158,9 @@ def _inputs(args: argparse.Namespace) -> list[str]:
         files += sequence_files(args.input)
     else:
         files.append(args.input)
+    if args.input and args.input.lower().endswith(".gltf"):
+        from famc.encoder.formats.gltf_container import buffer_files
+        files += buffer_files(args.input)          # its .bin files are inputs too
     return [f for f in files if f]
 
 
@@ -201,6 +210,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if bool(args.input) == bool(args.sample) or not args.bitstream:
         parser.error("give one input (-i, or --sample) and an output bitstream (-b)")
+    if (args.gltf_mesh or args.gltf_animation) and not str(args.input).lower().endswith((".glb", ".gltf")):
+        parser.error("--gltf-mesh and --gltf-animation need a .glb or .gltf input (-i)")
     from famc.bitstream.tool import run
     return run("famc-encode", lambda: _encode(args))
 

@@ -35,6 +35,7 @@ import numpy as np
 from famc.bitstream.surface import Surface
 from famc.encoder.errors import InputError
 from famc.encoder.formats.files import input_name
+from famc.encoder.formats.gltf_input import GLTF_EXTENSIONS, read_gltf
 from famc.encoder.formats.mdd import mdd_timing, read_mdd
 from famc.encoder.formats.obj import ObjMesh, read_obj, read_obj_mesh
 from famc.encoder.formats.pc2 import pc2_timing, read_pc2
@@ -221,7 +222,8 @@ def _read_cache(mesh: str, cache: str, timed: bool,
 
 def read_animation(input: str | os.PathLike, cache: str | os.PathLike | None = None, *,
                    fps: float | None = None, check_timing: bool = False,
-                   usd_prim: str | None = None) -> Animation:
+                   usd_prim: str | None = None, gltf_mesh: str | int | None = None,
+                   gltf_animation: str | int | None = None) -> Animation:
     """Read an animation from files, dispatching on the name (see the module docstring).
 
     ``fps`` (``famc-encode --fps``) replaces the files' timing, which is then
@@ -233,6 +235,8 @@ def read_animation(input: str | os.PathLike, cache: str | os.PathLike | None = N
     (what ``famc-encode`` asks, since the stream records the rate); without
     it, for readers that need only the positions, it gives ``fps=None``.
     A USD file (:mod:`famc.encoder.formats.usd`) gives its mesh ``usd_prim``, else its first.
+    A ``.glb``/``.gltf`` input is sampled by :func:`~famc.encoder.formats.gltf_input.read_gltf`
+    (``gltf_mesh``, ``gltf_animation``: a name or an index; the first by default).
     """
     name = input_name(input)
     given = None if fps is None else check_fps(fps)
@@ -246,6 +250,10 @@ def read_animation(input: str | os.PathLike, cache: str | os.PathLike | None = N
         source = f"{name} ({len(files)} files)"
     elif name.lower().endswith(USD_EXTENSIONS) or usd_prim is not None:
         frames, mesh, file_fps, start, source = read_usd(name, usd_prim)
+    elif name.lower().endswith(GLTF_EXTENSIONS):
+        g = read_gltf(name, fps=given, mesh=gltf_mesh, animation=gltf_animation)
+        frames, faces = validate_animation(g.frames, g.faces, source=f"{name} ({g.mesh})")
+        return Animation(frames, faces, f"{name} ({g.mesh})", g.fps, g.surface, g.start_frame)
     elif name.lower().endswith(".obj"):
         mesh = read_obj_mesh(name)
         frames, source = mesh.vertices[None], name
@@ -255,8 +263,8 @@ def read_animation(input: str | os.PathLike, cache: str | os.PathLike | None = N
                          f"--cache {name})")
     else:
         raise InputError(f"{name!r}: unsupported input; give an .obj (one frame), an OBJ "
-                         "sequence ('frames/%04d.obj' or a directory) or an .obj with a .pc2/.mdd "
-                         "cache")
+                         "sequence ('frames/%04d.obj' or a directory), an .obj with a .pc2/.mdd "
+                         "cache, a USD file (.usd/.usda/.usdc/.usdz) or a glTF .glb/.gltf")
     frames, faces = validate_animation(frames, mesh.faces, source=source)
     return Animation(frames=frames, faces=faces, source=source,
                      fps=file_fps if given is None else given, surface=mesh.surface,
