@@ -12,7 +12,7 @@ import html
 
 import numpy as np
 
-from famc.conformance.view.data import (error_codes, grid_for, pack_against, pack_bytes, pack_faces,
+from famc.conformance.view.data import (error_codes, grid_for, pack_against, pack_errors, pack_faces,
                                         pack_temporal, quantise, vertex_errors)
 from famc.conformance.view.page import THREE_URL, legend_html, render_page
 from famc.decoder.api import Animation, decode
@@ -90,13 +90,17 @@ def build_page(stream: bytes, original: np.ndarray | None = None, *, name: str =
             "original": None, "error": None, "frameMaxError": None}
     metrics, legend, labels = None, "", ["decoded"]
     if original is None:
-        data["decoded"] = pack_temporal(q_dec)
+        data["decoded"], data["decodedMode"] = pack_temporal(q_dec), "temporal"
     else:
         q_orig = quantise(shown[0], grid)
-        data["original"], data["decoded"] = pack_temporal(q_orig), pack_against(q_dec, q_orig)
+        # The coding error packs smaller than the decoded motion on cow (27 %), larger on horse-gallop.
+        data["original"] = pack_temporal(q_orig)
+        packed = {"temporal": pack_temporal(q_dec), "original": pack_against(q_dec, q_orig)}
+        data["decodedMode"] = min(packed, key=lambda mode: len(packed[mode]))
+        data["decoded"] = packed[data["decodedMode"]]
         errors = vertex_errors(shown[0], decoded)
         codes, peak = error_codes(errors)
-        data["error"], data["frameMaxError"] = pack_bytes(codes.tobytes()), errors.max(axis=1).tolist()
+        data["error"], data["frameMaxError"] = pack_errors(codes), errors.max(axis=1).tolist()
         metrics = compare(shown[0], decoded, len(stream))
         ticks = [f"{peak * k / 2:.2e}" if peak else "0" for k in range(3)]
         legend = legend_html(data["colormap"], ticks, "vertex error (scene units, "

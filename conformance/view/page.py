@@ -50,10 +50,12 @@ window.famcFail = (message) => {
   document.title = 'famc-view: error: ' + message;
   document.getElementById('errors').textContent += message + '\\n';
 };
+// A module that cannot be fetched fires 'error' on its <script>, with no message: name three.js's URL.
+const threeUrl = () => JSON.parse(document.querySelector('script[type=importmap]').textContent).imports.three;
 window.addEventListener('error', (e) => {
   const t = e.target;
   window.famcFail(t && t !== window && t.tagName
-    ? 'cannot load ' + (t.src || t.href || t.tagName) + ' (is --three-url right?)'
+    ? 'cannot load ' + (t.src || 'three.js from ' + threeUrl()) + ' (is --three-url right?)'
     : (e.message || String(e.error)));
 }, true);
 window.addEventListener('unhandledrejection', (e) => window.famcFail(String(e.reason)));

@@ -35,9 +35,13 @@ async function inflateU16(b64) {
   return out;
 }
 
-// Each frame was sent minus the previous one (mod 2^16): running sums along time.
+// Values come as trajectories (axis, vertex, frame): index (a * V + v) * F + t.
+// Each frame was sent minus the previous one (mod 2^16): running sums along each trajectory.
 function undoTemporal(q) {
-  for (let i = N; i < q.length; i++) q[i] += q[i - N];      // Uint16Array stores modulo 2^16
+  for (let run = 0; run < 3 * V; run++) {
+    const base = run * F;
+    for (let t = 1; t < F; t++) q[base + t] += q[base + t - 1];    // Uint16Array stores modulo 2^16
+  }
   return q;
 }
 
@@ -48,11 +52,10 @@ function undoAgainst(q, reference) {
 }
 
 function frameInto(q, t, out) {
-  const base = t * N, lo = D.lo, step = D.step;
-  for (let i = 0; i < N; i += 3) {
-    out[i] = lo[0] + q[base + i] * step[0];
-    out[i + 1] = lo[1] + q[base + i + 1] * step[1];
-    out[i + 2] = lo[2] + q[base + i + 2] * step[2];
+  const lo = D.lo, step = D.step;
+  for (let a = 0; a < 3; a++) {
+    const base = a * V * F + t;
+    for (let v = 0; v < V; v++) out[3 * v + a] = lo[a] + q[base + v * F] * step[a];
   }
 }
 
@@ -80,7 +83,7 @@ async function main() {
   const faces = new Uint32Array((await inflate(D.faces)).buffer);
   const original = D.original ? undoTemporal(await inflateU16(D.original)) : null;
   const decodedRaw = await inflateU16(D.decoded);
-  const decoded = original ? undoAgainst(decodedRaw, original) : undoTemporal(decodedRaw);
+  const decoded = D.decodedMode === 'original' ? undoAgainst(decodedRaw, original) : undoTemporal(decodedRaw);
   const errors = D.error ? await inflate(D.error) : null;
   // The colour map is sRGB; three.js lights in linear space.
   const lut = new Float32Array(256 * 3), colour = new THREE.Color();
@@ -154,8 +157,11 @@ async function main() {
       v.mesh.geometry.computeVertexNormals();
       v.mesh.geometry.computeBoundingSphere();
       if (v.errors) {
-        const c = v.mesh.geometry.attributes.color, base = frame * V;
-        for (let i = 0; i < V; i++) c.array.set(lut.subarray(3 * v.errors[base + i], 3 * v.errors[base + i] + 3), 3 * i);
+        const c = v.mesh.geometry.attributes.color;       // error codes come (vertex, frame)
+        for (let i = 0; i < V; i++) {
+          const k = 3 * v.errors[i * F + frame];
+          c.array[3 * i] = lut[k]; c.array[3 * i + 1] = lut[k + 1]; c.array[3 * i + 2] = lut[k + 2];
+        }
         c.needsUpdate = true;
       }
     }
@@ -211,7 +217,7 @@ async function main() {
 function probe(view, t) {
   let sum = 0, codes = 0;
   for (const x of view.mesh.geometry.attributes.position.array) sum += x;
-  if (view.errors) for (let i = 0; i < V; i++) codes += view.errors[t * V + i];
+  if (view.errors) for (let i = 0; i < V; i++) codes += view.errors[i * F + t];
   return `${sum} ${codes}`;
 }
 
