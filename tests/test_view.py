@@ -33,6 +33,7 @@ import pytest
 
 from famc.conformance.view import THREE_URL, build_page
 from famc.conformance.view.cli import main
+from famc.conformance.view.page import import_base
 
 STREAM = "famc_c08_chain_frame_rate"      # a conformance stream: 12 frames at 25 fps, no encoding needed
 FRAMES = 12
@@ -101,6 +102,7 @@ def test_page_unpacks_to_the_decoded_and_original_frames(sample):
     errors = np.linalg.norm(sample["original"] - anim.frames, axis=2)
     peak = errors.max()
     assert peak > 0 and np.isclose(max(got["data"]["frameMaxError"]), peak)
+    np.testing.assert_allclose(got["data"]["frameMaxError"], errors.max(axis=1), rtol=1e-12)
     assert np.all(np.abs(got["codes"] - errors * 255 / peak) <= 0.5 + 1e-9)
     m = compare(sample["original"], anim.frames, len(sample["stream"]))
     assert f"KG error {m['kg_error']:.4f} %" in page and f"{len(sample['stream'])} bytes" in page
@@ -117,6 +119,8 @@ def test_cli_writes_the_page_and_refuses_a_wrong_original(sample, tmp_path, caps
     assert main([str(f / "s.famc"), "-o", str(page)]) == 0
     text = page.read_text()
     assert f'"three":"{THREE_URL}/build/three.module.js"' in text and "<b>s.famc</b>" in text
+    assert import_base("node_modules/three/") == "./node_modules/three"      # import maps need ./
+    assert import_base("../three") == "../three" and import_base("/three") == "/three"
     # A cache of other frames: one line, exit 1, the previous page untouched.
     from famc.decoder.formats import write_pc2
     write_pc2(tmp_path / "short.pc2", sample["original"][:3].astype(np.float32))
@@ -132,7 +136,8 @@ def test_cli_writes_the_page_and_refuses_a_wrong_original(sample, tmp_path, caps
     assert usage.value.code == 2
     with pytest.raises(SystemExit) as version:
         main(["--version"])
-    assert version.value.code == 0 and capsys.readouterr().out.startswith("famc-view ")
+    import famc.encoder
+    assert version.value.code == 0 and capsys.readouterr().out.strip() == f"famc-view {famc.encoder.__version__}"
 
 
 # ----------------------------------------------------------------------------- headless Chromium
@@ -190,7 +195,7 @@ def _finish(process: subprocess.Popen) -> tuple[str, str]:
 
 
 def _body(dom: str) -> dict:
-    attrs = dict(re.findall(r'data-(\w+)="([^"]*)"', re.search(r"<body[^>]*>", dom).group(0)))
+    attrs = dict(re.findall(r'data-([\w-]+)="([^"]*)"', re.search(r"<body[^>]*>", dom).group(0)))
     attrs["errors"] = html.unescape(re.search(r'<pre id="errors">(.*?)</pre>', dom, re.S).group(1))
     return attrs
 
@@ -221,7 +226,7 @@ def test_chromium_plays_the_page(sample, served):
         assert body["frame"] == str(t) and f"frame {t} ({t + 1}/{FRAMES})" in dom
         total, codes = body["probe"].split()
         assert float(total) == pytest.approx(got["decoded"][t].astype(np.float64).sum(), rel=1e-9, abs=1e-9)
-        assert int(codes) == int(got["codes"][t].sum())
+        assert int(codes) == int(got["codes"][t].sum()) > 0
         assert _console(err) == []
     a, b = (_picture(root / f"f{t}.png") for t in shown)
     view = slice(30, 330)                              # the canvas, below the labels, above the legend

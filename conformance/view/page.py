@@ -18,7 +18,7 @@ import json
 
 from famc.conformance.view.script import SCRIPT
 
-__all__ = ["THREE_VERSION", "THREE_URL", "render_page", "legend_html"]
+__all__ = ["THREE_VERSION", "THREE_URL", "render_page", "legend_html", "import_base"]
 
 #: The three.js release the page is written and tested against (r187).
 THREE_VERSION = "0.187.0"
@@ -78,10 +78,18 @@ def legend_html(colormap: list[list[int]], ticks: list[str], label: str) -> str:
             f'<div class="ticks">{spans}</div></div>')
 
 
+def import_base(three_url: str) -> str:
+    """``three_url`` as an import-map address: a relative path must start with ``./`` or ``../``."""
+    base = three_url.rstrip("/") or "."
+    if "://" in base or base.startswith(("/", "./", "../")) or base == ".":
+        return base
+    return "./" + base
+
+
 def render_page(data: dict, title: str, caption: str, three_url: str, labels: list[str],
                 legend: str = "") -> str:
     """The page: ``data`` as :mod:`script` reads it, one ``labels`` entry per viewport."""
-    base = three_url.rstrip("/")
+    base = import_base(three_url)
     imports = {"imports": {"three": f"{base}/build/three.module.js", "three/addons/": f"{base}/examples/jsm/"}}
     width = 100 / len(labels)
     tags = "".join(f'<div class="label" style="left: calc({i * width:.4f}% + 6px)">{html.escape(text)}</div>'

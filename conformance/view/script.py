@@ -17,6 +17,7 @@ SCRIPT = r"""// famc-view: plays the animation packed by famc.conformance.view.d
 import * as THREE from 'three';
 import { OrbitControls } from 'three/addons/controls/OrbitControls.js';
 
+const started = performance.now();
 const D = JSON.parse(document.getElementById('famc-data').textContent);
 const F = D.frames, V = D.vertices, N = V * 3;
 const $ = (id) => document.getElementById(id);
@@ -205,7 +206,10 @@ async function main() {
       dirty = false;
       document.body.dataset.frame = String(shown);
       document.body.dataset.probe = probe(views[views.length - 1], shown);
-      if (document.body.dataset.state === 'loading') document.body.dataset.state = 'ready';
+      if (document.body.dataset.state === 'loading') {
+        document.body.dataset.state = 'ready';
+        document.body.dataset.loadMs = String(Math.round(performance.now() - started));
+      }
     }
     if (playing) request();
   }
