@@ -107,6 +107,12 @@ def test_page_unpacks_to_the_decoded_and_original_frames(sample):
     m = compare(sample["original"], anim.frames, len(sample["stream"]))
     assert f"KG error {m['kg_error']:.4f} %" in page and f"{len(sample['stream'])} bytes" in page
     assert f"{m['bpvf']:.3f} bpvf" in page and f"RMSE {m['rmse']:.3e}" in page
+    # One scale for several pages: larger errors take the top colour.
+    scale = float(np.median(errors))
+    fixed_page = build_page(sample["stream"], sample["original"], error_max=scale)
+    fixed = unpack(fixed_page)
+    assert np.all(np.abs(fixed["codes"] - np.minimum(errors, scale) * 255 / scale) <= 0.5 + 1e-9)
+    assert (fixed["codes"] == 255).mean() > 0.4 and f"≥ {scale:.2e}</span>" in fixed_page
     # The stream alone: one view, the frames sent along time.
     alone = unpack(build_page(sample["stream"]))
     assert alone["data"]["original"] is None and alone["data"]["error"] is None
@@ -134,6 +140,12 @@ def test_cli_writes_the_page_and_refuses_a_wrong_original(sample, tmp_path, caps
     with pytest.raises(SystemExit) as usage:
         main([str(f / "s.famc"), "--cache", str(f / "s.pc2"), "-o", str(page)])
     assert usage.value.code == 2
+    assert main([str(f / "s.famc"), "-i", str(f / "s.obj"), "--cache", str(f / "s.pc2"), "--error-max", "-1",
+                 "-o", str(page)]) == 1
+    assert "positive" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as scale_alone:
+        main([str(f / "s.famc"), "--error-max", "0.1", "-o", str(page)])
+    assert scale_alone.value.code == 2
     with pytest.raises(SystemExit) as version:
         main(["--version"])
     import famc.encoder

@@ -9,6 +9,7 @@ computed by the same functions as ``famc-metrics``.
 from __future__ import annotations
 
 import html
+import math
 
 import numpy as np
 
@@ -16,7 +17,7 @@ from famc.conformance.view.data import (error_codes, grid_for, pack_against, pac
                                         pack_temporal, quantise, vertex_errors)
 from famc.conformance.view.page import THREE_URL, legend_html, render_page
 from famc.decoder.api import Animation, decode
-from famc.encoder.errors import InputError
+from famc.encoder.errors import InputError, OptionError
 from famc.encoder.metrics import compare
 
 __all__ = ["build_page", "AXES", "COLORMAP"]
@@ -72,8 +73,14 @@ def _caption(anim: Animation, nbytes: int, metrics: dict | None, name: str) -> s
 
 
 def build_page(stream: bytes, original: np.ndarray | None = None, *, name: str = "stream",
-               three_url: str = THREE_URL, up: str = "y") -> str:
-    """The HTML page of ``stream`` (with the (F, V, 3) ``original`` compared when given)."""
+               three_url: str = THREE_URL, up: str = "y", error_max: float | None = None) -> str:
+    """The HTML page of ``stream`` (with the (F, V, 3) ``original`` compared when given).
+
+    ``error_max`` is the error shown in the colour map's top colour (default:
+    the largest error of the animation).
+    """
+    if error_max is not None and not (math.isfinite(error_max) and error_max > 0):
+        raise OptionError(f"the heat map's top error must be a positive number of scene units, got {error_max!r}")
     anim = decode(stream)
     decoded = anim.frames
     shown = [decoded] if original is None else [np.asarray(original), decoded]
@@ -99,10 +106,12 @@ def build_page(stream: bytes, original: np.ndarray | None = None, *, name: str =
         data["decodedMode"] = min(packed, key=lambda mode: len(packed[mode]))
         data["decoded"] = packed[data["decodedMode"]]
         errors = vertex_errors(shown[0], decoded)
-        codes, peak = error_codes(errors)
+        codes, peak = error_codes(errors, error_max)
         data["error"], data["frameMaxError"] = pack_errors(codes), errors.max(axis=1).tolist()
         metrics = compare(shown[0], decoded, len(stream))
         ticks = [f"{peak * k / 2:.2e}" if peak else "0" for k in range(3)]
+        if error_max is not None and metrics["max_error"] > error_max:
+            ticks[-1] = "≥ " + ticks[-1]             # larger errors saturate at the top colour
         legend = legend_html(data["colormap"], ticks, "vertex error (scene units, "
                              f"max {metrics['max_error_rel']:.2e} of the diagonal)")
         labels = ["original", "decoded (colour: vertex error)"]

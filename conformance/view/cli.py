@@ -33,6 +33,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="root of the three.js npm package the page imports (build/three.module.js, "
                         "examples/jsm/), e.g. a local node_modules/three for offline use "
                         "(default: %(default)s)")
+    p.add_argument("--error-max", type=float, metavar="E",
+                   help="error (scene units) of the heat map's top colour, larger ones saturate; to compare "
+                        "pages at one scale (default: the largest error of the animation)")
     p.add_argument("--up", choices=sorted(AXES), default="y", help="the axis pointing up (default: y)")
     p.add_argument("--title", help="name shown in the caption and the title (default: the stream's file name)")
     from famc.bitstream.tool import add_version
@@ -44,6 +47,8 @@ def _stream_name(args: argparse.Namespace, parser: argparse.ArgumentParser) -> s
         parser.error("give the stream once: famc-view STREAM -o page.html (or -b STREAM)")
     if args.cache is not None and args.input is None:
         parser.error("--cache needs the original's mesh (-i ORIGINAL.obj --cache ORIGINAL.pc2)")
+    if args.error_max is not None and args.input is None:
+        parser.error("--error-max sets the heat map's scale: it needs the original (-i)")
     return args.stream if args.stream is not None else args.stream_opt
 
 
@@ -57,7 +62,8 @@ def _view(args: argparse.Namespace, stream: str) -> int:
         from famc.encoder.formats import read_animation
         original = read_animation(args.input, args.cache).frames
     name = args.title or ("stdin" if stream == STDIO else Path(stream).name)
-    page = build_page(data, original, name=name, three_url=args.three_url, up=args.up)
+    page = build_page(data, original, name=name, three_url=args.three_url, up=args.up,
+                      error_max=args.error_max)
     with atomic_write(args.output, "w") as out:
         out.write(page)
     print(f"famc-view: {args.output}: {len(page.encode())} bytes", file=sys.stderr)

@@ -19,7 +19,8 @@ into the page as base64 text:
   with the browser's own ``DecompressionStream('deflate')``, no library;
 * the per-vertex error of each frame (the Euclidean distance between the
   original and the decoded vertex, BRIEF §4) is one byte, ``round(255 · e /
-  e_max)`` with ``e_max`` the largest over the animation, laid out ``(V, F)``.
+  e_max)`` with ``e_max`` the largest over the animation (or the scale the
+  user gives, larger errors taking the top colour), laid out ``(V, F)``.
 
 The page undoes exactly these steps (:mod:`famc.conformance.view.page`).
 """
@@ -115,9 +116,13 @@ def vertex_errors(original: np.ndarray, decoded: np.ndarray) -> np.ndarray:
     return out
 
 
-def error_codes(errors: np.ndarray) -> tuple[np.ndarray, float]:
-    """(F, V) errors as uint8 codes ``round(255 · e / e_max)`` and ``e_max`` (0 codes all 0)."""
-    peak = float(errors.max()) if errors.size else 0.0
-    if peak == 0.0:
+def error_codes(errors: np.ndarray, scale: float | None = None) -> tuple[np.ndarray, float]:
+    """(F, V) errors as uint8 codes ``round(255 · min(e, s) / s)`` and the scale ``s``.
+
+    ``s`` is ``scale`` when given (``--error-max``: pages compared at one scale),
+    else the largest error; with ``s = 0`` every code is 0.
+    """
+    top = float(errors.max()) if scale is None and errors.size else float(scale or 0.0)
+    if top == 0.0:
         return np.zeros(errors.shape, dtype=np.uint8), 0.0
-    return np.rint(errors * (255.0 / peak)).astype(np.uint8), peak
+    return np.rint(np.minimum(errors, top) * (255.0 / top)).astype(np.uint8), top
