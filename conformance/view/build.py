@@ -72,6 +72,26 @@ def _caption(anim: Animation, nbytes: int, metrics: dict | None, name: str) -> s
     return " · ".join(parts)
 
 
+def _compare(data: dict, original: np.ndarray, decoded: np.ndarray, q_orig: np.ndarray, q_dec: np.ndarray,
+             nbytes: int, error_max: float | None) -> tuple[dict, str]:
+    """Fill ``data`` with the original, the decoded frames and the error codes; the metrics and legend."""
+    data["original"] = pack_temporal(q_orig)
+    # The coding error packs smaller than the decoded motion on cow (27 %), larger on horse-gallop.
+    packed = {"temporal": pack_temporal(q_dec), "original": pack_against(q_dec, q_orig)}
+    data["decodedMode"] = min(packed, key=lambda mode: len(packed[mode]))
+    data["decoded"] = packed[data["decodedMode"]]
+    errors = vertex_errors(original, decoded)
+    codes, top = error_codes(errors, error_max)
+    data["error"], data["frameMaxError"] = pack_errors(codes), errors.max(axis=1).tolist()
+    metrics = compare(original, decoded, nbytes)
+    ticks = [f"{top * k / 2:.2e}" if top else "0" for k in range(3)]
+    if error_max is not None and metrics["max_error"] > error_max:
+        ticks[-1] = "≥ " + ticks[-1]             # larger errors saturate at the top colour
+    legend = legend_html(data["colormap"], ticks, "vertex error (scene units, "
+                         f"max {metrics['max_error_rel']:.2e} of the diagonal)")
+    return metrics, legend
+
+
 def build_page(stream: bytes, original: np.ndarray | None = None, *, name: str = "stream",
                three_url: str = THREE_URL, up: str = "y", error_max: float | None = None) -> str:
     """The HTML page of ``stream`` (with the (F, V, 3) ``original`` compared when given).
@@ -95,25 +115,12 @@ def build_page(stream: bytes, original: np.ndarray | None = None, *, name: str =
             "up": list(AXES[up]), "view": _view_direction(AXES[up]),
             "faces": pack_faces(anim.faces), "colormap": _colormap(),
             "original": None, "error": None, "frameMaxError": None}
-    metrics, legend, labels = None, "", ["decoded"]
     if original is None:
         data["decoded"], data["decodedMode"] = pack_temporal(q_dec), "temporal"
+        metrics, legend, labels = None, "", ["decoded"]
     else:
-        q_orig = quantise(shown[0], grid)
-        # The coding error packs smaller than the decoded motion on cow (27 %), larger on horse-gallop.
-        data["original"] = pack_temporal(q_orig)
-        packed = {"temporal": pack_temporal(q_dec), "original": pack_against(q_dec, q_orig)}
-        data["decodedMode"] = min(packed, key=lambda mode: len(packed[mode]))
-        data["decoded"] = packed[data["decodedMode"]]
-        errors = vertex_errors(shown[0], decoded)
-        codes, peak = error_codes(errors, error_max)
-        data["error"], data["frameMaxError"] = pack_errors(codes), errors.max(axis=1).tolist()
-        metrics = compare(shown[0], decoded, len(stream))
-        ticks = [f"{peak * k / 2:.2e}" if peak else "0" for k in range(3)]
-        if error_max is not None and metrics["max_error"] > error_max:
-            ticks[-1] = "≥ " + ticks[-1]             # larger errors saturate at the top colour
-        legend = legend_html(data["colormap"], ticks, "vertex error (scene units, "
-                             f"max {metrics['max_error_rel']:.2e} of the diagonal)")
+        metrics, legend = _compare(data, shown[0], decoded, quantise(shown[0], grid), q_dec, len(stream),
+                                   error_max)
         labels = ["original", "decoded (colour: vertex error)"]
     return render_page(data, f"famc-view: {name}", _caption(anim, len(stream), metrics, name), three_url,
                        labels, legend)
