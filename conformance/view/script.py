@@ -60,15 +60,18 @@ function frameInto(q, t, out) {
   }
 }
 
+// A stream may carry no faces (a point cloud): its vertices are then drawn as points.
 function makeMesh(faces, colours) {
   const geometry = new THREE.BufferGeometry();
   geometry.setAttribute('position', new THREE.BufferAttribute(new Float32Array(N), 3));
-  geometry.setIndex(new THREE.BufferAttribute(faces, 1));
-  const material = new THREE.MeshStandardMaterial({
-    color: colours ? 0xffffff : 0xc8c8c8, roughness: 0.75, metalness: 0.0,
-    side: THREE.DoubleSide, vertexColors: !!colours });
   if (colours) geometry.setAttribute('color', new THREE.BufferAttribute(new Float32Array(N), 3));
-  return new THREE.Mesh(geometry, material);
+  const color = colours ? 0xffffff : 0xc8c8c8, vertexColors = !!colours;
+  if (faces.length === 0) {
+    return new THREE.Points(geometry, new THREE.PointsMaterial({ color, vertexColors, size: 4, sizeAttenuation: false }));
+  }
+  geometry.setIndex(new THREE.BufferAttribute(faces, 1));
+  return new THREE.Mesh(geometry, new THREE.MeshStandardMaterial({
+    color, vertexColors, roughness: 0.75, metalness: 0.0, side: THREE.DoubleSide }));
 }
 
 function makeScene(mesh) {
@@ -155,7 +158,7 @@ async function main() {
       const position = v.mesh.geometry.attributes.position;
       frameInto(v.q, frame, position.array);
       position.needsUpdate = true;
-      v.mesh.geometry.computeVertexNormals();
+      if (v.mesh.isMesh) v.mesh.geometry.computeVertexNormals();
       v.mesh.geometry.computeBoundingSphere();
       if (v.errors) {
         const c = v.mesh.geometry.attributes.color;       // error codes come (vertex, frame)
