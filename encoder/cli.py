@@ -113,31 +113,11 @@ def _config(args: argparse.Namespace):
                         crc=False if args.no_crc else None, hashes=False if args.no_hash else None)
 
 
-def summary(result, frames: int, vertices: int, seconds: float, original=None) -> str:
-    """The encoder's report: sizes per component, the rates and (given the ``original``
-    frames) the distortion of BRIEF §4."""
-    total = len(result.data)
-    bpvf = 8 * total / (vertices * frames)
-    no_mesh = 8 * (total - result.mesh_bytes) / (vertices * frames)
-    lines = [f"frames {frames}, vertices {vertices}, parts {result.num_parts}, "
-             f"qp {result.config.qp}, segments of {min(result.config.segment_frames, frames)} frames",
-             "bytes per unit type:"]
-    lines += [f"  {name.lower():<18} {size:>10}" for name, size in result.unit_bytes.items()]
-    if result.block_bits:
-        lines.append("bytes per coded component (CABAC, before padding):")
-        lines += [f"  {name:<18} {bits / 8:>10.0f}" for name, bits in result.block_bits.items()]
-    lines.append(f"total {total} bytes: {bpvf:.3f} bpvf, {no_mesh:.3f} bpvf without the first frame "
-                 f"and connectivity; {seconds:.2f} s")
-    if original is not None and result.reconstruction is not None:
-        from famc.encoder.metrics import compare
-        m = compare(original, result.reconstruction)
-        lines.append(f"distortion: KG {m['kg_error']:.4f} %, RMSE {m['rmse_rel']:.3e} of the bbox "
-                     "diagonal")
-    if result.max_error is not None:
-        error, frame, vertex = result.max_error
-        lines.append(f"largest vertex error {error:.3g} of the bbox diagonal (frame {frame}, "
-                     f"vertex {vertex}; checked against the input)")
-    return "\n".join(lines)
+def summary(result, original, seconds: float) -> str:
+    """The encoder's report: sizes per unit type and per coded component, the rates and the
+    distortion against the ``original`` frames (BRIEF §4); :meth:`famc.encoder.api.Encoded.summary`."""
+    from famc.encoder.api import measured
+    return measured(result, original, seconds).summary()
 
 
 def _inputs(args: argparse.Namespace) -> list[str]:
@@ -168,7 +148,7 @@ def _encode(args: argparse.Namespace) -> int:
         from famc.encoder.ratecontrol import encode_to_target
         kind, goal = ("kg", args.target_kg) if args.target_kg is not None else ("rmse", args.target_rmse)
         result, reached = encode_to_target(frames, faces, cfg, kind=kind, target=goal, fps=fps,
-                                           surface=surface)
+                                           surface=surface, progress=not args.quiet)
         if not args.quiet:
             print(f"rate control: {kind} target {goal:g}, reached {reached:.4g} at qp {result.config.qp}",
                   file=sys.stderr)
@@ -184,7 +164,7 @@ def _encode(args: argparse.Namespace) -> int:
         print(f"{source} -> {'standard output' if args.bitstream == STDIO else args.bitstream}"
               + (f", reconstruction -> {args.output}" if args.output is not None else ""),
               file=sys.stderr)
-        print(summary(result, frames.shape[0], frames.shape[1], seconds, frames), file=sys.stderr)
+        print(summary(result, frames, seconds), file=sys.stderr)
         print(timing_line(fps, args.fps is not None, start_frame), file=sys.stderr)
     if args.md5:
         # The stream itself may be on standard output: the MD5 line goes to stderr then.

@@ -9,10 +9,12 @@ file (``-c``), in the style of the MPEG reference software.
 """
 from __future__ import annotations
 
+import difflib
 import math
 import re
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
+from typing import Iterable
 
 import numpy as np
 
@@ -113,6 +115,66 @@ _CHOICES = {"criterion": ("paper", "increase")}
 #: The type each option is parsed as from a config file.
 KINDS: dict[str, type] = {**{n: int for n in _RANGES}, **{n: float for n in _FLOATS},
                           **{n: bool for n in _BOOLS}, **{n: str for n in _CHOICES}}
+
+
+#: What each option does, one line each: the documentation of ``famc.encoder.encode``
+#: (:func:`option_lines`) is made from it, the types and ranges above and the defaults.
+_HELP = {
+    "qp": "the quality knob: higher means higher quality and more bits; each +6 halves the "
+          "residual step, and the grid, bound and transform precision follow",
+    "segment_frames": "frames per independently decodable segment",
+    "position_bits": "first-frame grid: 2^bits steps over the bounding box",
+    "max_error": "segmentation bound, RMS error relative to the bbox diagonal",
+    "criterion": "segmentation merge criterion",
+    "weight_bits": "skinning weight precision (0: the partition alone, one-hot skinning)",
+    "max_influences": "parts blended per vertex",
+    "linear_bits": "precision of the transforms' linear part, 2^-bits",
+    "translation_bits": "precision of the translations, 2^-bits grid steps",
+    "residual_qstep": "residual quantiser step in 1/16 grid steps",
+    "deadzone": "half-width of the residual quantiser's zero bin, in steps",
+    "crc": "write the unit CRCs",
+    "hashes": "write the decoded-output MD5 units",
+    "rdoq": "rate-distortion optimised residual levels (False: dead-zone quantiser)",
+    "transform_lambda": "lambda/step^2 of the transforms' rate-distortion quantiser",
+    "refit_transforms": "refit the transforms jointly to the skinned prediction",
+    "effort": "parameter search: 0 = the fixed rules of qp; 1 = the segmentation bound per "
+              "sequence (about 2x the time); 2 = bound, grid and residual step, slower",
+    "keep_face_order": "code the faces in input order and rotation (else reordered, cheaper)",
+    "weld": "code vertices that coincide in every frame once (UV-seam copies)",
+    "weld_tolerance": "also weld vertices this close in every frame (input units)",
+    "texcoord_precision": "largest texture-coordinate error",
+}
+
+
+def _kind_text(name: str) -> str:
+    """The type and range of option ``name``, from the tables the checks use."""
+    if name in _RANGES:
+        lo, hi = _RANGES[name]
+        return f"int {lo}..{hi}"
+    if name in _FLOATS:
+        return "float, " + _FLOAT_RULES[name][1]
+    if name in _BOOLS:
+        return "bool"
+    return "str, " + " or ".join(repr(c) for c in _CHOICES[name])
+
+
+def option_lines() -> list[str]:
+    """One line per :class:`EncoderConfig` option: ``name (type range; default): what it does``."""
+    lines = []
+    for f in fields(EncoderConfig):
+        value = f.default
+        default = ("derived from qp" if value is None else
+                   f"default {value:g}" if isinstance(value, float) else f"default {value!r}")
+        lines.append(f"{f.name} ({_kind_text(f.name)}; {default}): {_HELP[f.name]}")
+    return lines
+
+
+def unknown_option(key: object, valid: Iterable[str]) -> OptionError:
+    """The one-line error for an unknown option ``key``: the nearest valid name, then all of them."""
+    valid = sorted(valid)
+    near = difflib.get_close_matches(str(key), valid, n=1, cutoff=0.6)
+    hint = f"; did you mean {near[0]!r}?" if near else ";"
+    return OptionError(f"unknown option {_show(key, typed=False)}{hint} valid: {', '.join(valid)}")
 
 
 def _show(value: object, limit: int = 60, typed: bool = True) -> str:
@@ -268,7 +330,7 @@ def from_options(config_file: str | Path | None = None, **options: object) -> En
     values = _file_values(config_file) if config_file is not None else {}
     for key, value in options.items():
         if key not in known:
-            raise OptionError(f"unknown encoder option {key!r}")
+            raise unknown_option(key, known)
         if value is not None:
             values[key] = value
     cfg = EncoderConfig(**values)

@@ -28,6 +28,7 @@ from famc.encoder.formats import validate_animation
 from famc.encoder.geometry import quantise_first_frame
 from famc.encoder.layout import Layout, plan
 from famc.encoder.mesh_order import order_faces
+from famc.encoder.progress import Progress, as_progress
 from famc.encoder.representable import (Grid, check_coefficients, check_levels, check_reach,
                                         check_reconstruction)
 from famc.encoder.skinning_quant import quantise_skinning
@@ -119,16 +120,19 @@ def _homogeneous_transforms(tq: np.ndarray, centroids: np.ndarray, bl: int, bt: 
 
 
 def build_model(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, fps: float | None,
-                labels: np.ndarray | None = None,
-                layout: Layout | None = None) -> tuple[_Model, np.ndarray, EncoderConfig]:
+                labels: np.ndarray | None = None, layout: Layout | None = None,
+                progress: Progress | None = None) -> tuple[_Model, np.ndarray, EncoderConfig]:
     """Grid, segmentation, quantised transforms for every frame, and the coded skinning model.
 
     ``frames`` (F, V, 3) are the coded vertices' and ``faces`` triangles over them;
     an Asset-profile ``layout`` gives the output side (its polygons are what the
     faces are coded from; ``faces`` is then ignored).  ``labels`` replaces the
     motion-based segmentation by a given partition (e.g. k-means of the
-    trajectories, to measure what the paper's segmentation buys).
+    trajectories, to measure what the paper's segmentation buys).  ``progress``
+    shows the stages (mesh, segmentation, transforms, skinning weights).
     """
+    bar = progress or Progress()
+    bar.stage("model", 4, "stage", step="mesh")
     F, V, _ = frames.shape
     if layout is None:
         faces = order_faces(faces, V, keep_order=cfg.keep_face_order)   # the order the decoder sees
@@ -147,10 +151,12 @@ def build_model(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, fps: 
     geometry = Grid(origin, step, diagonal if diagonal > 0 else step, cfg.qp, cfg.residual_qstep,
                     qstep_given, cfg.weld_tolerance if layout is not None and layout.has_copies else 0.0)
     check_reach(grid, q1, geometry, min(cfg.segment_frames, F))
+    bar.advance(step="segmentation")
     if labels is None:
         labels, K = _segmentation(frames, faces, cfg)
     else:
         labels, K = _given_partition(labels, V)
+    bar.advance(step=f"transform fits, {K} parts")
     centroids = process.part_centroids(q1, labels, K)
     A = transforms.fit_part_transforms(grid, q1, labels, K, centroids)
     tq = transforms.quantise_transforms(A, cfg.linear_bits, cfg.translation_bits)
@@ -160,11 +166,13 @@ def build_model(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, fps: 
     mesh = MeshPayload(ctx=ctx, origin=list(origin_bits), step=step_bits,
                        position_bits=cfg.position_bits, faces=output_faces, q1=q1, **asset)
     ctx.remember(UnitType.MESH, mesh)
+    bar.advance(step="skinning weights")
     skin = _skinning(grid, q1, faces, labels, K, tq, centroids, cfg, ctx)
     ctx.remember(UnitType.SKINNING_MODEL, skin)
     if cfg.refit_transforms and K > 1 and skin.weight_bits > 0:
         A = transforms.refit_for_skinning(grid, q1, centroids, skin.influences, skin.weights,
                                           skin.weight_bits, A)
+    bar.advance()
     return _Model(ctx, mesh, skin, centroids, grid, A, geometry, layout), tq, cfg
 
 
@@ -284,7 +292,7 @@ def _coded_labels(labels: np.ndarray | None, layout: Layout | None) -> np.ndarra
 
 
 def encode_animation(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig | None = None, *,
-                     fps: float | None = None, progress: bool = False,
+                     fps: float | None = None, progress: bool | Progress = False,
                      labels: np.ndarray | None = None, surface: Surface | None = None) -> EncodeResult:
     """Encode ``frames`` (F, V, 3) over ``faces`` (T, 3) into a famc stream.
 
@@ -294,9 +302,10 @@ def encode_animation(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig |
     makes the stream Asset profile.  ``labels`` (V,) imposes a partition
     instead of the motion-based segmentation.  At ``cfg.effort`` ≥ 1 the
     segmentation bound and the quantisers are first chosen per sequence
-    (:mod:`famc.encoder.rdsearch`), on the coded vertices.
+    (:mod:`famc.encoder.rdsearch`), on the coded vertices.  ``progress``
+    (true, or a :class:`~famc.encoder.progress.Progress` shared with the
+    caller's loops) reports the stages on a terminal.
     """
-    from tqdm import tqdm
     frames, faces = validate_animation(frames, faces)
     cfg = cfg or EncoderConfig()
     layout = _asset_layout(frames, faces, surface, cfg)
@@ -304,24 +313,23 @@ def encode_animation(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig |
     if layout is not None:
         coded_frames, coded_faces = frames[:, layout.kept], layout.welded(faces)
     labels = _coded_labels(labels, layout)
-    if cfg.effort > 0:
-        from famc.encoder.rdsearch import search
-        choice = search(coded_frames, coded_faces, cfg, fps=fps, labels=labels)
-        if choice.result is not None and layout is None:   # the winner already covered every frame
-            return verified(choice.result, frames)
-        cfg, labels = choice.config, choice.labels
-    cfg = cfg.resolved()
     # The bar is closed whatever happens: a refusal's one-line message must not follow half a bar.
-    with tqdm(total=2, desc="famc-encode", unit="stage", disable=not progress, leave=False) as bar:
-        model, tq, cfg = build_model(coded_frames, coded_faces, cfg, fps, labels, layout)
-        bar.update(1)
+    with as_progress(progress) as bar:
+        if cfg.effort > 0:
+            from famc.encoder.rdsearch import search
+            choice = search(coded_frames, coded_faces, cfg, fps=fps, labels=labels, progress=bar)
+            if choice.result is not None and layout is None:   # the winner already covered every frame
+                return verified(choice.result, frames)
+            cfg, labels = choice.config, choice.labels
+        cfg = cfg.resolved()
+        model, tq, cfg = build_model(coded_frames, coded_faces, cfg, fps, labels, layout, progress=bar)
         seq = model.ctx.seq
-        bar.reset(total=seq.num_segments)
+        bar.stage("coding segments", seq.num_segments, "segment")
 
         def coded() -> Iterator[tuple[AnimationSegmentPayload, np.ndarray]]:
             for index in range(seq.num_segments):
                 yield best_segment(model, model.transforms, index, cfg)
-                bar.update(1)
+                bar.advance()
         data, recon, digest, sizes, blocks = assemble_stream(model, coded(), crc=cfg.crc,
                                                              hashes=cfg.hashes)
     result = EncodeResult(data, cfg, model.skin.num_parts, sizes, blocks, recon, digest,
@@ -390,18 +398,3 @@ def _serialise(units: list[tuple[UnitType, object]],
         sizes[name] = sizes.get(name, 0) + len(body) + UNIT_HEADER_BYTES + (UNIT_CRC_BYTES if crc else 0)
     return build_stream(raw, crc=crc), sizes, blocks
 
-
-def encode(frames: np.ndarray, faces: np.ndarray, **options: object) -> bytes:
-    """``famc.encoder.encode``: the stream of ``frames`` with the command line's options.
-
-    ``fps`` (frames per second, 0.001..10^6, kept to 1/1000; ``famc-encode
-    --fps``) is recorded in the stream; without it the stream records no
-    rate and decoders play it at 25 fps.  Raises
-    :class:`~famc.encoder.errors.OptionError` for an ``fps`` out of range.
-    """
-    from famc.encoder.config import from_options
-    from famc.encoder.formats.timing import check_fps
-    config_file = options.pop("config", None)
-    fps = options.pop("fps", None)
-    rate = None if fps is None else check_fps(fps)
-    return encode_animation(frames, faces, from_options(config_file, **options), fps=rate).data

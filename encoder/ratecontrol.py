@@ -20,6 +20,7 @@ from famc.encoder.config import QP_MAX, QP_MIN, QSTEP_MAX, EncoderConfig
 from famc.encoder.errors import OptionError
 from famc.encoder.formats import validate_animation
 from famc.encoder.pipeline import EncodeResult, encode_animation
+from famc.encoder.progress import as_progress
 
 MAX_ENCODES = 6
 TOLERANCE = 0.10
@@ -33,17 +34,30 @@ def _measure(kind: str) -> Callable[[np.ndarray, np.ndarray], float]:
 def encode_to_target(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, *, kind: str,
                      target: float, **kwargs: object) -> tuple[EncodeResult, float]:
     """The encode whose ``kind`` error ("kg" in %, or "rmse" relative to the diagonal)
-    is nearest ``target``; returns it with its measured error."""
+    is nearest ``target``; returns it with its measured error.  ``kwargs`` go to every
+    encode (``fps``, ``labels``, ``surface``; ``progress``, true or a shared
+    :class:`~famc.encoder.progress.Progress`, names each trial)."""
     if not (math.isfinite(target) and target > 0):
         raise OptionError(f"the {kind} target must be a positive number, got {target!r}")
+    with as_progress(kwargs.pop("progress", None)) as bar:
+        return _to_target(frames, faces, cfg, kind, target, {**kwargs, "progress": bar})
+
+
+def _to_target(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, kind: str, target: float,
+               kwargs: dict) -> tuple[EncodeResult, float]:
+    """:func:`encode_to_target` once its progress line is open (``kwargs["progress"]``)."""
     error_of = _measure(kind)
     frames, faces = validate_animation(frames, faces)
     tried: dict[int, tuple[EncodeResult, float]] = {}
     partitions: dict[int, np.ndarray | None] = {}
     qp = cfg.qp
-    for _ in range(MAX_ENCODES):
-        result, partitions[qp] = _encode(frames, faces, replace(cfg, qp=qp), kwargs)
+    bar = kwargs["progress"]
+    last = ""
+    for n in range(MAX_ENCODES):
+        with bar.within(f"rate control {n + 1}: qp {qp} ({kind} target {target:g}{last})"):
+            result, partitions[qp] = _encode(frames, faces, replace(cfg, qp=qp), kwargs)
         error = float(error_of(frames, result.reconstruction))
+        last = f", qp {qp} gave {error:.3g}"
         tried[qp] = (result, error)
         if error == 0.0 or abs(error / target - 1.0) <= TOLERANCE / 2:
             break
@@ -76,7 +90,8 @@ def _encode(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig,
             kwargs: dict) -> tuple[EncodeResult, np.ndarray | None]:
     """``encode_animation`` of ``cfg``, with the partition it used when the search chose one."""
     from famc.encoder.rdsearch import search
-    choice = search(frames, faces, cfg, fps=kwargs.get("fps"), labels=kwargs.get("labels"))
+    choice = search(frames, faces, cfg, fps=kwargs.get("fps"), labels=kwargs.get("labels"),
+                    progress=kwargs.get("progress"))
     if choice.result is not None:
         return choice.result, choice.labels
     options = {**kwargs, "labels": choice.labels}
@@ -98,8 +113,10 @@ def _fine_tune(frames: np.ndarray, faces: np.ndarray, best: tuple[EncodeResult, 
         qstep = min(QSTEP_MAX, max(1, round(result.config.residual_qstep * target / error)))
         if qstep == result.config.residual_qstep:
             break
-        trial = encode_animation(frames, faces, replace(result.config, residual_qstep=qstep, effort=0),
-                                 **kwargs)
+        with kwargs["progress"].within(
+                f"rate control, fine step: residual_qstep {qstep} (target {target:g})"):
+            trial = encode_animation(frames, faces, replace(result.config, residual_qstep=qstep, effort=0),
+                                     **kwargs)
         trial.config = replace(trial.config, effort=result.config.effort)
         trial_error = float(error_of(frames, trial.reconstruction))
         if abs(math.log(max(trial_error, 1e-30) / target)) < abs(math.log(max(error, 1e-30) / target)):

@@ -43,6 +43,7 @@ import numpy as np
 
 from famc.encoder.config import QP_MAX, QP_MIN, EncoderConfig, check
 from famc.encoder.pipeline import _RD_EXPONENT, EncodeResult, encode_animation
+from famc.encoder.progress import Progress
 
 #: Range the measured slope is clipped to (a noisy secant must not steer the search).
 SLOPE_RANGE = (0.1, 1.0)
@@ -138,8 +139,9 @@ class _Evaluator:
     """Codes candidates on the evaluation frames; keeps their extrapolated (bits, SSE)."""
 
     def __init__(self, frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, effort: Effort,
-                 fps: float | None) -> None:
+                 fps: float | None, progress: Progress | None = None) -> None:
         self.frames, self.faces, self.fps, self.cfg = frames, faces, fps, cfg
+        self.progress = progress or Progress()
         self.base = replace(cfg, effort=0)
         budget, pieces = _budget(effort.samples, frames.shape[1], cfg.segment_frames)
         self.sub, self.length = evaluation_frames(frames.shape[0], cfg.segment_frames, budget, pieces)
@@ -183,7 +185,9 @@ class _Evaluator:
             return self.points[c]
         frames = self.frames[self.sub]
         cfg = replace(self.config(c), segment_frames=self.length)
-        r = encode_animation(frames, self.faces, cfg, fps=self.fps, labels=labels)
+        with self.progress.within(f"effort search {len(self.points) + 1}: {_describe(c)}"):
+            r = encode_animation(frames, self.faces, cfg, fps=self.fps, labels=labels,
+                                 progress=self.progress)
         if c.step == 1.0:
             self.qstep[c.qp, c.position] = r.config.residual_qstep
         scaling = r.unit_bytes.get("ANIMATION_SEGMENT", 0) + r.unit_bytes.get("DECODED_HASH", 0)
@@ -214,13 +218,25 @@ class _Evaluator:
         return {c: _cost(p, slope) for c, p in self.points.items() if c.qp == 0}
 
 
+def _describe(c: Candidate) -> str:
+    """A candidate as the progress line names it ("bound x1.4", "rules of qp+3")."""
+    if c.qp:
+        return f"rules of qp{c.qp:+d}"
+    moved = [f"bound x{c.bound:g}"] if c.bound != 1.0 else []
+    moved += [f"grid {c.position:+d} bit"] if c.position else []
+    moved += [f"step x{c.step:g}"] if c.step != 1.0 else []
+    return ", ".join(moved) or "rules"
+
+
 def search(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, *, fps: float | None = None,
-           labels: np.ndarray | None = None, effort: Effort | None = None) -> Choice:
+           labels: np.ndarray | None = None, effort: Effort | None = None,
+           progress: Progress | None = None) -> Choice:
     """The candidate of least R·D^γ among the search space of ``cfg.effort`` (module docstring).
 
     ``frames``/``faces`` are validated arrays; ``labels`` imposes a partition
     (then the bound is not searched); ``effort`` replaces the level's search
     space.  At effort 0, or with every searched value explicit, ``cfg`` comes back.
+    ``progress`` names each candidate while it is coded.
     """
     check(cfg)                              # before any value is used
     if cfg.effort == 0:
@@ -231,7 +247,7 @@ def search(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, *, fps: fl
                 cfg.residual_qstep is not None or not effort.steps)
     if all(explicit):                       # nothing to search: the rules
         return Choice(cfg, labels, Candidate())
-    ev = _Evaluator(frames, faces, cfg, effort, fps)
+    ev = _Evaluator(frames, faces, cfg, effort, fps, progress)
     best, chosen = _search_bound(ev, effort, labels)
     slope = ev.slope() or _RD_EXPONENT
     if not explicit[1]:
@@ -293,6 +309,7 @@ class _Partitions:
         F, V = ev.frames.shape[:2]
         self.fixed = labels is not None or F < 2 or V < 2
         self.labels = labels
+        self.progress = ev.progress
         self.found: dict[float, np.ndarray] = {}
         if not self.fixed:
             from famc.encoder.segmentation import iter_segmentations
@@ -302,6 +319,8 @@ class _Partitions:
         if self.fixed:
             return self.labels
         while bound not in self.found:
+            self.progress.stage("effort search: segmentation", None, "bound",
+                                step=f"bound {bound:.3g}")
             b, seg = next(self.scan)
             self.found[b] = seg.labels.astype(np.int64)
         return self.found[bound]
