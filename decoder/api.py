@@ -7,8 +7,9 @@ player can start at any segment.  Decoded-hash units are checked when present.
 """
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
-from typing import Iterator
+from typing import BinaryIO, Iterator, Union
 
 import numpy as np
 
@@ -151,19 +152,70 @@ def _blocks(stream: _Stream, a: int, b: int) -> Iterator[np.ndarray]:
         yield positions[max(first, a) - first:min(first + len(positions), b) - first]
 
 
-def iter_frames(data: bytes, frames: tuple[int, int] | None = None) -> tuple[Animation, Iterator[np.ndarray]]:
-    """The animation's description (``frames`` left empty) and its decoded frames ``[a, b)``
-    as consecutive blocks, one segment at a time: memory bounded by one segment."""
-    stream = _Stream(data)
+#: What ``decode`` and ``iter_frames`` take as a stream.
+Source = Union[bytes, bytearray, memoryview, str, "os.PathLike[str]", BinaryIO]
+
+
+def stream_bytes(source: Source) -> bytes:
+    """The bytes of a stream given as bytes, a path (str or os.PathLike) or a binary file object.
+
+    A str is always a path; a file object must be open in binary mode (its
+    ``read()`` returns bytes) and is read from its current position to the end.
+    Raises :class:`~famc.decoder.errors.DecodeOptionError` (one line) otherwise.
+    """
+    from famc.decoder.errors import DecodeOptionError
+    if isinstance(source, (bytes, bytearray, memoryview)):
+        return bytes(source)
+    if isinstance(source, (str, os.PathLike)):
+        name = os.fsdecode(source)
+        try:
+            with open(name, "rb") as f:
+                return f.read()
+        except (OSError, ValueError) as exc:       # ValueError: a NUL in the name
+            reason = "no such file" if isinstance(exc, FileNotFoundError) else (
+                getattr(exc, "strerror", None) or str(exc))
+            raise DecodeOptionError(f"{name!r}: cannot read the stream: {reason}") from None
+    read = getattr(source, "read", None)
+    if callable(read):
+        data = read()
+        if not isinstance(data, (bytes, bytearray, memoryview)):
+            raise DecodeOptionError(f"the stream's file object returned {type(data).__name__}, not "
+                                    "bytes: open it in binary mode ('rb')")
+        return bytes(data)
+    raise DecodeOptionError(f"a stream is bytes, a path or a binary file object, got "
+                            f"{type(source).__name__}")
+
+
+def iter_frames(source: Source, frames: tuple[int, int] | None = None
+                ) -> tuple[Animation, Iterator[np.ndarray]]:
+    """The streaming reader: the animation's description and its decoded frames, segment by segment.
+
+    ``source`` is the stream (bytes, a path or a binary file object, as for
+    :func:`decode`).  Returns ``(info, blocks)``: ``info`` is the
+    :class:`Animation` with ``frames`` left empty (shape ``(b - a, 0, 3)``)
+    but ``faces``, ``fps``, ``first_frame``, ``num_frames_total``,
+    ``num_vertices`` and ``surface`` filled; ``blocks`` yields the decoded
+    frames ``[a, b)`` (all by default) as consecutive float32 arrays of
+    shape (n, V, 3), one per segment covering them (clause 8), so memory
+    stays bounded by one segment whatever the animation's length.  Each
+    segment's decoded-hash unit is checked as it is decoded.
+    """
+    stream = _Stream(stream_bytes(source))
     seq = stream.seq
     a, b = _frame_range(frames, seq.num_frames)
     info = stream.animation(np.empty((b - a, 0, 3), dtype=np.float32), a)
     return info, _blocks(stream, a, b)
 
 
-def decode(data: bytes, frames: tuple[int, int] | None = None) -> Animation:
-    """``famc.decoder.decode``: the decoded frames ``[a, b)`` (all by default) and the faces."""
-    stream = _Stream(data)
+def decode(source: Source, frames: tuple[int, int] | None = None) -> Animation:
+    """``famc.decoder.decode``: the decoded frames ``[a, b)`` (all by default) and the faces.
+
+    ``source`` is the stream as bytes, a path (str or os.PathLike) or a binary
+    file object; ``frames`` a pair ``(a, b)`` of 0-based frame numbers, ``b``
+    excluded (``None`` for the end).  :func:`iter_frames` decodes segment by
+    segment instead, in bounded memory.
+    """
+    stream = _Stream(stream_bytes(source))
     seq = stream.seq
     a, b = _frame_range(frames, seq.num_frames)
     V = stream.num_output_vertices
@@ -175,7 +227,7 @@ def decode(data: bytes, frames: tuple[int, int] | None = None) -> Animation:
         raise DecodeOptionError(f"{b - a} frames of {V} vertices "
                                 f"({12 * (b - a) * V} bytes) do not fit in memory; "
                                 "decode a frame range (--frames A:B) or segment by segment "
-                                "(famc.decoder.api.iter_frames)") from None
+                                "(famc.decoder.iter_frames)") from None
     at = 0
     for block in _blocks(stream, a, b):
         out[at:at + len(block)] = block
