@@ -6,7 +6,9 @@
 
 Writes ``DIR/results.csv`` (a row per run), ``DIR/results.md`` (rate-ratio
 table at equal KG error, then every run), ``DIR/rd-kg.png``,
-``DIR/rd-rmse.png`` and ``DIR/times.png``; with ``--pictures``, per sequence
+``DIR/rd-rmse.png`` and ``DIR/times.png``; a method that cannot run here
+(Draco without DracoPy) is announced by a warning at the start and named in
+results.md and the summary; with ``--pictures``, per sequence
 the segmentation, the per-vertex error heat map and the error per frame of
 famc at ``--pictures-qp`` (``--pictures-only`` skips the sweep).
 """
@@ -74,10 +76,17 @@ def _evaluate(args: argparse.Namespace) -> int:
         bad = [v for v in values or [] if not lo <= v <= hi]
         if bad:
             raise OptionError(f"{flag} values must be in {lo}..{hi}, got {bad}")
+    from famc.conformance.evaluation.sweep import unavailable
+    # Said first, before minutes of work, and again in results.md and the summary.
+    missing = {} if args.pictures_only else unavailable(list(args.methods))
+    if missing and set(args.methods) <= set(missing):
+        raise OptionError(f"none of the methods asked for can run here: {'; '.join(missing.values())}")
+    for note in missing.values():
+        print(f"famc-eval: WARNING: {note}", file=sys.stderr)
     seqs = _sequences(args)
     out.mkdir(parents=True, exist_ok=True)
     if not args.pictures_only:
-        _run_sweep(args, seqs, out)
+        _run_sweep(args, seqs, out, missing)
     if args.pictures or args.pictures_only:
         from famc.conformance.evaluation.pictures import make_pictures
         for s in seqs:
@@ -86,7 +95,7 @@ def _evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
-def _run_sweep(args: argparse.Namespace, seqs: list, out: Path) -> None:
+def _run_sweep(args: argparse.Namespace, seqs: list, out: Path, missing: dict[str, str]) -> None:
     from famc.conformance.evaluation.plots import plot_rd, plot_times
     from famc.conformance.evaluation.sweep import sweep, write_csv, write_markdown
     settings = {}
@@ -96,10 +105,10 @@ def _run_sweep(args: argparse.Namespace, seqs: list, out: Path) -> None:
         settings["pca"] = args.pca_qp
     if args.draco_bits:
         settings["draco"] = args.draco_bits
-    rows = sweep(seqs, list(args.methods), settings, progress=not args.quiet,
-                 surface_frames=args.surface)
+    methods = [m for m in args.methods if m not in missing]
+    rows = sweep(seqs, methods, settings, progress=not args.quiet, surface_frames=args.surface)
     write_csv(rows, out / "results.csv")
-    text = write_markdown(rows, out / "results.md")
+    text = write_markdown(rows, out / "results.md", missing=missing)
     plot_rd(rows, out / "rd-kg.png", "kg")
     plot_rd(rows, out / "rd-rmse.png", "rmse_rel")
     plot_times(rows, out / "times.png")

@@ -22,7 +22,8 @@ from famc.conformance.evaluation.methods import DEFAULT_SETTINGS, run_method
 from famc.conformance.evaluation.ratio import rate_ratio
 from famc.conformance.metrics import animation_surface_distance, compare
 
-__all__ = ["Row", "Sequence", "sweep", "write_csv", "write_markdown", "ratio_table", "COLUMNS"]
+__all__ = ["Row", "Sequence", "sweep", "unavailable", "write_csv", "write_markdown", "ratio_table",
+           "COLUMNS"]
 
 
 @dataclass
@@ -67,6 +68,16 @@ def _row(seq: Sequence, method: str, setting: int, state: dict, surface_frames: 
     return row
 
 
+def unavailable(methods: list[str]) -> dict[str, str]:
+    """The methods among ``methods`` that cannot run here, each with what is missing and how
+    to install it (one line)."""
+    from famc.conformance.evaluation import draco
+    if "draco" in methods and not draco.available():
+        return {"draco": "DracoPy is not installed, so the Draco column is missing from the "
+                         "results; install it with: pip install 'famc[bench]'"}
+    return {}
+
+
 def sweep(sequences: list[Sequence], methods: list[str], settings: dict[str, list[int]] | None = None,
           progress: bool = True, log=sys.stderr, surface_frames: int = 0) -> list[Row]:
     """Run every method at each of its settings on every sequence (famc first, for its part counts).
@@ -78,13 +89,11 @@ def sweep(sequences: list[Sequence], methods: list[str], settings: dict[str, lis
     """
     from tqdm import tqdm
 
-    from famc.conformance.evaluation import draco
     settings = {**DEFAULT_SETTINGS, **(settings or {})}
     methods = sorted(dict.fromkeys(methods), key=lambda m: m != "famc")
-    if "draco" in methods and not draco.available():
-        print("famc-eval: DracoPy is not installed; the Draco peer is skipped "
-              "(pip install 'famc[bench]')", file=log)
-        methods.remove("draco")
+    for method, note in unavailable(methods).items():
+        print(f"famc-eval: warning: {note}", file=log)
+        methods.remove(method)
     jobs = [(s, m, v) for s in sequences for m in methods for v in settings[m]]
     rows: list[Row] = []
     states: dict[str, dict] = {s.name: {} for s in sequences}
@@ -135,11 +144,17 @@ def _fmt(v: object) -> str:
     return "" if v is None else str(v)
 
 
-def write_markdown(rows: list[Row], path: str | os.PathLike, reference: str = "famc") -> str:
-    """results.md: the rate-ratio table, then every run; returns the text."""
+def write_markdown(rows: list[Row], path: str | os.PathLike, reference: str = "famc",
+                   missing: dict[str, str] | None = None) -> str:
+    """results.md: the rate-ratio table, then every run; returns the text.
+
+    ``missing`` (method -> why, :func:`unavailable`) are named under the title:
+    a reader of the table must not take an absent column for a method not asked for.
+    """
     table = ratio_table(rows, reference)
     peers = list(dict.fromkeys(p for t in table.values() for p in t))
-    lines = [f"# famc-eval results", "",
+    notes = [f"**Not run: {method}.** {why}." for method, why in (missing or {}).items()]
+    lines = [f"# famc-eval results", "", *(notes and [*notes, ""]),
              f"Rate ratio {reference} / peer at equal KG error (geometric mean over the overlapping "
              "KG range, log-log interpolation; below 1 = famc needs fewer bits; first frame and "
              "connectivity counted for every method):", "",
