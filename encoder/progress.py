@@ -26,11 +26,12 @@ class Progress:
     carriage returns would fill the log.  Every method is cheap when disabled.
     """
 
-    def __init__(self, enabled: bool = False, desc: str = "famc-encode", file: IO[str] | None = None) -> None:
+    def __init__(self, enabled: bool = False, desc: str = "famc-encode", file: IO[str] | None = None,
+                 mininterval: float = 0.1) -> None:
         self.file = sys.stderr if file is None else file
         isatty = getattr(self.file, "isatty", None)
         self.enabled = bool(enabled) and callable(isatty) and bool(isatty())
-        self.desc = desc
+        self.desc, self.mininterval = desc, mininterval      # seconds between redraws
         self._places: list[str] = []
         self._stage, self._step = "", None
         self._bar = None
@@ -41,16 +42,11 @@ class Progress:
     def _show(self, total: int | None, unit: str) -> None:
         if not self.enabled:
             return
-        label = self._label()
-        if self._bar is None:
-            from tqdm import tqdm
-            self._bar = tqdm(total=total, desc=label, unit=unit, file=self.file, leave=False,
-                             dynamic_ncols=True)
-        else:
-            self._bar.reset(total=total)
-            self._bar.unit = unit
-            self._bar.set_description_str(label, refresh=False)
-            self._bar.refresh()
+        # A bar per stage: its count, unit and rate are the stage's own.
+        self.close()
+        from tqdm import tqdm
+        self._bar = tqdm(total=total, desc=self._label(), unit=unit, file=self.file, leave=False,
+                         dynamic_ncols=True, mininterval=self.mininterval)
 
     @contextmanager
     def within(self, place: str) -> Iterator[Progress]:
@@ -77,9 +73,9 @@ class Progress:
         if self._bar is not None:
             if note is not None:
                 self._bar.set_postfix_str(note, refresh=False)
-            if step is not None:
-                self._bar.set_description_str(self._label(), refresh=False)
             self._bar.update(n)
+            if step is not None:            # a new step is worth a redraw, however soon
+                self._bar.set_description_str(self._label(), refresh=True)
 
     def close(self) -> None:
         """Remove the line (``leave=False``): the summary or an error message follows cleanly."""
