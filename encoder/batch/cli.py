@@ -24,7 +24,7 @@ from dataclasses import asdict, fields
 
 from famc.bitstream.errors import FamcError
 from famc.encoder.batch.inputs import BatchError, Job, discover, job_files
-from famc.encoder.batch.options import EncoderOptions, add_encoder_options
+from famc.encoder.batch.options import EncoderOptions, add_encoder_options, frame_rate
 from famc.encoder.batch.task import Outcome, Task, encode_task
 
 __all__ = ["COLUMNS", "build_parser", "main", "plan", "run_tasks", "write_results"]
@@ -98,7 +98,8 @@ def _task(job: Job, files: list[str], args: argparse.Namespace, options: Encoder
                           "animation its own name (a manifest's output column)")
     claimed[key] = job.name
     cache = os.path.abspath(job.cache) if job.cache else None
-    return Task(os.path.abspath(job.input), cache, os.path.abspath(job.output), config, target)
+    return Task(os.path.abspath(job.input), cache, os.path.abspath(job.output), config, target,
+                frame_rate(ns))
 
 
 def plan(jobs: list[Job], args: argparse.Namespace, options: EncoderOptions,

@@ -17,11 +17,12 @@ from dataclasses import dataclass, field
 from famc.encoder.config import EncoderConfig
 from famc.encoder.errors import OptionError
 
-__all__ = ["NOT_COPIED", "EncoderOptions", "add_encoder_options", "option_key"]
+__all__ = ["NOT_COPIED", "EncoderOptions", "add_encoder_options", "frame_rate", "option_key"]
 
 #: famc-encode options about one input, one output or what one run prints:
-#: a batch has its own (INPUTS, --out, -q) or none (--md5: the CSV has the MD5).
-NOT_COPIED = frozenset({"help", "input", "cache", "sample", "bitstream", "md5", "quiet"})
+#: a batch has its own (INPUTS, --out, -q) or none (--md5: the CSV has the MD5;
+#: -o REC.pc2 names one reconstruction, not one per animation of a library).
+NOT_COPIED = frozenset({"help", "input", "cache", "sample", "bitstream", "output", "md5", "quiet"})
 #: famc-encode's group titles as the batch's help shows them.
 _TITLES = {"options": "encoder options (as famc-encode; a manifest column overrides them per file)"}
 _TRUE, _FALSE = ("1", "true", "yes", "on"), ("0", "false", "no", "off", "")
@@ -103,6 +104,14 @@ class EncoderOptions:
         target = (("kg", ns.target_kg) if ns.target_kg is not None else
                   ("rmse", ns.target_rmse) if ns.target_rmse is not None else None)
         return _config(ns), target
+
+
+def frame_rate(ns: argparse.Namespace) -> float | None:
+    """``--fps`` of ``ns`` (a command line's or a manifest row's), checked as famc-encode checks it."""
+    if ns.fps is None:
+        return None
+    from famc.encoder.formats.timing import check_fps
+    return check_fps(ns.fps, "--fps")
 
 
 def add_encoder_options(parser: argparse.ArgumentParser) -> EncoderOptions:

@@ -31,6 +31,7 @@ class Task:
     output: str
     config: EncoderConfig
     target: tuple[str, float] | None = None     # ("kg" | "rmse", goal): famc-encode's rate control
+    fps: float | None = None                    # --fps: replaces the input's timing, as in famc-encode
 
 
 @dataclass
@@ -65,7 +66,8 @@ def _encode(task: Task):
     """(animation, result) of famc-encode's steps for ``task``."""
     from famc.encoder.formats import read_animation
     from famc.encoder.pipeline import encode_animation
-    anim = read_animation(task.input, task.cache)
+    # famc-encode's reading: --fps replaces the files' timing, broken timing is refused.
+    anim = read_animation(task.input, task.cache, fps=task.fps, check_timing=True)
     start = time.perf_counter()
     if task.target is not None:
         from famc.encoder.ratecontrol import encode_to_target
