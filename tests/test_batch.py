@@ -210,3 +210,35 @@ def test_no_stream_overwrites_an_input(library, tmp_path):
     from famc.bitstream.fileio import OutputError
     with pytest.raises(OutputError, match="results table"):
         plan(jobs, args, options, str(library / "chain.pc2"))
+
+
+def test_batch_timing_and_weld_options_reach_the_task(tmp_path):
+    """--fps, --weld-tolerance, --no-weld and --texcoord-precision are famc-encode's own
+    definitions (copied, so they cannot drift) and reach the encode; -o REC is not a batch option."""
+    from famc.decoder.api import iter_frames
+    from famc.encoder.batch.inputs import Job
+    from famc.encoder.batch.task import encode_task
+    s = make_sample("rigid_parts", parts=2, resolution=4, frames=6, seed=2)
+    write_obj(tmp_path / "a.obj", s.frames[0], s.faces)
+    write_animation(tmp_path / "a.pc2", s.frames, s.faces)
+    parser, options = build_parser()
+    for flag in ("--fps", "--weld-tolerance", "--no-weld", "--texcoord-precision"):
+        theirs = next(a for a in encode_parser()._actions if flag in a.option_strings)
+        ours = next(a for a in parser._actions if flag in a.option_strings)
+        assert (ours.type, ours.help, ours.dest) == (theirs.type, theirs.help, theirs.dest)
+    assert not any("--output" in a.option_strings for a in parser._actions)
+    args = parser.parse_args([str(tmp_path), "--out", str(tmp_path / "o"), "--fps", "24", "--no-weld",
+                              "--weld-tolerance", "0.01", "--texcoord-precision", "0", "--qp", "20"])
+    (tmp_path / "o").mkdir()
+    job = Job(str(tmp_path / "a.obj"), str(tmp_path / "a.pc2"), str(tmp_path / "o" / "a.famc"))
+    tasks, failed = plan([job], args, options, str(tmp_path / "o" / "t.csv"))
+    task = tasks[0]
+    assert not failed and task.fps == 24.0
+    assert (task.config.weld, task.config.weld_tolerance, task.config.texcoord_precision) == (False, 0.01, 0.0)
+    assert encode_task(task).ok
+    assert iter_frames((tmp_path / "o" / "a.famc").read_bytes())[0].fps == 24.0
+    row = options.namespace(args, {"fps": "30"})                    # a manifest column overrides it
+    assert row.fps == 30.0
+    bad = parser.parse_args([str(tmp_path), "--out", str(tmp_path / "o"), "--fps", "0"])
+    _, failed = plan([job], bad, options, str(tmp_path / "o" / "t.csv"))
+    assert "--fps" in failed[0]["error"]

@@ -146,3 +146,35 @@ def test_cli_errors(tmp_path, capsys):
     assert main(["-i", "a.obj", "-i", "b.obj", "--cache", "a.pc2", "--out", str(tmp_path)]) == 1
     assert "one --cache per -i" in capsys.readouterr().err
     assert main(["-i", "a.obj", "--out", str(tmp_path), "--qp", "99"]) == 1
+
+
+def test_cli_without_dracopy_warns_first_and_notes_the_missing_column(tmp_path, small_sequence,
+                                                                       monkeypatch, capsys):
+    from famc.conformance.evaluation import draco
+    from famc.conformance.evaluation.cli import main
+    from famc.decoder.formats import write_obj, write_pc2
+    monkeypatch.setattr(draco, "available", lambda: False)
+    write_obj(tmp_path / "rigid.obj", small_sequence.frames[0], small_sequence.faces)
+    write_pc2(tmp_path / "rigid.pc2", small_sequence.frames)
+    inputs = ["-i", str(tmp_path / "rigid.obj"), "--cache", str(tmp_path / "rigid.pc2")]
+    capsys.readouterr()
+    assert main([*inputs, "--out", str(tmp_path / "out"), "--methods", "dct", "draco", "--qp", "36",
+                 "-q"]) == 0
+    err = capsys.readouterr().err.splitlines()
+    assert err[0].startswith("famc-eval: WARNING: DracoPy is not installed, so the Draco column is missing")
+    assert "pip install 'famc[bench]'" in err[0]
+    assert any(line.startswith("**Not run: draco.**") for line in err[1:])     # the printed summary
+    md = (tmp_path / "out" / "results.md").read_text()
+    assert "**Not run: draco.** DracoPy is not installed" in md and "pip install 'famc[bench]'" in md
+    assert {r.method for r in read_csv(tmp_path / "out" / "results.csv")} == {"dct"}
+    assert main([*inputs, "--out", str(tmp_path / "o2"), "--methods", "draco"]) == 1
+    assert "none of the methods asked for can run here" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("values", [[0.41, 0.55], [0.003, 40.0], [2.0], [1e-4, 1.2e-4]])
+def test_time_axis_has_several_labelled_ticks_around_the_data(values):
+    from famc.conformance.evaluation.plots import _log_limits, _log_ticks
+    lo, hi = _log_limits(values)
+    assert lo < min(values) and max(values) < hi and hi / lo >= 10
+    ticks = _log_ticks(lo, hi)
+    assert len(ticks) >= 4 and all(lo <= t <= hi for t in ticks)

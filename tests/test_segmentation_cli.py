@@ -55,3 +55,24 @@ def test_render_colours_and_view(tmp_path):
     basis = view_basis(s.frames[0])
     np.testing.assert_allclose(basis @ basis.T, np.eye(3), atol=1e-12)
     render_segmentation(np.zeros((1, 3)), np.zeros((0, 3), dtype=int), np.zeros(1, int), tmp_path / "b.png")
+
+
+def test_touching_parts_get_clearly_different_colours():
+    """64 parts on a grid (each touching up to 6 others): no colour repeats, and every pair of
+    touching parts differs by at least SEPARATED in CIELAB (part numbers run along the rows,
+    so colouring by number alone would put similar colours side by side)."""
+    from famc.encoder.samples import _grid_faces
+    from famc.encoder.segmentation.picture import SEPARATED, _lab, neighbour_colours, part_adjacency
+    n = 40
+    faces = _grid_faces(n, n)
+    row, col = np.divmod(np.arange(n * n), n)
+    labels = (row // 5) * 8 + col // 5
+    colours = neighbour_colours(faces, labels)
+    near = part_adjacency(faces, labels)
+    assert sum(len(s) for s in near) == 2 * (2 * 7 * 8 + 7 * 7)   # sides, and corners along the diagonals
+    lab = _lab(colours)
+    assert min(np.linalg.norm(lab[a] - lab[b]) for a in range(64) for b in near[a]) >= SEPARATED
+    assert np.unique(np.round(colours, 4), axis=0).shape[0] == 64
+    palette = _lab(part_colours(200))
+    gaps = np.linalg.norm(palette[:, None] - palette[None], axis=2) + 1e9 * np.eye(200)
+    assert gaps.min() > 5.0                                           # many parts: still distinct
