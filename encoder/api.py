@@ -135,6 +135,19 @@ def _animation(frames: object, faces: object, cache: object, fps: float | None):
     return frames, faces, fps, None
 
 
+def _check_api_values(progress: object, targets: dict[str, object]) -> None:
+    """The API-only options' types (the rest is checked by config.check and check_fps)."""
+    from famc.encoder.errors import OptionError
+    if not isinstance(progress, bool):
+        raise OptionError(f"progress must be True or False, got {progress!r}")
+    if len(targets) > 1:
+        raise OptionError("give target_kg or target_rmse, not both")
+    for name, value in targets.items():
+        if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
+                or not (np.isfinite(value) and value > 0):
+            raise OptionError(f"{name} must be a positive number, got {value!r}")
+
+
 def _run(frames: object, faces: object, cache: object, options: dict[str, object]):
     """Read, configure and encode: ``(pipeline result, input frames, fps, seconds)``."""
     known = {f.name for f in fields(EncoderConfig)} | set(API_OPTIONS)
@@ -143,11 +156,9 @@ def _run(frames: object, faces: object, cache: object, options: dict[str, object
             raise unknown_option(key, known | {"cache"})
     options = dict(options)
     config_file, fps = options.pop("config", None), options.pop("fps", None)
-    progress = bool(options.pop("progress", False))
+    progress = options.pop("progress", False)
     targets = {k: v for k in ("target_kg", "target_rmse") if (v := options.pop(k, None)) is not None}
-    if len(targets) > 1:
-        from famc.encoder.errors import OptionError
-        raise OptionError("give target_kg or target_rmse, not both")
+    _check_api_values(progress, targets)
     if fps is not None:
         from famc.encoder.formats.timing import check_fps
         fps = check_fps(fps)

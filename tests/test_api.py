@@ -67,6 +67,10 @@ def test_a_wrong_option_names_the_nearest_and_lists_them_all(sample):
         encode(sample.frames, sample.faces, qp=99)
     with pytest.raises(OptionError, match="target_kg or target_rmse"):
         encode(sample.frames, sample.faces, target_kg=0.1, target_rmse=0.001)
+    with pytest.raises(OptionError, match="target_rmse must be a positive number"):
+        encode(sample.frames, sample.faces, target_rmse="0.1")
+    with pytest.raises(OptionError, match="progress must be True or False"):
+        encode(sample.frames, sample.faces, progress="no")
 
 
 def test_the_docstring_lists_every_option_with_its_type_and_range():

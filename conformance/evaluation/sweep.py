@@ -97,7 +97,8 @@ def sweep(sequences: list[Sequence], methods: list[str], settings: dict[str, lis
     jobs = [(s, m, v) for s in sequences for m in methods for v in settings[m]]
     rows: list[Row] = []
     states: dict[str, dict] = {s.name: {} for s in sequences}
-    for seq, method, setting in tqdm(jobs, desc="famc-eval", unit="run", disable=not progress):
+    # disable=None: tqdm draws only on a terminal (a log would fill with carriage returns).
+    for seq, method, setting in tqdm(jobs, desc="famc-eval", unit="run", disable=None if progress else True):
         rows.append(_row(seq, method, setting, states[seq.name], surface_frames))
     return rows
 
