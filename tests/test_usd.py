@@ -147,6 +147,7 @@ def test_round_trip_keeps_polygons_uvs_materials_timing_and_positions(coded):
     assert stage.GetTimeCodesPerSecond() == 24 and stage.GetFramesPerSecond() == 24
     assert (stage.GetStartTimeCode(), stage.GetEndTimeCode()) == (0, FRAMES - 1)   # the stream's numbers
     assert UsdGeom.GetStageUpAxis(stage) == UsdGeom.Tokens.y
+    assert UsdGeom.GetStageMetersPerUnit(stage) == 1.0   # the same size as the GLB and OBJ in Blender
     points = UsdGeom.Mesh(stage.GetPrimAtPath("/famc/mesh")).GetPointsAttr()
     assert points.GetTimeSamples() == list(range(FRAMES))
     decoded = decode(data).frames

@@ -20,7 +20,7 @@ stage (docs/usd.md):
   a valid identifier, the original kept as its display name);
 * ``timeCodesPerSecond`` = ``framesPerSecond`` = the stream's rate (25 when
   it has none), ``startTimeCode`` / ``endTimeCode`` the first and last
-  frame numbers, ``upAxis`` Y, ``metersPerUnit`` not authored (USD's 0.01).
+  frame numbers, ``upAxis`` Y, ``metersPerUnit`` 1 (as glTF, and as Blender reads OBJ).
 
 USD writes its layers by name only, so the stage is exported into a
 temporary folder and its bytes copied through
@@ -124,6 +124,9 @@ def _stage(path: str, a: np.ndarray, faces: np.ndarray, fps: float, surface: Sur
     from pxr import Usd, UsdGeom
     stage = Usd.Stage.CreateNew(path)
     UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
+    # One unit = one metre, as glTF and as Blender's OBJ import: USD's unauthored 0.01 made
+    # Blender show the decoded USD 100x smaller than the GLB or OBJ of the same stream.
+    UsdGeom.SetStageMetersPerUnit(stage, 1.0)
     root = UsdGeom.Xform.Define(stage, "/famc")
     stage.SetDefaultPrim(root.GetPrim())
     mesh = UsdGeom.Mesh.Define(stage, "/famc/mesh")
