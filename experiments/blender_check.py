@@ -112,7 +112,7 @@ def check_usd(bpy, args, frames: np.ndarray, start: float, report) -> None:
                f"max |difference| from PC2 frame {first + t}: {err:.3g}")
     scale = np.array(obj.matrix_world.to_scale())
     report("usd object scale", bool(np.allclose(scale, 1.0)),
-           f"{scale.round(6).tolist()} (metersPerUnit {'not ' if scale[0] != 1 else ''}1)", note=True)
+           f"{scale.round(6).tolist()} (famc writes metersPerUnit 1: the USD's size is the GLB's and OBJ's)")
 
 
 def check_glb(bpy, args, frames: np.ndarray, start: float, report) -> None:
