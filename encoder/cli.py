@@ -41,6 +41,10 @@ def build_parser() -> argparse.ArgumentParser:
                         "compared at equal quality (up to 7 %% fewer bits, about twice the encode "
                         "time); 2 = a wider, slower search of the bound, the first-frame "
                         "grid and the residual step on every frame")
+    p.add_argument("--jobs", type=int, metavar="N",
+                   help="encode on N cores (segments in worker processes, the segmentation's error "
+                        "rows in threads); the stream is the same for every N. Default: the cores "
+                        "available to the process; 1 inside a famc-batch worker")
     p.add_argument("-c", "--config", help="configuration file of 'key = value' lines")
     p.add_argument("--md5", action="store_true", help="print the MD5 of the reconstruction")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar and no summary")
@@ -110,7 +114,8 @@ def _config(args: argparse.Namespace):
                         keep_face_order=True if args.keep_face_order else None,
                         weld=False if args.no_weld else None, weld_tolerance=args.weld_tolerance,
                         texcoord_precision=args.texcoord_precision,
-                        crc=False if args.no_crc else None, hashes=False if args.no_hash else None)
+                        crc=False if args.no_crc else None, hashes=False if args.no_hash else None,
+                        jobs=args.jobs)
 
 
 def summary(result, frames: int, vertices: int, seconds: float, original=None) -> str:

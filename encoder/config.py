@@ -69,6 +69,7 @@ class EncoderConfig:
     weld: bool = True                       # code coincident vertices once (vertex_copies( ), docs/copies.md)
     weld_tolerance: float = 0.0             # weld vertices this close in every frame (input units); 0 = equal only
     texcoord_precision: float = 1e-4        # largest texture-coordinate error; 0 = lossless (binary32 exact)
+    jobs: int | None = None                 # parallel workers (not in the stream); None = the cores available (parallel.py)
 
     def __post_init__(self) -> None:
         # numpy scalars (qp=np.int64(30), max_error=np.float32(...)) become the Python numbers
@@ -105,6 +106,7 @@ _RANGES = {
     "position_bits": (1, MAX_POSITION_BITS), "weight_bits": (0, MAX_WEIGHT_BITS),
     "max_influences": (1, 16), "linear_bits": (0, MAX_LINEAR_BITS),
     "translation_bits": (0, MAX_TRANSLATION_BITS), "residual_qstep": (1, QSTEP_MAX), "effort": (0, 2),
+    "jobs": (1, 1024),
 }
 #: Number options; the rule each must satisfy is in _FLOAT_RULES.
 _FLOATS = ("max_error", "deadzone", "transform_lambda", "weld_tolerance", "texcoord_precision")

@@ -22,7 +22,7 @@ from famc.bitstream.surface import Surface
 from famc.bitstream.payloads import AnimationSegmentPayload, MeshPayload, SkinningModelPayload
 from famc.bitstream.stream import DecodingContext, build_stream
 from famc.bitstream.units import UnitType
-from famc.encoder import residuals, transform_rdo, transforms
+from famc.encoder import parallel, residuals, transform_rdo, transforms
 from famc.encoder.config import EncoderConfig
 from famc.encoder.formats import validate_animation
 from famc.encoder.geometry import quantise_first_frame
@@ -312,15 +312,19 @@ def encode_animation(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig |
         cfg, labels = choice.config, choice.labels
     cfg = cfg.resolved()
     # The bar is closed whatever happens: a refusal's one-line message must not follow half a bar.
-    with tqdm(total=2, desc="famc-encode", unit="stage", disable=not progress, leave=False) as bar:
+    with parallel.using(parallel.resolve_jobs(cfg.jobs)), \
+            tqdm(total=2, desc="famc-encode", unit="stage", disable=not progress, leave=False) as bar:
         model, tq, cfg = build_model(coded_frames, coded_faces, cfg, fps, labels, layout)
         bar.update(1)
         seq = model.ctx.seq
         bar.reset(total=seq.num_segments)
 
         def coded() -> Iterator[tuple[AnimationSegmentPayload, np.ndarray]]:
-            for index in range(seq.num_segments):
-                yield best_segment(model, model.transforms, index, cfg)
+            # Segments are independent once the model is built (7.4): --jobs codes them in parallel.
+            for segment in parallel.segments(lambda i: best_segment(model, model.transforms, i, cfg),
+                                             seq.num_segments, model.ctx,
+                                             work=seq.num_frames * seq.num_vertices):
+                yield segment
                 bar.update(1)
         data, recon, digest, sizes, blocks = assemble_stream(model, coded(), crc=cfg.crc,
                                                              hashes=cfg.hashes)

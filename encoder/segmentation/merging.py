@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from famc.encoder.parallel import vertex_map
 from famc.encoder.segmentation.kernels import pair_costs
 from famc.encoder.segmentation.table_kernels import error_rows_direct
 from famc.encoder.segmentation.stats import PartStats, affine_transforms, group_stats, residual
@@ -129,8 +130,11 @@ def _thin_error_rows(motion: Motion, stats: PartStats) -> np.ndarray:
 
 
 def few_error_rows(motion: Motion, stats: PartStats) -> np.ndarray:
-    """(K, V) ``DT[k]`` for a few parts (a refit): one compiled pass over the vertices."""
-    return error_rows_direct(motion.x, motion.yv, affine_transforms(stats))
+    """(K, V) ``DT[k]`` for a few parts (a refit): one compiled pass over the vertices
+    (blocks of vertices in threads with ``--jobs``: each column is its vertex's alone)."""
+    A = affine_transforms(stats)
+    return vertex_map(error_rows_direct, (motion.x, motion.yv), (A,), axis=1,
+                      work=A.shape[0] * motion.yv.shape[0] * motion.yv.shape[1])
 
 
 def build_partition(motion: Motion, labels: np.ndarray) -> Partition:

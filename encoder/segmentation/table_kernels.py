@@ -15,7 +15,7 @@ import numpy as np
 from numba import njit
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)      # nogil: --jobs computes blocks of vertices in threads
 def error_rows_direct(x: np.ndarray, yv: np.ndarray, A: np.ndarray) -> np.ndarray:
     """(K, V) ``Σ_t ||A_t^k x̃_v − y_t^v||²`` summed term by term.
 

@@ -1,0 +1,208 @@
+"""``--jobs N``: the encoder's independent work on several cores (issue 15, item 2).
+
+Two kinds of work are independent and take most of an encode (measured with
+cProfile on chicken and dance at qp 30, docs in benchmarks/parallel.py):
+
+* **the segments** (20-25 % of the time): each ANIMATION_SEGMENT restarts its
+  CABAC contexts from ``SEGMENT_PRE_CTX_STATE`` and predicts its transforms
+  from the identity (7.4), so once the model (mesh, skinning, transforms) is
+  built, segment *i* is a function of the model and *i* alone.
+  :func:`segments` codes them in forked worker processes; the model reaches
+  the workers through fork (a module global set before the pool starts),
+  never pickled; each worker sends back the payload and the reconstruction.
+* **the part removal's error rows** (40 % of the time, ``error_rows_direct``):
+  each vertex's column depends on that vertex alone, so :func:`vertex_map`
+  computes blocks of vertices in threads (the kernel releases the GIL).
+
+Every worker computes exactly what the serial loop computes, with the same
+code on the same numbers, and the parent puts the results back in order:
+the stream is byte-identical for every N.  N = 1 is the plain serial loop.
+
+Costs that small inputs must not pay: forking the pool and loading the
+segment kernels in each worker (about 0.1-0.3 s of CPU; measured in
+benchmarks/parallel.py) — the pool is used only from :data:`POOL_MIN_WORK`
+vertex-frames and two segments on; threads only from :data:`THREAD_MIN_WORK`
+kernel operations.
+
+Ctrl-C reaches the workers too (same process group): they ignore SIGINT and
+die on SIGTERM, the parent's :class:`~famc.bitstream.tool.Interrupted`
+terminates and joins the pool, so nothing is left behind.  An error in a
+worker is raised again in the parent as the same exception, so the command
+line prints the same one line.
+"""
+from __future__ import annotations
+
+import collections
+import contextlib
+import itertools
+import multiprocessing
+import os
+import pickle
+import signal
+from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
+from contextvars import ContextVar
+from typing import Any, Callable, Iterator, Sequence
+
+import numpy as np
+
+#: Fewest vertex-frames (V · F) of an animation for which segments go to worker processes.
+POOL_MIN_WORK = 200_000
+#: Fewest multiply-adds (e.g. K · V · F of the error rows) split across threads.
+THREAD_MIN_WORK = 2_000_000
+
+_JOBS: ContextVar[int] = ContextVar("famc_encoder_jobs", default=1)
+#: The tasks of the running pools by token, inherited by their forked workers (never pickled).
+_TASKS: dict[int, Callable[[int], Any]] = {}
+_TOKENS = itertools.count()
+
+
+def available_cores() -> int:
+    """The cores this process may run on (its CPU affinity, not the machine's count)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:              # no sched_getaffinity (macOS)
+        return max(1, os.cpu_count() or 1)
+
+
+def resolve_jobs(jobs: int | None) -> int:
+    """``jobs`` or, for ``None``, the cores available — 1 inside a daemonic worker process
+    (a Dask or multiprocessing worker: its pool already runs one task per core, and a
+    daemonic process may not start children)."""
+    if jobs is not None:
+        return jobs
+    return 1 if multiprocessing.current_process().daemon else available_cores()
+
+
+@contextlib.contextmanager
+def using(jobs: int) -> Iterator[None]:
+    """Run the enclosed encoder code with ``jobs`` workers (a context variable, so that
+    encodes in several threads of one application do not see each other's setting)."""
+    token = _JOBS.set(jobs)
+    try:
+        yield
+    finally:
+        _JOBS.reset(token)
+
+
+def current_jobs() -> int:
+    """The worker count of the encode running in this context (1 outside one)."""
+    return _JOBS.get()
+
+
+def vertex_map(kernel: Callable[..., np.ndarray], per_vertex: Sequence[np.ndarray],
+               shared: Sequence[Any] = (), *, axis: int = 0, work: int = 0) -> np.ndarray:
+    """``kernel(*per_vertex, *shared)``, computed on blocks of vertices in threads.
+
+    ``per_vertex`` arrays have the vertices on their first axis, the result on
+    ``axis``; ``kernel`` must treat each vertex independently and release the
+    GIL (numba ``nogil=True``), so the blocks joined are the serial result.
+    ``work`` (multiply-adds) below :data:`THREAD_MIN_WORK` stays in this thread.
+    """
+    n = current_jobs()
+    V = per_vertex[0].shape[0]
+    if n < 2 or work < THREAD_MIN_WORK or V < 2 * n:
+        return kernel(*per_vertex, *shared)
+    edges = np.linspace(0, V, n + 1).astype(np.int64)
+
+    def block(i: int) -> np.ndarray:
+        return kernel(*(a[edges[i]:edges[i + 1]] for a in per_vertex), *shared)
+
+    with ThreadPoolExecutor(max_workers=n, thread_name_prefix="famc-jobs") as pool:
+        return np.concatenate(list(pool.map(block, range(n))), axis=axis)
+
+
+def _worker_signals() -> None:
+    """A worker leaves Ctrl-C to the parent and dies quietly when the parent terminates it."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
+def _run(token: int, index: int) -> tuple[bool, Any]:
+    """Task ``index`` of pool ``token`` in a worker: ``(True, result)`` or ``(False, the exception)``.
+
+    An exception that would not survive pickling (the parent could not raise
+    it) is sent as a RuntimeError naming it.
+    """
+    try:
+        return True, _TASKS[token](index)
+    except BaseException as exc:        # noqa: BLE001 — every failure must reach the parent
+        try:
+            pickle.loads(pickle.dumps(exc))
+            return False, exc
+        except Exception:               # noqa: BLE001
+            return False, RuntimeError(f"{type(exc).__name__}: {exc}")
+
+
+def _pool_size(jobs: int, count: int, work: int) -> int:
+    """Worker processes for ``count`` tasks of ``work`` vertex-frames in all (0: stay serial)."""
+    if jobs < 2 or count < 2 or work < POOL_MIN_WORK or multiprocessing.current_process().daemon:
+        return 0
+    if "fork" not in multiprocessing.get_all_start_methods():
+        return 0                        # the model reaches the workers only through fork
+    return min(jobs, count)
+
+
+def _stop(pool: ProcessPoolExecutor) -> None:
+    """End ``pool`` now: queued tasks dropped, running workers terminated and joined
+    (an interrupt or an error must not wait for the other segments)."""
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in processes:
+        p.terminate()
+    for p in processes:
+        p.join()
+
+
+def ordered_map(task: Callable[[int], Any], count: int, *, work: int) -> Iterator[Any]:
+    """``task(0), task(1), ...`` in this order, computed in forked worker processes.
+
+    ``task`` (a closure over the model) is inherited by the workers through
+    fork, not pickled; its results are.  At most two tasks per worker are in
+    flight, so finished results do not pile up.  Serial (the plain loop) for
+    one job, one task, or less than :data:`POOL_MIN_WORK` vertex-frames of
+    ``work``.  A worker that dies raises ``BrokenProcessPool`` here.
+    """
+    size = _pool_size(current_jobs(), count, work)
+    if size == 0:
+        for index in range(count):
+            yield task(index)
+        return
+    token = next(_TOKENS)
+    _TASKS[token] = task                # before the fork: every worker sees it
+    pool = ProcessPoolExecutor(size, mp_context=multiprocessing.get_context("fork"),
+                               initializer=_worker_signals)
+    try:
+        pending: collections.deque = collections.deque()
+        submitted = 0
+        for _ in range(count):
+            while submitted < count and len(pending) < 2 * size:
+                pending.append(pool.submit(_run, token, submitted))
+                submitted += 1
+            ok, value = pending.popleft().result()
+            if not ok:
+                raise value
+            yield value
+    finally:
+        _stop(pool)
+        del _TASKS[token]
+
+
+def segments(code: Callable[[int], tuple[Any, np.ndarray]], count: int, ctx: Any, *,
+             work: int) -> Iterator[tuple[Any, np.ndarray]]:
+    """The ``count`` segments ``code(i) -> (payload, reconstruction)`` in order (7.4).
+
+    A payload travels without its decoding context (the sequence header, mesh
+    and skinning model, which the parent has): it gets ``ctx`` back here.
+    """
+    if _pool_size(current_jobs(), count, work) == 0:
+        yield from (code(i) for i in range(count))
+        return
+    for payload, recon in ordered_map(lambda i: _without_ctx(*code(i)), count, work=work):
+        payload.ctx = ctx
+        yield payload, recon
+
+
+def _without_ctx(payload: Any, recon: np.ndarray) -> tuple[Any, np.ndarray]:
+    """The payload as a worker sends it: its context is the parent's already."""
+    payload.ctx = None
+    return payload, recon
