@@ -32,15 +32,15 @@ line prints the same one line.
 """
 from __future__ import annotations
 
-import collections
 import contextlib
 import itertools
 import multiprocessing
 import os
 import pickle
 import signal
-from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
+from concurrent.futures import ThreadPoolExecutor
 from contextvars import ContextVar
+from multiprocessing.connection import Connection, wait
 from typing import Any, Callable, Iterator, Sequence
 
 import numpy as np
@@ -142,25 +142,79 @@ def _pool_size(jobs: int, count: int, work: int) -> int:
     return min(jobs, count)
 
 
-def _stop(pool: ProcessPoolExecutor) -> None:
-    """End ``pool`` now: queued tasks dropped, running workers terminated and joined
-    (an interrupt or an error must not wait for the other segments)."""
-    processes = list((getattr(pool, "_processes", None) or {}).values())
-    pool.shutdown(wait=False, cancel_futures=True)
-    for p in processes:
-        p.terminate()
-    for p in processes:
+def _serve(token: int, conn: Connection) -> None:
+    """A worker's loop: task indices in, ``_run`` results out, until the parent ends it."""
+    _worker_signals()
+    while True:
+        conn.send(_run(token, conn.recv()))
+
+
+class _Workers:
+    """``size`` forked processes, each fed one task index at a time over its own pipe.
+
+    Written out rather than a ``multiprocessing.Pool`` or ``ProcessPoolExecutor``:
+    a killed worker hangs the first (its task is lost) and terminating the second
+    mid-result leaves its reader thread blocked at exit; here a dead worker is an
+    error at once and :meth:`close` terminates and joins every process.
+    """
+
+    def __init__(self, token: int, size: int) -> None:
+        ctx = multiprocessing.get_context("fork")
+        self.processes, self.idle, self.busy = [], [], {}
+        for _ in range(size):
+            mine, theirs = ctx.Pipe()
+            p = ctx.Process(target=_serve, args=(token, theirs), daemon=True, name="famc-jobs")
+            p.start()
+            theirs.close()
+            self.processes.append(p)
+            self.idle.append((mine, p))
+
+    def submit(self, index: int) -> None:
+        conn, p = self.idle.pop()
+        conn.send(index)
+        self.busy[conn] = (index, p)
+
+    def collect(self) -> list[tuple[int, tuple[bool, Any]]]:
+        """The results of the tasks that finished (waits for at least one)."""
+        ready = set(wait([*self.busy, *(p.sentinel for _, p in self.busy.values())]))
+        done = []
+        for conn, (index, p) in list(self.busy.items()):
+            if conn in ready or (p.sentinel in ready and conn.poll()):
+                try:
+                    done.append((index, conn.recv()))
+                except EOFError:            # its end closed: the worker is gone
+                    raise self._died(p) from None
+                del self.busy[conn]
+                self.idle.append((conn, p))
+            elif p.sentinel in ready:
+                raise self._died(p)
+        return done
+
+    @staticmethod
+    def _died(p: Any) -> RuntimeError:
         p.join()
+        return RuntimeError(f"a famc-jobs worker process died (exit code {p.exitcode}) while "
+                            "coding a segment; --jobs 1 codes them in this process")
+
+    def close(self) -> None:
+        for p in self.processes:
+            p.terminate()
+        for p in self.processes:
+            p.join()
+        for conn, _ in self.idle:
+            conn.close()
+        for conn in self.busy:
+            conn.close()
 
 
 def ordered_map(task: Callable[[int], Any], count: int, *, work: int) -> Iterator[Any]:
     """``task(0), task(1), ...`` in this order, computed in forked worker processes.
 
     ``task`` (a closure over the model) is inherited by the workers through
-    fork, not pickled; its results are.  At most two tasks per worker are in
-    flight, so finished results do not pile up.  Serial (the plain loop) for
-    one job, one task, or less than :data:`POOL_MIN_WORK` vertex-frames of
-    ``work``.  A worker that dies raises ``BrokenProcessPool`` here.
+    fork, not pickled; its results are.  At most two tasks per worker are
+    ahead of the one awaited, so finished results do not pile up.  Serial (the
+    plain loop) for one job, one task, or less than :data:`POOL_MIN_WORK`
+    vertex-frames of ``work``.
     """
     size = _pool_size(current_jobs(), count, work)
     if size == 0:
@@ -169,22 +223,25 @@ def ordered_map(task: Callable[[int], Any], count: int, *, work: int) -> Iterato
         return
     token = next(_TOKENS)
     _TASKS[token] = task                # before the fork: every worker sees it
-    pool = ProcessPoolExecutor(size, mp_context=multiprocessing.get_context("fork"),
-                               initializer=_worker_signals)
+    workers = None
     try:
-        pending: collections.deque = collections.deque()
+        workers = _Workers(token, size)
+        results: dict[int, tuple[bool, Any]] = {}
         submitted = 0
-        for _ in range(count):
-            while submitted < count and len(pending) < 2 * size:
-                pending.append(pool.submit(_run, token, submitted))
-                submitted += 1
-            ok, value = pending.popleft().result()
+        for want in range(count):
+            while want not in results:
+                while workers.idle and submitted < min(count, want + 2 * size):
+                    workers.submit(submitted)
+                    submitted += 1
+                results.update(workers.collect())
+            ok, value = results.pop(want)
             if not ok:
                 raise value
             yield value
     finally:
-        _stop(pool)
         del _TASKS[token]
+        if workers is not None:
+            workers.close()
 
 
 def segments(code: Callable[[int], tuple[Any, np.ndarray]], count: int, ctx: Any, *,

@@ -1,0 +1,187 @@
+"""Issue 15 item 2: ``--jobs N`` — the same stream for every N, worker errors as one line,
+Ctrl-C leaving nothing behind (encoder/parallel.py)."""
+from __future__ import annotations
+
+import multiprocessing
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+
+import numpy as np
+import pytest
+
+from famc.encoder import parallel, pipeline
+from famc.encoder.cli import main as encode_main
+from famc.encoder.config import EncoderConfig, from_options
+from famc.encoder.errors import InputError, OptionError
+from famc.encoder.samples import make_sample
+
+#: 40 frames in segments of 8: five segments.
+SAMPLE, SEGMENT_FRAMES = "articulated_chain", 8
+_real_best = pipeline.best_segment
+
+
+@pytest.fixture
+def no_thresholds(monkeypatch):
+    """Pool and threads even for the tiny sample (the forked workers inherit the patch)."""
+    monkeypatch.setattr(parallel, "POOL_MIN_WORK", 0)
+    monkeypatch.setattr(parallel, "THREAD_MIN_WORK", 0)
+
+
+def _only_in_workers(monkeypatch) -> None:
+    """best_segment refuses to run in this process: a --jobs 2 encode that passes coded
+    every segment in a worker."""
+    parent, real = os.getpid(), pipeline.best_segment
+
+    def in_worker(*args, **kwargs):
+        assert os.getpid() != parent, "a segment was coded in the parent"
+        return real(*args, **kwargs)
+    monkeypatch.setattr(pipeline, "best_segment", in_worker)
+
+
+def test_the_stream_is_the_same_for_every_number_of_jobs(no_thresholds, monkeypatch, tmp_path, capsys):
+    s = make_sample(SAMPLE)
+    serial = pipeline.encode_animation(s.frames, s.faces, EncoderConfig(segment_frames=SEGMENT_FRAMES,
+                                                                        jobs=1))
+    assert serial.data and len(range(0, s.frames.shape[0], SEGMENT_FRAMES)) >= 3
+    split = []
+    real = parallel.vertex_map
+
+    def counted(kernel, per_vertex, *args, **kwargs):
+        split.append(parallel.current_jobs())
+        return real(kernel, per_vertex, *args, **kwargs)
+    monkeypatch.setattr(parallel, "vertex_map", counted)
+    from famc.encoder.segmentation import merging
+    monkeypatch.setattr(merging, "vertex_map", counted)
+    _only_in_workers(monkeypatch)
+    api = pipeline.encode(s.frames, s.faces, segment_frames=SEGMENT_FRAMES, jobs=2)
+    assert api == serial.data
+    assert split and set(split) == {2}          # the error rows ran with two threads
+    streams = []
+    for jobs in ("1", "2"):
+        out = tmp_path / f"j{jobs}.famc"
+        if jobs == "1":
+            monkeypatch.setattr(pipeline, "best_segment", _real_best)
+        else:
+            _only_in_workers(monkeypatch)
+        assert encode_main(["--sample", SAMPLE, "--segment-frames", str(SEGMENT_FRAMES), "-q",
+                            "--jobs", jobs, "-b", str(out)]) == 0
+        streams.append(out.read_bytes())
+    assert streams == [serial.data] * 2
+
+
+
+
+def test_an_error_in_a_worker_is_the_same_one_line_error(no_thresholds, monkeypatch, tmp_path, capsys):
+    def fails(model, A, index, cfg):
+        if index == 2:
+            raise InputError(f"segment {index} cannot be coded\n(second line)")
+        return _real_best(model, A, index, cfg)
+    monkeypatch.setattr(pipeline, "best_segment", fails)
+    out = tmp_path / "x.famc"
+    messages = []
+    for jobs in ("1", "2"):
+        assert encode_main(["--sample", SAMPLE, "--segment-frames", str(SEGMENT_FRAMES), "-q",
+                            "--jobs", jobs, "-b", str(out)]) == 1
+        messages.append(capsys.readouterr().err)
+    assert messages[0] == messages[1]
+    assert messages[0].startswith("famc-encode: error: segment 2 cannot be coded")
+    assert messages[0].count("\n") == 1 and "Traceback" not in messages[0]
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_an_unpicklable_worker_error_still_reaches_the_parent(no_thresholds, monkeypatch):
+    class Odd(Exception):
+        def __init__(self, a, b):
+            super().__init__(f"{a}/{b}")
+    monkeypatch.setattr(parallel, "current_jobs", lambda: 2)
+
+    def task(i):
+        if i == 1:
+            raise Odd("x", "y")
+        return i
+    with pytest.raises(RuntimeError, match="Odd: x/y"):
+        list(parallel.ordered_map(task, 3, work=1))
+
+
+def test_a_worker_that_dies_is_an_error_not_a_hang(no_thresholds, monkeypatch):
+    monkeypatch.setattr(parallel, "current_jobs", lambda: 2)
+
+    def task(i):
+        if i == 2:
+            os._exit(3)
+        return i
+    with pytest.raises(RuntimeError, match="exit code 3"):
+        list(parallel.ordered_map(task, 4, work=1))
+
+
+def test_vertex_blocks_are_joined_in_order(no_thresholds):
+    x = np.arange(30.0).reshape(10, 3)
+    with parallel.using(3):
+        got = parallel.vertex_map(lambda a, s: (a * s).T, (x,), (2.0,), axis=1, work=1)
+    assert np.array_equal(got, (x * 2.0).T)
+
+
+def test_jobs_option_values():
+    assert EncoderConfig().jobs is None and from_options(jobs=2).jobs == 2
+    for bad in (0, -1, 1.5, True):
+        with pytest.raises(OptionError, match="jobs"):
+            from_options(jobs=bad)
+    assert parallel.resolve_jobs(None) == len(os.sched_getaffinity(0))
+    assert parallel.resolve_jobs(3) == 3
+
+
+def _daemon_jobs(queue) -> None:
+    queue.put(parallel.resolve_jobs(None))
+
+
+def test_a_daemonic_worker_defaults_to_one_job():
+    # famc-batch's Dask workers are daemonic: one encode per worker, no pool inside.
+    ctx = multiprocessing.get_context("fork")
+    queue = ctx.Queue()
+    p = ctx.Process(target=_daemon_jobs, args=(queue,), daemon=True)
+    p.start()
+    assert queue.get(timeout=30) == 1
+    p.join()
+
+
+_SLOW_ENCODE = textwrap.dedent("""
+    import sys, time
+    from famc.encoder import parallel, pipeline
+    parallel.POOL_MIN_WORK = 0
+    real = pipeline.best_segment
+    def slow(model, A, index, cfg):
+        open(sys.argv[2], "w").close()          # a worker is coding: interrupt now
+        time.sleep(60)
+        return real(model, A, index, cfg)
+    pipeline.best_segment = slow
+    from famc.encoder.cli import main
+    sys.exit(main(["--sample", "single_triangle", "--segment-frames", "2", "-q", "--jobs", "2",
+                   "-b", sys.argv[1]]))
+""")
+
+
+def test_ctrl_c_during_a_parallel_encode_exits_130_and_leaves_nothing(tmp_path):
+    out, marker = tmp_path / "x.famc", tmp_path / "started"
+    proc = subprocess.Popen([sys.executable, "-c", _SLOW_ENCODE, str(out), str(marker)],
+                            stderr=subprocess.PIPE, start_new_session=True)
+    deadline = time.monotonic() + 120
+    while not marker.exists() and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGINT)           # Ctrl-C: the whole foreground group
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert b"Traceback" not in err and b"interrupted" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["started"]
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline:          # the workers are gone with their parent
+        try:
+            os.killpg(proc.pid, 0)
+        except ProcessLookupError:
+            break
+        time.sleep(0.1)
+    else:
+        pytest.fail("worker processes left behind")
