@@ -8,7 +8,7 @@ cProfile on chicken and dance at qp 30, docs in benchmarks/parallel.py):
   from the identity (7.4), so once the model (mesh, skinning, transforms) is
   built, segment *i* is a function of the model and *i* alone.
   :func:`segments` codes them in forked worker processes; the model reaches
-  the workers through fork (a module global set before the pool starts),
+  the workers through fork (a module global set before the workers start),
   never pickled; each worker sends back the payload and the reconstruction.
 * **the part removal's error rows** (40 % of the time, ``error_rows_direct``):
   each vertex's column depends on that vertex alone, so :func:`vertex_map`
@@ -18,11 +18,13 @@ Every worker computes exactly what the serial loop computes, with the same
 code on the same numbers, and the parent puts the results back in order:
 the stream is byte-identical for every N.  N = 1 is the plain serial loop.
 
-Costs that small inputs must not pay: forking the pool and loading the
-segment kernels in each worker (about 0.1-0.3 s of CPU; measured in
-benchmarks/parallel.py) — the pool is used only from :data:`POOL_MIN_WORK`
-vertex-frames and two segments on; threads only from :data:`THREAD_MIN_WORK`
-kernel operations.
+Costs that small inputs must not pay: forking two workers (0.02 s of CPU
+with dance loaded, 0.1 s wall on the loaded machine) and each worker's first
+segment (0.05 s more than the next: numba's dispatchers) — while the segment
+loop costs about 2 µs per vertex-frame (chicken: 2.5 s for 3030 × 400).  So
+the pool is used only from :data:`POOL_MIN_WORK` vertex-frames (about 0.4 s
+of segments) and two segments on; threads only from :data:`THREAD_MIN_WORK`
+multiply-adds (a few ms of kernel).
 
 Ctrl-C reaches the workers too (same process group): they ignore SIGINT and
 die on SIGTERM, the parent's :class:`~famc.bitstream.tool.Interrupted`
@@ -146,7 +148,11 @@ def _serve(token: int, conn: Connection) -> None:
     """A worker's loop: task indices in, ``_run`` results out, until the parent ends it."""
     _worker_signals()
     while True:
-        conn.send(_run(token, conn.recv()))
+        try:
+            index = conn.recv()
+        except EOFError:                # the parent is gone (killed): nothing left to do
+            return
+        conn.send(_run(token, index))
 
 
 class _Workers:
