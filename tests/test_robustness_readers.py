@@ -515,7 +515,8 @@ def test_bad_config_files(tmp_path, data, message):
     path = _write(tmp_path / "enc.cfg", data)
     with pytest.raises(OptionError, match=message) as info:
         from_options(path)
-    assert "\n" not in str(info.value) and len(str(info.value)) < 400
+    # The bound is on famc's words: pytest's temporary path alone is 60+ characters.
+    assert "\n" not in str(info.value) and len(str(info.value).replace(str(path), "")) < 400
 
 
 def test_config_file_with_a_byte_order_mark(tmp_path):
