@@ -25,9 +25,8 @@ from famc.bitstream.errors import BitstreamError
 from famc.bitstream.process import identity_transforms, part_centroids
 from famc.bitstream.units import UnitType
 
-__all__ = ["TransformCodec", "NUM_CONTEXTS", "transform_limits", "segment_sizes",
-           "choose_modes", "predict_frame", "transform_residuals", "part_parents",
-           "residual_contexts", "ENTRY_CLASS", "PRE_CTX_STATE", "encode_transforms", "decode_transforms",
+__all__ = ["TransformCodec", "NUM_CONTEXTS", "transform_limits", "segment_sizes", "part_parents",
+           "residual_contexts", "PRE_CTX_STATE", "encode_transforms", "decode_transforms",
            "count_transforms"]
 
 #: Contexts of the codec: magnitude sets (class × magnitude × direction × prefix bin), signs, modes.
@@ -137,61 +136,21 @@ def _checked_parents(parent: Any, K: int) -> np.ndarray:
     return arr
 
 
+def _checked_modes(modes: Any) -> np.ndarray:
+    """7.4.3.2: ``transform_pred_mode`` (3,), each 0..MAX_MODE (the encoder's choice, never the writer's)."""
+    arr = np.asarray([] if modes is None else modes)
+    if arr.shape != (tk.NUM_CLASSES,) or arr.dtype.kind not in "iu" or np.any((arr < 0) | (arr > tk.MAX_MODE)):
+        raise BitstreamError("transform prediction modes missing or out of range", element="transform_pred_mode",
+                             value=None if modes is None else arr.tolist(),
+                             allowed=f"({tk.NUM_CLASSES},) integers 0..{tk.MAX_MODE}")
+    return np.ascontiguousarray(arr, dtype=np.int64)
+
+
 def _parents(s: Any, K: int) -> np.ndarray:
     """7.4.3.1: the part tree of the segment's context (MESH faces, SKINNING_MODEL labels)."""
     mesh, model = s.ctx.get(UnitType.MESH), s.ctx.get(UnitType.SKINNING_MODEL)
     return derived(s.ctx, f"part_parents/{K}", (mesh, model), lambda: part_parents(
         np.asarray(mesh.coded_faces, dtype=np.int64), np.asarray(model.labels, dtype=np.int64), K))
-
-
-#: Parameter class of each of the 12 entries (7.4.3.1): diagonal 0, off-diagonal 1, translation 2.
-ENTRY_CLASS = np.array([0, 1, 1, 1, 0, 1, 1, 1, 0, 2, 2, 2], dtype=np.int64)
-
-
-def _extrapolate(x1: np.ndarray, x2: np.ndarray, m: np.ndarray) -> np.ndarray:
-    """7.4.3.2 for n >= 2: ``x1 + (m · (x1 − x2)) >> 1`` (int64, ``>>`` rounding towards −∞)."""
-    return x1 + ((m * (x1 - x2)) >> 1)
-
-
-def predict_frame(tq: np.ndarray, n: int, ident: np.ndarray, modes: np.ndarray) -> np.ndarray:
-    """7.4.3.2: the (K, 12) int64 prediction of frame ``n`` from the decoded frames ``tq[:n]``.
-
-    The same values as the kernels' ``prediction`` (numpy, for the encoder's
-    closed-loop quantiser, which chooses frame ``n`` once frames < n are fixed).
-    """
-    if n == 0:
-        return np.asarray(ident, dtype=np.int64).copy()
-    x1 = np.asarray(tq[n - 1], dtype=np.int64)
-    if n == 1:
-        return x1.copy()
-    return _extrapolate(x1, np.asarray(tq[n - 2], dtype=np.int64),
-                        np.asarray(modes, dtype=np.int64)[ENTRY_CLASS])
-
-
-def transform_residuals(tq: np.ndarray, ident: np.ndarray, modes: np.ndarray) -> np.ndarray:
-    """7.4.3.2: the residual ``r`` of every value of ``tq`` (N, K, 12) under the per-class ``modes``.
-
-    ``tq − predict_frame(tq, n, ...)`` for every n at once (numpy, encoder side).
-    """
-    tq = np.asarray(tq, dtype=np.int64)
-    pred = np.empty_like(tq)
-    pred[0] = ident
-    if tq.shape[0] > 1:
-        pred[1] = tq[0]
-    if tq.shape[0] > 2:
-        pred[2:] = _extrapolate(tq[1:-1], tq[:-2], np.asarray(modes, dtype=np.int64)[ENTRY_CLASS])
-    return tq - pred
-
-
-def choose_modes(tq: np.ndarray, ident: np.ndarray) -> np.ndarray:
-    """Encoder decision (informative): per class the mode of least ``Σ log2(1 + |r|)``."""
-    entries = [np.array([0, 4, 8]), np.array([1, 2, 3, 5, 6, 7]), np.arange(9, 12)]
-    cost = np.empty((tk.NUM_CLASSES, tk.MAX_MODE + 1))
-    for mode in range(tk.MAX_MODE + 1):
-        r = np.abs(transform_residuals(tq, ident, np.full(3, mode))).astype(np.float64)
-        for c, cols in enumerate(entries):
-            cost[c, mode] = np.log2(1.0 + r[..., cols]).sum()
-    return np.argmin(cost, axis=1).astype(np.int64)
 
 
 def encode_transforms(enc: Any, tq: np.ndarray, ident: np.ndarray, modes: np.ndarray, parent: np.ndarray,
@@ -204,17 +163,19 @@ def encode_transforms(enc: Any, tq: np.ndarray, ident: np.ndarray, modes: np.nda
 
 def decode_transforms(dec: Any, shape: tuple[int, int], ident: np.ndarray, parent: np.ndarray,
                       limits: tuple[int, int], ctx_base: int = 0,
-                      trace: np.ndarray | None = None) -> tuple[np.ndarray, int]:
-    """Decode the (N, K, 12) ``tq`` from the open block ``dec``: ``(tq, trace rows written)``.
+                      trace: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, int]:
+    """Decode ``transform_pred_mode`` (3,) and the (N, K, 12) ``tq`` from the open block ``dec``:
+    ``(tq, modes, trace rows written)``.
 
     ``limits`` = (lin_max, tr_max) of 7.4.3.4.  With a ``trace`` buffer
     (:func:`sink.new_trace`), every element is recorded there with its indices,
     value, context and cost.  Corrupt data raises BitstreamError naming the value.
     """
     tq = np.zeros(tuple(shape) + (12,), dtype=np.int64)
+    modes = np.zeros(tk.NUM_CLASSES, dtype=np.int64)
     where = np.zeros(5, dtype=np.int64)
     try:
-        code, rows = sink.decode_walk(dec, tk.decode_transforms, tq, ident, np.zeros(tk.NUM_CLASSES, dtype=np.int64),
+        code, rows = sink.decode_walk(dec, tk.decode_transforms, tq, ident, modes,
                                       parent, np.zeros_like(tq), np.int64(ctx_base), np.int64(limits[0]),
                                       np.int64(limits[1]), where, trace=trace, element=_BLOCK)
     except BitstreamError as exc:   # engine error: name the value it stopped at
@@ -226,7 +187,7 @@ def decode_transforms(dec: Any, shape: tuple[int, int], ident: np.ndarray, paren
                              bitpos=pos, value=int(where[4]), allowed=f"-{top}..{top}")
     if code != tk.TERR_NONE:
         raise BitstreamError(f"transform decoding error {code}", element=_where_name(where), bitpos=pos)
-    return tq, rows
+    return tq, modes, rows
 
 
 def count_transforms(ctx: np.ndarray, tq: np.ndarray, ident: np.ndarray, modes: np.ndarray,
@@ -272,12 +233,13 @@ class TransformCodec:
                                  allowed=f">= {self.ctx_base + NUM_CONTEXTS}")
 
     def encode(self, enc: Any, s: Any, tq: Any) -> None:
-        """Code ``tq`` (N, K, 12) int64 of segment ``s``; the ranges are checked first."""
+        """Code ``s.transform_pred_mode`` (3,) and ``tq`` (N, K, 12) int64 of segment ``s``, both
+        chosen by the encoder (the writer decides nothing); the ranges are checked first."""
         self._check_contexts(enc.ctx)
         N, K = segment_sizes(s)
         tq = self._checked(tq, N, K, *_precisions(s))
-        ident = _identity(s, K)
-        encode_transforms(enc, tq, ident, choose_modes(tq, ident), _parents(s, K), self.ctx_base)
+        modes = _checked_modes(getattr(s, "transform_pred_mode", None))
+        encode_transforms(enc, tq, _identity(s, K), modes, _parents(s, K), self.ctx_base)
 
     @staticmethod
     def _checked(tq: Any, N: int, K: int, bl: int, bt: int) -> np.ndarray:
@@ -299,11 +261,14 @@ class TransformCodec:
     def _decode(self, dec: Any, s: Any, trace: np.ndarray | None = None) -> tuple[np.ndarray, int]:
         self._check_contexts(dec.ctx)
         N, K = segment_sizes(s)
-        return decode_transforms(dec, (N, K), _identity(s, K), _parents(s, K),
-                                 transform_limits(*_precisions(s)), self.ctx_base, trace)
+        tq, s.transform_pred_mode, rows = decode_transforms(dec, (N, K), _identity(s, K), _parents(s, K),
+                                                            transform_limits(*_precisions(s)),
+                                                            self.ctx_base, trace)
+        return tq, rows
 
     def decode(self, dec: Any, s: Any) -> np.ndarray:
-        """Decode the (N, K, 12) int64 ``tq`` of segment ``s``; corrupt data raises BitstreamError."""
+        """Decode segment ``s``'s ``transform_pred_mode`` (stored in ``s``) and return its (N, K, 12)
+        int64 ``tq``; corrupt data raises BitstreamError."""
         return self._decode(dec, s)[0]
 
     def decode_elements(self, dec: Any, s: Any) -> tuple[np.ndarray, list]:

@@ -84,10 +84,13 @@ class _Builder:
     def identity(self, bl: int, bt: int) -> np.ndarray:
         return process.identity_transforms(self.centroids(), bl, bt)
 
-    def segment(self, tq: np.ndarray, levels: np.ndarray, bl: int, bt: int, qstep: int) -> None:
+    def segment(self, tq: np.ndarray, levels: np.ndarray, bl: int, bt: int, qstep: int,
+                modes: tuple[int, int, int] = (0, 0, 0)) -> None:
+        """The next segment: ``modes`` is its transform_pred_mode per parameter class (7.4.3.2)."""
         self.segments.append(AnimationSegmentPayload(
             ctx=self.ctx, segment_index=len(self.segments), transform_linear_bits=bl,
-            transform_translation_bits=bt, residual_qstep=qstep, tq=np.asarray(tq, dtype=np.int64),
+            transform_translation_bits=bt, residual_qstep=qstep,
+            transform_pred_mode=np.array(modes, dtype=np.int64), tq=np.asarray(tq, dtype=np.int64),
             levels=np.asarray(levels, dtype=np.int64)))
 
     def stream(self) -> bytes:
@@ -310,7 +313,7 @@ def residual_corners() -> bytes:
     levels[4] = 0
     levels[6, :, :2] = 0                       # z alone significant: coeff_sig_flag of z inferred
     tq = _random_motion(rng, b.identity(7, 1), 9, 7, 4)
-    b.segment(tq, levels, 7, 1, 24)
+    b.segment(tq, levels, 7, 1, 24, modes=(1, 0, 0))          # diagonal entries extrapolated by half
     # Segment 1: linear entries at ±(2^(bl+3) - 1) and beyond 2^(bl+2), translations at
     # ±(2^(20+bt) - 1): part 1 far on the negative side.
     bl, bt = 2, 0

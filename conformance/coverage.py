@@ -13,7 +13,6 @@ from famc.bitstream.headers import HashScope
 from famc.bitstream.influences import vertex_adjacency
 from famc.bitstream.skinning_model import MAX_WEIGHT_BITS
 from famc.bitstream.stream import parse_stream
-from famc.bitstream.transform_coding import _identity, choose_modes
 from famc.bitstream.transform_kernels import MAX_MODE, NUM_CLASSES
 from famc.bitstream.units import UnitType
 
@@ -125,9 +124,7 @@ def stream_features(data: bytes) -> set[str]:
             tags.add("segment_length=1")
         if np.any(seg.levels):
             tags.add("residual_nonzero")
-        # The encoder's mode choice is a function of the coded values, so it is the coded mode.
-        modes = choose_modes(seg.tq, _identity(seg, skin.num_parts))
-        tags |= {f"transform_pred_mode[{c}]={int(m)}" for c, m in enumerate(modes)}
+        tags |= {f"transform_pred_mode[{c}]={int(m)}" for c, m in enumerate(seg.transform_pred_mode)}
     return tags
 
 

@@ -187,14 +187,19 @@ def _skinning(grid, q1, faces, labels, K, tq, centroids, cfg, ctx) -> SkinningMo
 
 
 def encode_segment(model: _Model, tq: np.ndarray, index: int, cfg: EncoderConfig,
-                   linear_bits: int | None = None) -> tuple[AnimationSegmentPayload, np.ndarray]:
+                   linear_bits: int | None = None,
+                   modes: np.ndarray | None = None) -> tuple[AnimationSegmentPayload, np.ndarray]:
     """One segment's payload and its reconstruction (grid units, int64), as the decoder will get it.
 
-    ``tq`` are the segment's quantised transforms at ``linear_bits`` (default ``cfg``'s).
+    ``tq`` are the segment's quantised transforms at ``linear_bits`` (default ``cfg``'s),
+    ``modes`` their ``transform_pred_mode`` (default :func:`transforms.choose_modes` of ``tq``).
     """
     bl = cfg.linear_bits if linear_bits is None else linear_bits
     first, end = model.ctx.seq.segment_range(index)
     skin = model.skin
+    if modes is None:
+        modes = transforms.choose_modes(tq, process.identity_transforms(model.centroids, bl,
+                                                                        cfg.translation_bits))
     P = process.predict(tq, model.mesh.q1, model.centroids, skin.influences, skin.weights,
                         skin.weight_bits, bl, cfg.translation_bits)
     residual = model.grid[first:end] - P
@@ -206,7 +211,8 @@ def encode_segment(model: _Model, tq: np.ndarray, index: int, cfg: EncoderConfig
     check_levels(levels, model.geometry, first)
     payload = AnimationSegmentPayload(ctx=model.ctx, segment_index=index, transform_linear_bits=bl,
                                       transform_translation_bits=cfg.translation_bits,
-                                      residual_qstep=cfg.residual_qstep, tq=tq, levels=levels)
+                                      residual_qstep=cfg.residual_qstep, transform_pred_mode=modes,
+                                      tq=tq, levels=levels)
     # The decoder's own reconstruction (8.3-8.5), from the prediction already at hand.
     return payload, process.reconstruct_segment(payload, model.mesh.q1, model.centroids, skin, P)
 

@@ -41,7 +41,8 @@ from famc.bitstream import transform_kernels as tk
 from famc.bitstream.cabac import engine as en
 from famc.bitstream.cabac import jitcache, sink
 from famc.bitstream.cabac.engine import cabac_jit
-from famc.bitstream.transform_coding import PRE_CTX_STATE, choose_modes, transform_limits
+from famc.bitstream.transform_coding import PRE_CTX_STATE, transform_limits
+from famc.encoder.transforms import choose_modes
 
 __all__ = ["sensitivities", "rdo_quantise", "closed_loop"]
 

@@ -21,11 +21,13 @@ from __future__ import annotations
 import numpy as np
 from scipy import sparse
 
+from famc.bitstream import transform_kernels as tk
 from famc.bitstream.limits import MAX_LINEAR_BITS, MAX_TRANSLATION_BITS
 from famc.encoder.errors import InputError, OptionError
 
 __all__ = ["fit_part_transforms", "refit_for_skinning", "quantise_transforms",
-           "dequantise_transforms", "transform_ranges", "RIDGE", "LINEAR_LIMIT", "REFIT_PRIOR"]
+           "dequantise_transforms", "transform_ranges", "choose_modes", "transform_residuals",
+           "predict_frame", "ENTRY_CLASS", "RIDGE", "LINEAR_LIMIT", "REFIT_PRIOR"]
 
 #: Relative ridge λ / (trace of the part's centred second moment + n): small enough
 #: that a well-conditioned part's fit is unchanged to ~1e-9, large enough to make
@@ -242,3 +244,56 @@ def dequantise_transforms(tq: np.ndarray, bl: int, bt: int) -> np.ndarray:
     A[..., :9] /= float(1 << bl)
     A[..., 9:] /= float(1 << bt)
     return A
+
+
+# ---- prediction modes along time (7.4.3.2): the encoder chooses them, the stream codes them ----
+
+#: Parameter class of each of the 12 entries (7.4.3.1): diagonal 0, off-diagonal 1, translation 2.
+ENTRY_CLASS = np.array([0, 1, 1, 1, 0, 1, 1, 1, 0, 2, 2, 2], dtype=np.int64)
+
+
+def _extrapolate(x1: np.ndarray, x2: np.ndarray, m: np.ndarray) -> np.ndarray:
+    """7.4.3.2 for n >= 2: ``x1 + (m · (x1 − x2)) >> 1`` (int64, ``>>`` rounding towards −∞)."""
+    return x1 + ((m * (x1 - x2)) >> 1)
+
+
+def predict_frame(tq: np.ndarray, n: int, ident: np.ndarray, modes: np.ndarray) -> np.ndarray:
+    """7.4.3.2: the (K, 12) int64 prediction of frame ``n`` from the decoded frames ``tq[:n]``.
+
+    The same values as the walk's ``prediction`` (numpy; the tests build streams frame by
+    frame with it).
+    """
+    if n == 0:
+        return np.asarray(ident, dtype=np.int64).copy()
+    x1 = np.asarray(tq[n - 1], dtype=np.int64)
+    if n == 1:
+        return x1.copy()
+    return _extrapolate(x1, np.asarray(tq[n - 2], dtype=np.int64),
+                        np.asarray(modes, dtype=np.int64)[ENTRY_CLASS])
+
+
+def transform_residuals(tq: np.ndarray, ident: np.ndarray, modes: np.ndarray) -> np.ndarray:
+    """7.4.3.2: the residual ``r`` of every value of ``tq`` (N, K, 12) under the per-class ``modes``.
+
+    ``tq − predict_frame(tq, n, ...)`` for every n at once (numpy).
+    """
+    tq = np.asarray(tq, dtype=np.int64)
+    pred = np.empty_like(tq)
+    pred[0] = ident
+    if tq.shape[0] > 1:
+        pred[1] = tq[0]
+    if tq.shape[0] > 2:
+        pred[2:] = _extrapolate(tq[1:-1], tq[:-2], np.asarray(modes, dtype=np.int64)[ENTRY_CLASS])
+    return tq - pred
+
+
+def choose_modes(tq: np.ndarray, ident: np.ndarray) -> np.ndarray:
+    """``transform_pred_mode`` (3,) for the segment's ``tq`` (N, K, 12): per parameter class the
+    mode (7.4.3.2) of least ``Σ log2(1 + |r|)``, a proxy of the residuals' rate."""
+    entries = [np.flatnonzero(ENTRY_CLASS == c) for c in range(tk.NUM_CLASSES)]
+    cost = np.empty((tk.NUM_CLASSES, tk.MAX_MODE + 1))
+    for mode in range(tk.MAX_MODE + 1):
+        r = np.abs(transform_residuals(tq, ident, np.full(3, mode))).astype(np.float64)
+        for c, cols in enumerate(entries):
+            cost[c, mode] = np.log2(1.0 + r[..., cols]).sum()
+    return np.argmin(cost, axis=1).astype(np.int64)

@@ -32,9 +32,8 @@ from famc.bitstream import transform_kernels as tk
 from famc.bitstream.cabac import binarization as bz
 from famc.bitstream.cabac import engine as en
 from famc.bitstream.cabac.coder import CabacEncoder
-from famc.bitstream.transform_coding import (ENTRY_CLASS, PRE_CTX_STATE, TransformCodec,
-                                            _identity, choose_modes, part_parents, transform_residuals,
-                                            segment_sizes)
+from famc.bitstream.transform_coding import PRE_CTX_STATE, TransformCodec, _identity, part_parents, segment_sizes
+from famc.encoder.transforms import ENTRY_CLASS, choose_modes, transform_residuals
 from famc.encoder.config import EncoderConfig
 from famc.encoder.formats import read_animation
 from famc.encoder.pipeline import build_model
@@ -170,7 +169,7 @@ def segments(seq: str, qp: int) -> tuple[np.ndarray, list]:
                                   transform_translation_bits=cfg.translation_bits)
         ident = _identity(s, K)
         t = tq[first:end]
-        modes = choose_modes(t, ident)
+        s.transform_pred_mode = modes = choose_modes(t, ident)
         r = transform_residuals(t, ident, modes)
         out.append((s, t, r))
     parent = part_parents(model.mesh.faces, model.skin.labels, K)

@@ -16,13 +16,12 @@ from famc.bitstream.cabac.coder import CabacDecoder, CabacEncoder
 from famc.bitstream.process import identity_transforms, part_centroids, predict
 from famc.bitstream.syntax import SyntaxEngine, SyntaxReader, SyntaxWriter
 from famc.bitstream import transform_kernels as tk
-from famc.bitstream.transform_coding import (NUM_CONTEXTS, TransformCodec, part_parents,
-                                            predict_frame, residual_contexts, transform_limits,
-                                            transform_residuals)
+from famc.bitstream.transform_coding import (NUM_CONTEXTS, TransformCodec, _identity, part_parents,
+                                            residual_contexts, transform_limits)
 from famc.bitstream.units import UnitType
 from famc.encoder.errors import InputError, OptionError
-from famc.encoder.transforms import (fit_part_transforms, quantise_transforms,
-                                     dequantise_transforms)
+from famc.encoder.transforms import (choose_modes, dequantise_transforms, fit_part_transforms,
+                                     predict_frame, quantise_transforms, transform_residuals)
 
 
 def make_segment(q1: np.ndarray, labels: np.ndarray, K: int, N: int, bl: int, bt: int,
@@ -46,7 +45,10 @@ CODEC = TransformCodec(ctx_base=2)
 PRE = np.concatenate([np.full(2, 64, np.uint8), CODEC.pre_ctx_state])
 
 
-def encode(s: Any, tq: np.ndarray) -> bytes:
+def encode(s: Any, tq: np.ndarray, modes: Any = None) -> bytes:
+    """``tq`` coded with ``modes`` (default: the encoder's choice for it, stored in ``s``)."""
+    K = s.ctx.get(UnitType.SKINNING_MODEL).num_parts
+    s.transform_pred_mode = choose_modes(tq, _identity(s, K)) if modes is None else modes
     enc = CabacEncoder(PRE)
     CODEC.encode(enc, s, tq)
     return enc.finish()
@@ -169,6 +171,22 @@ def test_encoder_checks_ranges_and_shape():
         CODEC.encode(CabacEncoder(np.full(NUM_CONTEXTS, 64, np.uint8)), s, tq * 0)
 
 
+def test_writer_codes_the_modes_it_is_given_and_decides_nothing():
+    """transform_pred_mode is the encoder's input to the writer (7.4.3.2); the decoder stores it."""
+    rng = np.random.default_rng(3)
+    q1, labels = random_model(rng, 12, 2)
+    s = make_segment(q1, labels, 2, 5, 6, 1)
+    tq = np.cumsum(rng.integers(-3, 4, (5, 2, 12)), axis=0) + _identity(s, 2)
+    for modes in ([0, 1, 2], [2, 2, 0]):
+        data = encode(s, tq, np.array(modes))
+        back = make_segment(q1, labels, 2, 5, 6, 1)
+        assert np.array_equal(decode(back, data), tq) and back.transform_pred_mode.tolist() == modes
+    for bad in (None, [0, 1], [0, 3, 0], [0.0, 1.0, 0.0]):
+        s.transform_pred_mode = bad
+        with pytest.raises(BitstreamError, match="transform_pred_mode"):
+            CODEC.encode(CabacEncoder(PRE), s, tq)
+
+
 def _corpus() -> tuple[Any, bytes, np.ndarray]:
     rng = np.random.default_rng(11)
     K, N = 4, 16
@@ -224,6 +242,7 @@ class Segment:
     segment_index: int = 0
     transform_linear_bits: int = 0
     transform_translation_bits: int = 0
+    transform_pred_mode: Any = None
     tq: Any = None
     tail: int = 0
     extra: list = field(default_factory=list)
@@ -242,12 +261,13 @@ def test_inside_a_syntax_structure():
     q1, labels = random_model(rng, 30, 3)
     ns = make_segment(q1, labels, 3, 7, 9, 2)
     s = Segment(ctx=ns.ctx, transform_linear_bits=9, transform_translation_bits=2,
-                tq=rng.integers(-4000, 4000, (7, 3, 12)), tail=42)
+                transform_pred_mode=np.array([1, 0, 2]), tq=rng.integers(-4000, 4000, (7, 3, 12)), tail=42)
     w = SyntaxWriter(BitWriter())
     structure(w, s)
     back = Segment(ctx=ns.ctx, transform_linear_bits=9, transform_translation_bits=2)
     structure(SyntaxReader(BitReader(w.w.to_bytes())), back)
     assert np.array_equal(back.tq, s.tq) and back.tail == 42
+    assert back.transform_pred_mode.tolist() == [1, 0, 2]
     assert "7 frames x 3 parts" in CODEC.summary(back.tq)
 
 

@@ -7,13 +7,13 @@ import numpy as np
 
 from famc.bitstream.process import identity_transforms, part_centroids
 from famc.bitstream.stream import DecodingContext
-from famc.bitstream.transform_coding import (PRE_CTX_STATE, TransformCodec, count_transforms,
-                                            predict_frame, transform_limits)
+from famc.bitstream.transform_coding import PRE_CTX_STATE, TransformCodec, count_transforms, transform_limits
 from famc.bitstream.cabac import engine as en
 from famc.bitstream.cabac.coder import CabacEncoder
 from famc.bitstream.units import UnitType
 from famc.encoder.transform_rdo import closed_loop, rdo_quantise, sensitivities
-from famc.encoder.transforms import fit_part_transforms, quantise_transforms, refit_for_skinning
+from famc.encoder.transforms import (choose_modes, fit_part_transforms, predict_frame, quantise_transforms,
+                                     refit_for_skinning)
 
 
 def skinned(A: np.ndarray, q1: np.ndarray, c: np.ndarray, inf: np.ndarray, w: np.ndarray) -> np.ndarray:
@@ -99,8 +99,9 @@ def coded_bits(tq: np.ndarray, q1: np.ndarray, labels: np.ndarray, K: int, bl: i
              UnitType.SKINNING_MODEL: types.SimpleNamespace(num_parts=K, labels=labels)}
     ctx = types.SimpleNamespace(seq=types.SimpleNamespace(segment_range=lambda i: (0, N)),
                                 get=units.__getitem__)
+    ident = identity_transforms(part_centroids(q1, labels, K), bl, bt)
     s = types.SimpleNamespace(ctx=ctx, segment_index=0, transform_linear_bits=bl,
-                              transform_translation_bits=bt)
+                              transform_translation_bits=bt, transform_pred_mode=choose_modes(tq, ident))
     codec = TransformCodec()
     enc = CabacEncoder(codec.pre_ctx_state)
     codec.encode(enc, s, tq)

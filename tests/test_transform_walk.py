@@ -15,8 +15,9 @@ from famc.bitstream import transform_kernels as tk
 from famc.bitstream.cabac import sink
 from famc.bitstream.cabac.coder import CabacDecoder, CabacEncoder
 from famc.bitstream.transform_coding import (PRE_CTX_STATE, count_transforms, decode_transforms,
-                                            encode_transforms, predict_frame, transform_limits)
+                                            encode_transforms, transform_limits)
 from famc.bitstream.units import UnitType
+from famc.encoder.transforms import predict_frame
 
 MODE, QUO, LSB, SGN = tk.EL_MODE, tk.EL_QUOTIENT, tk.EL_LSB, tk.EL_SIGN
 
@@ -118,9 +119,9 @@ def test_decoding_the_tiny_block_traces_the_same_elements():
     dec = CabacDecoder(enc.finish(), pre_ctx_state=PRE_CTX_STATE)
     trace = sink.new_trace(200)
     # any precision whose range holds the values will do: bl = 4 allows |x| <= 127
-    tq, rows = decode_transforms(dec, (2, 2), IDENT, PARENT, transform_limits(4, 0), trace=trace)
+    tq, modes, rows = decode_transforms(dec, (2, 2), IDENT, PARENT, transform_limits(4, 0), trace=trace)
     dec.finish()
-    assert np.array_equal(tq, TQ)
+    assert np.array_equal(tq, TQ) and np.array_equal(modes, MODES)
     assert _rows(trace, rows) == [r[:6] for r in _expected()]
     assert np.all(np.diff(trace[:rows, sink.T_BITPOS]) >= 0) and trace[0, sink.T_BITPOS] > 0
     # the meter: a bypass-only lsb costs exactly its FL length
