@@ -23,6 +23,10 @@ functions of clause 5.1 (``Min``, ``Max``, ``Floor(a ÷ b)``).  A unit payload
 whose syntax does not end with a CABAC block gets the ``byte_alignment( )`` the
 decoder reads after every payload (clause 6.3).
 
+The bulk CABAC structures (compiled walks) are rendered from their descriptions in
+:mod:`famc.conformance.bulk_syntax` between ``<!-- walk: NAME -->`` and ``<!-- /walk -->``;
+tests/test_bulk_syntax.py checks the walks' element traces against the same descriptions.
+
 Three more generated blocks: Table 10-1 (``<!-- levels -->``) from the level
 table, the table of conformance bitstreams of docs/conformance.md
 (``<!-- streams -->``) from the streams and their descriptions, and the list of
@@ -41,9 +45,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from famc.bitstream.syntax import STRUCTURES, StructureFn
+from famc.conformance import bulk_syntax
 
 _ELEMENT_CALLS = {"u", "flag", "ue", "se", "f", "bytes", "ae"}
 _BLOCK = re.compile(r"<!-- syntax: (\w+) -->\n.*?<!-- /syntax -->", re.S)
+_WALK = re.compile(r"<!-- walk: (\w+) -->\n.*?<!-- /walk -->", re.S)
 _LEVELS = re.compile(r"<!-- levels -->\n.*?<!-- /levels -->", re.S)
 _STREAMS = re.compile(r"<!-- streams -->\n.*?<!-- /streams -->", re.S)
 _MUTATIONS = re.compile(r"<!-- mutations -->\n.*?<!-- /mutations -->", re.S)
@@ -391,6 +397,7 @@ def render_mutations() -> str:
 def update(text: str) -> str:
     """``text`` with every generated block rewritten from the code (and the streams)."""
     text = _BLOCK.sub(lambda m: render(m.group(1)), text)
+    text = _WALK.sub(lambda m: bulk_syntax.render(m.group(1)), text)
     text = _LEVELS.sub(lambda m: render_levels(), text)
     text = _MUTATIONS.sub(lambda m: render_mutations(), text)
     return _STREAMS.sub(lambda m: render_streams(), text)
@@ -404,11 +411,16 @@ def check(paths: list[Path]) -> list[str]:
     """Problems: stale blocks, unknown structures, structures documented nowhere."""
     problems: list[str] = []
     names: list[str] = []
+    walks: list[str] = []
     for path in paths:
         text = path.read_text(encoding="utf-8")
         for name in documented(text):
             if name not in STRUCTURES:
                 problems.append(f"{path}: documents unknown syntax structure {name!r}")
+        for name in _WALK.findall(text):
+            if name not in bulk_syntax.WALKS:
+                problems.append(f"{path}: documents undescribed bulk structure {name!r}")
+        walks += _WALK.findall(text)
         if not problems and update(text) != text:
             problems.append(f"{path}: generated tables differ from the code (or the conformance streams); run "
                             f"python -m famc.conformance.spec --update {path}")
@@ -416,6 +428,9 @@ def check(paths: list[Path]) -> list[str]:
     for name in STRUCTURES:
         if name not in names:
             problems.append(f"syntax structure {name!r} has no table in {', '.join(map(str, paths))}")
+    for name in bulk_syntax.WALKS:
+        if name not in walks:
+            problems.append(f"bulk structure {name!r} has no table in {', '.join(map(str, paths))}")
     return problems
 
 

@@ -111,3 +111,18 @@ def test_numbers_stated_in_the_text_match_the_code():
     }.items():
         for phrase in stated:
             assert phrase in text[doc], (doc, phrase)
+
+
+def test_check_detects_a_stale_bulk_table(tmp_path):
+    """The bulk structures' tables are rendered from famc.conformance.bulk_syntax, which
+    tests/test_bulk_syntax.py checks against the walks' traces."""
+    spec.load_all_structures()
+    text = (DOCS / "residuals.md").read_text(encoding="utf-8")
+    row = "**coeff_gt1_flag**[ k ][ v ][ c ] | ae(v) |"
+    assert row in text
+    path = tmp_path / "residuals.md"
+    path.write_text(text.replace(row, "**coeff_gt2_flag**[ k ][ v ][ c ] | ae(v) |"), encoding="utf-8")
+    assert any("differ" in p for p in spec.check([path]))
+    path.write_text(text.replace("<!-- walk: segment_residuals -->", "<!-- walk: segment_levels -->"),
+                    encoding="utf-8")
+    assert any("undescribed bulk structure 'segment_levels'" in p for p in spec.check([path]))
