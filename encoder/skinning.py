@@ -17,8 +17,6 @@ frame's bounding-box diagonal (docs/skinning.md).
 """
 from __future__ import annotations
 
-from enum import Enum
-
 import numpy as np
 from scipy import sparse
 
@@ -27,24 +25,9 @@ from famc.encoder.skinning_fit import (NormalEquations, applied, check_inputs, f
                                        frame_chunks, homogeneous, normal_equations, solve,
                                        weights_from)
 
-__all__ = ["InfluenceMode", "DEFAULT_MODE", "DEFAULT_RINGS", "influence_sets", "fit_weights",
+__all__ = ["influence_sets", "fit_weights",
            "sparsify", "prune_influences", "predict", "prediction_error", "partition_influences",
            "quantise_weights"]
-
-
-class InfluenceMode(str, Enum):
-    """Two readings of "the parts adjacent to v's part" (eq. 8)."""
-
-    PART_GRAPH = "part_graph"   # parts sharing a mesh edge with v's part
-    RINGS = "rings"             # parts of v's mesh neighbours within n rings
-
-
-#: Measured (docs/skinning.md): the part graph, thinned by :func:`sparsify`
-#: with a ``min_gain`` threshold, predicts better than n-ring sets for the
-#: same mean number of coded weights per vertex on all four test sequences.
-DEFAULT_MODE = InfluenceMode.PART_GRAPH
-#: Rings used when ``mode`` is ``RINGS`` and none are given.
-DEFAULT_RINGS = 2
 
 
 def _adjacency(faces: np.ndarray, V: int) -> sparse.csr_matrix:
@@ -81,25 +64,19 @@ def _padded(sets: sparse.csr_matrix, own: np.ndarray) -> tuple[np.ndarray, np.nd
     return indices, valid
 
 
-def influence_sets(faces: np.ndarray, labels: np.ndarray, num_parts: int,
-                   mode: InfluenceMode | str = DEFAULT_MODE, *,
-                   rings: int = DEFAULT_RINGS) -> tuple[np.ndarray, np.ndarray]:
+def influence_sets(faces: np.ndarray, labels: np.ndarray, num_parts: int) -> tuple[np.ndarray, np.ndarray]:
     """θ(v) of eq. 8 as padded ``(indices (V, L) int64, valid (V, L) bool)``.
 
-    ``PART_GRAPH``: v's part and every part sharing a mesh edge with it (all
-    vertices of a part share one set).  ``RINGS``: the parts of the vertices
-    within ``rings`` edges of v.  An isolated vertex (``RINGS``) or a part
-    that no edge leaves (``PART_GRAPH``) gets the own part only.
+    v's part and every part sharing a mesh edge with it (the part graph: all
+    vertices of a part share one set, which is what vertex_influences( ) codes
+    candidates from, 7.3.3).  A part that no edge leaves gets the own part only.
+    The n-ring reading of "adjacent" was measured worse for the same bits
+    (docs/skinning.md, experiments/skinning_readings.py).
     """
     labels = np.asarray(labels)
     faces = np.asarray(faces)
     if faces.size == 0:
         faces = faces.reshape(0, 3).astype(np.int64)
-    try:
-        mode = InfluenceMode(mode)
-    except ValueError:
-        raise OptionError(f"unknown influence mode {mode!r}; allowed: "
-                          f"{', '.join(m.value for m in InfluenceMode)}") from None
     if labels.ndim != 1 or not np.issubdtype(labels.dtype, np.integer):
         raise InputError(f"labels must be a (V,) integer array, got {labels.dtype} {labels.shape}")
     V, K = labels.size, int(num_parts)
@@ -110,20 +87,11 @@ def influence_sets(faces: np.ndarray, labels: np.ndarray, num_parts: int,
         raise InputError(f"faces must be a (T, 3) integer array, got {faces.dtype} {faces.shape}")
     if faces.size and (faces.min() < 0 or faces.max() >= V):
         raise InputError(f"face indices must lie in [0, {V - 1}], found [{faces.min()}, {faces.max()}]")
-    if mode is InfluenceMode.RINGS and rings < 1:
-        raise OptionError(f"rings must be >= 1 for the n-ring influence sets, got {rings}")
     labels = labels.astype(np.int64)
     adj = _adjacency(faces.astype(np.int64), V)
     member = sparse.csr_matrix((np.ones(V, dtype=bool), (np.arange(V), labels)), shape=(V, K))
-    if mode is InfluenceMode.PART_GRAPH:
-        part_graph = (member.T @ adj @ member).astype(bool)   # (K, K): parts sharing an edge
-        sets = member @ part_graph
-    else:
-        reach = sparse.identity(V, dtype=bool, format="csr")
-        for _ in range(rings):                                # rings is small (1–3)
-            reach = (reach + reach @ adj).astype(bool)
-        sets = reach @ member
-    return _padded(sparse.csr_matrix(sets), labels)
+    part_graph = (member.T @ adj @ member).astype(bool)   # (K, K): parts sharing an edge
+    return _padded(sparse.csr_matrix(member @ part_graph), labels)
 
 
 def partition_influences(labels: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -172,8 +140,7 @@ def prediction_error(frames: np.ndarray, prediction: np.ndarray) -> float:
 
 def sparsify(frames: np.ndarray, X1: np.ndarray, transforms: np.ndarray,
              influences: tuple[np.ndarray, np.ndarray], max_influences: int, *,
-             min_gain: float = 0.0, affine_constraint: bool = True,
-             ridge: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+             min_gain: float = 0.0, ridge: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Backward elimination of influences, refitting after every drop.
 
     At each step every vertex drops the influence (never its own part) whose
@@ -190,26 +157,22 @@ def sparsify(frames: np.ndarray, X1: np.ndarray, transforms: np.ndarray,
     F = frames.shape[0]
     diag = float(np.linalg.norm(X1.max(axis=0) - X1.min(axis=0)))
     floor = (min_gain * diag) ** 2 * F
-    ne = normal_equations(frames, X1, transforms, indices, valid, affine=affine_constraint)
-    off = 1 if affine_constraint else 0          # variable j is influence j + off
-    active = valid[:, off:].copy()
-    fixed = np.zeros_like(active)
-    if not affine_constraint:
-        fixed[:, 0] = True                       # the own part is never dropped
+    ne = normal_equations(frames, X1, transforms, indices, valid)
+    active = valid[:, 1:].copy()                 # variable j is influence j + 1 (affine constraint)
     while True:
         current = _errors(ne, active[:, None, :], ridge)[:, 0]
         n = active.shape[1]
         trial = active[:, None, :] & ~np.eye(n, dtype=bool)[None]
         cost = _errors(ne, trial, ridge) - current[:, None]
-        cost = np.where(active & ~fixed, cost, np.inf)
+        cost = np.where(active, cost, np.inf)
         j = np.argmin(cost, axis=1) if n else np.zeros(active.shape[0], dtype=np.int64)
         best = cost[np.arange(active.shape[0]), j] if n else np.full(active.shape[0], np.inf)
-        drop = np.isfinite(best) & ((active.sum(axis=1) + off > max_influences) | (best < floor))
+        drop = np.isfinite(best) & ((active.sum(axis=1) + 1 > max_influences) | (best < floor))
         if not drop.any():
             break
         active[np.flatnonzero(drop), j[drop]] = False
-    kept = np.concatenate([valid[:, :1], active], axis=1) if affine_constraint else active
-    w = weights_from(solve(ne.G, ne.b, active, ridge=ridge), kept, affine_constraint)
+    kept = np.concatenate([valid[:, :1], active], axis=1)
+    w = weights_from(solve(ne.G, ne.b, active, ridge=ridge), kept)
     return _compact(indices, kept, w)
 
 
@@ -225,7 +188,7 @@ def prune_influences(frames: np.ndarray, X1: np.ndarray, transforms: np.ndarray,
     frames, X1, transforms, indices, valid = check_inputs(frames, X1, transforms, influences)
     if indices.shape[1] - 1 <= keep:
         return indices, valid
-    ne = normal_equations(frames, X1, transforms, indices, valid, affine=True)
+    ne = normal_equations(frames, X1, transforms, indices, valid)
     g = np.einsum("vii->vi", ne.G)
     gain = np.where(valid[:, 1:] & (g > 0.0), ne.b ** 2 / np.where(g > 0.0, g, 1.0), -1.0)
     best = np.argsort(-gain, axis=1, kind="stable")[:, :keep]
@@ -259,11 +222,10 @@ def _compact(indices: np.ndarray, kept: np.ndarray,
     return np.where(val, idx, indices[:, :1]), val, w
 
 
-def quantise_weights(weights: np.ndarray, valid: np.ndarray, bits: int, *,
-                     affine_constraint: bool = True) -> np.ndarray:
+def quantise_weights(weights: np.ndarray, valid: np.ndarray, bits: int) -> np.ndarray:
     """Dequantised weights on the grid ``q / 2^bits`` (an encoder-side model).
 
-    With the affine constraint only the non-own weights are coded; the own
+    Only the non-own weights are coded (the affine constraint, 8.2.5); the own
     weight is implied, ``1 − Σ_{l>0} ω_l``, so every row still sums to 1
     exactly (dyadic values) and the prediction stays translation-invariant.
     """
@@ -271,6 +233,5 @@ def quantise_weights(weights: np.ndarray, valid: np.ndarray, bits: int, *,
         raise OptionError(f"weight precision must be 1..30 bits, got {bits}")
     scale = float(1 << bits)
     q = np.where(valid, np.round(np.asarray(weights) * scale) / scale, 0.0)
-    if affine_constraint:
-        q[:, 0] = 1.0 - q[:, 1:].sum(axis=1)
+    q[:, 0] = 1.0 - q[:, 1:].sum(axis=1)
     return q

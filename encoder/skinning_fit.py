@@ -40,14 +40,13 @@ class NormalEquations:
     """Per-vertex normal equations of eq. 7 (see module docstring).
 
     ``G`` (V, n, n), ``b`` (V, n), ``c`` (V,) the target energy
-    ``Σ_t ||r_t||²``; ``n = L`` unconstrained, ``L − 1`` with the affine
-    constraint (variables are the influences after the own part).
+    ``Σ_t ||r_t||²``; ``n = L − 1`` under the affine constraint (variables are
+    the influences after the own part).
     """
 
     G: np.ndarray
     b: np.ndarray
     c: np.ndarray
-    affine: bool
 
 
 def homogeneous(X1: np.ndarray) -> np.ndarray:
@@ -72,20 +71,17 @@ def applied(transforms: np.ndarray, indices: np.ndarray, xh: np.ndarray) -> np.n
 
 
 def normal_equations(frames: np.ndarray, X1: np.ndarray, transforms: np.ndarray,
-                     indices: np.ndarray, valid: np.ndarray, *, affine: bool) -> NormalEquations:
-    """Accumulate eq. 7's normal equations over all frames, chunk by chunk."""
+                     indices: np.ndarray, valid: np.ndarray) -> NormalEquations:
+    """Accumulate eq. 7's normal equations under the affine constraint over all frames, chunk by chunk."""
     F, V, _ = frames.shape
     L = indices.shape[1]
-    n = L - 1 if affine else L
+    n = L - 1
     G, b, c = np.zeros((V, n, n)), np.zeros((V, n)), np.zeros(V)
     xh = homogeneous(X1)
     for sl in frame_chunks(F, V, L):
         P = applied(transforms[:, sl], indices, xh) * valid[None, :, :, None]
-        if affine:
-            design, target = P[:, :, 1:] - P[:, :, :1], frames[sl] - P[:, :, 0]
-            design *= valid[None, :, 1:, None]
-        else:
-            design, target = P, frames[sl]
+        design, target = P[:, :, 1:] - P[:, :, :1], frames[sl] - P[:, :, 0]
+        design *= valid[None, :, 1:, None]
         # (V, n, 3·Fc) rows so that the sums over frames and xyz are one matmul.
         r = np.ascontiguousarray(target.transpose(1, 0, 2)).reshape(V, -1)
         c += np.einsum("vk,vk->v", r, r)
@@ -93,7 +89,7 @@ def normal_equations(frames: np.ndarray, X1: np.ndarray, transforms: np.ndarray,
             D = np.ascontiguousarray(design.transpose(1, 2, 0, 3)).reshape(V, n, -1)
             G += np.matmul(D, D.transpose(0, 2, 1))
             b += np.einsum("vnk,vk->vn", D, r)
-    return NormalEquations(G, b, c, affine)
+    return NormalEquations(G, b, c)
 
 
 def solve(G: np.ndarray, b: np.ndarray, active: np.ndarray, *, ridge: float = 0.0,
@@ -133,32 +129,28 @@ def residual(ne: NormalEquations, alpha: np.ndarray) -> np.ndarray:
     return np.maximum(err, 0.0)
 
 
-def weights_from(alpha: np.ndarray, valid: np.ndarray, affine: bool) -> np.ndarray:
-    """(V, L) weights from the solved variables (own weight restored if affine)."""
-    if not affine:
-        return np.where(valid, alpha, 0.0)
+def weights_from(alpha: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """(V, L) weights from the solved variables, the own weight restored (affine constraint)."""
     own = 1.0 - alpha.sum(axis=1, keepdims=True)
     return np.where(valid, np.concatenate([own, alpha], axis=1), 0.0)
 
 
 def fit_weights(frames: np.ndarray, X1: np.ndarray, transforms: np.ndarray,
-                influences: tuple[np.ndarray, np.ndarray], *, affine_constraint: bool = True,
-                ridge: float = 0.0) -> np.ndarray:
+                influences: tuple[np.ndarray, np.ndarray], *, ridge: float = 0.0) -> np.ndarray:
     """The (V, L) skinning weights of eq. 7 restricted to θ(v) (eq. 8).
 
     ``frames`` (F, V, 3) targets ``X_t``, ``X1`` (V, 3) the first frame the
     prediction starts from (the *decoded* one in a closed loop),
     ``transforms`` (K, F, 3, 4) the ``A_t^k`` (possibly dequantised),
     ``influences`` the ``(indices, valid)`` of :func:`influence_sets`.
-    Padding entries get weight 0.  With ``affine_constraint`` every row of
-    valid weights sums to 1 (module docstring).
+    Padding entries get weight 0, and every row of valid weights sums to 1
+    (the affine constraint, module docstring).
     """
     frames, X1, transforms, indices, valid = check_inputs(frames, X1, transforms, influences)
     if ridge < 0.0 or not np.isfinite(ridge):
         raise OptionError(f"ridge must be a finite number >= 0, got {ridge!r}")
-    ne = normal_equations(frames, X1, transforms, indices, valid, affine=affine_constraint)
-    active = valid[:, 1:] if affine_constraint else valid
-    return weights_from(solve(ne.G, ne.b, active, ridge=ridge), valid, affine_constraint)
+    ne = normal_equations(frames, X1, transforms, indices, valid)
+    return weights_from(solve(ne.G, ne.b, valid[:, 1:], ridge=ridge), valid)
 
 
 def check_inputs(frames: np.ndarray, X1: np.ndarray, transforms: np.ndarray,

@@ -2,7 +2,7 @@ import sys, time, types
 import numpy as np
 from famc.encoder.formats import read_animation
 from famc.encoder.segmentation import segment
-from famc.encoder.skinning import influence_sets, sparsify, predict, prediction_error, partition_influences, InfluenceMode
+from famc.encoder.skinning import influence_sets, sparsify, predict, prediction_error, partition_influences
 from famc.encoder.skinning_quant import quantise_skinning, outside_candidates, dequantised_weights, coded_bits
 from famc.bitstream.influences import padded_candidates
 from famc.bitstream.skinning_model import SkinningModelPayload, skinning_model
@@ -19,7 +19,7 @@ for name in sys.argv[1].split(","):
     F, V, _ = frames.shape
     t = time.time(); seg = segment(frames, faces, 0.003); tseg = time.time() - t
     K = seg.num_parts; T = seg.transforms; X1 = frames[0]
-    idx0, val0 = influence_sets(faces, seg.labels, K, InfluenceMode.PART_GRAPH)
+    idx0, val0 = influence_sets(faces, seg.labels, K)
     pc = padded_candidates(faces, seg.labels, K)
     a = np.sort(np.where(val0[:, 1:], idx0[:, 1:], -1), axis=1)[:, ::-1]
     b = np.sort(pc, axis=1)[:, ::-1]

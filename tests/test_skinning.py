@@ -9,13 +9,10 @@ from hypothesis import strategies as st
 from famc.encoder import samples, skinning_fit
 from famc.encoder.errors import InputError, OptionError
 from famc.encoder.segmentation.stats import affine_transforms, group_stats
-from famc.encoder.skinning import (InfluenceMode, fit_weights, influence_sets,
+from famc.encoder.skinning import (fit_weights, influence_sets,
                                    partition_influences, predict, prediction_error,
                                    quantise_weights, sparsify)
 from famc.encoder.skinning_fit import RCOND
-
-MODES = [(InfluenceMode.PART_GRAPH, 1), (InfluenceMode.RINGS, 1), (InfluenceMode.RINGS, 2)]
-
 
 def _part_transforms(frames: np.ndarray, labels: np.ndarray) -> np.ndarray:
     K = int(labels.max()) + 1
@@ -42,22 +39,20 @@ def _smooth_chain(h: float = 0.35):
 # ----------------------------------------------------------------------------- exact models
 
 @pytest.mark.parametrize("name", ["rigid_parts", "affine_parts", "components"])
-@pytest.mark.parametrize("affine", [True, False])
-def test_ground_truth_partition_gives_one_hot(name: str, affine: bool) -> None:
+def test_ground_truth_partition_gives_one_hot(name: str) -> None:
     s = samples.make_sample(name)
     A = _part_transforms(s.frames, s.labels)
-    for mode, rings in MODES:
-        inf = influence_sets(s.faces, s.labels, s.num_parts, mode, rings=rings)
-        w = fit_weights(s.frames, s.frames[0], A, inf, affine_constraint=affine)
-        onehot = np.zeros_like(w)
-        onehot[:, 0] = 1.0
-        np.testing.assert_allclose(w, onehot, atol=1e-6)
-        assert prediction_error(s.frames, predict(A, s.frames[0], inf[0], w)) < 1e-12
+    inf = influence_sets(s.faces, s.labels, s.num_parts)
+    w = fit_weights(s.frames, s.frames[0], A, inf)
+    onehot = np.zeros_like(w)
+    onehot[:, 0] = 1.0
+    np.testing.assert_allclose(w, onehot, atol=1e-6)
+    assert prediction_error(s.frames, predict(A, s.frames[0], inf[0], w)) < 1e-12
 
 
 def test_true_blend_weights_recovered_from_the_bone_transforms() -> None:
     s, frames, bones, idx, w_true = _smooth_chain()
-    inf = influence_sets(s.faces, s.labels, s.num_parts, InfluenceMode.PART_GRAPH)
+    inf = influence_sets(s.faces, s.labels, s.num_parts)
     w = fit_weights(frames, frames[0], bones, inf)
     dense_fit = np.zeros((w.shape[0], s.num_parts))
     np.add.at(dense_fit, (np.arange(w.shape[0])[:, None], inf[0]), w)
@@ -70,26 +65,23 @@ def test_true_blend_weights_recovered_from_the_bone_transforms() -> None:
     np.testing.assert_allclose(dense_fit[covered], dense_true[covered], atol=1e-7)
 
 
-@pytest.mark.parametrize("affine", [True, False])
-def test_skinning_improves_on_the_partition_and_never_hurts(affine: bool) -> None:
+def test_skinning_improves_on_the_partition_and_never_hurts() -> None:
     s, frames, _, _, _ = _smooth_chain()
     A = _part_transforms(frames, s.labels)
     idx1, _, w1 = partition_influences(s.labels)
     base = predict(A, frames[0], idx1, w1)
     base_v = _per_vertex_sq(frames, base)
-    for mode, rings in MODES:
-        inf = influence_sets(s.faces, s.labels, s.num_parts, mode, rings=rings)
-        pred = predict(A, frames[0], inf[0], fit_weights(frames, frames[0], A, inf,
-                                                         affine_constraint=affine))
-        fit_v = _per_vertex_sq(frames, pred)
-        # Least squares over a set containing the one-hot solution: no vertex gets worse.
-        assert np.all(fit_v <= base_v * (1 + 1e-9) + 1e-20)
-        assert prediction_error(frames, pred) < 0.8 * prediction_error(frames, base)
+    inf = influence_sets(s.faces, s.labels, s.num_parts)
+    pred = predict(A, frames[0], inf[0], fit_weights(frames, frames[0], A, inf))
+    fit_v = _per_vertex_sq(frames, pred)
+    # Least squares over a set containing the one-hot solution: no vertex gets worse.
+    assert np.all(fit_v <= base_v * (1 + 1e-9) + 1e-20)
+    assert prediction_error(frames, pred) < 0.8 * prediction_error(frames, base)
 
 
 # ----------------------------------------------------------------------------- batched solve
 
-def _lstsq_reference(frames, X1, A, indices, valid, affine):
+def _lstsq_reference(frames, X1, A, indices, valid):
     F, V, _ = frames.shape
     xh = np.concatenate([X1, np.ones((V, 1))], axis=1)
     out = np.zeros(indices.shape)
@@ -97,19 +89,16 @@ def _lstsq_reference(frames, X1, A, indices, valid, affine):
         cols = [np.einsum("fij,j->fi", A[k], xh[v]).ravel() for k in indices[v]]
         P = np.stack(cols, axis=1) * valid[v]
         y = frames[:, v].ravel()
-        if affine:
-            D, r = P[:, 1:] - P[:, :1], y - P[:, 0]
-            D = D * valid[v, 1:]
-            a = np.linalg.lstsq(D, r, rcond=RCOND)[0] if D.shape[1] else np.zeros(0)
-            out[v] = np.concatenate([[1 - a.sum()], a]) * valid[v]
-        else:
-            out[v] = np.linalg.lstsq(P, y, rcond=RCOND)[0] * valid[v]
+        D, r = P[:, 1:] - P[:, :1], y - P[:, 0]
+        D = D * valid[v, 1:]
+        a = np.linalg.lstsq(D, r, rcond=RCOND)[0] if D.shape[1] else np.zeros(0)
+        out[v] = np.concatenate([[1 - a.sum()], a]) * valid[v]
     return out
 
 
 @settings(max_examples=30)
-@given(seed=st.integers(0, 2 ** 32 - 1), affine=st.booleans(), degenerate=st.booleans())
-def test_batched_solve_matches_per_vertex_lstsq(seed: int, affine: bool, degenerate: bool) -> None:
+@given(seed=st.integers(0, 2 ** 32 - 1), degenerate=st.booleans())
+def test_batched_solve_matches_per_vertex_lstsq(seed: int, degenerate: bool) -> None:
     rng = np.random.default_rng(seed)
     F, V, K, L = int(rng.integers(2, 7)), 12, 5, int(rng.integers(1, 5))
     A = rng.normal(size=(K, F, 3, 4))
@@ -125,8 +114,8 @@ def test_batched_solve_matches_per_vertex_lstsq(seed: int, affine: bool, degener
     valid = rng.random((V, L)) < 0.7
     valid[:, 0] = True
     indices = np.where(valid, indices, indices[:, :1])
-    w = fit_weights(frames, X1, A, (indices, valid), affine_constraint=affine)
-    ref = _lstsq_reference(frames, X1, A, indices, valid, affine)
+    w = fit_weights(frames, X1, A, (indices, valid))
+    ref = _lstsq_reference(frames, X1, A, indices, valid)
     scale = np.maximum(1.0, np.linalg.norm(ref, axis=1, keepdims=True))
     np.testing.assert_array_less(np.abs(w - ref) / scale, 1e-9)
     assert np.all(w[~valid] == 0.0)
@@ -148,7 +137,7 @@ def test_chunked_accumulation_and_prediction_match_one_chunk(monkeypatch) -> Non
 
 # ----------------------------------------------------------------------------- influence sets
 
-def _brute_sets(faces, labels, K, mode, rings):
+def _brute_sets(faces, labels, K):
     V = labels.size
     nbr = [set() for _ in range(V)]
     for a, b, c in faces:
@@ -156,31 +145,22 @@ def _brute_sets(faces, labels, K, mode, rings):
             if p != q:
                 nbr[p].add(q)
                 nbr[q].add(p)
-    if mode is InfluenceMode.PART_GRAPH:
-        adj = [set() for _ in range(K)]
-        for p in range(V):
-            for q in nbr[p]:
-                adj[labels[p]].add(labels[q])
-        return [{labels[v]} | adj[labels[v]] for v in range(V)]
-    out = []
-    for v in range(V):
-        reach = {v}
-        for _ in range(rings):
-            reach |= {q for p in reach for q in nbr[p]}
-        out.append({labels[p] for p in reach})
-    return out
+    adj = [set() for _ in range(K)]
+    for p in range(V):
+        for q in nbr[p]:
+            adj[labels[p]].add(labels[q])
+    return [{labels[v]} | adj[labels[v]] for v in range(V)]
 
 
-@pytest.mark.parametrize("mode,rings", MODES + [(InfluenceMode.RINGS, 3)])
-def test_influence_sets_match_brute_force(mode, rings) -> None:
+def test_influence_sets_match_brute_force() -> None:
     rng = np.random.default_rng(7)
     _, faces = samples.uv_sphere(6, 10)
     V = int(faces.max()) + 2                             # the last vertex is isolated
     K = 6
     labels = rng.integers(0, K - 1, size=V)
     labels[V - 1] = K - 1                                # a part of one isolated vertex
-    indices, valid = influence_sets(faces, labels, K, mode, rings=rings)
-    expect = _brute_sets(faces, labels, K, mode, rings)
+    indices, valid = influence_sets(faces, labels, K)
+    expect = _brute_sets(faces, labels, K)
     assert indices.shape == valid.shape and indices.shape[1] == max(len(e) for e in expect)
     assert np.all(indices[:, 0] == labels) and valid[:, 0].all()
     assert np.all(indices[~valid] == np.broadcast_to(labels[:, None], indices.shape)[~valid])
@@ -195,8 +175,6 @@ def test_influence_sets_without_faces_and_bad_input() -> None:
     labels = np.array([0, 1, 1, 2])
     indices, valid = influence_sets(np.zeros((0, 3), dtype=np.int64), labels, 3)
     assert indices.shape == (4, 1) and valid.all() and np.all(indices[:, 0] == labels)
-    with pytest.raises(OptionError):
-        influence_sets(np.zeros((0, 3), dtype=np.int64), labels, 3, "nearest")
     with pytest.raises(InputError):
         influence_sets(np.zeros((0, 3), dtype=np.int64), labels, 2)
     with pytest.raises(InputError):
@@ -208,7 +186,7 @@ def test_influence_sets_without_faces_and_bad_input() -> None:
 def test_sparsify_is_monotone_and_reaches_the_partition() -> None:
     s, frames, _, _, _ = _smooth_chain()
     A = _part_transforms(frames, s.labels)
-    inf = influence_sets(s.faces, s.labels, s.num_parts, InfluenceMode.PART_GRAPH)
+    inf = influence_sets(s.faces, s.labels, s.num_parts)
     prev = None
     for m in range(1, inf[0].shape[1] + 1):
         idx, val, w = sparsify(frames, frames[0], A, inf, m)
@@ -229,7 +207,7 @@ def test_sparsify_is_monotone_and_reaches_the_partition() -> None:
 def test_sparsify_threshold_drops_useless_influences() -> None:
     s = samples.rigid_parts()
     A = _part_transforms(s.frames, s.labels)
-    inf = influence_sets(s.faces, s.labels, s.num_parts, InfluenceMode.PART_GRAPH)
+    inf = influence_sets(s.faces, s.labels, s.num_parts)
     idx, val, w = sparsify(s.frames, s.frames[0], A, inf, 8, min_gain=1e-6)
     assert idx.shape[1] == 1 and np.all(w[:, 0] == 1.0)
 
@@ -284,7 +262,7 @@ def test_pruning_keeps_the_best_single_candidates() -> None:
     from famc.encoder.skinning import prune_influences
     s, frames, _, _, _ = _smooth_chain()
     A = _part_transforms(frames, s.labels)
-    inf = influence_sets(s.faces, s.labels, s.num_parts, InfluenceMode.PART_GRAPH)
+    inf = influence_sets(s.faces, s.labels, s.num_parts)
     idx, val = prune_influences(frames, frames[0], A, inf, keep=1)
     assert idx.shape[1] <= 2 and np.all(idx[:, 0] == s.labels) and np.all(val[:, 0])
     # Each vertex keeps a candidate of its own set; the pruned fit lies between the

@@ -18,7 +18,7 @@ from famc.bitstream.skinning_model import LABELS, PRE_CTX_STATE, SkinningModelPa
 from famc.bitstream.stream import DecodingContext, read_payload, write_payload
 from famc.bitstream.units import UnitType
 from famc.encoder.errors import InputError, OptionError
-from famc.encoder.skinning import InfluenceMode, influence_sets
+from famc.encoder.skinning import influence_sets
 from famc.encoder.skinning_quant import (coded_bits, dequantised_weights, outside_candidates,
                                         quantise_skinning)
 
@@ -94,7 +94,7 @@ def test_candidates_match_brute_force_and_the_encoder(seed, V, T, K):
     ref = brute_candidates(faces, labels, K)
     got = padded_candidates(faces, labels, K)
     assert [row[row >= 0].tolist() for row in got] == ref
-    idx, valid = influence_sets(faces, labels, K, InfluenceMode.PART_GRAPH)
+    idx, valid = influence_sets(faces, labels, K)
     assert np.array_equal(idx[:, 0], labels)
     assert [sorted(idx[v, 1:][valid[v, 1:]].tolist()) for v in range(V)] == ref
     ptr, nbr = vertex_adjacency(faces, V)
@@ -239,7 +239,7 @@ def test_quantiser_keeps_the_affine_constraint_and_the_candidates():
     rng = np.random.default_rng(9)
     V, K = 80, 6
     faces, labels = random_mesh(rng, V, 160), random_labels(rng, V, K)
-    idx, valid = influence_sets(faces, labels, K, InfluenceMode.PART_GRAPH)
+    idx, valid = influence_sets(faces, labels, K)
     w = np.where(valid, rng.normal(0, 0.6, idx.shape), 0.0)
     w[:, 0] = 1.0 - w[:, 1:].sum(axis=1)
     w[0, 1] = 40.0                                          # beyond the coded range: clipped
