@@ -26,7 +26,7 @@ from famc.bitstream.process import identity_transforms, part_centroids
 from famc.bitstream.units import UnitType
 
 __all__ = ["TransformCodec", "NUM_CONTEXTS", "transform_limits", "segment_sizes", "part_parents",
-           "residual_contexts", "PRE_CTX_STATE", "encode_transforms", "decode_transforms",
+           "PRE_CTX_STATE", "encode_transforms", "decode_transforms",
            "count_transforms"]
 
 #: Contexts of the codec: magnitude sets (class × magnitude × direction × prefix bin), signs, modes.
@@ -114,18 +114,6 @@ def part_parents(faces: np.ndarray, labels: np.ndarray, K: int) -> np.ndarray:
     parent = np.arange(K, dtype=np.int64) - 1
     parent[hi[first]] = lo[first]
     return parent
-
-
-def residual_contexts(res: np.ndarray, parent: np.ndarray) -> np.ndarray:
-    """7.4.3.3: (N, K, 12, 3) int64 (kR, prefix ctxIdx, sign ctxIdx) of every residual, ctxBase 0.
-
-    What the kernels use to code ``res`` (for the encoder's rate models); the
-    contexts of ``r[n][k]`` depend on ``r[n-1][k]`` and ``r[n][parent[k]]``.
-    """
-    res = np.ascontiguousarray(res, dtype=np.int64)
-    out = np.zeros(res.shape + (3,), dtype=np.int64)
-    tk.context_table(res, _checked_parents(parent, res.shape[1]), np.int64(0), out)
-    return out
 
 
 def _checked_parents(parent: Any, K: int) -> np.ndarray:

@@ -140,16 +140,6 @@ def sign_context(res, parent, n, k, e, ctx_base):
     return ctx_base + NUM_VALUE_CONTEXTS + param_class(e) * SIGN_CTX_PER_CLASS + 3 * sq + st
 
 
-@transform_jit
-def context_table(res, parent, ctx_base, out):
-    """(kR, prefix ctxIdx, sign ctxIdx) of every residual into ``out`` (N, K, 12, 3): for tests."""
-    for n in range(res.shape[0]):
-        for k in range(res.shape[1]):
-            for e in range(12):
-                out[n, k, e, 0], out[n, k, e, 1] = value_params(res, parent, n, k, e, ctx_base)
-                out[n, k, e, 2] = sign_context(res, parent, n, k, e, ctx_base)
-
-
 @_inline
 def _pred_modes(mode, st, data, out, ctx, acc, trace, modes, ctx_base):
     """``transform_pred_mode[c]`` for c = 0..2: TU (cMax 2) on the class's two contexts (7.4.3.3)."""

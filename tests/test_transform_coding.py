@@ -16,8 +16,8 @@ from famc.bitstream.cabac.coder import CabacDecoder, CabacEncoder
 from famc.bitstream.process import identity_transforms, part_centroids, predict
 from famc.bitstream.syntax import SyntaxEngine, SyntaxReader, SyntaxWriter
 from famc.bitstream import transform_kernels as tk
-from famc.bitstream.transform_coding import (NUM_CONTEXTS, TransformCodec, _identity, part_parents,
-                                            residual_contexts, transform_limits)
+from famc.bitstream.transform_coding import (NUM_CONTEXTS, TransformCodec, _identity, count_transforms,
+                                            part_parents, transform_limits)
 from famc.bitstream.units import UnitType
 from famc.encoder.errors import InputError, OptionError
 from famc.encoder.transforms import (choose_modes, dequantise_transforms, fit_part_transforms,
@@ -463,9 +463,21 @@ def test_residual_contexts_follow_the_spec(N, K, seed, spread):
     rng = np.random.default_rng(seed)
     res = rng.integers(-spread, spread + 1, (N, K, 12)) * (rng.random((N, K, 12)) < 0.7)
     parent = np.array([-1] + [int(rng.integers(-1, k)) for k in range(1, K)])
-    assert np.array_equal(residual_contexts(res, parent), _spec_contexts(res, parent))
-    with pytest.raises(BitstreamError, match="part tree"):
-        residual_contexts(res, np.arange(K))              # parent[k] = k is not decoded yet
+    assert np.array_equal(_walk_contexts(res, parent), _spec_contexts(res, parent))
+    ident, modes = np.zeros((K, 12), np.int64), np.zeros(3, np.int64)
+    with pytest.raises(BitstreamError, match="part tree"):        # parent[k] = k is not decoded yet
+        count_transforms(np.zeros(NUM_CONTEXTS, np.uint8), res, ident, modes, np.arange(K))
+
+
+def _walk_contexts(res: np.ndarray, parent: np.ndarray) -> np.ndarray:
+    """(kR, prefix ctxIdx, sign ctxIdx) of every residual as the walk's own helpers select them."""
+    res = np.ascontiguousarray(res, dtype=np.int64)
+    parent = np.ascontiguousarray(parent, dtype=np.int64)
+    out = np.zeros(res.shape + (3,), dtype=np.int64)
+    for n, k, e in np.ndindex(*res.shape):
+        out[n, k, e, :2] = tk.value_params(res, parent, n, k, e, 0)
+        out[n, k, e, 2] = tk.sign_context(res, parent, n, k, e, 0)
+    return out
 
 
 def _chain(K: int, V_per: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
