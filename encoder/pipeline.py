@@ -21,6 +21,7 @@ from famc.bitstream.levels import Profile, level_for
 from famc.bitstream.surface import Surface
 from famc.bitstream.payloads import AnimationSegmentPayload, MeshPayload, SkinningModelPayload
 from famc.bitstream.stream import DecodingContext, build_stream
+from famc.bitstream.transform_coding import part_parents
 from famc.bitstream.units import UnitType
 from famc.encoder import residuals, transform_rdo, transforms
 from famc.encoder.config import EncoderConfig
@@ -232,7 +233,9 @@ def quantised_transforms(model: _Model, A: np.ndarray, bl: int, cfg: EncoderConf
     S[:, 9:] /= float(4 ** bt)
     lam = cfg.transform_lambda * (cfg.residual_qstep / 16.0) ** 2
     ident = process.identity_transforms(model.centroids, bl, bt)
-    return transform_rdo.rdo_quantise(scaled, ident, S, lam, bl, bt)
+    # The coder's part tree (7.4.3.1): the quantiser prices each entry with the contexts it will have.
+    parent = part_parents(model.mesh.coded_faces, model.skin.labels, model.skin.num_parts)
+    return transform_rdo.rdo_quantise(scaled, ident, S, lam, bl, bt, parent=parent)
 
 
 #: Local slope of the rate–distortion curves (rate ∝ KG^-0.8 on the test animations,
