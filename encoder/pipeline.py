@@ -218,13 +218,15 @@ def encode_segment(model: _Model, tq: np.ndarray, index: int, cfg: EncoderConfig
     return payload, process.reconstruct_segment(payload, model.mesh.q1, model.centroids, skin, P)
 
 
-def quantised_transforms(model: _Model, A: np.ndarray, bl: int, cfg: EncoderConfig) -> np.ndarray:
-    """A segment's ``tq`` at precision ``bl``: rate–distortion optimised along time
-    (:mod:`famc.encoder.transform_rdo`, λ = ``transform_lambda`` · Δ²), or plainly
-    rounded when ``transform_lambda`` is 0."""
+def quantised_transforms(model: _Model, A: np.ndarray, bl: int,
+                         cfg: EncoderConfig) -> tuple[np.ndarray, np.ndarray | None]:
+    """A segment's ``(tq, transform_pred_mode)`` at precision ``bl``: rate–distortion optimised
+    along time under the modes returned (:mod:`famc.encoder.transform_rdo`, λ =
+    ``transform_lambda`` · Δ²), or plainly rounded when ``transform_lambda`` is 0 (modes None:
+    :func:`encode_segment` chooses them for ``tq``)."""
     bt = cfg.translation_bits
     if cfg.transform_lambda <= 0.0:
-        return transforms.quantise_transforms(A, bl, bt)
+        return transforms.quantise_transforms(A, bl, bt), None
     scaled = np.array(A, dtype=np.float64)
     scaled[..., :9] *= float(1 << bl)
     scaled[..., 9:] *= float(1 << bt)
@@ -255,8 +257,8 @@ def best_segment(model: _Model, A: np.ndarray, index: int,
     first, end = model.ctx.seq.segment_range(index)
     best, best_cost = None, np.inf
     for bl in sorted({max(0, cfg.linear_bits - 1), cfg.linear_bits, min(20, cfg.linear_bits + 1)}):
-        tq = quantised_transforms(model, A[first:end], bl, cfg)
-        payload, recon = encode_segment(model, tq, index, cfg, bl)
+        tq, modes = quantised_transforms(model, A[first:end], bl, cfg)
+        payload, recon = encode_segment(model, tq, index, cfg, bl, modes)
         bits = 8 * len(write_payload(UnitType.ANIMATION_SEGMENT, payload))
         sse = float(np.square(model.grid[first:end] - recon).sum())
         cost = bits * max(sse, 1e-12) ** _RD_EXPONENT

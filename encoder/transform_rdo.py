@@ -197,26 +197,29 @@ def closed_loop(target: np.ndarray, ident: np.ndarray, modes: np.ndarray, parent
 
 
 def rdo_quantise(A_scaled: np.ndarray, ident: np.ndarray, S: np.ndarray, lam: float,
-                 bl: int, bt: int, parent: np.ndarray | None = None) -> np.ndarray:
-    """``tq`` (N, K, 12) int64 of a segment chosen for least ``Σ S·err² + λ·bits``.
+                 bl: int, bt: int, parent: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """``(tq, modes)``: a segment's ``tq`` (N, K, 12) int64 chosen for least ``Σ S·err² + λ·bits``
+    and the ``transform_pred_mode`` (3,) it was chosen under, which the writer must code.
 
     ``A_scaled`` are the fitted transforms in quantiser units (linear × 2^bl,
     translation × 2^bt), ``ident`` the segment's identity transforms (8.3),
     ``S`` from :func:`sensitivities` at the same (bl, bt), ``parent`` the part
     tree of the contexts (7.4.3.1, :func:`famc.bitstream.transform_coding.part_parents`;
     without it the chain ``k − 1``, the tree of parts that touch no lower part).
-    The prediction modes are those the transform coder picks for the plainly
-    rounded fit.  ``λ = 0`` gives the plain rounding.
+    The modes are :func:`choose_modes` of the plainly rounded fit: the closed loop
+    predicts with them, so coding other modes would price residuals it never chose.
+    ``λ = 0`` gives the plain rounding.
     """
     target = np.asarray(A_scaled, dtype=np.float64)
     lin_max, tr_max = transform_limits(bl, bt)
     limits = np.array([lin_max] * 9 + [tr_max] * 3, dtype=np.int64)
     plain = np.clip(np.sign(target) * np.floor(np.abs(target) + 0.5), -limits, limits).astype(np.int64)
+    modes = choose_modes(plain, ident)
     if lam <= 0.0:
-        return plain
+        return plain, modes
     K = target.shape[1]
     tree = np.arange(K, dtype=np.int64) - 1 if parent is None else np.asarray(parent, dtype=np.int64)
-    return closed_loop(target, ident, choose_modes(plain, ident), tree, S, lam, limits)[0]
+    return closed_loop(target, ident, modes, tree, S, lam, limits)[0], modes
 
 
 # numba checks only this file's source; the walk and the sinks it inlines live elsewhere.

@@ -1,4 +1,4 @@
-"""Per-part affine transforms of a segment: least-squares fit and quantiser (non-normative).
+"""Per-part affine transforms of a segment: least-squares fit, quantiser and prediction modes (non-normative).
 
 The decoder maps a first-frame vertex of part k to ``p = L (q1 - c_k) + T`` in
 grid units (docs/transforms.md, 7.4.2; prediction in

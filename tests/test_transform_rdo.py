@@ -92,7 +92,8 @@ def test_refit_keeps_a_part_without_vertices_and_one_hot_fits():
     assert np.allclose(A1[:, 0], A0[:, 0], atol=1e-6)   # one-hot: the per-part fit is the optimum
 
 
-def coded_bits(tq: np.ndarray, q1: np.ndarray, labels: np.ndarray, K: int, bl: int, bt: int) -> int:
+def coded_bits(tq: np.ndarray, q1: np.ndarray, labels: np.ndarray, K: int, bl: int, bt: int,
+               modes: np.ndarray | None = None) -> int:
     N = tq.shape[0]
     units = {UnitType.MESH: types.SimpleNamespace(q1=q1, faces=np.zeros((0, 3), dtype=np.int64),
                                                     coded_faces=np.zeros((0, 3), dtype=np.int64)),
@@ -101,7 +102,8 @@ def coded_bits(tq: np.ndarray, q1: np.ndarray, labels: np.ndarray, K: int, bl: i
                                 get=units.__getitem__)
     ident = identity_transforms(part_centroids(q1, labels, K), bl, bt)
     s = types.SimpleNamespace(ctx=ctx, segment_index=0, transform_linear_bits=bl,
-                              transform_translation_bits=bt, transform_pred_mode=choose_modes(tq, ident))
+                              transform_translation_bits=bt,
+                              transform_pred_mode=choose_modes(tq, ident) if modes is None else modes)
     codec = TransformCodec()
     enc = CabacEncoder(codec.pre_ctx_state)
     codec.encode(enc, s, tq)
@@ -122,10 +124,12 @@ def test_rd_quantiser_trades_jitter_for_rate_and_lambda_zero_is_rounding():
     ident = identity_transforms(c.astype(np.int64), bl, bt)
     S = sensitivities(q1, c, inf, weights, wb, bl, bt)
     plain = quantise_transforms(A, bl, bt)
-    assert np.array_equal(rdo_quantise(scaled, ident, S, 0.0, bl, bt), plain)
+    tq0, modes0 = rdo_quantise(scaled, ident, S, 0.0, bl, bt)
+    assert np.array_equal(tq0, plain) and np.array_equal(modes0, choose_modes(plain, ident))
     lam = 0.05 * float(np.median(S))
-    tq = rdo_quantise(scaled, ident, S, lam, bl, bt)
-    assert coded_bits(tq, q1, labels, 2, bl, bt) < 0.9 * coded_bits(plain, q1, labels, 2, bl, bt)
+    tq, modes = rdo_quantise(scaled, ident, S, lam, bl, bt)
+    assert np.array_equal(modes, modes0)        # the closed loop predicted with the plain fit's modes
+    assert coded_bits(tq, q1, labels, 2, bl, bt, modes) < 0.9 * coded_bits(plain, q1, labels, 2, bl, bt)
     # the error it accepts is bounded by the λ trade: each entry's within a few units
     assert np.abs(tq - scaled).max() < 8
     w = weights / float(1 << wb)
