@@ -21,6 +21,7 @@ from famc.bitstream.levels import Profile, level_for
 from famc.bitstream.surface import Surface
 from famc.bitstream.payloads import AnimationSegmentPayload, MeshPayload, SkinningModelPayload
 from famc.bitstream.stream import DecodingContext, build_stream
+from famc.bitstream.transform_coding import part_parents
 from famc.bitstream.units import UnitType
 from famc.encoder import parallel, residuals, transform_rdo, transforms
 from famc.encoder.config import EncoderConfig
@@ -195,14 +196,19 @@ def _skinning(grid, q1, faces, labels, K, tq, centroids, cfg, ctx) -> SkinningMo
 
 
 def encode_segment(model: _Model, tq: np.ndarray, index: int, cfg: EncoderConfig,
-                   linear_bits: int | None = None) -> tuple[AnimationSegmentPayload, np.ndarray]:
+                   linear_bits: int | None = None,
+                   modes: np.ndarray | None = None) -> tuple[AnimationSegmentPayload, np.ndarray]:
     """One segment's payload and its reconstruction (grid units, int64), as the decoder will get it.
 
-    ``tq`` are the segment's quantised transforms at ``linear_bits`` (default ``cfg``'s).
+    ``tq`` are the segment's quantised transforms at ``linear_bits`` (default ``cfg``'s),
+    ``modes`` their ``transform_pred_mode`` (default :func:`transforms.choose_modes` of ``tq``).
     """
     bl = cfg.linear_bits if linear_bits is None else linear_bits
     first, end = model.ctx.seq.segment_range(index)
     skin = model.skin
+    if modes is None:
+        modes = transforms.choose_modes(tq, process.identity_transforms(model.centroids, bl,
+                                                                        cfg.translation_bits))
     P = process.predict(tq, model.mesh.q1, model.centroids, skin.influences, skin.weights,
                         skin.weight_bits, bl, cfg.translation_bits)
     residual = model.grid[first:end] - P
@@ -214,18 +220,21 @@ def encode_segment(model: _Model, tq: np.ndarray, index: int, cfg: EncoderConfig
     check_levels(levels, model.geometry, first)
     payload = AnimationSegmentPayload(ctx=model.ctx, segment_index=index, transform_linear_bits=bl,
                                       transform_translation_bits=cfg.translation_bits,
-                                      residual_qstep=cfg.residual_qstep, tq=tq, levels=levels)
+                                      residual_qstep=cfg.residual_qstep, transform_pred_mode=modes,
+                                      tq=tq, levels=levels)
     # The decoder's own reconstruction (8.3-8.5), from the prediction already at hand.
     return payload, process.reconstruct_segment(payload, model.mesh.q1, model.centroids, skin, P)
 
 
-def quantised_transforms(model: _Model, A: np.ndarray, bl: int, cfg: EncoderConfig) -> np.ndarray:
-    """A segment's ``tq`` at precision ``bl``: rate–distortion optimised along time
-    (:mod:`famc.encoder.transform_rdo`, λ = ``transform_lambda`` · Δ²), or plainly
-    rounded when ``transform_lambda`` is 0."""
+def quantised_transforms(model: _Model, A: np.ndarray, bl: int,
+                         cfg: EncoderConfig) -> tuple[np.ndarray, np.ndarray | None]:
+    """A segment's ``(tq, transform_pred_mode)`` at precision ``bl``: rate–distortion optimised
+    along time under the modes returned (:mod:`famc.encoder.transform_rdo`, λ =
+    ``transform_lambda`` · Δ²), or plainly rounded when ``transform_lambda`` is 0 (modes None:
+    :func:`encode_segment` chooses them for ``tq``)."""
     bt = cfg.translation_bits
     if cfg.transform_lambda <= 0.0:
-        return transforms.quantise_transforms(A, bl, bt)
+        return transforms.quantise_transforms(A, bl, bt), None
     scaled = np.array(A, dtype=np.float64)
     scaled[..., :9] *= float(1 << bl)
     scaled[..., 9:] *= float(1 << bt)
@@ -234,7 +243,9 @@ def quantised_transforms(model: _Model, A: np.ndarray, bl: int, cfg: EncoderConf
     S[:, 9:] /= float(4 ** bt)
     lam = cfg.transform_lambda * (cfg.residual_qstep / 16.0) ** 2
     ident = process.identity_transforms(model.centroids, bl, bt)
-    return transform_rdo.rdo_quantise(scaled, ident, S, lam, bl, bt)
+    # The coder's part tree (7.4.3.1): the quantiser prices each entry with the contexts it will have.
+    parent = part_parents(model.mesh.coded_faces, model.skin.labels, model.skin.num_parts)
+    return transform_rdo.rdo_quantise(scaled, ident, S, lam, bl, bt, parent=parent)
 
 
 #: Local slope of the rate–distortion curves (rate ∝ KG^-0.8 on the test animations,
@@ -254,8 +265,8 @@ def best_segment(model: _Model, A: np.ndarray, index: int,
     first, end = model.ctx.seq.segment_range(index)
     best, best_cost = None, np.inf
     for bl in sorted({max(0, cfg.linear_bits - 1), cfg.linear_bits, min(20, cfg.linear_bits + 1)}):
-        tq = quantised_transforms(model, A[first:end], bl, cfg)
-        payload, recon = encode_segment(model, tq, index, cfg, bl)
+        tq, modes = quantised_transforms(model, A[first:end], bl, cfg)
+        payload, recon = encode_segment(model, tq, index, cfg, bl, modes)
         bits = 8 * len(write_payload(UnitType.ANIMATION_SEGMENT, payload))
         sse = float(np.square(model.grid[first:end] - recon).sum())
         cost = bits * max(sse, 1e-12) ** _RD_EXPONENT

@@ -7,13 +7,13 @@ import numpy as np
 
 from famc.bitstream.process import identity_transforms, part_centroids
 from famc.bitstream.stream import DecodingContext
-from famc.bitstream.transform_coding import (PRE_CTX_STATE, TransformCodec, count_transforms,
-                                            predict_frame, transform_limits)
+from famc.bitstream.transform_coding import PRE_CTX_STATE, TransformCodec, count_transforms, transform_limits
 from famc.bitstream.cabac import engine as en
 from famc.bitstream.cabac.coder import CabacEncoder
 from famc.bitstream.units import UnitType
 from famc.encoder.transform_rdo import closed_loop, rdo_quantise, sensitivities
-from famc.encoder.transforms import fit_part_transforms, quantise_transforms, refit_for_skinning
+from famc.encoder.transforms import (choose_modes, fit_part_transforms, predict_frame, quantise_transforms,
+                                     refit_for_skinning)
 
 
 def skinned(A: np.ndarray, q1: np.ndarray, c: np.ndarray, inf: np.ndarray, w: np.ndarray) -> np.ndarray:
@@ -92,15 +92,18 @@ def test_refit_keeps_a_part_without_vertices_and_one_hot_fits():
     assert np.allclose(A1[:, 0], A0[:, 0], atol=1e-6)   # one-hot: the per-part fit is the optimum
 
 
-def coded_bits(tq: np.ndarray, q1: np.ndarray, labels: np.ndarray, K: int, bl: int, bt: int) -> int:
+def coded_bits(tq: np.ndarray, q1: np.ndarray, labels: np.ndarray, K: int, bl: int, bt: int,
+               modes: np.ndarray | None = None) -> int:
     N = tq.shape[0]
     units = {UnitType.MESH: types.SimpleNamespace(q1=q1, faces=np.zeros((0, 3), dtype=np.int64),
                                                     coded_faces=np.zeros((0, 3), dtype=np.int64)),
              UnitType.SKINNING_MODEL: types.SimpleNamespace(num_parts=K, labels=labels)}
     ctx = types.SimpleNamespace(seq=types.SimpleNamespace(segment_range=lambda i: (0, N)),
                                 get=units.__getitem__)
+    ident = identity_transforms(part_centroids(q1, labels, K), bl, bt)
     s = types.SimpleNamespace(ctx=ctx, segment_index=0, transform_linear_bits=bl,
-                              transform_translation_bits=bt)
+                              transform_translation_bits=bt,
+                              transform_pred_mode=choose_modes(tq, ident) if modes is None else modes)
     codec = TransformCodec()
     enc = CabacEncoder(codec.pre_ctx_state)
     codec.encode(enc, s, tq)
@@ -121,10 +124,12 @@ def test_rd_quantiser_trades_jitter_for_rate_and_lambda_zero_is_rounding():
     ident = identity_transforms(c.astype(np.int64), bl, bt)
     S = sensitivities(q1, c, inf, weights, wb, bl, bt)
     plain = quantise_transforms(A, bl, bt)
-    assert np.array_equal(rdo_quantise(scaled, ident, S, 0.0, bl, bt), plain)
+    tq0, modes0 = rdo_quantise(scaled, ident, S, 0.0, bl, bt)
+    assert np.array_equal(tq0, plain) and np.array_equal(modes0, choose_modes(plain, ident))
     lam = 0.05 * float(np.median(S))
-    tq = rdo_quantise(scaled, ident, S, lam, bl, bt)
-    assert coded_bits(tq, q1, labels, 2, bl, bt) < 0.9 * coded_bits(plain, q1, labels, 2, bl, bt)
+    tq, modes = rdo_quantise(scaled, ident, S, lam, bl, bt)
+    assert np.array_equal(modes, modes0)        # the closed loop predicted with the plain fit's modes
+    assert coded_bits(tq, q1, labels, 2, bl, bt, modes) < 0.9 * coded_bits(plain, q1, labels, 2, bl, bt)
     # the error it accepts is bounded by the λ trade: each entry's within a few units
     assert np.abs(tq - scaled).max() < 8
     w = weights / float(1 << wb)
