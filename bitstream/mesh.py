@@ -22,6 +22,7 @@ import numpy as np
 from famc.bitstream import mesh_kernels as mk
 from famc.bitstream.cabac import sink
 from famc.bitstream.copies import CopiesCodec, coded_index
+from famc.bitstream.diagonals import DIAGONALS_CODEC, polygons_of
 from famc.bitstream.errors import BitstreamError
 from famc.bitstream.headers import SequenceHeader
 from famc.bitstream.levels import Profile, get_level
@@ -55,6 +56,10 @@ class MeshPayload:
     #: fans of polygons, ``fan_start`` (T,) bool marks each polygon's first triangle (8.1.4).
     polygons_flag: bool = False
     fan_start: np.ndarray | None = None
+    #: 7.2.1 polygon_diagonals_flag (with polygons_flag): ``faces`` are any triangulation of the
+    #: polygons, ``polygon_label`` (T,) each triangle's polygon (polygon_diagonals( ), 8.1.4.2).
+    polygon_diagonals_flag: bool = False
+    polygon_label: np.ndarray | None = None
     #: 7.2.1 vertex_copies_flag and num_output_vertices (Asset profile): ``faces`` index the
     #: output vertices; ``first`` (Vout,) is vertex_copies( )'s result (8.1.5).
     vertex_copies_flag: bool = False
@@ -94,7 +99,10 @@ class MeshPayload:
 
     @property
     def polygons(self) -> Polygons:
-        """The decoded polygons (8.1.4): the fans of ``faces`` with polygons_flag, else its triangles."""
+        """The decoded polygons (8.1.4): with polygons_flag those polygon_diagonals( ) joins or the
+        fans of ``faces``, else its triangles."""
+        if self.polygons_flag and self.polygon_diagonals_flag and self.polygon_label is not None:
+            return polygons_of(self.faces, self.polygon_label, self.output_vertices)[0]
         if self.polygons_flag and self.fan_start is not None:
             return Polygons.from_fans(self.faces, self.fan_start)
         return Polygons.from_triangles(self.faces)
@@ -280,7 +288,7 @@ class FacesCodec:
             raise BitstreamError("face index out of range", element="mesh_faces",
                                  value=(int(faces.min()), int(faces.max())), allowed=f"0..{V - 1}")
         fan_start = None
-        if s.polygons_flag:
+        if s.polygons_flag and not s.polygon_diagonals_flag:
             fan_start = np.asarray(s.fan_start if s.fan_start is not None else np.ones(0), dtype=bool)
             why = fan_errors(faces, fan_start)
             if why is not None:
@@ -290,9 +298,10 @@ class FacesCodec:
 
     def _decode(self, dec: Any, s: MeshPayload, trace: np.ndarray | None) -> tuple[np.ndarray, int]:
         seq = _sequence(s)
-        fan_start = np.ones(seq.num_faces, dtype=bool) if s.polygons_flag else None
+        fans = s.polygons_flag and not s.polygon_diagonals_flag
+        fan_start = np.ones(seq.num_faces, dtype=bool) if fans else None
         faces, rows = decode_faces(dec, seq.num_faces, s.output_vertices, trace, fan_start=fan_start)
-        if s.polygons_flag:
+        if fans:
             s.fan_start = fan_start
         return faces, rows
 
@@ -301,7 +310,8 @@ class FacesCodec:
 
     def decode_elements(self, dec: Any, s: MeshPayload) -> tuple[np.ndarray, list[TraceLine]]:
         """The faces and one trace line per element (``famc-trace --elements``)."""
-        per_face = mk.MAX_POLYGON_FACE_ELEMENTS if s.polygons_flag else mk.MAX_FACE_ELEMENTS
+        fans = s.polygons_flag and not s.polygon_diagonals_flag
+        per_face = mk.MAX_POLYGON_FACE_ELEMENTS if fans else mk.MAX_FACE_ELEMENTS
         trace = sink.new_trace(per_face * _sequence(s).num_faces)
         faces, rows = self._decode(dec, s, trace)
         return faces, sink.element_lines(trace, rows, mk.ELEMENT_NAMES)
@@ -372,6 +382,10 @@ def mesh_payload(rw: SyntaxEngine, s: MeshPayload) -> None:
         rw.infer(s, "vertex_copies_flag", False)
         rw.infer(s, "texcoords_flag", False)
         rw.infer(s, "materials_flag", False)
+    if s.polygons_flag:
+        rw.flag(s, "polygon_diagonals_flag")
+    else:
+        rw.infer(s, "polygon_diagonals_flag", False)
     if s.vertex_copies_flag:
         # Copies add output vertices: at least one more than the coded ones, within the level.
         level = get_level(s.ctx.seq.level_idc)
@@ -382,6 +396,8 @@ def mesh_payload(rw: SyntaxEngine, s: MeshPayload) -> None:
         rw.sub(s, "material_header", material_header, MaterialHeader)
     rw.cabac_begin("mesh_cabac", MESH_PRE_CTX_STATE)
     rw.ae_block(s, "faces", FACES_CODEC, name="mesh_faces")
+    if s.polygon_diagonals_flag:
+        rw.ae_block(s, "polygon_label", DIAGONALS_CODEC, name="polygon_diagonals")
     if s.vertex_copies_flag:
         rw.ae_block(s, "first", COPIES_CODEC, name="vertex_copies")
     rw.ae_block(s, "q1", FIRST_FRAME_CODEC, name="mesh_first_frame")

@@ -83,7 +83,9 @@ NUM_MAIN_MESH_CTX = CTX_MSB + NB_LEN + 1
 # none of them (its bits do not depend on how many unused contexts the block has).
 CTX_FAN = NUM_MAIN_MESH_CTX             #: face_fan_flag (mesh_faces( ), 8.1.4): 4 contexts
 NB_FAN = 4
-CTX_COPY = CTX_FAN + 4                  #: vertex_copies( ) (8.1.5): 16 contexts
+CTX_DIAG = CTX_FAN + NB_FAN             #: diagonal_flag (polygon_diagonals( ), 8.1.4.2): 8 contexts
+NB_DIAG = 8
+CTX_COPY = CTX_DIAG + NB_DIAG           #: vertex_copies( ) (8.1.5): 16 contexts
 CTX_TEXCOORD = CTX_COPY + 16            #: corner_texcoords( ) (8.1.6): 128 contexts
 CTX_MATERIAL = CTX_TEXCOORD + 128       #: face_materials( ) (8.1.7): 8 contexts
 NUM_MESH_CTX = CTX_MATERIAL + 8
@@ -97,8 +99,9 @@ MERR_NONE, MERR_INDEX, MERR_POSITION, MERR_CACHE = 0, 1, 2, 3
 EL_ADJ, EL_HIT, EL_CACHE, EL_NEW = 1, 2, 3, 4
 EL_LEN, EL_MSB, EL_LOW, EL_SIGN = 5, 6, 7, 8
 EL_FAN = 9
+EL_DIAG = 10     #: diagonal_flag of polygon_diagonals( ) (famc.bitstream.polygon_kernels)
 ELEMENT_NAMES = {EL_ADJ: "face_adj_idx", EL_HIT: "face_cache_hit_flag", EL_CACHE: "face_cache_idx",
-                 EL_FAN: "face_fan_flag",
+                 EL_FAN: "face_fan_flag", EL_DIAG: "diagonal_flag",
                  EL_NEW: "face_new_delta", EL_LEN: "res_len", EL_MSB: "res_msb_bit",
                  EL_LOW: "res_low_bit", EL_SIGN: "res_sign_flag"}
 #: Most elements a face can have (corner 0: 2; corners 1 and 2: 3 each), for trace buffers.
@@ -614,6 +617,7 @@ __all__ = ["Recipe", "prediction_recipe", "walk_faces", "walk_face", "walk_first
            "decode_faces", "count_faces", "encode_first_frame", "decode_first_frame", "count_first_frame",
            "candidates", "after_face", "fan_context", "find_index", "bit_length", "ELEMENT_NAMES",
            "MAX_FACE_ELEMENTS", "MAX_POLYGON_FACE_ELEMENTS", "NUM_FACE_CTX", "NUM_MESH_CTX",
-           "MAX_POSITION_BITS", "NUM_MAIN_MESH_CTX", "CTX_FAN", "NB_FAN", "CTX_COPY", "CTX_TEXCOORD",
+           "MAX_POSITION_BITS", "NUM_MAIN_MESH_CTX", "CTX_FAN", "NB_FAN", "CTX_DIAG", "NB_DIAG", "EL_DIAG",
+           "MAX_WALK", "CTX_COPY", "CTX_TEXCOORD",
            "CTX_MATERIAL", "CACHE_SIZE", "MAX_CANDIDATES", "MERR_NONE", "MERR_INDEX", "MERR_POSITION",
            "MERR_CACHE", "KIND_CONST", "KIND_PREV", "KIND_MEAN", "KIND_PARA"]

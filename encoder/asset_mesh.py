@@ -18,6 +18,7 @@ from famc.bitstream.surface import Polygons
 from famc.encoder.config import EncoderConfig
 from famc.encoder.layout import Layout
 from famc.encoder.mesh_order import order_polygons
+from famc.encoder.triangulate import diagonal_order
 
 
 def coded_surface(layout: Layout, cfg: EncoderConfig) -> tuple[np.ndarray, dict[str, Any]]:
@@ -25,10 +26,19 @@ def coded_surface(layout: Layout, cfg: EncoderConfig) -> tuple[np.ndarray, dict[
     surface = layout.surface
     polygons = surface.polygons
     polygons_flag = not polygons.is_triangles()
-    order = order_polygons(polygons, layout.num_output_vertices, keep_order=cfg.keep_face_order,
-                           polygons_flag=polygons_flag)
+    diagonals = None
+    if polygons_flag:
+        diagonals = diagonal_order(polygons, layout.num_output_vertices, layout.rest, cfg.keep_face_order)
+    if diagonals is not None:
+        triangles, label, order = diagonals
+    else:
+        order = order_polygons(polygons, layout.num_output_vertices, keep_order=cfg.keep_face_order,
+                               polygons_flag=polygons_flag)
+        triangles, label = order.triangles, None
     fields: dict[str, Any] = {"polygons_flag": polygons_flag,
-                              "fan_start": order.fan_start if polygons_flag else None,
+                              "polygon_diagonals_flag": label is not None,
+                              "polygon_label": label,
+                              "fan_start": order.fan_start if polygons_flag and label is None else None,
                               "vertex_copies_flag": layout.has_copies,
                               "num_output_vertices": layout.num_output_vertices,
                               "first": layout.first if layout.has_copies else None}
@@ -36,7 +46,7 @@ def coded_surface(layout: Layout, cfg: EncoderConfig) -> tuple[np.ndarray, dict[
     corners = order.corner_order(polygons)
     fields.update(_texcoord_fields(layout, coded, corners, cfg))
     fields.update(_material_fields(surface, order.order))
-    return order.triangles, fields
+    return triangles, fields
 
 
 def _texcoord_fields(layout: Layout, coded: Polygons, corners: np.ndarray,

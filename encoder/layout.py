@@ -29,6 +29,9 @@ class Layout:
     kept: np.ndarray           # (V,) output index of every coded vertex (the groups' first members)
     coded_index: np.ndarray    # (Vout,) coded vertex of every output vertex
     surface: Surface           # polygons over the output vertices, texcoords, materials
+    #: (Vout, 3) the first frame of the output vertices: what the polygons' triangulation is
+    #: chosen by (encoder.triangulate); None: by the connectivity only.
+    rest: np.ndarray | None = None
 
     @property
     def num_coded_vertices(self) -> int:
@@ -70,7 +73,7 @@ def plan(frames: np.ndarray, faces: np.ndarray, surface: Surface | None, weld: b
     kept = np.flatnonzero(first == np.arange(Vout))
     rank = np.full(Vout, -1, dtype=np.int64)
     rank[kept] = np.arange(kept.size)
-    return Layout(Vout, first, kept, rank[first], surface)
+    return Layout(Vout, first, kept, rank[first], surface, np.asarray(frames[0], dtype=np.float64))
 
 
 __all__ = ["Layout", "plan"]
