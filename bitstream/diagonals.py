@@ -17,12 +17,13 @@ import numpy as np
 from famc.bitstream import mesh_kernels as mk
 from famc.bitstream import polygon_kernels as pk
 from famc.bitstream.cabac import sink
+from famc.bitstream.cabac.engine import init_contexts
 from famc.bitstream.errors import BitstreamError
 from famc.bitstream.surface import Polygons
 from famc.bitstream.syntax import TraceLine
 
 __all__ = ["encode_diagonals", "decode_diagonals", "count_diagonals", "polygons_of", "canonical_labels",
-           "label_errors", "DiagonalsCodec", "DIAGONALS_CODEC"]
+           "label_errors", "initial_states", "DiagonalsCodec", "DIAGONALS_CODEC"]
 
 
 def _checked(faces: Any, label: Any, num_vertices: int) -> tuple[np.ndarray, np.ndarray]:
@@ -39,12 +40,18 @@ def _checked(faces: Any, label: Any, num_vertices: int) -> tuple[np.ndarray, np.
 
 def _counted(faces: np.ndarray, label: np.ndarray, num_vertices: int,
              ctx: np.ndarray | None = None) -> tuple[float, tuple[np.ndarray, ...]]:
-    """The counting walk: (bits from ``ctx`` (fresh states if None), its work arrays after it)."""
+    """The counting walk: (bits from ``ctx`` (the block's initial states if None), its work
+    arrays after it)."""
     if ctx is None:
-        ctx = np.full(mk.NUM_MESH_CTX, 64, dtype=np.uint8)
+        ctx = initial_states()
     work = pk.work_arrays(faces.shape[0], num_vertices)
     bits = sink.count_bits(pk.count_diagonals, ctx, faces, label, *work, contexts=mk.NUM_MESH_CTX)
     return bits, work
+
+
+def initial_states() -> np.ndarray:
+    """The mesh block's context states at its start (9.2.1 from Table 7-2's preCtxState)."""
+    return init_contexts(np.full(mk.NUM_MESH_CTX, 64, dtype=np.uint8))
 
 
 def _lists(values: np.ndarray, work: tuple[np.ndarray, ...]) -> Polygons:

@@ -16,6 +16,7 @@ _TK = "bitstream/texcoord_kernels.py"
 _TC = "bitstream/texcoords.py"
 _MAT = "bitstream/material_kernels.py"
 _PR = "bitstream/process.py"
+_PK = "bitstream/polygon_kernels.py"
 
 ASSET_READINGS: tuple[tuple[str, str, str, str, str, str], ...] = (
     ("fan_corner1_from_corner1", "8.1.4", "A continued fan's corner 1 is corner 1 of the "
@@ -26,6 +27,17 @@ ASSET_READINGS: tuple[tuple[str, str, str, str, str, str], ...] = (
              "shared-edge class 3 (the edge test read as informative).", _MK,
              "    if _edge_elsewhere(faces, head, nxt, f - 1):\n        return CTX_FAN + 3",
              "    if False:\n        return CTX_FAN + 3"),
+    ("diagonal_start_kept", "8.1.4.2", "A join leaves the polygon's start where it was when "
+             "that half-edge becomes a diagonal (the start read as a corner, not a half-edge).", _PK,
+             "    if s == e:           # e left a; so does the half-edge after its twin\n"
+             "        poly[P_START, r] = ne2\n    elif s == e2:",
+             "    if False:\n        poly[P_START, r] = ne2\n    elif False:"),
+    ("diagonal_context_no_previous", "8.1.4.2", "diagCtx ignores whether the twin is in the "
+             "previous triangle (r always 0).", _PK,
+             "+ (1 if u == t - 1 else 0)", "+ 0"),
+    ("diagonal_join_keeps_later", "8.1.4.2", "The joined polygon takes the later first "
+             "triangle (polygons listed by their last-started triangle).", _PK,
+             "    r, o = (pu, pt) if pu < pt else (pt, pu)", "    r, o = (pt, pu) if pu < pt else (pu, pt)"),
     ("copies_farther_side_first", "8.1.5", "On equal distance the next side's entries come "
              "first (the tie-break read the other way).", _CK,
              "    if dn > 0 and (dp == 0 or dn < dp):", "    if dn > 0 and (dp == 0 or dn <= dp):"),

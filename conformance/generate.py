@@ -311,7 +311,8 @@ SUITE: tuple[StreamSpec, ...] = (
                ("Asset profile (profile_idc 2), all four mesh flags",
                 "vertex_copies( ): seam copies found by boundary-loop candidates, open-list and "
                 "explicit sources; copies decode bit-identical",
-                "face_fan_flag: quads and triangles as fans, in the encoder's order and rotation",
+                "polygon_diagonals( ): quads and triangles as a free triangulation in the encoder's "
+                "order and rotation, joined by diagonal_flag",
                 "corner_texcoords( ) on a 2^-13 grid; face_materials( ) with faces of no material "
                 "and a non-ASCII name"),
                "elastic_wave", {}, _cfg(qp=30, segment_frames=16), use_sample_labels=False,
@@ -320,7 +321,8 @@ SUITE: tuple[StreamSpec, ...] = (
                "polygon order",
                ("vertex_copies( ) with many seams (Vout well above num_vertices)",
                 "corner_texcoords( ) lossless: binary32 keys, texcoord_bits 32",
-                "polygons in the input's order and first corners (keep_face_order)"),
+                "polygons in the input's order and first corners (keep_face_order), as "
+                "face_fan_flag fans"),
                "articulated_chain", {"along": 13, "frames": 8},
                _cfg(qp=18, segment_frames=8, keep_face_order=True, texcoord_precision=0.0),
                use_sample_labels=False, build="asset_lossless"),

@@ -1,8 +1,11 @@
 """The Asset profile's MESH payload fields (docs/mesh.md 7.2.1): polygons, copies, texcoords, materials.
 
 Given the :class:`~famc.encoder.layout.Layout` of an asset, :func:`coded_surface`
-chooses the order and first corner in which the polygons are coded
-(:func:`~famc.encoder.mesh_order.order_polygons`), permutes the per-corner and
+chooses how the polygons are coded — by default a free triangulation, order and
+rotation plus ``polygon_diagonals( )`` (:func:`~famc.encoder.triangulate.diagonal_order`,
+8.1.4.2), fans (:func:`~famc.encoder.mesh_order.order_polygons`, 8.1.4.1) where the
+diagonals' rule cannot rebuild the polygons or, with ``keep_face_order``, where
+the fans in the input order cost less —, permutes the per-corner and
 per-polygon attributes with them, quantises the texture coordinates
 (:mod:`famc.encoder.texcoords`) and returns the payload's fields.  The
 decoder gives back the polygons in that order (with ``keep_face_order`` in the
@@ -17,8 +20,8 @@ import numpy as np
 from famc.bitstream.surface import Polygons
 from famc.encoder.config import EncoderConfig
 from famc.encoder.layout import Layout
-from famc.encoder.mesh_order import order_polygons
-from famc.encoder.triangulate import diagonal_order
+from famc.encoder.mesh_order import faces_cost, order_polygons
+from famc.encoder.triangulate import diagonal_bits, diagonal_order
 
 
 def coded_surface(layout: Layout, cfg: EncoderConfig) -> tuple[np.ndarray, dict[str, Any]]:
@@ -29,11 +32,20 @@ def coded_surface(layout: Layout, cfg: EncoderConfig) -> tuple[np.ndarray, dict[
     diagonals = None
     if polygons_flag:
         diagonals = diagonal_order(polygons, layout.num_output_vertices, layout.rest, cfg.keep_face_order)
+    fans = None
+    if diagonals is None or cfg.keep_face_order:
+        fans = order_polygons(polygons, layout.num_output_vertices, keep_order=cfg.keep_face_order,
+                              polygons_flag=polygons_flag)
+    if diagonals is not None and fans is not None and polygons_flag:
+        # In a fixed order both code the same fans, and fans infer two corners of every
+        # continuing triangle: price both (no search to repeat) and keep the cheaper.
+        V = layout.num_output_vertices
+        if faces_cost(fans.triangles, V, fans.fan_start) <= diagonal_bits(diagonals[0], diagonals[1], V):
+            diagonals = None
     if diagonals is not None:
         triangles, label, order = diagonals
     else:
-        order = order_polygons(polygons, layout.num_output_vertices, keep_order=cfg.keep_face_order,
-                               polygons_flag=polygons_flag)
+        order = fans
         triangles, label = order.triangles, None
     fields: dict[str, Any] = {"polygons_flag": polygons_flag,
                               "polygon_diagonals_flag": label is not None,

@@ -24,8 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from famc.bitstream.diagonals import canonical_labels, count_diagonals, polygons_of
-from famc.bitstream.mesh_kernels import NUM_MESH_CTX
+from famc.bitstream.diagonals import canonical_labels, count_diagonals, initial_states, polygons_of
 from famc.bitstream.surface import Polygons
 from famc.encoder.mesh_order import PolygonOrder, faces_cost, order_polygons
 
@@ -108,8 +107,7 @@ def diagonal_order(polygons: Polygons, num_vertices: int, rest: np.ndarray | Non
 
 def diagonal_bits(triangles: np.ndarray, label: np.ndarray, num_vertices: int) -> float:
     """Bits of mesh_faces( ) and polygon_diagonals( ) for polygon_diagonals_flag 1 (fresh states)."""
-    ctx = np.full(NUM_MESH_CTX, 64, dtype=np.uint8)
-    return faces_cost(triangles, num_vertices) + count_diagonals(ctx, triangles, label, num_vertices)
+    return faces_cost(triangles, num_vertices) + count_diagonals(initial_states(), triangles, label, num_vertices)
 
 
 __all__ = ["Triangulation", "triangulate", "diagonal_order", "diagonal_bits"]
