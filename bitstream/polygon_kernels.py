@@ -170,6 +170,8 @@ def polygon_lists(faces, half, poly, offsets, corners):
         h = poly[P_START, t]
         c = offsets[n]
         for _ in range(3 * T):
+            if c >= corners.shape[0]:      # cycles that share half-edges: not made by splice
+                return -1
             corners[c] = faces[h // 3, h % 3]
             c += 1
             h = half[H_NEXT, h]

@@ -173,3 +173,16 @@ def test_encoder_order_rebuilds_the_polygons(mesh, keep, seed):
     assert sorted(map(_cyclic, rebuilt.to_lists())) == sorted(map(_cyclic, lists))
     if keep:
         assert rebuilt.to_lists() == lists           # order and first corners too
+
+
+def test_trace_holds_every_diagonal_flag():
+    """c20 codes polygon_diagonals( ): its labels rebuilt from the traced diagonal_flag elements
+    by the plain reading above equal the decoded ones, and the unit re-encodes to its bytes."""
+    from famc.bitstream.units import UnitType
+    from walk_checks import check_trace_complete
+
+    def rebuilt(obj, found):
+        flags = {(e.idx[0], e.idx[1]): e.value for e in found}
+        return {"polygon_label": np.array(_reference(obj.faces, flags), dtype=np.int64)}
+    found = check_trace_complete("famc_c20_asset_seams", UnitType.MESH, ["diagonal_flag"], rebuilt)
+    assert {e.value for e in found} == {0, 1} and {e.ctx for e in found} <= set(range(mk.CTX_DIAG, mk.CTX_DIAG + 8))
