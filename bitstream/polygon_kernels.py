@@ -8,12 +8,12 @@ polygon from its triangles:
 
 * every triangle t is a polygon of its own at first, the cycle of its three
   half-edges ``3t + j`` (corner j to corner j + 1 mod 3), starting at ``3t``;
-* for each half-edge a → b of t in order j = 0, 1, 2, its *twin* is the most
-  recent half-edge b → a of an earlier triangle that is still on a polygon's
-  boundary (among the MAX_WALK most recent corners at vertex a);
-* when the twin's polygon is not t's own, ``diagonal_flag`` says whether the
-  edge is a diagonal: 1 joins the two polygons by splicing their cycles at the
-  two half-edges, which leave the boundary;
+* for each half-edge a → b of t in order j = 0, 1, 2, its *twins* are the
+  half-edges b → a of earlier triangles still on a polygon's boundary, most
+  recent first (among the MAX_WALK most recent corners at vertex a);
+* for each twin in another polygon than t's, ``diagonal_flag`` says whether
+  the edge is a diagonal: 1 joins the two polygons by splicing their cycles at
+  the two half-edges, which leave the boundary, and ends the edge's twins;
 * the decoded polygons are then listed in the order of their first triangles,
   each from its start half-edge around its cycle, corner = the half-edge's
   first vertex (:func:`polygon_lists`).
@@ -44,8 +44,8 @@ NUM_HALF = 3
 #: half-edge and its number of triangles.
 P_REP, P_START, P_SIZE = 0, 1, 2
 NUM_POLY = 3
-#: Elements a triangle can have (one diagonal_flag per half-edge), for trace buffers.
-MAX_TRIANGLE_ELEMENTS = 3
+#: Elements a triangle can have (a diagonal_flag per twin of each half-edge), for trace buffers.
+MAX_TRIANGLE_ELEMENTS = 3 * MAX_WALK
 
 
 @cabac_jit
@@ -58,18 +58,13 @@ def find(poly, t):
 
 
 @cabac_jit
-def twin(faces, head, nxt, half, a, b):
-    """8.1.4.2: the most recent boundary half-edge b → a of a registered triangle (-1: none),
-    among the MAX_WALK most recent corners at vertex a."""
-    x = head[a]
-    for _ in range(MAX_WALK):
-        if x < 0:
-            break
-        u, k = x // 3, x % 3
-        h = 3 * u + (k + 2) % 3          # the half-edge of u that ends at corner k (vertex a)
-        if faces[u, (k + 2) % 3] == b and half[H_LIVE, h] == 1:
-            return h
-        x = nxt[x]
+def twin(faces, half, x, b):
+    """8.1.4.2: the boundary half-edge b → a of the corner x = 3u + k at vertex a (the half-edge
+    of u ending at corner k), or -1 if that half-edge is not one."""
+    u, k = x // 3, x % 3
+    h = 3 * u + (k + 2) % 3
+    if faces[u, (k + 2) % 3] == b and half[H_LIVE, h] == 1:
+        return h
     return -1
 
 
@@ -132,21 +127,29 @@ def walk_diagonals(mode, st, data, out, ctx, acc, trace, faces, label, head, nxt
             half[H_LIVE, 3 * t + j] = 1
         merged = 0
         for j in range(3):
-            e2 = twin(faces, head, nxt, half, faces[t, j], faces[t, (j + 1) % 3])
-            if e2 < 0:
-                continue
-            u = e2 // 3
-            pu, pt = find(poly, u), find(poly, t)
-            if pu == pt:
-                continue
-            c = diagonal_context(poly, t, merged, u, pu)
-            value = 1 if mode != SINK_DECODE and label[u] == label[t] else 0
-            cost, pos = mark(mode, st, acc, trace)
-            b = s_decision(mode, st, data, out, ctx, acc, c, value)
-            record(trace, acc, cost, pos, EL_DIAG, t, j, -1, b, c)
-            if b == 1:
-                splice(half, poly, 3 * t + j, e2, pt, pu)
-                merged = 1
+            # The twins of a -> b, most recent first: a flag for each in another polygon
+            # than t's, until one joins (a duplicate triangle can hide the partner).
+            x = head[faces[t, j]]
+            for _ in range(MAX_WALK):
+                if x < 0:
+                    break
+                e2 = twin(faces, half, x, faces[t, (j + 1) % 3])
+                x = nxt[x]
+                if e2 < 0:
+                    continue
+                u = e2 // 3
+                pu, pt = find(poly, u), find(poly, t)
+                if pu == pt:
+                    continue
+                c = diagonal_context(poly, t, merged, u, pu)
+                value = 1 if mode != SINK_DECODE and label[u] == label[t] else 0
+                cost, pos = mark(mode, st, acc, trace)
+                b = s_decision(mode, st, data, out, ctx, acc, c, value)
+                record(trace, acc, cost, pos, EL_DIAG, t, j, u, b, c)
+                if b == 1:
+                    splice(half, poly, 3 * t + j, e2, pt, pu)
+                    merged = 1
+                    break
         for j in range(3):     # register t's corners (most recent first), as 8.1.1's after_face
             v = faces[t, j]
             nxt[3 * t + j] = head[v]

@@ -22,8 +22,8 @@ from famc.conformance.output_hash import output_md5
 from famc.decoder import decode
 
 #: Elements of mesh_payload( ) that only an Asset-profile stream codes (docs/mesh.md 7.2.1).
-ASSET_ONLY_ELEMENTS = {"polygons_flag", "vertex_copies_flag", "texcoords_flag", "materials_flag",
-                       "num_output_vertices"}
+ASSET_ONLY_ELEMENTS = {"polygons_flag", "polygon_diagonals_flag", "vertex_copies_flag", "texcoords_flag",
+                       "materials_flag", "num_output_vertices"}
 
 FOLDER = runner.package_streams()
 RECORDED = read_md5_list(FOLDER)

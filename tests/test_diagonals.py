@@ -37,8 +37,8 @@ def test_bins_by_hand():
     _, lines = _coded(TWO_QUADS, TWO_QUADS_LABEL, 6)
     got = [(ln.element, str(ln.value).split("  ")[0], str(ln.value).split("ctx ")[1].split(",")[0]) for ln in lines]
     base = mk.CTX_DIAG
-    assert got == [("diagonal_flag[1][0]", "1", str(base + 1)), ("diagonal_flag[3][0]", "1", str(base + 1)),
-                   ("diagonal_flag[3][2]", "0", str(base + 6))]
+    assert got == [("diagonal_flag[1][0][0]", "1", str(base + 1)), ("diagonal_flag[3][0][2]", "1", str(base + 1)),
+                   ("diagonal_flag[3][2][0]", "0", str(base + 6))]
 
 
 def test_decoded_polygons_and_labels():
@@ -59,6 +59,18 @@ def test_start_moves_off_a_diagonal():
     assert polygons.to_lists() == [[2, 3, 0, 1]]
 
 
+def test_a_duplicate_triangle_does_not_hide_the_partner():
+    """Quad (0, 1, 2, 3) as (0, 1, 2), (0, 2, 3), and a triangle (2, 0, 4) of another polygon coded
+    between them, whose edge 2 → 0 is the most recent twin of the second's 0 → 2: a flag 0 for
+    it, then a flag 1 for the partner (as horse-gallop's double-sided slivers need)."""
+    faces = np.array([[0, 1, 2], [2, 0, 4], [0, 2, 3]], dtype=np.int64)
+    label = np.array([0, 1, 0], dtype=np.int64)
+    _, lines = _coded(faces, label, 5)
+    assert [(ln.element, str(ln.value).split("  ")[0]) for ln in lines] == [
+        ("diagonal_flag[2][0][1]", "0"), ("diagonal_flag[2][0][0]", "1")]
+    assert polygons_of(faces, label, 5)[0].to_lists() == [[0, 1, 2, 3], [2, 0, 4]]
+
+
 def test_unrebuildable_labels_are_refused():
     """Two triangles with one label but no shared edge: no flag can join them."""
     faces = np.array([[0, 1, 2], [3, 4, 5]], dtype=np.int64)
@@ -77,7 +89,7 @@ def test_count_sink_prices_as_the_coder():
 
 # ---- a reference of the rule, written from the clause (sets of edges, no cycles) -----------
 
-def _reference(faces: np.ndarray, flags: dict[tuple[int, int], int]) -> list[int]:
+def _reference(faces: np.ndarray, flags: dict[tuple[int, int, int], int]) -> list[int]:
     """Canonical labels from 8.1.4.2 read literally: boundary half-edges as a set, polygons as
     a union-find keyed by first triangle (the cycle order is checked by test_decoded_polygons)."""
     rep = list(range(len(faces)))
@@ -91,18 +103,15 @@ def _reference(faces: np.ndarray, flags: dict[tuple[int, int], int]) -> list[int
         boundary |= {3 * t, 3 * t + 1, 3 * t + 2}
         for j in range(3):
             a, b = f[j], f[(j + 1) % 3]
-            twin = None
             for u, k in incident.get(a, [])[:mk.MAX_WALK]:
                 h = 3 * u + (k + 2) % 3
-                if faces[u][(k + 2) % 3] == b and h in boundary:
-                    twin = h
+                if faces[u][(k + 2) % 3] != b or h not in boundary or find(u) == find(t):
+                    continue
+                if flags.get((t, j, u), 0):
+                    boundary -= {3 * t + j, h}
+                    x, y = sorted((find(u), find(t)))
+                    rep[y] = x
                     break
-            if twin is None or find(twin // 3) == find(t):
-                continue
-            if flags.get((t, j), 0):
-                boundary -= {3 * t + j, twin}
-                x, y = sorted((find(twin // 3), find(t)))
-                rep[y] = x
         for j, v in enumerate(f):
             incident.setdefault(v, []).insert(0, (t, j))
     return [find(t) for t in range(len(faces))]
@@ -131,8 +140,8 @@ def test_walk_matches_the_reference(seed):
     _, lines = _coded(faces, label, V)
     flags = {}
     for ln in lines:
-        t, j = (int(x) for x in ln.element[len("diagonal_flag["):-1].split("]["))
-        flags[(t, j)] = int(str(ln.value).split("  ")[0])
+        t, j, u = (int(x) for x in ln.element[len("diagonal_flag["):-1].split("]["))
+        flags[(t, j, u)] = int(str(ln.value).split("  ")[0])
     assert _reference(faces, flags) == canonical_labels(label).tolist()
     assert polygons_of(faces, label, V)[1].tolist() == canonical_labels(label).tolist()
 
@@ -182,7 +191,7 @@ def test_trace_holds_every_diagonal_flag():
     from walk_checks import check_trace_complete
 
     def rebuilt(obj, found):
-        flags = {(e.idx[0], e.idx[1]): e.value for e in found}
+        flags = {e.idx: e.value for e in found}
         return {"polygon_label": np.array(_reference(obj.faces, flags), dtype=np.int64)}
     found = check_trace_complete("famc_c20_asset_seams", UnitType.MESH, ["diagonal_flag"], rebuilt)
     assert {e.value for e in found} == {0, 1} and {e.ctx for e in found} <= set(range(mk.CTX_DIAG, mk.CTX_DIAG + 8))
