@@ -6,17 +6,17 @@ and codes the triangles in any order and rotation, like a triangle mesh;
 
 * triangulates the polygons (:func:`triangulate`): a quad by its shorter
   diagonal in the first frame — an exporter's quads are mostly triangle pairs
-  of the source mesh, and the source's diagonal is the shorter one far more
-  often than not (horse-gallop at 300 charts: the faces cost 7.2 bits a
-  triangle so, 9.0 with the other diagonal, 6.5 with the source's own) —, a
-  larger polygon as the fan of its corner with the shortest diagonals;
+  of a source mesh, and that choice comes close to the source's cost
+  (horse-gallop at 300 charts: 7.2 bits a triangle, 9.0 with the other
+  diagonal, 6.5 with the source's own; ``experiments/polygon_diagonals.py``) —,
+  a larger polygon as the fan of its corner with the shortest diagonals;
 * orders the triangles as :func:`famc.encoder.mesh_order.order_polygons` does
   triangles (or keeps the input order, each polygon from its first corner);
 * reads off, with the normative walk itself, which polygons the decoder will
   rebuild and in what order and rotation (:func:`diagonal_order`), so that the
   per-corner and per-polygon attributes follow them.  None if the rule of
-  8.1.4.2 rebuilds other polygons (an edge shared by more than two triangles
-  inside a polygon, say): the caller then codes fans.
+  8.1.4.2 rebuilds other polygons (a partner beyond the MAX_WALK most recent
+  corners of a vertex, say): the caller then codes fans.
 """
 from __future__ import annotations
 
@@ -26,7 +26,7 @@ import numpy as np
 
 from famc.bitstream.diagonals import canonical_labels, count_diagonals, initial_states, polygons_of
 from famc.bitstream.surface import Polygons
-from famc.encoder.mesh_order import PolygonOrder, faces_cost, order_polygons
+from famc.encoder.mesh_order import MAX_ROTATED_DEGREE, PolygonOrder, faces_cost, order_polygons
 
 
 @dataclass(frozen=True)
@@ -39,14 +39,15 @@ class Triangulation:
 
 def _fan_rotation(polygons: Polygons, rest: np.ndarray | None, keep_first: bool) -> np.ndarray:
     """(P,) the corner each polygon's fan starts from: the one whose diagonals are shortest in
-    ``rest`` (0 if ``keep_first`` or without positions; triangles always 0)."""
+    ``rest`` (0 if ``keep_first``, without positions, for triangles and beyond
+    MAX_ROTATED_DEGREE corners)."""
     P = polygons.count
     d = polygons.degrees
     rotation = np.zeros(P, dtype=np.int64)
     if keep_first or rest is None:
         return rotation
     x = rest[polygons.corners]
-    for r in np.unique(d[d > 3]):
+    for r in np.unique(d[(d > 3) & (d <= MAX_ROTATED_DEGREE)]):     # larger: d² lengths, fan from 0
         sel = np.flatnonzero(d == r)
         pts = x[polygons.offsets[sel][:, None] + np.arange(r)]            # (n, r, 3)
         # Fan from corner s: diagonals s - (s + 2 .. s + r - 2).
