@@ -83,12 +83,12 @@ NUM_MAIN_MESH_CTX = CTX_MSB + NB_LEN + 1
 # none of them (its bits do not depend on how many unused contexts the block has).
 CTX_FAN = NUM_MAIN_MESH_CTX             #: face_fan_flag (mesh_faces( ), 8.1.4): 4 contexts
 NB_FAN = 4
-CTX_DIAG = CTX_FAN + NB_FAN             #: diagonal_flag (polygon_diagonals( ), 8.1.4.2): 8 contexts
-NB_DIAG = 8
-CTX_COPY = CTX_DIAG + NB_DIAG           #: vertex_copies( ) (8.1.5): 16 contexts
+CTX_COPY = CTX_FAN + 4                  #: vertex_copies( ) (8.1.5): 16 contexts
 CTX_TEXCOORD = CTX_COPY + 16            #: corner_texcoords( ) (8.1.6): 128 contexts
 CTX_MATERIAL = CTX_TEXCOORD + 128       #: face_materials( ) (8.1.7): 8 contexts
-NUM_MESH_CTX = CTX_MATERIAL + 8
+CTX_DIAG = CTX_MATERIAL + 8             #: diagonal_flag (polygon_diagonals( ), 8.1.4.2): 8 contexts
+NB_DIAG = 8
+NUM_MESH_CTX = CTX_DIAG + NB_DIAG
 
 #: Decoding errors left in info[0]: the index of the face corner / vertex coordinate in
 #: info[1], the decoded value in info[2] and the largest allowed one in info[3] (the
