@@ -1,8 +1,11 @@
 """The Asset profile's MESH payload fields (docs/mesh.md 7.2.1): polygons, copies, texcoords, materials.
 
 Given the :class:`~famc.encoder.layout.Layout` of an asset, :func:`coded_surface`
-chooses the order and first corner in which the polygons are coded
-(:func:`~famc.encoder.mesh_order.order_polygons`), permutes the per-corner and
+chooses how the polygons are coded — by default a free triangulation, order and
+rotation plus ``polygon_diagonals( )`` (:func:`~famc.encoder.triangulate.diagonal_order`,
+8.1.4.2), fans (:func:`~famc.encoder.mesh_order.order_polygons`, 8.1.4.1) where the
+diagonals' rule cannot rebuild the polygons or, with ``keep_face_order``, where
+the fans in the input order cost less —, permutes the per-corner and
 per-polygon attributes with them, quantises the texture coordinates
 (:mod:`famc.encoder.texcoords`) and returns the payload's fields.  The
 decoder gives back the polygons in that order (with ``keep_face_order`` in the
@@ -17,7 +20,8 @@ import numpy as np
 from famc.bitstream.surface import Polygons
 from famc.encoder.config import EncoderConfig
 from famc.encoder.layout import Layout
-from famc.encoder.mesh_order import order_polygons
+from famc.encoder.mesh_order import faces_cost, order_polygons
+from famc.encoder.triangulate import diagonal_bits, diagonal_order
 
 
 def coded_surface(layout: Layout, cfg: EncoderConfig) -> tuple[np.ndarray, dict[str, Any]]:
@@ -25,10 +29,28 @@ def coded_surface(layout: Layout, cfg: EncoderConfig) -> tuple[np.ndarray, dict[
     surface = layout.surface
     polygons = surface.polygons
     polygons_flag = not polygons.is_triangles()
-    order = order_polygons(polygons, layout.num_output_vertices, keep_order=cfg.keep_face_order,
-                           polygons_flag=polygons_flag)
+    diagonals = None
+    if polygons_flag:
+        diagonals = diagonal_order(polygons, layout.num_output_vertices, layout.rest, cfg.keep_face_order)
+    fans = None
+    if diagonals is None or cfg.keep_face_order:
+        fans = order_polygons(polygons, layout.num_output_vertices, keep_order=cfg.keep_face_order,
+                              polygons_flag=polygons_flag)
+    if diagonals is not None and fans is not None and polygons_flag:
+        # In a fixed order both code the same fans, and fans infer two corners of every
+        # continuing triangle: price both (no search to repeat) and keep the cheaper.
+        V = layout.num_output_vertices
+        if faces_cost(fans.triangles, V, fans.fan_start) <= diagonal_bits(diagonals[0], diagonals[1], V):
+            diagonals = None
+    if diagonals is not None:
+        triangles, label, order = diagonals
+    else:
+        order = fans
+        triangles, label = order.triangles, None
     fields: dict[str, Any] = {"polygons_flag": polygons_flag,
-                              "fan_start": order.fan_start if polygons_flag else None,
+                              "polygon_diagonals_flag": label is not None,
+                              "polygon_label": label,
+                              "fan_start": order.fan_start if polygons_flag and label is None else None,
                               "vertex_copies_flag": layout.has_copies,
                               "num_output_vertices": layout.num_output_vertices,
                               "first": layout.first if layout.has_copies else None}
@@ -36,7 +58,7 @@ def coded_surface(layout: Layout, cfg: EncoderConfig) -> tuple[np.ndarray, dict[
     corners = order.corner_order(polygons)
     fields.update(_texcoord_fields(layout, coded, corners, cfg))
     fields.update(_material_fields(surface, order.order))
-    return order.triangles, fields
+    return triangles, fields
 
 
 def _texcoord_fields(layout: Layout, coded: Polygons, corners: np.ndarray,
