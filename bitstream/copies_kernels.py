@@ -26,7 +26,6 @@ per vertex is bounded by the constants below.
 """
 from __future__ import annotations
 
-from pathlib import Path
 
 from numba import njit
 
@@ -337,11 +336,7 @@ def count_copies(st, data, out, ctx, acc, trace, first, prev, nxt, vclass, work,
 
 # numba checks only this file's source; the engine and sinks it inlines live elsewhere, and
 # CTX_COPY is frozen into the compiled code from mesh_kernels.
-_cache_path = getattr(getattr(walk_copies, "_cache", None), "cache_path", None)
-if _cache_path:
-    _src = Path(__file__).resolve()
-    jitcache.refresh(Path(_cache_path), (_src, Path(mesh_kernels.__file__).resolve(), *jitcache.CABAC_SOURCES),
-                     modules=(_src.stem,), stamp_name=f"famc-{_src.stem}-sources.sha256")
+jitcache.refresh_kernels(__file__, walk_copies, depends=(mesh_kernels.__file__,))
 
 __all__ = ["walk_copies", "encode_copies", "decode_copies", "count_copies", "candidates",
            "MAX_STEPS", "MAX_TWINS", "MAX_COPY_CAND", "MAX_ENTRIES", "CLASS_ISOLATED", "CLASS_INTERIOR",

@@ -8,7 +8,6 @@ the previous one.  Conventions of :mod:`famc.bitstream.mesh_kernels`.
 """
 from __future__ import annotations
 
-from pathlib import Path
 
 from famc.bitstream import mesh_kernels as mk
 from famc.bitstream.cabac import jitcache
@@ -79,16 +78,9 @@ def count_face_materials(st, data, out, ctx, acc, trace, materials, num_material
     walk_face_materials(SINK_COUNT, st, data, out, ctx, acc, trace, materials, num_materials, info)
 
 
-def _refresh_cache() -> None:
-    """The cache stamp covers mesh_kernels' inlined element helpers too (see texcoord_kernels)."""
-    path = getattr(getattr(walk_face_materials, "_cache", None), "cache_path", None)
-    if path:
-        src = Path(__file__).resolve()
-        jitcache.refresh(Path(path), (src, Path(mk.__file__).resolve(), *jitcache.CABAC_SOURCES),
-                         modules=(src.stem,), stamp_name=f"famc-{src.stem}-sources.sha256")
-
-
-_refresh_cache()
+# numba checks only this file's source; mesh_kernels' element helpers and constants and the
+# engine are inlined too, so their sources are part of this module's cache stamp.
+jitcache.refresh_kernels(__file__, walk_face_materials, depends=(mk.__file__,))
 
 __all__ = ["walk_face_materials", "encode_face_materials", "decode_face_materials", "count_face_materials",
            "CTX_SAME", "CTX_IDX", "UCOFF_IDX", "K_IDX", "MATERR_NONE", "MATERR_INDEX", "ELEMENT_NAMES"]

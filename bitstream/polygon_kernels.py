@@ -26,7 +26,6 @@ output (and checks it) with the same code.  Conventions as in
 """
 from __future__ import annotations
 
-from pathlib import Path
 
 import numpy as np
 
@@ -216,11 +215,7 @@ def work_arrays(T: int, V: int) -> tuple[np.ndarray, ...]:
 
 # numba checks only this file's source; the engine and sinks it inlines live elsewhere, and
 # CTX_DIAG / MAX_WALK are frozen into the compiled code from mesh_kernels.
-_cache_path = getattr(getattr(walk_diagonals, "_cache", None), "cache_path", None)
-if _cache_path:
-    _src = Path(__file__).resolve()
-    jitcache.refresh(Path(_cache_path), (_src, Path(mesh_kernels.__file__).resolve(), *jitcache.CABAC_SOURCES),
-                     modules=(_src.stem,), stamp_name=f"famc-{_src.stem}-sources.sha256")
+jitcache.refresh_kernels(__file__, walk_diagonals, depends=(mesh_kernels.__file__,))
 
 __all__ = ["walk_diagonals", "encode_diagonals", "decode_diagonals", "count_diagonals", "polygon_lists",
            "twin", "find", "splice", "diagonal_context", "work_arrays", "MAX_TRIANGLE_ELEMENTS",

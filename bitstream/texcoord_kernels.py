@@ -26,7 +26,6 @@ first engine error or out-of-range value, reported through ``info`` =
 """
 from __future__ import annotations
 
-from pathlib import Path
 
 import numpy as np
 
@@ -480,17 +479,9 @@ def count_corner_texcoords(st, data, out, ctx, acc, trace, offsets, corners, cod
                           corner_tc, values, vlist, vcnt, alloc, known, res_abs, tri, head, nxt, newc, cand, info)
 
 
-def _refresh_cache() -> None:
-    """numba checks only this file's source; mesh_kernels' element helpers and the engine are
-    inlined too, so their sources are part of this module's cache stamp."""
-    path = getattr(getattr(walk_corner_texcoords, "_cache", None), "cache_path", None)
-    if path:
-        src = Path(__file__).resolve()
-        jitcache.refresh(Path(path), (src, Path(mk.__file__).resolve(), *jitcache.CABAC_SOURCES),
-                         modules=(src.stem,), stamp_name=f"famc-{src.stem}-sources.sha256")
-
-
-_refresh_cache()
+# numba checks only this file's source; mesh_kernels' element helpers and constants and the
+# engine are inlined too, so their sources are part of this module's cache stamp.
+jitcache.refresh_kernels(__file__, walk_corner_texcoords, depends=(mk.__file__,))
 
 __all__ = ["walk_corner_texcoords", "encode_corner_texcoords", "decode_corner_texcoords",
            "count_corner_texcoords", "unfold", "isqrt", "references", "opposite", "mean_prediction",

@@ -64,20 +64,23 @@ def refresh(cache_dir: Path, paths: tuple[Path, ...] | list[Path] = CABAC_SOURCE
         return False
 
 
-def refresh_kernels(module_file: str, probe: object) -> bool:
+def refresh_kernels(module_file: str, probe: object, depends: tuple[str, ...] = ()) -> bool:
     """Keep the cache of a kernel module outside this package coherent (call at its import).
 
     ``module_file`` is the module's ``__file__`` and ``probe`` one of its cached
     functions (it tells where numba keeps the module's cache).  The module's
     cache files are deleted when the module or the CABAC sources it inlines
     changed; each module keeps its own stamp, so modules sharing a cache folder
-    do not invalidate each other.
+    do not invalidate each other.  ``depends`` are the files of other modules whose
+    constants the kernels freeze in (e.g. mesh_kernels' context offsets): numba itself
+    checks only the module's own source.
     """
     path = getattr(getattr(probe, "_cache", None), "cache_path", None)
     if not path:
         return False
     src = Path(module_file).resolve()
-    return refresh(Path(path), (src, *CABAC_SOURCES), modules=(src.stem,),
+    extra = tuple(Path(d).resolve() for d in depends)
+    return refresh(Path(path), (src, *extra, *CABAC_SOURCES), modules=(src.stem,),
                    stamp_name=f"famc-{src.stem}-sources.sha256")
 
 

@@ -132,7 +132,7 @@ def _face_error(path: str, lines: list[bytes], f_idx: np.ndarray, k: int, before
     return InputError(f"{path}:{line + 1}: {problem or 'face could not be parsed'}")
 
 
-def _first_use(ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def first_use(ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Renumber ``ids`` (>= 0) in order of first appearance: ``(new ids, old id of each new one)``."""
     used, first = np.unique(ids, return_index=True)
     order = used[np.argsort(first, kind="stable")]
@@ -168,7 +168,7 @@ def _materials(path: str, lines: list[bytes], stmts: dict, f_idx: np.ndarray
     if not used.any():
         return [], None
     face_materials = np.full(raw.shape, -1, dtype=np.int64)
-    face_materials[used], order = _first_use(raw[used])
+    face_materials[used], order = first_use(raw[used])
     by_id = list(known)
     return [by_id[i] for i in order.tolist()], face_materials
 
@@ -198,7 +198,7 @@ def _surface(path: str, lines: list[bytes], stmts: dict, degrees: np.ndarray, co
     uv = corner_uv = None
     if texcoords is not None:
         values, per_corner = texcoords
-        corner_uv, order = _first_use(per_corner)
+        corner_uv, order = first_use(per_corner)
         uv = values[order]
     return Surface(polygons, uv, corner_uv, materials, face_materials, _mtllib(path, lines, stmts[b"mtllib"]))
 

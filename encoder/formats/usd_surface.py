@@ -12,17 +12,9 @@ import numpy as np
 
 from famc.bitstream.surface import Polygons
 from famc.encoder.errors import InputError
+from famc.encoder.formats.obj import first_use
 
 __all__ = ["texcoords", "face_materials"]
-
-
-def _first_use(ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Renumber ``ids`` (>= 0) in order of first appearance: ``(new ids, old id of each new one)``."""
-    used, first = np.unique(ids, return_index=True)
-    order = used[np.argsort(first, kind="stable")]
-    rank = np.zeros(int(used.max()) + 1 if used.size else 0, dtype=np.int64)
-    rank[order] = np.arange(order.size)
-    return rank[ids], order
 
 
 def _code(time):
@@ -99,7 +91,7 @@ def texcoords(mesh, time, polygons: Polygons, corner: np.ndarray,
         uv = values.astype(np.float32)
     if not np.isfinite(uv).all():
         raise InputError(f"{where}: {name} holds a value that is not a finite binary32 number")
-    per_corner, order = _first_use(idx[element])
+    per_corner, order = first_use(idx[element])
     return uv[order], per_corner
 
 
@@ -142,5 +134,5 @@ def face_materials(mesh, time, n_faces: int, where: str) -> tuple[list[str], np.
     if not used.any():
         return [], None
     out = np.full(n_faces, -1, dtype=np.int64)
-    out[used], order = _first_use(ids[used])
+    out[used], order = first_use(ids[used])
     return [labels[i] for i in order.tolist()], out
