@@ -28,6 +28,7 @@ from famc.bitstream.mesh import (FACES_CODEC, MESH_PRE_CTX_STATE, MeshPayload, c
 from famc.bitstream.stream import DecodingContext
 from famc.bitstream.surface import Polygons
 from famc.encoder.mesh_order import MAX_ROTATED_DEGREE, faces_cost, order_faces, order_polygons
+from walk_checks import assert_prices_match
 
 ADJ, HIT, CACHE, NEW, FAN = mk.EL_ADJ, mk.EL_HIT, mk.EL_CACHE, mk.EL_NEW, mk.EL_FAN
 F0 = mk.CTX_FAN          # 525: after one triangle of a polygon that follows a triangle
@@ -267,7 +268,7 @@ def _round_trip(polygons: Polygons, V: int, keep_order: bool) -> None:
     assert ctx == [r[4] for r in rows if r[0] == FAN]
     # The counting sink tracks the coder.
     cost = faces_cost(order.triangles, V, order.fan_start)
-    assert abs(cost - 8 * len(data)) <= 0.02 * 8 * len(data) + 16
+    assert_prices_match(cost, 8 * len(data))
 
 
 @settings(max_examples=60, deadline=None)

@@ -96,5 +96,7 @@ def check_trace_complete(name: str, unit_type: UnitType, names: Iterable[str],
 
 def assert_prices_match(estimate: float, real: int) -> None:
     """The counting sink's ideal code length against the coder's bytes: the arithmetic
-    coder's output differs from the sum by a few bits per block (and the final byte)."""
-    assert abs(estimate - real) <= 0.02 * real + 16, (estimate, real)
+    coder's output differs from the sum by up to 2 % (its quantised ranges) plus a fixed
+    end of block: the terminate bin the walk does not price (about 7 bits), EncodeFlush's
+    10 bits (9.4.5) and up to 7 bits of byte alignment, 24 bits in all."""
+    assert abs(estimate - real) <= 0.02 * real + 24, (estimate, real)
