@@ -134,6 +134,10 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     frame_range = _frames(args.frames, parser)
+    glb_only = [o for o, on in (("--gltf-float", args.gltf_float), ("--gltf-meshopt", args.gltf_meshopt)) if on]
+    if glb_only and not (args.output or "").lower().endswith(".glb"):
+        parser.error(f"{' and '.join(glb_only)} shape{'s' if len(glb_only) == 1 else ''} a GLB output; "
+                     f"give -o DEC.glb (the output is {args.output or 'none'})")
     from famc.bitstream.tool import run
     return run("famc-decode", lambda: _decode(args, frame_range))
 

@@ -28,7 +28,15 @@ API_OPTIONS = {
                                "(famc-encode --target-kg); exclusive with target_rmse"),
     "target_rmse": ("float > 0", "rate control by RMSE relative to the bbox diagonal (--target-rmse)"),
     "progress": ("bool; default False", "a progress line on standard error when it is a terminal"),
+    "usd_prim": ("str, an absolute prim path", "USD input file: the UsdGeomMesh to encode "
+                                               "(famc-encode --usd-prim); default the stage's first"),
+    "gltf_mesh": ("str name or int index", "glTF input file: the mesh to encode (--gltf-mesh); "
+                                           "default the first"),
+    "gltf_animation": ("str name or int index", "glTF input file: the animation to sample "
+                                                "(--gltf-animation); default the first"),
 }
+#: The API options that choose within an input file (read_animation's keywords).
+_FILE_OPTIONS = ("usd_prim", "gltf_mesh", "gltf_animation")
 
 
 @dataclass
@@ -116,16 +124,22 @@ def _is_path(value: object) -> bool:
     return isinstance(value, (str, os.PathLike))
 
 
-def _animation(frames: object, faces: object, cache: object, fps: float | None):
-    """``(frames, faces, fps, surface)`` of arrays, or of files as ``famc-encode -i/--cache`` reads them."""
-    from famc.encoder.errors import InputError
+def _animation(frames: object, faces: object, cache: object, fps: float | None,
+               picks: dict[str, object]):
+    """``(frames, faces, fps, surface)`` of arrays, or of files as ``famc-encode -i/--cache`` reads
+    them; ``picks`` are the :data:`_FILE_OPTIONS` given (the mesh or animation within the file)."""
+    from famc.encoder.errors import InputError, OptionError
     if _is_path(frames):
         if faces is not None:
             raise InputError("encode(path, ...): the input is a file, so faces come from it; give "
                              "the point cache as cache='anim.pc2', not as the second argument")
         from famc.encoder.formats import read_animation
-        anim = read_animation(frames, cache, fps=fps, check_timing=True)
+        anim = read_animation(frames, cache, fps=fps, check_timing=True, **picks)
         return anim.frames, anim.faces, anim.fps, anim.surface
+    if picks:
+        raise OptionError(f"{' and '.join(picks)} {'picks' if len(picks) == 1 else 'pick'} within an "
+                          "input file (encode('anim.usd', usd_prim='/Root/body')); with arrays there "
+                          "is nothing to pick from")
     if cache is not None:
         raise InputError("cache= goes with an input file (encode('base.obj', cache='base.pc2')); "
                          "with arrays, frames already holds every frame")
@@ -157,13 +171,14 @@ def _run(frames: object, faces: object, cache: object, options: dict[str, object
     options = dict(options)
     config_file, fps = options.pop("config", None), options.pop("fps", None)
     progress = options.pop("progress", False)
+    picks = {k: v for k in _FILE_OPTIONS if (v := options.pop(k, None)) is not None}
     targets = {k: v for k in ("target_kg", "target_rmse") if (v := options.pop(k, None)) is not None}
     _check_api_values(progress, targets)
     if fps is not None:
         from famc.encoder.formats.timing import check_fps
         fps = check_fps(fps)
     cfg = from_options(config_file, **options)          # options are checked before any reading
-    frames, faces, fps, surface = _animation(frames, faces, cache, fps)
+    frames, faces, fps, surface = _animation(frames, faces, cache, fps, picks)
     from famc.encoder.formats import validate_animation
     frames, faces = validate_animation(frames, faces)
     start = time.perf_counter()
@@ -184,8 +199,8 @@ def encode(frames: Any, faces: Any = None, *, cache: str | os.PathLike | None = 
 
     ``frames`` (F, V, 3) positions with ``faces`` (T, 3) vertex indices, or
     an input file as ``famc-encode -i`` takes it (an OBJ with ``cache`` = its
-    PC2 / MDD point cache, an OBJ sequence pattern ``'frames/%04d.obj'`` or a
-    directory of OBJ files); a file's frame rate, polygons, texture
+    PC2 / MDD point cache, an OBJ sequence pattern ``'frames/%04d.obj'``, a
+    directory of OBJ files, a USD file or a glTF .glb/.gltf); a file's frame rate, polygons, texture
     coordinates and materials are coded as ``famc-encode`` codes them.
     Raises :class:`~famc.encoder.errors.OptionError` (an unknown option names
     the nearest valid one and lists them all, a value out of range says the

@@ -195,8 +195,23 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if bool(args.input) == bool(args.sample) or not args.bitstream:
         parser.error("give one input (-i, or --sample) and an output bitstream (-b)")
-    if (args.gltf_mesh or args.gltf_animation) and not str(args.input).lower().endswith((".glb", ".gltf")):
-        parser.error("--gltf-mesh and --gltf-animation need a .glb or .gltf input (-i)")
+    if args.sample:
+        given = [opt for opt, value in (("--cache", args.cache), ("--usd-prim", args.usd_prim),
+                                        ("--gltf-mesh", args.gltf_mesh),
+                                        ("--gltf-animation", args.gltf_animation)) if value is not None]
+        if given:
+            parser.error(f"{' and '.join(given)} go{'es' if len(given) == 1 else ''} with an input "
+                         "file (-i); --sample makes its own animation")
+    elif args.input:
+        # A format's option with another input (--usd-prim with an OBJ, --cache with a USD...)
+        # is a usage error, never dropped: the same check read_animation makes for the API.
+        from famc.encoder.errors import OptionError
+        from famc.encoder.formats import check_input_options
+        try:
+            check_input_options(args.input, args.cache, args.usd_prim, args.gltf_mesh,
+                                args.gltf_animation)
+        except OptionError as exc:
+            parser.error(str(exc))
     from famc.bitstream.tool import run
     return run("famc-encode", lambda: _encode(args))
 

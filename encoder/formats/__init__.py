@@ -33,7 +33,7 @@ from typing import Callable
 import numpy as np
 
 from famc.bitstream.surface import Surface
-from famc.encoder.errors import InputError
+from famc.encoder.errors import InputError, OptionError
 from famc.encoder.formats.files import input_name
 from famc.encoder.formats.gltf_input import GLTF_EXTENSIONS, read_gltf
 from famc.encoder.formats.mdd import mdd_timing, read_mdd
@@ -220,6 +220,40 @@ def _read_cache(mesh: str, cache: str, timed: bool,
     return frames, obj, fps, start
 
 
+def _input_kind(name: str) -> str:
+    """What ``read_animation`` makes of an input name: "sequence", "usd", "gltf", "obj" or "other"."""
+    low = name.lower()
+    if is_pattern(name) or os.path.isdir(name):
+        return "sequence"
+    for kind, extensions in (("usd", USD_EXTENSIONS), ("gltf", GLTF_EXTENSIONS), ("obj", (".obj",))):
+        if low.endswith(extensions):
+            return kind
+    return "other"
+
+
+def check_input_options(name: str, cache: str | None, usd_prim: object = None,
+                        gltf_mesh: object = None, gltf_animation: object = None) -> None:
+    """Refuse a format's option given with an input it does not apply to (:class:`OptionError`).
+
+    Each option belongs to one input format: ``cache`` to a single .obj, ``usd_prim`` to a
+    USD file, ``gltf_mesh`` / ``gltf_animation`` to a glTF file.  An option that would have
+    no effect is an error, never silently dropped (issue 16).
+    """
+    kind = _input_kind(name)
+    if cache is not None and kind in ("usd", "gltf"):
+        what, source = (("a USD file", "its time-sampled points") if kind == "usd"
+                        else ("a glTF file", "its animation"))
+        raise OptionError(f"{name!r} is {what}: its frames come from {source}, so it takes no "
+                          f"point cache (--cache {cache!r}); a cache goes with the .obj of its mesh")
+    if usd_prim is not None and kind != "usd":
+        raise OptionError(f"--usd-prim {usd_prim!r} names a mesh of a USD input, but {name!r} is not "
+                          f"a USD file ({', '.join(USD_EXTENSIONS)}); leave --usd-prim out")
+    for option, value in (("--gltf-mesh", gltf_mesh), ("--gltf-animation", gltf_animation)):
+        if value is not None and kind != "gltf":
+            raise OptionError(f"{option} {value!r} picks from a glTF input, but {name!r} is not a "
+                              f"glTF file ({', '.join(GLTF_EXTENSIONS)}); leave {option} out")
+
+
 def read_animation(input: str | os.PathLike, cache: str | os.PathLike | None = None, *,
                    fps: float | None = None, check_timing: bool = False,
                    usd_prim: str | None = None, gltf_mesh: str | int | None = None,
@@ -239,6 +273,8 @@ def read_animation(input: str | os.PathLike, cache: str | os.PathLike | None = N
     (``gltf_mesh``, ``gltf_animation``: a name or an index; the first by default).
     """
     name = input_name(input)
+    check_input_options(name, None if cache is None else input_name(cache), usd_prim, gltf_mesh,
+                        gltf_animation)
     given = None if fps is None else check_fps(fps)
     file_fps, start = None, 0.0
     if cache is not None:
@@ -248,7 +284,7 @@ def read_animation(input: str | os.PathLike, cache: str | os.PathLike | None = N
     elif is_pattern(name) or os.path.isdir(name):
         frames, mesh, files = read_sequence(name)
         source = f"{name} ({len(files)} files)"
-    elif name.lower().endswith(USD_EXTENSIONS) or usd_prim is not None:
+    elif name.lower().endswith(USD_EXTENSIONS):
         frames, mesh, file_fps, start, source = read_usd(name, usd_prim)
     elif name.lower().endswith(GLTF_EXTENSIONS):
         g = read_gltf(name, fps=given, mesh=gltf_mesh, animation=gltf_animation)
