@@ -36,7 +36,8 @@ def build_parser() -> argparse.ArgumentParser:
                      help="glTF input: the animation to sample (default: the first)")
     p.add_argument("-b", "--bitstream", help="output famc bitstream ('-' for standard output)")
     p.add_argument("-o", "--output", help="also write the reconstruction (the decoder's output, as "
-                   "famc-decode -o writes it) to REC.pc2 or REC.mdd; for OBJ or glTF decode the stream")
+                   "famc-decode -o writes it) to REC.pc2, REC.mdd or REC.usdc (.usda; needs famc[usd]); for "
+                   "OBJ or glTF decode the stream")
     p.add_argument("--qp", type=int, help="quality: higher means higher quality and more bits")
     p.add_argument("--segment-frames", type=int, help="frames per independently decodable segment (default 64)")
     target = p.add_mutually_exclusive_group()
@@ -177,7 +178,8 @@ def _encode(args: argparse.Namespace) -> int:
         f.write(result.data)
     if args.output is not None:
         from famc.encoder.formats.reconstruction import stream_frame_rate, write_reconstruction
-        write_reconstruction(args.output, result.reconstruction, stream_frame_rate(result.data))
+        write_reconstruction(args.output, result.reconstruction, stream_frame_rate(result.data),
+                             result.data)
     if not args.quiet:
         print(f"{source} -> {'standard output' if args.bitstream == STDIO else args.bitstream}"
               + (f", reconstruction -> {args.output}" if args.output is not None else ""),

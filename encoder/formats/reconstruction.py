@@ -1,4 +1,4 @@
-"""The encoder's reconstruction as a point cache: ``famc-encode -o REC.pc2`` (or ``REC.mdd``).
+"""The encoder's reconstruction as a file: ``famc-encode -o REC.pc2`` (``REC.mdd``, ``REC.usdc``).
 
 The reconstruction is the decoder's output (``EncodeResult.reconstruction``,
 the HM reference software's convention for ``-o``), and it is written as
@@ -10,7 +10,10 @@ byte for byte:
   :func:`famc.encoder.formats.pc2.read_pc2` reads);
 * MDD: frame ``t`` at ``t / fps`` seconds, ``fps`` the stream's frame rate
   (its sequence header), else :data:`~famc.encoder.formats.timing.DEFAULT_FPS`;
-  big-endian float32, no rest-pose frame.
+  big-endian float32, no rest-pose frame;
+* USD (``.usdc``, ``.usda``, ``.usd``; needs ``famc[usd]``): the stage
+  ``famc-decode -o`` writes, with the stream's polygons, texture coordinates,
+  materials and rate (:mod:`famc.encoder.formats.usd_write`).
 
 OBJ and glTF reconstructions come from ``famc-decode``: the encoder does not
 carry those writers (the encoder and the decoder share only
@@ -26,22 +29,29 @@ from famc.bitstream.fileio import OutputError, atomic_write
 from famc.encoder.formats.mdd import MDD_HEADER
 from famc.encoder.formats.pc2 import PC2_HEADER, PC2_MAGIC
 from famc.encoder.formats.timing import DEFAULT_FPS
+from famc.encoder.formats.usd_write import USD_EXTENSIONS, require_usd, write_usd_reconstruction
 
 __all__ = ["RECONSTRUCTION_EXTENSIONS", "check_reconstruction_name", "stream_frame_rate",
            "write_reconstruction"]
 
-RECONSTRUCTION_EXTENSIONS = (".pc2", ".mdd")
+RECONSTRUCTION_EXTENSIONS = (".pc2", ".mdd", *USD_EXTENSIONS)
 _INT32_MAX = 2**31 - 1
 
 
 def check_reconstruction_name(path: str | os.PathLike) -> str:
-    """``path`` as a str when it names a .pc2 or .mdd file, else :class:`OutputError`."""
+    """``path`` as a str when it names a .pc2, .mdd or USD file, else :class:`OutputError`.
+
+    A USD name also needs usd-core, checked here: before the encode, not after it.
+    """
     name = os.fspath(path)
     ext = os.path.splitext(name)[1].lower()
     if ext not in RECONSTRUCTION_EXTENSIONS:
         raise OutputError(f"{name!r}: famc-encode -o writes the reconstruction as a .pc2 or .mdd "
-                          "point cache; for OBJ or glTF decode the stream (famc-decode -b "
-                          f"STREAM.famc -o {os.path.basename(name) or 'DEC.glb'})")
+                          f"point cache or as USD ({', '.join(USD_EXTENSIONS)}); for OBJ or glTF "
+                          f"decode the stream (famc-decode -b STREAM.famc -o "
+                          f"{os.path.basename(name) or 'DEC.glb'})")
+    if ext in USD_EXTENSIONS:
+        require_usd(name)
     return name
 
 
@@ -68,14 +78,21 @@ def _checked(frames: object, name: str) -> np.ndarray:
     return a
 
 
-def write_reconstruction(path: str | os.PathLike, frames: object, fps: float | None) -> None:
-    """Write ``frames`` (F, V, 3) to ``path`` (.pc2 or .mdd) as ``famc-decode`` would, atomically.
+def write_reconstruction(path: str | os.PathLike, frames: object, fps: float | None,
+                         stream: bytes | None = None) -> None:
+    """Write ``frames`` (F, V, 3) to ``path`` (.pc2, .mdd or USD) as ``famc-decode`` would, atomically.
 
     ``fps`` is the stream's frame rate (``None``: the default 25) and only
-    appears in an MDD's frame times.
+    appears in an MDD's frame times.  A USD file also needs the ``stream``
+    itself: its connectivity, surface and rate are read from it.
     """
     name = check_reconstruction_name(path)
     a = _checked(frames, name)
+    if name.lower().endswith(USD_EXTENSIONS):
+        if stream is None:
+            raise OutputError(f"{name}: a USD reconstruction needs the stream (its connectivity)")
+        write_usd_reconstruction(name, stream, a)
+        return
     if name.lower().endswith(".pc2"):
         head = PC2_HEADER.pack(PC2_MAGIC, 1, a.shape[1], 0.0, 1.0, a.shape[0])
         body = np.ascontiguousarray(a, dtype="<f4")
