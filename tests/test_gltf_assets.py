@@ -136,8 +136,10 @@ def test_vertices_no_corner_uses_are_kept():
 
 def test_surface_errors():
     frames, surface = asset(frames=2)
-    with pytest.raises(OutputError, match="not the fan triangles"):
-        build_glb(frames, surface.polygons.fans()[0][::-1], surface=surface)
+    # Any triangulation of the polygons is accepted (a stream's polygon_diagonals( ) are not the
+    # fans); one with a triangle missing is not a triangulation.
+    with pytest.raises(OutputError, match="not a triangulation of the surface's polygons"):
+        build_glb(frames, surface.polygons.fans()[0][:-1], surface=surface)
     with pytest.raises(OutputError, match="polygon corners span"):
         build_glb(frames[:, :10], None, surface=surface)
 

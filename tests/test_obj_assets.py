@@ -389,7 +389,7 @@ def test_writer_refuses_surfaces_it_cannot_write_faithfully(tmp_path, change, me
 
 def test_writer_checks_faces_against_the_polygons(tmp_path):
     s = Surface(Polygons.from_lists([[0, 1, 2, 3]]))
-    with pytest.raises(OutputError, match="not the fan triangles"):
+    with pytest.raises(OutputError, match="not a triangulation of the surface.s polygons"):
         write_obj(tmp_path / "x.obj", np.zeros((4, 3), np.float32), np.array([[0, 1, 2], [1, 2, 3]]), s)
     write_obj(tmp_path / "x.obj", np.zeros((4, 3), np.float32), np.array([[0, 1, 2], [0, 2, 3]]), s)
     assert (tmp_path / "x.obj").read_text().endswith("\nf 1 2 3 4\n")

@@ -43,7 +43,7 @@ from famc.decoder.formats.gltf_buffer import ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER,
 from famc.decoder.formats.gltf_meshopt import compress
 from famc.decoder.formats.gltf_quant import Chunk, float_chunks, quantised_chunks
 from famc.decoder.formats.gltf_surface import Layout, layout, materials_json, split_chunk
-from famc.decoder.formats.obj import check_surface
+from famc.decoder.formats.obj import check_surface, check_triangulation
 
 __all__ = ["write_glb", "build_glb", "default_max_error", "stream_max_error", "GLB_MAGIC"]
 
@@ -93,9 +93,8 @@ def _checked(frames: object, faces: object, surface: Surface | None) -> tuple[np
     V = a.shape[1]
     if surface is not None:
         check_surface(surface, V, "glTF surface")
-        fans = surface.polygons.fans()[0]
-        if faces is not None and not np.array_equal(np.asarray(faces), fans):
-            raise OutputError("faces are not the fan triangles of the surface's polygons")
+        if faces is not None:       # any triangulation: the GLB is built from the polygons
+            check_triangulation(faces, surface, "glTF surface")
         return a, layout(surface, V)
     f = np.asarray(faces)
     if f.ndim != 2 or f.shape[1] != 3 or (f.size and (f.min() < 0 or f.max() >= V)):

@@ -116,6 +116,36 @@ def check_surface(surface: Surface, n_vertices: int, what: str) -> None:
             raise OutputError(f"{what}: {label} {name!r} {problem}")
 
 
+def check_triangulation(faces: object, surface: Surface, what: str) -> None:
+    """Refuse (:class:`OutputError`) ``faces`` that are no triangulation of ``surface``'s polygons.
+
+    The writers write the polygons, so the triangles only have to agree with
+    them; checked cheaply by two necessary conditions: as many as the polygons'
+    fans (sum of d - 2), and every polygon edge on a triangle.  Any
+    triangulation passes, not only the fans: a stream
+    with ``polygon_diagonals( )`` (8.1.4.2) decodes the polygons' own
+    diagonals, which are not the fans' (``Animation.faces`` are those).
+    """
+    p = surface.polygons
+    f = np.asarray(faces)
+    if f.ndim != 2 or f.shape[1] != 3 or f.shape[0] != p.num_triangles or f.dtype.kind not in "iu":
+        raise OutputError(f"{what}: the faces are not a triangulation of the surface's polygons "
+                          f"(expected {p.num_triangles} triangles, got shape {f.shape})")
+    offsets, corners = np.asarray(p.offsets, dtype=np.int64), np.asarray(p.corners, dtype=np.int64)
+    following = np.arange(1, corners.size + 1)
+    following[offsets[1:] - 1] = offsets[:-1]              # each polygon's last corner -> its first
+    n = np.int64(max(int(corners.max(initial=0)), int(f.max(initial=0))) + 1)
+
+    def keys(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        a, b = a.astype(np.int64), b.astype(np.int64)
+        return np.minimum(a, b) * n + np.maximum(a, b)
+    edges = keys(corners, corners[following])
+    face_edges = keys(f.reshape(-1), np.roll(f, -1, axis=1).reshape(-1))
+    if not np.isin(edges, face_edges).all():
+        raise OutputError(f"{what}: the faces are not a triangulation of the surface's polygons "
+                          "(a polygon edge is on no triangle)")
+
+
 def float32_text(values: np.ndarray) -> list[str]:
     """The shortest ``%.Ng`` text (N = 6..9) of each float32 that reads back as the same float32."""
     x = np.ascontiguousarray(values, dtype=np.float32).ravel()
@@ -168,10 +198,7 @@ def _body(faces: object, surface: Surface | None, n_vertices: int, what: str) ->
         return b"", body, body.count(b"\n")
     check_surface(surface, n_vertices, what)
     if faces is not None:
-        fans = surface.polygons.fans()[0]
-        f = np.asarray(faces)
-        if f.shape != fans.shape or not np.array_equal(f, fans):
-            raise OutputError(f"{what}: the faces are not the fan triangles of the surface's polygons")
+        check_triangulation(faces, surface, what)
     mtllib = f"mtllib {surface.mtllib}\n".encode("utf-8") if surface.mtllib is not None else b""
     return mtllib, _polygon_lines(surface), surface.polygons.count
 
@@ -185,8 +212,8 @@ def write_obj(path: str | os.PathLike, vertices: object, faces: object,
     """Write one mesh as OBJ, atomically: ``vertices`` (V, 3), ``faces`` (T, 3) 0-based.
 
     With ``surface`` its polygons, texture coordinates and materials are
-    written instead of ``faces`` (which may be ``None``, else must be the
-    polygons' fan triangles).
+    written instead of ``faces`` (which may be ``None``, else must be a
+    triangulation of the polygons: :func:`check_triangulation`).
     """
     what = os.fspath(path)
     v = check_frames(np.asarray(vertices)[None], what)[0]
