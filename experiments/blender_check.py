@@ -1,27 +1,39 @@
-"""Blender reads famc-decode's USD and GLB as decoded (issue 16: USD topology and timing; GLB frame k at frame k).
+"""Blender does with famc-decode's outputs what the README's "Use it with" section says (issue 16).
 
 Not a test: it runs only where Blender's Python module ``bpy`` is installed
 (``pip install bpy`` in a separate Python 3.11 venv; it needs neither famc
-nor usd-core).  Decode one stream four ways, then run this with that venv::
+nor usd-core).  Decode one stream every way, then run this with that venv::
 
-    famc-decode -b S.famc -o dec.usdc && famc-decode -b S.famc -o dec.glb
-    famc-decode -b S.famc -o dec.pc2 --mesh dec.obj
-    python experiments/blender_check.py --usd dec.usdc --glb dec.glb --pc2 dec.pc2 --obj dec.obj --fps 24
+    famc-decode -b S.famc -o dec.pc2 --mesh dec.obj && famc-decode -b S.famc -o dec.mdd
+    famc-decode -b S.famc -o dec.glb && famc-decode -b S.famc -o dec.usdc
+    famc-decode -b S.famc -o part.pc2 --frames 10:30 && famc-decode -b S.famc -o part.mdd --frames 10:30
+    python experiments/blender_check.py --obj dec.obj --pc2 dec.pc2 --mdd dec.mdd --glb dec.glb \
+        --usd dec.usdc --part part.pc2 part.mdd --fps 24
+
+(experiments/blender_asset.py makes an input with quads, UVs and materials,
+so that the USD's UVs are checked too.)
 
 (a) USD: ``wm.usd_import`` into a scene set to a different rate (so that a
 rate the importer does not set shows): vertex and polygon counts against the
-PC2 and the OBJ, the scene's frame range and fps against the PC2's frames and
-``--fps``, and the evaluated (Mesh Sequence Cache) positions at the first,
-middle and last frames against the PC2's.
+PC2 and the OBJ, every polygon's vertices in order and (when the OBJ has
+``vt``) every corner's UV against the OBJ's, the scene's frame range and fps
+against the PC2's frames and ``--fps``, and the evaluated (Mesh Sequence
+Cache) positions at the first, middle and last frames against the PC2's.
 (b) GLB: ``import_scene.gltf`` into a scene at ``--fps``; at Blender frame
 ``k`` (the PC2's frame numbers) every evaluated vertex must lie on PC2 frame
 ``k`` (nearest-vertex distance, so UV-split glTF vertices are fine) within
 ``--tolerance`` of the bounding-box diagonal, and measurably off frames
 ``k - 1`` and ``k + 1`` (a blend of neighbours or a shift by one would show).
-USD positions are compared in object space (the importer puts the +Y up
-rotation and the metersPerUnit scale on the object); GLB positions in world
-space, the glTF importer turning +Y up into Blender's +Z up in the mesh data,
-so the PC2 is mapped (x, y, z) -> (x, -z, y).
+(c) Mesh Cache: ``wm.obj_import`` of the OBJ and a *Mesh Cache* modifier
+reading the PC2, then the MDD, with the modifier's defaults: at every
+Blender frame ``k`` the evaluated vertices are PC2 frame ``k`` bit for bit.
+With ``--part`` (caches of ``--frames A:B``): the modifier's Frame Start set to
+``A`` (Blender reads neither the PC2's startFrame nor the MDD's first time in
+its default Frame time mode), Blender frame ``A + k`` is the part's frame ``k``.
+USD and Mesh Cache positions are compared in object space (the importers put
+the +Y up rotation and the metersPerUnit scale on the object); GLB positions
+in world space, the glTF importer turning +Y up into Blender's +Z up in the
+mesh data, so the PC2 is mapped (x, y, z) -> (x, -z, y).
 Prints one line per check (``NOTE``: what Blender itself does with a correct
 file, such as not taking the USD's frame rate) and ``ALL OK`` or the
 failures; exit status 0/1.
@@ -43,9 +55,27 @@ def read_pc2(path: str) -> tuple[np.ndarray, float]:
         return np.frombuffer(f.read(F * V * 12), dtype="<f4").reshape(F, V, 3), start
 
 
-def obj_polygons(path: str) -> int:
+def read_mdd(path: str) -> np.ndarray:
+    """(frames (F, V, 3) float32) of an MDD file (big-endian, frame times after the counts)."""
     with open(path, "rb") as f:
-        return sum(1 for line in f if line.startswith(b"f "))
+        F, V = struct.unpack(">ii", f.read(8))
+        f.read(4 * F)
+        return np.frombuffer(f.read(F * V * 12), dtype=">f4").reshape(F, V, 3).astype(np.float32)
+
+
+def obj_polygons(path: str) -> tuple[list[list[int]], np.ndarray | None]:
+    """The OBJ's polygons (0-based vertex lists) and its per-corner UVs (C, 2), None without vt."""
+    polygons, corner_vt, vt = [], [], []
+    with open(path, "rb") as f:
+        for line in f:
+            if line.startswith(b"vt "):
+                vt.append([float(x) for x in line.split()[1:3]])
+            elif line.startswith(b"f "):
+                refs = [c.split(b"/") for c in line.split()[1:]]
+                polygons.append([int(r[0]) - 1 for r in refs])
+                corner_vt += [int(r[1]) - 1 for r in refs if len(r) > 1 and r[1]]
+    uv = np.asarray(vt, dtype=np.float64)[corner_vt] if vt and corner_vt else None
+    return polygons, uv
 
 
 def _to_blender(p: np.ndarray) -> np.ndarray:
@@ -95,8 +125,7 @@ def check_usd(bpy, args, frames: np.ndarray, start: float, report) -> None:
     F, V = frames.shape[:2]
     report("usd vertices", len(obj.data.vertices) == V, f"{len(obj.data.vertices)} (PC2 {V})")
     if args.obj:
-        P = obj_polygons(args.obj)
-        report("usd polygons", len(obj.data.polygons) == P, f"{len(obj.data.polygons)} (OBJ {P})")
+        check_usd_surface(obj, args.obj, report)
     first, last = int(start), int(start) + F - 1
     report("usd frame range", (scene.frame_start, scene.frame_end) == (first, last),
            f"{scene.frame_start}..{scene.frame_end} (PC2 {first}..{last})")
@@ -115,6 +144,62 @@ def check_usd(bpy, args, frames: np.ndarray, start: float, report) -> None:
            f"{scale.round(6).tolist()} (famc writes metersPerUnit 1: the USD's size is the GLB's and OBJ's)")
 
 
+def check_usd_surface(obj, obj_path: str, report) -> None:
+    """The imported USD's polygons (corner by corner) and UVs against famc-decode's OBJ."""
+    polygons, uv = obj_polygons(obj_path)
+    me = obj.data
+    report("usd polygons", len(me.polygons) == len(polygons), f"{len(me.polygons)} (OBJ {len(polygons)})")
+    loops = np.empty(len(me.loops), dtype=np.int64)
+    me.loops.foreach_get("vertex_index", loops)
+    got = [loops[p.loop_start:p.loop_start + p.loop_total].tolist() for p in me.polygons]
+    same = sum(g == w for g, w in zip(got, polygons))
+    report("usd polygon corners", same == len(polygons) == len(got),
+           f"{same} of {len(polygons)} polygons list the OBJ's vertices in the OBJ's order")
+    if uv is None:
+        report("usd uvs", len(me.uv_layers) == 0, f"{len(me.uv_layers)} UV maps (the OBJ has no vt)")
+        return
+    if not me.uv_layers:
+        report("usd uvs", False, "no UV map imported (the OBJ has vt)")
+        return
+    layer = me.uv_layers[0]
+    got_uv = np.empty(len(me.loops) * 2, dtype=np.float64)
+    layer.data.foreach_get("uv", got_uv)
+    err = float(np.abs(got_uv.reshape(-1, 2) - uv).max()) if len(uv) == len(me.loops) else np.inf
+    report("usd uvs", err <= 1e-6, f"UV map {layer.name!r}: max |difference| from the OBJ's vt per "
+           f"corner {err:.3g} over {len(uv)} corners")
+
+
+def check_mesh_cache(bpy, args, frames: np.ndarray, report) -> None:
+    """(c): the OBJ with a Mesh Cache modifier reading the PC2 and the MDD, and the --part caches."""
+    cases = [("PC2", args.pc2, frames, 0)] + ([("MDD", args.mdd, read_mdd(args.mdd), 0)] if args.mdd else [])
+    for path in args.part or []:
+        kind = "PC2" if path.lower().endswith(".pc2") else "MDD"
+        part, start = read_pc2(path) if kind == "PC2" else (read_mdd(path), None)
+        if start is None:           # the MDD's first time: A / fps
+            with open(path, "rb") as f:
+                F, _ = struct.unpack(">ii", f.read(8))
+                start = struct.unpack(">f", f.read(4))[0] * args.fps
+        start = int(round(start))
+        whole = frames[start:start + len(part)]
+        report(f"part {path}", whole.shape == part.shape and np.array_equal(whole, part),
+               f"{len(part)} frames from {start}: the whole PC2's frames {start}..{start + len(part) - 1}")
+        cases.append((kind, path, part, start))
+    for kind, path, want, start in cases:
+        scene = _scene(bpy, args.fps)
+        bpy.ops.wm.obj_import(filepath=args.obj)
+        (obj,) = _meshes(bpy)
+        cache = obj.modifiers.new("famc", "MESH_CACHE")
+        cache.cache_format, cache.filepath, cache.frame_start = kind, path, start
+        worst = 0.0
+        for t in range(len(want)):
+            scene.frame_set(start + t)
+            got = _local(obj, bpy.context.evaluated_depsgraph_get())
+            worst = max(worst, float(np.abs(got - want[t]).max()) if got.shape == want[t].shape else np.inf)
+        where = f"frames {start}..{start + len(want) - 1}" + (f" (Frame Start {start})" if start else "")
+        report(f"mesh cache {kind} {path}", worst == 0.0,
+               f"{where}: max |difference| from the file's frame {worst:.3g}")
+
+
 def check_glb(bpy, args, frames: np.ndarray, start: float, report) -> None:
     """(b): the GLB in a scene at --fps plays decoded frame k at Blender frame k."""
     from mathutils.kdtree import KDTree
@@ -128,6 +213,16 @@ def check_glb(bpy, args, frames: np.ndarray, start: float, report) -> None:
             tree.insert(p, i)
         tree.balance()
         trees.append(tree)
+    if args.obj:
+        with open(args.obj, "rb") as f:
+            names = sorted({line.split(None, 1)[1].strip().decode() for line in f
+                            if line.startswith(b"usemtl ")})
+        got = sorted({m.name for o in _meshes(bpy) for m in o.data.materials if m})
+        report("glb materials", got == names, f"{got} (OBJ usemtl {names})")
+        uv_maps = sorted({len(o.data.uv_layers) for o in _meshes(bpy)})
+        has_vt = obj_polygons(args.obj)[1] is not None
+        report("glb uvs", uv_maps == [1 if has_vt else 0], f"UV maps per object {uv_maps} "
+               f"(the OBJ {'has' if has_vt else 'has no'} vt)")
     F = len(frames)
     tol = args.tolerance * args.diagonal
     for t in sorted({1, F // 3, F // 2, F - 2} & set(range(1, F - 1))):
@@ -144,6 +239,8 @@ def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--usd"), p.add_argument("--glb"), p.add_argument("--obj")
     p.add_argument("--pc2", required=True)
+    p.add_argument("--mdd", help="(c) also the MDD through the Mesh Cache modifier (needs --obj)")
+    p.add_argument("--part", nargs="+", help="(c) PC2/MDD files of famc-decode --frames A:B")
     p.add_argument("--fps", type=float, required=True, help="the stream's frame rate")
     p.add_argument("--tolerance", type=float, default=1e-3, help="GLB: fraction of the bbox diagonal")
     args = p.parse_args()
@@ -163,6 +260,8 @@ def main() -> int:
         check_usd(bpy, args, frames, start, report)
     if args.glb:
         check_glb(bpy, args, frames, start, report)
+    if args.obj:
+        check_mesh_cache(bpy, args, frames, report)
     print("ALL OK" if not failed else "FAILED: " + ", ".join(failed))
     return 1 if failed else 0
 
