@@ -107,9 +107,11 @@ def _mains():
     from famc.conformance.metrics import main as metrics
     from famc.conformance.runner import main as conformance
     from famc.encoder.segmentation.cli import main as segment
+    from famc.encoder.batch.cli import main as batch
+    from famc.conformance.view.cli import main as view
     return {"famc-encode": encode_main, "famc-decode": decode_main, "famc-trace": trace,
             "famc-segment": segment, "famc-metrics": metrics, "famc-conformance": conformance,
-            "famc-eval": evaluate}
+            "famc-eval": evaluate, "famc-batch": batch, "famc-view": view}
 
 
 @pytest.mark.parametrize("prog", sorted(_mains()))
@@ -119,6 +121,21 @@ def test_every_tool_has_version(prog, capsys):
         _mains()[prog](["--version"])
     assert exc.value.code == 0
     assert capsys.readouterr().out.strip() == f"{prog} {famc.encoder.__version__}"
+
+
+def test_every_tool_of_the_package_is_covered_and_every_package_has_the_version():
+    """The scripts pyproject.toml installs are the tools above; famc.<pkg>.__version__ is one."""
+    import re
+    from pathlib import Path
+    import famc.bitstream
+    import famc.conformance
+    import famc.decoder
+    import famc.encoder
+    text = (Path(__file__).resolve().parent.parent / "pyproject.toml").read_text()
+    scripts = text.split("[project.scripts]")[1].split("\n[")[0]
+    assert set(re.findall(r"^(famc-[a-z]+) =", scripts, re.M)) == set(_mains())
+    versions = {m.__version__ for m in (famc.bitstream, famc.encoder, famc.decoder, famc.conformance)}
+    assert versions == {re.search(r'^version = "(.*)"', text, re.M).group(1)}
 
 
 def test_decode_quiet_prints_nothing(tmp_path, capsys):
