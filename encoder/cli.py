@@ -41,9 +41,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--qp", type=int, help="quality: higher means higher quality and more bits")
     p.add_argument("--segment-frames", type=int, help="frames per independently decodable segment (default 64)")
     target = p.add_mutually_exclusive_group()
-    target.add_argument("--target-kg", type=float, help="rate control: choose qp for this KG error (%%)")
+    target.add_argument("--target-kg", type=float, help="rate control: choose qp for this KG error "
+                        "(%%); --qp is then where the search starts")
     target.add_argument("--target-rmse", type=float,
-                        help="rate control: choose qp for this RMSE relative to the bbox diagonal")
+                        help="rate control: choose qp for this RMSE relative to the bbox diagonal "
+                             "(--qp: where the search starts)")
     p.add_argument("--effort", type=int, choices=(0, 1, 2),
                    help="parameter search: 0 (default) = the fixed rules of --qp; 1 = choose the "
                         "segmentation bound per sequence, candidates coded on a few segments and "
@@ -161,6 +163,10 @@ def _encode(args: argparse.Namespace) -> int:
     check_paths([args.bitstream, args.output], _inputs(args))
     cfg = _config(args)
     frames, faces, fps, source, surface, start_frame = _read_input(args)
+    if args.texcoord_precision is not None and not (surface is not None and surface.has_texcoords) \
+            and not args.quiet:
+        print(f"famc-encode: note: --texcoord-precision has no effect: {source} has no texture "
+              "coordinates", file=sys.stderr)
     from famc.encoder.pipeline import encode_animation
     start = time.perf_counter()
     if args.target_kg is not None or args.target_rmse is not None:
@@ -197,6 +203,9 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if bool(args.input) == bool(args.sample) or not args.bitstream:
         parser.error("give one input (-i, or --sample) and an output bitstream (-b)")
+    if args.no_weld and args.weld_tolerance:
+        parser.error(f"--weld-tolerance {args.weld_tolerance:g} joins vertices, but --no-weld turns "
+                     "welding off; give one of the two")
     if args.sample:
         given = [opt for opt, value in (("--cache", args.cache), ("--usd-prim", args.usd_prim),
                                         ("--gltf-mesh", args.gltf_mesh),

@@ -2,7 +2,9 @@
 
 ``--usd-prim`` belongs to a USD input, ``--gltf-mesh`` / ``--gltf-animation``
 to a glTF input, ``--cache`` to a single .obj; ``--gltf-float`` /
-``--gltf-meshopt`` to a GLB output.  Before, ``--usd-prim`` with ``--cache``
+``--gltf-meshopt`` to a GLB output; ``--weld-tolerance`` contradicts
+``--no-weld``, and ``--texcoord-precision`` on an input without texture
+coordinates is said to have no effect.  Before, ``--usd-prim`` with ``--cache``
 (or with an OBJ sequence) and ``--cache`` with ``--sample`` were silently
 ignored.  Each combination is checked on ``famc-encode`` (a usage error, exit
 2, one line naming the option), on ``read_animation`` and on
@@ -129,3 +131,23 @@ def test_the_combinations_that_make_sense_still_work(inputs):
     assert np.array_equal(anim.frames, s.frames.astype(np.float32).astype(np.float64))
     assert read_animation(d / "seq").n_frames == 4
     assert decode_main(["-q", "-b", str(d / "a.famc"), "-o", str(d / "ok.glb"), "--gltf-float"]) == 0
+
+
+def test_contradictory_weld_options_are_refused(inputs, capsys):
+    d, _ = inputs
+    with pytest.raises(SystemExit) as exit_:
+        encode_main(["-i", str(d / "a.obj"), "--cache", str(d / "a.pc2"), "--no-weld",
+                     "--weld-tolerance", "0.01", "-b", str(d / "x.famc")])
+    assert exit_.value.code == 2
+    assert "--weld-tolerance 0.01 joins vertices, but --no-weld turns welding off" in capsys.readouterr().err
+    assert not (d / "x.famc").exists()
+
+
+def test_texcoord_precision_without_texcoords_is_said(inputs, capsys, tmp_path):
+    d, _ = inputs
+    argv = ["-i", str(d / "a.obj"), "--cache", str(d / "a.pc2"), "--texcoord-precision", "0",
+            "--segment-frames", "2", "-b", str(tmp_path / "x.famc")]
+    assert encode_main(argv) == 0
+    assert "note: --texcoord-precision has no effect: " in capsys.readouterr().err
+    assert encode_main(["-q", *argv]) == 0
+    assert capsys.readouterr().err == ""
