@@ -198,31 +198,36 @@ def _encode(args: argparse.Namespace) -> int:
     return 0
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
+def _usage_error(args: argparse.Namespace) -> str | None:
+    """Why the options do not go together (an option that would be dropped), or ``None``."""
     if bool(args.input) == bool(args.sample) or not args.bitstream:
-        parser.error("give one input (-i, or --sample) and an output bitstream (-b)")
+        return "give one input (-i, or --sample) and an output bitstream (-b)"
     if args.no_weld and args.weld_tolerance:
-        parser.error(f"--weld-tolerance {args.weld_tolerance:g} joins vertices, but --no-weld turns "
-                     "welding off; give one of the two")
+        return (f"--weld-tolerance {args.weld_tolerance:g} joins vertices, but --no-weld turns "
+                "welding off; give one of the two")
     if args.sample:
         given = [opt for opt, value in (("--cache", args.cache), ("--usd-prim", args.usd_prim),
                                         ("--gltf-mesh", args.gltf_mesh),
                                         ("--gltf-animation", args.gltf_animation)) if value is not None]
-        if given:
-            parser.error(f"{' and '.join(given)} go{'es' if len(given) == 1 else ''} with an input "
-                         "file (-i); --sample makes its own animation")
-    elif args.input:
-        # A format's option with another input (--usd-prim with an OBJ, --cache with a USD...)
-        # is a usage error, never dropped: the same check read_animation makes for the API.
-        from famc.encoder.errors import OptionError
-        from famc.encoder.formats import check_input_options
-        try:
-            check_input_options(args.input, args.cache, args.usd_prim, args.gltf_mesh,
-                                args.gltf_animation)
-        except OptionError as exc:
-            parser.error(str(exc))
+        return (f"{' and '.join(given)} go{'es' if len(given) == 1 else ''} with an input file (-i); "
+                "--sample makes its own animation") if given else None
+    # A format's option with another input (--usd-prim with an OBJ, --cache with a USD...):
+    # the check read_animation makes for the API too.
+    from famc.encoder.errors import OptionError
+    from famc.encoder.formats import check_input_options
+    try:
+        check_input_options(args.input, args.cache, args.usd_prim, args.gltf_mesh, args.gltf_animation)
+    except OptionError as exc:
+        return str(exc)
+    return None
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    problem = _usage_error(args)
+    if problem:
+        parser.error(problem)
     from famc.bitstream.tool import run
     return run("famc-encode", lambda: _encode(args))
 
