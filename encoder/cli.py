@@ -36,13 +36,16 @@ def build_parser() -> argparse.ArgumentParser:
                      help="glTF input: the animation to sample (default: the first)")
     p.add_argument("-b", "--bitstream", help="output famc bitstream ('-' for standard output)")
     p.add_argument("-o", "--output", help="also write the reconstruction (the decoder's output, as "
-                   "famc-decode -o writes it) to REC.pc2 or REC.mdd; for OBJ or glTF decode the stream")
+                   "famc-decode -o writes it) to REC.pc2, REC.mdd or REC.usdc (.usda; needs famc[usd]); for "
+                   "OBJ or glTF decode the stream")
     p.add_argument("--qp", type=int, help="quality: higher means higher quality and more bits")
     p.add_argument("--segment-frames", type=int, help="frames per independently decodable segment (default 64)")
     target = p.add_mutually_exclusive_group()
-    target.add_argument("--target-kg", type=float, help="rate control: choose qp for this KG error (%%)")
+    target.add_argument("--target-kg", type=float, help="rate control: choose qp for this KG error "
+                        "(%%); --qp is then where the search starts")
     target.add_argument("--target-rmse", type=float,
-                        help="rate control: choose qp for this RMSE relative to the bbox diagonal")
+                        help="rate control: choose qp for this RMSE relative to the bbox diagonal "
+                             "(--qp: where the search starts)")
     p.add_argument("--effort", type=int, choices=(0, 1, 2),
                    help="parameter search: 0 (default) = the fixed rules of --qp; 1 = choose the "
                         "segmentation bound per sequence, candidates coded on a few segments and "
@@ -160,6 +163,10 @@ def _encode(args: argparse.Namespace) -> int:
     check_paths([args.bitstream, args.output], _inputs(args))
     cfg = _config(args)
     frames, faces, fps, source, surface, start_frame = _read_input(args)
+    if args.texcoord_precision is not None and not (surface is not None and surface.has_texcoords) \
+            and not args.quiet:
+        print(f"famc-encode: note: --texcoord-precision has no effect: {source} has no texture "
+              "coordinates", file=sys.stderr)
     from famc.encoder.pipeline import encode_animation
     start = time.perf_counter()
     if args.target_kg is not None or args.target_rmse is not None:
@@ -177,7 +184,8 @@ def _encode(args: argparse.Namespace) -> int:
         f.write(result.data)
     if args.output is not None:
         from famc.encoder.formats.reconstruction import stream_frame_rate, write_reconstruction
-        write_reconstruction(args.output, result.reconstruction, stream_frame_rate(result.data))
+        write_reconstruction(args.output, result.reconstruction, stream_frame_rate(result.data),
+                             result.data)
     if not args.quiet:
         print(f"{source} -> {'standard output' if args.bitstream == STDIO else args.bitstream}"
               + (f", reconstruction -> {args.output}" if args.output is not None else ""),
@@ -190,13 +198,36 @@ def _encode(args: argparse.Namespace) -> int:
     return 0
 
 
+def _usage_error(args: argparse.Namespace) -> str | None:
+    """Why the options do not go together (an option that would be dropped), or ``None``."""
+    if bool(args.input) == bool(args.sample) or not args.bitstream:
+        return "give one input (-i, or --sample) and an output bitstream (-b)"
+    if args.no_weld and args.weld_tolerance:
+        return (f"--weld-tolerance {args.weld_tolerance:g} joins vertices, but --no-weld turns "
+                "welding off; give one of the two")
+    if args.sample:
+        given = [opt for opt, value in (("--cache", args.cache), ("--usd-prim", args.usd_prim),
+                                        ("--gltf-mesh", args.gltf_mesh),
+                                        ("--gltf-animation", args.gltf_animation)) if value is not None]
+        return (f"{' and '.join(given)} go{'es' if len(given) == 1 else ''} with an input file (-i); "
+                "--sample makes its own animation") if given else None
+    # A format's option with another input (--usd-prim with an OBJ, --cache with a USD...):
+    # the check read_animation makes for the API too.
+    from famc.encoder.errors import OptionError
+    from famc.encoder.formats import check_input_options
+    try:
+        check_input_options(args.input, args.cache, args.usd_prim, args.gltf_mesh, args.gltf_animation)
+    except OptionError as exc:
+        return str(exc)
+    return None
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    if bool(args.input) == bool(args.sample) or not args.bitstream:
-        parser.error("give one input (-i, or --sample) and an output bitstream (-b)")
-    if (args.gltf_mesh or args.gltf_animation) and not str(args.input).lower().endswith((".glb", ".gltf")):
-        parser.error("--gltf-mesh and --gltf-animation need a .glb or .gltf input (-i)")
+    problem = _usage_error(args)
+    if problem:
+        parser.error(problem)
     from famc.bitstream.tool import run
     return run("famc-encode", lambda: _encode(args))
 
