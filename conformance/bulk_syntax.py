@@ -80,6 +80,41 @@ def _for(head: str, key: str | None, *body: Item) -> For:
     return For(head, tuple(body), key)
 
 
+MESH_FACES = Walk("mesh_faces", _els(_for(
+    "f = 0; f < T; f++", "f",
+    _if("polygons_flag && !polygon_diagonals_flag && f > 0", El("face_fan_flag", ("f",))),
+    _for("j = ( face_fan_flag[ f ] ? 2 : 0 ); j < 3; j++", "j",
+         _if("j > 0 && nCand > 0", El("face_adj_idx", ("f", "j"))),
+         _if("j == 0 \\|\\| nCand == 0 \\|\\| face_adj_idx[ f ][ j ] == nCand",
+             _if("cacheFill > 0", El("face_cache_hit_flag", ("f", "j"))),
+             _if("face_cache_hit_flag[ f ][ j ]", El("face_cache_idx", ("f", "j")),
+                 orelse=_els(El("face_new_delta", ("f", "j")))))))))
+
+POLYGON_DIAGONALS = Walk("polygon_diagonals", _els(_for(
+    "t = 0; t < T; t++", "t",
+    _for("j = 0; j < 3; j++", "j",
+         _for("each twin h′ = 3u + k of ( t, j ) in another polygon than t's, in the order of 8.1.4.2", None,
+              El("diagonal_flag", ("t", "j", "u")),
+              _if("diagonal_flag[ t ][ j ][ u ]", Stmt("join the polygons at h and h′ (8.1.4.2); break")))))))
+
+VERTEX_COPIES = Walk("vertex_copies", _els(_for(
+    "v = 0; v < Vout; v++", "v",
+    _if("v > 0", El("copy_flag", ("v",))),
+    _if("copy_flag[ v ]",
+        _if("nCand > 0", El("copy_cand_idx", ("v",))),
+        _if("nCand == 0 \\|\\| copy_cand_idx[ v ] == nCand",
+            _if("nOpen > 0", El("copy_src_open_flag", ("v",))),
+            _if("copy_src_open_flag[ v ]", El("copy_src_open_idx", ("v",), bypass=True),
+                orelse=_els(El("copy_src_head_idx", ("v",), bypass=True))))))))
+
+MESH_FIRST_FRAME = Walk("mesh_first_frame", _els(_for(
+    "v = 0; v < V; v++", "v",
+    _for("c = 0; c < 3; c++", "c",
+         El("res_len", ("v", "c")),
+         _if("res_len[ v ][ c ] >= 2", El("res_msb_bit", ("v", "c"))),
+         _for("i = 0; i < res_len[ v ][ c ] − 2; i++", "i", El("res_low_bit", ("v", "c", "i"), bypass=True)),
+         _if("res_len[ v ][ c ] > 0", El("res_sign_flag", ("v", "c"), bypass=True))))))
+
 _RESIDUAL_COEFF = _for(
     "c = 0; c < 3; c++", "c",
     _if("c < 2 \\|\\| numSigCoords > 0", El("coeff_sig_flag", ("k", "v", "c"))),
@@ -158,7 +193,8 @@ FACE_MATERIALS = Walk("face_materials", _els(_if("M > 0", _for(
     _if("!face_material_same_flag[ p ] && M > 1", El("face_material_idx", ("p",)))))))
 
 #: Every described walk by its structure's name (the block name its trace summary line carries).
-WALKS = {w.name: w for w in (SEGMENT_TRANSFORMS, SEGMENT_RESIDUALS, PART_LABELS, VERTEX_INFLUENCES,
+WALKS = {w.name: w for w in (MESH_FACES, POLYGON_DIAGONALS, VERTEX_COPIES, MESH_FIRST_FRAME,
+                             SEGMENT_TRANSFORMS, SEGMENT_RESIDUALS, PART_LABELS, VERTEX_INFLUENCES,
                              CORNER_TEXCOORDS, FACE_MATERIALS)}
 
 

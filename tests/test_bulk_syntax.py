@@ -15,7 +15,9 @@ from famc.conformance import bulk_syntax as bs
 #: Streams whose traces reach every described element, with the unit types holding the walks.
 CASES = [("famc_c18_part_corners", UnitType.SKINNING_MODEL, ("part_labels", "vertex_influences")),
          ("famc_c19_residual_corners", UnitType.ANIMATION_SEGMENT, ("segment_transforms", "segment_residuals")),
-         ("famc_c20_asset_seams", UnitType.MESH, ("corner_texcoords", "face_materials"))]
+         ("famc_c20_asset_seams", UnitType.MESH, ("mesh_faces", "polygon_diagonals", "vertex_copies",
+                                                  "mesh_first_frame", "corner_texcoords", "face_materials")),
+         ("famc_c21_asset_lossless", UnitType.MESH, ("mesh_faces",))]      # polygons as fans
 
 #: Elements no conformance stream codes yet (a gap of the suite, not of the table: a corner whose
 #: texture coordinate entry was used before by another vertex).
