@@ -6,8 +6,8 @@ of an earlier one and of which group; the result is ``first`` (Vout,), the
 smallest output index of each vertex's group.  From it, vectorised here:
 
 * :func:`coded_index` — the coded vertex (0 .. V − 1) of every output vertex:
-  the non-copies numbered in output order, a copy taking its group's number;
-* :func:`welded_triangles` — the output triangles over the coded vertices.
+  the non-copies numbered in output order, a copy taking its group's number (the welded
+  triangles are ``coded_index(first)[faces]``, ``MeshPayload.coded_faces``).
 
 The structure itself is the compiled walk :func:`famc.bitstream.copies_kernels.walk_copies`;
 its inputs that depend on the faces only (the boundary loops of the split mesh
@@ -28,7 +28,7 @@ from famc.bitstream.cabac import sink
 from famc.bitstream.errors import BitstreamError
 from famc.bitstream.syntax import TraceLine
 
-__all__ = ["loop_neighbours", "check_first", "coded_index", "welded_triangles", "encode_copies",
+__all__ = ["loop_neighbours", "check_first", "coded_index", "encode_copies",
            "decode_copies", "count_copies", "CopiesCodec", "COPIES_CODEC"]
 
 
@@ -109,12 +109,6 @@ def coded_index(first: np.ndarray) -> np.ndarray:
     f = check_first(first)
     head = f == np.arange(f.size)
     return (np.cumsum(head) - 1)[f]
-
-
-def welded_triangles(faces: np.ndarray, first: np.ndarray) -> np.ndarray:
-    """8.1.5: the output triangles (T, 3) with every corner replaced by its coded vertex."""
-    index = coded_index(first)
-    return index[_check_faces(faces, index.size)]
 
 
 # ---- the walk in a CABAC block / through the counting sink ---------------------------------

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["mesh_edges", "vertex_adjacency", "part_graph", "padded_candidates"]
+__all__ = ["mesh_edges", "vertex_adjacency", "part_graph"]
 
 
 def mesh_edges(faces: np.ndarray) -> np.ndarray:
@@ -58,14 +58,3 @@ def part_graph(faces: np.ndarray, labels: np.ndarray, num_parts: int) -> tuple[n
     cross = la != lb
     return _csr(la[cross], lb[cross], num_parts, max(num_parts, 1))
 
-
-def padded_candidates(faces: np.ndarray, labels: np.ndarray, num_parts: int) -> np.ndarray:
-    """θ(v) per vertex as a (V, Lmax) int64 array padded with -1 (encoder and tests)."""
-    labels = np.asarray(labels, dtype=np.int64)
-    ptr, parts = part_graph(faces, labels, num_parts)
-    counts = np.diff(ptr)
-    width = int(counts.max(initial=0))
-    table = np.full((num_parts, width), -1, dtype=np.int64)
-    row = np.repeat(np.arange(num_parts), counts)
-    table[row, np.arange(parts.size) - ptr[row]] = parts
-    return table[labels]

@@ -46,20 +46,6 @@ LEVELS: dict[int, Level] = {
 }
 
 
-def level_for(num_vertices: int, num_faces: int, num_frames: int, num_parts: int = 1,
-              max_influences: int = 1, segment_frames: int = 1) -> Level:
-    """The lowest level whose limits admit the given sizes (used by the encoder)."""
-    for level in LEVELS.values():
-        if (num_vertices <= level.max_vertices and num_faces <= level.max_faces
-                and num_frames <= level.max_frames and num_parts <= level.max_parts
-                and max_influences <= level.max_influences
-                and segment_frames <= level.max_segment_frames
-                and num_vertices * segment_frames <= level.max_segment_samples):
-            return level
-    raise LevelError("animation exceeds the largest level", value=(num_vertices, num_faces, num_frames),
-                     allowed=f"<= {max(LEVELS)} limits: {LEVELS[max(LEVELS)]}")
-
-
 def get_level(level_idc: int, bitpos: int | None = None) -> Level:
     try:
         return LEVELS[level_idc]

@@ -84,12 +84,6 @@ _NO_DATA.setflags(write=False)
 _NO_OUT = np.zeros(1, dtype=np.uint8)
 
 
-def to_wire(face_materials: np.ndarray, num_materials: int) -> np.ndarray:
-    """Surface's per-polygon materials (−1: none) as coded (M: none)."""
-    f = np.asarray(face_materials, dtype=np.int64)
-    return np.where(f < 0, int(num_materials), f)
-
-
 def from_wire(materials: np.ndarray, num_materials: int) -> np.ndarray:
     """The coded indices as Surface's (−1: none)."""
     m = np.asarray(materials, dtype=np.int64)
@@ -184,6 +178,6 @@ class MaterialsCodec:
 
 MATERIALS_CODEC = MaterialsCodec()
 
-__all__ = ["MaterialHeader", "material_header", "to_wire", "from_wire", "encode_face_materials",
+__all__ = ["MaterialHeader", "material_header", "from_wire", "encode_face_materials",
            "decode_face_materials", "count_face_materials", "MaterialsCodec", "MATERIALS_CODEC",
            "payload_inputs", "MAX_NAME_BYTES", "MAX_MATERIALS"]

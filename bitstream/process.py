@@ -146,11 +146,6 @@ def output_positions(positions: np.ndarray, coded_index: np.ndarray | None) -> n
     return positions if coded_index is None else positions[..., coded_index, :]
 
 
-def float32_bits(value: float) -> int:
-    """The IEEE 754 binary32 bit pattern of ``value`` (how origin and step are coded)."""
-    return int(np.array(value, dtype=np.float32).view(np.uint32))
-
-
 def float32_from_bits(bits: int) -> float:
     """The binary32 value of a bit pattern, as a Python float (exact)."""
     return float(np.array(bits, dtype=np.uint32).view(np.float32))

@@ -77,16 +77,11 @@ class CornerTexcoords:
 
 # ---- 8.1.6 g: grid coordinates to binary32 --------------------------------------------------
 
-def float32_to_key(bits: np.ndarray) -> np.ndarray:
-    """The lossless mode's order-preserving map of binary32 bit patterns to 0 .. 2^32 − 1:
-    b XOR 0x80000000 for a clear sign bit, NOT b for a set one (−0.0 → 0x7FFFFFFF, +0.0 →
-    0x80000000)."""
-    b = np.asarray(bits, dtype=np.int64) & 0xFFFFFFFF
-    return np.where(b < 0x80000000, b ^ 0x80000000, b ^ 0xFFFFFFFF)
-
-
 def key_to_float32(key: np.ndarray) -> np.ndarray:
-    """Inverse of :func:`float32_to_key`: bit patterns (uint32)."""
+    """The lossless mode's keys 0 .. 2^32 − 1 as binary32 bit patterns (uint32): the inverse of
+    the order-preserving map b XOR 0x80000000 for a clear sign bit, NOT b for a set one
+    (−0.0 → 0x7FFFFFFF, +0.0 → 0x80000000; the encoder's side is
+    famc.encoder.texcoords.float32_to_key)."""
     k = np.asarray(key, dtype=np.int64)
     return np.where(k >= 0x80000000, k ^ 0x80000000, k ^ 0xFFFFFFFF).astype(np.uint32)
 
@@ -304,7 +299,7 @@ class TexcoordsCodec:
 
 TEXCOORDS_CODEC = TexcoordsCodec()
 
-__all__ = ["TexcoordHeader", "texcoord_header", "CornerTexcoords", "float32_to_key", "key_to_float32",
+__all__ = ["TexcoordHeader", "texcoord_header", "CornerTexcoords", "key_to_float32",
            "dequantise_texcoords", "encode_corner_texcoords", "decode_corner_texcoords",
            "decode_corner_texcoords_full", "count_corner_texcoords", "TexcoordsCodec", "TEXCOORDS_CODEC",
            "payload_inputs", "MAX_GRID_BITS", "LOSSLESS_BITS", "MAX_TEXCOORDS", "STEP_2_POW_M13"]

@@ -32,7 +32,7 @@ import numpy as np
 
 from famc.bitstream import process
 from famc.bitstream.headers import DecodedHash, EndOfStream, HashScope, SequenceHeader, decoded_md5
-from famc.bitstream.influences import padded_candidates
+from famc.bitstream.influences import part_graph
 from famc.bitstream.mesh import MeshPayload
 from famc.bitstream.segment import AnimationSegmentPayload
 from famc.bitstream.skinning_model import SkinningModelPayload
@@ -123,6 +123,19 @@ class _Vertices:
         out = list(range(self.count, self.count + n))
         self.count += n
         return out
+
+
+def padded_candidates(faces: np.ndarray, labels: np.ndarray, num_parts: int) -> np.ndarray:
+    """θ(v) of 8.2.2 per vertex as a (V, Lmax) int64 array padded with -1 (stream generation and
+    tests; the decoder walks part_graph's CSR lists instead)."""
+    labels = np.asarray(labels, dtype=np.int64)
+    ptr, parts = part_graph(faces, labels, num_parts)
+    counts = np.diff(ptr)
+    width = int(counts.max(initial=0))
+    table = np.full((num_parts, width), -1, dtype=np.int64)
+    row = np.repeat(np.arange(num_parts), counts)
+    table[row, np.arange(parts.size) - ptr[row]] = parts
+    return table[labels]
 
 
 def _random_motion(rng: np.random.Generator, ident: np.ndarray, frames: int, bl: int,
@@ -333,4 +346,4 @@ CORNER_BUILDERS = {"mesh_corners": mesh_corners, "part_corners": part_corners,
                    "residual_corners": residual_corners}
 
 __all__ = ["CORNER_BUILDERS", "mesh_corners", "mesh_corner_faces", "part_corners", "part_corner_model",
-           "residual_corners"]
+           "residual_corners", "padded_candidates"]

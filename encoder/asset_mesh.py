@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from famc.bitstream.materials import MaterialHeader
 from famc.bitstream.surface import Polygons
 from famc.encoder.config import EncoderConfig
 from famc.encoder.layout import Layout
@@ -78,11 +79,17 @@ def _material_fields(surface: Any, order: np.ndarray) -> dict[str, Any]:
     """materials_flag, material_header( ) and face_materials( )'s value, polygons in coding order."""
     if surface.face_materials is None:
         return {"materials_flag": False}
-    from famc.bitstream.materials import MaterialHeader, to_wire
     header = MaterialHeader.from_names(surface.materials, surface.mtllib)
     coded = np.asarray(surface.face_materials, dtype=np.int64)[order]
     return {"materials_flag": True, "material_header": header,
-            "face_materials": to_wire(coded, header.num_materials)}
+            "face_materials": materials_to_wire(coded, header.num_materials)}
 
 
-__all__ = ["coded_surface"]
+def materials_to_wire(face_materials: np.ndarray, num_materials: int) -> np.ndarray:
+    """Surface's per-polygon materials (−1: none) as coded in face_materials( ) (M: none; the
+    decoder's inverse is famc.bitstream.materials.from_wire)."""
+    f = np.asarray(face_materials, dtype=np.int64)
+    return np.where(f < 0, int(num_materials), f)
+
+
+__all__ = ["coded_surface", "materials_to_wire"]

@@ -12,10 +12,15 @@ from __future__ import annotations
 import numpy as np
 
 from famc.bitstream.mesh import MAX_POSITION_BITS
-from famc.bitstream.process import float32_bits
 from famc.encoder.errors import InputError, OptionError
 
 _FLOAT32_MAX = float(np.finfo(np.float32).max)
+
+
+def float32_bits(value: float) -> int:
+    """The IEEE 754 binary32 bit pattern of ``value`` (how origin and step are coded, 7.2.1;
+    the decoder's inverse is famc.bitstream.process.float32_from_bits)."""
+    return int(np.array(value, dtype=np.float32).view(np.uint32))
 
 
 def quantise_first_frame(X1: np.ndarray, bits: int) -> tuple[list[int], int, np.ndarray]:
@@ -50,4 +55,4 @@ def quantise_first_frame(X1: np.ndarray, bits: int) -> tuple[list[int], int, np.
     return [float32_bits(float(o)) for o in origin], float32_bits(float(step)), q1
 
 
-__all__ = ["quantise_first_frame"]
+__all__ = ["quantise_first_frame", "float32_bits"]

@@ -17,7 +17,7 @@ import numpy as np
 
 from famc.bitstream import process
 from famc.bitstream.headers import DecodedHash, EndOfStream, HashScope, SequenceHeader, decoded_md5
-from famc.bitstream.levels import Profile, level_for
+from famc.bitstream.levels import Profile
 from famc.bitstream.surface import Surface
 from famc.bitstream.payloads import AnimationSegmentPayload, MeshPayload, SkinningModelPayload
 from famc.bitstream.stream import DecodingContext, build_stream
@@ -28,6 +28,7 @@ from famc.encoder.config import EncoderConfig
 from famc.encoder.formats import validate_animation
 from famc.encoder.geometry import quantise_first_frame
 from famc.encoder.layout import Layout, plan
+from famc.encoder.levels import level_for
 from famc.encoder.mesh_order import order_faces
 from famc.encoder.progress import Progress, as_progress
 from famc.encoder.representable import (Grid, check_coefficients, check_levels, check_reach,

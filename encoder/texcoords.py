@@ -26,10 +26,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from famc.bitstream.process import float32_bits
 from famc.bitstream.texcoords import (LOSSLESS_BITS, MAX_GRID_BITS, CornerTexcoords, TexcoordHeader,
-                                      dequantise_texcoords, float32_to_key)
+                                      dequantise_texcoords)
 from famc.encoder.errors import InputError, OptionError
+from famc.encoder.geometry import float32_bits
 
 DEFAULT_PRECISION = 1e-4
 
@@ -41,6 +41,14 @@ class QuantisedTexcoords:
     value: CornerTexcoords
     kept: np.ndarray        # (N,) input entry of every coded entry
     max_error: float        # largest |decoded − input| over the kept entries (0.0 lossless)
+
+
+def float32_to_key(bits: np.ndarray) -> np.ndarray:
+    """8.1.6 g, lossless mode: the order-preserving map of binary32 bit patterns to
+    0 .. 2^32 − 1 that famc.bitstream.texcoords.key_to_float32 inverts: b XOR 0x80000000 for a
+    clear sign bit, NOT b for a set one (−0.0 → 0x7FFFFFFF, +0.0 → 0x80000000)."""
+    b = np.asarray(bits, dtype=np.int64) & 0xFFFFFFFF
+    return np.where(b < 0x80000000, b ^ 0x80000000, b ^ 0xFFFFFFFF)
 
 
 def _check_input(texcoords: np.ndarray, corner_texcoords: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -132,4 +140,4 @@ def quantise_texcoords(texcoords: np.ndarray, corner_texcoords: np.ndarray, *, p
     return QuantisedTexcoords(h, CornerTexcoords(coded_ctc, qi), kept, err)
 
 
-__all__ = ["QuantisedTexcoords", "quantise_texcoords", "DEFAULT_PRECISION"]
+__all__ = ["QuantisedTexcoords", "quantise_texcoords", "float32_to_key", "DEFAULT_PRECISION"]

@@ -4,7 +4,7 @@ from famc.encoder.formats import read_animation
 from famc.encoder.segmentation import segment
 from famc.encoder.skinning import influence_sets, sparsify, predict, prediction_error, partition_influences
 from famc.encoder.skinning_quant import quantise_skinning, outside_candidates, dequantised_weights, coded_bits
-from famc.bitstream.influences import padded_candidates
+from famc.conformance.corners import padded_candidates
 from famc.bitstream.skinning_model import SkinningModelPayload, skinning_model
 from famc.bitstream.stream import DecodingContext
 from famc.bitstream.syntax import SyntaxWriter, SyntaxReader

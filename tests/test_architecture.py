@@ -148,3 +148,56 @@ def test_module_names_and_relative_resolution():
     assert {"famc.encoder.formats.obj", "famc.encoder.errors", "famc.encoder.formats.pc2"} <= names
     names = {n for _, n in imported_names(tree, "famc.encoder.formats.sequence", is_package=False)}
     assert {"famc.encoder.formats.obj", "famc.encoder.errors"} <= names
+
+
+# ---- famc.bitstream holds only what the decoder executes (BRIEF §6) -------------------------------
+
+#: Top-level definitions of bitstream/ that neither bitstream/ nor decoder/ names, and why they
+#: stay: the readers and the writer of the one definition of every structure, whole streams or a
+#: payload on its own (the tools', tests' and encoder's entry points of the same syntax), and the
+#: ae(v) descriptors of the header structures' SyntaxEngine.ae (no structure codes a header
+#: element with ae(v) today).
+NOT_DECODER_PATH = {"build_stream", "parse_stream", "read_payload", "read_structure",
+                    "FL", "Flag", "TU", "EGk", "UEGk"}
+
+
+def _names_used(paths) -> set[str]:
+    used: set[str] = set()
+    for path in paths:
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Name):
+                used.add(node.id)
+            elif isinstance(node, ast.Attribute):
+                used.add(node.attr)
+    return used
+
+
+def unused_by_decoder(root: Path = ROOT) -> dict[str, str]:
+    """Top-level functions and classes of bitstream/ whose name no module of bitstream/ or
+    decoder/ uses (a name, an attribute), by name -> the file defining them.
+
+    By name, not by a call graph: a helper named only by another unused helper slips through,
+    but a new encoder- or test-only helper put into bitstream/ is caught."""
+    normative = sorted((root / "bitstream").rglob("*.py"))
+    used = _names_used(normative + sorted((root / "decoder").rglob("*.py")))
+    out: dict[str, str] = {}
+    for path in normative:
+        for node in ast.parse(path.read_text(encoding="utf-8")).body:
+            if isinstance(node, (ast.FunctionDef, ast.ClassDef)) and node.name not in used:
+                out[node.name] = path.relative_to(root).as_posix()
+    return out
+
+
+def test_bitstream_holds_only_what_the_decoder_runs():
+    extra = {n: f for n, f in unused_by_decoder().items() if n not in NOT_DECODER_PATH}
+    assert not extra, (f"defined in bitstream/ but named nowhere in bitstream/ or decoder/ (move it to "
+                       f"encoder/, or conformance/ for tools and tests): {extra}")
+    assert NOT_DECODER_PATH <= set(unused_by_decoder()), "a listed exception is used now: drop it"
+
+
+def test_the_decoder_path_check_sees_a_stray_helper(tmp_path):
+    for folder in ("bitstream", "decoder"):
+        (tmp_path / folder).mkdir()
+    (tmp_path / "bitstream" / "a.py").write_text("def used():\n    pass\n\n\ndef stray():\n    used()\n")
+    (tmp_path / "decoder" / "b.py").write_text("from famc.bitstream.a import used\nused()\n")
+    assert unused_by_decoder(tmp_path) == {"stray": "bitstream/a.py"}

@@ -20,7 +20,7 @@ from famc.bitstream import copies_kernels as ck
 from famc.bitstream.cabac import sink
 from famc.bitstream.cabac.coder import CabacDecoder, CabacEncoder
 from famc.bitstream.copies import (COPIES_CODEC, CopiesCodec, check_first, coded_index, count_copies,
-                                   decode_copies, encode_copies, loop_neighbours, welded_triangles)
+                                   decode_copies, encode_copies, loop_neighbours)
 from famc.bitstream.errors import BitstreamError
 from famc.bitstream.mesh import MESH_PRE_CTX_STATE
 from famc.bitstream.mesh_kernels import CTX_COPY
@@ -445,7 +445,8 @@ def test_coded_index_and_welded_triangles(case):
     assert np.array_equal(index, index[first])                  # a copy takes its group's number
     assert np.array_equal(np.unique(index), np.arange(V))
     kept, wfaces = welded(first, faces)
-    assert np.array_equal(welded_triangles(faces, first), wfaces) and np.array_equal(kept, np.flatnonzero(head))
+    # the decoder's welded triangles (MeshPayload.coded_faces, 8.1.5): every corner by its coded index
+    assert np.array_equal(index[np.asarray(faces, dtype=np.int64)], wfaces) and np.array_equal(kept, np.flatnonzero(head))
     prv, nxt, vclass = loop_neighbours(faces, first.size)
     ref = _ref_loops(faces, first.size)
     assert (prv.tolist(), nxt.tolist(), vclass.tolist()) == ref

@@ -17,10 +17,10 @@ from famc.bitstream.cabac import sink
 from famc.bitstream.cabac.coder import CabacDecoder, CabacEncoder
 from famc.bitstream.errors import BitstreamError
 from famc.bitstream.materials import (MATERIALS_CODEC, MaterialHeader, count_face_materials,
-                                      decode_face_materials, encode_face_materials, from_wire, material_header,
-                                      to_wire)
+                                      decode_face_materials, encode_face_materials, from_wire, material_header)
 from famc.bitstream.mesh import MESH_PRE_CTX_STATE
 from famc.bitstream.syntax import SyntaxTracer, SyntaxWriter, read_structure
+from famc.encoder.asset_mesh import materials_to_wire as to_wire
 
 S, I = matk.CTX_SAME, matk.CTX_IDX
 BYPASS = None

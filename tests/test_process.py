@@ -7,8 +7,9 @@ from hypothesis import given, settings, strategies as st
 
 from process_reference import apply_transforms, predict_reference
 
-from famc.bitstream.process import (TRANSFORM_FRAC_BITS, float32_bits, float32_from_bits,
+from famc.bitstream.process import (TRANSFORM_FRAC_BITS, float32_from_bits,
                                     grid_to_positions, identity_transforms, part_centroids, predict)
+from famc.encoder.geometry import float32_bits
 
 
 def _model(rng, V=40, K=3, L=3, W=8):

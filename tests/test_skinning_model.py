@@ -13,10 +13,11 @@ from famc.bitstream import skinning_kernels as sk
 from famc.bitstream.cabac import sink
 from famc.bitstream.cabac.coder import CabacDecoder, CabacEncoder
 from famc.bitstream.headers import SequenceHeader
-from famc.bitstream.influences import padded_candidates, vertex_adjacency
+from famc.bitstream.influences import vertex_adjacency
 from famc.bitstream.skinning_model import LABELS, PRE_CTX_STATE, SkinningModelPayload
 from famc.bitstream.stream import DecodingContext, read_payload, write_payload
 from famc.bitstream.units import UnitType
+from famc.conformance.corners import padded_candidates
 from famc.encoder.errors import InputError, OptionError
 from famc.encoder.skinning import influence_sets
 from famc.encoder.skinning_quant import (coded_bits, dequantised_weights, outside_candidates,

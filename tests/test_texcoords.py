@@ -23,9 +23,9 @@ from famc.bitstream.surface import Polygons
 from famc.bitstream.syntax import SyntaxWriter, read_structure
 from famc.bitstream.texcoords import (CornerTexcoords, TexcoordHeader, TexcoordsCodec, count_corner_texcoords,
                                       decode_corner_texcoords, decode_corner_texcoords_full, dequantise_texcoords,
-                                      encode_corner_texcoords, float32_to_key, key_to_float32, texcoord_header)
+                                      encode_corner_texcoords, key_to_float32, texcoord_header)
 from famc.encoder.errors import InputError, OptionError
-from famc.encoder.texcoords import quantise_texcoords
+from famc.encoder.texcoords import float32_to_key, quantise_texcoords
 
 VIDX, NEWF, NEWD, OLDD = tk.EL_VIDX, tk.EL_NEWF, tk.EL_NEWD, tk.EL_OLDD
 LEN, MSB, LOW, SIGN = tk.EL_LEN, tk.EL_MSB, tk.EL_LOW, tk.EL_SIGN

@@ -9,10 +9,11 @@ from hypothesis import given, settings, strategies as st
 from famc.bitstream import BitstreamError, ChecksumError, FamcError, LevelError, TruncatedError
 from famc.bitstream.bitio import BitReader
 from famc.bitstream.headers import DecodedHash, EndOfStream, HashScope, SequenceHeader, sequence_header
-from famc.bitstream.levels import LEVELS, level_for
+from famc.bitstream.levels import LEVELS
 from famc.bitstream.stream import PAYLOAD_SYNTAX, build_stream, parse_stream, write_payload
 from famc.bitstream.syntax import SyntaxReader, read_structure
 from famc.bitstream.units import UnitType, split_units
+from famc.encoder.levels import level_for
 
 
 @st.composite

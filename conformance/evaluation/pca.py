@@ -35,7 +35,6 @@ from famc.bitstream import process
 from famc.bitstream.cabac.coder import CabacDecoder, CabacEncoder
 from famc.bitstream.errors import BitstreamError
 from famc.bitstream.headers import EndOfStream, SequenceHeader
-from famc.bitstream.levels import level_for
 from famc.bitstream.mesh import MeshPayload
 from famc.bitstream.residual_coding import ResidualCodec, decode_levels, encode_levels, lower_neighbours
 from famc.bitstream.stream import DecodingContext, build_stream, parse_stream
@@ -43,6 +42,7 @@ from famc.bitstream.units import UnitType
 from famc.encoder.config import EncoderConfig
 from famc.encoder.formats import validate_animation
 from famc.encoder.geometry import quantise_first_frame
+from famc.encoder.levels import level_for
 
 __all__ = ["PcaResult", "encode_pca", "decode_pca", "choose_components"]
 
