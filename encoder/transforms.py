@@ -23,10 +23,11 @@ from scipy import sparse
 
 from famc.bitstream import transform_kernels as tk
 from famc.bitstream.limits import MAX_LINEAR_BITS, MAX_TRANSLATION_BITS
+from famc.bitstream.transform_coding import transform_limits
 from famc.encoder.errors import InputError, OptionError
 
 __all__ = ["fit_part_transforms", "refit_for_skinning", "quantise_transforms",
-           "dequantise_transforms", "transform_ranges", "choose_modes", "transform_residuals",
+           "dequantise_transforms", "choose_modes", "transform_residuals",
            "predict_frame", "ENTRY_CLASS", "RIDGE", "LINEAR_LIMIT", "REFIT_PRIOR"]
 
 #: Relative ridge λ / (trace of the part's centred second moment + n): small enough
@@ -212,18 +213,13 @@ def _solve_normal(G: sparse.csc_matrix, reg: np.ndarray, rhs: np.ndarray) -> np.
     return splu((G + sparse.diags(reg)).tocsc()).solve(rhs)
 
 
-def transform_ranges(bl: int, bt: int) -> tuple[int, int]:
-    """Largest magnitudes of a linear and a translation entry of ``tq`` (7.4.3)."""
-    if not (0 <= bl <= MAX_LINEAR_BITS and 0 <= bt <= MAX_TRANSLATION_BITS):
-        raise OptionError(f"transform_linear_bits must be 0..{MAX_LINEAR_BITS} and "
-                          f"transform_translation_bits 0..{MAX_TRANSLATION_BITS} (got {bl}, {bt})")
-    return (1 << (bl + 3)) - 1, (1 << (20 + bt)) - 1
-
-
 def quantise_transforms(A_float: np.ndarray, bl: int, bt: int) -> np.ndarray:
     """``tq``: linear entries × 2^bl, translations × 2^bt, rounded half away from zero
     and clipped to the legal ranges (|linear| < 2^(bl+3), |translation| < 2^(20+bt))."""
-    lin_max, tr_max = transform_ranges(bl, bt)
+    if not (0 <= bl <= MAX_LINEAR_BITS and 0 <= bt <= MAX_TRANSLATION_BITS):
+        raise OptionError(f"transform_linear_bits must be 0..{MAX_LINEAR_BITS} and "
+                          f"transform_translation_bits 0..{MAX_TRANSLATION_BITS} (got {bl}, {bt})")
+    lin_max, tr_max = transform_limits(bl, bt)
     A = np.asarray(A_float, dtype=np.float64)
     if A.ndim < 1 or A.shape[-1] != 12:
         raise InputError(f"transforms must have 12 entries in the last axis, got shape {A.shape}")
