@@ -1,7 +1,7 @@
 """Alternative readings of the Asset profile's mesh structures (docs/mesh.md 7.2.1, 8.1.4-8.1.7).
 
 Part of :data:`famc.conformance.mutations.MUTATIONS`; the Asset-profile
-streams c20 and c21 must kill each one.  Written like the other mutations:
+streams c20–c22 must kill each one.  Written like the other mutations:
 an exact replacement of one source snippet of the reference decoder, as the
 fields of :class:`~famc.conformance.mutations.Mutation` (name, clause,
 reading, file, old, new), which wraps them (this module imports nothing of
@@ -54,6 +54,10 @@ ASSET_READINGS: tuple[tuple[str, str, str, str, str, str], ...] = (
     ("texcoord_mean_round_down", "8.1.6", "The mean prediction of a texture coordinate is "
              "Floor(s / n), not Floor((2s + n) / (2n)).", _TK,
              "    return n, (2 * s + n) // (2 * n)", "    return n, s // n"),
+    ("texcoord_old_from_last_new", "8.1.6", "tc_old_delta counts from the last entry allocated "
+             "(lastNew + 1), not from the previous corner's entry (prevEntry + 1).", _TK,
+             "            e = prev_entry + 1 + _uegk(mode, st, data, out, ctx, acc, trace, target - (prev_entry + 1),",
+             "            e = last_new + 1 + _uegk(mode, st, data, out, ctx, acc, trace, target - (last_new + 1),"),
     ("texcoord_key_sign_plain", "8.1.6", "The lossless key maps a negative binary32 by "
              "setting the sign bit only (b XOR 0x80000000 for both signs).", _TC,
              "    return np.where(k >= 0x80000000, k ^ 0x80000000, k ^ 0xFFFFFFFF).astype(np.uint32)",

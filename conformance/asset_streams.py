@@ -43,11 +43,26 @@ def _asset(s: SampleAnimation, charts: int, seed: int, uv_scale: float) -> tuple
     return v.frames, surface
 
 
-def encode_asset(spec: Any, charts: int, seed: int, uv_scale: float = 1.0) -> bytes:
-    """The stream of ``spec``'s sample as an exporter's asset (labels: the sample's, per output vertex)."""
+def _shared_uvs(surface: Surface, grid: float) -> Surface:
+    """The texture coordinates rounded to multiples of ``grid`` and listed once each, as an
+    exporter that merges equal ``vt`` lines writes them: corners of different vertices then share
+    an entry (7.2.6 ``tc_old_delta``: an entry allocated before by another vertex)."""
+    rounded = np.round(surface.texcoords / grid) * grid
+    entries, index = np.unique(rounded, axis=0, return_inverse=True)
+    return Surface(surface.polygons, entries.astype(np.float32),
+                   index.reshape(-1)[surface.corner_texcoords], surface.materials,
+                   surface.face_materials, surface.mtllib)
+
+
+def encode_asset(spec: Any, charts: int, seed: int, uv_scale: float = 1.0,
+                 uv_grid: float | None = None) -> bytes:
+    """The stream of ``spec``'s sample as an exporter's asset (labels: the sample's, per output
+    vertex); ``uv_grid``: texture coordinates shared between vertices (:func:`_shared_uvs`)."""
     from famc.encoder.pipeline import encode_animation
     s = spec.animation()
     frames, surface = _asset(s, charts, seed, uv_scale)
+    if uv_grid is not None:
+        surface = _shared_uvs(surface, uv_grid)
     return encode_animation(frames, surface.polygons.fans()[0], spec.config, fps=spec.fps,
                             surface=surface).data
 
@@ -63,6 +78,12 @@ def asset_lossless(spec: Any) -> bytes:
     return encode_asset(spec, charts=40, seed=9, uv_scale=-3.0)
 
 
-ASSET_BUILDERS = {"asset_seams": asset_seams, "asset_lossless": asset_lossless}
+def asset_shared_uvs(spec: Any) -> bytes:
+    """Texture coordinate entries shared by corners of different vertices (merged ``vt``)."""
+    return encode_asset(spec, charts=6, seed=22, uv_grid=1 / 16)
+
+
+ASSET_BUILDERS = {"asset_seams": asset_seams, "asset_lossless": asset_lossless,
+                  "asset_shared_uvs": asset_shared_uvs}
 
 __all__ = ["ASSET_BUILDERS", "encode_asset"]

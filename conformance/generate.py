@@ -326,6 +326,11 @@ SUITE: tuple[StreamSpec, ...] = (
                "articulated_chain", {"along": 13, "frames": 8},
                _cfg(qp=18, segment_frames=8, keep_face_order=True, texcoord_precision=0.0),
                use_sample_labels=False, build="asset_lossless"),
+    StreamSpec("famc_c22_asset_shared_uvs", "texture coordinate entries shared between vertices",
+               ("corner_texcoords( ) with merged entries: tc_new_flag 0 and tc_old_delta, a corner "
+                "using an entry another vertex allocated before",),
+               "articulated_chain", {"along": 7, "frames": 4},
+               _cfg(qp=18, segment_frames=4), use_sample_labels=False, build="asset_shared_uvs"),
 )
 
 

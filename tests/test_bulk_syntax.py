@@ -17,11 +17,8 @@ CASES = [("famc_c18_part_corners", UnitType.SKINNING_MODEL, ("part_labels", "ver
          ("famc_c19_residual_corners", UnitType.ANIMATION_SEGMENT, ("segment_transforms", "segment_residuals")),
          ("famc_c20_asset_seams", UnitType.MESH, ("mesh_faces", "polygon_diagonals", "vertex_copies",
                                                   "mesh_first_frame", "corner_texcoords", "face_materials")),
-         ("famc_c21_asset_lossless", UnitType.MESH, ("mesh_faces",))]      # polygons as fans
-
-#: Elements no conformance stream codes yet (a gap of the suite, not of the table: a corner whose
-#: texture coordinate entry was used before by another vertex).
-UNREACHED = {"tc_old_delta"}
+         ("famc_c21_asset_lossless", UnitType.MESH, ("mesh_faces",)),      # polygons as fans
+         ("famc_c22_asset_shared_uvs", UnitType.MESH, ("corner_texcoords",))]   # tc_old_delta
 
 
 def _tokens(lines: list, walk: str) -> list[bs.Token]:
@@ -51,7 +48,7 @@ def test_the_walk_follows_its_table(walk):
     for tokens in BLOCKS[walk]:
         bs.match(walk, tokens)
         seen |= {t[0] for t in tokens}
-    assert seen == set(bs.elements(bs.WALKS[walk].body)) - UNREACHED, "the streams reach the table's elements"
+    assert seen == set(bs.elements(bs.WALKS[walk].body)), "the streams reach every element of the table"
 
 
 def test_a_table_that_disagrees_with_the_walk_fails():
