@@ -243,6 +243,26 @@ def test_the_element_trace_is_complete(seed):
     assert codec.summary(value) == f"{P.corners.size} corners, {vals.shape[0]} texture coordinates"
 
 
+@pytest.mark.parametrize("name", ["famc_c20_asset_seams", "famc_c22_asset_shared_uvs"])
+def test_the_element_trace_of_a_conformance_stream_is_complete(name):
+    """The texture coordinates of a stream's MESH unit rebuilt from its traced elements alone
+    (c22 with tc_old_delta: entries shared between vertices), and the unit re-encoded from them."""
+    from walk_checks import traced_units
+    from famc.bitstream.stream import write_payload
+    from famc.bitstream.units import UnitType
+    names = set(tk.ELEMENT_NAMES.values())
+    for unit, obj, lines in traced_units(name, UnitType.MESH):
+        mine = [ln for ln in lines if ln.element.partition("[")[0] in names]
+        h = obj.texcoord_header
+        ctc, vals = ref.from_elements(mine, obj.polygons, obj.coded_of_output, obj.q1, h.texcoord_bits,
+                                      h.num_texcoords)
+        assert np.array_equal(ctc, obj.texcoords.corner_tc) and np.array_equal(vals, obj.texcoords.values)
+        obj.texcoords = CornerTexcoords(ctc, vals)
+        assert write_payload(UnitType.MESH, obj) == unit.payload
+        if name.endswith("shared_uvs"):
+            assert any(ln.element.startswith("tc_old_delta") for ln in mine)
+
+
 @settings(max_examples=60, deadline=None)
 @given(seed=st.integers(0, 3), cut=st.integers(0, 400), flips=st.lists(st.integers(0, 10 ** 6), max_size=4),
        n_delta=st.integers(-3, 3))
