@@ -6,8 +6,9 @@ chart-border vertex split once per chart, triangle pairs merged into quads,
 a texture coordinate per corner) plus material groups, and encodes it with
 the Asset profile, so that every structure of the profile is in the suite:
 ``face_fan_flag`` fans, ``vertex_copies( )`` with seam candidates, open-list
-and explicit sources, ``corner_texcoords( )`` on the grid and lossless, and
-``face_materials( )`` with faces of no material.
+and explicit sources, ``corner_texcoords( )`` on the grid and lossless and with
+entries shared between vertices (``tc_old_delta``), and ``face_materials( )``
+with faces of no material.
 """
 from __future__ import annotations
 
