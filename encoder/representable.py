@@ -112,6 +112,12 @@ def _level_error(vertex: int, frame: int, off: float, worst: float, g: Grid) -> 
         f"coder's ±{MAX_LEVEL} at qp {g.qp}; {g.advice(worst / MAX_LEVEL)}")
 
 
+def _peak(a: np.ndarray) -> float:
+    """max |a| (0 when empty) by two whole-array reductions: a max over the last axis of 3
+    is what made these checks cost 3 % of an encode (issue 13's timing)."""
+    return max(float(a.max(initial=0)), -float(a.min(initial=0)))
+
+
 def check_coefficients(coeffs: np.ndarray, residual: np.ndarray, g: Grid, first_frame: int) -> None:
     """Refuse a segment whose DCT coefficients need a level beyond ±MAX_LEVEL (7.4.4).
 
@@ -119,10 +125,10 @@ def check_coefficients(coeffs: np.ndarray, residual: np.ndarray, g: Grid, first_
     and time-domain residual in grid units; the message names the frame where
     the offending vertex's residual is largest.
     """
+    if _peak(coeffs) / g.delta + 0.5 <= MAX_LEVEL:      # the common case, without a (N, V) table
+        return
     scaled = np.abs(coeffs).max(axis=2) / g.delta
     worst = float(scaled.max(initial=0.0))
-    if worst + 0.5 <= MAX_LEVEL:
-        return
     vertex = int(np.argmax(scaled.max(axis=0)))
     t = int(np.argmax(np.abs(residual[:, vertex]).max(axis=1)))
     off = float(np.abs(residual[t, vertex]).max()) * g.step / g.diagonal
@@ -131,10 +137,10 @@ def check_coefficients(coeffs: np.ndarray, residual: np.ndarray, g: Grid, first_
 
 def check_levels(levels: np.ndarray, g: Grid, first_frame: int) -> None:
     """Refuse levels beyond ±MAX_LEVEL (7.4.4) that a refinement pass produced."""
+    if _peak(levels) <= MAX_LEVEL:
+        return
     size = np.abs(levels).max(axis=2)
     worst = int(size.max(initial=0))
-    if worst <= MAX_LEVEL:
-        return
     vertex = int(np.argmax(size.max(axis=0)))
     raise _level_error(vertex, first_frame + 1, worst * g.delta * g.step / g.diagonal, worst, g)
 
