@@ -32,6 +32,7 @@ from famc.bitstream.stream import DecodingContext, register_payload
 from famc.bitstream.surface import Polygons, Surface
 from famc.bitstream.syntax import SyntaxEngine, TraceLine, syntax_structure
 from famc.bitstream.units import UnitType
+from famc.bitstream.vertex_order import ordered_index
 
 #: Largest bit pattern of a positive finite binary32 (0x7F7FFFFF = FLT_MAX).
 FLOAT32_MAX_BITS = 0x7F7FFFFF
@@ -65,6 +66,9 @@ class MeshPayload:
     vertex_copies_flag: bool = False
     num_output_vertices: int | None = None    # None: num_vertices (no copies)
     first: np.ndarray | None = None
+    #: 7.2.1 vertex_order_flag (with vertex_copies_flag): the coded vertices in the traversal
+    #: order of the welded polygon edges instead of output order (8.1.5.1).
+    vertex_order_flag: bool = False
     #: 7.2.1 texcoords_flag / materials_flag (Asset profile) and what their structures decoded.
     texcoords_flag: bool = False
     materials_flag: bool = False
@@ -80,9 +84,13 @@ class MeshPayload:
         """(Vout,) the coded vertex of every output vertex (8.1.5), or None without copies."""
         if not self.vertex_copies_flag or self.first is None:
             return None
-        if self._coded_memo is None or self._coded_memo[0] is not self.first:
-            self._coded_memo = (self.first, coded_index(self.first))
-        return self._coded_memo[1]
+        key = (self.first, self.faces, self.polygon_label, self.fan_start, self.vertex_order_flag)
+        memo = self._coded_memo
+        if memo is None or any(a is not b for a, b in zip(memo[0], key)):
+            index = (ordered_index(self.first, self.polygons) if self.vertex_order_flag
+                     else coded_index(self.first))
+            self._coded_memo = memo = (key, index)
+        return memo[1]
 
     @property
     def output_vertices(self) -> int:
@@ -390,6 +398,9 @@ def mesh_payload(rw: SyntaxEngine, s: MeshPayload) -> None:
         # Copies add output vertices: at least one more than the coded ones, within the level.
         level = get_level(s.ctx.seq.level_idc)
         rw.ue(s, "num_output_vertices", s.ctx.seq.num_vertices + 1, level.max_vertices)
+        rw.flag(s, "vertex_order_flag")
+    else:
+        rw.infer(s, "vertex_order_flag", False)
     if s.texcoords_flag:
         rw.sub(s, "texcoord_header", texcoord_header, TexcoordHeader)
     if s.materials_flag:

@@ -53,6 +53,7 @@ def coded_surface(layout: Layout, cfg: EncoderConfig) -> tuple[np.ndarray, dict[
                               "fan_start": order.fan_start if polygons_flag and label is None else None,
                               "vertex_copies_flag": layout.has_copies,
                               "num_output_vertices": layout.num_output_vertices,
+                              "vertex_order_flag": layout.has_copies and layout.ordered,
                               "first": layout.first if layout.has_copies else None}
     coded = order.polygons(polygons)
     corners = order.corner_order(polygons)

@@ -70,6 +70,7 @@ class EncoderConfig:
     keep_face_order: bool = False           # code the faces in input order and rotation (else reordered, mesh_order.py)
     weld: bool = True                       # code coincident vertices once (vertex_copies( ), docs/copies.md)
     weld_tolerance: float = 0.0             # weld vertices this close in every frame (input units); 0 = equal only
+    vertex_order: bool = True               # with copies, code the vertices in traversal order (docs/copies.md 8.1.5.1)
     texcoord_precision: float = 1e-4        # largest texture-coordinate error; 0 = lossless (binary32 exact)
     jobs: int | None = None                 # parallel workers (not in the stream); None = the cores available (parallel.py)
 
@@ -112,7 +113,7 @@ _RANGES = {
 }
 #: Number options; the rule each must satisfy is in _FLOAT_RULES.
 _FLOATS = ("max_error", "deadzone", "transform_lambda", "weld_tolerance", "texcoord_precision")
-_BOOLS = ("crc", "hashes", "rdoq", "refit_transforms", "keep_face_order", "weld")
+_BOOLS = ("crc", "hashes", "rdoq", "refit_transforms", "keep_face_order", "weld", "vertex_order")
 _CHOICES = {"criterion": ("paper", "increase")}
 #: The type each option is parsed as from a config file.
 KINDS: dict[str, type] = {**{n: int for n in _RANGES}, **{n: float for n in _FLOATS},
@@ -144,6 +145,8 @@ _HELP = {
     "keep_face_order": "code the faces in input order and rotation (else reordered, cheaper)",
     "weld": "code vertices that coincide in every frame once (UV-seam copies)",
     "weld_tolerance": "also weld vertices this close in every frame (input units)",
+    "vertex_order": "with welded copies, code the vertices along the surface (traversal order, "
+                    "vertex_order_flag) instead of in the input's order; the output keeps the input's",
     "texcoord_precision": "largest texture-coordinate error",
     "jobs": "worker processes/threads for the segments and the part removal (the stream is the "
             "same for every value); default: the cores available, 1 inside a daemonic worker",

@@ -8,8 +8,11 @@ bit-identical.  :func:`plan` finds the groups and says whether the stream
 needs the Asset profile (docs/bitstream.md 10.1); :class:`Layout` maps
 between the two vertex sets.
 
-Coded vertex order is output order restricted to each group's first member,
-which is what ``vertex_copies( )`` (8.1.5) derives on the decoder side.
+Coded vertex order is, with ``order`` (``vertex_order_flag`` 1), the
+breadth-first traversal of the welded polygon edges
+(:func:`famc.bitstream.vertex_order.ordered_index`, docs/copies.md 8.1.5.1),
+else output order restricted to each group's first member; either is what
+the decoder derives after ``vertex_copies( )`` (8.1.5).
 """
 from __future__ import annotations
 
@@ -18,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from famc.bitstream.surface import Polygons, Surface
+from famc.bitstream.vertex_order import ordered_index
 from famc.encoder.welding import coincident_groups
 
 
@@ -32,6 +36,8 @@ class Layout:
     #: (Vout, 3) the first frame of the output vertices: what the polygons' triangulation is
     #: chosen by (encoder.triangulate); None: by the connectivity only.
     rest: np.ndarray | None = None
+    #: vertex_order_flag (8.1.5.1): the coded vertices in traversal order, not output order.
+    ordered: bool = False
 
     @property
     def num_coded_vertices(self) -> int:
@@ -60,7 +66,7 @@ class Layout:
 
 
 def plan(frames: np.ndarray, faces: np.ndarray, surface: Surface | None, weld: bool = True,
-         tolerance: float = 0.0) -> Layout:
+         tolerance: float = 0.0, order: bool = True) -> Layout:
     """The layout of ``frames`` (F, Vout, 3) over ``faces`` (T, 3) (the fans of ``surface``'s polygons).
 
     With ``weld``, vertices equal in every frame (or within ``tolerance`` of each
@@ -70,10 +76,17 @@ def plan(frames: np.ndarray, faces: np.ndarray, surface: Surface | None, weld: b
     if surface is None:
         surface = Surface(Polygons.from_triangles(faces))
     first = coincident_groups(frames, tolerance) if weld else np.arange(Vout, dtype=np.int64)
-    kept = np.flatnonzero(first == np.arange(Vout))
-    rank = np.full(Vout, -1, dtype=np.int64)
-    rank[kept] = np.arange(kept.size)
-    return Layout(Vout, first, kept, rank[first], surface, np.asarray(frames[0], dtype=np.float64))
+    heads = np.flatnonzero(first == np.arange(Vout))
+    ordered = order and heads.size < Vout
+    if ordered:
+        index = ordered_index(first, surface.polygons)
+    else:
+        rank = np.full(Vout, -1, dtype=np.int64)
+        rank[heads] = np.arange(heads.size)
+        index = rank[first]
+    kept = np.empty_like(heads)
+    kept[index[heads]] = heads
+    return Layout(Vout, first, kept, index, surface, np.asarray(frames[0], dtype=np.float64), ordered)
 
 
 __all__ = ["Layout", "plan"]

@@ -167,6 +167,10 @@ def build_model(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, fps: 
     mesh = MeshPayload(ctx=ctx, origin=list(origin_bits), step=step_bits,
                        position_bits=cfg.position_bits, faces=output_faces, q1=q1, **asset)
     ctx.remember(UnitType.MESH, mesh)
+    if layout is not None and not np.array_equal(mesh.coded_of_output, layout.coded_index):
+        # The coded order was planned from the input polygons (8.1.5.1 depends on their
+        # edges only); the decoder derives it from the coded ones, which must agree.
+        raise AssertionError("the coded vertex order differs from the one the decoder derives")
     bar.advance(step="skinning weights")
     skin = _skinning(grid, q1, faces, labels, K, tq, centroids, cfg, ctx)
     ctx.remember(UnitType.SKINNING_MODEL, skin)
@@ -286,7 +290,7 @@ def _asset_layout(frames: np.ndarray, faces: np.ndarray, surface: Surface | None
         if tris.shape != faces.shape or not np.array_equal(tris, faces):
             raise InputError("faces must be the fan triangles of surface.polygons "
                              "(famc.bitstream.surface.Polygons.fans)")
-    layout = plan(frames, faces, surface, cfg.weld, cfg.weld_tolerance)
+    layout = plan(frames, faces, surface, cfg.weld, cfg.weld_tolerance, cfg.vertex_order)
     return layout if layout.needs_asset_profile else None
 
 

@@ -1,0 +1,130 @@
+"""The coded vertex order of the Asset profile (docs/copies.md 8.1.5.1, vertex_order_flag).
+
+The traversal is checked against the one-queue walk the text gives, its
+independence of the triangulation and of the polygons' order and rotation,
+and end to end: a seam variant coded in traversal order decodes to the
+encoder's reconstruction, seams bit-identical, vertex count and order kept.
+"""
+from __future__ import annotations
+
+from collections import deque
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from famc.bitstream.surface import Polygons
+from famc.bitstream.vertex_order import ordered_index, polygon_edges, traversal_order
+from famc.conformance.evaluation.variants import grow_charts, merge_quads, split_seams
+from famc.decoder import decode
+from famc.encoder.config import EncoderConfig
+from famc.encoder.pipeline import encode_animation
+from famc.encoder.samples import make_sample
+from famc.encoder.welding import coincident_groups
+
+
+def _one_queue(edges: np.ndarray, V: int) -> list[int]:
+    """8.1.5.1 step 3 as written: one FIFO queue, components from the smallest unvisited vertex."""
+    adj: list[list[int]] = [[] for _ in range(V)]
+    for a, b in edges.tolist():
+        adj[a].append(b)
+    seen, out = [False] * V, []
+    for s in range(V):
+        if seen[s]:
+            continue
+        seen[s] = True
+        q = deque([s])
+        while q:
+            x = q.popleft()
+            out.append(x)
+            for y in sorted(adj[x]):
+                if not seen[y]:
+                    seen[y] = True
+                    q.append(y)
+    return out
+
+
+@st.composite
+def graphs(draw):
+    V = draw(st.integers(1, 30))
+    pairs = draw(st.lists(st.tuples(st.integers(0, V - 1), st.integers(0, V - 1)), max_size=60))
+    e = np.array([p for p in pairs if p[0] != p[1]], dtype=np.int64).reshape(-1, 2)
+    e = np.unique(np.concatenate([e, e[:, ::-1]]), axis=0)
+    return e, V
+
+
+@settings(max_examples=150, deadline=None)
+@given(graphs())
+def test_the_traversal_is_the_one_queue_walk(case):
+    edges, V = case
+    assert traversal_order(edges, V).tolist() == _one_queue(edges, V)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 2**31 - 1))
+def test_the_order_ignores_the_polygons_order_rotation_and_repeats(seed):
+    rng = np.random.default_rng(seed)
+    Vout = int(rng.integers(3, 25))
+    P = int(rng.integers(1, 12))
+    polys = [rng.integers(0, Vout, int(rng.integers(3, 6))).tolist() for _ in range(P)]
+    first = np.arange(Vout)
+    for v in range(1, Vout):            # some copies of earlier vertices
+        if rng.random() < 0.3:
+            first[v] = first[int(rng.integers(0, v))]
+    shuffled = [p[k:] + p[:k] for p in (polys[i] for i in rng.permutation(P))
+                for k in [int(rng.integers(0, len(p)))]]
+    a = ordered_index(first, Polygons.from_lists(polys))
+    b = ordered_index(first, Polygons.from_lists(shuffled))
+    assert np.array_equal(a, b)
+    assert np.array_equal(a, a[first]) and np.array_equal(np.unique(a), np.arange(a.max() + 1))
+
+
+def test_polygon_edges_are_the_cycles_not_the_diagonals():
+    quad = Polygons.from_lists([[0, 1, 2, 3]])
+    e = polygon_edges(quad, np.arange(4)).tolist()
+    assert e == [[0, 1], [0, 3], [1, 0], [1, 2], [2, 1], [2, 3], [3, 0], [3, 2]]   # no 0-2, no 1-3
+
+
+@pytest.fixture(scope="module")
+def variant():
+    s = make_sample("articulated_chain")
+    faces = np.asarray(s.faces, dtype=np.int64)
+    return split_seams(s.frames[:16], faces, grow_charts(faces, 10, seed=4))
+
+
+@pytest.mark.parametrize("quads", [False, True])
+def test_traversal_order_round_trips_seams_bit_identical(variant, quads):
+    from famc.bitstream.surface import Surface
+    surface = None
+    faces = variant.faces
+    if quads:
+        polygons = Polygons.from_lists(merge_quads(variant.faces, seed=2))
+        surface, faces = Surface(polygons), polygons.fans()[0]
+    on = encode_animation(variant.frames, faces, surface=surface)
+    off = encode_animation(variant.frames, faces, EncoderConfig(vertex_order=False), surface=surface)
+    d_on, d_off = decode(on.data), decode(off.data)
+    pairs = variant.seam_pairs
+    for r, d in ((on, d_on), (off, d_off)):
+        assert d.frames.shape == variant.frames.shape           # the input's vertex count and order
+        assert np.array_equal(d.frames, r.reconstruction)
+        assert np.array_equal(d.frames[:, pairs[:, 0]], d.frames[:, pairs[:, 1]])
+        assert np.abs(d.frames - variant.frames).max() < 0.05
+    assert on.data != off.data
+
+
+def test_the_flag_is_read_from_the_stream(variant):
+    from famc.bitstream.stream import DecodingContext, parse_payload
+    from famc.bitstream.units import UnitType, split_units
+    for order in (True, False):
+        data = encode_animation(variant.frames, variant.faces, EncoderConfig(vertex_order=order)).data
+        ctx = DecodingContext()
+        for unit in split_units(data):
+            payload = parse_payload(data, unit, ctx)[0]
+            ctx.remember(unit.unit_type, payload)
+            if unit.unit_type == UnitType.MESH:
+                assert payload.vertex_order_flag is order
+                first = coincident_groups(variant.frames, 0.0)
+                index = payload.coded_of_output
+                assert np.array_equal(index, index[first])
+                break
