@@ -17,7 +17,10 @@ variant in the same process, at default settings, decodes them and prints
   the original (targets for seams and quads: time <= 1.3x, bytes <= 1.05x);
 * KG x: the variant's KG error against its input over the original's;
 * poly: whether the decoded polygons are the input's (same corners, same
-  orientation), uv err: the largest texture-coordinate error, uv B/c: bytes
+  orientation), mode: how they are coded (diag: a free triangulation plus
+  polygon_diagonals( ), 8.1.4.2; fans: face_fan_flag, 8.1.4.1), order: the
+  coded vertex order (trav: vertex_order_flag 1, 8.1.5.1; out: output order),
+  uv err: the largest texture-coordinate error, uv B/c: bytes
   of corner_texcoords( ) per corner.
 
 The figures are in the closing notes of issue 11.
@@ -52,6 +55,19 @@ def _coded(frames: np.ndarray, faces: np.ndarray, qp: int,
 def _crack(decoded: np.ndarray, pairs: np.ndarray, diagonal: float) -> float:
     gap = np.linalg.norm(decoded[:, pairs[:, 0]].astype(np.float64) - decoded[:, pairs[:, 1]], axis=2)
     return float(gap.max(initial=0.0)) / diagonal
+
+
+def _mesh_payload(data: bytes):
+    """The stream's decoded MESH payload (its flags: how polygons and vertex order were coded)."""
+    from famc.bitstream.stream import DecodingContext, parse_payload
+    from famc.bitstream.units import UnitType, split_units
+    ctx = DecodingContext()
+    for unit in split_units(data):
+        payload = parse_payload(data, unit, ctx)[0]
+        ctx.remember(unit.unit_type, payload)
+        if unit.unit_type == UnitType.MESH:
+            return payload
+    raise ValueError("no MESH unit")
 
 
 def _cyclic(p: list[int]) -> tuple[int, ...]:
@@ -99,7 +115,8 @@ def main() -> None:
     args = p.parse_args()
     _warm_up(args.qp)
     print(f"{'sequence':<13} {'charts':>6} {'V':>5} {'V out':>5} {'variant':<6} {'crack':>6} "
-          f"{'time x':>6} {'bytes x':>7} {'KG x':>6} {'poly':>5} {'uv err':>8} {'uv B/c':>6}")
+          f"{'time x':>6} {'bytes x':>7} {'KG x':>6} {'poly':>5} {'mode':>5} {'order':>5} {'uv err':>8} "
+          f"{'uv B/c':>6}")
     for name in args.sequences:
         a = read_animation(DATA / f"{name}.obj", DATA / f"{name}.pc2")
         diagonal = float(np.linalg.norm(a.frames[0].max(axis=0) - a.frames[0].min(axis=0)))
@@ -109,10 +126,13 @@ def main() -> None:
             v, quads, cases, uv_of_vertex = _variants(a.frames, a.faces, charts, args.seed)
             for label, faces, surface in cases:
                 r, t, d = _coded(v.frames, faces, args.qp, surface)
-                poly, uv_err, uv_bytes = "-", "-", "-"
+                poly, uv_err, uv_bytes, mode = "-", "-", "-", "-"
+                mesh = _mesh_payload(r.data)
+                order = "trav" if mesh.vertex_order_flag else "out" if mesh.vertex_copies_flag else "-"
                 if surface is not None:
                     got = d.surface.polygons.to_lists()
                     poly = "same" if sorted(map(_cyclic, got)) == sorted(map(_cyclic, quads)) else "DIFF"
+                    mode = "diag" if mesh.polygon_diagonals_flag else "fans"
                 if surface is not None and surface.texcoords is not None:
                     uv_err = f"{_uv_error(d.surface, uv_of_vertex):.1e}"
                     corners = sum(len(q) for q in quads)
@@ -120,7 +140,7 @@ def main() -> None:
                 print(f"{name:<13} {charts:>6} {a.n_vertices:>5} {v.frames.shape[1]:>5} {label:<6} "
                       f"{_crack(d.frames, v.seam_pairs, diagonal):>6.0e} {t / t0:>6.2f} "
                       f"{len(r.data) / len(r0.data):>7.3f} {kg_error(v.frames, d.frames) / kg0:>6.3f} "
-                      f"{poly:>5} {uv_err:>8} {uv_bytes:>6}", flush=True)
+                      f"{poly:>5} {mode:>5} {order:>5} {uv_err:>8} {uv_bytes:>6}", flush=True)
 
 
 if __name__ == "__main__":

@@ -4,8 +4,8 @@ Given the :class:`~famc.encoder.layout.Layout` of an asset, :func:`coded_surface
 chooses how the polygons are coded — by default a free triangulation, order and
 rotation plus ``polygon_diagonals( )`` (:func:`~famc.encoder.triangulate.diagonal_order`,
 8.1.4.2), fans (:func:`~famc.encoder.mesh_order.order_polygons`, 8.1.4.1) where the
-diagonals' rule cannot rebuild the polygons or, with ``keep_face_order``, where
-the fans in the input order cost less —, permutes the per-corner and
+diagonals' rule cannot rebuild the polygons or where the fans cost less (both
+priced by the counting sink) —, permutes the per-corner and
 per-polygon attributes with them, quantises the texture coordinates
 (:mod:`famc.encoder.texcoords`) and returns the payload's fields.  The
 decoder gives back the polygons in that order (with ``keep_face_order`` in the
@@ -32,13 +32,12 @@ def coded_surface(layout: Layout, cfg: EncoderConfig) -> tuple[np.ndarray, dict[
     diagonals = None
     if polygons_flag:
         diagonals = diagonal_order(polygons, layout.num_output_vertices, layout.rest, cfg.keep_face_order)
-    fans = None
-    if diagonals is None or cfg.keep_face_order:
-        fans = order_polygons(polygons, layout.num_output_vertices, keep_order=cfg.keep_face_order,
-                              polygons_flag=polygons_flag)
-    if diagonals is not None and fans is not None and polygons_flag:
-        # In a fixed order both code the same fans, and fans infer two corners of every
-        # continuing triangle: price both (no search to repeat) and keep the cheaper.
+    # Fans are searched too (in a fixed order they code the same triangles and infer two
+    # corners of every continuing one; in free order a fan-friendly mesh may prefer them):
+    # both are priced by the counting sink and the cheaper kept.
+    fans = order_polygons(polygons, layout.num_output_vertices, keep_order=cfg.keep_face_order,
+                          polygons_flag=polygons_flag)
+    if diagonals is not None:
         V = layout.num_output_vertices
         if faces_cost(fans.triangles, V, fans.fan_start) <= diagonal_bits(diagonals[0], diagonals[1], V):
             diagonals = None
