@@ -77,6 +77,10 @@ def build_parser() -> argparse.ArgumentParser:
                            "only vertices equal in every frame, such as UV-seam copies)")
     fine.add_argument("--no-weld", action="store_true",
                       help="code every vertex, even copies that coincide in every frame")
+    fine.add_argument("--output-vertex-order", action="store_true",
+                      help="with welded copies, code the vertices in the input's order (default: "
+                           "along the surface, vertex_order_flag, cheaper); the output order is the "
+                           "input's either way")
     fine.add_argument("--texcoord-precision", type=float,
                       help="largest texture coordinate error (default 1e-4; 0: lossless, binary32 exact)")
     fine.add_argument("--no-crc", action="store_true", help="leave out the unit CRCs")
@@ -123,6 +127,7 @@ def _config(args: argparse.Namespace):
                         refit_transforms=False if args.no_refit else None,
                         keep_face_order=True if args.keep_face_order else None,
                         weld=False if args.no_weld else None, weld_tolerance=args.weld_tolerance,
+                        vertex_order=False if args.output_vertex_order else None,
                         texcoord_precision=args.texcoord_precision,
                         crc=False if args.no_crc else None, hashes=False if args.no_hash else None,
                         jobs=args.jobs)

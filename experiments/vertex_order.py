@@ -13,7 +13,8 @@ derive from the decoded connectivity alone, started from the numbering it has
 (``bfs_X``: breadth-first over the welded triangles from numbering X, each
 vertex's unvisited neighbours in increasing X-index).  ``asset_out`` and
 ``asset_trav`` code the seams variant itself (Asset profile) with
-vertex_order_flag 0 and 1 (8.1.5.1).  ``mesh_faces`` is left
+vertex_order_flag 0 and 1 (8.1.5.1), ``quads_out`` and ``quads_trav`` its
+quads (``merge_quads``, seed 0, as benchmarks/assets.py).  ``mesh_faces`` is left
 out of the comparison: an Asset stream codes it over the output vertices,
 whatever the coded order.
 """
@@ -25,7 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
-from famc.conformance.evaluation.variants import grow_charts, split_seams
+from famc.bitstream.surface import Polygons, Surface
+from famc.conformance.evaluation.variants import grow_charts, merge_quads, split_seams
 from famc.encoder.config import EncoderConfig
 from famc.encoder.formats import read_animation
 from famc.encoder.pipeline import encode_animation
@@ -91,8 +93,13 @@ def main() -> None:
     base = {"input": np.arange(V), "seams": seams}
     rows = {}
     for name in args.orders:
-        if name.startswith("asset_"):          # the seams variant itself, Asset profile
-            r = encode_animation(v.frames, v.faces, EncoderConfig(qp=args.qp, vertex_order=name == "asset_trav"))
+        if name.startswith(("asset_", "quads_")):    # the seams variant itself (its quads), Asset profile
+            cfg = EncoderConfig(qp=args.qp, vertex_order=name.endswith("_trav"))
+            if name.startswith("quads_"):
+                polygons = Polygons.from_lists(merge_quads(v.faces, seed=0))
+                r = encode_animation(v.frames, polygons.fans()[0], cfg, surface=Surface(polygons))
+            else:
+                r = encode_animation(v.frames, v.faces, cfg)
             rows[name] = (len(r.data), r.block_bits)
             continue
         if name.startswith("bfs_"):

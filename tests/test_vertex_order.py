@@ -128,3 +128,11 @@ def test_the_flag_is_read_from_the_stream(variant):
                 index = payload.coded_of_output
                 assert np.array_equal(index, index[first])
                 break
+
+
+def test_the_cli_option_codes_the_output_order():
+    from famc.encoder.cli import _config, build_parser
+    on = _config(build_parser().parse_args(["--sample", "articulated_chain", "-o", "x.famc"]))
+    off = _config(build_parser().parse_args(["--sample", "articulated_chain", "-o", "x.famc",
+                                              "--output-vertex-order"]))
+    assert on.vertex_order is True and off.vertex_order is False
