@@ -17,6 +17,7 @@ _TC = "bitstream/texcoords.py"
 _MAT = "bitstream/material_kernels.py"
 _PR = "bitstream/process.py"
 _PK = "bitstream/polygon_kernels.py"
+_VO = "bitstream/vertex_order.py"
 
 ASSET_READINGS: tuple[tuple[str, str, str, str, str, str], ...] = (
     ("fan_corner1_from_corner1", "8.1.4", "A continued fan's corner 1 is corner 1 of the "
@@ -51,6 +52,18 @@ ASSET_READINGS: tuple[tuple[str, str, str, str, str, str], ...] = (
              "member instead of its first (coded vertices numbered at their last copy).", _CP,
              "    head = f == np.arange(f.size)\n    return (np.cumsum(head) - 1)[f]",
              "    head = f == np.arange(f.size)\n    return (np.cumsum(head) - 1)[np.maximum.accumulate(f)]"),
+    ("vertex_order_flag_ignored", "8.1.5.1", "vertex_order_flag read but the coded vertices "
+             "kept in output order (the traversal read as informative).", _VO,
+             "    return place[rank]", "    return rank"),
+    ("vertex_order_latest_parent", "8.1.5.1", "A vertex queued by two vertices of one level "
+             "takes the place of the later one (the queue read as a set of levels).", _VO,
+             "        _, first = np.unique(cand, return_index=True)",
+             "        _, first = np.unique(cand[::-1], return_index=True)\n"
+             "        first = cand.size - 1 - first"),
+    ("vertex_order_neighbours_descending", "8.1.5.1", "Neighbours are queued in decreasing "
+             "index.", _VO,
+             "    return np.unique(e, axis=0)",
+             "    u = np.unique(e, axis=0)\n    return u[np.lexsort((-u[:, 1], u[:, 0]))]"),
     ("texcoord_mean_round_down", "8.1.6", "The mean prediction of a texture coordinate is "
              "Floor(s / n), not Floor((2s + n) / (2n)).", _TK,
              "    return n, (2 * s + n) // (2 * n)", "    return n, s // n"),

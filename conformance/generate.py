@@ -311,6 +311,8 @@ SUITE: tuple[StreamSpec, ...] = (
                ("Asset profile (profile_idc 2), all four mesh flags",
                 "vertex_copies( ): seam copies found by boundary-loop candidates, open-list and "
                 "explicit sources; copies decode bit-identical",
+                "vertex_order_flag 1: the coded vertices in the traversal order of the welded "
+                "polygon edges (8.1.5.1)",
                 "polygon_diagonals( ): quads and triangles as a free triangulation in the encoder's "
                 "order and rotation, joined by diagonal_flag",
                 "corner_texcoords( ) on a 2^-13 grid; face_materials( ) with faces of no material "
@@ -320,11 +322,13 @@ SUITE: tuple[StreamSpec, ...] = (
     StreamSpec("famc_c21_asset_lossless", "small UV charts, lossless texture coordinates, the input's "
                "polygon order",
                ("vertex_copies( ) with many seams (Vout well above num_vertices)",
+                "vertex_order_flag 0: the coded vertices in output order",
                 "corner_texcoords( ) lossless: binary32 keys, texcoord_bits 32",
                 "polygons in the input's order and first corners (keep_face_order), as "
                 "face_fan_flag fans"),
                "articulated_chain", {"along": 13, "frames": 8},
-               _cfg(qp=18, segment_frames=8, keep_face_order=True, texcoord_precision=0.0),
+               _cfg(qp=18, segment_frames=8, keep_face_order=True, texcoord_precision=0.0,
+                    vertex_order=False),
                use_sample_labels=False, build="asset_lossless"),
 )
 
