@@ -34,12 +34,17 @@ def coded_surface(layout: Layout, cfg: EncoderConfig) -> tuple[np.ndarray, dict[
         diagonals = diagonal_order(polygons, layout.num_output_vertices, layout.rest, cfg.keep_face_order)
     # Fans are searched too (in a fixed order they code the same triangles and infer two
     # corners of every continuing one; in free order a fan-friendly mesh may prefer them):
-    # both are priced by the counting sink and the cheaper kept.
+    # both are priced by the counting sink and the cheaper kept.  The price includes the
+    # first frame, whose parallelograms run over the triangulation: a fan's long diagonals
+    # saved 46 B of faces and cost 547 B of first frame on the held-out chicken.
     fans = order_polygons(polygons, layout.num_output_vertices, keep_order=cfg.keep_face_order,
                           polygons_flag=polygons_flag)
     if diagonals is not None:
         V = layout.num_output_vertices
-        if faces_cost(fans.triangles, V, fans.fan_start) <= diagonal_bits(diagonals[0], diagonals[1], V):
+        fan_bits = faces_cost(fans.triangles, V, fans.fan_start) + _first_frame_bits(layout, fans.triangles, cfg)
+        diagonal_total = (diagonal_bits(diagonals[0], diagonals[1], V)
+                          + _first_frame_bits(layout, diagonals[0], cfg))
+        if fan_bits <= diagonal_total:
             diagonals = None
     if diagonals is not None:
         triangles, label, order = diagonals
@@ -59,6 +64,19 @@ def coded_surface(layout: Layout, cfg: EncoderConfig) -> tuple[np.ndarray, dict[
     fields.update(_texcoord_fields(layout, coded, corners, cfg))
     fields.update(_material_fields(surface, order.order))
     return triangles, fields
+
+
+def _first_frame_bits(layout: Layout, triangles: np.ndarray, cfg: EncoderConfig) -> float:
+    """Bits of mesh_first_frame( ) (fresh states) predicted over ``triangles`` welded (8.1.2)."""
+    from famc.bitstream import mesh_kernels as mk
+    from famc.bitstream.mesh import MESH_PRE_CTX_STATE, count_first_frame
+    from famc.encoder.geometry import quantise_first_frame
+    bits = cfg.position_bits
+    if layout.rest is None or bits is None:          # no geometry to price (the caller's plan)
+        return 0.0
+    _, _, q1 = quantise_first_frame(layout.rest[layout.kept], bits)
+    recipe = mk.prediction_recipe(layout.welded(triangles), layout.num_coded_vertices)
+    return count_first_frame(MESH_PRE_CTX_STATE.copy(), q1, recipe, bits)
 
 
 def _texcoord_fields(layout: Layout, coded: Polygons, corners: np.ndarray,
