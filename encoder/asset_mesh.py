@@ -4,8 +4,8 @@ Given the :class:`~famc.encoder.layout.Layout` of an asset, :func:`coded_surface
 chooses how the polygons are coded — by default a free triangulation, order and
 rotation plus ``polygon_diagonals( )`` (:func:`~famc.encoder.triangulate.diagonal_order`,
 8.1.4.2), fans (:func:`~famc.encoder.mesh_order.order_polygons`, 8.1.4.1) where the
-diagonals' rule cannot rebuild the polygons or, with ``keep_face_order``, where
-the fans in the input order cost less —, permutes the per-corner and
+diagonals' rule cannot rebuild the polygons or where the fans cost less (both
+priced by the counting sink) —, permutes the per-corner and
 per-polygon attributes with them, quantises the texture coordinates
 (:mod:`famc.encoder.texcoords`) and returns the payload's fields.  The
 decoder gives back the polygons in that order (with ``keep_face_order`` in the
@@ -33,15 +33,19 @@ def coded_surface(layout: Layout, cfg: EncoderConfig) -> tuple[np.ndarray, dict[
     diagonals = None
     if polygons_flag:
         diagonals = diagonal_order(polygons, layout.num_output_vertices, layout.rest, cfg.keep_face_order)
-    fans = None
-    if diagonals is None or cfg.keep_face_order:
-        fans = order_polygons(polygons, layout.num_output_vertices, keep_order=cfg.keep_face_order,
-                              polygons_flag=polygons_flag)
-    if diagonals is not None and fans is not None and polygons_flag:
-        # In a fixed order both code the same fans, and fans infer two corners of every
-        # continuing triangle: price both (no search to repeat) and keep the cheaper.
+    # Fans are searched too (in a fixed order they code the same triangles and infer two
+    # corners of every continuing one; in free order a fan-friendly mesh may prefer them):
+    # both are priced by the counting sink and the cheaper kept.  The price includes the
+    # first frame, whose parallelograms run over the triangulation: a fan's long diagonals
+    # saved 46 B of faces and cost 547 B of first frame on the held-out chicken.
+    fans = order_polygons(polygons, layout.num_output_vertices, keep_order=cfg.keep_face_order,
+                          polygons_flag=polygons_flag)
+    if diagonals is not None:
         V = layout.num_output_vertices
-        if faces_cost(fans.triangles, V, fans.fan_start) <= diagonal_bits(diagonals[0], diagonals[1], V):
+        fan_bits = faces_cost(fans.triangles, V, fans.fan_start) + _first_frame_bits(layout, fans.triangles, cfg)
+        diagonal_total = (diagonal_bits(diagonals[0], diagonals[1], V)
+                          + _first_frame_bits(layout, diagonals[0], cfg))
+        if fan_bits <= diagonal_total:
             diagonals = None
     if diagonals is not None:
         triangles, label, order = diagonals
@@ -54,12 +58,26 @@ def coded_surface(layout: Layout, cfg: EncoderConfig) -> tuple[np.ndarray, dict[
                               "fan_start": order.fan_start if polygons_flag and label is None else None,
                               "vertex_copies_flag": layout.has_copies,
                               "num_output_vertices": layout.num_output_vertices,
+                              "vertex_order_flag": layout.has_copies and layout.ordered,
                               "first": layout.first if layout.has_copies else None}
     coded = order.polygons(polygons)
     corners = order.corner_order(polygons)
     fields.update(_texcoord_fields(layout, coded, corners, cfg))
     fields.update(_material_fields(surface, order.order))
     return triangles, fields
+
+
+def _first_frame_bits(layout: Layout, triangles: np.ndarray, cfg: EncoderConfig) -> float:
+    """Bits of mesh_first_frame( ) (fresh states) predicted over ``triangles`` welded (8.1.2)."""
+    from famc.bitstream import mesh_kernels as mk
+    from famc.bitstream.mesh import MESH_PRE_CTX_STATE, count_first_frame
+    from famc.encoder.geometry import quantise_first_frame
+    bits = cfg.position_bits
+    if layout.rest is None or bits is None:          # no geometry to price (the caller's plan)
+        return 0.0
+    _, _, q1 = quantise_first_frame(layout.rest[layout.kept], bits)
+    recipe = mk.prediction_recipe(layout.welded(triangles), layout.num_coded_vertices)
+    return count_first_frame(MESH_PRE_CTX_STATE.copy(), q1, recipe, bits)
 
 
 def _texcoord_fields(layout: Layout, coded: Polygons, corners: np.ndarray,
