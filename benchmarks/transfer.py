@@ -134,9 +134,25 @@ def _clipped_ratio(ours: list, theirs: list) -> float | None:
     return float(np.exp(np.mean(ra - rb)))
 
 
+def _cpu(rows: list[dict], keys: set) -> dict[str, float]:
+    """CPU seconds per sequence over the (sequence, qp) ``keys``."""
+    out: dict[str, float] = {}
+    for r in rows:
+        if (r["sequence"], r["qp"]) in keys:
+            out[r["sequence"]] = out.get(r["sequence"], 0.0) + r["cpu_s"]
+    return out
+
+
 def compare(before: Path, after: Path) -> None:
-    """Per sequence: after/before rate at equal KG, CPU ratio, and each's ratio to MPEG LD."""
+    """Per sequence: after/before rate at equal KG, CPU ratio, and each's ratio to MPEG LD.
+
+    The CPU ratio sums the (sequence, qp) points both runs coded, leaving out each
+    run's first point (it carries the numba compilation of a cold cache).
+    """
     a, b = json.loads(before.read_text()), json.loads(after.read_text())
+    keys = ({(r["sequence"], r["qp"]) for r in a[1:]} & {(r["sequence"], r["qp"]) for r in b[1:]}
+            - {(a[0]["sequence"], a[0]["qp"]), (b[0]["sequence"], b[0]["qp"])})
+    cpu_a, cpu_b = _cpu(a, keys), _cpu(b, keys)
     names = list(dict.fromkeys(r["sequence"] for r in a))
     fmt = lambda v: "n/a" if v is None else f"{v:.3f}"         # noqa: E731
     print(f"{'sequence':<13} {'after/before':>12} {'cpu ratio':>10} {'before/LD':>10} {'after/LD':>10}")
@@ -146,12 +162,12 @@ def compare(before: Path, after: Path) -> None:
         ratio = _clipped_ratio(cb, ca)
         if ratio is not None:
             logs.append(np.log(ratio))
-        cpu = sum(r["cpu_s"] for r in b if r["sequence"] == n) / sum(r["cpu_s"] for r in a if r["sequence"] == n)
+        cpu = cpu_b.get(n, 0.0) / cpu_a[n] if cpu_a.get(n) else None
         ld = MPEG_LD.get(n)
-        print(f"{n:<13} {fmt(ratio):>12} {cpu:10.2f} {fmt(ld and _clipped_ratio(ca, ld)):>10} "
+        print(f"{n:<13} {fmt(ratio):>12} {fmt(cpu):>10} {fmt(ld and _clipped_ratio(ca, ld)):>10} "
               f"{fmt(ld and _clipped_ratio(cb, ld)):>10}")
-    total = sum(r["cpu_s"] for r in b) / sum(r["cpu_s"] for r in a)
-    print(f"{'geo. mean':<13} {fmt(float(np.exp(np.mean(logs))) if logs else None):>12} {total:10.2f}")
+    total = sum(cpu_b.values()) / sum(cpu_a.values())
+    print(f"{'geo. mean':<13} {fmt(float(np.exp(np.mean(logs))) if logs else None):>12} {total:10.3f}")
 
 
 def main(argv: list[str] | None = None) -> int:
