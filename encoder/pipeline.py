@@ -18,6 +18,7 @@ import numpy as np
 from famc.bitstream import process
 from famc.bitstream.headers import DecodedHash, EndOfStream, HashScope, SequenceHeader, decoded_md5
 from famc.bitstream.levels import Profile, level_for
+from famc.bitstream.limits import MAX_LINEAR_BITS
 from famc.bitstream.surface import Surface
 from famc.bitstream.payloads import AnimationSegmentPayload, MeshPayload, SkinningModelPayload
 from famc.bitstream.stream import DecodingContext, build_stream
@@ -253,26 +254,44 @@ def quantised_transforms(model: _Model, A: np.ndarray, bl: int,
 _RD_EXPONENT = 0.4
 
 
+#: How far past the rule's ``linear_bits`` ± 1 the per-segment search may walk (each way).
+LINEAR_BITS_WALK = 3
+
+
 def best_segment(model: _Model, A: np.ndarray, index: int,
                  cfg: EncoderConfig) -> tuple[AnimationSegmentPayload, np.ndarray]:
-    """The segment coded with the transform precision (``linear_bits`` ± 1) of least R·D^0.4.
+    """The segment coded with the transform precision of least R·D^0.4.
 
     The precision the rate needs depends on the motion: an elastic cow wants
-    coarser linear parts than a running horse (docs/codec.md).  Each candidate
-    is coded for real, so the choice uses the true rate and distortion.
+    coarser linear parts than a running horse, a smooth synthetic wave two or
+    three bits finer than the rule (docs/codec.md).  ``linear_bits`` − 1,
+    ``linear_bits`` and ``linear_bits`` + 1 are coded; when an end of that
+    window wins, the search walks on in its direction (up to
+    :data:`LINEAR_BITS_WALK` more bits) while the cost falls, so the rule
+    ``position_bits − 5`` only has to be right to within a few bits.  Each
+    candidate is coded for real, so the choice uses the true rate and distortion.
     """
     from famc.bitstream.stream import write_payload
     first, end = model.ctx.seq.segment_range(index)
-    best, best_cost = None, np.inf
-    for bl in sorted({max(0, cfg.linear_bits - 1), cfg.linear_bits, min(20, cfg.linear_bits + 1)}):
-        tq, modes = quantised_transforms(model, A[first:end], bl, cfg)
-        payload, recon = encode_segment(model, tq, index, cfg, bl, modes)
-        bits = 8 * len(write_payload(UnitType.ANIMATION_SEGMENT, payload))
-        sse = float(np.square(model.grid[first:end] - recon).sum())
-        cost = bits * max(sse, 1e-12) ** _RD_EXPONENT
-        if best is None or cost < best_cost:
-            best, best_cost = (payload, recon), cost
-    return best
+    coded: dict[int, tuple[float, tuple[AnimationSegmentPayload, np.ndarray]]] = {}
+
+    def code(bl: int) -> float:
+        if bl not in coded:
+            tq, modes = quantised_transforms(model, A[first:end], bl, cfg)
+            payload, recon = encode_segment(model, tq, index, cfg, bl, modes)
+            bits = 8 * len(write_payload(UnitType.ANIMATION_SEGMENT, payload))
+            sse = float(np.square(model.grid[first:end] - recon).sum())
+            coded[bl] = (bits * max(sse, 1e-12) ** _RD_EXPONENT, (payload, recon))
+        return coded[bl][0]
+
+    centre = cfg.linear_bits
+    lo, hi = max(0, centre - 1 - LINEAR_BITS_WALK), min(MAX_LINEAR_BITS, centre + 1 + LINEAR_BITS_WALK)
+    window = sorted({max(0, centre - 1), centre, min(MAX_LINEAR_BITS, centre + 1)})
+    best = min(window, key=code)            # ties: the lowest precision, as before
+    direction = 1 if best > centre else -1 if best < centre else 0
+    while direction and lo <= best + direction <= hi and code(best + direction) < code(best):
+        best += direction
+    return coded[best][1]
 
 
 def _asset_layout(frames: np.ndarray, faces: np.ndarray, surface: Surface | None,
