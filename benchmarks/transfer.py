@@ -10,7 +10,7 @@ mode.  The held-out set (:data:`HELDOUT`) has no reference figures: its ratios a
 famc against famc.  Run it with another checkout's interpreter to get that checkout's
 curve (the script imports whichever ``famc`` is installed)::
 
-    python benchmarks/transfer.py --set heldout --json after.json
+    python benchmarks/transfer.py --set heldout --linear-bits-walk 3 --json after.json
     ../base/.venv/bin/python benchmarks/transfer.py --set heldout --json before.json
     python benchmarks/transfer.py --compare before.json after.json
 """
@@ -176,13 +176,15 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--qp", type=int, nargs="+", default=[22, 28, 34, 40])
     p.add_argument("--sequences", nargs="+")
     p.add_argument("--effort", type=int, default=0)
+    p.add_argument("--linear-bits-walk", type=int, default=0)
     p.add_argument("--json", type=Path)
     p.add_argument("--compare", type=Path, nargs=2, metavar=("BEFORE", "AFTER"))
     args = p.parse_args(argv)
     if args.compare:
         compare(*args.compare)
         return 0
-    rows = run(args.set, args.qp, {"effort": args.effort}, args.sequences)
+    rows = run(args.set, args.qp, {"effort": args.effort, "linear_bits_walk": args.linear_bits_walk},
+               args.sequences)
     if args.json:
         tmp = args.json.with_suffix(".tmp")
         tmp.write_text(json.dumps(rows, indent=1))

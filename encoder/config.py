@@ -67,6 +67,7 @@ class EncoderConfig:
     transform_lambda: float = 0.01          # λ/Δ² of the transforms' RD quantiser; 0 = plain rounding
     refit_transforms: bool = True           # refit the transforms to the skinned prediction (eq. 6)
     effort: int = 0                         # 0: the fixed rules; 1, 2: RD search of bound/step/grid (rdsearch.py)
+    linear_bits_walk: int = 0               # per segment, walk this far past linear_bits ± 1 while R·D^0.4 falls
     keep_face_order: bool = False           # code the faces in input order and rotation (else reordered, mesh_order.py)
     weld: bool = True                       # code coincident vertices once (vertex_copies( ), docs/copies.md)
     weld_tolerance: float = 0.0             # weld vertices this close in every frame (input units); 0 = equal only
@@ -108,6 +109,7 @@ _RANGES = {
     "position_bits": (1, MAX_POSITION_BITS), "weight_bits": (0, MAX_WEIGHT_BITS),
     "max_influences": (1, 16), "linear_bits": (0, MAX_LINEAR_BITS),
     "translation_bits": (0, MAX_TRANSLATION_BITS), "residual_qstep": (1, QSTEP_MAX), "effort": (0, 2),
+    "linear_bits_walk": (0, MAX_LINEAR_BITS),
     "jobs": (1, 1024),
 }
 #: Number options; the rule each must satisfy is in _FLOAT_RULES.
@@ -141,6 +143,8 @@ _HELP = {
     "refit_transforms": "refit the transforms jointly to the skinned prediction",
     "effort": "parameter search: 0 = the fixed rules of qp; 1 = the segmentation bound per "
               "sequence (about 2x the time); 2 = bound, grid and residual step, slower",
+    "linear_bits_walk": "per segment, how many bits past linear_bits +- 1 the transform precision may move "
+                        "while the rate-distortion cost falls (0: the three precisions only)",
     "keep_face_order": "code the faces in input order and rotation (else reordered, cheaper)",
     "weld": "code vertices that coincide in every frame once (UV-seam copies)",
     "weld_tolerance": "also weld vertices this close in every frame (input units)",

@@ -254,10 +254,6 @@ def quantised_transforms(model: _Model, A: np.ndarray, bl: int,
 _RD_EXPONENT = 0.4
 
 
-#: How far past the rule's ``linear_bits`` ± 1 the per-segment search may walk (each way).
-LINEAR_BITS_WALK = 3
-
-
 def best_segment(model: _Model, A: np.ndarray, index: int,
                  cfg: EncoderConfig) -> tuple[AnimationSegmentPayload, np.ndarray]:
     """The segment coded with the transform precision of least R·D^0.4.
@@ -267,7 +263,7 @@ def best_segment(model: _Model, A: np.ndarray, index: int,
     three bits finer than the rule (docs/codec.md).  ``linear_bits`` − 1,
     ``linear_bits`` and ``linear_bits`` + 1 are coded; when an end of that
     window wins, the search walks on in its direction (up to
-    :data:`LINEAR_BITS_WALK` more bits) while the cost falls, so the rule
+    ``cfg.linear_bits_walk`` more bits) while the cost falls, so the rule
     ``position_bits − 5`` only has to be right to within a few bits.  Each
     candidate is coded for real, so the choice uses the true rate and distortion.
     """
@@ -285,7 +281,8 @@ def best_segment(model: _Model, A: np.ndarray, index: int,
         return coded[bl][0]
 
     centre = cfg.linear_bits
-    lo, hi = max(0, centre - 1 - LINEAR_BITS_WALK), min(MAX_LINEAR_BITS, centre + 1 + LINEAR_BITS_WALK)
+    walk = cfg.linear_bits_walk
+    lo, hi = max(0, centre - 1 - walk), min(MAX_LINEAR_BITS, centre + 1 + walk)
     window = sorted({max(0, centre - 1), centre, min(MAX_LINEAR_BITS, centre + 1)})
     best = min(window, key=code)            # ties: the lowest precision, as before
     direction = 1 if best > centre else -1 if best < centre else 0

@@ -12,6 +12,9 @@ from famc.encoder.config import EncoderConfig
 from famc.encoder.samples import make_sample
 
 
+WALK = 3
+
+
 def _cost(model, index: int, payload, recon) -> float:
     first, end = model.ctx.seq.segment_range(index)
     bits = 8 * len(write_payload(UnitType.ANIMATION_SEGMENT, payload))
@@ -29,7 +32,7 @@ def test_a_far_too_coarse_precision_walks_past_the_window_and_beats_it(monkeypat
     """linear_bits 2 on rigid parts (the rule would give 7): the winner lies beyond 2 ± 1,
     within the walk's reach, and costs less than every precision of the window."""
     s = make_sample("rigid_parts")
-    cfg = EncoderConfig(linear_bits=2, jobs=1).resolved()
+    cfg = EncoderConfig(linear_bits=2, linear_bits_walk=WALK, jobs=1).resolved()
     model, _, cfg = pipeline.build_model(s.frames, s.faces, cfg, None)
     seen: list[int] = []
     real = pipeline.encode_segment
@@ -40,7 +43,7 @@ def test_a_far_too_coarse_precision_walks_past_the_window_and_beats_it(monkeypat
     monkeypatch.setattr(pipeline, "encode_segment", recording)
     payload, recon = pipeline.best_segment(model, model.transforms, 0, cfg)
     chosen = payload.transform_linear_bits
-    assert 3 < chosen <= 3 + pipeline.LINEAR_BITS_WALK
+    assert 3 < chosen <= 3 + WALK
     assert sorted(seen) == list(range(1, max(seen) + 1)) and len(seen) == len(set(seen))  # each coded once
     monkeypatch.setattr(pipeline, "encode_segment", real)
     window = [_cost(model, 0, *_coded(model, cfg, bl)) for bl in (1, 2, 3)]
@@ -49,5 +52,12 @@ def test_a_far_too_coarse_precision_walks_past_the_window_and_beats_it(monkeypat
 
 def test_the_walked_stream_decodes_to_the_encoders_reconstruction():
     s = make_sample("rigid_parts")
-    r = pipeline.encode_animation(s.frames, s.faces, EncoderConfig(linear_bits=2, jobs=1))
+    r = pipeline.encode_animation(s.frames, s.faces, EncoderConfig(linear_bits=2, linear_bits_walk=WALK, jobs=1))
     assert decoded_md5(decode(r.data).frames) == decoded_md5(r.reconstruction)
+
+
+def test_without_the_walk_only_the_window_is_coded():
+    s = make_sample("rigid_parts")
+    model, _, cfg = pipeline.build_model(s.frames, s.faces, EncoderConfig(linear_bits=2, jobs=1).resolved(), None)
+    payload, _ = pipeline.best_segment(model, model.transforms, 0, cfg)
+    assert payload.transform_linear_bits in (1, 2, 3)
