@@ -44,7 +44,7 @@ class Encoded:
     first frame, part labels, influences, segment transforms, residuals...).
     """
     stream: bytes
-    reconstruction: np.ndarray          # (F, V, 3) float32: the decoder's output, bit for bit
+    reconstruction: np.ndarray | None   # (F, V, 3) float32: the decoder's output, bit for bit (None: streamed)
     config: EncoderConfig               # every value resolved (what the stream was coded with)
     fps: float | None
     num_parts: int
@@ -56,14 +56,16 @@ class Encoded:
     max_error_at: tuple[int, int]
     md5: str                            # MD5 of the reconstruction (7.5), as --md5 prints it
     seconds: float = 0.0                # encode time (rate control and search included)
+    #: (F, V) of the animation; None: the reconstruction's (a streamed encode keeps none).
+    shape: tuple[int, int] | None = None
 
     @property
     def num_frames(self) -> int:
-        return int(self.reconstruction.shape[0])
+        return int(self.reconstruction.shape[0] if self.shape is None else self.shape[0])
 
     @property
     def num_vertices(self) -> int:
-        return int(self.reconstruction.shape[1])
+        return int(self.reconstruction.shape[1] if self.shape is None else self.shape[1])
 
     @property
     def mesh_bytes(self) -> int:
@@ -104,12 +106,16 @@ def measured(result: Any, original: np.ndarray, seconds: float = 0.0,
     """The :class:`Encoded` of a pipeline result (:class:`famc.encoder.pipeline.EncodeResult`),
     its distortion measured against the ``original`` frames."""
     from famc.encoder.metrics import compare
-    m = compare(original, result.reconstruction)
+    if result.reconstruction is None:       # a streamed encode: measured segment by segment
+        kg, rmse_rel = result.distortion
+    else:
+        m = compare(original, result.reconstruction)
+        kg, rmse_rel = m["kg_error"], m["rmse_rel"]
     error, frame, vertex = result.max_error
     return Encoded(result.data, result.reconstruction, result.config, fps, result.num_parts,
                    dict(result.unit_bytes), {k: bits / 8 for k, bits in result.block_bits.items()},
-                   float(m["kg_error"]), float(m["rmse_rel"]), float(error), (int(frame), int(vertex)),
-                   result.md5, seconds)
+                   float(kg), float(rmse_rel), float(error), (int(frame), int(vertex)),
+                   result.md5, seconds, tuple(original.shape[:2]))
 
 
 def _is_path(value: object) -> bool:

@@ -85,16 +85,20 @@ def build_parser() -> argparse.ArgumentParser:
     return add_version(p)
 
 
-def _read_input(args: argparse.Namespace):
-    """``(frames, faces, fps, source, surface, start frame)`` of the input, ``--fps`` applied."""
+def _read_input(args: argparse.Namespace, stream: bool = False):
+    """``(frames, faces, fps, source, surface, start frame)`` of the input, ``--fps`` applied.
+
+    With ``stream``, a PC2/MDD cache stays on disk (a frame source the encoder
+    reads a block at a time, issue 15 item 3).
+    """
     if args.sample:
         from famc.encoder.samples import make_sample
         s = make_sample(args.sample)
         return s.frames, s.faces, args.fps, f"sample {args.sample}", None, 0.0
-    from famc.encoder.formats import read_animation
-    anim = read_animation(args.input, args.cache, fps=args.fps, check_timing=True,
-                          usd_prim=args.usd_prim, gltf_mesh=args.gltf_mesh,
-                          gltf_animation=args.gltf_animation)
+    from famc.encoder.formats import open_animation, read_animation
+    anim = (open_animation if stream else read_animation)(
+        args.input, args.cache, fps=args.fps, check_timing=True, usd_prim=args.usd_prim,
+        gltf_mesh=args.gltf_mesh, gltf_animation=args.gltf_animation)
     return anim.frames, anim.faces, anim.fps, args.input, anim.surface, anim.start_frame
 
 
@@ -159,10 +163,14 @@ def _encode(args: argparse.Namespace) -> int:
         check_fps(args.fps, "--fps")
     check_paths([args.bitstream, args.output], _inputs(args))
     cfg = _config(args)
-    frames, faces, fps, source, surface, start_frame = _read_input(args)
+    targeted = args.target_kg is not None or args.target_rmse is not None
+    # A plain encode streams the point cache; rate control, the parameter search and -o
+    # (which need the reconstruction or several encodes of the frames) read it into memory.
+    stream = not targeted and cfg.effort == 0 and args.output is None
+    frames, faces, fps, source, surface, start_frame = _read_input(args, stream)
     from famc.encoder.pipeline import encode_animation
     start = time.perf_counter()
-    if args.target_kg is not None or args.target_rmse is not None:
+    if targeted:
         from famc.encoder.ratecontrol import encode_to_target
         kind, goal = ("kg", args.target_kg) if args.target_kg is not None else ("rmse", args.target_rmse)
         result, reached = encode_to_target(frames, faces, cfg, kind=kind, target=goal, fps=fps,

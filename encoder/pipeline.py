@@ -9,9 +9,10 @@ will.  Every prediction is made from what the decoder will have.
 """
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Iterable, Iterator
+from typing import Callable, Iterable, Iterator
 
 import numpy as np
 
@@ -25,7 +26,8 @@ from famc.bitstream.transform_coding import part_parents
 from famc.bitstream.units import UnitType
 from famc.encoder import parallel, residuals, transform_rdo, transforms
 from famc.encoder.config import EncoderConfig
-from famc.encoder.formats import validate_animation
+from famc.encoder.formats import validate_animation, validate_source
+from famc.encoder.framesource import ColumnFrames, FrameSource, GridFrames, as_source, is_source
 from famc.encoder.geometry import quantise_first_frame
 from famc.encoder.layout import Layout, plan
 from famc.encoder.mesh_order import order_faces
@@ -33,6 +35,7 @@ from famc.encoder.progress import Progress, as_progress
 from famc.encoder.representable import (Grid, check_coefficients, check_levels, check_reach,
                                         check_reconstruction)
 from famc.encoder.skinning_quant import quantise_skinning
+from famc.encoder.stream_check import SegmentCheck
 
 
 @dataclass
@@ -49,6 +52,9 @@ class EncodeResult:
     #: diagonal, and where it is (1-based frame, vertex).
     max_error: tuple[float, int, int] | None = None
     geometry: Grid | None = None                  # the grid the error is checked on
+    #: (KG error %, RMSE relative to the diagonal) of a streamed encode, measured segment by
+    #: segment (its reconstruction is not kept); None: measured from ``reconstruction``.
+    distortion: tuple[float, float] | None = None
 
     @property
     def mesh_bytes(self) -> int:
@@ -63,7 +69,7 @@ class _Model:
     mesh: MeshPayload
     skin: SkinningModelPayload
     centroids: np.ndarray
-    grid: np.ndarray          # (F, V, 3) float64 input positions in grid units
+    grid: FrameSource         # (F, V, 3) float64 input positions in grid units, read by blocks
     transforms: np.ndarray    # (F, K, 12) float64 fitted transforms, before quantisation
     geometry: Grid            # the grid and the residual step, for the range checks
     layout: Layout | None = None   # the output side of an Asset-profile stream (else output = coded)
@@ -90,13 +96,31 @@ def _sequence_header(F: int, V: int, T: int, cfg: EncoderConfig, K: int, fps: fl
     return seq
 
 
-def _segmentation(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig) -> tuple[np.ndarray, int]:
+#: Most vertex-frames (V · F) the segmentation works on.  Its statistics and error table
+#: hold about 120 bytes per vertex-frame (230 MB here), so a longer animation is segmented
+#: on SEGMENTATION_VERTEX_FRAMES / V frames evenly spaced over it, the first included;
+#: the transforms, weights and residuals still use every frame.  Every test animation
+#: (at most 1.4 M vertex-frames) is segmented on all its frames.
+SEGMENTATION_VERTEX_FRAMES = 2_000_000
+
+
+def segmentation_frames(F: int, V: int) -> np.ndarray:
+    """The frames the segmentation sees: all, or an even subset of SEGMENTATION_VERTEX_FRAMES / V."""
+    n = max(2, SEGMENTATION_VERTEX_FRAMES // max(V, 1))
+    if F <= n:
+        return np.arange(F)
+    return np.unique(np.round(np.linspace(0, F - 1, n)).astype(np.int64))
+
+
+def _segmentation(frames: FrameSource, faces: np.ndarray, cfg: EncoderConfig) -> tuple[np.ndarray, int]:
     """Labels and part count; one part when there is no motion to segment (F = 1)."""
-    V = frames.shape[1]
-    if frames.shape[0] < 2 or V < 2:
+    F, V = frames.shape[:2]
+    if F < 2 or V < 2:
         return np.zeros(V, dtype=np.int64), 1
     from famc.encoder.segmentation import segment
-    seg = segment(frames, faces, cfg.max_error, criterion=cfg.criterion)
+    chosen = segmentation_frames(F, V)
+    seen = frames.materialise() if chosen.size == F else frames.frames(chosen)
+    seg = segment(seen, faces, cfg.max_error, criterion=cfg.criterion)
     return seg.labels.astype(np.int64), seg.num_parts
 
 
@@ -134,6 +158,7 @@ def build_model(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, fps: 
     """
     bar = progress or Progress()
     bar.stage("model", 4, "stage", step="mesh")
+    frames = as_source(frames)      # every stage reads the frames through it, a block at a time
     F, V, _ = frames.shape
     if layout is None:
         faces = order_faces(faces, V, keep_order=cfg.keep_face_order)   # the order the decoder sees
@@ -142,11 +167,12 @@ def build_model(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, fps: 
         from famc.encoder.asset_mesh import coded_surface
         output_faces, asset = coded_surface(layout, cfg)
         faces = layout.welded(output_faces)       # what every later structure works on
-    origin_bits, step_bits, q1 = quantise_first_frame(frames[0], cfg.position_bits)
+    first = frames[0]
+    origin_bits, step_bits, q1 = quantise_first_frame(first, cfg.position_bits)
     origin = np.array([process.float32_from_bits(b) for b in origin_bits])
     step = process.float32_from_bits(step_bits)
-    grid = (frames - origin) / step
-    diagonal = float(np.linalg.norm(frames[0].max(axis=0) - frames[0].min(axis=0)))
+    grid = GridFrames(frames, origin, step)
+    diagonal = float(np.linalg.norm(first.max(axis=0) - first.min(axis=0)))
     qstep_given = cfg.residual_qstep is not None
     cfg = cfg.resolved(diagonal_steps=max(diagonal / step, 1.0))
     geometry = Grid(origin, step, diagonal if diagonal > 0 else step, cfg.qp, cfg.residual_qstep,
@@ -302,8 +328,8 @@ def _coded_labels(labels: np.ndarray | None, layout: Layout | None) -> np.ndarra
     return labels[layout.kept]
 
 
-def encode_animation(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig | None = None, *,
-                     fps: float | None = None, progress: bool | Progress = False,
+def encode_animation(frames: np.ndarray | FrameSource, faces: np.ndarray, cfg: EncoderConfig | None = None,
+                     *, fps: float | None = None, progress: bool | Progress = False,
                      labels: np.ndarray | None = None, surface: Surface | None = None) -> EncodeResult:
     """Encode ``frames`` (F, V, 3) over ``faces`` (T, 3) into a famc stream.
 
@@ -316,14 +342,28 @@ def encode_animation(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig |
     (:mod:`famc.encoder.rdsearch`), on the coded vertices.  ``progress``
     (true, or a :class:`~famc.encoder.progress.Progress` shared with the
     caller's loops) reports the stages on a terminal.
+
+    ``frames`` may be a :class:`~famc.encoder.framesource.FrameSource` (a point
+    cache on disk, :func:`famc.encoder.formats.open_animation`): the encode then
+    streams, reading the frames a block at a time, and returns the same stream
+    without keeping the reconstruction (``reconstruction`` None; the error
+    check and the distortion are accumulated segment by segment).  ``effort``
+    ≥ 1 reads every frame into memory first.
     """
-    frames, faces = validate_animation(frames, faces)
-    level_for(frames.shape[1], len(faces), len(frames))   # the smallest level it needs: refused before any modelling
     cfg = cfg or EncoderConfig()
+    if is_source(frames) and cfg.effort > 0:
+        frames = frames.materialise()       # the parameter search codes trials on arrays
+    streaming = is_source(frames)
+    if streaming:
+        faces = validate_source(frames, faces)     # a block at a time
+    else:
+        frames, faces = validate_animation(frames, faces)
+    level_for(frames.shape[1], len(faces), len(frames))   # the smallest level it needs: refused before any modelling
     layout = _asset_layout(frames, faces, surface, cfg)
     coded_frames, coded_faces = frames, faces
     if layout is not None:
-        coded_frames, coded_faces = frames[:, layout.kept], layout.welded(faces)
+        coded_frames = ColumnFrames(frames, layout.kept) if streaming else frames[:, layout.kept]
+        coded_faces = layout.welded(faces)
     labels = _coded_labels(labels, layout)
     # The bar is closed whatever happens: a refusal's one-line message must not follow half a bar.
     with parallel.using(parallel.resolve_jobs(cfg.jobs)), as_progress(progress) as bar:
@@ -337,6 +377,7 @@ def encode_animation(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig |
         model, tq, cfg = build_model(coded_frames, coded_faces, cfg, fps, labels, layout, progress=bar)
         seq = model.ctx.seq
         bar.stage("coding segments", seq.num_segments, "segment")
+        check = SegmentCheck(frames, model.geometry) if streaming else None
 
         def coded() -> Iterator[tuple[AnimationSegmentPayload, np.ndarray]]:
             # Segments are independent once the model is built (7.4): --jobs codes them in parallel.
@@ -345,11 +386,15 @@ def encode_animation(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig |
                                              work=seq.num_frames * seq.num_vertices):
                 yield segment
                 bar.advance()
-        data, recon, digest, sizes, blocks = assemble_stream(model, coded(), crc=cfg.crc,
-                                                             hashes=cfg.hashes)
+        data, recon, digest, sizes, blocks = assemble_stream(
+            model, coded(), crc=cfg.crc, hashes=cfg.hashes,
+            on_segment=None if check is None else check.add)
     result = EncodeResult(data, cfg, model.skin.num_parts, sizes, blocks, recon, digest,
                           geometry=model.geometry)
-    return verified(result, frames)
+    if check is None:
+        return verified(result, frames)
+    result.max_error, result.distortion = check.verdict(), check.distortion()
+    return result
 
 
 def verified(result: EncodeResult, frames: np.ndarray) -> EncodeResult:
@@ -364,52 +409,72 @@ def verified(result: EncodeResult, frames: np.ndarray) -> EncodeResult:
 
 
 def assemble_stream(model: _Model, segments: Iterable[tuple[AnimationSegmentPayload, np.ndarray]], *,
-                    crc: bool = True, hashes: bool = True
-                    ) -> tuple[bytes, np.ndarray, str, dict[str, int], dict[str, int]]:
+                    crc: bool = True, hashes: bool = True,
+                    on_segment: Callable[[int, np.ndarray], None] | None = None
+                    ) -> tuple[bytes, np.ndarray | None, str, dict[str, int], dict[str, int]]:
     """The stream of ``model``'s sequence-level units and the coded ``segments`` (in order).
 
     Each segment comes with its grid reconstruction; returns the stream, the
     reconstructed positions (F, V, 3) float32 and their MD5 (hex), the bytes
     per unit type and the bits per bulk CABAC structure.  With ``hashes``, a decoded-output MD5
-    follows every segment and the whole animation.
+    follows every segment and the whole animation.  Each unit is serialised as
+    it comes, so only the bytes of the segments stay.  With ``on_segment``, the
+    reconstruction is not kept (None is returned in its place): each segment's
+    positions go to ``on_segment(first frame, positions)`` instead, and the MD5
+    is accumulated.
     """
     seq = model.ctx.seq
-    units: list[tuple[UnitType, object]] = [(UnitType.SEQUENCE_HEADER, seq), (UnitType.MESH, model.mesh),
-                                            (UnitType.SKINNING_MODEL, model.skin)]
+    out = _Units(crc)
+    for unit in [(UnitType.SEQUENCE_HEADER, seq), (UnitType.MESH, model.mesh),
+                 (UnitType.SKINNING_MODEL, model.skin)]:
+        out.add(*unit)
     layout = model.layout
     V_out = seq.num_vertices if layout is None else layout.num_output_vertices
-    recon = np.empty((seq.num_frames, V_out, 3), dtype=np.float32)
+    recon = np.empty((seq.num_frames, V_out, 3), dtype=np.float32) if on_segment is None else None
+    md5 = hashlib.md5()             # 7.5 over every frame: the same bytes as decoded_md5(recon)
     origin = np.array([process.float32_from_bits(b) for b in model.mesh.origin])
     step = process.float32_from_bits(model.mesh.step)
     for index, (payload, q) in enumerate(segments):
         first, end = seq.segment_range(index)
         positions = process.grid_to_positions(q, origin, step)
-        recon[first:end] = positions if layout is None else layout.expand(positions)
-        units.append((UnitType.ANIMATION_SEGMENT, payload))
+        positions = np.ascontiguousarray(positions if layout is None else layout.expand(positions),
+                                         dtype=np.float32)
+        if recon is not None:
+            recon[first:end] = positions
+        else:
+            on_segment(first, positions)
+        md5.update(positions.astype("<f4", copy=False).tobytes())
+        out.add(UnitType.ANIMATION_SEGMENT, payload)
         if hashes:
-            units.append((UnitType.DECODED_HASH, DecodedHash(
+            out.add(UnitType.DECODED_HASH, DecodedHash(
                 hash_scope=int(HashScope.SEGMENT), segment_index=index,
-                hash_value=decoded_md5(recon[first:end]))))
-    digest = decoded_md5(recon)
+                hash_value=decoded_md5(positions)))
+    digest = md5.digest()
     if hashes:
-        units.append((UnitType.DECODED_HASH, DecodedHash(hash_value=digest)))
-    units.append((UnitType.END_OF_STREAM, EndOfStream()))
-    data, sizes, blocks = _serialise(units, crc)
+        out.add(UnitType.DECODED_HASH, DecodedHash(hash_value=digest))
+    out.add(UnitType.END_OF_STREAM, EndOfStream())
+    data, sizes, blocks = out.finish()
     return data, recon, digest.hex(), sizes, blocks
 
 
-def _serialise(units: list[tuple[UnitType, object]],
-               crc: bool) -> tuple[bytes, dict[str, int], dict[str, int]]:
-    """The stream, its bytes per unit type (unit headers and CRCs included), and bits per bulk block."""
-    from famc.bitstream.stream import write_payload
-    from famc.bitstream.units import UNIT_CRC_BYTES, UNIT_HEADER_BYTES
-    sizes: dict[str, int] = {"STREAM_HEADER": 5}
-    blocks: dict[str, int] = {}
-    raw: list[tuple[UnitType, bytes]] = []
-    for unit_type, obj in units:
-        body = write_payload(unit_type, obj, blocks)
-        raw.append((unit_type, body))
-        name = UnitType(unit_type).name
-        sizes[name] = sizes.get(name, 0) + len(body) + UNIT_HEADER_BYTES + (UNIT_CRC_BYTES if crc else 0)
-    return build_stream(raw, crc=crc), sizes, blocks
+class _Units:
+    """The stream's units serialised one by one: their bytes, bytes per unit type (unit
+    headers and CRCs included) and bits per bulk block."""
 
+    def __init__(self, crc: bool) -> None:
+        self.crc = crc
+        self.sizes: dict[str, int] = {"STREAM_HEADER": 5}
+        self.blocks: dict[str, int] = {}
+        self.raw: list[tuple[UnitType, bytes]] = []
+
+    def add(self, unit_type: UnitType, obj: object) -> None:
+        from famc.bitstream.stream import write_payload
+        from famc.bitstream.units import UNIT_CRC_BYTES, UNIT_HEADER_BYTES
+        body = write_payload(unit_type, obj, self.blocks)
+        self.raw.append((unit_type, body))
+        name = UnitType(unit_type).name
+        self.sizes[name] = (self.sizes.get(name, 0) + len(body) + UNIT_HEADER_BYTES
+                            + (UNIT_CRC_BYTES if self.crc else 0))
+
+    def finish(self) -> tuple[bytes, dict[str, int], dict[str, int]]:
+        return build_stream(self.raw, crc=self.crc), self.sizes, self.blocks

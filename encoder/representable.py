@@ -92,12 +92,16 @@ def check_reach(grid_positions: np.ndarray, q1: np.ndarray, g: Grid, segment_fra
     extent = float(np.abs(q1).max(initial=0)) if q1.size else 0.0
     reach = (TRANSLATION_REACH + LINEAR_REACH * 3.0 * extent
              + MAX_LEVEL * g.delta * math.sqrt(max(segment_frames, 1)))
-    size = np.abs(grid_positions).max(axis=2)
-    flat = int(np.argmax(size))
-    worst = float(size.flat[flat])
+    from famc.encoder.framesource import as_source
+    worst, frame, vertex = -1.0, 0, 0
+    for first, _, block in as_source(grid_positions).blocks():   # no (F, V) temporary
+        size = np.abs(block).max(axis=2)
+        flat = int(np.argmax(size))
+        if not float(size.flat[flat]) <= worst:      # the first largest (NaN counts as beyond)
+            worst = float(size.flat[flat])
+            frame, vertex = _where(flat, size.shape, first)
     if not worst > reach:
         return
-    frame, vertex = _where(flat, size.shape)
     far = worst * g.step / g.diagonal
     raise UnrepresentableError(
         f"frame {frame}, vertex {vertex}: the position is {far:.3g} bounding-box diagonals "

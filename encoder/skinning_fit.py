@@ -156,7 +156,9 @@ def fit_weights(frames: np.ndarray, X1: np.ndarray, transforms: np.ndarray,
 def check_inputs(frames: np.ndarray, X1: np.ndarray, transforms: np.ndarray,
                  influences: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, ...]:
     """Shapes and ranges of the fit's inputs, as float64 / int64 / bool arrays."""
-    frames = np.asarray(frames, dtype=np.float64)
+    from famc.encoder.framesource import is_source
+    if not is_source(frames):       # a frame source is read chunk by chunk (normal_equations)
+        frames = np.asarray(frames, dtype=np.float64)
     X1 = np.asarray(X1, dtype=np.float64)
     transforms = np.asarray(transforms, dtype=np.float64)
     indices, valid = (np.asarray(a) for a in influences)

@@ -75,6 +75,10 @@ def fit_part_transforms(frames_grid: np.ndarray, q1: np.ndarray, labels: np.ndar
     row holds the 9 entries of ``L`` row-major, then ``T``.  A part without a
     vertex gets the identity motion ``L = I``, ``T = c_k``.
     """
+    from famc.encoder.framesource import is_source
+    if is_source(frames_grid):      # every frame is its own fit: block by block
+        return np.concatenate([fit_part_transforms(block, q1, labels, K, centroids)
+                               for _, _, block in frames_grid.blocks()])
     y, q1f, labels, c = _check(frames_grid, q1, labels, K, centroids)
     N, V, _ = y.shape
     h = np.empty((V, 4))
@@ -175,7 +179,8 @@ def refit_for_skinning(frames_grid: np.ndarray, q1: np.ndarray, centroids: np.nd
     and undetermined unknowns (no vertex) stay at ``A0``.  A (frame, part)
     whose refit leaves ``|L| ≤ LINEAR_LIMIT`` keeps ``A0``.
     """
-    y = np.asarray(frames_grid, dtype=np.float64)
+    from famc.encoder.framesource import as_source
+    y = as_source(frames_grid)
     A0 = np.asarray(A0, dtype=np.float64)
     N, V, _ = y.shape
     K = A0.shape[1]
@@ -186,7 +191,10 @@ def refit_for_skinning(frames_grid: np.ndarray, q1: np.ndarray, centroids: np.nd
     reg[d <= 0.0] = 1.0                # unknowns of parts without a vertex: exactly A0
     theta0 = np.concatenate([A0[..., :9].reshape(N, K, 3, 3), A0[..., 9:, None]], axis=3)
     theta0 = theta0.transpose(1, 3, 0, 2).reshape(4 * K, N * 3)           # column (n, i)
-    rhs = phi.T @ y.transpose(1, 0, 2).reshape(V, N * 3) + reg[:, None] * theta0
+    rhs = np.empty((4 * K, N * 3))
+    for a, b, block in y.blocks():     # each column (frame, coordinate) is its own product
+        rhs[:, 3 * a:3 * b] = phi.T @ block.transpose(1, 0, 2).reshape(V, (b - a) * 3)
+    rhs += reg[:, None] * theta0
     theta = _solve_normal(G, reg, rhs)
     theta = theta.reshape(K, 4, N, 3).transpose(2, 0, 3, 1)                # (N, K, i, j)
     out = np.empty_like(A0)

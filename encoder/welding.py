@@ -50,7 +50,9 @@ def coincident_groups(frames: np.ndarray, tolerance: float = 0.0) -> np.ndarray:
     a positive one groups vertices within that distance of each other in every
     frame, transitively.  A vertex without a copy is its own representative.
     """
-    frames = np.asarray(frames, dtype=np.float64)
+    from famc.encoder.framesource import is_source
+    if not is_source(frames):       # a frame source is read a block of frames at a time
+        frames = np.asarray(frames, dtype=np.float64)
     if frames.ndim != 3 or frames.shape[2] != 3:
         raise OptionError(f"frames must be (F, V, 3), got shape {frames.shape}")
     if not (np.isfinite(tolerance) and tolerance >= 0):

@@ -28,22 +28,23 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass
-from typing import Callable
+from typing import Callable, Iterator
 
 import numpy as np
 
 from famc.bitstream.surface import Surface
 from famc.encoder.errors import InputError
 from famc.encoder.formats.files import input_name
+from famc.encoder.framesource import FrameSource
 from famc.encoder.formats.gltf_input import GLTF_EXTENSIONS, read_gltf
-from famc.encoder.formats.mdd import mdd_timing, read_mdd
+from famc.encoder.formats.mdd import mdd_timing, open_mdd, read_mdd
 from famc.encoder.formats.obj import ObjMesh, read_obj, read_obj_mesh
-from famc.encoder.formats.pc2 import pc2_timing, read_pc2
+from famc.encoder.formats.pc2 import open_pc2, pc2_timing, read_pc2
 from famc.encoder.formats.sequence import is_pattern, read_obj_sequence, read_sequence
 from famc.encoder.formats.timing import DEFAULT_FPS, check_fps
 from famc.encoder.formats.usd import USD_EXTENSIONS, read_usd
 
-__all__ = ["Animation", "read_animation", "validate_animation", "ObjMesh",
+__all__ = ["Animation", "read_animation", "open_animation", "validate_animation", "validate_source", "ObjMesh",
            "read_obj", "read_obj_mesh", "read_pc2", "read_mdd", "read_obj_sequence", "DEFAULT_FPS"]
 
 CACHE_EXTENSIONS = (".pc2", ".mdd")
@@ -100,16 +101,20 @@ def _position(p: np.ndarray) -> str:
     return "[" + ", ".join(str(x) for x in p) + "]"
 
 
-def _where(source: str, a: np.ndarray, t: int, v: int) -> str:
-    """"SOURCE: frame t+1 of F, vertex v+1 (1-based ...)" for 0-based ``t``, ``v``."""
-    return f"{source}: frame {t + 1} of {a.shape[0]}, vertex {v + 1} (1-based, as in OBJ files)"
+def _where(source: str, a: np.ndarray, t: int, v: int, first: int = 0, total: int | None = None) -> str:
+    """"SOURCE: frame t+1 of F, vertex v+1 (1-based ...)" for 0-based ``t``, ``v`` of the block
+    ``a`` that starts at frame ``first`` of ``total``."""
+    return (f"{source}: frame {first + t + 1} of {a.shape[0] if total is None else total}, "
+            f"vertex {v + 1} (1-based, as in OBJ files)")
 
 
-def _check_range(a: np.ndarray, source: str) -> None:
+def _check_range(a: np.ndarray, source: str, first: int = 0, total: int | None = None,
+                 rest: Iterator[np.ndarray] = iter(())) -> None:
     """Refuse NaN/inf positions and magnitudes beyond binary32, naming the first frame and vertex.
 
     The min/max pass allocates nothing; the per-vertex masks are built only
-    when something is wrong.
+    when something is wrong.  ``a`` may be the block of frames from ``first`` of ``total``,
+    ``rest`` the blocks after it (counted in the message's totals).
     """
     # Compared as Python floats: numpy would cast the limit to a float32 array's type (inf).
     if a.dtype.kind != "f" or (-BINARY32_LIMIT < float(a.min()) and float(a.max()) < BINARY32_LIMIT):
@@ -117,15 +122,24 @@ def _check_range(a: np.ndarray, source: str) -> None:
     finite = np.isfinite(a).all(axis=2)
     if not finite.all():
         t, v = (int(i) for i in np.argwhere(~finite)[0])
-        raise InputError(f"{_where(source, a, t, v)} has a non-finite position "
-                         f"{_position(a[t, v])}; {int((~finite).sum())} vertex position(s) are NaN "
+        raise InputError(f"{_where(source, a, t, v, first, total)} has a non-finite position "
+                         f"{_position(a[t, v])}; {int((~finite).sum()) + sum(_count(b, True) for b in rest)} "
+                         "vertex position(s) are NaN "
                          "or infinite in total")
     beyond = (np.abs(a) >= BINARY32_LIMIT).any(axis=2)
     t, v = (int(i) for i in np.argwhere(beyond)[0])
-    raise InputError(f"{_where(source, a, t, v)} has the position {_position(a[t, v])}, beyond "
+    raise InputError(f"{_where(source, a, t, v, first, total)} has the position {_position(a[t, v])}, beyond "
                      f"the binary32 range (|x| <= {BINARY32_MAX:.8g}) of the decoder's output; "
-                     f"{int(beyond.sum())} vertex position(s) are out of that range in total. Fix "
+                     f"{int(beyond.sum()) + sum(_count(b, False) for b in rest)} vertex position(s) "
+                     "are out of that range in total. Fix "
                      "the outlier or rescale the animation")
+
+
+def _count(a: np.ndarray, nonfinite: bool) -> int:
+    """Vertex positions of ``a`` that are NaN/inf (or, else, beyond binary32)."""
+    if nonfinite:
+        return int((~np.isfinite(a).all(axis=2)).sum())
+    return int((np.abs(a) >= BINARY32_LIMIT).any(axis=2).sum())
 
 
 def _check_frames(frames: object, source: str) -> np.ndarray:
@@ -177,6 +191,23 @@ def validate_animation(frames: object, faces: object, *,
     return a, _check_faces(faces, a.shape[1], source)
 
 
+def validate_source(frames: FrameSource, faces: object, *,
+                    source: str = "animation") -> np.ndarray:
+    """:func:`validate_animation` of frames on disk, a block at a time: the faces (int64 (T, 3)).
+
+    The same refusals, naming the same frame and vertex, without reading every
+    frame into memory.
+    """
+    F, V = frames.shape[:2]
+    if F == 0 or V == 0:
+        raise InputError(f"{source}: the animation has {F} frames of {V} vertices; it needs at "
+                         "least one of each")
+    blocks = frames.blocks(stored=True)      # as stored: the message prints the file's values
+    for first, _, block in blocks:
+        _check_range(block, source, first, F, (b for _, _, b in blocks))
+    return _check_faces(faces, V, source)
+
+
 def _cache_timing(check: bool, reader: Callable[..., tuple[float | None, float]],
                   *args: object) -> tuple[float | None, float]:
     """``reader(*args)``, a cache's ``(fps, start frame)``; its refusal raised only when ``check``."""
@@ -189,12 +220,13 @@ def _cache_timing(check: bool, reader: Callable[..., tuple[float | None, float]]
 
 
 def _read_cache(mesh: str, cache: str, timed: bool,
-                check: bool) -> tuple[np.ndarray, ObjMesh, float | None, float]:
+                check: bool, stream: bool = False) -> tuple[np.ndarray, ObjMesh, float | None, float]:
     """A base OBJ plus a PC2/MDD point cache -> (frames, the OBJ's mesh, fps, start frame).
 
     Without ``timed`` (a rate given by the caller) the cache's timing fields
     are neither read nor checked; timing that is no timing raises only with
-    ``check``, else it gives no rate.
+    ``check``, else it gives no rate.  With ``stream`` the frames stay on disk
+    (a :class:`~famc.encoder.framesource.CacheFrames`).
     """
     if is_pattern(mesh) or os.path.isdir(mesh) or not mesh.lower().endswith(".obj"):
         raise InputError(f"{mesh!r}: with a point cache the input must be the single .obj "
@@ -206,11 +238,11 @@ def _read_cache(mesh: str, cache: str, timed: bool,
     obj = read_obj_mesh(mesh)
     fps, start = None, 0.0
     if ext == ".pc2":
-        frames, start_frame, sample_rate = read_pc2(cache)
+        frames, start_frame, sample_rate = (open_pc2 if stream else read_pc2)(cache)
         if timed:
             fps, start = _cache_timing(check, pc2_timing, start_frame, sample_rate, cache)
     else:
-        frames, times = read_mdd(cache)
+        frames, times = (open_mdd if stream else read_mdd)(cache)
         if timed:
             fps, start = _cache_timing(check, mdd_timing, times, cache)
     if frames.shape[1] != len(obj.vertices):
@@ -266,6 +298,28 @@ def read_animation(input: str | os.PathLike, cache: str | os.PathLike | None = N
                          "sequence ('frames/%04d.obj' or a directory), an .obj with a .pc2/.mdd "
                          "cache, a USD file (.usd/.usda/.usdc/.usdz) or a glTF .glb/.gltf")
     frames, faces = validate_animation(frames, mesh.faces, source=source)
+    return Animation(frames=frames, faces=faces, source=source,
+                     fps=file_fps if given is None else given, surface=mesh.surface,
+                     start_frame=start)
+
+
+def open_animation(input: str | os.PathLike, cache: str | os.PathLike | None = None, *,
+                   fps: float | None = None, check_timing: bool = False, **options: object) -> Animation:
+    """:func:`read_animation`, with a PC2/MDD point cache left on disk (issue 15, item 3).
+
+    ``frames`` is then a :class:`~famc.encoder.framesource.CacheFrames` that
+    :func:`famc.encoder.pipeline.encode_animation` reads a block at a time; its
+    values are checked here, a block at a time, with :func:`validate_animation`'s
+    refusals.  Any other input is read into memory (:func:`read_animation`).
+    """
+    if cache is None:
+        return read_animation(input, cache, fps=fps, check_timing=check_timing, **options)
+    name, cache_name = input_name(input), input_name(cache)
+    given = None if fps is None else check_fps(fps)
+    frames, mesh, file_fps, start = _read_cache(name, cache_name, given is None, check_timing,
+                                                stream=True)
+    source = f"{name} + {cache_name}"
+    faces = validate_source(frames, mesh.faces, source=source)
     return Animation(frames=frames, faces=faces, source=source,
                      fps=file_fps if given is None else given, surface=mesh.surface,
                      start_frame=start)

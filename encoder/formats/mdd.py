@@ -19,8 +19,9 @@ from famc.encoder.errors import InputError
 from famc.encoder.formats.files import open_input, read_exactly
 from famc.encoder.formats.header import read_cache_header
 from famc.encoder.formats.timing import MAX_FPS, MIN_FPS
+from famc.encoder.framesource import CacheFrames
 
-__all__ = ["MDD_HEADER", "read_mdd", "mdd_fps", "mdd_timing"]
+__all__ = ["MDD_HEADER", "read_mdd", "open_mdd", "mdd_fps", "mdd_timing"]
 
 MDD_HEADER = struct.Struct(">ii")
 
@@ -68,6 +69,18 @@ def read_mdd(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
         times = np.frombuffer(read_exactly(f, 4 * count, name, "MDD"), dtype=">f4")
         frames = np.frombuffer(read_exactly(f, 12 * count * points, name, "MDD"), dtype=">f4")
     return (frames.reshape(count, points, 3).astype(np.float32),
+            times.astype(np.float32))
+
+
+def open_mdd(path: str | os.PathLike) -> tuple[CacheFrames, np.ndarray]:
+    """As :func:`read_mdd`, with the frames left on disk: a :class:`CacheFrames` that reads
+    them a block at a time (a trailing rest pose is left out; the size is checked here)."""
+    with open_input(path, "an .mdd file") as (name, f, size):
+        head, (count, points) = read_cache_header(f, name, size, MDD_HEADER, "MDD")
+        if count <= 0 or points <= 0 or size not in _sizes(count, points):
+            raise _layout_error(name, head, size)
+        times = np.frombuffer(read_exactly(f, 4 * count, name, "MDD"), dtype=">f4")
+    return (CacheFrames(name, MDD_HEADER.size + 4 * count, count, points, ">f4"),
             times.astype(np.float32))
 
 

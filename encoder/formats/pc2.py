@@ -25,8 +25,9 @@ from famc.encoder.errors import InputError
 from famc.encoder.formats.files import open_input, read_exactly
 from famc.encoder.formats.header import read_cache_header
 from famc.encoder.formats.timing import DEFAULT_FPS, MAX_FPS, MIN_FPS
+from famc.encoder.framesource import CacheFrames
 
-__all__ = ["PC2_MAGIC", "PC2_HEADER", "read_pc2", "pc2_timing"]
+__all__ = ["PC2_MAGIC", "PC2_HEADER", "read_pc2", "open_pc2", "pc2_timing"]
 
 PC2_MAGIC = b"POINTCACHE2\0"
 #: magic, version, numPoints, startFrame, sampleRate, numSamples
@@ -42,25 +43,38 @@ def read_pc2(path: str | os.PathLike) -> tuple[np.ndarray, float, float]:
     header (truncated or with trailing bytes).
     """
     with open_input(path, "a .pc2 file") as (name, f, size):
-        _, (magic, version, points, start, rate, samples) = read_cache_header(
-            f, name, size, PC2_HEADER, "PC2")
-        if magic != PC2_MAGIC:
-            raise InputError(f"{name}: not a PC2 file: magic {magic!r}, expected {PC2_MAGIC!r}")
-        if version != 1:
-            raise InputError(f"{name}: PC2 version {version} is not supported (only version 1 "
-                             "exists)")
-        if points <= 0 or samples <= 0:
-            raise InputError(f"{name}: PC2 header has numPoints={points}, numSamples={samples}; "
-                             "both must be positive")
-        # Python integers: a header claiming 2^31 frames cannot wrap around to the file size.
-        expected = PC2_HEADER.size + 12 * points * samples
-        if size != expected:
-            problem = "truncated" if size < expected else "has trailing data"
-            raise InputError(f"{name}: PC2 file {problem}: header says {samples} frames x "
-                             f"{points} vertices = {expected} bytes, the file has {size} bytes")
-        payload = read_exactly(f, expected - PC2_HEADER.size, name, "PC2")
+        points, start, rate, samples = _header(f, name, size)
+        payload = read_exactly(f, 12 * points * samples, name, "PC2")
     frames = np.frombuffer(payload, dtype="<f4").reshape(samples, points, 3)
     return frames.astype(np.float32, copy=False), float(start), float(rate)
+
+
+def open_pc2(path: str | os.PathLike) -> tuple[CacheFrames, float, float]:
+    """As :func:`read_pc2`, with the frames left on disk: a :class:`CacheFrames` that reads
+    them a block at a time (the header is checked against the file size here)."""
+    with open_input(path, "a .pc2 file") as (name, f, size):
+        points, start, rate, samples = _header(f, name, size)
+    return CacheFrames(name, PC2_HEADER.size, samples, points, "<f4"), float(start), float(rate)
+
+
+def _header(f, name: str, size: int) -> tuple[int, float, float, int]:
+    """``(numPoints, startFrame, sampleRate, numSamples)``, checked against the file ``size``."""
+    _, (magic, version, points, start, rate, samples) = read_cache_header(f, name, size, PC2_HEADER, "PC2")
+    if magic != PC2_MAGIC:
+        raise InputError(f"{name}: not a PC2 file: magic {magic!r}, expected {PC2_MAGIC!r}")
+    if version != 1:
+        raise InputError(f"{name}: PC2 version {version} is not supported (only version 1 "
+                         "exists)")
+    if points <= 0 or samples <= 0:
+        raise InputError(f"{name}: PC2 header has numPoints={points}, numSamples={samples}; "
+                         "both must be positive")
+    # Python integers: a header claiming 2^31 frames cannot wrap around to the file size.
+    expected = PC2_HEADER.size + 12 * points * samples
+    if size != expected:
+        problem = "truncated" if size < expected else "has trailing data"
+        raise InputError(f"{name}: PC2 file {problem}: header says {samples} frames x "
+                         f"{points} vertices = {expected} bytes, the file has {size} bytes")
+    return points, start, rate, samples
 
 
 def pc2_timing(start_frame: float, sample_rate: float, name: str) -> tuple[float | None, float]:
