@@ -1,59 +1,88 @@
-"""Encode/decode time and peak memory as V and F grow (synthetic elastic sheets).
+"""Whole-process CPU time and peak memory of famc-encode as V and F grow (issue 15, item 3).
 
-    python benchmarks/scale.py            # V in 5k..50k at F = 200, then F in 50..800 at V = 5k
+    python benchmarks/scale.py --base /path/to/main/.venv          # new vs main, same run
+    python benchmarks/scale.py --runs 10000x5000 200000x3           # chosen sizes only
 
-Each run is a separate process so that its peak resident memory is its own
-(encode and in-memory decode in one process; then ``famc-decode -o X.pc2``, which
-streams segment by segment, in a process of its own, against the PC2's size).
+Each animation is a synthetic sheet written to /tmp as OBJ + PC2, frame block
+by frame block (``experiments/long_capture.py``; never committed).  Every
+encode is a process of its own under ``/usr/bin/time``: CPU is user + system
+seconds, peak is the maximum resident set (the memory-mapped cache counts
+while it is mapped).  The growth law shows in the columns: with the cache
+streamed, peak memory follows V (the mesh, the statistics, one segment), not
+V · F.  ``--base`` runs the same encode with another installation (e.g. a
+worktree of main with its own venv) and says whether the streams are equal;
+sizes above ``--base-limit`` vertex-frames are not run on it (main holds the
+whole input as float64 several times).  ``famc-decode -o X.pc2`` (which
+streams segment by segment) is measured too with ``--decode``.
 """
 from __future__ import annotations
 
-import json
+import argparse
+import filecmp
+import os
 import subprocess
 import sys
+import tempfile
 
-CHILD = r"""
-import json, os, resource, subprocess, sys, tempfile, time
-from famc.encoder.samples import elastic_wave
-from famc.encoder.pipeline import encode_animation
-from famc.encoder.config import EncoderConfig
-from famc.decoder import decode
-nx, ny, F = (int(a) for a in sys.argv[1:4])
-s = elastic_wave(nx=nx, ny=ny, frames=F)
-t = time.perf_counter(); r = encode_animation(s.frames, s.faces, EncoderConfig()); te = time.perf_counter() - t
-t = time.perf_counter(); d = decode(r.data); td = time.perf_counter() - t
-peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-with tempfile.TemporaryDirectory() as tmp:
-    stream, out = os.path.join(tmp, "x.famc"), os.path.join(tmp, "x.pc2")
-    with open(stream, "wb") as f:
-        f.write(r.data)
-    decoder = os.path.join(os.path.dirname(sys.executable), "famc-decode")
-    # ru_maxrss of RUSAGE_CHILDREN would count this process's pages at the fork: time(1) reports
-    # the decoder's own peak (kB).
-    t = time.perf_counter()
-    run = subprocess.run(["/usr/bin/time", "-f", "%M", decoder, "-b", stream, "-o", out], check=True,
-                         capture_output=True, text=True)
-    tp = time.perf_counter() - t
-    pc2_peak = int(run.stderr.strip().splitlines()[-1]) / 1024
-    pc2_mb = os.path.getsize(out) / 2 ** 20
-print(json.dumps(dict(V=s.frames.shape[1], F=F, parts=r.num_parts, bpvf=8 * len(r.data) / s.frames[..., 0].size,
-                      encode_s=te, decode_s=td, peak_mb=peak, pc2_s=tp, pc2_mb=pc2_mb,
-                      pc2_peak_mb=pc2_peak)))
-"""
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "experiments"))
+from long_capture import write_capture  # noqa: E402
 
-RUNS = [(100, 50, 200), (200, 100, 200), (250, 200, 200), (100, 50, 50), (100, 50, 800), (100, 50, 3200)]
+#: (V, F): V grows at F = 200, then F grows at V = 10k, then a large mesh of few frames.
+RUNS = [(5_000, 200), (20_000, 200), (50_000, 200), (10_000, 200), (10_000, 1000), (10_000, 5000),
+        (200_000, 3)]
+
+
+def _sheet(V: int) -> tuple[int, int]:
+    """Grid sides nx × ny with nx · ny = V and nx ≈ 2 ny (V must factor so)."""
+    ny = int(round((V / 2) ** 0.5))
+    while V % ny:
+        ny -= 1
+    return V // ny, ny
+
+
+def _timed(cmd: list[str]) -> tuple[float, float]:
+    """``(CPU seconds, peak MB)`` of ``cmd`` run under /usr/bin/time."""
+    run = subprocess.run(["/usr/bin/time", "-f", "%U %S %M", *cmd], capture_output=True, text=True)
+    if run.returncode != 0:
+        raise SystemExit(f"{' '.join(cmd)} failed:\n{run.stderr}")
+    user, system, peak = run.stderr.strip().splitlines()[-1].split()
+    return float(user) + float(system), int(peak) / 1024
 
 
 def main() -> int:
-    print(f"{'V':>7} {'F':>5} {'parts':>5} {'bpvf':>6} {'encode s':>9} {'decode s':>9} {'peak MB':>8}"
-          f" | {'famc-decode to PC2: s':>21} {'peak MB':>8} {'PC2 MB':>7}")
-    for nx, ny, F in RUNS:
-        out = subprocess.run([sys.executable, "-c", CHILD, str(nx), str(ny), str(F)], capture_output=True,
-                             text=True, check=True).stdout.strip().splitlines()[-1]
-        r = json.loads(out)
-        print(f"{r['V']:>7} {r['F']:>5} {r['parts']:>5} {r['bpvf']:>6.3f} {r['encode_s']:>9.1f} "
-              f"{r['decode_s']:>9.2f} {r['peak_mb']:>8.0f} | {r['pc2_s']:>21.2f} {r['pc2_peak_mb']:>8.0f}"
-              f" {r['pc2_mb']:>7.0f}", flush=True)
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--base", help="venv of the installation to compare with (its bin/famc-encode)")
+    p.add_argument("--base-limit", type=float, default=12e6,
+                   help="largest V·F run on --base (default 12e6)")
+    p.add_argument("--runs", nargs="*", help="sizes VxF (default: the built-in sweep)")
+    p.add_argument("--jobs", type=int, default=1, help="famc-encode --jobs (default 1: CPU comparable)")
+    p.add_argument("--decode", action="store_true", help="also time famc-decode -o X.pc2")
+    args = p.parse_args()
+    runs = [tuple(int(x) for x in r.lower().split("x")) for r in args.runs] if args.runs else RUNS
+    here = os.path.dirname(sys.executable)
+    print(f"{'V':>7} {'F':>5} {'cache MB':>8} | {'new CPU s':>9} {'peak MB':>8} | "
+          f"{'main CPU s':>10} {'peak MB':>8} {'same':>5}" + (" | decode s  peak MB" if args.decode else ""))
+    with tempfile.TemporaryDirectory(prefix="famc-scale-", dir="/tmp") as tmp:
+        for V, F in runs:
+            nx, ny = _sheet(V)
+            obj, pc2 = write_capture(nx, ny, F, os.path.join(tmp, f"s{V}x{F}"))
+            new_b, base_b = os.path.join(tmp, "new.famc"), os.path.join(tmp, "base.famc")
+            enc = ["-i", obj, "--cache", pc2, "-q", "--jobs", str(args.jobs)]
+            cpu, peak = _timed([os.path.join(here, "famc-encode"), *enc, "-b", new_b])
+            line = f"{V:>7} {F:>5} {os.path.getsize(pc2) / 2**20:>8.0f} | {cpu:>9.1f} {peak:>8.0f} | "
+            if args.base and V * F <= args.base_limit:
+                bcpu, bpeak = _timed([os.path.join(args.base, "bin", "famc-encode"), *enc, "-b", base_b])
+                line += f"{bcpu:>10.1f} {bpeak:>8.0f} {str(filecmp.cmp(new_b, base_b, shallow=False)):>5}"
+            else:
+                line += f"{'-':>10} {'-':>8} {'-':>5}"
+            if args.decode:
+                dcpu, dpeak = _timed([os.path.join(here, "famc-decode"), "-b", new_b, "-o",
+                                      os.path.join(tmp, "d.pc2")])
+                line += f" | {dcpu:>8.1f} {dpeak:>8.0f}"
+            print(line, flush=True)
+            for f in (obj, pc2, new_b, base_b, os.path.join(tmp, "d.pc2")):
+                if os.path.exists(f):
+                    os.remove(f)
     return 0
 
 

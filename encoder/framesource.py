@@ -131,21 +131,25 @@ class CacheFrames(FrameSource):
         self.path, self.offset, self.dtype = os.fspath(path), int(offset), np.dtype(dtype)
 
     def read(self, first: int, end: int) -> np.ndarray:
-        return self.read_stored(first, end).astype(np.float64)
+        return self._mapped(first, end, np.float64)
 
     def read_stored(self, first: int, end: int) -> np.ndarray:
         """The binary32 values of frames ``first..end-1`` (native byte order)."""
+        return self._mapped(first, end, np.float32)
+
+    def _mapped(self, first: int, end: int, dtype: type) -> np.ndarray:
+        """Frames ``first..end-1`` converted to ``dtype`` straight from the mapping."""
         V = self.shape[1]
         n = end - first
         if n <= 0:
-            return np.empty((0, V, 3), dtype=np.float32)
+            return np.empty((0, V, 3), dtype=dtype)
         # A mapping per block, closed at once: the pages read leave the resident set with it.
         start = self.offset + 12 * V * first
         aligned = start - start % mmap.ALLOCATIONGRANULARITY
         with open(self.path, "rb") as f, mmap.mmap(f.fileno(), start - aligned + 12 * V * n,
                                                    access=mmap.ACCESS_READ, offset=aligned) as m:
             view = np.frombuffer(m, dtype=self.dtype, count=3 * V * n, offset=start - aligned)
-            out = view.reshape(n, V, 3).astype(np.float32)
+            out = view.reshape(n, V, 3).astype(dtype)
             del view                    # the mapping cannot close while an array exports it
         return out
 
@@ -177,7 +181,12 @@ class GridFrames(FrameSource):
         last = self._last
         if last is not None and last[0] == first and last[1] == end:
             return last[2]
-        block = (self.source.read(first, end) - self.origin) / self.step
+        block = self.source.read(first, end)
+        if block.flags.owndata and block.flags.writeable:     # a fresh copy: mapped in place
+            np.subtract(block, self.origin, out=block)
+            np.divide(block, self.step, out=block)
+        else:                                                 # a view of the caller's array
+            block = (block - self.origin) / self.step
         block.flags.writeable = False
         self._last = (first, end, block)
         return block

@@ -242,7 +242,9 @@ def encode_segment(model: _Model, tq: np.ndarray, index: int, cfg: EncoderConfig
     check_coefficients(coeffs, residual, model.geometry, first)
     levels = residuals.choose_levels(coeffs, cfg.residual_qstep, cfg.deadzone, model.mesh.coded_faces,
                                      cfg.rdoq)
+    del coeffs                      # one segment of a large mesh is most of the encoder's memory
     levels, _ = residuals.refine_levels(levels, residual, cfg.residual_qstep)
+    del residual
     check_levels(levels, model.geometry, first)
     payload = AnimationSegmentPayload(ctx=model.ctx, segment_index=index, transform_linear_bits=bl,
                                       transform_translation_bits=cfg.translation_bits,
@@ -294,7 +296,9 @@ def best_segment(model: _Model, A: np.ndarray, index: int,
         tq, modes = quantised_transforms(model, A[first:end], bl, cfg)
         payload, recon = encode_segment(model, tq, index, cfg, bl, modes)
         bits = 8 * len(write_payload(UnitType.ANIMATION_SEGMENT, payload))
-        sse = float(np.square(model.grid[first:end] - recon).sum())
+        miss = model.grid[first:end] - recon
+        sse = float(np.square(miss, out=miss).sum())    # in place: the same sum, no second temporary
+        del miss
         cost = bits * max(sse, 1e-12) ** _RD_EXPONENT
         if best is None or cost < best_cost:
             best, best_cost = (payload, recon), cost

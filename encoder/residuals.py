@@ -105,17 +105,32 @@ def refine_levels(levels: np.ndarray, residual: np.ndarray, qstep: int,
     """
     q = _check_qstep(qstep)
     delta = q / float(1 << COEFF_FRAC_BITS)
-    levels = np.array(levels, dtype=np.int64)
+    given = levels
+    levels = np.asarray(levels, dtype=np.int64)
     recon = reconstruct(levels, q)
+    residual = np.asarray(residual, dtype=np.float64)
     for _ in range(passes):
-        miss = np.asarray(residual, dtype=np.float64) - recon
         # + 1 grid step: the reconstruction is an integer, whatever the step (8.5).
-        bad = np.flatnonzero(np.abs(miss).max(axis=(0, 2)) > REFINE_STEPS * delta + 1.0)
+        bad = np.flatnonzero(_largest_miss(residual, recon) > REFINE_STEPS * delta + 1.0)
         if bad.size == 0:
             break
-        levels[:, bad] += np.rint(forward_dct(miss[:, bad]) / delta).astype(np.int64)
+        if levels is given:
+            levels = levels.copy()      # the caller's levels are left as they were
+        miss = residual[:, bad] - recon[:, bad]
+        levels[:, bad] += np.rint(forward_dct(miss) / delta).astype(np.int64)
         recon[:, bad] = reconstruct(levels[:, bad], q)
     return levels, recon
+
+
+def _largest_miss(residual: np.ndarray, recon: np.ndarray, values: int = 1 << 21) -> np.ndarray:
+    """(V,) ``max |residual − recon|`` over frames and xyz, a block of vertices at a time
+    (a segment of a 50k-vertex mesh would otherwise need two 77 MB temporaries)."""
+    N, V = residual.shape[:2]
+    out = np.empty(V)
+    step = max(1, values // max(1, 3 * N))
+    for a in range(0, V, step):
+        out[a:a + step] = np.abs(residual[:, a:a + step] - recon[:, a:a + step]).max(axis=(0, 2))
+    return out
 
 
 def reconstruct(levels: np.ndarray, qstep: int) -> np.ndarray:
