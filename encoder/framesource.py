@@ -88,7 +88,7 @@ class FrameSource:
         for a, b in self._ranges(0, self.shape[0], values):
             yield a, b, read(a, b)
 
-    def frames(self, indices: np.ndarray) -> np.ndarray:
+    def take_frames(self, indices: np.ndarray) -> np.ndarray:
         """The (len(indices), V, 3) float64 frames ``indices`` (increasing), read one by one."""
         out = np.empty((len(indices),) + self.shape[1:])
         for i, t in enumerate(indices):

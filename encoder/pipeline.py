@@ -119,7 +119,7 @@ def _segmentation(frames: FrameSource, faces: np.ndarray, cfg: EncoderConfig) ->
         return np.zeros(V, dtype=np.int64), 1
     from famc.encoder.segmentation import segment
     chosen = segmentation_frames(F, V)
-    seen = frames.materialise() if chosen.size == F else frames.frames(chosen)
+    seen = frames.materialise() if chosen.size == F else frames.take_frames(chosen)
     seg = segment(seen, faces, cfg.max_error, criterion=cfg.criterion)
     return seg.labels.astype(np.int64), seg.num_parts
 

@@ -128,7 +128,7 @@ def test_sources_read_what_the_array_holds(capture, monkeypatch):
     assert np.array_equal(src[2:11], whole[2:11]) and np.array_equal(src[-1], whole[-1])
     cols = np.array([0, 5, 3])
     assert np.array_equal(src[1:9, cols], whole[1:9, cols])
-    assert np.array_equal(src.frames(np.array([0, 4, 7])), whole[[0, 4, 7]])
+    assert np.array_equal(src.take_frames(np.array([0, 4, 7])), whole[[0, 4, 7]])
     assert src.abs_max() == float(np.abs(whole).max())
     origin, step = np.array([0.5, -1.0, 2.0]), 0.01
     grid = GridFrames(src, origin, step)
