@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from famc.encoder.errors import InputError, OptionError
+from famc.encoder.segmentation.canonical import canonical_faces, canonical_walk, parts_by_first_vertex
 from famc.encoder.segmentation.decimation import Criterion, decimate
 from famc.encoder.segmentation.loose import loose_edges, loose_vertices
 from famc.encoder.segmentation.merging import Motion, Partition, build_partition, canonical_order
@@ -118,6 +119,13 @@ def iter_segmentations(frames: np.ndarray, faces: np.ndarray, max_errors: Sequen
     if max_iter < 0 or candidates < 1:
         raise OptionError(f"max_iter must be >= 0 and candidates >= 1 (got {max_iter}, {candidates})")
     F, V, _ = frames.shape
+    # Segment in a numbering derived from the geometry (issue 11): the greedy
+    # steps break ties by index and sum in index order.  ``perm[i]`` is the
+    # input id of canonical vertex i; the labels are mapped back at the end.
+    perm = canonical_walk(frames, faces)
+    rank = np.empty(V, dtype=np.int64)
+    rank[perm] = np.arange(V)
+    frames, faces = np.ascontiguousarray(frames[:, perm]), canonical_faces(faces, rank)
     x0 = frames[0]
     diag = float(np.linalg.norm(x0.max(axis=0) - x0.min(axis=0)))
     scale = diag if diag > 0.0 else 1.0
@@ -136,9 +144,13 @@ def iter_segmentations(frames: np.ndarray, faces: np.ndarray, max_errors: Sequen
             part = build_partition(motion, dec.labels)
         part = canonical_order(remove_parts(motion, part, budget, max_iter=max_iter,
                                             candidates=candidates, loose=loose))
-        transforms = _to_input_coordinates(affine_transforms(part.stats), frames, scale)
+        labels = part.labels[rank]                        # back to the input ids
+        order = parts_by_first_vertex(labels, part.num_parts)
+        relabel = np.empty_like(order)
+        relabel[order] = np.arange(order.size)
+        transforms = _to_input_coordinates(affine_transforms(part.stats), frames, scale)[order]
         yield Segmentation(
-            labels=part.labels, transforms=transforms, part_errors=part.errors * scale ** 2,
+            labels=relabel[labels], transforms=transforms, part_errors=part.errors[order] * scale ** 2,
             error=float(np.sqrt(part.error / (V * F))) * scale / diag if diag > 0 else 0.0,
             error_sq=part.error * scale ** 2, bound_sq=budget * scale ** 2, max_error=float(max_error),
             criterion=criterion, diagonal=diag, num_components=components,
@@ -190,7 +202,9 @@ def _validate(frames: np.ndarray, faces: np.ndarray, max_error: float) -> tuple[
         raise InputError("the animation has no vertices")
     if not np.issubdtype(frames.dtype, np.number) or np.issubdtype(frames.dtype, np.complexfloating):
         raise InputError(f"frames must be real numbers, got dtype {frames.dtype}")
-    frames = frames.astype(np.float64, copy=False)
+    # C order: a kernel downstream reads the frames as if C-contiguous — a
+    # fancy-indexed ``frames[:, idx]`` gave inconsistent transforms and errors.
+    frames = np.ascontiguousarray(frames, dtype=np.float64)
     bad = ~np.isfinite(frames)
     if bad.any():
         t, v, _ = np.argwhere(bad)[0]
