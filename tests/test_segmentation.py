@@ -187,3 +187,32 @@ def test_parts_numbered_by_first_vertex():
     labels = segment(frames, s.faces, 1e-3).labels
     _, first = np.unique(labels, return_index=True)
     assert np.all(np.diff(first) > 0) and labels[0] == 0
+
+
+@pytest.mark.parametrize("name", ["rigid_parts", "articulated_chain"])
+def test_partition_does_not_depend_on_the_vertex_numbering(name):
+    """Issue 11: the segmentation runs in a canonical order, so a renumbered mesh
+    gets the same parts (as vertex sets) and the same per-part motion."""
+    s, frames = noisy(name, 0, noise=2e-3)
+    ref = segment(frames, s.faces, 2e-3)
+    perm = np.random.default_rng(3).permutation(frames.shape[1])
+    rank = np.empty_like(perm)
+    rank[perm] = np.arange(perm.size)
+    seg = segment(frames[:, perm], rank[s.faces][:, [1, 2, 0]], 2e-3)
+    back = seg.labels[rank]                                  # labels by original vertex id
+    assert seg.num_parts == ref.num_parts
+    pairs = set(zip(ref.labels.tolist(), back.tolist()))
+    assert len(pairs) == ref.num_parts                       # a bijection between the parts
+    match = dict(pairs)
+    k = np.arange(ref.num_parts)
+    np.testing.assert_allclose(seg.transforms[[match[i] for i in k]], ref.transforms, atol=1e-9)
+    assert seg.error_sq == pytest.approx(ref.error_sq, rel=1e-9)
+
+
+def test_non_contiguous_frames_give_consistent_transforms():
+    """A fancy-indexed (non C-contiguous) frames array is segmented like its copy."""
+    s, frames = noisy("rigid_parts", 0, noise=2e-3)
+    view = frames[:, np.arange(frames.shape[1])]
+    assert not view.flags["C_CONTIGUOUS"]
+    seg = segment(view, s.faces, 2e-3)
+    assert direct_error(frames, seg.labels, seg.transforms) == pytest.approx(seg.error_sq, rel=1e-6)
