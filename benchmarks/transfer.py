@@ -119,19 +119,8 @@ def _curve(rows: list[dict], name: str) -> list[tuple[float, float]]:
 
 def _clipped_ratio(ours: list, theirs: list) -> float | None:
     """rate_ratio over the overlap of both curves and :data:`KG_RANGE` (log-interpolated)."""
-    from famc.conformance.evaluation.ratio import pareto
-    a = sorted((np.log(d), np.log(r)) for r, d in pareto(ours))
-    b = sorted((np.log(d), np.log(r)) for r, d in pareto(theirs))
-    if len(a) < 2 or len(b) < 2:
-        return None
-    lo = max(a[0][0], b[0][0], np.log(KG_RANGE[0]))
-    hi = min(a[-1][0], b[-1][0], np.log(KG_RANGE[1]))
-    if hi <= lo:
-        return None
-    grid = np.linspace(lo, hi, 64)
-    ra = np.interp(grid, [p[0] for p in a], [p[1] for p in a])
-    rb = np.interp(grid, [p[0] for p in b], [p[1] for p in b])
-    return float(np.exp(np.mean(ra - rb)))
+    from famc.conformance.evaluation.ratio import rate_ratio
+    return rate_ratio(ours, theirs, distortion_range=KG_RANGE)
 
 
 def _cpu(rows: list[dict], keys: set) -> dict[str, float]:

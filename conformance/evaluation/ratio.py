@@ -32,21 +32,24 @@ def pareto(points: Sequence[tuple[float, float]]) -> list[tuple[float, float]]:
     return out
 
 
-def rate_ratio(ours: Sequence[tuple[float, float]],
-               theirs: Sequence[tuple[float, float]]) -> float | None:
+def rate_ratio(ours: Sequence[tuple[float, float]], theirs: Sequence[tuple[float, float]],
+               distortion_range: tuple[float, float] | None = None) -> float | None:
     """Geometric-mean ratio of our rate to theirs at equal distortion over the overlapping range.
 
     Each curve is a list of ``(rate, distortion)`` points (bpvf, KG %), in any
     order; dominated points are dropped (:func:`pareto`).  Both curves are
     interpolated linearly in log(rate) against log(distortion) on 64 points of
-    the overlapping log-distortion range.  ``None`` when a curve has fewer than
-    two points or the ranges do not overlap.  Below 1: we need fewer bits.
+    the overlapping log-distortion range, clipped to ``distortion_range`` (lo, hi)
+    when given.  ``None`` when a curve has fewer than two points or the ranges
+    do not overlap.  Below 1: we need fewer bits.
     """
     a = sorted((np.log(d), np.log(r)) for r, d in pareto(ours))
     b = sorted((np.log(d), np.log(r)) for r, d in pareto(theirs))
     if len(a) < 2 or len(b) < 2:
         return None
     lo, hi = max(a[0][0], b[0][0]), min(a[-1][0], b[-1][0])
+    if distortion_range is not None:
+        lo, hi = max(lo, np.log(distortion_range[0])), min(hi, np.log(distortion_range[1]))
     if hi <= lo:
         return None
     grid = np.linspace(lo, hi, 64)
