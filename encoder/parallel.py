@@ -269,3 +269,7 @@ def _without_ctx(payload: Any, recon: np.ndarray) -> tuple[Any, np.ndarray]:
     """The payload as a worker sends it: its context is the parent's already."""
     payload.ctx = None
     return payload, recon
+
+
+#: A payload as a worker sends it, for the other workers than these forks (famc-batch's split).
+without_ctx = _without_ctx

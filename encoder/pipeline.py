@@ -331,6 +331,18 @@ def best_segment(model: _Model, A: np.ndarray, index: int,
     return kept[best]
 
 
+#: ``(model, cfg) -> the segments (payload, reconstruction) in order``: how an encode codes them.
+SegmentCoder = Callable[[_Model, EncoderConfig], Iterable[tuple[AnimationSegmentPayload, np.ndarray]]]
+
+
+def local_segments(model: _Model, cfg: EncoderConfig) -> Iterator[tuple[AnimationSegmentPayload, np.ndarray]]:
+    """Every segment's :func:`best_segment`, in order, in this process or (``--jobs``) its forks."""
+    seq = model.ctx.seq
+    # Segments are independent once the model is built (7.4): --jobs codes them in parallel.
+    return parallel.segments(lambda i: best_segment(model, model.transforms, i, cfg),
+                             seq.num_segments, model.ctx, work=seq.num_frames * seq.num_vertices)
+
+
 def _asset_layout(frames: np.ndarray, faces: np.ndarray, surface: Surface | None,
                   cfg: EncoderConfig) -> Layout | None:
     """The Asset-profile layout of the input, or None when Main codes it as it is."""
@@ -360,7 +372,8 @@ def _coded_labels(labels: np.ndarray | None, layout: Layout | None) -> np.ndarra
 
 def encode_animation(frames: np.ndarray | FrameSource, faces: np.ndarray, cfg: EncoderConfig | None = None,
                      *, fps: float | None = None, progress: bool | Progress = False,
-                     labels: np.ndarray | None = None, surface: Surface | None = None) -> EncodeResult:
+                     labels: np.ndarray | None = None, surface: Surface | None = None,
+                     segment_coder: SegmentCoder | None = None) -> EncodeResult:
     """Encode ``frames`` (F, V, 3) over ``faces`` (T, 3) into a famc stream.
 
     ``surface`` gives the asset's polygons (``faces`` are then their fan
@@ -379,6 +392,10 @@ def encode_animation(frames: np.ndarray | FrameSource, faces: np.ndarray, cfg: E
     without keeping the reconstruction (``reconstruction`` None; the error
     check and the distortion are accumulated segment by segment).  ``effort``
     ≥ 1 reads every frame into memory first.
+
+    ``segment_coder(model, cfg)`` codes the segments once the model is built
+    (default :func:`local_segments`; famc-batch's split codes them on Dask workers,
+    :mod:`famc.encoder.batch.split`): it must yield every segment's ``best_segment``.
     """
     cfg = cfg or EncoderConfig()
     if is_source(frames) and cfg.effort > 0:
@@ -410,10 +427,7 @@ def encode_animation(frames: np.ndarray | FrameSource, faces: np.ndarray, cfg: E
         check = SegmentCheck(frames, model.geometry) if streaming else None
 
         def coded() -> Iterator[tuple[AnimationSegmentPayload, np.ndarray]]:
-            # Segments are independent once the model is built (7.4): --jobs codes them in parallel.
-            for segment in parallel.segments(lambda i: best_segment(model, model.transforms, i, cfg),
-                                             seq.num_segments, model.ctx,
-                                             work=seq.num_frames * seq.num_vertices):
+            for segment in (segment_coder or local_segments)(model, cfg):
                 yield segment
                 bar.advance()
         data, recon, digest, sizes, blocks = assemble_stream(

@@ -59,6 +59,11 @@ def build_parser() -> tuple[argparse.ArgumentParser, EncoderOptions]:
     p.add_argument("--retries", type=int, default=2, metavar="N",
                    help="tries again a task whose worker died or that raised other than a data "
                         "error (default 2); a corrupt input is reported at once")
+    p.add_argument("--split-segments", choices=("auto", "always", "never"), default="auto",
+                   help="code one animation's segments as tasks across the workers once its model "
+                        "is built (in this process): always, never, or auto (default): a point "
+                        "cache of at least 10 M vertex-frames that alone would outlast the batch's "
+                        "share of a worker; never with --target-kg/--target-rmse or --effort")
     p.add_argument("--csv", metavar="PATH", help=f"results table (default DIR/{DEFAULT_CSV})")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar, notes or summary")
     return p, add_encoder_options(p)
@@ -275,7 +280,53 @@ def encode_all(jobs: list[Job], tasks: dict[int, Task], args: argparse.Namespace
     with dask_client(args.scheduler, args.workers) as client:
         if warm is not None:
             warm.result()
-        return run_tasks(client, tasks, retries=args.retries, progress=not args.quiet, report=report)
+        split = split_jobs(tasks, args.split_segments, len(client.scheduler_info()["workers"]))
+        whole = {i: t for i, t in tasks.items() if i not in split}
+        # The split animations' models are built here while the workers code the other clips.
+        apart = _Background(_encode_split, client, {i: tasks[i] for i in split}, args,
+                            report, not args.quiet and not whole)
+        outcomes = run_tasks(client, whole, retries=args.retries, progress=not args.quiet,
+                             report=report) if whole else {}
+        outcomes.update(apart.result())
+        return outcomes
+
+
+def split_jobs(tasks: dict[int, Task], mode: str, workers: int) -> set[int]:
+    """The tasks whose segments are coded across the workers (``--split-segments``).
+
+    Only a plain encode splits: rate control and ``--effort`` code several trials.
+    """
+    from famc.encoder.batch.split import cache_work, should_split
+    plain = {i for i, t in tasks.items() if t.target is None and t.config.effort == 0}
+    if mode == "never" or not plain:
+        return set()
+    if mode == "always":
+        return plain
+    work = {i: cache_work(t.cache) for i, t in tasks.items()}
+    total = sum(work.values())
+    return {i for i in plain if should_split(work[i], total, workers)}
+
+
+def _encode_split(client: object, tasks: dict[int, Task], args: argparse.Namespace,
+                  report: Callable[[int, Outcome], None], progress: bool) -> dict[int, Outcome]:
+    """The split tasks one after the other, each encoded here with its segments on the workers.
+
+    An error other than a data error (a segment task that failed after its retries, the
+    scheduler lost) fails that animation only, as run_tasks reports a failed task.
+    """
+    from famc.bitstream.tool import one_line
+    from famc.encoder.batch.split import DaskSegments
+    from famc.encoder.batch.task import encode_task
+    outcomes = {}
+    for i, task in tasks.items():
+        try:
+            outcome = encode_task(task, DaskSegments(client, retries=args.retries), progress=progress)
+        except Exception as exc:        # noqa: BLE001 — one failed input never stops the rest
+            outcome = Outcome(error=f"split across the workers, failed: {type(exc).__name__}: "
+                                    f"{one_line(exc)}")
+        outcomes[i] = outcome
+        report(i, outcome)
+    return outcomes
 
 
 def _cell(name: str, value: object) -> str:

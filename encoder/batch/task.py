@@ -62,12 +62,14 @@ def worker_name() -> str:
         return "local"
 
 
-def _encode(task: Task):
-    """(animation, result) of famc-encode's steps for ``task``."""
-    from famc.encoder.formats import read_animation
+def _encode(task: Task, segment_coder=None, progress: bool = False):
+    """(animation, result) of famc-encode's steps for ``task``; ``segment_coder`` codes the
+    segments elsewhere (:mod:`.split`: the point cache then stays on disk, as famc-encode streams it)."""
+    from famc.encoder.formats import open_animation, read_animation
     from famc.encoder.pipeline import encode_animation
     # famc-encode's reading: --fps replaces the files' timing, broken timing is refused.
-    anim = read_animation(task.input, task.cache, fps=task.fps, check_timing=True)
+    read = read_animation if segment_coder is None else open_animation
+    anim = read(task.input, task.cache, fps=task.fps, check_timing=True)
     start = time.perf_counter()
     if task.target is not None:
         from famc.encoder.ratecontrol import encode_to_target
@@ -76,23 +78,31 @@ def _encode(task: Task):
                                             target=goal, fps=anim.fps, surface=anim.surface)
     else:
         result = encode_animation(anim.frames, anim.faces, task.config, fps=anim.fps,
-                                  surface=anim.surface)
+                                  surface=anim.surface, segment_coder=segment_coder,
+                                  progress=progress)
     return anim, result, time.perf_counter() - start
 
 
-def encode_task(task: Task) -> Outcome:
-    """Encode ``task``'s animation into ``task.output``; report its figures or its data error."""
+def encode_task(task: Task, segment_coder=None, progress: bool = False) -> Outcome:
+    """Encode ``task``'s animation into ``task.output``; report its figures or its data error.
+
+    With ``segment_coder`` (famc-batch's split, :class:`.split.DaskSegments`) this runs
+    in the client and the worker column names the workers that coded the segments.
+    """
     from famc.bitstream.fileio import atomic_write
     from famc.bitstream.tool import one_line
     try:
-        anim, result, seconds = _encode(task)
+        anim, result, seconds = _encode(task, segment_coder, progress)
         with atomic_write(task.output) as f:
             f.write(result.data)
     except FamcError as exc:
         return Outcome(worker=worker_name(), error=one_line(exc))
     from famc.encoder.metrics import kg_error     # the encoder's own (BRIEF §4) metrics
     size, frames, vertices = len(result.data), anim.n_frames, anim.n_vertices
-    return Outcome(bytes=size, bpvf=8.0 * size / (frames * vertices),
-                   kg=float(kg_error(anim.frames, result.reconstruction)), frames=frames,
-                   vertices=vertices, qp=result.config.qp, encode_s=seconds, worker=worker_name(),
+    # A streamed encode keeps no reconstruction: its KG was accumulated segment by segment.
+    kg = result.distortion[0] if result.reconstruction is None else kg_error(anim.frames,
+                                                                           result.reconstruction)
+    worker = worker_name() if segment_coder is None else " ".join(segment_coder.workers)
+    return Outcome(bytes=size, bpvf=8.0 * size / (frames * vertices), kg=float(kg), frames=frames,
+                   vertices=vertices, qp=result.config.qp, encode_s=seconds, worker=worker,
                    md5=result.md5)
