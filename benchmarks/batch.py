@@ -20,7 +20,20 @@ versions of the built-in procedural samples.  Printed:
   printed), since other work on the machine changes its speed from minute
   to minute; each run prints the load average before it and its CPU seconds,
   and the round the speed-up its CPU seconds allow (serial CPU / (cluster
-  CPU / workers): what the run would reach with the cores to itself).
+  CPU / workers): what the run would reach with the cores to itself);
+* with ``--long F`` (e.g. 2000), one long animation first: ``--long-input``
+  (default chicken) tiled in time to F frames (played forth and back, so it
+  stays continuous) as OBJ + PC2 in a temporary folder, encoded as whole
+  processes by ``famc-encode --jobs 1``, ``famc-encode --jobs 2``,
+  ``famc-batch --split-segments never`` (one task) and ``always`` (split), both
+  ``--workers 2`` (LocalCluster start and
+  warm-up included; its encode alone from the results CSV), each with its wall
+  and CPU seconds (the process and its reaped children: forks, nanny, workers)
+  and the load average before it, the speed-ups against --jobs 1, the share
+  of the model in --jobs 1's CPU (measured in this process: it is built in one
+  process whatever the split) and the bound each run's CPU seconds allow on 2
+  free cores (cpu of --jobs 1 / (model + (cpu - model) / 2)), and a check that
+  the four streams are the same bytes.  ``--no-clips`` skips the many-clips part.
 """
 from __future__ import annotations
 
@@ -155,6 +168,97 @@ def _round(clips: list, tmp: Path, args: argparse.Namespace, k: int) -> tuple[fl
     return serial / whole, serial / tasks
 
 
+def _long_animation(folder: Path, name: str, frames: int) -> tuple[str, str]:
+    """``name`` of the shared data tiled forth and back in time to ``frames`` frames (OBJ + PC2)."""
+    import numpy as np
+    from famc.decoder.formats import write_animation
+    from famc.encoder.formats import read_animation
+    anim = read_animation(str(DATA / f"{name}.obj"), str(DATA / f"{name}.pc2"))
+    forth_back = np.concatenate([anim.frames, anim.frames[::-1]])
+    reps = -(-frames // len(forth_back))
+    tiled = np.ascontiguousarray(np.concatenate([forth_back] * reps)[:frames], dtype=np.float32)
+    obj, pc2 = folder / f"long-{name}.obj", folder / f"long-{name}.pc2"
+    (folder / obj.name).write_bytes((DATA / f"{name}.obj").read_bytes())
+    write_animation(pc2, tiled, anim.faces)
+    return str(obj), str(pc2)
+
+
+def _timed(cmd: list[str]) -> tuple[float, float, float]:
+    """``cmd`` as a process: (wall s, CPU s of it and its reaped children, load average before)."""
+    load, before = os.getloadavg()[0], resource.getrusage(resource.RUSAGE_CHILDREN)
+    start = time.perf_counter()
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
+    wall = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return wall, cpu, load
+
+
+def _model_share(obj: str, pc2: str, qp: int) -> tuple[float, float]:
+    """CPU seconds of famc-encode --jobs 1's steps in this process: (model build, all of it).
+
+    The model (mesh, segmentation, transforms, weights) is built before any segment,
+    in one process whatever the split; the rest is the segments and their assembly.
+    """
+    from famc.encoder.config import from_options
+    from famc.encoder.formats import open_animation
+    from famc.encoder.pipeline import encode_animation, local_segments
+    marks = {}
+
+    def segments(model, cfg):
+        marks["model"] = time.process_time()
+        yield from local_segments(model, cfg)
+    start = time.process_time()
+    anim = open_animation(obj, pc2, check_timing=True)
+    encode_animation(anim.frames, anim.faces, from_options(None, qp=qp, jobs=1), fps=anim.fps,
+                     segment_coder=segments)
+    end = time.process_time()
+    return marks["model"] - start, end - start
+
+
+def _long(tmp: Path, args: argparse.Namespace) -> None:
+    """One long animation: famc-encode --jobs 1 and 2, famc-batch split on 2 workers (whole processes)."""
+    import csv
+    obj, pc2 = _long_animation(tmp, args.long_input, args.long)
+    bindir = Path(sys.executable).parent
+    options = ["--qp", str(args.qp)]
+    out = tmp / "long"
+    out.mkdir()
+    runs = {f"famc-encode --jobs {j}": ([str(bindir / "famc-encode"), "-i", obj, "--cache", pc2, "-b",
+                                          str(out / f"jobs{j}.famc"), "-q", "--jobs", str(j), *options], None)
+            for j in (1, 2)}
+    for mode, label in (("never", "one task"), ("always", "split")):   # one worker, then both
+        runs[f"famc-batch {label}, 2 workers"] = ([str(bindir / "famc-batch"), pc2, "--out", str(out / mode),
+                                                   "--workers", "2", "--split-segments", mode, "-q",
+                                                   *options], out / mode)
+    print(f"long animation: {args.long_input} tiled to {args.long} frames ({os.path.getsize(pc2) // 12 // args.long} "
+          f"vertices), qp {args.qp}, whole processes:")
+    times = {}
+    for name, (cmd, results) in runs.items():
+        times[name] = wall, cpu, load = _timed(cmd)
+        extra = ""
+        if results is not None:
+            with open(results / "famc-batch.csv", newline="") as f:
+                row = next(csv.DictReader(f))
+            extra = f"; encode alone {float(row['encode_s']):.2f} s on {row['worker']}"
+        print(f"  {name:<28} wall {wall:7.2f} s  cpu {cpu:7.2f} s  load before {load:5.1f}{extra}")
+    base_wall, base_cpu, _ = times["famc-encode --jobs 1"]
+    model, whole = _model_share(obj, pc2, args.qp)
+    print(f"  in this process, --jobs 1: model {model:.2f} s of {whole:.2f} s CPU ({100 * model / whole:.0f} %); "
+          f"the rest (segments, assembly) is what 2 workers share: Amdahl's bound "
+          f"{whole / (model + (whole - model) / 2):.2f}x")
+    for name, (wall, cpu, _) in times.items():
+        if "jobs 1" not in name:
+            # The model is built in one process: on 2 free cores the run would take at least
+            # model + (its CPU - model) / 2, whatever the load now.
+            print(f"  {name:<28} speed-up over --jobs 1: {base_wall / wall:.2f}x wall; CPU {cpu / base_cpu:.2f}x "
+                  f"--jobs 1's; bound its CPU seconds allow on 2 free cores, cpu(--jobs 1) / (model + "
+                  f"(cpu - model) / 2): {base_cpu / (model + (cpu - model) / 2):.2f}x")
+    streams = [(out / "jobs1.famc").read_bytes(), (out / "jobs2.famc").read_bytes(),
+               *((out / mode / Path(pc2).with_suffix(".famc").name).read_bytes() for mode in ("never", "always"))]
+    print(f"  streams identical: {all(s == streams[0] for s in streams)} ({len(streams[0])} bytes)")
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--clips", type=int, default=8)
@@ -163,9 +267,16 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--rounds", type=int, default=1, help="serial and cluster runs, alternated")
     p.add_argument("--samples", action="store_true", help="procedural clips, not ../shared/data")
     p.add_argument("--no-cold", action="store_true", help="skip the cold-cache compile (30-50 s)")
+    p.add_argument("--long", type=int, metavar="F", help="also one long animation of F frames, split")
+    p.add_argument("--long-input", default="chicken", choices=SEQUENCES)
+    p.add_argument("--no-clips", action="store_true", help="skip the many-clips part")
     args = p.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
+        if args.long:
+            _long(tmp, args)
+        if args.no_clips:
+            return 0
         shared = not args.samples and all((DATA / f"{s}.pc2").is_file() for s in SEQUENCES)
         clips = _shared_clips(args.clips) if shared else _sample_clips(tmp, args.clips)
         print(f"{len(clips)} clips ({'shared data' if shared else 'procedural samples'}), qp {args.qp}, "

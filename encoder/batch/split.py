@@ -139,25 +139,28 @@ class DaskSegments:
         window = WindowFrames(source.read_stored(first, end), first, source.shape[0])
         return GridFrames(window, grid.origin, grid.step)
 
-    def __call__(self, model: Any, cfg: Any) -> Iterator[tuple[Any, np.ndarray]]:
+    def _submit(self, fn: Callable[..., Any], *args: Any, retries: int = 0) -> Any:
+        """``client.submit``, with the model or the shipped frames inside the task (so that the
+        scheduler can run it again): Dask's warning about a large task is moot, every byte is read."""
         import dask
+        with dask.config.set({"distributed.admin.large-graph-warning-threshold": "1TiB"}):
+            return self.client.submit(fn, *args, retries=retries, pure=False)
+
+    def __call__(self, model: Any, cfg: Any) -> Iterator[tuple[Any, np.ndarray]]:
         seq = model.ctx.seq
         workers = max(1, len(self.client.scheduler_info()["workers"]))
         ranges = segment_ranges(seq.num_segments, seq.num_frames * seq.num_vertices, workers)
         # A task holds the model, not client.scatter: data scattered to a worker that dies is
         # lost for good, a task's result is computed again (a worker dying mid-task is retried).
-        shared = self.client.submit(_held, dataclasses.replace(model, grid=None), pure=False)
+        shared = self._submit(_held, dataclasses.replace(model, grid=None))
         futures: list[Any] = []
         ahead = 2 * workers               # results not yet consumed stay bounded on the workers
 
         def submit() -> None:
             lo, hi = ranges[len(futures)]
             first, end = seq.segment_range(lo)[0], seq.segment_range(hi - 1)[1]
-            # Shipped frames travel inside the task (for the same reason): Dask's warning about
-            # a large task is moot here, every byte of it is read.
-            with dask.config.set({"distributed.admin.large-graph-warning-threshold": "1TiB"}):
-                futures.append(self.client.submit(self.fn, shared, self._grid(model.grid, first, end),
-                                                  cfg, lo, hi, retries=self.retries, pure=False))
+            futures.append(self._submit(self.fn, shared, self._grid(model.grid, first, end), cfg, lo, hi,
+                                        retries=self.retries))
         try:
             for k in range(len(ranges)):
                 while len(futures) < min(len(ranges), k + 1 + ahead):
