@@ -249,11 +249,12 @@ def _long(tmp: Path, args: argparse.Namespace) -> None:
           f"{whole / (model + (whole - model) / 2):.2f}x")
     for name, (wall, cpu, _) in times.items():
         if "jobs 1" not in name:
-            # The model is built in one process: on 2 free cores the run would take at least
-            # model + (its CPU - model) / 2, whatever the load now.
+            # The model is built in one process: with it on one core, 2 free cores would run
+            # the rest in (its CPU - model) / 2 at best, whatever the load now.  (Its part
+            # removal's error rows run in --jobs threads, so this bound is on the low side.)
             print(f"  {name:<28} speed-up over --jobs 1: {base_wall / wall:.2f}x wall; CPU {cpu / base_cpu:.2f}x "
-                  f"--jobs 1's; bound its CPU seconds allow on 2 free cores, cpu(--jobs 1) / (model + "
-                  f"(cpu - model) / 2): {base_cpu / (model + (cpu - model) / 2):.2f}x")
+                  f"--jobs 1's; bound its CPU seconds allow on 2 free cores, the model on one, "
+                  f"cpu(--jobs 1) / (model + (cpu - model) / 2): {base_cpu / (model + (cpu - model) / 2):.2f}x")
     streams = [(out / "jobs1.famc").read_bytes(), (out / "jobs2.famc").read_bytes(),
                *((out / mode / Path(pc2).with_suffix(".famc").name).read_bytes() for mode in ("never", "always"))]
     print(f"  streams identical: {all(s == streams[0] for s in streams)} ({len(streams[0])} bytes)")

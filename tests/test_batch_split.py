@@ -155,3 +155,25 @@ def test_a_segment_task_failing_for_good_fails_that_animation_only(library, clie
     assert rows["chain"]["status"] == "failed" and "RuntimeError: worker hiccup" in rows["chain"]["error"]
     assert not (out / "chain.famc").exists()                    # no stream rather than a wrong one
     assert rows["wave"]["status"] == "ok" and (out / "wave.famc").exists()
+
+
+def test_which_animations_split(tmp_path):
+    from famc.encoder.batch.cli import split_jobs
+    from famc.encoder.batch.task import Task
+    sizes = {"long": split.SPLIT_MIN_WORK, "short": 1000}
+    for name, work in sizes.items():            # sparse files: only their size is read
+        with open(tmp_path / f"{name}.pc2", "wb") as f:
+            f.truncate(12 * work)
+    cfg = from_options(None, qp=24)
+    tasks = {0: Task("long.obj", str(tmp_path / "long.pc2"), "a.famc", cfg),
+             1: Task("short.obj", str(tmp_path / "short.pc2"), "b.famc", cfg),
+             3: Task("seq", None, "d.famc", cfg)}
+    assert split_jobs(tasks, "auto", 2) == {0}
+    assert split_jobs(tasks, "auto", 1) == set()
+    assert split_jobs(tasks, "always", 2) == {0, 1, 3}
+    assert split_jobs(tasks, "never", 2) == set()
+    tasks[2] = Task("long.obj", str(tmp_path / "long.pc2"), "c.famc", cfg, target=("kg", 0.1))
+    assert split_jobs(tasks, "auto", 2) == set()          # two long clips fill the two workers
+    assert split_jobs({2: tasks[2]}, "always", 2) == set()    # rate control's trials are not split
+    effort = from_options(None, qp=24, effort=1)
+    assert split_jobs({0: Task("long.obj", str(tmp_path / "long.pc2"), "a.famc", effort)}, "always", 2) == set()

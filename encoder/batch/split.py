@@ -172,7 +172,10 @@ class DaskSegments:
                 worker, coded = value
                 if worker not in self.workers:
                     self.workers.append(worker)
-                for payload, recon in coded:
+                for index, (payload, recon) in enumerate(coded, ranges[k][0]):
+                    if payload.segment_index != index:    # never a stream with a segment out of place
+                        raise RuntimeError(f"task {ranges[k]} sent segment {payload.segment_index} "
+                                           f"where segment {index} belongs")
                     payload.ctx = model.ctx
                     yield payload, recon
         finally:
@@ -191,7 +194,8 @@ def encode_split(client: Any, frames: Any, faces: np.ndarray, cfg: Any = None, *
     array or a frame source (:func:`~famc.encoder.formats.open_animation`: the
     workers then read the point cache themselves, unless ``ship_frames``).
     Returns the :class:`~famc.encoder.pipeline.EncodeResult` the local encode
-    returns, the same stream byte for byte.
+    returns, the same stream byte for byte.  With ``cfg.effort`` ≥ 1 the parameter
+    search (its trials, and its winner when it covers every frame) runs here.
     """
     from famc.encoder.pipeline import encode_animation
     coder = DaskSegments(client, retries=retries, ship_frames=ship_frames)
