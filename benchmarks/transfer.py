@@ -166,14 +166,18 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--sequences", nargs="+")
     p.add_argument("--effort", type=int, default=0)
     p.add_argument("--linear-bits-walk", type=int, default=0)
+    p.add_argument("--grid-trial", action="store_true",
+                   help="choose position_bits/linear_bits per animation (encoder/grid_rule.py)")
     p.add_argument("--json", type=Path)
     p.add_argument("--compare", type=Path, nargs=2, metavar=("BEFORE", "AFTER"))
     args = p.parse_args(argv)
     if args.compare:
         compare(*args.compare)
         return 0
-    rows = run(args.set, args.qp, {"effort": args.effort, "linear_bits_walk": args.linear_bits_walk},
-               args.sequences)
+    options = {"effort": args.effort, "linear_bits_walk": args.linear_bits_walk}
+    if args.grid_trial:                 # only then: an older checkout has no such option
+        options["grid_trial"] = True
+    rows = run(args.set, args.qp, options, args.sequences)
     if args.json:
         tmp = args.json.with_suffix(".tmp")
         tmp.write_text(json.dumps(rows, indent=1))

@@ -403,6 +403,9 @@ def encode_animation(frames: np.ndarray | FrameSource, faces: np.ndarray, cfg: E
             if choice.result is not None and layout is None:   # the winner already covered every frame
                 return verified(choice.result, frames)
             cfg, labels = choice.config, choice.labels
+        elif cfg.grid_trial:
+            from famc.encoder.grid_rule import choose_grid
+            cfg = choose_grid(coded_frames, coded_faces, cfg, fps)
         cfg = cfg.resolved()
         model, tq, cfg = build_model(coded_frames, coded_faces, cfg, fps, labels, layout, progress=bar)
         seq = model.ctx.seq
