@@ -33,6 +33,7 @@ VARIANTS = {
     "plain rounding (no dead zone, no RDOQ)": dict(deadzone=0.5, rdoq=False),
     "segments of 16 frames": dict(segment_frames=16),
     "criterion 'increase'": dict(criterion="increase"),
+    "grid and transform precision by trial (grid_rule)": dict(grid_trial=True),
 }
 
 

@@ -67,49 +67,54 @@ def candidate_config(rule: EncoderConfig, offset: tuple[int, int]) -> EncoderCon
                    linear_bits=min(MAX_LINEAR_BITS, max(0, rule.linear_bits + lin)))
 
 
-def choose_grid(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig,
-                fps: float | None = None) -> EncoderConfig:
-    """``cfg`` with ``position_bits`` and ``linear_bits`` explicit: the trial's choice (module docstring).
+def choose_grid(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, fps: float | None = None,
+                labels: np.ndarray | None = None) -> tuple[EncoderConfig, np.ndarray | None]:
+    """``(cfg, labels)`` with ``position_bits`` and ``linear_bits`` explicit: the trial's choice
+    (module docstring), and the partition it coded with.
 
-    ``cfg`` comes back unchanged when the grid trial is off, either value is
-    given explicitly, or the animation is too short for a trial.
+    The segmentation reads the input frames, not the grid, so it is the same
+    for every candidate: it runs once, on every frame as the encode itself
+    would run it (or ``labels``, a caller's partition, is used), and the trial
+    encodes and the encode that follows share it.  ``(cfg, labels)`` come back
+    unchanged when the grid trial is off, either value is given explicitly,
+    or the animation is too short for a trial.
     """
+    from famc.encoder.framesource import as_source
+    from famc.encoder.pipeline import _segmentation, encode_animation
     F = frames.shape[0]
     trial = trial_frames(F, cfg.segment_frames)
     if not cfg.grid_trial or cfg.position_bits is not None or cfg.linear_bits is not None \
             or trial is None:
-        return cfg
+        return cfg, labels
     rule = cfg.resolved()
+    if labels is None:
+        labels = _segmentation(as_source(frames), faces, rule)[0]
     sub, length = trial
     part = frames.take_frames(sub) if hasattr(frames, "take_frames") else np.asarray(frames)[sub]
     scale = F / sub.size
-    base = replace(cfg, grid_trial=False, segment_frames=length, jobs=1)
 
     def point(c: EncoderConfig) -> tuple[float, float]:
-        from famc.encoder.pipeline import encode_animation
-        r = encode_animation(part, faces, replace(c, grid_trial=False, segment_frames=length,
-                                                  jobs=base.jobs), fps=fps)
+        trial_cfg = replace(cfg, grid_trial=False, segment_frames=length, qp=c.qp, max_error=c.max_error,
+                            position_bits=c.position_bits, linear_bits=c.linear_bits)
+        r = encode_animation(part, faces, trial_cfg, fps=fps, labels=labels)
         scaling = r.unit_bytes.get("ANIMATION_SEGMENT", 0) + r.unit_bytes.get("DECODED_HASH", 0)
         bits = 8.0 * (len(r.data) + (scale - 1.0) * scaling)
         return bits, scale * float(np.square(r.reconstruction - part).sum())
 
-    def explicit(c: EncoderConfig) -> EncoderConfig:
-        return replace(base, qp=c.qp, position_bits=c.position_bits, linear_bits=c.linear_bits,
-                       max_error=c.max_error)
-
-    r0, d0 = point(explicit(rule))
-    gamma = _slope((r0, d0), point(explicit(replace(cfg, qp=cfg.qp + SLOPE_QP).resolved()))) \
-        if cfg.qp + SLOPE_QP <= QP_MAX else 0.4
+    r0, d0 = point(rule)
+    # The rules of qp + 6 on the same partition: the slope of the precision and the step alone.
+    finer = replace(cfg, qp=cfg.qp + SLOPE_QP, max_error=rule.max_error).resolved()
+    gamma = _slope((r0, d0), point(finer)) if cfg.qp + SLOPE_QP <= QP_MAX else 0.4
     best, best_cost = (rule.position_bits, rule.linear_bits), r0 * max(d0, 1e-30) ** gamma
     for offset in CANDIDATES:
         c = candidate_config(rule, offset)
         if (c.position_bits, c.linear_bits) == best:
             continue
-        r, d = point(explicit(c))
+        r, d = point(c)
         cost = r * max(d, 1e-30) ** gamma
         if cost < best_cost:
             best, best_cost = (c.position_bits, c.linear_bits), cost
-    return replace(cfg, position_bits=best[0], linear_bits=best[1])
+    return replace(cfg, position_bits=best[0], linear_bits=best[1]), labels
 
 
 def _slope(a: tuple[float, float], b: tuple[float, float]) -> float:

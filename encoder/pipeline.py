@@ -405,7 +405,7 @@ def encode_animation(frames: np.ndarray | FrameSource, faces: np.ndarray, cfg: E
             cfg, labels = choice.config, choice.labels
         elif cfg.grid_trial:
             from famc.encoder.grid_rule import choose_grid
-            cfg = choose_grid(coded_frames, coded_faces, cfg, fps)
+            cfg, labels = choose_grid(coded_frames, coded_faces, cfg, fps, labels)
         cfg = cfg.resolved()
         model, tq, cfg = build_model(coded_frames, coded_faces, cfg, fps, labels, layout, progress=bar)
         seq = model.ctx.seq

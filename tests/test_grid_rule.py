@@ -48,20 +48,22 @@ def test_the_choice_is_deterministic_in_range_and_lands_in_the_headers(wave):
 
 def test_the_chosen_values_given_explicitly_give_the_same_stream(wave):
     cfg = EncoderConfig(qp=30, grid_trial=True, jobs=1)
-    chosen = grid_rule.choose_grid(wave.frames, wave.faces, cfg)
+    chosen, labels = grid_rule.choose_grid(wave.frames, wave.faces, cfg)
     assert chosen.position_bits is not None and chosen.linear_bits is not None
     a = encode_animation(wave.frames, wave.faces, cfg)
+    # The trial's partition is the encode's own: without it the same stream comes out.
     b = encode_animation(wave.frames, wave.faces, replace(chosen, grid_trial=False))
     assert a.data == b.data
+    assert encode_animation(wave.frames, wave.faces, replace(chosen, grid_trial=False), labels=labels).data == a.data
 
 
 @pytest.mark.parametrize("given", [dict(position_bits=12), dict(linear_bits=6), dict(grid_trial=False)])
 def test_explicit_values_or_the_trial_off_keep_the_configuration(wave, given):
     cfg = replace(EncoderConfig(qp=30, grid_trial=True, jobs=1), **given)
-    assert grid_rule.choose_grid(wave.frames, wave.faces, cfg) == cfg
+    assert grid_rule.choose_grid(wave.frames, wave.faces, cfg) == (cfg, None)
 
 
 def test_too_short_an_animation_keeps_the_rules():
     s = make_sample("rigid_parts", frames=50)
     cfg = EncoderConfig(grid_trial=True, jobs=1)
-    assert grid_rule.choose_grid(s.frames, s.faces, cfg) == cfg
+    assert grid_rule.choose_grid(s.frames, s.faces, cfg) == (cfg, None)
