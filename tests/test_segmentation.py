@@ -216,3 +216,23 @@ def test_non_contiguous_frames_give_consistent_transforms():
     assert not view.flags["C_CONTIGUOUS"]
     seg = segment(view, s.faces, 2e-3)
     assert direct_error(frames, seg.labels, seg.transforms) == pytest.approx(seg.error_sq, rel=1e-6)
+
+
+def test_decimation_does_not_write_into_vertex_major_frames():
+    """The one-point parts' statistics are the segmentation's own: decimation
+    merges them in place, and with vertex-major frames (``frames[:, idx]`` of a
+    C array) ``y.transpose(1, 0, 2)`` is already C-contiguous, so a
+    ``np.ascontiguousarray`` of it was the caller's memory — the merges then
+    rewrote the motion the error matrix is built from (error 51.1 for 0.279)."""
+    from famc.encoder.segmentation.decimation import decimate
+    from famc.encoder.segmentation.merging import Motion
+    from famc.encoder.segmentation.stats import singleton_stats
+    s, frames = noisy("rigid_parts", 0, noise=2e-3)
+    y = frames[:, np.arange(frames.shape[1])]
+    assert y.transpose(1, 0, 2).flags["C_CONTIGUOUS"]
+    motion = Motion.from_frames(y)
+    before = motion.y.copy()
+    stats = singleton_stats(motion.x, motion.y)
+    faces = np.asarray(s.faces, dtype=np.int64)
+    decimate(stats, faces, 1e-4 * float(np.square(y).sum()), Criterion.PAPER, np.zeros((0, 2), np.int64))
+    np.testing.assert_array_equal(motion.y, before)

@@ -125,6 +125,8 @@ def iter_segmentations(frames: np.ndarray, faces: np.ndarray, max_errors: Sequen
     perm = canonical_walk(frames, faces)
     rank = np.empty(V, dtype=np.int64)
     rank[perm] = np.arange(V)
+    # C order for the kernels' memory access (any layout gives the same result:
+    # test_non_contiguous_frames_give_consistent_transforms).
     frames, faces = np.ascontiguousarray(frames[:, perm]), canonical_faces(faces, rank)
     x0 = frames[0]
     diag = float(np.linalg.norm(x0.max(axis=0) - x0.min(axis=0)))

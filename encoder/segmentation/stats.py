@@ -84,10 +84,13 @@ def singleton_stats(x: np.ndarray, y: np.ndarray) -> PartStats:
     """Statistics of every vertex as a one-point part.
 
     ``x`` is (V, 3) frame 1, ``y`` is (F, V, 3) all frames; a single point has
-    no spread, so ``M``, ``N`` and ``s`` are zero.
+    no spread, so ``M``, ``N`` and ``s`` are zero.  Every array is a fresh
+    copy: the decimation merges parts in place, and ``np.ascontiguousarray``
+    of vertex-major frames (``frames[:, idx]``) would return the caller's
+    memory, which the merges would then overwrite.
     """
     V, F = x.shape[0], y.shape[0]
-    return PartStats(n=np.ones(V), m=x.copy(), mu=np.ascontiguousarray(y.transpose(1, 0, 2)),
+    return PartStats(n=np.ones(V), m=np.array(x, order="C"), mu=np.array(y.transpose(1, 0, 2), order="C"),
                      M=np.zeros((V, 3, 3)), N=np.zeros((V, F, 3, 3)), s=np.zeros(V))
 
 
