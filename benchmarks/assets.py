@@ -13,7 +13,7 @@ variant in the same process, at default settings, decodes them and prints
 * crack: the largest distance over all frames between the decoded copies of
   one welded vertex, relative to the diagonal (must be 0: copies decode
   bit-identical);
-* time x, bytes x: encode time and stream bytes of the variant relative to
+* time x, bytes x: encode CPU time (process_time) and stream bytes of the variant relative to
   the original (targets for seams and quads: time <= 1.3x, bytes <= 1.05x);
 * KG x: the variant's KG error against its input over the original's;
 * poly: whether the decoded polygons are the input's (same corners, same
@@ -46,9 +46,10 @@ DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
 
 def _coded(frames: np.ndarray, faces: np.ndarray, qp: int,
            surface: Surface | None = None) -> tuple[EncodeResult, float, object]:
-    start = time.perf_counter()
-    r = encode_animation(frames, faces, EncoderConfig(qp=qp), surface=surface)
-    seconds = time.perf_counter() - start
+    start = time.process_time()           # CPU: the shared machine's load makes wall time noise
+    # jobs=1: process_time counts this process's threads only, not worker processes (same stream).
+    r = encode_animation(frames, faces, EncoderConfig(qp=qp, jobs=1), surface=surface)
+    seconds = time.process_time() - start
     return r, seconds, decode(r.data)
 
 

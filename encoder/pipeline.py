@@ -404,7 +404,13 @@ def encode_animation(frames: np.ndarray | FrameSource, faces: np.ndarray, cfg: E
                 return verified(choice.result, frames)
             cfg, labels = choice.config, choice.labels
         cfg = cfg.resolved()
-        model, tq, cfg = build_model(coded_frames, coded_faces, cfg, fps, labels, layout, progress=bar)
+        if layout is not None and layout.ordered:     # vertex_order_flag by price (vertex_order_choice.py)
+            from famc.encoder.vertex_order_choice import choose
+            model, tq, cfg, layout = choose(
+                lambda fr, fa, lab, lay, c=cfg: build_model(fr, fa, c, fps, lab, lay, progress=bar),
+                layout, labels, lambda lay: ColumnFrames(frames, lay.kept) if streaming else frames[:, lay.kept])
+        else:
+            model, tq, cfg = build_model(coded_frames, coded_faces, cfg, fps, labels, layout, progress=bar)
         seq = model.ctx.seq
         bar.stage("coding segments", seq.num_segments, "segment")
         check = SegmentCheck(frames, model.geometry) if streaming else None
