@@ -82,8 +82,8 @@ def build_parser() -> argparse.ArgumentParser:
                       help="code every vertex, even copies that coincide in every frame")
     fine.add_argument("--output-vertex-order", action="store_true",
                       help="with welded copies, code the vertices in the input's order (default: "
-                           "along the surface, vertex_order_flag, cheaper); the output order is the "
-                           "input's either way")
+                           "along the surface, vertex_order_flag 1, or the input's order where that "
+                           "is cheaper); the output order is the input's either way")
     fine.add_argument("--texcoord-precision", type=float,
                       help="largest texture coordinate error (default 1e-4; 0: lossless, binary32 exact)")
     fine.add_argument("--no-crc", action="store_true", help="leave out the unit CRCs")

@@ -71,7 +71,7 @@ class EncoderConfig:
     keep_face_order: bool = False           # code the faces in input order and rotation (else reordered, mesh_order.py)
     weld: bool = True                       # code coincident vertices once (vertex_copies( ), docs/copies.md)
     weld_tolerance: float = 0.0             # weld vertices this close in every frame (input units); 0 = equal only
-    vertex_order: bool = True               # with copies, code the vertices in traversal order (docs/copies.md 8.1.5.1)
+    vertex_order: bool = True               # with copies, traversal order where cheaper (docs/copies.md 8.1.5.1)
     texcoord_precision: float = 1e-4        # largest texture-coordinate error; 0 = lossless (binary32 exact)
     jobs: int | None = None                 # parallel workers (not in the stream); None = the cores available (parallel.py)
 
@@ -150,7 +150,8 @@ _HELP = {
     "weld": "code vertices that coincide in every frame once (UV-seam copies)",
     "weld_tolerance": "also weld vertices this close in every frame (input units)",
     "vertex_order": "with welded copies, code the vertices along the surface (traversal order, "
-                    "vertex_order_flag) instead of in the input's order; the output keeps the input's",
+                    "vertex_order_flag 1) when that is cheaper than the input's order (False: always "
+                    "the input's order); the output keeps the input's",
     "texcoord_precision": "largest texture-coordinate error",
     "jobs": "worker processes/threads for the segments and the part removal (the stream is the "
             "same for every value); default: the cores available, 1 inside a daemonic worker",

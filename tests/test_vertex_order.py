@@ -3,7 +3,8 @@
 The traversal is checked against the one-queue walk the text gives, its
 independence of the triangulation and of the polygons' order and rotation,
 and end to end: a seam variant coded in traversal order decodes to the
-encoder's reconstruction, seams bit-identical, vertex count and order kept.
+encoder's reconstruction, seams bit-identical, vertex count and order kept;
+the encoder codes the order of the lower price.
 """
 from __future__ import annotations
 
@@ -93,8 +94,15 @@ def variant():
     return split_seams(s.frames[:16], faces, grow_charts(faces, 10, seed=4))
 
 
+@pytest.fixture
+def traversal(monkeypatch):
+    """The encoder made to code vertex_order_flag 1 whatever it costs (a tie keeps the traversal)."""
+    import famc.encoder.vertex_order_choice as choice
+    monkeypatch.setattr(choice, "model_bits", lambda model, cfg: 0)
+
+
 @pytest.mark.parametrize("quads", [False, True])
-def test_traversal_order_round_trips_seams_bit_identical(variant, quads):
+def test_traversal_order_round_trips_seams_bit_identical(variant, quads, traversal):
     from famc.bitstream.surface import Surface
     surface = None
     faces = variant.faces
@@ -113,7 +121,7 @@ def test_traversal_order_round_trips_seams_bit_identical(variant, quads):
     assert on.data != off.data
 
 
-def test_the_flag_is_read_from_the_stream(variant):
+def test_the_flag_is_read_from_the_stream(variant, traversal):
     from famc.bitstream.stream import DecodingContext, parse_payload
     from famc.bitstream.units import UnitType, split_units
     for order in (True, False):
@@ -128,6 +136,34 @@ def test_the_flag_is_read_from_the_stream(variant):
                 index = payload.coded_of_output
                 assert np.array_equal(index, index[first])
                 break
+
+
+@pytest.mark.parametrize("quads", [False, True])
+def test_the_default_codes_the_order_of_the_lower_price(variant, quads, monkeypatch):
+    """vertex_order_flag by price (encoder/vertex_order_choice.py): both orders are priced,
+    on one partition, and the stream is the one of the lower price coded in full."""
+    import famc.encoder.vertex_order_choice as choice
+    from famc.bitstream.surface import Surface
+    surface, faces = None, variant.faces
+    if quads:
+        polygons = Polygons.from_lists(merge_quads(variant.faces, seed=2))
+        surface, faces = Surface(polygons), polygons.fans()[0]
+    priced, prices, labels = choice.model_bits, {}, {}
+
+    def logged(model, cfg):
+        prices[model.layout.ordered] = priced(model, cfg)
+        labels[model.layout.ordered] = model.skin.labels[model.layout.coded_index]   # per output vertex
+        return prices[model.layout.ordered]
+    monkeypatch.setattr(choice, "model_bits", logged)
+    chosen = encode_animation(variant.frames, faces, surface=surface).data
+    assert set(prices) == {True, False} and min(prices.values()) > 0
+    pairs = np.unique(np.stack([labels[True], labels[False]], axis=1), axis=0)
+    # One partition, two numberings (its parts named in order of first coded vertex).
+    assert len(pairs) == len(np.unique(labels[True])) == len(np.unique(labels[False]))
+    monkeypatch.setattr(choice, "model_bits", lambda model, cfg: 0)
+    on = encode_animation(variant.frames, faces, surface=surface).data
+    off = encode_animation(variant.frames, faces, EncoderConfig(vertex_order=False), surface=surface).data
+    assert chosen == (on if prices[True] <= prices[False] else off)
 
 
 def test_the_cli_option_codes_the_output_order():
