@@ -29,7 +29,8 @@ REQUIRED: frozenset[str] = frozenset(
      "vertices>256", "vertex_degree>8", "degenerate_face", "repeated_face", "neighbour_labels>8",
      # the Asset profile's structures (issue 11)
      "asset_profile", "polygons", "vertex_copies", "texcoords_grid", "texcoords_lossless", "materials",
-     "faces_without_material"]
+     "faces_without_material", "vertex_order_flag=0", "vertex_order_flag=1", "polygon_diagonals",
+     "polygon_fans"]
     + [f"weight_bits={w}" for w in range(MAX_WEIGHT_BITS + 1)]
     + [f"transform_linear_bits={b}" for b in range(21)]
     + [f"transform_translation_bits={b}" for b in range(9)]
@@ -74,6 +75,9 @@ def _asset_tags(mesh) -> set[str]:
         tags.add("polygons")
     if mesh.vertex_copies_flag:
         tags.add("vertex_copies")
+        tags.add(f"vertex_order_flag={int(mesh.vertex_order_flag)}")
+    if mesh.polygons_flag:
+        tags.add("polygon_diagonals" if mesh.polygon_diagonals_flag else "polygon_fans")
     if mesh.texcoords_flag:
         tags.add("texcoords_lossless" if mesh.texcoord_header.texcoord_lossless_flag else "texcoords_grid")
     if mesh.materials_flag:
