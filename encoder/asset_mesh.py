@@ -30,16 +30,12 @@ def coded_surface(layout: Layout, cfg: EncoderConfig) -> tuple[np.ndarray, dict[
     surface = layout.surface
     polygons = surface.polygons
     polygons_flag = not polygons.is_triangles()
-    diagonals = None
-    if polygons_flag:
-        diagonals = diagonal_order(polygons, layout.num_output_vertices, layout.rest, cfg.keep_face_order)
+    diagonals, fans = _candidates(layout, cfg.keep_face_order)
     # Fans are searched too (in a fixed order they code the same triangles and infer two
     # corners of every continuing one; in free order a fan-friendly mesh may prefer them):
     # both are priced by the counting sink and the cheaper kept.  The price includes the
     # first frame, whose parallelograms run over the triangulation: a fan's long diagonals
     # saved 46 B of faces and cost 547 B of first frame on the held-out chicken.
-    fans = order_polygons(polygons, layout.num_output_vertices, keep_order=cfg.keep_face_order,
-                          polygons_flag=polygons_flag)
     if diagonals is not None:
         V = layout.num_output_vertices
         fan_bits = faces_cost(fans.triangles, V, fans.fan_start) + _first_frame_bits(layout, fans.triangles, cfg)
@@ -65,6 +61,23 @@ def coded_surface(layout: Layout, cfg: EncoderConfig) -> tuple[np.ndarray, dict[
     fields.update(_texcoord_fields(layout, coded, corners, cfg))
     fields.update(_material_fields(surface, order.order))
     return triangles, fields
+
+
+def _candidates(layout: Layout, keep_order: bool) -> tuple[Any, Any]:
+    """The diagonals' and the fans' orders of ``layout``'s polygons (over the output vertices,
+    so the same for either coded vertex order: kept in ``layout.connectivity`` for the other)."""
+    key = bool(keep_order)
+    if layout.connectivity is not None and layout.connectivity[0] == key:
+        return layout.connectivity[1]
+    polygons = layout.surface.polygons
+    polygons_flag = not polygons.is_triangles()
+    diagonals = None
+    if polygons_flag:
+        diagonals = diagonal_order(polygons, layout.num_output_vertices, layout.rest, keep_order)
+    fans = order_polygons(polygons, layout.num_output_vertices, keep_order=keep_order,
+                          polygons_flag=polygons_flag)
+    layout.connectivity = (key, (diagonals, fans))
+    return diagonals, fans
 
 
 def _first_frame_bits(layout: Layout, triangles: np.ndarray, cfg: EncoderConfig) -> float:

@@ -16,7 +16,7 @@ the decoder derives after ``vertex_copies( )`` (8.1.5).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -38,6 +38,9 @@ class Layout:
     rest: np.ndarray | None = None
     #: vertex_order_flag (8.1.5.1): the coded vertices in traversal order, not output order.
     ordered: bool = False
+    #: (keep_face_order, candidates) of encoder.asset_mesh: the polygons' coding orders over
+    #: the output vertices, searched once and shared by the layout's other vertex order.
+    connectivity: tuple | None = field(default=None, repr=False, compare=False)
 
     @property
     def num_coded_vertices(self) -> int:
