@@ -13,6 +13,12 @@ cProfile on chicken and dance at qp 30, docs in benchmarks/parallel.py):
 * **the part removal's error rows** (40 % of the time, ``error_rows_direct``):
   each vertex's column depends on that vertex alone, so :func:`vertex_map`
   computes blocks of vertices in threads (the kernel releases the GIL).
+* **the skinning fit** (``skinning_fit.normal_equations``, the per-vertex
+  elimination of ``skinning.sparsify``: 10-15 % of the time): every vertex
+  has its own normal equations, so :func:`vertex_blocks` splits the
+  vertices and :func:`block_runner` runs the blocks on threads (numpy's
+  loops, BLAS and LAPACK release the GIL); the frame chunks stay those of
+  the whole V, so each vertex's sums are added in the serial order.
 
 Every worker computes exactly what the serial loop computes, with the same
 code on the same numbers, and the parent puts the results back in order:
@@ -51,6 +57,8 @@ import numpy as np
 POOL_MIN_WORK = 200_000
 #: Fewest multiply-adds (e.g. K · V · F of the error rows) split across threads.
 THREAD_MIN_WORK = 2_000_000
+#: Fewest vertices of a block :func:`vertex_blocks` hands a thread.
+MIN_BLOCK_VERTICES = 64
 
 _JOBS: ContextVar[int] = ContextVar("famc_encoder_jobs", default=1)
 #: The tasks of the running pools by token, inherited by their forked workers (never pickled).
@@ -111,6 +119,42 @@ def vertex_map(kernel: Callable[..., np.ndarray], per_vertex: Sequence[np.ndarra
 
     with ThreadPoolExecutor(max_workers=n, thread_name_prefix="famc-jobs") as pool:
         return np.concatenate(list(pool.map(block, range(n))), axis=axis)
+
+
+def vertex_blocks(V: int, work: int) -> list[slice]:
+    """The ranges of ``V`` vertices the current jobs' threads take, one per job.
+
+    One range (stay in this thread) for one job, ``work`` (multiply-adds)
+    below :data:`THREAD_MIN_WORK`, or fewer than :data:`MIN_BLOCK_VERTICES`
+    vertices a block.
+    """
+    n = current_jobs()
+    if n < 2 or work < THREAD_MIN_WORK or V < n * MIN_BLOCK_VERTICES:
+        return [slice(0, V)]
+    edges = np.linspace(0, V, n + 1).astype(np.int64)
+    return [slice(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:])]
+
+
+@contextlib.contextmanager
+def block_runner(blocks: Sequence[slice]) -> Iterator[Callable[[Callable[[slice], Any]], list[Any]]]:
+    """``run(fn) -> [fn(block) for block in blocks]``, the blocks on threads of one pool.
+
+    The pool lives as long as the ``with`` block, so a loop over frame chunks
+    runs every chunk's blocks on the same threads.  ``fn`` must treat the
+    vertices of its block independently of the others (each vertex's numbers
+    are then the serial ones) and spend its time in code that releases the
+    GIL (numpy's array loops, BLAS and LAPACK, numba ``nogil`` kernels).
+    Block 0 runs in the calling thread, which would otherwise only wait.
+    """
+    if len(blocks) == 1:
+        yield lambda fn: [fn(blocks[0])]
+        return
+    with ThreadPoolExecutor(max_workers=len(blocks) - 1, thread_name_prefix="famc-jobs") as pool:
+        def run(fn: Callable[[slice], Any]) -> list[Any]:
+            rest = [pool.submit(fn, b) for b in blocks[1:]]
+            first = fn(blocks[0])
+            return [first, *(f.result() for f in rest)]
+        yield run
 
 
 def _worker_signals() -> None:

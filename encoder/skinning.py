@@ -20,6 +20,7 @@ from __future__ import annotations
 import numpy as np
 from scipy import sparse
 
+from famc.encoder import parallel
 from famc.encoder.errors import InputError, OptionError
 from famc.encoder.skinning_fit import (NormalEquations, applied, check_inputs, fit_weights,
                                        frame_chunks, homogeneous, normal_equations, solve,
@@ -158,7 +159,24 @@ def sparsify(frames: np.ndarray, X1: np.ndarray, transforms: np.ndarray,
     diag = float(np.linalg.norm(X1.max(axis=0) - X1.min(axis=0)))
     floor = (min_gain * diag) ** 2 * F
     ne = normal_equations(frames, X1, transforms, indices, valid)
-    active = valid[:, 1:].copy()                 # variable j is influence j + 1 (affine constraint)
+    V, n = valid.shape[0], valid.shape[1] - 1
+    # Each vertex's elimination reads its own rows only: blocks of vertices on
+    # the --jobs threads give the serial result (eigh: n + 1 masks a round, ≤ n rounds).
+    blocks = parallel.vertex_blocks(V, work=V * (n + 1) ** 5)
+    with parallel.block_runner(blocks) as run:
+        parts = run(lambda vb: _eliminate(NormalEquations(ne.G[vb], ne.b[vb], ne.c[vb]),
+                                          valid[vb, 1:], floor, max_influences, ridge))
+    active = np.concatenate([a for a, _ in parts])
+    alpha = np.concatenate([x for _, x in parts])
+    kept = np.concatenate([valid[:, :1], active], axis=1)
+    return _compact(indices, kept, weights_from(alpha, kept))
+
+
+def _eliminate(ne: NormalEquations, valid: np.ndarray, floor: float, max_influences: int,
+               ridge: float) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`sparsify`'s backward elimination on the rows of ``ne``: the kept variables
+    (V, n) (variable j is influence j + 1, the affine constraint) and their solution."""
+    active = valid.copy()
     while True:
         current = _errors(ne, active[:, None, :], ridge)[:, 0]
         n = active.shape[1]
@@ -171,9 +189,7 @@ def sparsify(frames: np.ndarray, X1: np.ndarray, transforms: np.ndarray,
         if not drop.any():
             break
         active[np.flatnonzero(drop), j[drop]] = False
-    kept = np.concatenate([valid[:, :1], active], axis=1)
-    w = weights_from(solve(ne.G, ne.b, active, ridge=ridge), kept)
-    return _compact(indices, kept, w)
+    return active, solve(ne.G, ne.b, active, ridge=ridge)
 
 
 def prune_influences(frames: np.ndarray, X1: np.ndarray, transforms: np.ndarray,

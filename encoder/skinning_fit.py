@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from famc.encoder import parallel
 from famc.encoder.errors import InputError, OptionError
 
 #: Largest number of float64 elements a per-chunk temporary may hold (32 MiB).
@@ -72,24 +73,44 @@ def applied(transforms: np.ndarray, indices: np.ndarray, xh: np.ndarray) -> np.n
 
 def normal_equations(frames: np.ndarray, X1: np.ndarray, transforms: np.ndarray,
                      indices: np.ndarray, valid: np.ndarray) -> NormalEquations:
-    """Accumulate eq. 7's normal equations under the affine constraint over all frames, chunk by chunk."""
+    """Accumulate eq. 7's normal equations under the affine constraint over all frames, chunk by chunk.
+
+    Each chunk is read once; its terms are summed on the ``--jobs`` threads by
+    blocks of vertices (:func:`famc.encoder.parallel.vertex_blocks`).  A
+    vertex's sums depend on its own rows only, and the frame chunks on the
+    whole V, so they are the serial sums for every number of jobs.
+    """
     F, V, _ = frames.shape
     L = indices.shape[1]
     n = L - 1
-    G, b, c = np.zeros((V, n, n)), np.zeros((V, n)), np.zeros(V)
+    ne = NormalEquations(np.zeros((V, n, n)), np.zeros((V, n)), np.zeros(V))
     xh = homogeneous(X1)
-    for sl in frame_chunks(F, V, L):
-        P = applied(transforms[:, sl], indices, xh) * valid[None, :, :, None]
-        design, target = P[:, :, 1:] - P[:, :, :1], frames[sl] - P[:, :, 0]
-        design *= valid[None, :, 1:, None]
-        # (V, n, 3·Fc) rows so that the sums over frames and xyz are one matmul.
-        r = np.ascontiguousarray(target.transpose(1, 0, 2)).reshape(V, -1)
-        c += np.einsum("vk,vk->v", r, r)
-        if n:
-            D = np.ascontiguousarray(design.transpose(1, 2, 0, 3)).reshape(V, n, -1)
-            G += np.matmul(D, D.transpose(0, 2, 1))
-            b += np.einsum("vnk,vk->vn", D, r)
-    return NormalEquations(G, b, c)
+    blocks = parallel.vertex_blocks(V, work=F * V * L * (12 + 3 * L))
+    with parallel.block_runner(blocks) as run:
+        for sl in frame_chunks(F, V, L):
+            X, T = frames[sl], transforms[:, sl]
+            run(lambda vb: _accumulate(ne, vb, X[:, vb], T, indices[vb], xh[vb], valid[vb]))
+    return ne
+
+
+def _accumulate(ne: NormalEquations, vb: slice, X: np.ndarray, T: np.ndarray,
+                indices: np.ndarray, xh: np.ndarray, valid: np.ndarray) -> None:
+    """Add one frame chunk's terms to the rows ``vb`` of ``ne`` (in place).
+
+    ``X`` (Fc, Vb, 3) the chunk's targets of those vertices, ``T`` (K, Fc, 3, 4)
+    its transforms, ``indices``, ``xh``, ``valid`` the vertices' rows.
+    """
+    n = indices.shape[1] - 1
+    P = applied(T, indices, xh) * valid[None, :, :, None]
+    design, target = P[:, :, 1:] - P[:, :, :1], X - P[:, :, 0]
+    design *= valid[None, :, 1:, None]
+    # (Vb, n, 3·Fc) rows so that the sums over frames and xyz are one matmul.
+    r = np.ascontiguousarray(target.transpose(1, 0, 2)).reshape(X.shape[1], -1)
+    ne.c[vb] += np.einsum("vk,vk->v", r, r)
+    if n:
+        D = np.ascontiguousarray(design.transpose(1, 2, 0, 3)).reshape(X.shape[1], n, -1)
+        ne.G[vb] += np.matmul(D, D.transpose(0, 2, 1))
+        ne.b[vb] += np.einsum("vnk,vk->vn", D, r)
 
 
 def solve(G: np.ndarray, b: np.ndarray, active: np.ndarray, *, ridge: float = 0.0,

@@ -30,6 +30,7 @@ def no_thresholds(monkeypatch):
     """Pool and threads even for the tiny sample (the forked workers inherit the patch)."""
     monkeypatch.setattr(parallel, "POOL_MIN_WORK", 0)
     monkeypatch.setattr(parallel, "THREAD_MIN_WORK", 0)
+    monkeypatch.setattr(parallel, "MIN_BLOCK_VERTICES", 1)
 
 
 def _only_in_workers(monkeypatch) -> None:
@@ -124,6 +125,61 @@ def test_vertex_blocks_are_joined_in_order(no_thresholds):
     with parallel.using(3):
         got = parallel.vertex_map(lambda a, s: (a * s).T, (x,), (2.0,), axis=1, work=1)
     assert np.array_equal(got, (x * 2.0).T)
+
+
+def _skinning_problem(V: int = 301, F: int = 9, K: int = 7, L: int = 5):
+    """Random eq.-7 inputs: frames, first frame, transforms and padded influence sets."""
+    rng = np.random.default_rng(15)
+    frames = rng.normal(size=(F, V, 3))
+    A = np.tile(np.eye(3, 4), (K, F, 1, 1)) + 0.1 * rng.normal(size=(K, F, 3, 4))
+    indices = rng.integers(0, K, size=(V, L))
+    valid = rng.random((V, L)) < 0.7
+    valid[:, 0] = True
+    return frames, frames[0], A, (indices, valid)
+
+
+def test_the_skinning_fit_split_over_vertex_blocks_is_the_serial_one(no_thresholds, monkeypatch):
+    from famc.encoder import skinning, skinning_fit
+    frames, X1, A, sets = _skinning_problem()
+    # Frame chunks of 2 frames: the blocks accumulate over several chunks.
+    monkeypatch.setattr(skinning_fit, "CHUNK_ELEMENTS", 2 * 12 * X1.shape[0] * sets[0].shape[1])
+    runs = {}
+    for jobs in (1, 2, 3):
+        with parallel.using(jobs):
+            assert len(parallel.vertex_blocks(X1.shape[0], work=1)) == jobs
+            ne = skinning_fit.normal_equations(frames, X1, A, *sets)
+            pruned = skinning.prune_influences(frames, X1, A, sets, keep=3)
+            runs[jobs] = (ne.G, ne.b, ne.c, *pruned,
+                          *skinning.sparsify(frames, X1, A, sets, 3, min_gain=0.05))
+    assert runs[1][0].shape == (301, 4, 4) and runs[1][-3].shape[1] <= 3
+    for jobs in (2, 3):
+        for serial, split in zip(runs[1], runs[jobs]):
+            assert serial.dtype == split.dtype and np.array_equal(serial, split)
+
+
+def test_the_error_rows_in_lanes_are_the_ones_vertex_by_vertex():
+    # error_rows_direct picks its loop by the number of parts: both must give the same bits,
+    # on whole blocks of LANES vertices, a ragged last block, and a thread's block of vertices.
+    from famc.encoder.segmentation import table_kernels as tk
+    rng = np.random.default_rng(15)
+    for V, F, K in ((1, 1, 2), (tk.LANES + 3, 4, 3), (2 * tk.LANES, 3, 2), (150, 6, 5)):
+        x, yv = 10.0 * rng.normal(size=(V, 3)), rng.normal(size=(V, F, 3))
+        A = rng.normal(size=(K, F, 3, 4))
+        by_vertex = tk._rows_by_vertex(x, yv, A)
+        assert np.array_equal(tk._rows_by_lanes(x, yv, A), by_vertex)
+        assert np.array_equal(tk.error_rows_direct(x[V // 3:], yv[V // 3:], A), by_vertex[:, V // 3:])
+        assert np.array_equal(tk.error_rows_direct(x, yv, A[:1]), by_vertex[:1])
+        assert np.all(by_vertex >= 0.0) and by_vertex.shape == (K, V)
+
+
+def test_a_thread_block_error_reaches_the_caller(no_thresholds):
+    def fn(block):
+        if block.start > 0:
+            raise InputError("block failed")
+        return block.stop
+    with parallel.using(2), pytest.raises(InputError, match="block failed"):
+        with parallel.block_runner(parallel.vertex_blocks(10, work=1)) as run:
+            run(fn)
 
 
 def test_jobs_option_values():
