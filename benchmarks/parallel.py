@@ -1,6 +1,6 @@
 """``--jobs``: whole-process encode time of this tree at --jobs 1 / 2 against an old tree.
 
-    python benchmarks/parallel.py --old /tmp/ab6428b [--rounds 3] [--qp 30] [--only chicken]
+    python benchmarks/parallel.py --old /tmp/ab6428b [--rounds 3] [--qp 30] [--only chicken] [--jobs 2]
     python benchmarks/parallel.py --stages [--only dance]    # where the serial CPU goes (Amdahl)
 
 Old tree: ``git worktree add /tmp/ab6428b ab6428b`` and its own venv there
@@ -21,11 +21,19 @@ sequence: the median wall ratios old / new -j2 and new -j1 / new -j2, the
 same ratios of CPU, and whether the streams are byte-identical (new -j1 and
 -j2 must be; old and new may differ where the coding changed since).
 
-On a loaded machine the wall ratio says little (the run gets what the
-others leave).  ``--stages`` times a serial encode in this process by CPU
-seconds of the parts --jobs runs in parallel (the part removal's error
-rows, the segment loop) and the rest, and prints the parallel fraction p
+Before the runs (and alone with ``--stages``) a serial encode in this
+process is timed by CPU seconds of the parts --jobs runs in parallel (the
+part removal's error rows, the segment loop, the skinning fit's normal
+equations and per-vertex elimination) and the rest: the parallel fraction p
 and the speed-up 1 / ((1 − p) + p / 2) it allows on two free cores.
+
+On a loaded machine the wall ratio says little (the run gets what the
+others leave), so the summary prints beside it, per sequence: p in process
+and of the whole process (the parallel CPU over new -j1's whole-process
+CPU), their Amdahl bounds, the serial CPU of old and new -j1 (a serial
+regression shows here), the wall ratio old / new -jN with the load averages
+of the runs, and the CPU-based bound old CPU / (new -j1 CPU − (1 − 1/N) ·
+parallel CPU): the ratio two free cores would give.
 """
 from __future__ import annotations
 
@@ -83,22 +91,27 @@ def _run(cmd: list[str]) -> tuple[float, float]:
     return time.perf_counter() - t, _cpu_children() - c
 
 
-def _variants(old: Path | None) -> dict[str, tuple[Path, list[str]]]:
+def _variants(old: Path | None, jobs: int) -> dict[str, tuple[Path, list[str]]]:
     new_bin = Path(sys.executable).parent
-    variants = {"new-j1": (new_bin, ["--jobs", "1"]), "new-j2": (new_bin, ["--jobs", "2"])}
+    variants = {"new-j1": (new_bin, ["--jobs", "1"]), f"new-j{jobs}": (new_bin, ["--jobs", str(jobs)])}
     if old is not None:
         variants = {"old": (old / ".venv" / "bin", []), **variants}
     return variants
 
 
 def compare(inputs: dict[str, tuple[str, str]], variants: dict[str, tuple[Path, list[str]]],
-            rounds: int, qp: int, folder: Path) -> None:
-    """Alternating whole-process runs; prints each run and the median ratios per sequence."""
+            rounds: int, qp: int, folder: Path
+            ) -> tuple[dict[str, dict[str, tuple[float, float]]], dict[str, list[float]]]:
+    """Alternating whole-process runs; prints each run and the median ratios per sequence.
+
+    Returns per sequence the median (wall, CPU) of each variant and the load averages seen.
+    """
     for bin_dir, _ in variants.values():        # kernels into the numba cache, imports warm
         subprocess.run([str(bin_dir / "famc-encode"), "--sample", "articulated_chain", "-q",
                         "-b", str(folder / "warm.famc")], check=True)
     names = list(variants)
     times: dict[tuple[str, str], list[tuple[float, float]]] = {}
+    loads: dict[str, list[float]] = {}
     streams: dict[tuple[str, str], set[bytes]] = {}
     for r in range(rounds):
         order = names[r % len(names):] + names[:r % len(names)]
@@ -107,33 +120,41 @@ def compare(inputs: dict[str, tuple[str, str]], variants: dict[str, tuple[Path, 
                 bin_dir, extra = variants[v]
                 out = folder / f"{seq}.{v}.famc"
                 load = os.getloadavg()[0]
+                loads.setdefault(seq, []).append(load)
                 wall, cpu = _run([str(bin_dir / "famc-encode"), "-i", obj, "--cache", pc2, "-b", str(out),
                                   "-q", "--qp", str(qp), *extra])
                 times.setdefault((seq, v), []).append((wall, cpu))
                 streams.setdefault((seq, v), set()).add(out.read_bytes())
                 print(f"round {r + 1} {seq:8s} {v:7s} wall {wall:7.2f} s  cpu {cpu:7.2f} s  "
                       f"load {load:5.2f}", flush=True)
-    print("\nmedian ratios (wall | cpu); > 1: new -j2 faster")
+    jn = names[-1]
+    print(f"\nmedian ratios (wall | cpu); > 1: {jn} faster")
+    medians = {}
     for seq in inputs:
-        med = {v: [statistics.median(x[i] for x in times[seq, v]) for i in (0, 1)] for v in names}
-        same = streams[seq, "new-j1"] == streams[seq, "new-j2"] and len(streams[seq, "new-j1"]) == 1
+        med = {v: tuple(statistics.median(x[i] for x in times[seq, v]) for i in (0, 1)) for v in names}
+        medians[seq] = med
+        same = streams[seq, "new-j1"] == streams[seq, jn] and len(streams[seq, "new-j1"]) == 1
         line = f"{seq:8s}"
         for v in names[:-1]:
-            line += (f"  {v}/new-j2 wall {med[v][0] / med['new-j2'][0]:.3f} "
-                     f"cpu {med[v][1] / med['new-j2'][1]:.3f}")
+            line += (f"  {v}/{jn} wall {med[v][0] / med[jn][0]:.3f} "
+                     f"cpu {med[v][1] / med[jn][1]:.3f}")
         line += f"  -j1 == -j2 streams: {same}"
         if "old" in names:
             line += f"; old == new: {streams[seq, 'old'] == streams[seq, 'new-j1']}"
         print(line)
+    return medians, loads
 
 
-def stages(inputs: dict[str, tuple[str, str]], qp: int) -> None:
-    """CPU seconds of a serial encode's parallel parts and the Amdahl bound of two cores."""
-    from famc.encoder import pipeline
+def stages(inputs: dict[str, tuple[str, str]], qp: int) -> dict[str, tuple[float, float]]:
+    """CPU seconds of a serial encode's parallel parts and the Amdahl bound of two cores.
+
+    Returns per sequence (CPU seconds of the parts --jobs splits, of the whole encode).
+    """
+    from famc.encoder import pipeline, skinning
     from famc.encoder.config import EncoderConfig
     from famc.encoder.formats import read_animation
     from famc.encoder.segmentation import merging
-    spent = {"error rows": 0.0, "segments": 0.0}
+    spent = {"error rows": 0.0, "segments": 0.0, "skinning fit": 0.0}
 
     def timed(fn, key):
         def wrapper(*args, **kwargs):
@@ -148,6 +169,10 @@ def stages(inputs: dict[str, tuple[str, str]], qp: int) -> None:
     from famc.encoder.segmentation import removal
     removal.few_error_rows = merging.few_error_rows
     pipeline.best_segment = timed(pipeline.best_segment, "segments")
+    # The skinning fit's threaded parts: the normal equations and the per-vertex elimination.
+    skinning.normal_equations = timed(skinning.normal_equations, "skinning fit")
+    skinning._eliminate = timed(skinning._eliminate, "skinning fit")
+    out = {}
     for seq, (obj, pc2) in inputs.items():
         a = read_animation(obj, pc2)
         pipeline.encode_animation(a.frames[:70], a.faces, EncoderConfig(qp=qp, jobs=1))   # warm
@@ -156,10 +181,45 @@ def stages(inputs: dict[str, tuple[str, str]], qp: int) -> None:
         t = time.process_time()
         pipeline.encode_animation(a.frames, a.faces, EncoderConfig(qp=qp, jobs=1))
         total = time.process_time() - t
-        p = sum(spent.values()) / total
+        par = sum(spent.values())
+        p = par / total
         parts = ", ".join(f"{k} {v:.2f} s" for k, v in spent.items())
-        print(f"{seq:8s} serial CPU {total:.2f} s: {parts}, rest {total - sum(spent.values()):.2f} s; "
-              f"p = {p:.3f}, two free cores allow {1.0 / ((1.0 - p) + p / 2.0):.2f}x")
+        print(f"{seq:8s} serial CPU {total:.2f} s: {parts}, rest {total - par:.2f} s; "
+              f"p = {p:.3f}, two free cores allow {amdahl(p, 2):.2f}x", flush=True)
+        out[seq] = (par, total)
+    return out
+
+
+def amdahl(p: float, n: int) -> float:
+    """The speed-up ``1 / ((1 − p) + p / n)`` of ``n`` free cores on a parallel fraction ``p``."""
+    return 1.0 / ((1.0 - p) + p / n)
+
+
+def summary(medians: dict[str, dict[str, tuple[float, float]]], loads: dict[str, list[float]],
+            parallel: dict[str, tuple[float, float]], jobs: int) -> None:
+    """Per sequence: p, its Amdahl bound, serial CPU new vs old, wall old / -jN, CPU-based bound.
+
+    The CPU-based bound is what the new tree's -jN would gain on ``jobs``
+    free cores: ``old CPU / (new -j1 CPU − (1 − 1/N) · parallel CPU)``, the
+    parallel CPU from ``--stages`` (in-process, so p of the whole process is
+    a little lower than the in-process one: start-up, reading, writing).
+    """
+    jn = f"new-j{jobs}"
+    print(f"\nper sequence (medians; load average over the runs in brackets); > 1: new faster")
+    for seq, med in medians.items():
+        par, total = parallel.get(seq, (float("nan"), float("nan")))
+        p_in, cpu1 = par / total, med["new-j1"][1]
+        p_proc = par / cpu1
+        line = (f"{seq:8s} p {p_in:.3f} (whole process {p_proc:.3f}), Amdahl {amdahl(p_in, jobs):.2f}x "
+                f"(whole process {amdahl(p_proc, jobs):.2f}x)")
+        if "old" in med:
+            old_cpu = med["old"][1]
+            bound = old_cpu / (cpu1 - (1.0 - 1.0 / jobs) * par)
+            line += (f"; serial CPU old {old_cpu:.2f} s new -j1 {cpu1:.2f} s (old/new {old_cpu / cpu1:.3f})"
+                     f"; wall old/{jn} {med['old'][0] / med[jn][0]:.3f} "
+                     f"[load {min(loads[seq]):.1f}-{max(loads[seq]):.1f}]"
+                     f"; CPU-based bound old/{jn} {bound:.2f}x")
+        print(line)
 
 
 def main() -> None:
@@ -168,15 +228,17 @@ def main() -> None:
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--qp", type=int, default=30)
     ap.add_argument("--only", action="append", choices=SEQUENCES, help="a sequence (repeatable)")
-    ap.add_argument("--stages", action="store_true", help="serial CPU per stage (Amdahl) instead")
+    ap.add_argument("--jobs", type=int, default=2, help="N of the new tree's -jN runs (default 2)")
+    ap.add_argument("--stages", action="store_true", help="only the serial CPU per stage (Amdahl)")
     args = ap.parse_args()
     print(f"load average {os.getloadavg()}, cores available {len(os.sched_getaffinity(0))}")
     with tempfile.TemporaryDirectory() as tmp:
         inputs = _inputs(args.only or list(SEQUENCES), Path(tmp))
-        if args.stages:
-            stages(inputs, args.qp)
-        else:
-            compare(inputs, _variants(args.old), args.rounds, args.qp, Path(tmp))
+        parallel = stages(inputs, args.qp)
+        if not args.stages:
+            medians, loads = compare(inputs, _variants(args.old, args.jobs), args.rounds, args.qp,
+                                     Path(tmp))
+            summary(medians, loads, parallel, args.jobs)
 
 
 if __name__ == "__main__":
