@@ -26,7 +26,11 @@ API_OPTIONS = {
     "config": ("path", "a 'key = value' configuration file (famc-encode -c); keyword options override it"),
     "target_kg": ("float > 0", "rate control: choose qp and the residual step for this KG error in % "
                                "(famc-encode --target-kg); exclusive with target_rmse"),
-    "target_rmse": ("float > 0", "rate control by RMSE relative to the bbox diagonal (--target-rmse)"),
+    "target_rmse": ("float > 0", "rate control by RMSE relative to the bbox diagonal (--target-rmse); "
+                                 "either target not met within 5 % raises "
+                                 "famc.encoder.ratecontrol.TargetMissed (an OptionError) whose .result "
+                                 "is the closest encode and .reached its error; a target coarser than "
+                                 "qp 0 reaches raises OptionError"),
     "progress": ("bool; default False", "a progress line on standard error when it is a terminal"),
     "usd_prim": ("str, an absolute prim path", "USD input file: the UsdGeomMesh to encode "
                                                "(famc-encode --usd-prim); default the stage's first"),

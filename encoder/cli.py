@@ -6,6 +6,10 @@ import os
 import sys
 import time
 
+#: Exit status of a rate control that missed its target within 5 % (--target-kg/--target-rmse):
+#: the stream closest to the target is written all the same (0, 1, 2, 130: famc.bitstream.tool).
+EXIT_TARGET_MISSED = 3
+
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
@@ -15,7 +19,11 @@ def build_parser() -> argparse.ArgumentParser:
                "Timing: the stream records the input's frame rate (MDD frame times; 25/sampleRate "
                "for a PC2 whose sampleRate is not 1) or --fps; when nothing gives one it records "
                "none and every output plays at 25 fps. A start frame (PC2 startFrame, a first MDD "
-               "time) is not kept: decoded frames are numbered from 0.")
+               "time) is not kept: decoded frames are numbered from 0. "
+               "Exit status: 0 success; 1 a data error (also a --target-kg/--target-rmse coarser than "
+               "qp 0 reaches: nothing written); 2 a usage error; 3 --target-kg/--target-rmse not met "
+               "within 5 % (the stream closest to the target is written and one line says what it "
+               "reached and what to give instead); 130/143 interrupted.")
     src = p.add_argument_group("input")
     src.add_argument("-i", "--input", help="OBJ (frame 1 + connectivity), an OBJ sequence "
                      "('frames/%%04d.obj'), a directory of OBJ files, a USD file (.usd/.usda/.usdc/.usdz, "
@@ -41,11 +49,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--qp", type=int, help="quality: higher means higher quality and more bits")
     p.add_argument("--segment-frames", type=int, help="frames per independently decodable segment (default 64)")
     target = p.add_mutually_exclusive_group()
-    target.add_argument("--target-kg", type=float, help="rate control: choose qp for this KG error "
-                        "(%%); --qp is then where the search starts")
+    target.add_argument("--target-kg", type=float, help="rate control: choose the setting for this KG error "
+                        "(%%), met within 5 %% or exit status 3 (the closest stream is written); with "
+                        "--effort or explicit quantisers --qp is where the search starts")
     target.add_argument("--target-rmse", type=float,
-                        help="rate control: choose qp for this RMSE relative to the bbox diagonal "
-                             "(--qp: where the search starts)")
+                        help="rate control: choose the setting for this RMSE relative to the bbox "
+                             "diagonal (as --target-kg: within 5 %% or exit 3)")
     p.add_argument("--effort", type=int, choices=(0, 1, 2),
                    help="parameter search: 0 (default) = the fixed rules of --qp; 1 = choose the "
                         "segmentation bound per sequence, candidates coded on a few segments and "
@@ -185,9 +194,15 @@ def _encode(args: argparse.Namespace) -> int:
     if targeted:
         from famc.encoder.ratecontrol import encode_to_target
         kind, goal = ("kg", args.target_kg) if args.target_kg is not None else ("rmse", args.target_rmse)
-        result, reached = encode_to_target(frames, faces, cfg, kind=kind, target=goal, fps=fps,
-                                           surface=surface, progress=not args.quiet)
-        if not args.quiet:
+        from famc.encoder.ratecontrol import TargetMissed
+        try:
+            result, reached = encode_to_target(frames, faces, cfg, kind=kind, target=goal, fps=fps,
+                                               surface=surface, progress=not args.quiet)
+        except TargetMissed as missed:      # the closest stream is written; exit 3 says it missed
+            result, reached, status = missed.result, missed.reached, missed
+        else:
+            status = None
+        if not args.quiet and status is None:
             print(f"rate control: {kind} target {goal:g}, reached {reached:.4g} at qp {result.config.qp}",
                   file=sys.stderr)
     else:
@@ -208,6 +223,9 @@ def _encode(args: argparse.Namespace) -> int:
     if args.md5:
         # The stream itself may be on standard output: the MD5 line goes to stderr then.
         print(f"MD5 {result.md5}", file=sys.stderr if args.bitstream == STDIO else sys.stdout)
+    if targeted and status is not None:
+        print(f"famc-encode: target missed: {status}", file=sys.stderr)
+        return EXIT_TARGET_MISSED
     return 0
 
 

@@ -1,17 +1,26 @@
-"""Rate control by quality target: ``--target-kg`` / ``--target-rmse`` (issue: rate and speed).
+"""Rate control by quality target: ``--target-kg`` / ``--target-rmse`` (issue 15 item 1).
 
-The error falls by about 2^(1/6) per qp step (the residual step halves every 6),
-so the qp that meets a target is found by secant steps on log(error) against
-qp, each step a real encode measured against the original; the encode whose
-error is nearest the target (in log terms) is kept, and its residual step is
-then scaled for the last few per cent.  At ``effort`` ≥ 1 every qp's encode
-runs the rate–distortion search (:mod:`famc.encoder.rdsearch`), and the last
-step keeps the partition and parameters the search chose for the best qp.
+The promise: the stream returned has its measured error within :data:`TOLERANCE`
+(5 %) of the target; a target no setting tried lands within it is never
+returned silently — :class:`TargetMissed` carries the closest encode, what it
+reached and what to give instead (``famc-encode`` writes that stream and exits
+with status 3).  A target coarser than qp 0 reaches is refused outright
+(:class:`~famc.encoder.errors.OptionError`, nothing written).
+
+At ``effort`` 0 without explicit quantisers the target is landed by a
+fractional qp along the rules, at about one encode (:mod:`famc.encoder.rc_landing`:
+one segmentation continued from bound to bound, candidates probed on a few
+segments, only the final setting coded in full).  With ``effort`` ≥ 1, an
+imposed partition or explicit ``max_error`` / ``position_bits`` /
+``linear_bits`` / ``translation_bits`` / ``residual_qstep``, the integer qp
+is found by secant steps on log(error) against qp, each a real encode (the
+error falls by about 2^(1/6) per qp), and the residual step of the nearest is
+scaled for the last per cent.
 """
 from __future__ import annotations
 
 import math
-from dataclasses import replace
+from dataclasses import dataclass, field, replace
 from typing import Callable
 
 import numpy as np
@@ -20,10 +29,38 @@ from famc.encoder.config import QP_MAX, QP_MIN, QSTEP_MAX, EncoderConfig
 from famc.encoder.errors import OptionError
 from famc.encoder.formats import validate_animation
 from famc.encoder.pipeline import EncodeResult, encode_animation
-from famc.encoder.progress import as_progress
+from famc.encoder.progress import Progress, as_progress
 
+#: The promise: the measured error is within 5 % of the target, else :class:`TargetMissed`.
+TOLERANCE = 0.05
+#: Encodes of the integer-qp search at most (effort ≥ 1, explicit quantisers).
 MAX_ENCODES = 6
-TOLERANCE = 0.10
+
+
+class TargetMissed(OptionError):
+    """No setting the rate control tried lands within :data:`TOLERANCE` of the target.
+
+    ``result`` is the encode closest to the target (a valid stream: ``famc-encode``
+    writes it and exits with status 3), ``reached`` its measured error.
+    """
+
+    def __init__(self, message: str, result: EncodeResult, reached: float, kind: str,
+                 target: float) -> None:
+        super().__init__(message)
+        self.result, self.reached, self.kind, self.target = result, reached, kind, target
+
+
+@dataclass
+class Stats:
+    """What one rate control cost (benchmarks and tests pass one as ``stats``)."""
+    predicted_qp: float = math.nan
+    segmentations: int = 0              # bound ladders segmented (decimation + first removal)
+    model_builds: int = 0               # candidates' models (skinning fit on a partition)
+    probed_segments: int = 0            # segments coded to read a candidate's error level
+    full_encodes: int = 0               # passes over every segment
+    #: (fractional qp, residual_qstep, error in the target's unit, measured on every frame)
+    points: list[tuple[float, int, float, bool]] = field(default_factory=list)
+    labels: np.ndarray | None = field(default=None, repr=False)   # the returned stream's partition (fast path)
 
 
 def _measure(kind: str) -> Callable[[np.ndarray, np.ndarray], float]:
@@ -32,22 +69,46 @@ def _measure(kind: str) -> Callable[[np.ndarray, np.ndarray], float]:
 
 
 def encode_to_target(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, *, kind: str,
-                     target: float, **kwargs: object) -> tuple[EncodeResult, float]:
-    """The encode whose ``kind`` error ("kg" in %, or "rmse" relative to the diagonal)
-    is nearest ``target``; returns it with its measured error.  ``kwargs`` go to every
-    encode (``fps``, ``labels``, ``surface``; ``progress``, true or a shared
-    :class:`~famc.encoder.progress.Progress`, names each trial)."""
-    if not (math.isfinite(target) and target > 0):
+                     target: float, stats: Stats | None = None,
+                     **kwargs: object) -> tuple[EncodeResult, float]:
+    """The encode whose ``kind`` error ("kg" in %, or "rmse" relative to the diagonal) is
+    within :data:`TOLERANCE` of ``target``; returns it with its measured error.
+
+    ``kwargs`` go to the encodes (``fps``, ``labels``, ``surface``; ``progress``, true
+    or a shared :class:`~famc.encoder.progress.Progress`, names each trial).  Raises
+    :class:`OptionError` for a target that is not a positive number or coarser than
+    qp 0 reaches, and :class:`TargetMissed` (an OptionError holding the closest encode
+    as ``.result`` and its error as ``.reached``) when no setting lands within the
+    tolerance.  ``result.config`` holds every value explicit.
+    """
+    if kind not in ("kg", "rmse"):
+        raise OptionError(f"the rate control's target is 'kg' or 'rmse', got {kind!r}")
+    if not (isinstance(target, (int, float, np.floating, np.integer)) and not isinstance(target, bool)
+            and math.isfinite(target) and target > 0):
         raise OptionError(f"the {kind} target must be a positive number, got {target!r}")
+    stats = stats if stats is not None else Stats()
     with as_progress(kwargs.pop("progress", None)) as bar:
-        return _to_target(frames, faces, cfg, kind, target, {**kwargs, "progress": bar})
+        frames, faces = validate_animation(frames, faces)
+        kwargs = {**kwargs, "progress": bar}
+        if _fast_path(cfg, kwargs):
+            from famc.encoder.rc_landing import land
+            best = land(frames, faces, cfg, kind, float(target), kwargs, stats, bar)
+        else:
+            best = _by_qp(frames, faces, cfg, kind, float(target), kwargs, stats)
+    _check_reached(best, kind, float(target))
+    return best
 
 
-def _to_target(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, kind: str, target: float,
-               kwargs: dict) -> tuple[EncodeResult, float]:
-    """:func:`encode_to_target` once its progress line is open (``kwargs["progress"]``)."""
+def _fast_path(cfg: EncoderConfig, kwargs: dict) -> bool:
+    """Whether the fractional-qp landing applies: every quantiser is the rules', no search."""
+    explicit = (cfg.max_error, cfg.position_bits, cfg.linear_bits, cfg.translation_bits, cfg.residual_qstep)
+    return cfg.effort == 0 and all(v is None for v in explicit) and kwargs.get("labels") is None
+
+
+def _by_qp(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, kind: str, target: float,
+           kwargs: dict, stats: Stats) -> tuple[EncodeResult, float]:
+    """The integer qp by secant steps (each a real encode), then the residual step scaled."""
     error_of = _measure(kind)
-    frames, faces = validate_animation(frames, faces)
     tried: dict[int, tuple[EncodeResult, float]] = {}
     partitions: dict[int, np.ndarray | None] = {}
     qp = cfg.qp
@@ -56,34 +117,19 @@ def _to_target(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, kind: 
     for n in range(MAX_ENCODES):
         with bar.within(f"rate control {n + 1}: qp {qp} ({kind} target {target:g}{last})"):
             result, partitions[qp] = _encode(frames, faces, replace(cfg, qp=qp), kwargs)
+        stats.full_encodes += 1
         error = float(error_of(frames, result.reconstruction))
+        stats.points.append((float(qp), result.config.residual_qstep, error, True))
         last = f", qp {qp} gave {error:.3g}"
         tried[qp] = (result, error)
-        if error == 0.0 or abs(error / target - 1.0) <= TOLERANCE / 2:
+        if error == 0.0 or abs(error / target - 1.0) <= TOLERANCE:
             break
         step = 6.0 * math.log2(error / target)          # error ∝ 2^(-qp/6)
         qp = int(min(QP_MAX, max(QP_MIN, round(qp + step))))
         if qp in tried:
             break
     qp = min(tried, key=lambda q: abs(math.log(max(tried[q][1], 1e-30) / target)))
-    best = _fine_tune(frames, faces, tried[qp], partitions[qp], error_of, target, kwargs)
-    _check_reached(best, kind, target)
-    return best
-
-
-def _check_reached(best: tuple[EncodeResult, float], kind: str, target: float) -> None:
-    """Refuse a target beyond the coarsest or the finest setting instead of missing it silently."""
-    result, error = best
-    cfg = result.config
-    if abs(error / target - 1.0) <= TOLERANCE:
-        return
-    if error < target and cfg.residual_qstep >= QSTEP_MAX:
-        raise OptionError(f"the {kind} target {target:g} is beyond the coarsest setting: famc's "
-                          f"coarsest residual step (qp {cfg.qp}, residual_qstep {QSTEP_MAX}) already "
-                          f"reaches {error:.4g}; give a target of at most {error:.4g}")
-    if error > target and cfg.qp >= QP_MAX and cfg.residual_qstep <= 1:
-        raise OptionError(f"the {kind} target {target:g} is finer than famc's finest setting "
-                          f"(qp {QP_MAX}) reaches: {error:.4g}; give a target of at least {error:.4g}")
+    return _fine_tune(frames, faces, tried[qp], partitions[qp], error_of, target, kwargs, stats)
 
 
 def _encode(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig,
@@ -102,13 +148,13 @@ def _encode(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig,
 
 def _fine_tune(frames: np.ndarray, faces: np.ndarray, best: tuple[EncodeResult, float],
                labels: np.ndarray | None, error_of: Callable[[np.ndarray, np.ndarray], float],
-               target: float, kwargs: dict) -> tuple[EncodeResult, float]:
+               target: float, kwargs: dict, stats: Stats) -> tuple[EncodeResult, float]:
     """Between two qps the error moves by 12 %: scale the residual step of the best qp
     (error ∝ step) for a landing within the tolerance, on the partition it was coded with."""
     kwargs = {**kwargs, "labels": labels if labels is not None else kwargs.get("labels")}
     for _ in range(2):
         result, error = best
-        if error == 0.0 or abs(error / target - 1.0) <= TOLERANCE / 2:
+        if error == 0.0 or abs(error / target - 1.0) <= TOLERANCE:
             break
         qstep = min(QSTEP_MAX, max(1, round(result.config.residual_qstep * target / error)))
         if qstep == result.config.residual_qstep:
@@ -119,8 +165,52 @@ def _fine_tune(frames: np.ndarray, faces: np.ndarray, best: tuple[EncodeResult, 
                                      **kwargs)
         trial.config = replace(trial.config, effort=result.config.effort)
         trial_error = float(error_of(frames, trial.reconstruction))
+        stats.full_encodes += 1
+        stats.points.append((float(trial.config.qp), qstep, trial_error, True))
         if abs(math.log(max(trial_error, 1e-30) / target)) < abs(math.log(max(error, 1e-30) / target)):
             best = (trial, trial_error)
         else:
             break
     return best
+
+
+def _check_reached(best: tuple[EncodeResult, float], kind: str, target: float) -> None:
+    """Raise :class:`TargetMissed` with the closest encode when it is outside the tolerance
+    (an :class:`OptionError` without a stream when even qp 0 is finer than the target)."""
+    result, error = best
+    cfg = result.config
+    if error == 0.0 or abs(error / target - 1.0) <= TOLERANCE:
+        return
+    setting = f"qp {cfg.qp}, residual_qstep {cfg.residual_qstep}"
+    if error < target and cfg.qp <= QP_MIN:
+        # Better than asked at the coarsest setting: a target in the wrong units, refused (exit 1).
+        raise OptionError(f"the {kind} target {target:g} is beyond the coarsest setting: famc's "
+                          f"coarsest qp ({setting}) already reaches {error:.4g}; give a target of "
+                          f"at most {error:.4g}")
+    if error > target and cfg.qp >= QP_MAX:
+        advice = (f"the {kind} target {target:g} is finer than famc's finest setting (qp {QP_MAX}) "
+                  f"reaches: {error:.4g} ({setting}); give a target of at least {error:.4g}")
+    else:
+        advice = (f"the {kind} target {target:g} was not met within {TOLERANCE:.0%}: the closest "
+                  f"setting tried ({setting}) reaches {error:.4g} (error/target {error / target:.3f}); "
+                  f"give a target nearer {error:.4g}, or set --qp directly")
+    raise TargetMissed(advice, result, error, kind, target)
+
+
+def rmse_goal(frames: np.ndarray, kind: str, target: float) -> float:
+    """The relative RMSE (famc.encoder.metrics.rmse_rel) the target stands for: a KG error is
+    100·sqrt(SSE / spread), the RMSE sqrt(SSE / (F·V)) / diagonal, of the same SSE."""
+    if kind == "rmse":
+        return target
+    F, V = frames.shape[:2]
+    first = frames[0].astype(np.float64)
+    diagonal = float(np.linalg.norm(first.max(axis=0) - first.min(axis=0)))
+    spread = 0.0
+    block = max(1, (1 << 19) // (3 * V))
+    for s in range(0, F, block):
+        a = frames[s:s + block].astype(np.float64)
+        c = a - a.mean(axis=1, keepdims=True)
+        spread += float(np.einsum("tvi,tvi->", c, c))
+    if diagonal == 0.0 or spread == 0.0:
+        return target          # nothing moves or nothing spans: any prediction will do
+    return (target / 100.0) * math.sqrt(spread / (F * V)) / diagonal

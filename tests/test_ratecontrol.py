@@ -1,0 +1,95 @@
+"""Rate control (encoder/ratecontrol.py, rc_landing.py): the target met within 5 %, or said missed."""
+import math
+
+import pytest
+
+from famc.encoder.cli import EXIT_TARGET_MISSED, main
+from famc.encoder.config import EncoderConfig
+from famc.encoder.errors import OptionError
+from famc.encoder.metrics import kg_error, rmse_rel
+from famc.encoder.rc_landing import MAX_CANDIDATES, MAX_FULL, band_edge, next_q, Point
+from famc.encoder.ratecontrol import TOLERANCE, Stats, TargetMissed, encode_to_target
+from famc.encoder.samples import make_sample
+
+
+@pytest.fixture(scope="module")
+def chain():
+    return make_sample("articulated_chain", frames=24)
+
+
+@pytest.mark.parametrize("kind,target", [("kg", 0.2), ("rmse", 1e-3)])
+def test_the_target_is_met_within_five_percent_at_a_counted_cost(chain, kind, target):
+    stats = Stats()
+    result, reached = encode_to_target(chain.frames, chain.faces, EncoderConfig(jobs=1), kind=kind,
+                                       target=target, stats=stats)
+    measured = (kg_error if kind == "kg" else rmse_rel)(chain.frames, result.reconstruction)
+    assert measured == pytest.approx(reached)
+    assert abs(reached / target - 1) <= TOLERANCE
+    assert 1 <= stats.full_encodes <= MAX_FULL and stats.segmentations == 1
+    assert 1 <= stats.model_builds <= MAX_CANDIDATES + 1
+    assert (result.config.residual_qstep, reached, True) in [p[1:] for p in stats.points]
+
+
+@pytest.mark.parametrize("target", [0.05, 0.12, 0.3])
+def test_a_miss_is_never_silent(target):
+    # The small wave's error jumps by about 2x between grids: some targets are out of reach.
+    wave = make_sample("elastic_wave", frames=24)
+    try:
+        result, reached = encode_to_target(wave.frames, wave.faces, EncoderConfig(jobs=1), kind="kg",
+                                           target=target)
+    except TargetMissed as missed:
+        result, reached = missed.result, missed.reached
+        assert abs(reached / target - 1) > TOLERANCE and "not met within 5%" in str(missed)
+    else:
+        assert abs(reached / target - 1) <= TOLERANCE
+    assert kg_error(wave.frames, result.reconstruction) == pytest.approx(reached)
+
+
+def test_the_curve_steps_interpolate_inside_a_bracket_and_cross_a_grid_change():
+    goal = 1.0
+    q = next_q([Point(30.0, 2.0, True), Point(36.0, 0.5, True)], goal)
+    assert q == pytest.approx(33.0)
+    assert next_q([Point(30.0, 2.0, False)], goal) == pytest.approx(36.0)
+    # qp 30 is the first of the 12-bit grid: the grid changes between 29.6 and 29.7.
+    assert 29.6 < band_edge(31.0, finer=False) < 29.64 < band_edge(28.0, finer=True) < 29.7
+
+
+def test_a_target_finer_than_the_finest_setting_is_refused_with_the_closest_encode():
+    s = make_sample("single_triangle")
+    with pytest.raises(TargetMissed, match="finer than famc's finest") as missed:
+        encode_to_target(s.frames, s.faces, EncoderConfig(), kind="rmse", target=1e-12)
+    closest = missed.value
+    assert closest.result.config.qp == 60 and closest.reached > 1e-12
+    assert closest.reached == pytest.approx(rmse_rel(s.frames, closest.result.reconstruction))
+
+
+@pytest.mark.parametrize("target", [0.0, -1.0, math.nan, math.inf, "0.2", True])
+def test_a_target_that_is_not_a_positive_number_is_refused(chain, target):
+    with pytest.raises(OptionError, match="positive number"):
+        encode_to_target(chain.frames, chain.faces, EncoderConfig(), kind="kg", target=target)
+
+
+def test_the_api_raises_target_missed_with_the_closest_stream():
+    from famc.encoder import encode
+    s = make_sample("single_triangle")
+    with pytest.raises(TargetMissed) as missed:
+        encode(s.frames, s.faces, target_rmse=1e-12)
+    assert missed.value.result.data[:4] and missed.value.kind == "rmse" and missed.value.target == 1e-12
+    with pytest.raises(OptionError, match="beyond the coarsest setting"):
+        encode(s.frames, s.faces, target_kg=1000.0)
+
+
+def test_the_cli_writes_the_closest_stream_and_exits_3_when_the_target_is_missed(tmp_path, capsys):
+    out = tmp_path / "t.famc"
+    code = main(["--sample", "single_triangle", "-b", str(out), "--target-rmse", "1e-12", "-q"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == EXIT_TARGET_MISSED == 3
+    assert len(err) == 1 and "target missed" in err[0] and "give a target of at least" in err[0]
+    assert out.stat().st_size > 0
+
+
+def test_the_cli_exits_0_when_the_target_is_met(tmp_path, capsys):
+    out = tmp_path / "c.famc"
+    code = main(["--sample", "articulated_chain", "-b", str(out), "--target-rmse", "1e-3", "--jobs", "1"])
+    err = capsys.readouterr().err
+    assert code == 0 and "rate control: rmse target 0.001, reached" in err and out.stat().st_size > 0
