@@ -116,7 +116,8 @@ def measure(name: str, kind: str, target: float, old_python: str | None) -> str:
         corrected = raw * (reached / old[1]) ** RD_SLOPE
         line += (f" | main: bytes {old[0]} error/target {old[1] / target:5.3f} qp {old[3]} cpu "
                  f"{old[2]:5.1f} s (x{old[2] / one_cpu:4.2f}) | bytes/main {raw:5.3f}, at equal error {corrected:5.3f}")
-    return line
+    trail = " ".join(f"{q:.2f}/{s}:{e / target:.3f}{'' if exact else '~'}" for q, s, e, exact in stats.points)
+    return line + f"\n    tried (qp/qstep:error/target, ~ estimated) {trail}"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -126,17 +127,26 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--targets", nargs="+", help="kind:value, e.g. kg:0.15 rmse:1e-3")
     parser.add_argument("--old-python", default="/work/wt-base80/.venv/bin/python",
                         help="python of the tree with the old rate control ('' to skip)")
+    parser.add_argument("--old-only", action="store_true",
+                        help="only the old rate control (bytes, error, CPU), to run beside a new-only pass")
     args = parser.parse_args(argv)
     names = list(HELD_OUT) if args.held_out else args.sequences
     targets = ([(t.split(":")[0], float(t.split(":")[1])) for t in args.targets] if args.targets else TARGETS)
     from famc.encoder.samples import make_sample
     warm = make_sample("articulated_chain", frames=24)      # compile the numba kernels first
     try:
-        encode_to_target(warm.frames, warm.faces, CONFIG, kind="kg", target=0.3)
+        if not args.old_only:
+            encode_to_target(warm.frames, warm.faces, CONFIG, kind="kg", target=0.3)
     except TargetMissed:
         pass
     for name in names:
         for kind, target in targets:
+            if args.old_only:
+                old = old_rate_control(args.old_python, load(name)[2], kind, target)
+                print(f"{name:<12} {kind:>4} {target:<6g} main: " + ("failed" if old is None else
+                      f"bytes {old[0]} error/target {old[1] / target:5.3f} qp {old[3]} cpu {old[2]:5.1f} s"),
+                      flush=True)
+                continue
             print(measure(name, kind, target, args.old_python or None), flush=True)
     return 0
 

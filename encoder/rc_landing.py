@@ -37,7 +37,7 @@ from famc.bitstream.limits import MAX_POSITION_BITS
 #: cow 0.36: their geometric mean; the first candidate's probe corrects it per animation).
 KAPPA = 0.22
 #: The ladder's finest bound is the rule's of the prior qp + MARGIN_QP.
-MARGIN_QP = 3.0
+MARGIN_QP = 1.0
 #: A candidate up to REUSE_QP finer than the ladder's finest keeps its partition; beyond,
 #: a new ladder is segmented.
 REUSE_QP = 4.0

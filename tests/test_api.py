@@ -142,11 +142,14 @@ class _Terminal(io.StringIO):
 def test_progress_names_every_stage_on_a_terminal_only(sample):
     from famc.encoder.config import from_options
     from famc.encoder.pipeline import encode_animation
-    from famc.encoder.ratecontrol import encode_to_target
+    from famc.encoder.ratecontrol import TargetMissed, encode_to_target
     screen = _Terminal()
     with Progress(True, file=screen, mininterval=0) as bar:
-        encode_to_target(sample.frames, sample.faces, from_options(effort=1, **OPTIONS), kind="kg",
-                         target=0.5, progress=bar)
+        # This 8-frame sample reaches KG 0.63 at best near 0.5: the rate control now says so
+        # (TargetMissed, issue 15) instead of returning it; the stages shown are what is tested.
+        with pytest.raises(TargetMissed, match="not met within 5%"):
+            encode_to_target(sample.frames, sample.faces, from_options(effort=1, **OPTIONS), kind="kg",
+                             target=0.5, progress=bar)
     text = screen.getvalue()
     for stage in ("rate control 1: qp 24", "effort search", "rules of qp+3", "model: segmentation",
                   "skinning weights", "coding segments"):
