@@ -175,6 +175,7 @@ class Coder:
         self.first = np.asarray(frames[0], dtype=np.float64)
         self.ladder = None
         self.ladder_top = math.inf
+        self.kept: dict[float, Candidate] = {}
 
     def labels(self, q: float, bound: float) -> np.ndarray | None:
         """The partition for a candidate of qp ``q`` and rule bound ``bound`` (None: one part)."""
@@ -197,6 +198,15 @@ class Coder:
         return self.ladder.labels(bound)
 
     def candidate(self, q: float) -> Candidate:
+        """The candidate of fractional qp ``q`` (the last few are kept: a return to one costs nothing)."""
+        key = round(q, 6)
+        if key not in self.kept:
+            if len(self.kept) >= 3:
+                self.kept.pop(next(iter(self.kept)))
+            self.kept[key] = self._new_candidate(q)
+        return self.kept[key]
+
+    def _new_candidate(self, q: float) -> Candidate:
         cfg = rule_at(self.cfg, q, self.first)
         labels = self.labels(q, cfg.max_error)
         # The bound actually used: a candidate finer than the ladder's top keeps its partition.
@@ -266,6 +276,9 @@ def land(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, kind: str, t
             near = sorted(points, key=lambda p: abs(math.log(max(p.error, 1e-300) / run.goal)))
             if len(near) >= 2 and _flat(near[0], near[1]) and not _brackets(near[0], near[1], run.goal):
                 following = band_edge(q, finer=point.error > run.goal)
+            jump = _across_a_grid_change(points, run.goal)
+            if jump is not None:
+                following = jump
             if abs(following - q) < 0.05:
                 # Inside a jump of the rules' curve (or at an end): the residual step of the
                 # finer side's model moves the error the rest of the way.
@@ -274,11 +287,37 @@ def land(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, kind: str, t
                     _step_landing(run, coder.candidate(min(finer, key=lambda p: p.q).q))
                 break
             q = following
-            del cand
         run.finish()
     if run.best is None:
         raise AssertionError("the rate control ended without a full pass")
     return run.best
+
+
+def grid_bits(q: float) -> int:
+    """``position_bits`` of the rules at fractional qp ``q``."""
+    return min(MAX_POSITION_BITS, max(8, math.ceil(math.log2(4.0 / residual_step_rel(q)))))
+
+
+def _across_a_grid_change(points: list[Point], goal: float) -> float | None:
+    """When the goal's bracket straddles a change of the first-frame grid, the error inside
+    each grid is nearly flat and interpolating q across the jump wastes candidates: try the
+    coarse grid's finest end, then the fine grid's coarsest end; once both are tried (or
+    there is no bracket across grids) None, and a q that repeats ends the q search."""
+    above = [p for p in points if p.error > goal]
+    below = [p for p in points if p.error <= goal]
+    if not (above and below):
+        return None
+    a = min(above, key=lambda p: p.error)        # the coarse side, nearest the goal
+    b = max(below, key=lambda p: p.error)
+    if grid_bits(a.q) == grid_bits(b.q):
+        return None
+    top_of_coarse = band_edge(b.q, finer=False)   # just below the change next to b
+    bottom_of_fine = band_edge(top_of_coarse, finer=True)
+    if grid_bits(a.q) == grid_bits(top_of_coarse) and a.q < top_of_coarse - 0.3:
+        return top_of_coarse
+    if b.q > bottom_of_fine + 0.3:
+        return bottom_of_fine
+    return b.q                                    # both ends tried: the step lands it
 
 
 def _brackets(a: Point, b: Point, goal: float) -> bool:
