@@ -279,7 +279,7 @@ def land(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, kind: str, t
             jump = _across_a_grid_change(points, run.goal)
             if jump is not None:
                 following = jump
-            if abs(following - q) < 0.05:
+            if any(abs(following - p.q) < 0.005 for p in points) or abs(following - q) < 0.005:
                 # Inside a jump of the rules' curve (or at an end): the residual step of the
                 # finer side's model moves the error the rest of the way.
                 finer = [p for p in points if p.error <= run.goal]
