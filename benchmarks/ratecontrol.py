@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 import time
@@ -34,7 +35,7 @@ from famc.encoder.pipeline import encode_animation
 from famc.encoder.ratecontrol import Stats, TargetMissed, encode_to_target
 
 CONFIG = EncoderConfig(jobs=1)
-DATA = Path("/work/shared/data")
+DATA = Path(os.environ.get("FAMC_SHARED_DATA", Path(__file__).resolve().parent.parent.parent / "shared" / "data"))
 SEQUENCES = ["chicken", "cow", "dance", "horse-gallop"]
 TARGETS = [("kg", 0.05), ("kg", 0.15), ("kg", 0.5), ("rmse", 2e-4), ("rmse", 1e-3)]
 #: Held out (not tuned on): (sample name, keyword arguments), or a capture subsampled in time.
@@ -127,9 +128,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--targets", nargs="+", help="kind:value, e.g. kg:0.15 rmse:1e-3")
     parser.add_argument("--old-python", default="/work/wt-base80/.venv/bin/python",
                         help="python of the tree with the old rate control ('' to skip)")
+    parser.add_argument("--landing", action="store_true",
+                        help="the fractional-qp landing (rate_landing) instead of the default qp search")
     parser.add_argument("--old-only", action="store_true",
                         help="only the old rate control (bytes, error, CPU), to run beside a new-only pass")
     args = parser.parse_args(argv)
+    global CONFIG
+    CONFIG = EncoderConfig(jobs=1, rate_landing=args.landing)
     names = list(HELD_OUT) if args.held_out else args.sequences
     targets = ([(t.split(":")[0], float(t.split(":")[1])) for t in args.targets] if args.targets else TARGETS)
     from famc.encoder.samples import make_sample

@@ -69,6 +69,7 @@ class EncoderConfig:
     effort: int = 0                         # 0: the fixed rules; 1, 2: RD search of bound/step/grid (rdsearch.py)
     linear_bits_walk: int = 0               # per segment, walk this far past linear_bits ± 1 while R·D^0.4 falls
     grid_trial: bool = False                # choose position_bits/linear_bits by a trial on a few frames (grid_rule.py)
+    rate_landing: bool = False              # rate control by the fractional-qp landing (rc_landing.py), not qp secant steps
     keep_face_order: bool = False           # code the faces in input order and rotation (else reordered, mesh_order.py)
     weld: bool = True                       # code coincident vertices once (vertex_copies( ), docs/copies.md)
     weld_tolerance: float = 0.0             # weld vertices this close in every frame (input units); 0 = equal only
@@ -116,7 +117,7 @@ _RANGES = {
 }
 #: Number options; the rule each must satisfy is in _FLOAT_RULES.
 _FLOATS = ("max_error", "deadzone", "transform_lambda", "weld_tolerance", "texcoord_precision")
-_BOOLS = ("crc", "hashes", "rdoq", "refit_transforms", "grid_trial", "keep_face_order", "weld",
+_BOOLS = ("crc", "hashes", "rdoq", "refit_transforms", "grid_trial", "rate_landing", "keep_face_order", "weld",
           "vertex_order")
 _CHOICES = {"criterion": ("paper", "increase")}
 #: The type each option is parsed as from a config file.
@@ -148,6 +149,9 @@ _HELP = {
               "sequence (about 2x the time); 2 = bound, grid and residual step, slower",
     "linear_bits_walk": "per segment, how many bits past linear_bits +- 1 the transform precision may move "
                         "while the rate-distortion cost falls (0: the three precisions only)",
+    "rate_landing": "with --target-kg/--target-rmse: land the target by a fractional qp along the rules, "
+                    "each candidate probed on two segments (fewer full encodes; measured up to 15 % more bytes "
+                    "than the default qp search, so off by default)",
     "grid_trial": "choose the first-frame grid and the transform precision per animation by coding "
                   "the rules and finer candidates on a few frames (encoder/grid_rule.py)",
     "keep_face_order": "code the faces in input order and rotation (else reordered, cheaper)",

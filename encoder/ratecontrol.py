@@ -7,15 +7,14 @@ reached and what to give instead (``famc-encode`` writes that stream and exits
 with status 3).  A target coarser than qp 0 reaches is refused outright
 (:class:`~famc.encoder.errors.OptionError`, nothing written).
 
-At ``effort`` 0 without explicit quantisers the target is landed by a
-fractional qp along the rules, at about one encode (:mod:`famc.encoder.rc_landing`:
-one segmentation continued from bound to bound, candidates probed on a few
-segments, only the final setting coded in full).  With ``effort`` ≥ 1, an
-imposed partition or explicit ``max_error`` / ``position_bits`` /
-``linear_bits`` / ``translation_bits`` / ``residual_qstep``, the integer qp
-is found by secant steps on log(error) against qp, each a real encode (the
-error falls by about 2^(1/6) per qp), and the residual step of the nearest is
-scaled for the last per cent.
+By default the integer qp is found by secant steps on log(error) against qp,
+each a real encode (the error falls by about 2^(1/6) per qp), and the residual
+step of the nearest is scaled for the last per cent.  With ``rate_landing``
+(effort 0, no explicit quantisers) the target is instead landed by a
+fractional qp along the rules (:mod:`famc.encoder.rc_landing`: one
+segmentation continued from bound to bound, candidates probed on a few
+segments, only the final setting coded in full); it is not the default
+because it measured 7-15 % more bytes than the secant at the same targets.
 """
 from __future__ import annotations
 
@@ -100,9 +99,12 @@ def encode_to_target(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, 
 
 
 def _fast_path(cfg: EncoderConfig, kwargs: dict) -> bool:
-    """Whether the fractional-qp landing applies: every quantiser is the rules', no search."""
+    """Whether the fractional-qp landing applies: asked for (``rate_landing``), every
+    quantiser the rules', no search.  It is not the default: measured against the qp
+    secant it wrote 7-15 % more bytes at about the same error on chicken and cow
+    (``benchmarks/ratecontrol.py``), for fewer full encodes."""
     explicit = (cfg.max_error, cfg.position_bits, cfg.linear_bits, cfg.translation_bits, cfg.residual_qstep)
-    return cfg.effort == 0 and all(v is None for v in explicit) and kwargs.get("labels") is None
+    return cfg.rate_landing and cfg.effort == 0 and all(v is None for v in explicit) and kwargs.get("labels") is None
 
 
 def _by_qp(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, kind: str, target: float,

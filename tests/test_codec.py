@@ -118,9 +118,13 @@ def test_segment_payload_write_read_write_is_identity():
 
 @pytest.mark.parametrize("kind,target", [("kg", 0.2), ("rmse", 1e-3)])
 def test_rate_control_lands_near_its_target(kind, target):
-    from famc.encoder.ratecontrol import encode_to_target
+    from famc.encoder.ratecontrol import TOLERANCE, TargetMissed, encode_to_target
     s = make_sample("articulated_chain", frames=24)
-    result, reached = encode_to_target(s.frames, s.faces, EncoderConfig(), kind=kind, target=target)
+    try:
+        result, reached = encode_to_target(s.frames, s.faces, EncoderConfig(), kind=kind, target=target)
+    except TargetMissed as missed:       # outside 5 %: said so, with the closest encode
+        result, reached = missed.result, missed.reached
+        assert abs(reached / target - 1) > TOLERANCE
     measured = kg_error(s.frames, result.reconstruction) if kind == "kg" else rmse_rel(s.frames, result.reconstruction)
     assert measured == pytest.approx(reached)
     assert abs(reached / target - 1) < 0.15

@@ -18,10 +18,10 @@ def chain():
 
 
 @pytest.mark.parametrize("kind,target", [("kg", 0.2), ("rmse", 1e-3)])
-def test_the_target_is_met_within_five_percent_at_a_counted_cost(chain, kind, target):
+def test_the_landing_meets_the_target_within_five_percent_at_a_counted_cost(chain, kind, target):
     stats = Stats()
-    result, reached = encode_to_target(chain.frames, chain.faces, EncoderConfig(jobs=1), kind=kind,
-                                       target=target, stats=stats)
+    result, reached = encode_to_target(chain.frames, chain.faces, EncoderConfig(jobs=1, rate_landing=True),
+                                       kind=kind, target=target, stats=stats)
     measured = (kg_error if kind == "kg" else rmse_rel)(chain.frames, result.reconstruction)
     assert measured == pytest.approx(reached)
     assert abs(reached / target - 1) <= TOLERANCE
@@ -30,12 +30,13 @@ def test_the_target_is_met_within_five_percent_at_a_counted_cost(chain, kind, ta
     assert (result.config.residual_qstep, reached, True) in [p[1:] for p in stats.points]
 
 
+@pytest.mark.parametrize("landing", [False, True])
 @pytest.mark.parametrize("target", [0.05, 0.12, 0.3])
-def test_a_miss_is_never_silent(target):
+def test_a_miss_is_never_silent(target, landing):
     # The small wave's error jumps by about 2x between grids: some targets are out of reach.
     wave = make_sample("elastic_wave", frames=24)
     try:
-        result, reached = encode_to_target(wave.frames, wave.faces, EncoderConfig(jobs=1), kind="kg",
+        result, reached = encode_to_target(wave.frames, wave.faces, EncoderConfig(jobs=1, rate_landing=landing), kind="kg",
                                            target=target)
     except TargetMissed as missed:
         result, reached = missed.result, missed.reached
