@@ -177,7 +177,7 @@ class Coder:
         self.ladder_top = math.inf
         self.kept: dict[float, Candidate] = {}
 
-    def labels(self, q: float, bound: float) -> np.ndarray | None:
+    def partition_at(self, q: float, bound: float) -> np.ndarray | None:
         """The partition for a candidate of qp ``q`` and rule bound ``bound`` (None: one part)."""
         from famc.encoder.pipeline import segmentation_frames
         from famc.encoder.rc_segments import BoundLadder
@@ -195,7 +195,7 @@ class Coder:
                 self.ladder = BoundLadder(seen, self.ordered_faces, segmentation_bound(residual_step_rel(top)),
                                           self.cfg.criterion)
             self.ladder_top = top
-        return self.ladder.labels(bound)
+        return self.ladder.partition_at(bound)
 
     def candidate(self, q: float) -> Candidate:
         """The candidate of fractional qp ``q`` (the last few are kept: a return to one costs nothing)."""
@@ -208,7 +208,7 @@ class Coder:
 
     def _new_candidate(self, q: float) -> Candidate:
         cfg = rule_at(self.cfg, q, self.first)
-        labels = self.labels(q, cfg.max_error)
+        labels = self.partition_at(q, cfg.max_error)
         # The bound actually used: a candidate finer than the ladder's top keeps its partition.
         cfg = replace(cfg, max_error=max(cfg.max_error, self.ladder.finest if self.ladder else 0.0))
         return Candidate(self, q, cfg, labels)

@@ -52,7 +52,7 @@ class BoundLadder:
     def _budget(self, bound: float) -> float:
         return float(bound) ** 2 * self.unit
 
-    def labels(self, bound: float) -> np.ndarray:
+    def partition_at(self, bound: float) -> np.ndarray:
         """(V,) part labels (numbered by first vertex, as the segmentation's) at ``bound``."""
         bound = max(float(bound), self.finest)
         if bound in self._labels:

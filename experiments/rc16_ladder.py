@@ -29,6 +29,6 @@ for name in sys.argv[1:]:
         line = f"  ladder from qp {top}: decimation {time.process_time() - t:.2f} s"
         for qp in (top, 30, 33, 27, 24):
             t = time.process_time()
-            k = ladder.labels(bound(qp)).max() + 1
+            k = ladder.partition_at(bound(qp)).max() + 1
             line += f"; qp {qp}: +{time.process_time() - t:.2f} s {k} parts"
         print(line, flush=True)
