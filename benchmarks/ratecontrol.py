@@ -2,7 +2,7 @@
 
     python benchmarks/ratecontrol.py [--sequences chicken cow ...] [--held-out]
                                      [--targets kg:0.15 rmse:1e-3 ...]
-                                     [--old-python /work/wt-base80/.venv/bin/python]
+                                     [--landing] [--old-python OLD/.venv/bin/python]
 
 For every animation and target (KG 0.05 / 0.15 / 0.5 %, RMSE 2e-4 and 1e-3 of the
 diagonal) prints PASS (within 5 %, at most 1.5x one encode), SLOW, or MISSED
@@ -15,7 +15,8 @@ input (the tree of ``--old-python``, a subprocess, CPU time of the child), raw
 and corrected to equal error along rate ∝ error^-0.8 (docs/codec.md's slope;
 below 1.01 is no RD loss).  ``--held-out`` runs animations the rate control was
 not tuned on: built-in samples at larger sizes and dance subsampled in time.
-Everything runs on one core (``jobs=1``); the machine is shared, so only CPU
+``--landing`` measures the opt-in fractional-qp landing (``rate_landing``)
+instead of the default qp secant.  Everything runs on one core (``jobs=1``); the machine is shared, so only CPU
 time is compared.
 """
 from __future__ import annotations
@@ -126,8 +127,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--sequences", nargs="+", default=SEQUENCES)
     parser.add_argument("--held-out", action="store_true", help="the held-out animations instead")
     parser.add_argument("--targets", nargs="+", help="kind:value, e.g. kg:0.15 rmse:1e-3")
-    parser.add_argument("--old-python", default="/work/wt-base80/.venv/bin/python",
-                        help="python of the tree with the old rate control ('' to skip)")
+    parser.add_argument("--old-python", default=os.environ.get("FAMC_OLD_PYTHON", ""),
+                        help="python of a tree with the old rate control, e.g. OLD/.venv/bin/python "
+                             "(default $FAMC_OLD_PYTHON; none: the old one is not run)")
     parser.add_argument("--landing", action="store_true",
                         help="the fractional-qp landing (rate_landing) instead of the default qp search")
     parser.add_argument("--old-only", action="store_true",
