@@ -172,9 +172,11 @@ def _encode(args: argparse.Namespace) -> int:
     check_paths([args.bitstream, args.output], _inputs(args))
     cfg = _config(args)
     targeted = args.target_kg is not None or args.target_rmse is not None
-    # A plain encode streams the point cache; rate control, the parameter search and -o
-    # (which need the reconstruction or several encodes of the frames) read it into memory.
-    stream = not targeted and cfg.effort == 0 and args.output is None
+    # A plain encode streams the point cache and writes -o REC.pc2/.mdd segment by segment;
+    # rate control and the parameter search (several encodes of the frames) read it into memory.
+    from famc.encoder.formats.reconstruction import streams_reconstruction
+    stream_out = args.output is not None and not targeted and streams_reconstruction(args.output)
+    stream = not targeted and cfg.effort == 0 and (args.output is None or stream_out)
     frames, faces, fps, source, surface, start_frame = _read_input(args, stream)
     if args.texcoord_precision is not None and not (surface is not None and surface.has_texcoords) \
             and not args.quiet:
@@ -190,12 +192,14 @@ def _encode(args: argparse.Namespace) -> int:
         if not args.quiet:
             print(f"rate control: {kind} target {goal:g}, reached {reached:.4g} at qp {result.config.qp}",
                   file=sys.stderr)
+    elif stream_out:
+        result = _encode_writing(args.output, frames, faces, cfg, fps, surface, not args.quiet)
     else:
         result = encode_animation(frames, faces, cfg, fps=fps, progress=not args.quiet, surface=surface)
     seconds = time.perf_counter() - start
     with atomic_write(args.bitstream) as f:
         f.write(result.data)
-    if args.output is not None:
+    if args.output is not None and not stream_out:
         from famc.encoder.formats.reconstruction import stream_frame_rate, write_reconstruction
         write_reconstruction(args.output, result.reconstruction, stream_frame_rate(result.data),
                              result.data)
@@ -209,6 +213,20 @@ def _encode(args: argparse.Namespace) -> int:
         # The stream itself may be on standard output: the MD5 line goes to stderr then.
         print(f"MD5 {result.md5}", file=sys.stderr if args.bitstream == STDIO else sys.stdout)
     return 0
+
+
+def _encode_writing(output: str, frames, faces, cfg, fps: float | None, surface, progress: bool):
+    """A plain encode whose reconstruction goes to ``output`` (.pc2/.mdd) segment by segment
+    (issue 15, item 3): the same file as writing the whole reconstruction after it."""
+    from famc.encoder.formats.reconstruction import ReconstructionWriter, stream_frame_rate
+    from famc.encoder.pipeline import encode_animation, recorded_frame_rate
+    rate = recorded_frame_rate(fps)
+    with ReconstructionWriter(output, len(frames), rate) as rec:
+        result = encode_animation(frames, faces, cfg, fps=fps, progress=progress, surface=surface,
+                                  on_segment=rec.add)
+        if stream_frame_rate(result.data) != rate:     # the MDD frame times were written from it
+            raise AssertionError(f"the stream records {stream_frame_rate(result.data)} fps, not {rate}")
+    return result
 
 
 def _usage_error(args: argparse.Namespace) -> str | None:

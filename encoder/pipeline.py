@@ -98,6 +98,11 @@ def _sequence_header(F: int, V: int, T: int, cfg: EncoderConfig, K: int, fps: fl
     return seq
 
 
+def recorded_frame_rate(fps: float | None) -> float | None:
+    """The frame rate :func:`_sequence_header` records for ``fps`` (milli-frame precision), or None."""
+    return round(fps * 1000) / 1000 if fps else None
+
+
 #: Most vertex-frames (V · F) the segmentation works on.  Its statistics and error table
 #: hold about 120 bytes per vertex-frame (230 MB here), so a longer animation is segmented
 #: on SEGMENTATION_VERTEX_FRAMES / V frames evenly spaced over it, the first included;
@@ -243,21 +248,29 @@ def encode_segment(model: _Model, tq: np.ndarray, index: int, cfg: EncoderConfig
                                                                         cfg.translation_bits))
     P = process.predict(tq, model.mesh.q1, model.centroids, skin.influences, skin.weights,
                         skin.weight_bits, bl, cfg.translation_bits)
+    # One segment of a large mesh is most of the encoder's memory (each (N, V, 3) array is
+    # 77 MB at 50k vertices × 64 frames): the residual is formed again after the quantiser
+    # rather than kept through it, and the quantiser works in the coefficients' memory.
     residual = model.grid[first:end] - P
     coeffs = residuals.forward_dct(residual)
     check_coefficients(coeffs, residual, model.geometry, first)
+    del residual
     levels = residuals.choose_levels(coeffs, cfg.residual_qstep, cfg.deadzone, model.mesh.coded_faces,
-                                     cfg.rdoq)
-    del coeffs                      # one segment of a large mesh is most of the encoder's memory
-    levels, _ = residuals.refine_levels(levels, residual, cfg.residual_qstep)
+                                     cfg.rdoq, overwrite=True)
+    del coeffs
+    residual = model.grid[first:end] - P            # the same values as above
+    levels, rebuilt = residuals.refine_levels(levels, residual, cfg.residual_qstep)
     del residual
     check_levels(levels, model.geometry, first)
     payload = AnimationSegmentPayload(ctx=model.ctx, segment_index=index, transform_linear_bits=bl,
                                       transform_translation_bits=cfg.translation_bits,
                                       residual_qstep=cfg.residual_qstep, transform_pred_mode=modes,
                                       tq=tq, levels=levels)
-    # The decoder's own reconstruction (8.3-8.5), from the prediction already at hand.
-    return payload, process.reconstruct_segment(payload, model.mesh.q1, model.centroids, skin, P)
+    # The decoder's reconstruction (8.3-8.5): the prediction plus the normative inverse DCT
+    # of the final levels, which refine_levels has just computed (column by column, the
+    # same integers as process.reconstruct_segment's; tests/test_streaming.py holds them equal).
+    np.add(P, rebuilt, out=P)
+    return payload, P
 
 
 def quantised_transforms(model: _Model, A: np.ndarray, bl: int,
@@ -317,7 +330,8 @@ def best_segment(model: _Model, A: np.ndarray, index: int,
             costs[bl] = bits * max(sse, 1e-12) ** _RD_EXPONENT
             if not kept or costs[bl] < costs[next(iter(kept))]:   # ties: the one coded first
                 kept.clear()
-                kept[bl] = (payload, recon)
+                kept[bl] = (payload, _compact(recon))
+            del payload, recon
         return costs[bl]
 
     centre = cfg.linear_bits
@@ -329,6 +343,15 @@ def best_segment(model: _Model, A: np.ndarray, index: int,
     while direction and lo <= best + direction <= hi and code(best + direction) < code(best):
         best += direction
     return kept[best]
+
+
+def _compact(grid: np.ndarray) -> np.ndarray:
+    """Integer grid positions as int32 when they fit (half the memory of the segment kept
+    while the next candidate is coded; :func:`assemble_stream` reads the same values)."""
+    info = np.iinfo(np.int32)
+    if grid.size and info.min <= int(grid.min()) and int(grid.max()) <= info.max:
+        return grid.astype(np.int32)
+    return grid
 
 
 def _asset_layout(frames: np.ndarray, faces: np.ndarray, surface: Surface | None,
@@ -360,7 +383,8 @@ def _coded_labels(labels: np.ndarray | None, layout: Layout | None) -> np.ndarra
 
 def encode_animation(frames: np.ndarray | FrameSource, faces: np.ndarray, cfg: EncoderConfig | None = None,
                      *, fps: float | None = None, progress: bool | Progress = False,
-                     labels: np.ndarray | None = None, surface: Surface | None = None) -> EncodeResult:
+                     labels: np.ndarray | None = None, surface: Surface | None = None,
+                     on_segment: Callable[[int, np.ndarray], None] | None = None) -> EncodeResult:
     """Encode ``frames`` (F, V, 3) over ``faces`` (T, 3) into a famc stream.
 
     ``surface`` gives the asset's polygons (``faces`` are then their fan
@@ -379,6 +403,11 @@ def encode_animation(frames: np.ndarray | FrameSource, faces: np.ndarray, cfg: E
     without keeping the reconstruction (``reconstruction`` None; the error
     check and the distortion are accumulated segment by segment).  ``effort``
     ≥ 1 reads every frame into memory first.
+
+    ``on_segment(first frame, positions)`` receives the reconstruction (the
+    decoder's output, (n, V, 3) float32 per segment) in frame order, e.g. to
+    write it to a file as it comes (``famc-encode -o``); the encode then keeps
+    none of it (``reconstruction`` None), whatever ``frames`` is.
     """
     cfg = cfg or EncoderConfig()
     if is_source(frames) and cfg.effort > 0:
@@ -388,6 +417,8 @@ def encode_animation(frames: np.ndarray | FrameSource, faces: np.ndarray, cfg: E
         faces = validate_source(frames, faces)     # a block at a time
     else:
         frames, faces = validate_animation(frames, faces)
+        if on_segment is not None and cfg.effort == 0:
+            frames, streaming = as_source(frames), True    # checked a segment at a time, not kept
     level_for(frames.shape[1], len(faces), len(frames))   # the smallest level it needs: refused before any modelling
     layout = _asset_layout(frames, faces, surface, cfg)
     coded_frames, coded_faces = frames, faces
@@ -401,7 +432,7 @@ def encode_animation(frames: np.ndarray | FrameSource, faces: np.ndarray, cfg: E
             from famc.encoder.rdsearch import search
             choice = search(coded_frames, coded_faces, cfg, fps=fps, labels=labels, progress=bar)
             if choice.result is not None and layout is None:   # the winner already covered every frame
-                return verified(choice.result, frames)
+                return _handed_over(verified(choice.result, frames), frames, on_segment)
             cfg, labels = choice.config, choice.labels
         cfg = cfg.resolved()
         model, tq, cfg = build_model(coded_frames, coded_faces, cfg, fps, labels, layout, progress=bar)
@@ -418,13 +449,51 @@ def encode_animation(frames: np.ndarray | FrameSource, faces: np.ndarray, cfg: E
                 bar.advance()
         data, recon, digest, sizes, blocks = assemble_stream(
             model, coded(), crc=cfg.crc, hashes=cfg.hashes,
-            on_segment=None if check is None else check.add)
+            on_segment=None if check is None else _both(check.add, on_segment))
     result = EncodeResult(data, cfg, model.skin.num_parts, sizes, blocks, recon, digest,
                           geometry=model.geometry)
     if check is None:
-        return verified(result, frames)
+        return _handed_over(verified(result, frames), frames, on_segment)
     result.max_error, result.distortion = check.verdict(), check.distortion()
     return result
+
+
+def _both(check: Callable[[int, np.ndarray], None],
+          more: Callable[[int, np.ndarray], None] | None) -> Callable[[int, np.ndarray], None]:
+    """``check``, then the caller's ``more``: a segment is handed over once it is checked."""
+    if more is None:
+        return check
+
+    def both(first: int, positions: np.ndarray) -> None:
+        check(first, positions)
+        more(first, positions)
+    return both
+
+
+def _handed_over(result: EncodeResult, frames: np.ndarray,
+                 on_segment: Callable[[int, np.ndarray], None] | None) -> EncodeResult:
+    """An in-memory ``result`` whose reconstruction goes to ``on_segment`` segment by segment
+    (the parameter search's winner, coded on arrays), then is dropped, its distortion against
+    ``frames`` measured first (as a streamed encode reports it)."""
+    if on_segment is None:
+        return result
+    from famc.encoder.metrics import compare
+    m = compare(frames, result.reconstruction)
+    result.distortion = (m["kg_error"], m["rmse_rel"])
+    seq = stream_sequence(result.data)
+    for index in range(seq.num_segments):
+        first, end = seq.segment_range(index)
+        on_segment(first, result.reconstruction[first:end])
+    result.reconstruction = None
+    return result
+
+
+def stream_sequence(data: bytes) -> SequenceHeader:
+    """The sequence header of a famc stream (its first unit)."""
+    from famc.bitstream.stream import parse_payload
+    from famc.bitstream.units import split_units
+    units = split_units(data)
+    return parse_payload(data, units[0], DecodingContext())[0]
 
 
 def verified(result: EncodeResult, frames: np.ndarray) -> EncodeResult:

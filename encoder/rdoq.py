@@ -198,21 +198,29 @@ if _probe_path:
 
 
 def decide(coeffs: np.ndarray, qstep: int, faces: np.ndarray | None,
-           kappa: float | None = None) -> tuple[np.ndarray, float]:
+           kappa: float | None = None, overwrite: bool = False) -> tuple[np.ndarray, float]:
     """``(levels (N, V, 3) int64, their bits)``: the RDOQ levels of the coefficients ``coeffs``
     (grid units) at ``qstep`` and their cost as the residual walk's counting sink charges it
-    from the block's initial context states (:func:`rdoq_levels`)."""
+    from the block's initial context states (:func:`rdoq_levels`).  With ``overwrite``, a
+    C-contiguous float64 ``coeffs`` is turned into the scaled magnitudes in place (the same
+    values; a segment of a large mesh then needs one (N, V, 3) float64 array less)."""
     c = np.asarray(coeffs, dtype=np.float64)
     N, V, _ = c.shape
     kappa = LAMBDA_SCALE if kappa is None else float(kappa)
     if not (np.isfinite(kappa) and kappa >= 0):
         raise ValueError(f"kappa must be a non-negative number, got {kappa!r}")
     ptr, idx = lower_neighbours(faces, V)
-    x = np.ascontiguousarray(np.abs(c) * ((1 << COEFF_FRAC_BITS) / qstep))
+    neg = np.ascontiguousarray(c < 0)
+    if overwrite and c.flags.c_contiguous and c.flags.writeable:
+        x = np.abs(c, out=c)
+    else:
+        x = np.ascontiguousarray(np.abs(c))
+    x *= (1 << COEFF_FRAC_BITS) / qstep          # in place: the values np.abs(c) * scale has
+    del c
     ctx = init_contexts(ResidualCodec(0).pre_ctx_state)
     st, data, out = sink.count_state()
     levels = np.zeros((N, V, 3), dtype=np.int64)
-    bits = _decide(x, np.ascontiguousarray(c < 0), kappa / sink.ONE_BIT, ptr, idx, rk.new_template(), levels,
+    bits = _decide(x, neg, kappa / sink.ONE_BIT, ptr, idx, rk.new_template(), levels,
                    ctx, np.empty_like(ctx), np.empty_like(ctx), sink.new_accumulator(meter=True), st, data,
                    out, np.zeros(4, dtype=np.int64), np.zeros((3, 3), dtype=np.int64),
                    np.zeros(3, dtype=np.int64))
@@ -220,15 +228,15 @@ def decide(coeffs: np.ndarray, qstep: int, faces: np.ndarray | None,
 
 
 def rdoq_levels(coeffs: np.ndarray, qstep: int, faces: np.ndarray | None,
-                kappa: float | None = None) -> np.ndarray:
+                kappa: float | None = None, overwrite: bool = False) -> np.ndarray:
     """RDOQ levels (N, V, 3) int64 of the coefficients ``coeffs`` (grid units) at ``qstep``.
 
     ``faces`` are the MESH faces (the neighbour contexts); ``kappa`` is λ/Δ²
     (default :data:`LAMBDA_SCALE`; 0 gives plain rounding).  Every candidate is
     priced by the residual walk over the counting sink from the coder's adaptive
-    context states along the coding order.
+    context states along the coding order.  ``overwrite``: see :func:`decide`.
     """
-    return decide(coeffs, qstep, faces, kappa)[0]
+    return decide(coeffs, qstep, faces, kappa, overwrite)[0]
 
 
 __all__ = ["LAMBDA_SCALE", "rdoq_levels", "decide"]

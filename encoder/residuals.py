@@ -73,16 +73,19 @@ def quantise(coeffs: np.ndarray, qstep: int, deadzone: float = DEFAULT_DEADZONE)
 
 
 def choose_levels(coeffs: np.ndarray, qstep: int, deadzone: float = DEFAULT_DEADZONE,
-                  faces: np.ndarray | None = None, rdoq: bool = True) -> np.ndarray:
+                  faces: np.ndarray | None = None, rdoq: bool = True,
+                  overwrite: bool = False) -> np.ndarray:
     """The levels the encoder codes for a segment's coefficients: RDOQ or the dead-zone quantiser.
 
     RDOQ (:func:`famc.encoder.rdoq.rdoq_levels`) needs the MESH ``faces`` for
     the neighbour contexts (docs/residuals.md, 9.6); ``deadzone`` is then unused.
+    With ``overwrite``, RDOQ may use the memory of ``coeffs`` (float64) for its
+    scaled magnitudes (one (N, V, 3) array less; the caller drops ``coeffs``).
     """
     if not rdoq:
         return quantise(coeffs, qstep, deadzone)
     from famc.encoder.rdoq import rdoq_levels
-    return rdoq_levels(coeffs, _check_qstep(qstep), faces)
+    return rdoq_levels(coeffs, _check_qstep(qstep), faces, overwrite=overwrite)
 
 
 #: A vertex whose integer reconstruction misses its residual by more than this many

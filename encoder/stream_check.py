@@ -18,8 +18,12 @@ import math
 
 import numpy as np
 
-from famc.encoder.framesource import FrameSource
+from famc.encoder.framesource import FrameSource, block_frames
 from famc.encoder.representable import Grid, UnrepresentableError, error_bound
+
+
+#: Coordinates compared at a time (4 MB of float64 per temporary).
+CHECK_VALUES = 1 << 19
 
 
 class SegmentCheck:
@@ -32,9 +36,17 @@ class SegmentCheck:
         self.sse = self.spread = 0.0
 
     def add(self, first: int, positions: np.ndarray) -> None:
-        """Segment frames ``first..`` decoded as ``positions`` (n, V, 3) float32 (output vertices)."""
+        """Segment frames ``first..`` decoded as ``positions`` (n, V, 3) float32 (output vertices),
+        compared a few frames at a time (a segment's float64 temporaries would each be as
+        large as the segment: 77 MB at 50k vertices × 64 frames)."""
+        step = block_frames(positions.shape[1], CHECK_VALUES)
+        for a in range(0, positions.shape[0], step):
+            self._add(first + a, positions[a:a + step])
+
+    def _add(self, first: int, positions: np.ndarray) -> None:
         a = self.original[first:first + positions.shape[0]]
-        d = positions.astype(np.float64) - a
+        d = positions.astype(np.float64)
+        d -= a                                       # in place: the values positions − a has
         sq = np.einsum("tvi,tvi->tv", d, d)
         err = np.linalg.norm(d, axis=2)              # as check_reconstruction measures it
         flat = int(np.argmax(err))

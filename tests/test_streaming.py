@@ -87,7 +87,7 @@ def test_famc_encode_streams_the_cache(capture, tmp_path, capsys):
     with open(out, "rb") as f:
         assert f.read() == expected.data
     assert f"MD5 {expected.md5}" in streamed.out
-    # -o needs the reconstruction: that encode reads the cache into memory; same summary figures.
+    # -o REC.pc2 is written segment by segment (tests below); the summary figures are the same.
     assert encode_main(["-i", obj, "--cache", pc2, "-b", out, "--jobs", "1",
                         "-o", str(tmp_path / "r.pc2")]) == 0
     in_memory = capsys.readouterr()
@@ -136,3 +136,88 @@ def test_sources_read_what_the_array_holds(capture, monkeypatch):
     assert np.array_equal(as_source(whole).materialise(), whole)
     with pytest.raises(TypeError):
         src[::2]
+
+
+@pytest.mark.parametrize("ext", ["pc2", "mdd"])
+def test_famc_encode_writes_the_reconstruction_segment_by_segment(capture, tmp_path, monkeypatch, ext):
+    """-o REC.pc2 / REC.mdd is written as the segments are coded, without the whole reconstruction:
+    the file write_reconstruction makes of the in-memory encode's, byte for byte."""
+    from famc.encoder.formats import reconstruction
+    obj, pc2 = capture[:2]
+    whole = read_animation(obj, pc2)
+    cfg = EncoderConfig(jobs=1, segment_frames=8)
+    expected = pipeline.encode_animation(whole.frames, whole.faces, cfg, fps=30.0)
+    ref, out, stream = (str(tmp_path / n) for n in (f"ref.{ext}", f"rec.{ext}", "s.famc"))
+    reconstruction.write_reconstruction(ref, expected.reconstruction, 30.0, expected.data)
+
+    def whole_file(*args):
+        raise AssertionError("-o REC.pc2/.mdd must not wait for the whole reconstruction")
+    monkeypatch.setattr(reconstruction, "write_reconstruction", whole_file)
+    _small_blocks(monkeypatch, whole.n_vertices, 3)
+    assert encode_main(["-i", obj, "--cache", pc2, "-b", stream, "--jobs", "1", "--segment-frames", "8",
+                        "--fps", "30", "-o", out, "-q"]) == 0
+    with open(out, "rb") as f, open(ref, "rb") as g:
+        assert f.read() == g.read()
+    with open(stream, "rb") as f:
+        assert f.read() == expected.data
+
+
+def test_on_segment_receives_the_reconstruction_of_arrays_too(monkeypatch):
+    """encode_animation(on_segment=...) on arrays: the same stream, the reconstruction handed over
+    in frame order and not kept, the error check made a few frames at a time (as streamed)."""
+    from famc.encoder import stream_check
+    s = make_sample("articulated_chain")
+    cfg = EncoderConfig(jobs=1, segment_frames=8)
+    expected = pipeline.encode_animation(s.frames, s.faces, cfg)
+    monkeypatch.setattr(stream_check, "CHECK_VALUES", 3 * s.frames.shape[1] * 3)   # 3-frame blocks
+    parts: list[tuple[int, np.ndarray]] = []
+    got = pipeline.encode_animation(s.frames, s.faces, cfg,
+                                    on_segment=lambda first, p: parts.append((first, p.copy())))
+    assert got.data == expected.data and got.md5 == expected.md5 and got.reconstruction is None
+    assert got.max_error == expected.max_error
+    assert [first for first, _ in parts] == list(range(0, len(s.frames), 8))
+    assert np.array_equal(np.concatenate([p for _, p in parts]), expected.reconstruction)
+
+
+def test_an_unfinished_reconstruction_file_is_left_out(tmp_path):
+    from famc.bitstream.fileio import OutputError
+    from famc.encoder.formats.reconstruction import ReconstructionWriter
+    out = tmp_path / "r.pc2"
+    frames = np.zeros((3, 4, 3), dtype=np.float32)
+    with pytest.raises(OutputError, match="2 of 5 frames"):
+        with ReconstructionWriter(out, 5, None) as rec:
+            rec.add(0, frames[:2])
+    with pytest.raises(OutputError, match="do not follow"):
+        with ReconstructionWriter(out, 5, None) as rec:
+            rec.add(1, frames)
+    assert not out.exists() and list(tmp_path.iterdir()) == []
+
+
+def test_segment_reconstruction_is_the_decoders(monkeypatch):
+    """encode_segment reuses refine_levels' inverse DCT for its reconstruction and lets RDOQ
+    overwrite the coefficients: the decoder's reconstruction and the levels of a fresh copy."""
+    from famc.bitstream import process
+    from famc.encoder import rdoq
+    s = make_sample("articulated_chain")
+    cfg = EncoderConfig(jobs=1, segment_frames=16).resolved()
+    model, tq, cfg = pipeline.build_model(s.frames, s.faces, cfg, None)
+    calls = []
+    real = rdoq.decide
+
+    def spy(coeffs, qstep, faces, kappa=None, overwrite=False):
+        kept = np.array(coeffs, copy=True)
+        out = real(coeffs, qstep, faces, kappa, overwrite)
+        calls.append(overwrite)
+        assert np.array_equal(out[0], real(kept, qstep, faces, kappa)[0])
+        return out
+    monkeypatch.setattr(rdoq, "decide", spy)
+    for index in range(model.ctx.seq.num_segments):
+        first, end = model.ctx.seq.segment_range(index)
+        payload, recon = pipeline.encode_segment(model, tq[first:end], index, cfg)
+        assert np.array_equal(recon, process.reconstruct_segment(payload, model.mesh.q1, model.centroids,
+                                                                 model.skin))
+    assert calls and all(calls)
+    c = np.random.default_rng(1).normal(scale=40.0, size=(16, s.frames.shape[1], 3))
+    before = c.copy()
+    real(c, cfg.residual_qstep, model.mesh.coded_faces, None, True)
+    assert np.array_equal(c, np.abs(before) * (16 / cfg.residual_qstep))    # its memory was used

@@ -32,7 +32,7 @@ from famc.encoder.formats.timing import DEFAULT_FPS
 from famc.encoder.formats.usd_write import USD_EXTENSIONS, require_usd, write_usd_reconstruction
 
 __all__ = ["RECONSTRUCTION_EXTENSIONS", "check_reconstruction_name", "stream_frame_rate",
-           "write_reconstruction"]
+           "write_reconstruction", "streams_reconstruction", "ReconstructionWriter"]
 
 RECONSTRUCTION_EXTENSIONS = (".pc2", ".mdd", *USD_EXTENSIONS)
 _INT32_MAX = 2**31 - 1
@@ -93,14 +93,80 @@ def write_reconstruction(path: str | os.PathLike, frames: object, fps: float | N
             raise OutputError(f"{name}: a USD reconstruction needs the stream (its connectivity)")
         write_usd_reconstruction(name, stream, a)
         return
-    if name.lower().endswith(".pc2"):
-        head = PC2_HEADER.pack(PC2_MAGIC, 1, a.shape[1], 0.0, 1.0, a.shape[0])
-        body = np.ascontiguousarray(a, dtype="<f4")
-    else:
-        rate = DEFAULT_FPS if fps is None else float(fps)
-        times = (np.arange(a.shape[0], dtype=np.float64) / rate).astype(">f4")
-        head = MDD_HEADER.pack(a.shape[0], a.shape[1]) + times.tobytes()
-        body = np.ascontiguousarray(a, dtype=">f4")
     with atomic_write(name, "wb") as f:
-        f.write(head)
-        f.write(memoryview(body).cast("B"))
+        f.write(_header(name, a.shape[0], a.shape[1], fps))
+        f.write(memoryview(np.ascontiguousarray(a, dtype=_body_type(name))).cast("B"))
+
+
+def _header(name: str, F: int, V: int, fps: float | None) -> bytes:
+    """The PC2 or MDD header (MDD: with its frame times) of F frames of V vertices."""
+    if name.lower().endswith(".pc2"):
+        return PC2_HEADER.pack(PC2_MAGIC, 1, V, 0.0, 1.0, F)
+    rate = DEFAULT_FPS if fps is None else float(fps)
+    times = (np.arange(F, dtype=np.float64) / rate).astype(">f4")
+    return MDD_HEADER.pack(F, V) + times.tobytes()
+
+
+def _body_type(name: str) -> str:
+    return "<f4" if name.lower().endswith(".pc2") else ">f4"
+
+
+def streams_reconstruction(path: str | os.PathLike) -> bool:
+    """True when ``path`` (.pc2 or .mdd) is written segment by segment (:class:`ReconstructionWriter`);
+    a USD stage is built from the whole animation."""
+    return os.fspath(path).lower().endswith((".pc2", ".mdd"))
+
+
+class ReconstructionWriter:
+    """``famc-encode -o REC.pc2`` (``.mdd``) written as the segments are coded (issue 15, item 3).
+
+    The same bytes as :func:`write_reconstruction` of the whole animation,
+    without holding it: ``with ReconstructionWriter(path, F, fps) as w:`` then
+    :meth:`add` each segment's positions in frame order (the ``on_segment`` of
+    :func:`famc.encoder.pipeline.encode_animation`).  ``fps`` is the frame
+    rate the stream will record (MDD frame times); the header is written with
+    the first segment, when the vertex count is known.  The file appears
+    (atomically) only if every frame was written and no exception left the block.
+    """
+
+    def __init__(self, path: str | os.PathLike, num_frames: int, fps: float | None) -> None:
+        self.name = check_reconstruction_name(path)
+        if not streams_reconstruction(self.name):
+            raise OutputError(f"{self.name}: only a .pc2 or .mdd reconstruction is written "
+                              "segment by segment")
+        self.num_frames, self.fps = int(num_frames), fps
+        self.written, self.num_vertices = 0, None
+        self._context = self._file = None
+
+    def __enter__(self) -> "ReconstructionWriter":
+        self._context = atomic_write(self.name, "wb")
+        self._file = self._context.__enter__()
+        return self
+
+    def add(self, first: int, positions: np.ndarray) -> None:
+        """Frames ``first..`` as ``positions`` (n, V, 3), right after the frames written so far."""
+        a = np.asarray(positions)
+        if first != self.written or a.ndim != 3 or a.shape[2] != 3 \
+                or first + a.shape[0] > self.num_frames:
+            raise OutputError(f"{self.name}: frames {first}.. of shape {a.shape} do not follow the "
+                              f"{self.written} frames written of {self.num_frames}")
+        if self.num_vertices is None:
+            self.num_vertices = a.shape[1]
+            _checked(a, self.name)
+            if self.num_frames * a.shape[1] * 3 > _INT32_MAX:
+                raise OutputError(f"{self.name}: {self.num_frames} frames x {a.shape[1]} vertices "
+                                  "exceed the int32 counts of the file header")
+            self._file.write(_header(self.name, self.num_frames, a.shape[1], self.fps))
+        elif a.shape[1] != self.num_vertices:
+            raise OutputError(f"{self.name}: {a.shape[1]} vertices after {self.num_vertices}")
+        self._file.write(memoryview(np.ascontiguousarray(a, dtype=_body_type(self.name))).cast("B"))
+        self.written += a.shape[0]
+
+    def __exit__(self, kind, value, tb) -> bool:
+        context, self._context, self._file = self._context, None, None
+        if kind is None and self.written != self.num_frames:
+            error = OutputError(f"{self.name}: {self.written} of {self.num_frames} frames were "
+                                "written; the file is left out")
+            context.__exit__(OutputError, error, None)      # removes the temporary file
+            raise error
+        return bool(context.__exit__(kind, value, tb))
