@@ -221,3 +221,20 @@ def test_segment_reconstruction_is_the_decoders(monkeypatch):
     before = c.copy()
     real(c, cfg.residual_qstep, model.mesh.coded_faces, None, True)
     assert np.array_equal(c, np.abs(before) * (16 / cfg.residual_qstep))    # its memory was used
+
+
+def test_decimation_drops_stale_heap_entries_without_changing_the_collapses(monkeypatch):
+    """The collapse heap is compacted (its stale entries dropped) as it grows: the same parts."""
+    from famc.encoder.segmentation import decimation, segment
+    s = make_sample("articulated_chain")
+    monkeypatch.setattr(decimation, "_COMPACT_MIN", 1 << 40)      # never compacted
+    expected = segment(s.frames, s.faces, 0.01)
+    calls = []
+    real = decimation._compacted
+    monkeypatch.setattr(decimation, "_COMPACT_MIN", 8)            # compacted all along
+    monkeypatch.setattr(decimation, "_COMPACT_GROWTH", 1)
+    monkeypatch.setattr(decimation, "_compacted", lambda heap, stamp: calls.append(len(heap)) or
+                        real(heap, stamp))
+    got = segment(s.frames, s.faces, 0.01)
+    assert calls and got.num_parts == expected.num_parts
+    assert np.array_equal(got.labels, expected.labels)

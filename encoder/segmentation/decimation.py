@@ -101,6 +101,7 @@ def decimate(stats: PartStats, faces: np.ndarray, budget: float,
     heap = list(zip(key.tolist(), tie.tolist(), edges[:, 0].tolist(), edges[:, 1].tolist(),
                     [0] * len(edges), [0] * len(edges)))
     heapq.heapify(heap)
+    limit = max(_COMPACT_GROWTH * len(heap), _COMPACT_MIN)
     arrays = (stats.n, stats.m, stats.mu, stats.M, stats.N, stats.s)
     total, collapses = 0.0, 0
     pair = np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64)
@@ -132,10 +133,32 @@ def decimate(stats: PartStats, faces: np.ndarray, budget: float,
         adj[b] = set()
         if adj[a]:
             _push_neighbours(heap, stats, err, stamp, a, adj[a], criterion)
+        if len(heap) > limit:
+            heap = _compacted(heap, stamp)
+            limit = max(_COMPACT_GROWTH * len(heap), _COMPACT_MIN)
     labels, num = _resolve(parent, alive)
     part_errors = np.zeros(num)
     part_errors[labels[alive]] = err[alive]
     return DecimationResult(labels, num, part_errors, float(part_errors.sum()), collapses)
+
+
+#: Stale heap entries are dropped (:func:`_compacted`) once the heap holds this many
+#: times the entries it had after the last compaction, and at least _COMPACT_MIN.
+_COMPACT_GROWTH = 2
+_COMPACT_MIN = 1 << 16
+
+
+def _compacted(heap: list, stamp: list[int]) -> list:
+    """``heap`` without its stale entries, heapified again.
+
+    Every collapse pushes an entry per edge of the merged part and leaves the
+    old ones stale in the heap, so it grows to several entries per vertex (about
+    200 bytes each: 1 GB at 200k vertices).  The valid entries and their total
+    order are unchanged, so they pop in the same order: the same collapses.
+    """
+    heap = [e for e in heap if e[4] == stamp[e[2]] and e[5] == stamp[e[3]]]
+    heapq.heapify(heap)
+    return heap
 
 
 def _push_neighbours(heap: list, stats: PartStats, err: np.ndarray, stamp: list[int],
