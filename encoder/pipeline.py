@@ -255,6 +255,7 @@ def encode_segment(model: _Model, tq: np.ndarray, index: int, cfg: EncoderConfig
     coeffs = residuals.forward_dct(residual)
     check_coefficients(coeffs, residual, model.geometry, first)
     del residual
+    P = _compact(P)                                 # int32 while the quantiser runs
     levels = residuals.choose_levels(coeffs, cfg.residual_qstep, cfg.deadzone, model.mesh.coded_faces,
                                      cfg.rdoq, overwrite=True)
     del coeffs
@@ -269,8 +270,8 @@ def encode_segment(model: _Model, tq: np.ndarray, index: int, cfg: EncoderConfig
     # The decoder's reconstruction (8.3-8.5): the prediction plus the normative inverse DCT
     # of the final levels, which refine_levels has just computed (column by column, the
     # same integers as process.reconstruct_segment's; tests/test_streaming.py holds them equal).
-    np.add(P, rebuilt, out=P)
-    return payload, P
+    rebuilt += P
+    return payload, rebuilt
 
 
 def quantised_transforms(model: _Model, A: np.ndarray, bl: int,
@@ -330,6 +331,7 @@ def best_segment(model: _Model, A: np.ndarray, index: int,
             costs[bl] = bits * max(sse, 1e-12) ** _RD_EXPONENT
             if not kept or costs[bl] < costs[next(iter(kept))]:   # ties: the one coded first
                 kept.clear()
+                payload.levels = _compact(payload.levels)     # int64 again when returned
                 kept[bl] = (payload, _compact(recon))
             del payload, recon
         return costs[bl]
@@ -342,7 +344,9 @@ def best_segment(model: _Model, A: np.ndarray, index: int,
     direction = 1 if best > centre else -1 if best < centre else 0
     while direction and lo <= best + direction <= hi and code(best + direction) < code(best):
         best += direction
-    return kept[best]
+    payload, recon = kept[best]
+    payload.levels = np.asarray(payload.levels, dtype=np.int64)   # as the writer's kernels take them
+    return payload, recon
 
 
 def _compact(grid: np.ndarray) -> np.ndarray:
