@@ -19,13 +19,15 @@ reads the frames a block at a time and keeps the columns ``cols``.
 """
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
 import mmap
 import os
 
 import numpy as np
 
 __all__ = ["FrameSource", "ArrayFrames", "CacheFrames", "ColumnFrames", "GridFrames", "as_source",
-           "is_source", "block_frames", "BLOCK_VALUES"]
+           "is_source", "block_frames", "BLOCK_VALUES", "release_freed_memory"]
 
 #: float64 values of one block that :meth:`FrameSource.blocks` hands out (32 MB).
 BLOCK_VALUES = 1 << 22
@@ -205,3 +207,30 @@ def is_source(frames: object) -> bool:
 def as_source(frames: object) -> FrameSource:
     """``frames`` as a :class:`FrameSource` (an array is wrapped, a source returned as it is)."""
     return frames if is_source(frames) else ArrayFrames(np.asarray(frames))
+
+
+def _trim() -> object:
+    """glibc's ``malloc_trim``, or None where there is none (macOS, musl, Windows)."""
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
+        trim = libc.malloc_trim
+    except (OSError, AttributeError):
+        return None
+    trim.argtypes, trim.restype = [ctypes.c_size_t], ctypes.c_int
+    return trim
+
+
+_MALLOC_TRIM = _trim()
+
+
+def release_freed_memory() -> None:
+    """Give the pages of freed arrays back to the system (glibc ``malloc_trim(0)``; no-op elsewhere).
+
+    glibc raises its mmap threshold to the size of the largest block freed, up
+    to 32 MB, so after the first stage the blocks of about 32 MB every stage
+    works in come from the heap, and freed ones stay in the resident set:
+    the peak then adds up the stages instead of being the largest of them.
+    The encoder calls this between stages and segments; values are untouched.
+    """
+    if _MALLOC_TRIM is not None:
+        _MALLOC_TRIM(0)

@@ -28,7 +28,8 @@ from famc.bitstream.units import UnitType
 from famc.encoder import parallel, residuals, transform_rdo, transforms
 from famc.encoder.config import EncoderConfig
 from famc.encoder.formats import validate_animation, validate_source
-from famc.encoder.framesource import ColumnFrames, FrameSource, GridFrames, as_source, is_source
+from famc.encoder.framesource import (ColumnFrames, FrameSource, GridFrames, as_source, is_source,
+                                     release_freed_memory)
 from famc.encoder.geometry import quantise_first_frame
 from famc.encoder.layout import Layout, plan
 from famc.encoder.levels import level_for
@@ -190,6 +191,7 @@ def build_model(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, fps: 
         labels, K = _segmentation(frames, faces, cfg)
     else:
         labels, K = _given_partition(labels, V)
+    release_freed_memory()          # each stage's temporaries leave the resident set with it
     bar.advance(step=f"transform fits, {K} parts")
     centroids = process.part_centroids(q1, labels, K)
     A = transforms.fit_part_transforms(grid, q1, labels, K, centroids)
@@ -204,12 +206,15 @@ def build_model(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, fps: 
         # The coded order was planned from the input polygons (8.1.5.1 depends on their
         # edges only); the decoder derives it from the coded ones, which must agree.
         raise AssertionError("the coded vertex order differs from the one the decoder derives")
+    release_freed_memory()
     bar.advance(step="skinning weights")
     skin = _skinning(grid, q1, faces, labels, K, tq, centroids, cfg, ctx)
+    release_freed_memory()
     ctx.remember(UnitType.SKINNING_MODEL, skin)
     if cfg.refit_transforms and K > 1 and skin.weight_bits > 0:
         A = transforms.refit_for_skinning(grid, q1, centroids, skin.influences, skin.weights,
                                           skin.weight_bits, A)
+    release_freed_memory()
     bar.advance()
     return _Model(ctx, mesh, skin, centroids, grid, A, geometry, layout), tq, cfg
 
@@ -446,10 +451,12 @@ def encode_animation(frames: np.ndarray | FrameSource, faces: np.ndarray, cfg: E
 
         def coded() -> Iterator[tuple[AnimationSegmentPayload, np.ndarray]]:
             # Segments are independent once the model is built (7.4): --jobs codes them in parallel.
-            for segment in parallel.segments(lambda i: best_segment(model, model.transforms, i, cfg),
+            for segment in parallel.segments(lambda i: _trimmed(best_segment(model, model.transforms,
+                                                                             i, cfg)),
                                              seq.num_segments, model.ctx,
                                              work=seq.num_frames * seq.num_vertices):
                 yield segment
+                release_freed_memory()
                 bar.advance()
         data, recon, digest, sizes, blocks = assemble_stream(
             model, coded(), crc=cfg.crc, hashes=cfg.hashes,
@@ -460,6 +467,12 @@ def encode_animation(frames: np.ndarray | FrameSource, faces: np.ndarray, cfg: E
         return _handed_over(verified(result, frames), frames, on_segment)
     result.max_error, result.distortion = check.verdict(), check.distortion()
     return result
+
+
+def _trimmed(segment: tuple[AnimationSegmentPayload, np.ndarray]) -> tuple[AnimationSegmentPayload, np.ndarray]:
+    """``segment``, its coding's freed temporaries given back first (:func:`release_freed_memory`)."""
+    release_freed_memory()
+    return segment
 
 
 def _both(check: Callable[[int, np.ndarray], None],
