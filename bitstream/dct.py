@@ -99,7 +99,9 @@ def inverse_dct(levels: np.ndarray, qstep: int) -> np.ndarray:
                              value=top, allowed=f"|level| < 2^{LEVEL_BITS}")
     acc = np.zeros((N, V * 3), dtype=np.int64)
     _accumulate_nonzero(np.ascontiguousarray(table), flat, np.int64(qstep), acc)
-    return ((acc + (1 << (INVERSE_SHIFT - 1))) >> INVERSE_SHIFT).reshape(N, V, 3)
+    acc += 1 << (INVERSE_SHIFT - 1)        # in place: a segment's table is large (77 MB at 50k × 64)
+    acc >>= INVERSE_SHIFT
+    return acc.reshape(N, V, 3)
 
 
 @njit(cache=True, nogil=True)
