@@ -157,10 +157,17 @@ def block_runner(blocks: Sequence[slice]) -> Iterator[Callable[[Callable[[slice]
         yield run
 
 
+#: Held back while workers are forked: until a worker has its own handlers it would run the
+#: parent's (SIGTERM raises Interrupted), printing a traceback when terminated at start-up.
+_STOPS = {signal.SIGINT, signal.SIGTERM}
+
+
 def _worker_signals() -> None:
-    """A worker leaves Ctrl-C to the parent and dies quietly when the parent terminates it."""
+    """A worker leaves Ctrl-C to the parent and dies quietly when the parent terminates it;
+    the stops held back across the fork (:data:`_STOPS`) are let through only then."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, _STOPS)
 
 
 def _run(token: int, index: int) -> tuple[bool, Any]:
@@ -211,13 +218,17 @@ class _Workers:
     def __init__(self, token: int, size: int) -> None:
         ctx = multiprocessing.get_context("fork")
         self.processes, self.idle, self.busy = [], [], {}
-        for _ in range(size):
-            mine, theirs = ctx.Pipe()
-            p = ctx.Process(target=_serve, args=(token, theirs), daemon=True, name="famc-jobs")
-            p.start()
-            theirs.close()
-            self.processes.append(p)
-            self.idle.append((mine, p))
+        held = signal.pthread_sigmask(signal.SIG_BLOCK, _STOPS)   # delivered once every worker is up
+        try:
+            for _ in range(size):
+                mine, theirs = ctx.Pipe()
+                p = ctx.Process(target=_serve, args=(token, theirs), daemon=True, name="famc-jobs")
+                p.start()
+                theirs.close()
+                self.processes.append(p)
+                self.idle.append((mine, p))
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, held)
 
     def submit(self, index: int) -> None:
         conn, p = self.idle.pop()

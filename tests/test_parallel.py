@@ -242,3 +242,23 @@ def test_ctrl_c_during_a_parallel_encode_exits_130_and_leaves_nothing(tmp_path):
         time.sleep(0.1)
     else:
         pytest.fail("worker processes left behind")
+
+
+_TERMINATED_AT_START = textwrap.dedent("""
+    import signal
+    from famc.encoder import parallel
+    def parent_only(signum, frame):
+        raise RuntimeError("the parent's SIGTERM handler ran in a worker")
+    signal.signal(signal.SIGTERM, parent_only)
+    for _ in range(30):
+        parallel._Workers(0, 2).close()      # terminated before they may have set their handlers
+""")
+
+
+def test_a_worker_terminated_as_it_starts_never_runs_the_parents_handler():
+    """The stops are held back across the fork until the worker has its own handlers
+    (without that, about 1 start in 20 printed the parent's traceback)."""
+    done = subprocess.run([sys.executable, "-c", _TERMINATED_AT_START], capture_output=True, text=True,
+                          timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert "Traceback" not in done.stderr, done.stderr
