@@ -16,10 +16,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from famc.encoder.segmentation.canonical import canonical_faces, canonical_walk, parts_by_first_vertex
+from famc.encoder.segmentation.api import canonical_motion, input_labels
 from famc.encoder.segmentation.decimation import Criterion, decimate
 from famc.encoder.segmentation.loose import loose_edges, loose_vertices
-from famc.encoder.segmentation.merging import Motion, Partition, build_partition, canonical_order
+from famc.encoder.segmentation.merging import Partition, build_partition, canonical_order
 from famc.encoder.segmentation.removal import remove_parts
 from famc.encoder.segmentation.stats import singleton_stats
 
@@ -31,15 +31,8 @@ class BoundLadder:
                  criterion: str = "paper") -> None:
         frames = np.ascontiguousarray(frames, dtype=np.float64)
         F, V, _ = frames.shape
-        # The numbering of iter_segmentations (issue 11: ties broken on the geometry).
-        perm = canonical_walk(frames, faces)
-        self.rank = np.empty(V, dtype=np.int64)
-        self.rank[perm] = np.arange(V)
-        frames, faces = np.ascontiguousarray(frames[:, perm]), canonical_faces(faces, self.rank)
-        x0 = frames[0]
-        diag = float(np.linalg.norm(x0.max(axis=0) - x0.min(axis=0)))
-        scale = diag if diag > 0.0 else 1.0
-        self.motion = Motion.from_frames((frames - frames.mean(axis=1, keepdims=True)) / scale)
+        # The numbering and normalisation of iter_segmentations.
+        self.rank, frames, faces, diag, scale, self.motion = canonical_motion(frames, faces)
         self.loose = loose_vertices(faces, V)
         self.unit = (diag / scale) ** 2 * V * F          # E_0 = bound² · unit
         self.finest = float(finest)
@@ -62,9 +55,5 @@ class BoundLadder:
         base = Partition(base.labels, base.stats, base.errors.copy(), base.DT.copy(), base.rows)
         part = canonical_order(remove_parts(self.motion, base, self._budget(bound), loose=self.loose))
         self.parts[bound] = part
-        labels = part.labels[self.rank]
-        order = parts_by_first_vertex(labels, part.num_parts)
-        relabel = np.empty_like(order)
-        relabel[order] = np.arange(order.size)
-        self._labels[bound] = relabel[labels].astype(np.int64)
+        self._labels[bound] = input_labels(part, self.rank)[0].astype(np.int64)
         return self._labels[bound]

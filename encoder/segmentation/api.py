@@ -119,20 +119,7 @@ def iter_segmentations(frames: np.ndarray, faces: np.ndarray, max_errors: Sequen
     if max_iter < 0 or candidates < 1:
         raise OptionError(f"max_iter must be >= 0 and candidates >= 1 (got {max_iter}, {candidates})")
     F, V, _ = frames.shape
-    # Segment in a numbering derived from the geometry (issue 11): the greedy
-    # steps break ties by index and sum in index order.  ``perm[i]`` is the
-    # input id of canonical vertex i; the labels are mapped back at the end.
-    perm = canonical_walk(frames, faces)
-    rank = np.empty(V, dtype=np.int64)
-    rank[perm] = np.arange(V)
-    # C order for the kernels' memory access (any layout gives the same result:
-    # test_non_contiguous_frames_give_consistent_transforms).
-    frames, faces = np.ascontiguousarray(frames[:, perm]), canonical_faces(faces, rank)
-    x0 = frames[0]
-    diag = float(np.linalg.norm(x0.max(axis=0) - x0.min(axis=0)))
-    scale = diag if diag > 0.0 else 1.0
-    y = (frames - frames.mean(axis=1, keepdims=True)) / scale
-    motion = Motion.from_frames(y)
+    rank, frames, faces, diag, scale, motion = canonical_motion(frames, faces)
     components = _components(faces, V)
     loose = loose_vertices(faces, V)
     part: Partition | None = None
@@ -146,18 +133,49 @@ def iter_segmentations(frames: np.ndarray, faces: np.ndarray, max_errors: Sequen
             part = build_partition(motion, dec.labels)
         part = canonical_order(remove_parts(motion, part, budget, max_iter=max_iter,
                                             candidates=candidates, loose=loose))
-        labels = part.labels[rank]                        # back to the input ids
-        order = parts_by_first_vertex(labels, part.num_parts)
-        relabel = np.empty_like(order)
-        relabel[order] = np.arange(order.size)
+        labels, order = input_labels(part, rank)
         transforms = _to_input_coordinates(affine_transforms(part.stats), frames, scale)[order]
         yield Segmentation(
-            labels=relabel[labels], transforms=transforms, part_errors=part.errors[order] * scale ** 2,
+            labels=labels, transforms=transforms, part_errors=part.errors[order] * scale ** 2,
             error=float(np.sqrt(part.error / (V * F))) * scale / diag if diag > 0 else 0.0,
             error_sq=part.error * scale ** 2, bound_sq=budget * scale ** 2, max_error=float(max_error),
             criterion=criterion, diagonal=diag, num_components=components,
             decimated_parts=dec.num_parts,
             timings={"decimation": decimated - start, "removal": time.perf_counter() - decimated})
+
+
+def canonical_motion(frames: np.ndarray, faces: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, float, Motion]:
+    """The animation in the segmentation's own numbering, normalised: ``(rank, frames,
+    faces, diag, scale, motion)``.
+
+    The numbering is derived from the geometry (issue 11): the greedy steps break
+    ties by index and sum in index order.  ``rank[v]`` is the canonical id of input
+    vertex v.  The motion is centred per frame and divided by the first frame's
+    bounding-box diagonal (``scale``, 1 for a point).
+    """
+    V = frames.shape[1]
+    perm = canonical_walk(frames, faces)
+    rank = np.empty(V, dtype=np.int64)
+    rank[perm] = np.arange(V)
+    # C order for the kernels' memory access (any layout gives the same result:
+    # test_non_contiguous_frames_give_consistent_transforms).
+    frames, faces = np.ascontiguousarray(frames[:, perm]), canonical_faces(faces, rank)
+    x0 = frames[0]
+    diag = float(np.linalg.norm(x0.max(axis=0) - x0.min(axis=0)))
+    scale = diag if diag > 0.0 else 1.0
+    motion = Motion.from_frames((frames - frames.mean(axis=1, keepdims=True)) / scale)
+    return rank, frames, faces, diag, scale, motion
+
+
+def input_labels(part: Partition, rank: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``part``'s labels back on the input ids, parts numbered by first vertex, and
+    ``order`` (the canonical part of each output part)."""
+    labels = part.labels[rank]
+    order = parts_by_first_vertex(labels, part.num_parts)
+    relabel = np.empty_like(order)
+    relabel[order] = np.arange(order.size)
+    return relabel[labels], order
 
 
 def _to_input_coordinates(A: np.ndarray, frames: np.ndarray, scale: float) -> np.ndarray:
