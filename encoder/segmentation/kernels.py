@@ -44,59 +44,71 @@ def pair_costs(n: np.ndarray, m: np.ndarray, mu: np.ndarray, M: np.ndarray, N: n
                s: np.ndarray, ia: np.ndarray, ib: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Residual and translation residual of the unions ``part ia[j] ∪ part ib[j]``.
 
-    Arrays are those of :class:`stats.PartStats`.  The merged ``N_t`` is never
-    stored: ``Q = Σ_t N_tᵀ N_t`` and ``Σ_t tr N_t`` are accumulated on the fly.
+    Arrays are those of :class:`stats.PartStats`; see :func:`pair_cost`.
     """
-    F = mu.shape[1]
     P = ia.shape[0]
     cost = np.empty(P)
     tie = np.empty(P)
-    Mm = np.empty((3, 3))
-    Q = np.empty((3, 3))
-    Nt = np.empty((3, 3))
-    Pinv = np.empty((3, 3))
-    d = np.empty(3)
-    e = np.empty(3)
+    work = pair_work()
     for p in range(P):
-        a, b = ia[p], ib[p]
-        nn = n[a] + n[b]
-        w = n[a] * n[b] / nn
-        for i in range(3):
-            d[i] = m[a, i] - m[b, i]
-        for i in range(3):
-            for j in range(3):
-                Mm[i, j] = M[a, i, j] + M[b, i, j] + w * d[i] * d[j]
-                Q[i, j] = 0.0
-        ss = s[a] + s[b]
-        trN = 0.0
-        for t in range(F):
-            for i in range(3):
-                e[i] = mu[a, t, i] - mu[b, t, i]
-                ss += w * e[i] * e[i]
-            for i in range(3):
-                for j in range(3):
-                    Nt[i, j] = N[a, t, i, j] + N[b, t, i, j] + w * e[i] * d[j]
-                trN += Nt[i, i]
-            for j in range(3):
-                for k in range(j, 3):
-                    acc = 0.0
-                    for i in range(3):
-                        acc += Nt[i, j] * Nt[i, k]
-                    Q[j, k] += acc
-        for j in range(3):
-            for k in range(j):
-                Q[j, k] = Q[k, j]
-        rank, cond = _pinv3(Mm, nn, Pinv)
-        fit = 0.0
-        for i in range(3):
-            for j in range(3):
-                fit += Pinv[i, j] * Q[j, i]
-        r = ss - fit
-        floor = max(CANCEL_FLOOR, ROUNDING * cond) * ss
-        cost[p] = r if (r > floor and nn > rank + 1) else 0.0
-        tr = ss - 2.0 * trN + F * (Mm[0, 0] + Mm[1, 1] + Mm[2, 2])
-        tie[p] = tr if tr > 0.0 else 0.0
+        cost[p], tie[p] = pair_cost(n, m, mu, M, N, s, ia[p], ib[p], work)
     return cost, tie
+
+
+@njit(cache=True)
+def pair_work() -> np.ndarray:
+    """Scratch space of :func:`pair_cost` (Mm, Q, N_t, M⁺ as 3×3 blocks; d and e)."""
+    return np.empty((6, 3, 3))
+
+
+@njit(cache=True)
+def pair_cost(n: np.ndarray, m: np.ndarray, mu: np.ndarray, M: np.ndarray, N: np.ndarray,
+              s: np.ndarray, a: int, b: int, work: np.ndarray) -> tuple[float, float]:
+    """Residual and translation residual of the union ``part a ∪ part b``.
+
+    The merged ``N_t`` is never stored: ``Q = Σ_t N_tᵀ N_t`` and ``Σ_t tr N_t``
+    are accumulated on the fly.  ``work`` comes from :func:`pair_work`.
+    """
+    F = mu.shape[1]
+    Mm, Q, Nt, Pinv = work[0], work[1], work[2], work[3]
+    d, e = work[4, 0], work[5, 0]
+    nn = n[a] + n[b]
+    w = n[a] * n[b] / nn
+    for i in range(3):
+        d[i] = m[a, i] - m[b, i]
+    for i in range(3):
+        for j in range(3):
+            Mm[i, j] = M[a, i, j] + M[b, i, j] + w * d[i] * d[j]
+            Q[i, j] = 0.0
+    ss = s[a] + s[b]
+    trN = 0.0
+    for t in range(F):
+        for i in range(3):
+            e[i] = mu[a, t, i] - mu[b, t, i]
+            ss += w * e[i] * e[i]
+        for i in range(3):
+            for j in range(3):
+                Nt[i, j] = N[a, t, i, j] + N[b, t, i, j] + w * e[i] * d[j]
+            trN += Nt[i, i]
+        for j in range(3):
+            for k in range(j, 3):
+                acc = 0.0
+                for i in range(3):
+                    acc += Nt[i, j] * Nt[i, k]
+                Q[j, k] += acc
+    for j in range(3):
+        for k in range(j):
+            Q[j, k] = Q[k, j]
+    rank, cond = _pinv3(Mm, nn, Pinv)
+    fit = 0.0
+    for i in range(3):
+        for j in range(3):
+            fit += Pinv[i, j] * Q[j, i]
+    r = ss - fit
+    floor = max(CANCEL_FLOOR, ROUNDING * cond) * ss
+    cost = r if (r > floor and nn > rank + 1) else 0.0
+    tr = ss - 2.0 * trN + F * (Mm[0, 0] + Mm[1, 1] + Mm[2, 2])
+    return cost, (tr if tr > 0.0 else 0.0)
 
 
 @njit(cache=True)
