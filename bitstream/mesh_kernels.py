@@ -38,6 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from famc.bitstream.arrays import sorted_unique
 from famc.bitstream.cabac import jitcache
 from famc.bitstream.cabac.engine import cabac_jit, dec_status
 from famc.bitstream.cabac.sink import (A_COST, A_ROWS, SINK_COUNT, SINK_DECODE, SINK_ENCODE, element_start,
@@ -583,7 +584,7 @@ def _neighbour_pairs(faces: np.ndarray, num_vertices: int) -> np.ndarray:
     e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
     lo, hi = e.min(axis=1), e.max(axis=1)
     keep = lo != hi
-    key = np.unique(hi[keep] * num_vertices + lo[keep])
+    key = sorted_unique(hi[keep] * num_vertices + lo[keep])
     return np.stack([key // num_vertices, key % num_vertices], axis=1)
 
 

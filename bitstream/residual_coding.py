@@ -15,6 +15,7 @@ import numpy as np
 
 from famc.bitstream import residual_kernels as rk
 from famc.bitstream.cabac import sink
+from famc.bitstream.arrays import sorted_unique
 from famc.bitstream.derived import derived
 from famc.bitstream.errors import BitstreamError
 from famc.bitstream.units import UnitType
@@ -52,7 +53,7 @@ def lower_neighbours(faces: np.ndarray | None, num_vertices: int) -> tuple[np.nd
     a = f[:, [0, 1, 2]].reshape(-1)
     b = f[:, [1, 2, 0]].reshape(-1)
     hi, lo = np.maximum(a, b), np.minimum(a, b)
-    keys = np.unique(hi[hi != lo] * V + lo[hi != lo])   # sorted by vertex, then neighbour
+    keys = sorted_unique(hi[hi != lo] * V + lo[hi != lo])   # sorted by vertex, then neighbour
     hi, lo = keys // V, keys % V
     ptr = np.zeros(V + 1, dtype=np.int64)
     np.cumsum(np.bincount(hi, minlength=V), out=ptr[1:])

@@ -110,7 +110,7 @@ def run(quick: bool, pipeline_frames: bool = True) -> dict[str, np.ndarray]:
 def compare(old: str, new: str) -> int:
     a, b = np.load(old), np.load(new)
     bad = 0
-    cases = sorted({k.rsplit("|", 1)[0] for k in a.files})
+    cases = sorted({k.rsplit("|", 1)[0] for k in a.files} & {k.rsplit("|", 1)[0] for k in b.files})
     print(f"{'case':40s} {'same':>5} {'old s':>8} {'new s':>8}")
     tot = np.zeros(2)
     for c in cases:

@@ -225,16 +225,17 @@ def test_segment_reconstruction_is_the_decoders(monkeypatch):
 
 def test_decimation_drops_stale_heap_entries_without_changing_the_collapses(monkeypatch):
     """The collapse heap is compacted (its stale entries dropped) as it grows: the same parts."""
-    from famc.encoder.segmentation import decimation, segment
+    from famc.encoder.segmentation import api, decimation, segment
     s = make_sample("articulated_chain")
+    runs = []
+    monkeypatch.setattr(api, "decimate", lambda *a: runs.append(decimation.decimate(*a)) or runs[-1])
     monkeypatch.setattr(decimation, "_COMPACT_MIN", 1 << 40)      # never compacted
     expected = segment(s.frames, s.faces, 0.01)
-    calls = []
-    real = decimation._compacted
     monkeypatch.setattr(decimation, "_COMPACT_MIN", 8)            # compacted all along
     monkeypatch.setattr(decimation, "_COMPACT_GROWTH", 1)
-    monkeypatch.setattr(decimation, "_compacted", lambda heap, stamp: calls.append(len(heap)) or
-                        real(heap, stamp))
     got = segment(s.frames, s.faces, 0.01)
-    assert calls and got.num_parts == expected.num_parts
+    assert runs[0].compactions == 0 and runs[1].compactions > 100
+    assert runs[1].collapses == runs[0].collapses
+    assert np.array_equal(runs[1].labels, runs[0].labels)
+    assert got.num_parts == expected.num_parts
     assert np.array_equal(got.labels, expected.labels)

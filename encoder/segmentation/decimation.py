@@ -21,6 +21,7 @@ from enum import Enum
 
 import numpy as np
 
+from famc.bitstream.arrays import sorted_unique
 from famc.encoder.segmentation.collapse_kernel import collapse
 from famc.encoder.segmentation.stats import PartStats
 
@@ -55,7 +56,7 @@ def mesh_edges(faces: np.ndarray, num_vertices: int) -> np.ndarray:
     e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
     e = np.sort(e, axis=1)
     e = e[e[:, 0] != e[:, 1]]
-    key = np.unique(e[:, 0] * np.int64(num_vertices) + e[:, 1])
+    key = sorted_unique(e[:, 0] * np.int64(num_vertices) + e[:, 1])
     return np.stack([key // num_vertices, key % num_vertices], axis=1)
 
 
@@ -80,7 +81,7 @@ def decimate(stats: PartStats, faces: np.ndarray, budget: float,
     V = len(stats)
     edges = mesh_edges(faces, V)
     if extra_edges is not None and extra_edges.size:
-        key = np.unique(np.concatenate([edges, extra_edges]) @ np.array([V, 1], dtype=np.int64))
+        key = sorted_unique(np.concatenate([edges, extra_edges]) @ np.array([V, 1], dtype=np.int64))
         edges = np.stack([key // V, key % V], axis=1)
     root, err, collapses, compactions = collapse(
         stats.n, stats.m, stats.mu, stats.M, stats.N, stats.s,

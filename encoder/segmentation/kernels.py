@@ -67,43 +67,61 @@ def pair_cost(n: np.ndarray, m: np.ndarray, mu: np.ndarray, M: np.ndarray, N: np
     """Residual and translation residual of the union ``part a ∪ part b``.
 
     The merged ``N_t`` is never stored: ``Q = Σ_t N_tᵀ N_t`` and ``Σ_t tr N_t``
-    are accumulated on the fly.  ``work`` comes from :func:`pair_work`.
+    are accumulated on the fly, in scalars (the loop over t is the cost of a
+    decimation; small arrays would keep it in memory).  ``work`` comes from
+    :func:`pair_work`.
     """
     F = mu.shape[1]
-    Mm, Q, Nt, Pinv = work[0], work[1], work[2], work[3]
-    d, e = work[4, 0], work[5, 0]
+    Mm, Pinv = work[0], work[3]
     nn = n[a] + n[b]
     w = n[a] * n[b] / nn
+    d0, d1, d2 = m[a, 0] - m[b, 0], m[a, 1] - m[b, 1], m[a, 2] - m[b, 2]
     for i in range(3):
-        d[i] = m[a, i] - m[b, i]
-    for i in range(3):
-        for j in range(3):
-            Mm[i, j] = M[a, i, j] + M[b, i, j] + w * d[i] * d[j]
-            Q[i, j] = 0.0
+        di = d0 if i == 0 else (d1 if i == 1 else d2)
+        Mm[i, 0] = M[a, i, 0] + M[b, i, 0] + w * di * d0
+        Mm[i, 1] = M[a, i, 1] + M[b, i, 1] + w * di * d1
+        Mm[i, 2] = M[a, i, 2] + M[b, i, 2] + w * di * d2
+    q00 = q01 = q02 = q11 = q12 = q22 = 0.0
     ss = s[a] + s[b]
     trN = 0.0
     for t in range(F):
-        for i in range(3):
-            e[i] = mu[a, t, i] - mu[b, t, i]
-            ss += w * e[i] * e[i]
-        for i in range(3):
-            for j in range(3):
-                Nt[i, j] = N[a, t, i, j] + N[b, t, i, j] + w * e[i] * d[j]
-            trN += Nt[i, i]
-        for j in range(3):
-            for k in range(j, 3):
-                acc = 0.0
-                for i in range(3):
-                    acc += Nt[i, j] * Nt[i, k]
-                Q[j, k] += acc
-    for j in range(3):
-        for k in range(j):
-            Q[j, k] = Q[k, j]
+        e0 = mu[a, t, 0] - mu[b, t, 0]
+        ss += w * e0 * e0
+        e1 = mu[a, t, 1] - mu[b, t, 1]
+        ss += w * e1 * e1
+        e2 = mu[a, t, 2] - mu[b, t, 2]
+        ss += w * e2 * e2
+        n00 = N[a, t, 0, 0] + N[b, t, 0, 0] + w * e0 * d0
+        n01 = N[a, t, 0, 1] + N[b, t, 0, 1] + w * e0 * d1
+        n02 = N[a, t, 0, 2] + N[b, t, 0, 2] + w * e0 * d2
+        trN += n00
+        n10 = N[a, t, 1, 0] + N[b, t, 1, 0] + w * e1 * d0
+        n11 = N[a, t, 1, 1] + N[b, t, 1, 1] + w * e1 * d1
+        n12 = N[a, t, 1, 2] + N[b, t, 1, 2] + w * e1 * d2
+        trN += n11
+        n20 = N[a, t, 2, 0] + N[b, t, 2, 0] + w * e2 * d0
+        n21 = N[a, t, 2, 1] + N[b, t, 2, 1] + w * e2 * d1
+        n22 = N[a, t, 2, 2] + N[b, t, 2, 2] + w * e2 * d2
+        trN += n22
+        # Q[j, k] += Σ_i N[i, j] N[i, k], summed over i in order from 0.
+        q00 += 0.0 + n00 * n00 + n10 * n10 + n20 * n20
+        q01 += 0.0 + n00 * n01 + n10 * n11 + n20 * n21
+        q02 += 0.0 + n00 * n02 + n10 * n12 + n20 * n22
+        q11 += 0.0 + n01 * n01 + n11 * n11 + n21 * n21
+        q12 += 0.0 + n01 * n02 + n11 * n12 + n21 * n22
+        q22 += 0.0 + n02 * n02 + n12 * n12 + n22 * n22
     rank, cond = _pinv3(Mm, nn, Pinv)
+    # fit = Σ_i Σ_j M⁺[i, j] Q[j, i], in that order (Q symmetric).
     fit = 0.0
-    for i in range(3):
-        for j in range(3):
-            fit += Pinv[i, j] * Q[j, i]
+    fit += Pinv[0, 0] * q00
+    fit += Pinv[0, 1] * q01
+    fit += Pinv[0, 2] * q02
+    fit += Pinv[1, 0] * q01
+    fit += Pinv[1, 1] * q11
+    fit += Pinv[1, 2] * q12
+    fit += Pinv[2, 0] * q02
+    fit += Pinv[2, 1] * q12
+    fit += Pinv[2, 2] * q22
     r = ss - fit
     floor = max(CANCEL_FLOOR, ROUNDING * cond) * ss
     cost = r if (r > floor and nn > rank + 1) else 0.0
