@@ -111,3 +111,24 @@ def test_no_edges_and_an_unreachable_budget():
     st = singleton_stats(np.eye(3), np.stack([np.eye(3)] * 4))
     dec = decimate(st, np.array([[0, 1, 2]]), -1.0)     # no collapse fits a negative budget
     assert dec.num_parts == 3 and dec.collapses == 0
+
+
+def test_two_point_rank_agrees_with_the_eigen_decomposition():
+    """The shortcut rank of two single points is the one _pinv3 computes, or it defers (-1),
+    across distances spanning the thickness floor (and exactly coincident points)."""
+    from famc.encoder.segmentation.kernels import _pinv3, _two_point_rank
+    rng = np.random.default_rng(7)
+    M = np.zeros((2, 3, 3))
+    decided = {0: 0, 1: 0}
+    for scale in np.concatenate([np.geomspace(1e-8, 1e-4, 400), [0.0, 1.0]]):
+        d = rng.normal(size=3)
+        d *= scale / max(np.linalg.norm(d), 1e-300)
+        d *= 2e-6 / scale if scale and rng.random() < 0.1 else 1.0    # on the floor: 0.5 |d|² = 2e-12
+        Mm = 0.5 * d[:, None] * d[None, :]
+        rank = _two_point_rank(M, 0, 1, 2.0, 0.5 * (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]))
+        if rank >= 0:
+            decided[rank] += 1
+            assert rank == _pinv3(Mm, 2.0, np.empty((3, 3)))[0]
+    assert decided[0] > 50 and decided[1] > 50
+    M[1, 0, 0] = 1e-30                                   # not a single point: computed in full
+    assert _two_point_rank(M, 0, 1, 2.0, 1.0) == -1

@@ -37,6 +37,7 @@ Parsing is vectorised: one classification of all lines, ``bytes.split`` and
 from __future__ import annotations
 
 import os
+import re
 from dataclasses import dataclass
 
 import numpy as np
@@ -236,7 +237,7 @@ def read_obj_mesh(path: str | os.PathLike) -> ObjMesh:
     name, data = read_input(path, "an .obj file")
     if not data.strip():
         raise InputError(f"{name}: the file is empty")
-    lines = [line.lstrip() for line in data.splitlines()]
+    lines = _lines(data)
     stmts = _statements(lines)
     if not stmts[b"v"].size:
         raise InputError(f"{name}: no vertices ('v x y z' lines) found; is this an OBJ file?")
@@ -247,6 +248,23 @@ def read_obj_mesh(path: str | os.PathLike) -> ObjMesh:
     surface = _surface(name, lines, stmts, degrees, corner_vertex, uv)
     faces = corner_vertex.reshape(-1, 3) if surface is None else surface.polygons.fans()[0]
     return ObjMesh(vertices, faces, surface)
+
+
+def _lines(data: bytes) -> list[bytes]:
+    """The file's lines without their leading whitespace.
+
+    ``bytes.splitlines`` splits at LF, CR and CRLF only, so a line has leading
+    whitespace exactly when a space, tab, VT or FF starts the file or follows
+    a line end; most files have none, and stripping 10⁶ lines one by one costs
+    about a second.
+    """
+    lines = data.splitlines()
+    if _INDENTED.search(data) is None:
+        return lines
+    return [line.lstrip() for line in lines]
+
+
+_INDENTED = re.compile(rb"(?:\A|[\r\n])[ \t\x0b\x0c]")
 
 
 def read_obj(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:

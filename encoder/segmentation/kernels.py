@@ -39,6 +39,43 @@ def _pinv3(M: np.ndarray, n: float, P: np.ndarray) -> tuple[int, float]:
     return rank, cond
 
 
+#: Relative margin of :func:`_two_point_rank` around the thickness floor: the
+#: eigenvalue LAPACK computes and the trace differ by a few ε, far below it.
+_RANK_MARGIN = 1e-9
+
+
+@njit(cache=True)
+def _two_point_rank(M: np.ndarray, a: int, b: int, nn: float, trace: float) -> int:
+    """The rank :func:`_pinv3` finds for the union of two single points, or -1 to compute it.
+
+    Their spread ``w d dᵀ`` has one eigenvalue, its trace; the others are
+    rounding noise far below the floors.  So its rank is 1 when the trace is
+    above the thickness floor ``2 THICKNESS_FLOOR²`` and 0 below it, and the
+    eigen-decomposition is needed only within ``_RANK_MARGIN`` of that floor.
+    With rank 1 a two-point union costs 0 (it is fitted exactly); with rank 0
+    ``M⁺ = 0``: the same cost either way.  (The first collapses, one per mesh
+    edge, are all such unions: most of a decimation of few frames.)
+    """
+    if nn != 2.0 or _has_spread(M, a) or _has_spread(M, b):
+        return -1
+    floor = _FLOOR2 * nn
+    if trace > floor * (1.0 + _RANK_MARGIN):
+        return 1
+    if trace < floor * (1.0 - _RANK_MARGIN):
+        return 0
+    return -1
+
+
+@njit(cache=True)
+def _has_spread(M: np.ndarray, a: int) -> bool:
+    """Whether part ``a``'s spread matrix has a non-zero entry."""
+    for i in range(3):
+        for j in range(3):
+            if M[a, i, j] != 0.0:
+                return True
+    return False
+
+
 @njit(cache=True)
 def pair_costs(n: np.ndarray, m: np.ndarray, mu: np.ndarray, M: np.ndarray, N: np.ndarray,
                s: np.ndarray, ia: np.ndarray, ib: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -110,7 +147,12 @@ def pair_cost(n: np.ndarray, m: np.ndarray, mu: np.ndarray, M: np.ndarray, N: np
         q11 += 0.0 + n01 * n01 + n11 * n11 + n21 * n21
         q12 += 0.0 + n01 * n02 + n11 * n12 + n21 * n22
         q22 += 0.0 + n02 * n02 + n12 * n12 + n22 * n22
-    rank, cond = _pinv3(Mm, nn, Pinv)
+    rank = _two_point_rank(M, a, b, nn, w * (d0 * d0 + d1 * d1 + d2 * d2))
+    if rank >= 0:                       # M⁺ is 0 or the cost is 0 whatever M⁺ is
+        cond = 1.0
+        Pinv[:, :] = 0.0
+    else:
+        rank, cond = _pinv3(Mm, nn, Pinv)
     # fit = Σ_i Σ_j M⁺[i, j] Q[j, i], in that order (Q symmetric).
     fit = 0.0
     fit += Pinv[0, 0] * q00
