@@ -394,11 +394,11 @@ _RESIDUALS = (
     _m("nblower_all_neighbours", "7.4.2", "NbLower(v) holds every neighbour, not only u < v "
        "(the later ones are not decoded yet and count 0, but nb counts them).",
        "bitstream/residual_coding.py",
-       "    keys = np.unique(hi[hi != lo] * V + lo[hi != lo])",
-       "    keys = np.unique(np.concatenate([hi[hi != lo] * V + lo[hi != lo], "
+       "    keys = sorted_unique(hi[hi != lo] * V + lo[hi != lo])",
+       "    keys = sorted_unique(np.concatenate([hi[hi != lo] * V + lo[hi != lo], "
        "lo[hi != lo] * V + hi[hi != lo]]))"),
     _m("nblower_counts_edges", "7.4.2", "A neighbour joined by several edges counts once per edge.",
-       "bitstream/residual_coding.py", "    keys = np.unique(hi[hi != lo] * V + lo[hi != lo])",
+       "bitstream/residual_coding.py", "    keys = sorted_unique(hi[hi != lo] * V + lo[hi != lo])",
        "    keys = np.sort(hi[hi != lo] * V + lo[hi != lo])"),
     _m("vertex_sig_equiprobable", "9.6", "vertex_sig_flag's contexts start at preCtxState 64, not 40.",
        "bitstream/residual_coding.py", "_PRE_VERTEX_SIG = 40", "_PRE_VERTEX_SIG = 64"),
