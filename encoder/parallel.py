@@ -41,6 +41,7 @@ line prints the same one line.
 from __future__ import annotations
 
 import contextlib
+import heapq
 import itertools
 import multiprocessing
 import os
@@ -49,7 +50,7 @@ import signal
 from concurrent.futures import ThreadPoolExecutor
 from contextvars import ContextVar
 from multiprocessing.connection import Connection, wait
-from typing import Any, Callable, Iterator, Sequence
+from typing import Any, Callable, Generator, Iterator, Sequence
 
 import numpy as np
 
@@ -318,6 +319,115 @@ def segments(code: Callable[[int], tuple[Any, np.ndarray]], count: int, ctx: Any
     for payload, recon in ordered_map(lambda i: _without_ctx(*code(i)), count, work=work):
         payload.ctx = ctx
         yield payload, recon
+
+
+def searched_segments(code: Callable[[int], tuple[Any, np.ndarray]],
+                      search: Callable[[int], Generator[list[Any], dict[Any, float], Any]],
+                      candidate: Callable[[int, Any], tuple[float, Any, np.ndarray]],
+                      chosen: Callable[[Any, np.ndarray], tuple[Any, np.ndarray]],
+                      count: int, ctx: Any, *, work: int) -> Iterator[tuple[Any, np.ndarray]]:
+    """The ``count`` segments in order (7.4), each the best of the candidates its search codes.
+
+    Serial, ``code(i) -> (payload, reconstruction)`` is segment *i* (one job, or
+    less than :data:`POOL_MIN_WORK` vertex-frames of ``work``).  With workers,
+    every candidate is a task of its own, so that a few segments, or segments
+    of uneven length, still keep every worker busy: ``search(i)`` is a
+    generator that yields the candidate keys it needs coded, is sent the
+    scores of all those coded so far and returns the key it chooses (the
+    serial ``code`` must make the same choice: it drives the same generator);
+    ``candidate(i, key) -> (score, payload, reconstruction)`` codes one in a
+    worker; ``chosen(payload, reconstruction)`` makes the segment of the winner.
+    Every candidate is a function of the model, ``i`` and ``key`` alone, so the
+    choice and the stream are the serial ones for every number of jobs.
+    """
+    size = _pool_size(current_jobs(), 2 * count, work)     # a search codes 2 candidates or more
+    if size == 0:
+        yield from (code(i) for i in range(count))
+        return
+    token = next(_TOKENS)
+    _TASKS[token] = lambda key: _scored_without_ctx(*candidate(*key))   # before the fork
+    workers = None
+    try:
+        workers = _Workers(token, size)
+        yield from _searches(workers, search, chosen, count, ctx, size)
+    finally:
+        del _TASKS[token]
+        if workers is not None:
+            workers.close()
+
+
+def _searches(workers: _Workers, search: Callable[[int], Generator[list[Any], dict[Any, float], Any]],
+              chosen: Callable[[Any, np.ndarray], tuple[Any, np.ndarray]], count: int, ctx: Any,
+              size: int) -> Iterator[tuple[Any, np.ndarray]]:
+    """:func:`searched_segments` on ``workers``: the candidates of the earliest segments
+    first; a segment's search starts when fewer than ``size`` candidates wait for a
+    worker, and at most ``2 · size`` segments past the one awaited (each finished
+    segment waiting to be handed over holds its winner only)."""
+    queue: list[tuple[int, int, Any]] = []          # (segment, order asked, key): a heap
+    asked = itertools.count()
+    searches: dict[int, _Search] = {}
+    started = 0
+    for want in range(count):
+        while want not in searches or searches[want].result is None:
+            while started < count and started <= want + 2 * size and len(queue) < size:
+                searches[started] = _Search(search(started))
+                for key in searches[started].waiting:
+                    heapq.heappush(queue, (started, next(asked), key))
+                started += 1
+            while workers.idle and queue:
+                i, _, key = heapq.heappop(queue)
+                workers.submit((i, key))
+            if not workers.busy:
+                raise AssertionError(f"segment {want}'s search waits for nothing")
+            for (i, key), (ok, value) in workers.collect():
+                if not ok:
+                    raise value
+                score, payload, recon = value
+                payload.ctx = ctx
+                for new in searches[i].coded(key, score, (payload, recon)):
+                    heapq.heappush(queue, (i, next(asked), new))
+        yield chosen(*searches.pop(want).result)
+
+
+class _Search:
+    """One segment's search in the parent: its generator, the candidates it waits for
+    and those coded (dropped once it has chosen)."""
+
+    def __init__(self, gen: Generator[list[Any], dict[Any, float], Any]) -> None:
+        self.gen = gen
+        self.scores: dict[Any, float] = {}
+        self.results: dict[Any, tuple[Any, np.ndarray]] = {}
+        self.result: tuple[Any, np.ndarray] | None = None
+        self.waiting: list[Any] = []
+        self._ask(next(gen))
+        if not self.waiting:
+            raise AssertionError("a segment's search asked for no candidate")
+
+    def _ask(self, keys: list[Any]) -> list[Any]:
+        new = [k for k in dict.fromkeys(keys) if k not in self.scores and k not in self.waiting]
+        self.waiting.extend(new)
+        return new
+
+    def coded(self, key: Any, score: float, result: tuple[Any, np.ndarray]) -> list[Any]:
+        """Record candidate ``key``; the candidates the search asks for next (none once
+        it has chosen, :attr:`result` then holds the winner's)."""
+        self.waiting.remove(key)
+        self.scores[key] = score
+        self.results[key] = result
+        while not self.waiting:
+            try:
+                new = self._ask(self.gen.send(dict(self.scores)))
+            except StopIteration as stop:
+                self.result, self.results = self.results[stop.value], {}
+                return []
+            if new:
+                return new
+        return []
+
+
+def _scored_without_ctx(score: float, payload: Any, recon: np.ndarray) -> tuple[float, Any, np.ndarray]:
+    """A candidate as a worker sends it (:func:`_without_ctx`)."""
+    return (score, *_without_ctx(payload, recon))
 
 
 def _without_ctx(payload: Any, recon: np.ndarray) -> tuple[Any, np.ndarray]:

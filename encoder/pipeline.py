@@ -12,7 +12,7 @@ from __future__ import annotations
 import hashlib
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Callable, Iterable, Iterator
+from typing import Callable, Generator, Iterable, Iterator, TypeVar
 
 import numpy as np
 
@@ -316,41 +316,75 @@ def best_segment(model: _Model, A: np.ndarray, index: int,
     ``linear_bits`` and ``linear_bits`` + 1 are coded; when an end of that
     window wins, the search walks on in its direction (up to
     ``cfg.linear_bits_walk`` more bits) while the cost falls, so the rule
-    ``position_bits − 5`` only has to be right to within a few bits.  Each
-    candidate is coded for real, so the choice uses the true rate and distortion.
+    ``position_bits − 5`` only has to be right to within a few bits
+    (:func:`linear_bits_search`).  Each candidate is coded for real
+    (:func:`segment_candidate`), so the choice uses the true rate and distortion.
     """
-    from famc.bitstream.stream import write_payload
-    first, end = model.ctx.seq.segment_range(index)
+    search = linear_bits_search(cfg)
     costs: dict[int, float] = {}
     # Only the best coding so far is kept: a segment's reconstruction is as large as its frames.
-    kept: dict[int, tuple[AnimationSegmentPayload, np.ndarray]] = {}
+    kept: tuple[float, int, AnimationSegmentPayload, np.ndarray] | None = None
+    try:
+        wanted = next(search)
+        while True:
+            for bl in wanted:
+                if bl not in costs:
+                    cost, payload, recon = segment_candidate(model, A, index, cfg, bl)
+                    costs[bl] = cost
+                    if kept is None or cost < kept[0]:      # ties: the one coded first
+                        kept = (cost, bl, payload, recon)
+                    del payload, recon
+            wanted = search.send(costs)
+    except StopIteration as stop:
+        assert kept is not None and kept[1] == stop.value
+    return chosen_segment(kept[2], kept[3])
 
-    def code(bl: int) -> float:
-        if bl not in costs:
-            tq, modes = quantised_transforms(model, A[first:end], bl, cfg)
-            payload, recon = encode_segment(model, tq, index, cfg, bl, modes)
-            bits = 8 * len(write_payload(UnitType.ANIMATION_SEGMENT, payload))
-            miss = model.grid[first:end] - recon
-            sse = float(np.square(miss, out=miss).sum())    # in place: the same sum, no second temporary
-            del miss
-            costs[bl] = bits * max(sse, 1e-12) ** _RD_EXPONENT
-            if not kept or costs[bl] < costs[next(iter(kept))]:   # ties: the one coded first
-                kept.clear()
-                payload.levels = _compact(payload.levels)     # int64 again when returned
-                kept[bl] = (payload, _compact(recon))
-            del payload, recon
-        return costs[bl]
 
+def linear_bits_search(cfg: EncoderConfig) -> Generator[list[int], dict[int, float], int]:
+    """:func:`best_segment`'s choice of precision, as a generator: it yields the
+    precisions it needs coded next, is sent the costs of every one coded so far,
+    and returns the chosen one.  The window is asked for at once, so ``--jobs``
+    codes its candidates side by side (:func:`famc.encoder.parallel.searched_segments`);
+    the choice is the serial one whatever order the costs arrive in."""
     centre = cfg.linear_bits
     walk = cfg.linear_bits_walk
     lo, hi = max(0, centre - 1 - walk), min(MAX_LINEAR_BITS, centre + 1 + walk)
     window = sorted({max(0, centre - 1), centre, min(MAX_LINEAR_BITS, centre + 1)})
-    best = min(window, key=code)            # ties: the lowest precision, as before
+    costs = yield window
+    best = min(window, key=costs.__getitem__)       # ties: the lowest precision, as before
     direction = 1 if best > centre else -1 if best < centre else 0
-    while direction and lo <= best + direction <= hi and code(best + direction) < code(best):
-        best += direction
-    payload, recon = kept[best]
-    payload.levels = np.asarray(payload.levels, dtype=np.int64)   # as the writer's kernels take them
+    while direction and lo <= best + direction <= hi:
+        step = best + direction
+        if step not in costs:
+            costs = yield [step]
+        if not costs[step] < costs[best]:
+            break
+        best = step
+    return best
+
+
+def segment_candidate(model: _Model, A: np.ndarray, index: int, cfg: EncoderConfig,
+                      bl: int) -> tuple[float, AnimationSegmentPayload, np.ndarray]:
+    """Segment ``index`` coded at transform precision ``bl``: its cost R·D^0.4, payload
+    and reconstruction (levels and reconstruction int32 when they fit: :func:`chosen_segment`
+    gives them back as :func:`encode_segment` returns them)."""
+    from famc.bitstream.stream import write_payload
+    first, end = model.ctx.seq.segment_range(index)
+    tq, modes = quantised_transforms(model, A[first:end], bl, cfg)
+    payload, recon = encode_segment(model, tq, index, cfg, bl, modes)
+    bits = 8 * len(write_payload(UnitType.ANIMATION_SEGMENT, payload))
+    miss = model.grid[first:end] - recon
+    sse = float(np.square(miss, out=miss).sum())    # in place: the same sum, no second temporary
+    del miss
+    payload.levels = _compact(payload.levels)
+    return bits * max(sse, 1e-12) ** _RD_EXPONENT, payload, _compact(recon)
+
+
+def chosen_segment(payload: AnimationSegmentPayload,
+                   recon: np.ndarray) -> tuple[AnimationSegmentPayload, np.ndarray]:
+    """The candidate :func:`best_segment` returns: its levels int64 again (as the writer's
+    kernels take them)."""
+    payload.levels = np.asarray(payload.levels, dtype=np.int64)
     return payload, recon
 
 
@@ -371,8 +405,13 @@ def local_segments(model: _Model, cfg: EncoderConfig) -> Iterator[tuple[Animatio
     """Every segment's :func:`best_segment`, in order, in this process or (``--jobs``) its forks."""
     seq = model.ctx.seq
     # Segments are independent once the model is built (7.4): --jobs codes them in parallel.
-    return parallel.segments(lambda i: _trimmed(best_segment(model, model.transforms, i, cfg)),
-                             seq.num_segments, model.ctx, work=seq.num_frames * seq.num_vertices)
+    # With a pool, each candidate precision of a segment is a task of its own, so that a
+    # few segments, or uneven ones (dance: 64/64/64/9 frames), still fill every worker.
+    return parallel.searched_segments(
+        lambda i: _trimmed(best_segment(model, model.transforms, i, cfg)),
+        lambda i: linear_bits_search(cfg),
+        lambda i, bl: _trimmed(segment_candidate(model, model.transforms, i, cfg, bl)),
+        chosen_segment, seq.num_segments, model.ctx, work=seq.num_frames * seq.num_vertices)
 
 
 def _asset_layout(frames: np.ndarray, faces: np.ndarray, surface: Surface | None,
@@ -491,8 +530,12 @@ def encode_animation(frames: np.ndarray | FrameSource, faces: np.ndarray, cfg: E
     return result
 
 
-def _trimmed(segment: tuple[AnimationSegmentPayload, np.ndarray]) -> tuple[AnimationSegmentPayload, np.ndarray]:
-    """``segment``, its coding's freed temporaries given back first (:func:`release_freed_memory`)."""
+_Coded = TypeVar("_Coded", bound=tuple)
+
+
+def _trimmed(segment: _Coded) -> _Coded:
+    """``segment`` (or a candidate), its coding's freed temporaries given back first
+    (:func:`release_freed_memory`)."""
     release_freed_memory()
     return segment
 

@@ -22,7 +22,7 @@ from famc.encoder.samples import make_sample
 
 #: 40 frames in segments of 8: five segments.
 SAMPLE, SEGMENT_FRAMES = "articulated_chain", 8
-_real_best = pipeline.best_segment
+_real_candidate = pipeline.segment_candidate
 
 
 @pytest.fixture
@@ -34,14 +34,14 @@ def no_thresholds(monkeypatch):
 
 
 def _only_in_workers(monkeypatch) -> None:
-    """best_segment refuses to run in this process: a --jobs 2 encode that passes coded
-    every segment in a worker."""
-    parent, real = os.getpid(), pipeline.best_segment
+    """segment_candidate refuses to run in this process: a --jobs 2 encode that passes
+    coded every candidate of every segment in a worker."""
+    parent, real = os.getpid(), pipeline.segment_candidate
 
     def in_worker(*args, **kwargs):
         assert os.getpid() != parent, "a segment was coded in the parent"
         return real(*args, **kwargs)
-    monkeypatch.setattr(pipeline, "best_segment", in_worker)
+    monkeypatch.setattr(pipeline, "segment_candidate", in_worker)
 
 
 def test_the_stream_is_the_same_for_every_number_of_jobs(no_thresholds, monkeypatch, tmp_path, capsys):
@@ -66,7 +66,7 @@ def test_the_stream_is_the_same_for_every_number_of_jobs(no_thresholds, monkeypa
     for jobs in ("1", "2"):
         out = tmp_path / f"j{jobs}.famc"
         if jobs == "1":
-            monkeypatch.setattr(pipeline, "best_segment", _real_best)
+            monkeypatch.setattr(pipeline, "segment_candidate", _real_candidate)
         else:
             _only_in_workers(monkeypatch)
         assert encode_main(["--sample", SAMPLE, "--segment-frames", str(SEGMENT_FRAMES), "-q",
@@ -78,11 +78,11 @@ def test_the_stream_is_the_same_for_every_number_of_jobs(no_thresholds, monkeypa
 
 
 def test_an_error_in_a_worker_is_the_same_one_line_error(no_thresholds, monkeypatch, tmp_path, capsys):
-    def fails(model, A, index, cfg):
+    def fails(model, A, index, cfg, bl):
         if index == 2:
             raise InputError(f"segment {index} cannot be coded\n(second line)")
-        return _real_best(model, A, index, cfg)
-    monkeypatch.setattr(pipeline, "best_segment", fails)
+        return _real_candidate(model, A, index, cfg, bl)
+    monkeypatch.setattr(pipeline, "segment_candidate", fails)
     out = tmp_path / "x.famc"
     messages = []
     for jobs in ("1", "2"):
@@ -209,12 +209,12 @@ _SLOW_ENCODE = textwrap.dedent("""
     import sys, time
     from famc.encoder import parallel, pipeline
     parallel.POOL_MIN_WORK = 0
-    real = pipeline.best_segment
-    def slow(model, A, index, cfg):
+    real = pipeline.segment_candidate
+    def slow(model, A, index, cfg, bl):
         open(sys.argv[2], "w").close()          # a worker is coding: interrupt now
         time.sleep(60)
-        return real(model, A, index, cfg)
-    pipeline.best_segment = slow
+        return real(model, A, index, cfg, bl)
+    pipeline.segment_candidate = slow
     from famc.encoder.cli import main
     sys.exit(main(["--sample", "single_triangle", "--segment-frames", "2", "-q", "--jobs", "2",
                    "-b", sys.argv[1]]))
