@@ -77,6 +77,60 @@ def test_the_stream_is_the_same_for_every_number_of_jobs(no_thresholds, monkeypa
 
 
 
+def test_uneven_segments_and_a_walking_precision_give_the_same_stream(no_thresholds, monkeypatch):
+    # 40 frames in segments of 16 (16/16/8), the precision free to walk two bits past the
+    # window: the candidates asked for after the window are tasks too (parallel._Search).
+    s = make_sample(SAMPLE)
+    cfg = EncoderConfig(segment_frames=16, linear_bits_walk=2, jobs=1)
+    serial = pipeline.encode_animation(s.frames, s.faces, cfg)
+    _only_in_workers(monkeypatch)
+    split = pipeline.encode_animation(s.frames, s.faces, EncoderConfig(segment_frames=16,
+                                                                       linear_bits_walk=2, jobs=2))
+    assert split.data == serial.data
+
+
+class _Payload:
+    ctx = None
+
+
+def test_a_search_asking_in_rounds_chooses_as_the_serial_one(no_thresholds, monkeypatch):
+    """searched_segments with searches that ask for more candidates after each answer
+    (and ties): the workers' segments are the serial choices, in order."""
+    monkeypatch.setattr(parallel, "current_jobs", lambda: 2)
+    score = lambda i, key: float((i * 7 + key * 3) % 5)        # noqa: E731 — ties on purpose
+
+    def search(i):
+        costs = yield [0, 1, 2]
+        best = min(sorted(costs), key=costs.__getitem__)
+        while best < 4 + i % 3:            # a walk of a different length per segment
+            costs = yield [best + 1, best + 1]
+            best += 1
+        return best
+
+    def candidate(i, key):
+        return score(i, key), _Payload(), np.full(3, 10 * i + key)
+
+    def serial(i):
+        gen, costs = search(i), {}
+        try:
+            wanted = next(gen)
+            while True:
+                costs.update({k: score(i, k) for k in wanted})
+                wanted = gen.send(costs)
+        except StopIteration as stop:
+            return "serial", np.full(3, 10 * i + stop.value)
+    ctx = object()
+    got = list(parallel.searched_segments(serial, search, candidate, lambda p, r: (p, r), 5, ctx,
+                                          work=1))
+    want = [serial(i)[1] for i in range(5)]
+    assert [p.ctx for p, _ in got] == [ctx] * 5           # the parent's context given back
+    assert all(np.array_equal(r, w) for (_, r), w in zip(got, want))
+    monkeypatch.setattr(parallel, "current_jobs", lambda: 1)
+    assert [r.tolist() for _, r in parallel.searched_segments(serial, search, candidate, None, 5,
+                                                               ctx, work=1)] == \
+        [w.tolist() for w in want]
+
+
 def test_an_error_in_a_worker_is_the_same_one_line_error(no_thresholds, monkeypatch, tmp_path, capsys):
     def fails(model, A, index, cfg, bl):
         if index == 2:
