@@ -23,9 +23,11 @@ same ratios of CPU, and whether the streams are byte-identical (new -j1 and
 
 Before the runs (and alone with ``--stages``) a serial encode in this
 process is timed by CPU seconds of the parts --jobs runs in parallel (the
-part removal's error rows, the segment loop, the skinning fit's normal
-equations and per-vertex elimination) and the rest: the parallel fraction p
-and the speed-up 1 / ((1 − p) + p / 2) it allows on two free cores.
+part removal's error rows, the segment loop — its candidates are the tasks —,
+the skinning fit's normal equations, their frames read ahead, and per-vertex
+elimination, the reach check beside the segmentation) and the rest: the
+parallel fraction p and the speed-up 1 / ((1 − p) + p / 2) it allows on two
+free cores.
 
 On a loaded machine the wall ratio says little (the run gets what the
 others leave), so the summary prints beside it, per sequence: p in process
@@ -154,7 +156,7 @@ def stages(inputs: dict[str, tuple[str, str]], qp: int) -> dict[str, tuple[float
     from famc.encoder.config import EncoderConfig
     from famc.encoder.formats import read_animation
     from famc.encoder.segmentation import merging
-    spent = {"error rows": 0.0, "segments": 0.0, "skinning fit": 0.0}
+    spent = {"error rows": 0.0, "segments": 0.0, "skinning fit": 0.0, "reach check": 0.0}
 
     def timed(fn, key):
         def wrapper(*args, **kwargs):
@@ -172,6 +174,8 @@ def stages(inputs: dict[str, tuple[str, str]], qp: int) -> dict[str, tuple[float
     # The skinning fit's threaded parts: the normal equations and the per-vertex elimination.
     skinning.normal_equations = timed(skinning.normal_equations, "skinning fit")
     skinning._eliminate = timed(skinning._eliminate, "skinning fit")
+    # Runs on a thread beside the segmentation (parallel.alongside).
+    pipeline.check_reach = timed(pipeline.check_reach, "reach check")
     out = {}
     for seq, (obj, pc2) in inputs.items():
         a = read_animation(obj, pc2)

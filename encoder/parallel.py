@@ -50,7 +50,7 @@ import signal
 from concurrent.futures import ThreadPoolExecutor
 from contextvars import ContextVar
 from multiprocessing.connection import Connection, wait
-from typing import Any, Callable, Generator, Iterator, Sequence
+from typing import Any, Callable, Generator, Iterable, Iterator, Sequence
 
 import numpy as np
 
@@ -156,6 +156,57 @@ def block_runner(blocks: Sequence[slice]) -> Iterator[Callable[[Callable[[slice]
             first = fn(blocks[0])
             return [first, *(f.result() for f in rest)]
         yield run
+
+
+@contextlib.contextmanager
+def alongside(check: Callable[..., None], *args: Any) -> Iterator[None]:
+    """Run ``check(*args)`` on a thread of its own while the ``with`` block runs (``--jobs``
+    2 or more); serially it runs first.
+
+    For a check that only refuses (raises) and otherwise returns nothing: its
+    error is raised when the block ends, and in place of the block's own error
+    if both fail (the serial order: the check would have refused first), so
+    the encoder's message is the same for every number of jobs; an interrupt
+    (Ctrl-C) stays one.
+    """
+    if current_jobs() < 2:
+        check(*args)
+        yield
+        return
+    with ThreadPoolExecutor(max_workers=1, thread_name_prefix="famc-jobs") as pool:
+        pending = pool.submit(check, *args)
+        try:
+            yield
+        except Exception as exc:
+            refusal = pending.exception()
+            if refusal is not None:
+                raise refusal from exc
+            raise
+        pending.result()
+
+
+def read_ahead(read: Callable[[Any], Any], keys: Iterable[Any], *, enabled: bool = True) -> Iterator[tuple[Any, Any]]:
+    """``(key, read(key))`` for each of ``keys`` in order, the next one read on a thread of
+    its own while the caller works on the current one (``--jobs`` 2 or more and ``enabled``).
+
+    For the loops over frame chunks whose reading (a point cache converted to
+    float64 grid units) is serial work between their threaded parts: the
+    values read are the same, only when they are read changes.  One chunk more
+    is in memory.
+    """
+    keys = list(keys)
+    if not enabled or current_jobs() < 2 or len(keys) < 2:
+        for key in keys:
+            yield key, read(key)
+        return
+    with ThreadPoolExecutor(max_workers=1, thread_name_prefix="famc-read") as pool:
+        pending = pool.submit(read, keys[0])
+        for i, key in enumerate(keys):
+            value = pending.result()
+            if i + 1 < len(keys):
+                pending = pool.submit(read, keys[i + 1])
+            yield key, value
+            del value
 
 
 #: Held back while workers are forked: until a worker has its own handlers it would run the

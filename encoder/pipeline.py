@@ -185,12 +185,14 @@ def build_model(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, fps: 
     cfg = cfg.resolved(diagonal_steps=max(diagonal / step, 1.0))
     geometry = Grid(origin, step, diagonal if diagonal > 0 else step, cfg.qp, cfg.residual_qstep,
                     qstep_given, cfg.weld_tolerance if layout is not None and layout.has_copies else 0.0)
-    check_reach(grid, q1, geometry, min(cfg.segment_frames, F))
     bar.advance(step="segmentation")
-    if labels is None:
-        labels, K = _segmentation(frames, faces, cfg)
-    else:
-        labels, K = _given_partition(labels, V)
+    # The reach check reads every frame; with --jobs it runs beside the segmentation,
+    # which does not need it (its refusal is raised after it, the same message).
+    with parallel.alongside(check_reach, grid, q1, geometry, min(cfg.segment_frames, F)):
+        if labels is None:
+            labels, K = _segmentation(frames, faces, cfg)
+        else:
+            labels, K = _given_partition(labels, V)
     release_freed_memory()          # each stage's temporaries leave the resident set with it
     bar.advance(step=f"transform fits, {K} parts")
     centroids = process.part_centroids(q1, labels, K)

@@ -75,8 +75,9 @@ def normal_equations(frames: np.ndarray, X1: np.ndarray, transforms: np.ndarray,
                      indices: np.ndarray, valid: np.ndarray) -> NormalEquations:
     """Accumulate eq. 7's normal equations under the affine constraint over all frames, chunk by chunk.
 
-    Each chunk is read once; its terms are summed on the ``--jobs`` threads by
-    blocks of vertices (:func:`famc.encoder.parallel.vertex_blocks`).  A
+    Each chunk is read once (the next one while this one is summed,
+    :func:`famc.encoder.parallel.read_ahead`); its terms are summed on the ``--jobs``
+    threads by blocks of vertices (:func:`famc.encoder.parallel.vertex_blocks`).  A
     vertex's sums depend on its own rows only, and the frame chunks on the
     whole V, so they are the serial sums for every number of jobs.
     """
@@ -86,9 +87,11 @@ def normal_equations(frames: np.ndarray, X1: np.ndarray, transforms: np.ndarray,
     ne = NormalEquations(np.zeros((V, n, n)), np.zeros((V, n)), np.zeros(V))
     xh = homogeneous(X1)
     blocks = parallel.vertex_blocks(V, work=F * V * L * (12 + 3 * L))
+    # The next chunk's frames are read (grid units, float64) while this one's blocks run.
+    chunks = parallel.read_ahead(lambda sl: frames[sl], frame_chunks(F, V, L), enabled=len(blocks) > 1)
     with parallel.block_runner(blocks) as run:
-        for sl in frame_chunks(F, V, L):
-            X, T = frames[sl], transforms[:, sl]
+        for sl, X in chunks:
+            T = transforms[:, sl]
             run(lambda vb: _accumulate(ne, vb, X[:, vb], T, indices[vb], xh[vb], valid[vb]))
     return ne
 

@@ -149,6 +149,58 @@ def test_an_error_in_a_worker_is_the_same_one_line_error(no_thresholds, monkeypa
     assert list(tmp_path.iterdir()) == []
 
 
+def test_the_reach_refusal_beside_the_segmentation_is_the_serial_one(tmp_path, capsys):
+    # With --jobs the reach check runs beside the segmentation (parallel.alongside): an input
+    # beyond famc's reach is refused with the same one line.
+    from famc.decoder.formats.obj import write_obj
+    from famc.decoder.formats.pc2 import write_pc2
+    s = make_sample(SAMPLE)
+    frames = s.frames.astype(np.float32).copy()
+    frames[7, 3] += 1e7 * float(np.ptp(frames[0]))
+    write_obj(tmp_path / "far.obj", frames[0], s.faces)
+    write_pc2(tmp_path / "far.pc2", frames)
+    messages = []
+    for jobs in ("1", "2"):
+        assert encode_main(["-i", str(tmp_path / "far.obj"), "--cache", str(tmp_path / "far.pc2"), "-q",
+                            "--jobs", jobs, "-b", str(tmp_path / "far.famc")]) == 1
+        messages.append(capsys.readouterr().err)
+    assert messages[0] == messages[1]
+    assert "frame 8, vertex 4: the position is" in messages[0] and messages[0].count("\n") == 1
+
+
+def test_a_check_alongside_refuses_in_the_serial_order():
+    def refuses():
+        raise InputError("refused")
+
+    def body_fails():
+        raise ValueError("the body failed")
+    for jobs in (1, 2):
+        with parallel.using(jobs):
+            with pytest.raises(InputError, match="refused"):
+                with parallel.alongside(refuses):
+                    body_fails()
+            with pytest.raises(ValueError, match="the body failed"):
+                with parallel.alongside(lambda: None):
+                    body_fails()
+            with pytest.raises(KeyboardInterrupt):
+                with parallel.alongside(refuses if jobs == 2 else lambda: None):
+                    raise KeyboardInterrupt
+            seen = []
+            with parallel.alongside(seen.append, jobs):
+                pass
+            assert seen == [jobs]
+
+
+def test_frames_read_ahead_come_in_order(monkeypatch):
+    for jobs in (1, 2):
+        with parallel.using(jobs):
+            assert list(parallel.read_ahead(lambda k: k * k, range(5))) == [(k, k * k) for k in range(5)]
+            with pytest.raises(InputError, match="chunk 3"):
+                for _ in parallel.read_ahead(lambda k: (_ for _ in ()).throw(InputError(f"chunk {k}"))
+                                             if k == 3 else k, range(5)):
+                    pass
+
+
 def test_an_unpicklable_worker_error_still_reaches_the_parent(no_thresholds, monkeypatch):
     class Odd(Exception):
         def __init__(self, a, b):
