@@ -114,12 +114,9 @@ def vertex_map(kernel: Callable[..., np.ndarray], per_vertex: Sequence[np.ndarra
     if n < 2 or work < THREAD_MIN_WORK or V < 2 * n:
         return kernel(*per_vertex, *shared)
     edges = np.linspace(0, V, n + 1).astype(np.int64)
-
-    def block(i: int) -> np.ndarray:
-        return kernel(*(a[edges[i]:edges[i + 1]] for a in per_vertex), *shared)
-
-    with ThreadPoolExecutor(max_workers=n, thread_name_prefix="famc-jobs") as pool:
-        return np.concatenate(list(pool.map(block, range(n))), axis=axis)
+    blocks = [slice(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:])]
+    with block_runner(blocks) as run:     # the first block in this thread, which would only wait
+        return np.concatenate(run(lambda vb: kernel(*(a[vb] for a in per_vertex), *shared)), axis=axis)
 
 
 def vertex_blocks(V: int, work: int) -> list[slice]:
