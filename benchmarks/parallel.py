@@ -1,6 +1,6 @@
 """``--jobs``: whole-process encode time of this tree at --jobs 1 / 2 against an old tree.
 
-    python benchmarks/parallel.py --old /tmp/ab6428b [--rounds 3] [--qp 30] [--only chicken] [--jobs 2]
+    python benchmarks/parallel.py --old /tmp/ab6428b [--main /tmp/main] [--rounds 3] [--qp 30] [--only chicken] [--jobs 2]
     python benchmarks/parallel.py --stages [--only dance]    # where the serial CPU goes (Amdahl)
 
 Old tree: ``git worktree add /tmp/ab6428b ab6428b`` and its own venv there
@@ -9,7 +9,9 @@ is run from ``OLD/.venv/bin``, this tree's from this interpreter's ``bin``.
 Sequences: chicken, dance (``../shared/data`` or ``$FAMC_SHARED_DATA``) and
 ``tiled``: 16k vertices × 222 frames, five copies of chicken side by side,
 each starting 40 frames later than the one before (so they move differently),
-written once as OBJ + PC2 into a temporary folder.
+written once as OBJ + PC2 into a temporary folder.  ``--main DIR``: a second
+old tree (e.g. the main branch) run in the same rounds and reported the same way,
+so both comparisons share one set of new runs.
 
 Every run is ``famc-encode -i OBJ --cache PC2 -b OUT -q --qp QP`` in a process
 of its own (reading, encoding, writing: what a user waits for), after one
@@ -93,9 +95,11 @@ def _run(cmd: list[str]) -> tuple[float, float]:
     return time.perf_counter() - t, _cpu_children() - c
 
 
-def _variants(old: Path | None, jobs: int) -> dict[str, tuple[Path, list[str]]]:
+def _variants(old: Path | None, jobs: int, main: Path | None = None) -> dict[str, tuple[Path, list[str]]]:
     new_bin = Path(sys.executable).parent
     variants = {"new-j1": (new_bin, ["--jobs", "1"]), f"new-j{jobs}": (new_bin, ["--jobs", str(jobs)])}
+    if main is not None:
+        variants = {"main": (main / ".venv" / "bin", []), **variants}
     if old is not None:
         variants = {"old": (old / ".venv" / "bin", []), **variants}
     return variants
@@ -141,8 +145,9 @@ def compare(inputs: dict[str, tuple[str, str]], variants: dict[str, tuple[Path, 
             line += (f"  {v}/{jn} wall {med[v][0] / med[jn][0]:.3f} "
                      f"cpu {med[v][1] / med[jn][1]:.3f}")
         line += f"  -j1 == -j2 streams: {same}"
-        if "old" in names:
-            line += f"; old == new: {streams[seq, 'old'] == streams[seq, 'new-j1']}"
+        for base in ("old", "main"):
+            if base in names:
+                line += f"; {base} == new: {streams[seq, base] == streams[seq, 'new-j1']}"
         print(line)
     return medians, loads
 
@@ -216,19 +221,22 @@ def summary(medians: dict[str, dict[str, tuple[float, float]]], loads: dict[str,
         p_proc = par / cpu1
         line = (f"{seq:8s} p {p_in:.3f} (whole process {p_proc:.3f}), Amdahl {amdahl(p_in, jobs):.2f}x "
                 f"(whole process {amdahl(p_proc, jobs):.2f}x)")
-        if "old" in med:
-            old_cpu = med["old"][1]
-            bound = old_cpu / (cpu1 - (1.0 - 1.0 / jobs) * par)
-            line += (f"; serial CPU old {old_cpu:.2f} s new -j1 {cpu1:.2f} s (old/new {old_cpu / cpu1:.3f})"
-                     f"; wall old/{jn} {med['old'][0] / med[jn][0]:.3f} "
-                     f"[load {min(loads[seq]):.1f}-{max(loads[seq]):.1f}]"
-                     f"; CPU-based bound old/{jn} {bound:.2f}x")
+        for base in ("old", "main"):
+            if base in med:
+                old_cpu = med[base][1]
+                bound = old_cpu / (cpu1 - (1.0 - 1.0 / jobs) * par)
+                line += (f"\n    {base}: serial CPU {base} {old_cpu:.2f} s new -j1 {cpu1:.2f} s "
+                         f"({base}/new {old_cpu / cpu1:.3f})"
+                         f"; wall {base}/{jn} {med[base][0] / med[jn][0]:.3f} "
+                         f"[load {min(loads[seq]):.1f}-{max(loads[seq]):.1f}]"
+                         f"; CPU-based bound {base}/{jn} {bound:.2f}x")
         print(line)
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--old", type=Path, help="old tree with its .venv (e.g. /tmp/ab6428b)")
+    ap.add_argument("--main", type=Path, help="a second old tree with its .venv, run in the same rounds")
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--qp", type=int, default=30)
     ap.add_argument("--only", action="append", choices=SEQUENCES, help="a sequence (repeatable)")
@@ -240,7 +248,7 @@ def main() -> None:
         inputs = _inputs(args.only or list(SEQUENCES), Path(tmp))
         parallel = stages(inputs, args.qp)
         if not args.stages:
-            medians, loads = compare(inputs, _variants(args.old, args.jobs), args.rounds, args.qp,
+            medians, loads = compare(inputs, _variants(args.old, args.jobs, args.main), args.rounds, args.qp,
                                      Path(tmp))
             summary(medians, loads, parallel, args.jobs)
 
