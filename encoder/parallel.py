@@ -7,9 +7,12 @@ cProfile on chicken and dance at qp 30, docs in benchmarks/parallel.py):
   CABAC contexts from ``SEGMENT_PRE_CTX_STATE`` and predicts its transforms
   from the identity (7.4), so once the model (mesh, skinning, transforms) is
   built, segment *i* is a function of the model and *i* alone.
-  :func:`segments` codes them in forked worker processes; the model reaches
-  the workers through fork (a module global set before the workers start),
-  never pickled; each worker sends back the payload and the reconstruction.
+  :func:`searched_segments` codes each candidate transform precision of each
+  segment as a task of its own in forked worker processes (so that 4 uneven
+  segments still keep both workers busy), :func:`segments` whole segments;
+  the model reaches the workers through fork (a module global set before the
+  workers start), never pickled; each worker sends back the payload and the
+  reconstruction, and the parent makes the serial choice among the candidates.
 * **the part removal's error rows** (40 % of the time, ``error_rows_direct``):
   each vertex's column depends on that vertex alone, so :func:`vertex_map`
   computes blocks of vertices in threads (the kernel releases the GIL).
@@ -19,6 +22,10 @@ cProfile on chicken and dance at qp 30, docs in benchmarks/parallel.py):
   vertices and :func:`block_runner` runs the blocks on threads (numpy's
   loops, BLAS and LAPACK release the GIL); the frame chunks stay those of
   the whole V, so each vertex's sums are added in the serial order.
+
+Smaller overlaps: the skinning fit reads its next frame chunk while the
+threads sum the current one (:func:`read_ahead`), and the reach check runs
+beside the segmentation (:func:`alongside`).
 
 Every worker computes exactly what the serial loop computes, with the same
 code on the same numbers, and the parent puts the results back in order:
