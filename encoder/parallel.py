@@ -7,9 +7,12 @@ cProfile on chicken and dance at qp 30, docs in benchmarks/parallel.py):
   CABAC contexts from ``SEGMENT_PRE_CTX_STATE`` and predicts its transforms
   from the identity (7.4), so once the model (mesh, skinning, transforms) is
   built, segment *i* is a function of the model and *i* alone.
-  :func:`segments` codes them in forked worker processes; the model reaches
-  the workers through fork (a module global set before the workers start),
-  never pickled; each worker sends back the payload and the reconstruction.
+  :func:`searched_segments` codes each candidate transform precision of each
+  segment as a task of its own in forked worker processes (so that 4 uneven
+  segments still keep both workers busy), :func:`segments` whole segments;
+  the model reaches the workers through fork (a module global set before the
+  workers start), never pickled; each worker sends back the payload and the
+  reconstruction, and the parent makes the serial choice among the candidates.
 * **the part removal's error rows** (40 % of the time, ``error_rows_direct``):
   each vertex's column depends on that vertex alone, so :func:`vertex_map`
   computes blocks of vertices in threads (the kernel releases the GIL).
@@ -19,6 +22,10 @@ cProfile on chicken and dance at qp 30, docs in benchmarks/parallel.py):
   vertices and :func:`block_runner` runs the blocks on threads (numpy's
   loops, BLAS and LAPACK release the GIL); the frame chunks stay those of
   the whole V, so each vertex's sums are added in the serial order.
+
+Smaller overlaps: the skinning fit reads its next frame chunk while the
+threads sum the current one (:func:`read_ahead`), and the reach check runs
+beside the segmentation (:func:`alongside`).
 
 Every worker computes exactly what the serial loop computes, with the same
 code on the same numbers, and the parent puts the results back in order:
@@ -41,6 +48,7 @@ line prints the same one line.
 from __future__ import annotations
 
 import contextlib
+import heapq
 import itertools
 import multiprocessing
 import os
@@ -49,7 +57,7 @@ import signal
 from concurrent.futures import ThreadPoolExecutor
 from contextvars import ContextVar
 from multiprocessing.connection import Connection, wait
-from typing import Any, Callable, Iterator, Sequence
+from typing import Any, Callable, Generator, Iterable, Iterator, Sequence
 
 import numpy as np
 
@@ -113,12 +121,9 @@ def vertex_map(kernel: Callable[..., np.ndarray], per_vertex: Sequence[np.ndarra
     if n < 2 or work < THREAD_MIN_WORK or V < 2 * n:
         return kernel(*per_vertex, *shared)
     edges = np.linspace(0, V, n + 1).astype(np.int64)
-
-    def block(i: int) -> np.ndarray:
-        return kernel(*(a[edges[i]:edges[i + 1]] for a in per_vertex), *shared)
-
-    with ThreadPoolExecutor(max_workers=n, thread_name_prefix="famc-jobs") as pool:
-        return np.concatenate(list(pool.map(block, range(n))), axis=axis)
+    blocks = [slice(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:])]
+    with block_runner(blocks) as run:     # the first block in this thread, which would only wait
+        return np.concatenate(run(lambda vb: kernel(*(a[vb] for a in per_vertex), *shared)), axis=axis)
 
 
 def vertex_blocks(V: int, work: int) -> list[slice]:
@@ -155,6 +160,57 @@ def block_runner(blocks: Sequence[slice]) -> Iterator[Callable[[Callable[[slice]
             first = fn(blocks[0])
             return [first, *(f.result() for f in rest)]
         yield run
+
+
+@contextlib.contextmanager
+def alongside(check: Callable[..., None], *args: Any) -> Iterator[None]:
+    """Run ``check(*args)`` on a thread of its own while the ``with`` block runs (``--jobs``
+    2 or more); serially it runs first.
+
+    For a check that only refuses (raises) and otherwise returns nothing: its
+    error is raised when the block ends, and in place of the block's own error
+    if both fail (the serial order: the check would have refused first), so
+    the encoder's message is the same for every number of jobs; an interrupt
+    (Ctrl-C) stays one.
+    """
+    if current_jobs() < 2:
+        check(*args)
+        yield
+        return
+    with ThreadPoolExecutor(max_workers=1, thread_name_prefix="famc-jobs") as pool:
+        pending = pool.submit(check, *args)
+        try:
+            yield
+        except Exception as exc:
+            refusal = pending.exception()
+            if refusal is not None:
+                raise refusal from exc
+            raise
+        pending.result()
+
+
+def read_ahead(read: Callable[[Any], Any], keys: Iterable[Any], *, enabled: bool = True) -> Iterator[tuple[Any, Any]]:
+    """``(key, read(key))`` for each of ``keys`` in order, the next one read on a thread of
+    its own while the caller works on the current one (``--jobs`` 2 or more and ``enabled``).
+
+    For the loops over frame chunks whose reading (a point cache converted to
+    float64 grid units) is serial work between their threaded parts: the
+    values read are the same, only when they are read changes.  One chunk more
+    is in memory.
+    """
+    keys = list(keys)
+    if not enabled or current_jobs() < 2 or len(keys) < 2:
+        for key in keys:
+            yield key, read(key)
+        return
+    with ThreadPoolExecutor(max_workers=1, thread_name_prefix="famc-read") as pool:
+        pending = pool.submit(read, keys[0])
+        for i, key in enumerate(keys):
+            value = pending.result()
+            if i + 1 < len(keys):
+                pending = pool.submit(read, keys[i + 1])
+            yield key, value
+            del value
 
 
 #: Held back while workers are forked: until a worker has its own handlers it would run the
@@ -318,6 +374,115 @@ def segments(code: Callable[[int], tuple[Any, np.ndarray]], count: int, ctx: Any
     for payload, recon in ordered_map(lambda i: _without_ctx(*code(i)), count, work=work):
         payload.ctx = ctx
         yield payload, recon
+
+
+def searched_segments(code: Callable[[int], tuple[Any, np.ndarray]],
+                      search: Callable[[int], Generator[list[Any], dict[Any, float], Any]],
+                      candidate: Callable[[int, Any], tuple[float, Any, np.ndarray]],
+                      chosen: Callable[[Any, np.ndarray], tuple[Any, np.ndarray]],
+                      count: int, ctx: Any, *, work: int) -> Iterator[tuple[Any, np.ndarray]]:
+    """The ``count`` segments in order (7.4), each the best of the candidates its search codes.
+
+    Serial, ``code(i) -> (payload, reconstruction)`` is segment *i* (one job, or
+    less than :data:`POOL_MIN_WORK` vertex-frames of ``work``).  With workers,
+    every candidate is a task of its own, so that a few segments, or segments
+    of uneven length, still keep every worker busy: ``search(i)`` is a
+    generator that yields the candidate keys it needs coded, is sent the
+    scores of all those coded so far and returns the key it chooses (the
+    serial ``code`` must make the same choice: it drives the same generator);
+    ``candidate(i, key) -> (score, payload, reconstruction)`` codes one in a
+    worker; ``chosen(payload, reconstruction)`` makes the segment of the winner.
+    Every candidate is a function of the model, ``i`` and ``key`` alone, so the
+    choice and the stream are the serial ones for every number of jobs.
+    """
+    size = _pool_size(current_jobs(), 2 * count, work)     # a search codes 2 candidates or more
+    if size == 0:
+        yield from (code(i) for i in range(count))
+        return
+    token = next(_TOKENS)
+    _TASKS[token] = lambda key: _scored_without_ctx(*candidate(*key))   # before the fork
+    workers = None
+    try:
+        workers = _Workers(token, size)
+        yield from _searches(workers, search, chosen, count, ctx, size)
+    finally:
+        del _TASKS[token]
+        if workers is not None:
+            workers.close()
+
+
+def _searches(workers: _Workers, search: Callable[[int], Generator[list[Any], dict[Any, float], Any]],
+              chosen: Callable[[Any, np.ndarray], tuple[Any, np.ndarray]], count: int, ctx: Any,
+              size: int) -> Iterator[tuple[Any, np.ndarray]]:
+    """:func:`searched_segments` on ``workers``: the candidates of the earliest segments
+    first; a segment's search starts when fewer than ``size`` candidates wait for a
+    worker, and at most ``2 · size`` segments past the one awaited (each finished
+    segment waiting to be handed over holds its winner only)."""
+    queue: list[tuple[int, int, Any]] = []          # (segment, order asked, key): a heap
+    asked = itertools.count()
+    searches: dict[int, _Search] = {}
+    started = 0
+    for want in range(count):
+        while want not in searches or searches[want].result is None:
+            while started < count and started <= want + 2 * size and len(queue) < size:
+                searches[started] = _Search(search(started))
+                for key in searches[started].waiting:
+                    heapq.heappush(queue, (started, next(asked), key))
+                started += 1
+            while workers.idle and queue:
+                i, _, key = heapq.heappop(queue)
+                workers.submit((i, key))
+            if not workers.busy:
+                raise AssertionError(f"segment {want}'s search waits for nothing")
+            for (i, key), (ok, value) in workers.collect():
+                if not ok:
+                    raise value
+                score, payload, recon = value
+                payload.ctx = ctx
+                for new in searches[i].coded(key, score, (payload, recon)):
+                    heapq.heappush(queue, (i, next(asked), new))
+        yield chosen(*searches.pop(want).result)
+
+
+class _Search:
+    """One segment's search in the parent: its generator, the candidates it waits for
+    and those coded (dropped once it has chosen)."""
+
+    def __init__(self, gen: Generator[list[Any], dict[Any, float], Any]) -> None:
+        self.gen = gen
+        self.scores: dict[Any, float] = {}
+        self.results: dict[Any, tuple[Any, np.ndarray]] = {}
+        self.result: tuple[Any, np.ndarray] | None = None
+        self.waiting: list[Any] = []
+        self._ask(next(gen))
+        if not self.waiting:
+            raise AssertionError("a segment's search asked for no candidate")
+
+    def _ask(self, keys: list[Any]) -> list[Any]:
+        new = [k for k in dict.fromkeys(keys) if k not in self.scores and k not in self.waiting]
+        self.waiting.extend(new)
+        return new
+
+    def coded(self, key: Any, score: float, result: tuple[Any, np.ndarray]) -> list[Any]:
+        """Record candidate ``key``; the candidates the search asks for next (none once
+        it has chosen, :attr:`result` then holds the winner's)."""
+        self.waiting.remove(key)
+        self.scores[key] = score
+        self.results[key] = result
+        while not self.waiting:
+            try:
+                new = self._ask(self.gen.send(dict(self.scores)))
+            except StopIteration as stop:
+                self.result, self.results = self.results[stop.value], {}
+                return []
+            if new:
+                return new
+        return []
+
+
+def _scored_without_ctx(score: float, payload: Any, recon: np.ndarray) -> tuple[float, Any, np.ndarray]:
+    """A candidate as a worker sends it (:func:`_without_ctx`)."""
+    return (score, *_without_ctx(payload, recon))
 
 
 def _without_ctx(payload: Any, recon: np.ndarray) -> tuple[Any, np.ndarray]:

@@ -22,7 +22,7 @@ from famc.encoder.samples import make_sample
 
 #: 40 frames in segments of 8: five segments.
 SAMPLE, SEGMENT_FRAMES = "articulated_chain", 8
-_real_best = pipeline.best_segment
+_real_candidate = pipeline.segment_candidate
 
 
 @pytest.fixture
@@ -34,14 +34,14 @@ def no_thresholds(monkeypatch):
 
 
 def _only_in_workers(monkeypatch) -> None:
-    """best_segment refuses to run in this process: a --jobs 2 encode that passes coded
-    every segment in a worker."""
-    parent, real = os.getpid(), pipeline.best_segment
+    """segment_candidate refuses to run in this process: a --jobs 2 encode that passes
+    coded every candidate of every segment in a worker."""
+    parent, real = os.getpid(), pipeline.segment_candidate
 
     def in_worker(*args, **kwargs):
         assert os.getpid() != parent, "a segment was coded in the parent"
         return real(*args, **kwargs)
-    monkeypatch.setattr(pipeline, "best_segment", in_worker)
+    monkeypatch.setattr(pipeline, "segment_candidate", in_worker)
 
 
 def test_the_stream_is_the_same_for_every_number_of_jobs(no_thresholds, monkeypatch, tmp_path, capsys):
@@ -66,7 +66,7 @@ def test_the_stream_is_the_same_for_every_number_of_jobs(no_thresholds, monkeypa
     for jobs in ("1", "2"):
         out = tmp_path / f"j{jobs}.famc"
         if jobs == "1":
-            monkeypatch.setattr(pipeline, "best_segment", _real_best)
+            monkeypatch.setattr(pipeline, "segment_candidate", _real_candidate)
         else:
             _only_in_workers(monkeypatch)
         assert encode_main(["--sample", SAMPLE, "--segment-frames", str(SEGMENT_FRAMES), "-q",
@@ -77,12 +77,66 @@ def test_the_stream_is_the_same_for_every_number_of_jobs(no_thresholds, monkeypa
 
 
 
+def test_uneven_segments_and_a_walking_precision_give_the_same_stream(no_thresholds, monkeypatch):
+    # 40 frames in segments of 16 (16/16/8), the precision free to walk two bits past the
+    # window: the candidates asked for after the window are tasks too (parallel._Search).
+    s = make_sample(SAMPLE)
+    cfg = EncoderConfig(segment_frames=16, linear_bits_walk=2, jobs=1)
+    serial = pipeline.encode_animation(s.frames, s.faces, cfg)
+    _only_in_workers(monkeypatch)
+    split = pipeline.encode_animation(s.frames, s.faces, EncoderConfig(segment_frames=16,
+                                                                       linear_bits_walk=2, jobs=2))
+    assert split.data == serial.data
+
+
+class _Payload:
+    ctx = None
+
+
+def test_a_search_asking_in_rounds_chooses_as_the_serial_one(no_thresholds, monkeypatch):
+    """searched_segments with searches that ask for more candidates after each answer
+    (and ties): the workers' segments are the serial choices, in order."""
+    monkeypatch.setattr(parallel, "current_jobs", lambda: 2)
+    score = lambda i, key: float((i * 7 + key * 3) % 5)        # noqa: E731 — ties on purpose
+
+    def search(i):
+        costs = yield [0, 1, 2]
+        best = min(sorted(costs), key=costs.__getitem__)
+        while best < 4 + i % 3:            # a walk of a different length per segment
+            costs = yield [best + 1, best + 1]
+            best += 1
+        return best
+
+    def candidate(i, key):
+        return score(i, key), _Payload(), np.full(3, 10 * i + key)
+
+    def serial(i):
+        gen, costs = search(i), {}
+        try:
+            wanted = next(gen)
+            while True:
+                costs.update({k: score(i, k) for k in wanted})
+                wanted = gen.send(costs)
+        except StopIteration as stop:
+            return "serial", np.full(3, 10 * i + stop.value)
+    ctx = object()
+    got = list(parallel.searched_segments(serial, search, candidate, lambda p, r: (p, r), 5, ctx,
+                                          work=1))
+    want = [serial(i)[1] for i in range(5)]
+    assert [p.ctx for p, _ in got] == [ctx] * 5           # the parent's context given back
+    assert all(np.array_equal(r, w) for (_, r), w in zip(got, want))
+    monkeypatch.setattr(parallel, "current_jobs", lambda: 1)
+    assert [r.tolist() for _, r in parallel.searched_segments(serial, search, candidate, None, 5,
+                                                               ctx, work=1)] == \
+        [w.tolist() for w in want]
+
+
 def test_an_error_in_a_worker_is_the_same_one_line_error(no_thresholds, monkeypatch, tmp_path, capsys):
-    def fails(model, A, index, cfg):
+    def fails(model, A, index, cfg, bl):
         if index == 2:
             raise InputError(f"segment {index} cannot be coded\n(second line)")
-        return _real_best(model, A, index, cfg)
-    monkeypatch.setattr(pipeline, "best_segment", fails)
+        return _real_candidate(model, A, index, cfg, bl)
+    monkeypatch.setattr(pipeline, "segment_candidate", fails)
     out = tmp_path / "x.famc"
     messages = []
     for jobs in ("1", "2"):
@@ -93,6 +147,58 @@ def test_an_error_in_a_worker_is_the_same_one_line_error(no_thresholds, monkeypa
     assert messages[0].startswith("famc-encode: error: segment 2 cannot be coded")
     assert messages[0].count("\n") == 1 and "Traceback" not in messages[0]
     assert list(tmp_path.iterdir()) == []
+
+
+def test_the_reach_refusal_beside_the_segmentation_is_the_serial_one(tmp_path, capsys):
+    # With --jobs the reach check runs beside the segmentation (parallel.alongside): an input
+    # beyond famc's reach is refused with the same one line.
+    from famc.decoder.formats.obj import write_obj
+    from famc.decoder.formats.pc2 import write_pc2
+    s = make_sample(SAMPLE)
+    frames = s.frames.astype(np.float32).copy()
+    frames[7, 3] += 1e7 * float(np.ptp(frames[0]))
+    write_obj(tmp_path / "far.obj", frames[0], s.faces)
+    write_pc2(tmp_path / "far.pc2", frames)
+    messages = []
+    for jobs in ("1", "2"):
+        assert encode_main(["-i", str(tmp_path / "far.obj"), "--cache", str(tmp_path / "far.pc2"), "-q",
+                            "--jobs", jobs, "-b", str(tmp_path / "far.famc")]) == 1
+        messages.append(capsys.readouterr().err)
+    assert messages[0] == messages[1]
+    assert "frame 8, vertex 4: the position is" in messages[0] and messages[0].count("\n") == 1
+
+
+def test_a_check_alongside_refuses_in_the_serial_order():
+    def refuses():
+        raise InputError("refused")
+
+    def body_fails():
+        raise ValueError("the body failed")
+    for jobs in (1, 2):
+        with parallel.using(jobs):
+            with pytest.raises(InputError, match="refused"):
+                with parallel.alongside(refuses):
+                    body_fails()
+            with pytest.raises(ValueError, match="the body failed"):
+                with parallel.alongside(lambda: None):
+                    body_fails()
+            with pytest.raises(KeyboardInterrupt):
+                with parallel.alongside(refuses if jobs == 2 else lambda: None):
+                    raise KeyboardInterrupt
+            seen = []
+            with parallel.alongside(seen.append, jobs):
+                pass
+            assert seen == [jobs]
+
+
+def test_frames_read_ahead_come_in_order(monkeypatch):
+    for jobs in (1, 2):
+        with parallel.using(jobs):
+            assert list(parallel.read_ahead(lambda k: k * k, range(5))) == [(k, k * k) for k in range(5)]
+            with pytest.raises(InputError, match="chunk 3"):
+                for _ in parallel.read_ahead(lambda k: (_ for _ in ()).throw(InputError(f"chunk {k}"))
+                                             if k == 3 else k, range(5)):
+                    pass
 
 
 def test_an_unpicklable_worker_error_still_reaches_the_parent(no_thresholds, monkeypatch):
@@ -209,12 +315,12 @@ _SLOW_ENCODE = textwrap.dedent("""
     import sys, time
     from famc.encoder import parallel, pipeline
     parallel.POOL_MIN_WORK = 0
-    real = pipeline.best_segment
-    def slow(model, A, index, cfg):
+    real = pipeline.segment_candidate
+    def slow(model, A, index, cfg, bl):
         open(sys.argv[2], "w").close()          # a worker is coding: interrupt now
         time.sleep(60)
-        return real(model, A, index, cfg)
-    pipeline.best_segment = slow
+        return real(model, A, index, cfg, bl)
+    pipeline.segment_candidate = slow
     from famc.encoder.cli import main
     sys.exit(main(["--sample", "single_triangle", "--segment-frames", "2", "-q", "--jobs", "2",
                    "-b", sys.argv[1]]))
