@@ -7,8 +7,9 @@ prediction, the labels and influences, the transforms' part order and the
 residuals' contexts — so which order is cheaper depends on the asset: the
 traversal saved 2.4 % on dance's seams, output order 3.4 % on the held-out
 cow's polygons.  The segmentation does not depend on the numbering
-(:mod:`famc.encoder.segmentation.canonical`), so it runs once; the other
-order's model is built on the same partition, and the two are priced with
+(:mod:`famc.encoder.segmentation.canonical`), so it runs once, and neither
+does the fit but through the order of its sums: the other order's model is
+the first one renumbered (:func:`renumbered`), and the two are priced with
 the counting sink: their MESH and SKINNING_MODEL payloads and their first
 animation segment coded at the configured transform precision (the
 segments are alike, the first stands for all of them).  The cheaper model
@@ -57,6 +58,82 @@ def transferred_labels(labels: np.ndarray, source: Layout, target: Layout) -> np
     return np.asarray(labels)[source.coded_index][target.kept]
 
 
+def renumbered(model: Any, tq: np.ndarray, cfg: Any, other: Layout, frames: Any) -> tuple[Any, np.ndarray] | None:
+    """``(model, tq)`` of ``model`` (built on ``model.layout``) in ``other``'s coded vertex order.
+
+    Nothing the fit computes depends on the numbering but through the order of
+    its sums: the partition is the same groups (renumbered by first
+    appearance, as ``build_model`` numbers a given partition), the
+    centroids are integers (8.2), the transforms are per part, and each
+    vertex's weights are fitted, pruned and eliminated from its own normal
+    equations over its own candidates (:func:`famc.encoder.skinning.sparsify`).
+    So the model is renumbered instead of fitted again (a second fit cost
+    about 2 s of chicken's 12 s; its quantised transforms and coded skinning
+    came out identical, the float transforms within 1e-9 grid units,
+    experiments/vertex_order_twin.py).  The candidates θ(v) come from
+    the triangulation, which :func:`~famc.encoder.asset_mesh.coded_surface`
+    chooses per numbering: when ``other``'s triangles differ, None (fit again).
+    ``frames`` are ``other``'s coded frames.
+    """
+    from dataclasses import replace as copied
+    from famc.bitstream.payloads import MeshPayload
+    from famc.bitstream.stream import DecodingContext
+    from famc.encoder.asset_mesh import coded_surface
+    from famc.encoder.framesource import GridFrames, as_source
+    from famc.encoder.pipeline import _given_partition, _Model
+    output_faces, asset = coded_surface(other, cfg)
+    here = model.layout.coded_index[other.kept]         # model's vertex of each of other's
+    if not _same_triangles(model.mesh.coded_faces, here[other.welded(output_faces)]):
+        return None
+    old = np.asarray(model.skin.labels)[here]
+    labels, K = _given_partition(old, here.size)
+    part = np.empty(K, dtype=np.int64)
+    part[old] = labels                                  # model's part k is part[k] here
+    ctx = DecodingContext()
+    ctx.remember(UnitType.SEQUENCE_HEADER, copied(model.ctx.seq))
+    m = model.mesh
+    mesh = MeshPayload(ctx=ctx, origin=list(m.origin), step=m.step, position_bits=m.position_bits,
+                       faces=output_faces, q1=np.asarray(m.q1)[here], **asset)
+    ctx.remember(UnitType.MESH, mesh)
+    skin = _renumbered_skin(model.skin, here, part, labels, ctx)
+    ctx.remember(UnitType.SKINNING_MODEL, skin)
+    grid = GridFrames(as_source(frames), model.grid.origin, model.grid.step)
+    twin = _Model(ctx, mesh, skin, _by_part(model.centroids, part, 0), grid,
+                  _by_part(model.transforms, part, 1), model.geometry, other)
+    return twin, _by_part(tq, part, 1)
+
+
+def _by_part(values: np.ndarray, part: np.ndarray, axis: int) -> np.ndarray:
+    """``values`` with part ``k`` along ``axis`` moved to ``part[k]``."""
+    out = np.empty_like(values)
+    index = [slice(None)] * values.ndim
+    index[axis] = part
+    out[tuple(index)] = values
+    return out
+
+
+def _renumbered_skin(skin: Any, here: np.ndarray, part: np.ndarray, labels: np.ndarray, ctx: Any) -> Any:
+    """The SKINNING_MODEL of ``skin`` over vertices ``here`` and parts ``part`` (7.3: own part
+    first, the other influences in increasing part index, then -1)."""
+    from famc.bitstream.payloads import SkinningModelPayload
+    K = int(skin.num_parts)
+    influences = np.asarray(skin.influences)[here]
+    weights = np.asarray(skin.weights)[here]
+    influences = np.where(influences >= 0, part[np.maximum(influences, 0)], -1)
+    order = np.argsort(np.where(influences[:, 1:] >= 0, influences[:, 1:], K), axis=1, kind="stable")
+    influences[:, 1:] = np.take_along_axis(influences[:, 1:], order, axis=1)
+    weights[:, 1:] = np.take_along_axis(weights[:, 1:], order, axis=1)
+    return SkinningModelPayload(ctx=ctx, num_parts=K, weight_bits=skin.weight_bits,
+                                max_influences=skin.max_influences, labels=labels,
+                                influences=influences, weights=weights)
+
+
+def _same_triangles(a: np.ndarray, b: np.ndarray) -> bool:
+    """Whether the triangle lists ``a`` and ``b`` hold the same triangles, in any order and rotation."""
+    a, b = np.sort(np.asarray(a), axis=1), np.sort(np.asarray(b), axis=1)
+    return a.shape == b.shape and np.array_equal(a[np.lexsort(a.T[::-1])], b[np.lexsort(b.T[::-1])])
+
+
 def choose(build: Builder, layout: Layout, labels: np.ndarray | None, columns: Callable[[Layout], Any]) -> tuple[Any, np.ndarray, Any, Layout]:
     """The cheaper of ``layout`` (traversal order) and its output-order twin, built by ``build``.
 
@@ -69,12 +146,16 @@ def choose(build: Builder, layout: Layout, labels: np.ndarray | None, columns: C
     if not layout.ordered:
         return model, tq, cfg_out, layout
     other = output_order_layout(layout)
-    alt_labels = transferred_labels(model.skin.labels, layout, other)
-    alt, alt_tq, alt_cfg = build(columns(other), other.welded(other.surface.polygons.fans()[0]),
-                                 alt_labels, other)
+    twin = renumbered(model, tq, cfg_out, other, columns(other))
+    if twin is not None:
+        (alt, alt_tq), alt_cfg = twin, cfg_out
+    else:               # the other numbering chose another triangulation: fitted on its own
+        alt_labels = transferred_labels(model.skin.labels, layout, other)
+        alt, alt_tq, alt_cfg = build(columns(other), other.welded(other.surface.polygons.fans()[0]),
+                                     alt_labels, other)
     if model_bits(alt, alt_cfg) < model_bits(model, cfg_out):     # ties: the traversal
         return alt, alt_tq, alt_cfg, other
     return model, tq, cfg_out, layout
 
 
-__all__ = ["choose", "model_bits", "output_order_layout", "transferred_labels"]
+__all__ = ["choose", "model_bits", "output_order_layout", "renumbered", "transferred_labels"]

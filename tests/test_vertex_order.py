@@ -172,3 +172,59 @@ def test_the_cli_option_codes_the_output_order():
     off = _config(build_parser().parse_args(["--sample", "articulated_chain", "-o", "x.famc",
                                               "--output-vertex-order"]))
     assert on.vertex_order is True and off.vertex_order is False
+
+
+@pytest.mark.parametrize("quads", [False, True])
+def test_the_other_order_is_the_model_renumbered_not_fitted_again(variant, quads, monkeypatch):
+    """vertex_order_choice.renumbered: the output-order model made from the traversal's has
+    the skinning, quantised transforms, centroids, mesh and price of the one fitted on it."""
+    import famc.encoder.vertex_order_choice as choice
+    from famc.bitstream.surface import Surface
+    surface, faces = None, variant.faces
+    if quads:
+        polygons = Polygons.from_lists(merge_quads(variant.faces, seed=2))
+        surface, faces = Surface(polygons), polygons.fans()[0]
+    seen, real = {}, choice.choose
+    monkeypatch.setattr(choice, "choose", lambda *args: seen.setdefault("args", args) and real(*args))
+    encode_animation(variant.frames, faces, surface=surface)
+    build, layout, labels, columns = seen["args"]
+    model, tq, cfg = build(columns(layout), layout.welded(layout.surface.polygons.fans()[0]), labels, layout)
+    other = choice.output_order_layout(layout)
+    twin, twin_tq = choice.renumbered(model, tq, cfg, other, columns(other))
+    fitted, fitted_tq, _ = build(columns(other), other.welded(other.surface.polygons.fans()[0]),
+                                 choice.transferred_labels(model.skin.labels, layout, other), other)
+    assert twin.skin == fitted.skin and twin.skin.num_parts > 1
+    assert np.array_equal(twin_tq, fitted_tq) and np.array_equal(twin.centroids, fitted.centroids)
+    assert np.array_equal(twin.mesh.q1, fitted.mesh.q1) and np.array_equal(twin.mesh.faces, fitted.mesh.faces)
+    assert np.allclose(twin.transforms, fitted.transforms, rtol=0, atol=1e-6)
+    assert choice.model_bits(twin, cfg) == choice.model_bits(fitted, cfg)
+    assert not np.array_equal(twin.skin.labels, model.skin.labels)     # another numbering indeed
+
+
+def test_a_renumbered_skinning_model_keeps_each_vertex_influences_in_part_order():
+    """vertex_order_choice._renumbered_skin (7.3: own part, then the others in increasing
+    part index, then -1): the same (part, weight) pairs under the new part names."""
+    from famc.bitstream.payloads import SkinningModelPayload
+    from famc.encoder.vertex_order_choice import _renumbered_skin
+    rng = np.random.default_rng(3)
+    V, K, M, W = 60, 7, 4, 8
+    labels = rng.integers(0, K, V)
+    influences = np.full((V, M), -1)
+    weights = np.zeros((V, M), dtype=np.int64)
+    for v in range(V):
+        others = np.sort(rng.choice(np.setdiff1d(np.arange(K), [labels[v]]), rng.integers(0, M), replace=False))
+        influences[v, 0], influences[v, 1:1 + others.size] = labels[v], others
+        weights[v, 1:1 + others.size] = rng.integers(1, 40, others.size)
+    weights[:, 0] = (1 << W) - weights[:, 1:].sum(axis=1)
+    skin = SkinningModelPayload(num_parts=K, weight_bits=W, max_influences=M, labels=labels,
+                                influences=influences, weights=weights)
+    here, part = rng.permutation(V), np.arange(K)[::-1].copy()
+    got = _renumbered_skin(skin, here, part, part[labels[here]], None)
+    assert np.array_equal(got.influences[:, 0], part[labels[here]])
+    for v, old in enumerate(here):
+        row = got.influences[v, 1:]
+        used = row[row >= 0]
+        assert np.all(np.diff(used) > 0) and np.all(row[used.size:] == -1)
+        before = {(int(part[p]), int(w)) for p, w in zip(influences[old], weights[old]) if p >= 0}
+        assert {(int(p), int(w)) for p, w in zip(got.influences[v], got.weights[v]) if p >= 0} == before
+    assert np.all(got.weights.sum(axis=1) == 1 << W)
