@@ -13,13 +13,15 @@ Two assets a production pipeline exports and the test animations lack:
   face, which :func:`famc.encoder.formats.validate_animation` accepts), each
   riding rigidly on the bone it lies next to, with a little noise.
 
-It prints the whole-encode time of the soup (target: under 10 s for 5000
-triangles × 5 frames) and, measured in the same run, the encode time of the
+It prints the CPU time of the soup's encode alone (target: under 10 s for
+5000 triangles × 5 frames; the segmentation alone is timed in a separate
+run) and, measured in the same run, the encode CPU time of the
 chain, of the chain with the isolated vertices (target: within 1.5× of the
 chain) and of a welded chain with as many vertices (the isolated vertices
 are 7× the chain's, and every vertex costs its residual coding) — in process
 and as a whole ``famc-encode`` run on OBJ + PC2 files, the way the issue
-measured it.  The machine is shared: the load average is printed.
+measured it (the child process's CPU).  The machine is shared: CPU times,
+not wall times, and the load average is printed.
 ``--profile`` prints the top of a cProfile of each in-process encode.
 """
 from __future__ import annotations
@@ -28,6 +30,7 @@ import argparse
 import cProfile
 import os
 import pstats
+import resource
 import subprocess
 import sys
 import tempfile
@@ -101,35 +104,42 @@ def chain_with_isolated(isolated: int = 2000, noise: float = 1e-4,
 
 
 def _encode(frames: np.ndarray, faces: np.ndarray, profile: bool = False) -> tuple[float, float, int]:
-    """(whole encode seconds, segmentation seconds, parts) of one default encode, in process."""
+    """(encode CPU seconds, segmentation-alone CPU seconds, parts) of one default encode, in
+    process: each timed on its own (process_time: the shared machine's load makes wall time noise)."""
     bound = EncoderConfig().resolved().max_error          # the bound encode_animation uses
-    start = time.perf_counter()
+    start = time.process_time()
     segment(frames, faces, bound)
-    seg_seconds = time.perf_counter() - start
+    seg_seconds = time.process_time() - start
     prof = cProfile.Profile() if profile else None
-    start = time.perf_counter()
+    start = time.process_time()
     if prof:
         prof.enable()
     result = encode_animation(frames, faces)
-    seconds = time.perf_counter() - start
+    seconds = time.process_time() - start
     if prof:
         prof.disable()
         pstats.Stats(prof).sort_stats("cumulative").print_stats(25)
     return seconds, seg_seconds, result.num_parts
 
 
+def _child_cpu() -> float:
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
 def _process(frames: np.ndarray, faces: np.ndarray, folder: Path, name: str) -> float:
-    """Wall seconds of ``famc-encode`` on the animation written as OBJ + PC2 (what a user runs)."""
+    """CPU seconds of ``famc-encode`` on the animation written as OBJ + PC2 (what a user runs),
+    its whole process (start-up, reading, encode, writing)."""
     from famc.decoder.formats.obj import write_obj
     from famc.decoder.formats.pc2 import write_pc2
     obj, pc2 = folder / f"{name}.obj", folder / f"{name}.pc2"
     write_obj(obj, frames[0], faces)
     write_pc2(pc2, frames)
-    start = time.perf_counter()
+    start = _child_cpu()
     subprocess.run([sys.executable, "-c", "from famc.encoder.cli import main; raise SystemExit(main())",
                     "-i", str(obj), "--cache", str(pc2), "-b", str(folder / f"{name}.famc")],
                    check=True, capture_output=True)
-    return time.perf_counter() - start
+    return _child_cpu() - start
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -142,27 +152,25 @@ def main(argv: list[str] | None = None) -> int:
     warm = make_sample("articulated_chain", frames=4)
     encode_animation(warm.frames, warm.faces)                       # numba caches, imports
     frames, faces, motion = triangle_soup(args.triangles, args.frames)
-    cpu = time.process_time()
     seconds, seg_seconds, K = _encode(frames, faces, args.profile)
-    cpu = time.process_time() - cpu
     print(f"soup: {args.triangles} triangles x {args.frames} frames "
-          f"({np.unique(motion).size} distinct motions): encode {seconds:.2f} s "
+          f"({np.unique(motion).size} distinct motions): encode alone {seconds:.2f} s CPU "
           f"(target < 10 s {'ok' if seconds < 10 else 'MISSED'}), "
-          f"segmentation alone {seg_seconds:.2f} s, {K} parts; "
-          f"CPU {cpu:.2f} s for both, load average {os.getloadavg()[0]:.1f}")
+          f"segmentation alone {seg_seconds:.2f} s CPU (a separate run), {K} parts; "
+          f"load average {os.getloadavg()[0]:.1f}")
     chain, chain_faces, more, more_faces = chain_with_isolated(args.isolated)
     along = 33 + (more.shape[1] - chain.shape[1] + 5) // 10        # same V, welded
     welded = make_sample("articulated_chain", along=along)
     rows = [("chain", chain, chain_faces), (f"chain + {args.isolated} isolated", more, more_faces),
             (f"welded chain, {welded.frames.shape[1]} vertices", welded.frames, welded.faces)]
-    print(f"\n{'animation':<32}{'V':>6}{'parts':>6}{'encode s':>10}{'segment s':>11}{'famc-encode s':>15}")
+    print(f"\n{'animation':<32}{'V':>6}{'parts':>6}{'encode CPU s':>13}{'segment CPU s':>14}{'famc-encode CPU s':>18}")
     times = {}
     with tempfile.TemporaryDirectory() as tmp:
         for j, (name, f, fa) in enumerate(rows):
             sec, seg, K = _encode(f, fa, args.profile)
             whole = _process(f, fa, Path(tmp), f"a{j}")
             times[j] = sec, whole
-            print(f"{name:<32}{f.shape[1]:>6}{K:>6}{sec:>10.2f}{seg:>11.2f}{whole:>15.2f}")
+            print(f"{name:<32}{f.shape[1]:>6}{K:>6}{sec:>13.2f}{seg:>14.2f}{whole:>18.2f}")
     for label, ref in (("the chain alone", 0), ("the welded chain of equal V", 2)):
         r_in, r_whole = times[1][0] / times[ref][0], times[1][1] / times[ref][1]
         print(f"chain + isolated against {label}: {r_in:.2f}x in process, {r_whole:.2f}x famc-encode "
