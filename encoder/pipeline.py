@@ -76,6 +76,9 @@ class _Model:
     transforms: np.ndarray    # (F, K, 12) float64 fitted transforms, before quantisation
     geometry: Grid            # the grid and the residual step, for the range checks
     layout: Layout | None = None   # the output side of an Asset-profile stream (else output = coded)
+    #: Segments coded before the segment coder runs (the vertex-order price's first segment,
+    #: encoder.vertex_order_choice): ``{(index, linear_bits): (cfg, payload, reconstruction)}``.
+    primed: dict = field(default_factory=dict, repr=False)
 
     @cached_property
     def sensitivity(self) -> np.ndarray:
@@ -327,8 +330,12 @@ def best_segment(model: _Model, A: np.ndarray, index: int,
 
     def code(bl: int) -> float:
         if bl not in costs:
-            tq, modes = quantised_transforms(model, A[first:end], bl, cfg)
-            payload, recon = encode_segment(model, tq, index, cfg, bl, modes)
+            done = model.primed.pop((index, bl), None)      # already coded for the same A and cfg?
+            if done is not None and A is model.transforms and done[0] == cfg:
+                payload, recon = done[1:]
+            else:
+                tq, modes = quantised_transforms(model, A[first:end], bl, cfg)
+                payload, recon = encode_segment(model, tq, index, cfg, bl, modes)
             bits = 8 * len(write_payload(UnitType.ANIMATION_SEGMENT, payload))
             miss = model.grid[first:end] - recon
             sse = float(np.square(miss, out=miss).sum())    # in place: the same sum, no second temporary

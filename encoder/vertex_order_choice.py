@@ -42,12 +42,15 @@ def output_order_layout(layout: Layout) -> Layout:
 
 def model_bits(model: Any, cfg: Any) -> int:
     """Bits of ``model``'s MESH and SKINNING_MODEL payloads and of its first segment at
-    ``cfg.linear_bits`` (what the coded vertex order changes)."""
+    ``cfg.linear_bits`` (what the coded vertex order changes); the segment is kept in
+    ``model.primed`` for the segment coder."""
     from famc.bitstream.stream import write_payload
-    from famc.encoder.pipeline import encode_segment, quantised_transforms
+    from famc.encoder.pipeline import _compact, encode_segment, quantised_transforms
     first, end = model.ctx.seq.segment_range(0)
     tq, modes = quantised_transforms(model, model.transforms[first:end], cfg.linear_bits, cfg)
-    segment, _ = encode_segment(model, tq, 0, cfg, cfg.linear_bits, modes)
+    segment, recon = encode_segment(model, tq, 0, cfg, cfg.linear_bits, modes)
+    # The winner's segment is not coded again (pipeline.best_segment takes it; int32: half the memory).
+    model.primed[(0, cfg.linear_bits)] = (cfg, segment, _compact(recon))
     return 8 * (len(write_payload(UnitType.MESH, model.mesh))
                 + len(write_payload(UnitType.SKINNING_MODEL, model.skin))
                 + len(write_payload(UnitType.ANIMATION_SEGMENT, segment)))

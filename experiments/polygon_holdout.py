@@ -44,25 +44,30 @@ def pentagons(polys):
 def cyc(p):
     i = p.index(min(p)); return tuple(p[i:] + p[:i])
 
-split = "--split" in sys.argv
-for name in [n for n in sys.argv[1:] if not n.startswith("--")]:
-    a = read_animation(DATA / f"{name}.obj", DATA / f"{name}.pc2")
-    r0 = encode_animation(a.frames, a.faces, EncoderConfig(qp=30))
-    v = split_seams(a.frames, a.faces, grow_charts(a.faces, 200, seed=7))
-    polys = pentagons(merge_quads(v.faces, seed=7))
-    P = Polygons.from_lists(polys)
-    deg = np.bincount(P.degrees)
-    t = time.perf_counter()
-    r = encode_animation(v.frames, P.fans()[0], EncoderConfig(qp=30), surface=Surface(P))
-    t = time.perf_counter() - t
-    d = decode(r.data)
-    same = sorted(map(cyc, d.surface.polygons.to_lists())) == sorted(map(cyc, polys))
-    print(f"{name} 200 charts seed 7: degrees {dict((k, int(c)) for k, c in enumerate(deg) if c)} "
-          f"bytes orig {len(r0.data)} variant {len(r.data)} x{len(r.data)/len(r0.data):.3f} polygons {'same' if same else 'DIFF'} "
-          f"mesh bits {r.block_bits.get('mesh_faces')} {r.block_bits.get('polygon_diagonals')} encode {t:.1f}s", flush=True)
-    if split:
-        r1 = encode_animation(v.frames, P.fans()[0], EncoderConfig(qp=30, vertex_order=False), surface=Surface(P))
-        print(f"  output order: variant {len(r1.data)} x{len(r1.data)/len(r0.data):.3f}")
-        for k in sorted(set(r.block_bits) | set(r1.block_bits) | set(r0.block_bits)):
-            print(f"  {k:<22} orig {r0.block_bits.get(k, 0)/8:>8.0f}  traversal {r.block_bits.get(k, 0)/8:>8.0f}"
-                  f"  output order {r1.block_bits.get(k, 0)/8:>8.0f}", flush=True)
+def main():
+    split = "--split" in sys.argv
+    for name in [n for n in sys.argv[1:] if not n.startswith("--")]:
+        a = read_animation(DATA / f"{name}.obj", DATA / f"{name}.pc2")
+        r0 = encode_animation(a.frames, a.faces, EncoderConfig(qp=30))
+        v = split_seams(a.frames, a.faces, grow_charts(a.faces, 200, seed=7))
+        polys = pentagons(merge_quads(v.faces, seed=7))
+        P = Polygons.from_lists(polys)
+        deg = np.bincount(P.degrees)
+        t = time.perf_counter()
+        r = encode_animation(v.frames, P.fans()[0], EncoderConfig(qp=30), surface=Surface(P))
+        t = time.perf_counter() - t
+        d = decode(r.data)
+        same = sorted(map(cyc, d.surface.polygons.to_lists())) == sorted(map(cyc, polys))
+        print(f"{name} 200 charts seed 7: degrees {dict((k, int(c)) for k, c in enumerate(deg) if c)} "
+              f"bytes orig {len(r0.data)} variant {len(r.data)} x{len(r.data)/len(r0.data):.3f} polygons {'same' if same else 'DIFF'} "
+              f"mesh bits {r.block_bits.get('mesh_faces')} {r.block_bits.get('polygon_diagonals')} encode {t:.1f}s", flush=True)
+        if split:
+            r1 = encode_animation(v.frames, P.fans()[0], EncoderConfig(qp=30, vertex_order=False), surface=Surface(P))
+            print(f"  output order: variant {len(r1.data)} x{len(r1.data)/len(r0.data):.3f}")
+            for k in sorted(set(r.block_bits) | set(r1.block_bits) | set(r0.block_bits)):
+                print(f"  {k:<22} orig {r0.block_bits.get(k, 0)/8:>8.0f}  traversal {r.block_bits.get(k, 0)/8:>8.0f}"
+                      f"  output order {r1.block_bits.get(k, 0)/8:>8.0f}", flush=True)
+
+
+if __name__ == "__main__":       # pentagons( ) is imported by quad_diagonals.py
+    main()

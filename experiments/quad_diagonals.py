@@ -1,6 +1,6 @@
 """Which quad diagonal codes cheapest? (issue 11) Mesh bits of the quads variant per triangulation rule.
 
-    python experiments/quad_diagonals.py dance [--charts 100 300] [--full RULE ...]
+    python experiments/quad_diagonals.py dance [--charts 100 300] [--full RULE ...] [--holdout]
 
 For the quads variant of benchmarks/assets.py (same charts and seeds) every
 quad is triangulated by a rule, the triangles ordered and priced as
@@ -141,13 +141,19 @@ def main() -> None:
     p.add_argument("--rules", nargs="+", default=["short", "source", "flat", "regular", "regular-flat"])
     p.add_argument("--full", nargs="*", default=[])
     p.add_argument("--qp", type=int, default=30)
+    p.add_argument("--holdout", action="store_true",
+                   help="polygon_holdout.py's variant instead (200 charts, seed 7, quads + pentagons)")
     args = p.parse_args()
     cfg = EncoderConfig(qp=args.qp).resolved()
     for name in args.names:
         a = read_animation(DATA / f"{name}.obj", DATA / f"{name}.pc2")
-        for charts in args.charts:
-            v = split_seams(a.frames, a.faces, grow_charts(a.faces, charts, seed=charts))
-            P = Polygons.from_lists(merge_quads(v.faces, seed=0))
+        for charts in [200] if args.holdout else args.charts:
+            v = split_seams(a.frames, a.faces, grow_charts(a.faces, charts, seed=7 if args.holdout else charts))
+            if args.holdout:
+                from polygon_holdout import pentagons
+                P = Polygons.from_lists(pentagons(merge_quads(v.faces, seed=7)))
+            else:
+                P = Polygons.from_lists(merge_quads(v.faces, seed=0))
             for rule in args.rules:
                 tri._fan_rotation = lambda polys, rest, keep, r=rule: rule_rotation(r, polys, rest) \
                     if rest is not None and not keep else ORIGINAL(polys, rest, keep)

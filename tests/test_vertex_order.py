@@ -228,3 +228,26 @@ def test_a_renumbered_skinning_model_keeps_each_vertex_influences_in_part_order(
         before = {(int(part[p]), int(w)) for p, w in zip(influences[old], weights[old]) if p >= 0}
         assert {(int(p), int(w)) for p, w in zip(got.influences[v], got.weights[v]) if p >= 0} == before
     assert np.all(got.weights.sum(axis=1) == 1 << W)
+
+
+def test_the_winners_priced_segment_is_not_coded_again(variant, monkeypatch):
+    """The price codes each order's first segment at linear_bits (vertex_order_choice.model_bits);
+    the segment coder takes the winner's (pipeline.best_segment) instead of coding it a third
+    time, and the stream is the same."""
+    import famc.encoder.pipeline as pipeline
+    import famc.encoder.vertex_order_choice as choice
+    priced = choice.model_bits
+    monkeypatch.setattr(choice, "model_bits", lambda model, cfg: (priced(model, cfg), model.primed.clear())[0])
+    before = encode_animation(variant.frames, variant.faces).data          # every segment coded afresh
+    monkeypatch.setattr(choice, "model_bits", priced)
+    real, calls = pipeline.encode_segment, []
+
+    def counted(model, tq, index, cfg, linear_bits=None, modes=None):
+        calls.append((index, linear_bits, model.layout.ordered))
+        return real(model, tq, index, cfg, linear_bits, modes)
+    monkeypatch.setattr(pipeline, "encode_segment", counted)
+    assert encode_animation(variant.frames, variant.faces).data == before
+    first = [c for c in calls if c[0] == 0]
+    centre = [c for c in first if c[1] == first[0][1]]      # the price's precision: linear_bits
+    assert len(centre) == 2 and {c[2] for c in centre} == {True, False}    # priced once each, not recoded
+    assert len(first) > len(centre)                                       # the window's other precisions
