@@ -485,6 +485,7 @@ def encode_animation(frames: np.ndarray | FrameSource, faces: np.ndarray, cfg: E
         def coded() -> Iterator[tuple[AnimationSegmentPayload, np.ndarray]]:
             for segment in (segment_coder or local_segments)(model, cfg):
                 yield segment
+                model.primed.clear()    # segment 0 is coded (a worker's copy took it, with --jobs)
                 release_freed_memory()
                 bar.advance()
         data, recon, digest, sizes, blocks = assemble_stream(
