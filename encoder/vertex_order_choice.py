@@ -74,10 +74,11 @@ def renumbered(model: Any, tq: np.ndarray, cfg: Any, other: Layout, frames: Any)
     about 2 s of chicken's 12 s; its quantised transforms and coded skinning
     came out identical, the float transforms within 1e-9 grid units,
     experiments/vertex_order_twin.py; the streams of the four and their seams
-    and quads variants are byte-identical to the second fit's).  The candidates θ(v) come from
-    the triangulation, which :func:`~famc.encoder.asset_mesh.coded_surface`
-    chooses per numbering: when ``other``'s triangles differ, None (fit again).
-    ``frames`` are ``other``'s coded frames.
+    and quads variants are byte-identical to the second fit's).  The
+    candidates θ(v) come from the triangulation, which
+    :func:`~famc.encoder.asset_mesh.coded_surface` chooses per numbering:
+    when ``other``'s triangles differ, None (fit again).  ``frames`` are
+    ``other``'s coded frames.
     """
     from dataclasses import replace as copied
     from famc.bitstream.payloads import MeshPayload
