@@ -14,7 +14,9 @@ rules named and prints the stream bytes.  Rules:
 * other: the diagonal the source did not have (the oracle's opposite);
 * valence: greedily the diagonal whose ends have the fewer edges so far;
 * delaunay: the larger smallest angle of the two triangles (first frame);
-* flat: the smaller bend of the two triangles (first frame).
+* flat: the smaller bend of the two triangles (first frame);
+* regular: from the shorter diagonals, quads flipped while that lowers
+  sum (valence - 6)^2 of the welded vertices; regular-flat: the same from flat.
 """
 from __future__ import annotations
 
@@ -41,6 +43,7 @@ def _quads(P: Polygons, rest: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _min_angle(a, b, c):
+    """Smallest angle of each triangle (a, b, c)."""
     def ang(p, q, r):
         u, w = q - p, r - p
         cos = (u * w).sum(-1) / np.maximum(np.linalg.norm(u, axis=-1) * np.linalg.norm(w, axis=-1), 1e-30)
@@ -49,12 +52,14 @@ def _min_angle(a, b, c):
 
 
 def _bend(a, b, c, d):
+    """Minus the cosine between the normals of (a, b, c) and (a, c, d): the fold at a-c."""
     n1, n2 = np.cross(b - a, c - a), np.cross(c - a, d - a)
     cos = (n1 * n2).sum(-1) / np.maximum(np.linalg.norm(n1, axis=-1) * np.linalg.norm(n2, axis=-1), 1e-30)
     return -cos
 
 
 def rule_rotation(rule: str, P: Polygons, rest: np.ndarray) -> np.ndarray:
+    """(P,) the fan start of every polygon under ``rule`` (quads: 0 = diagonal 0-2, 1 = 1-3)."""
     rot = ORIGINAL(P, rest, False)
     sel, x = _quads(P, rest)
     if rule == "short":
@@ -96,15 +101,12 @@ def _regular(P: Polygons, rest: np.ndarray, sel: np.ndarray, r: np.ndarray, swee
     _, first = np.unique(rest, axis=0, return_inverse=True)          # welded by rest position
     first = first.reshape(-1)
     W = int(first.max()) + 1
-    fans = Polygons.from_lists([p for p in P.to_lists()])
     q = first[P.corners[P.offsets[sel][:, None] + np.arange(4)]]
     edges = []
     for p in P.to_lists():
         for k in range(len(p)):
             edges.append(tuple(sorted((int(first[p[k]]), int(first[p[(k + 1) % len(p)]])))))
     d = np.where(r[:, None] == 1, q[:, [1, 3]], q[:, [0, 2]])
-    for i in np.flatnonzero(P.degrees > 4):
-        pass
     alle = set(edges) | set(map(tuple, np.sort(d, axis=1).tolist()))
     val = np.bincount(np.array(list(alle)).ravel(), minlength=W).astype(np.int64)
     r = r.copy()
@@ -125,6 +127,7 @@ def _regular(P: Polygons, rest: np.ndarray, sel: np.ndarray, r: np.ndarray, swee
 
 
 def priced(layout, cfg) -> dict[str, float]:
+    """Bytes of mesh_faces( ), polygon_diagonals( ) and mesh_first_frame( ) as asset_mesh prices them."""
     d = tri.diagonal_order(layout.surface.polygons, layout.num_output_vertices, layout.rest)
     from famc.bitstream.diagonals import count_diagonals, initial_states
     from famc.encoder.mesh_order import faces_cost
