@@ -76,6 +76,9 @@ class _Model:
     transforms: np.ndarray    # (F, K, 12) float64 fitted transforms, before quantisation
     geometry: Grid            # the grid and the residual step, for the range checks
     layout: Layout | None = None   # the output side of an Asset-profile stream (else output = coded)
+    #: Segments coded before the segment coder runs (the vertex-order price's first segment,
+    #: encoder.vertex_order_choice): ``{(index, linear_bits): (cfg, payload, reconstruction)}``.
+    primed: dict = field(default_factory=dict, repr=False)
 
     @cached_property
     def sensitivity(self) -> np.ndarray:
@@ -372,8 +375,12 @@ def segment_candidate(model: _Model, A: np.ndarray, index: int, cfg: EncoderConf
     gives them back as :func:`encode_segment` returns them)."""
     from famc.bitstream.stream import write_payload
     first, end = model.ctx.seq.segment_range(index)
-    tq, modes = quantised_transforms(model, A[first:end], bl, cfg)
-    payload, recon = encode_segment(model, tq, index, cfg, bl, modes)
+    done = model.primed.pop((index, bl), None)      # already coded for the same A and cfg?
+    if done is not None and A is model.transforms and done[0] == cfg:
+        payload, recon = done[1:]
+    else:
+        tq, modes = quantised_transforms(model, A[first:end], bl, cfg)
+        payload, recon = encode_segment(model, tq, index, cfg, bl, modes)
     bits = 8 * len(write_payload(UnitType.ANIMATION_SEGMENT, payload))
     miss = model.grid[first:end] - recon
     sse = float(np.square(miss, out=miss).sum())    # in place: the same sum, no second temporary
@@ -519,6 +526,7 @@ def encode_animation(frames: np.ndarray | FrameSource, faces: np.ndarray, cfg: E
         def coded() -> Iterator[tuple[AnimationSegmentPayload, np.ndarray]]:
             for segment in (segment_coder or local_segments)(model, cfg):
                 yield segment
+                model.primed.clear()    # segment 0 is coded (a worker's copy took it, with --jobs)
                 release_freed_memory()
                 bar.advance()
         data, recon, digest, sizes, blocks = assemble_stream(
