@@ -439,7 +439,7 @@ def _searches(workers: _Workers, search: Callable[[int], Generator[list[Any], di
                     raise value
                 score, payload, recon = value
                 payload.ctx = ctx
-                for new in searches[i].coded(key, score, (payload, recon)):
+                for new in searches[i].record(key, score, (payload, recon)):
                     heapq.heappush(queue, (i, next(asked), new))
         yield chosen(*searches.pop(want).result)
 
@@ -463,7 +463,7 @@ class _Search:
         self.waiting.extend(new)
         return new
 
-    def coded(self, key: Any, score: float, result: tuple[Any, np.ndarray]) -> list[Any]:
+    def record(self, key: Any, score: float, result: tuple[Any, np.ndarray]) -> list[Any]:
         """Record candidate ``key``; the candidates the search asks for next (none once
         it has chosen, :attr:`result` then holds the winner's)."""
         self.waiting.remove(key)
