@@ -406,7 +406,9 @@ def encode_animation(frames: np.ndarray | FrameSource, faces: np.ndarray, cfg: E
                      *, fps: float | None = None, progress: bool | Progress = False,
                      labels: np.ndarray | None = None, surface: Surface | None = None,
                      segment_coder: SegmentCoder | None = None,
-                     on_segment: Callable[[int, np.ndarray], None] | None = None) -> EncodeResult:
+                     on_segment: Callable[[int, np.ndarray], None] | None = None,
+                     model_builder: Callable[..., tuple[_Model, np.ndarray, EncoderConfig]] | None = None
+                     ) -> EncodeResult:
     """Encode ``frames`` (F, V, 3) over ``faces`` (T, 3) into a famc stream.
 
     ``surface`` gives the asset's polygons (``faces`` are then their fan
@@ -434,6 +436,10 @@ def encode_animation(frames: np.ndarray | FrameSource, faces: np.ndarray, cfg: E
     decoder's output, (n, V, 3) float32 per segment) in frame order, e.g. to
     write it to a file as it comes (``famc-encode -o``); the encode then keeps
     none of it (``reconstruction`` None), whatever ``frames`` is.
+
+    ``model_builder`` replaces :func:`build_model` (same arguments and result): the rate
+    control's :class:`~famc.encoder.rc_models.ModelCache` hands back a model already built
+    for another residual step, which changes no part of it (the stream is the same).
     """
     cfg = cfg or EncoderConfig()
     if is_source(frames) and cfg.effort > 0:
@@ -464,13 +470,14 @@ def encode_animation(frames: np.ndarray | FrameSource, faces: np.ndarray, cfg: E
             from famc.encoder.grid_rule import choose_grid
             cfg, labels = choose_grid(coded_frames, coded_faces, cfg, fps, labels)
         cfg = cfg.resolved()
+        build = model_builder or build_model
         if layout is not None and layout.ordered:     # vertex_order_flag by price (vertex_order_choice.py)
             from famc.encoder.vertex_order_choice import choose
             model, tq, cfg, layout = choose(
-                lambda fr, fa, lab, lay, c=cfg: build_model(fr, fa, c, fps, lab, lay, progress=bar),
+                lambda fr, fa, lab, lay, c=cfg: build(fr, fa, c, fps, lab, lay, progress=bar),
                 layout, labels, lambda lay: ColumnFrames(frames, lay.kept) if streaming else frames[:, lay.kept])
         else:
-            model, tq, cfg = build_model(coded_frames, coded_faces, cfg, fps, labels, layout, progress=bar)
+            model, tq, cfg = build(coded_frames, coded_faces, cfg, fps, labels, layout, progress=bar)
         seq = model.ctx.seq
         bar.stage("coding segments", seq.num_segments, "segment")
         check = SegmentCheck(frames, model.geometry) if streaming else None

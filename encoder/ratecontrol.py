@@ -57,6 +57,8 @@ class Stats:
     model_builds: int = 0               # candidates' models (skinning fit on a partition)
     probed_segments: int = 0            # segments coded to read a candidate's error level
     full_encodes: int = 0               # passes over every segment
+    trials: int = 0                     # patch trials (rc_trial.PatchTrial: a fifth of the vertices)
+    recodes: int = 0                    # residual-step passes (on the model when it was cached)
     #: (fractional qp, residual_qstep, error in the target's unit, measured on every frame)
     points: list[tuple[float, int, float, bool]] = field(default_factory=list)
     labels: np.ndarray | None = field(default=None, repr=False)   # the returned stream's partition (fast path)
@@ -93,9 +95,18 @@ def encode_to_target(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, 
             from famc.encoder.rc_landing import land
             best = land(frames, faces, cfg, kind, float(target), kwargs, stats, bar)
         else:
-            best = _by_qp(frames, faces, cfg, kind, float(target), kwargs, stats)
+            start = _predicted_qp(frames, faces, cfg, kind, float(target), kwargs, stats) \
+                if _rules_only(cfg, kwargs) else cfg.qp
+            best = _by_qp(frames, faces, replace(cfg, qp=start), kind, float(target), kwargs, stats)
     _check_reached(best, kind, float(target))
     return best
+
+
+def _rules_only(cfg: EncoderConfig, kwargs: dict) -> bool:
+    """Whether every quantiser is the rules' and nothing is searched or imposed: the first
+    qp is then predicted by a patch trial (:func:`_predicted_qp`)."""
+    explicit = (cfg.max_error, cfg.position_bits, cfg.linear_bits, cfg.translation_bits, cfg.residual_qstep)
+    return cfg.effort == 0 and all(v is None for v in explicit) and kwargs.get("labels") is None
 
 
 def _fast_path(cfg: EncoderConfig, kwargs: dict) -> bool:
@@ -107,10 +118,39 @@ def _fast_path(cfg: EncoderConfig, kwargs: dict) -> bool:
     return cfg.rate_landing and cfg.effort == 0 and all(v is None for v in explicit) and kwargs.get("labels") is None
 
 
+def _predicted_qp(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, kind: str, target: float,
+                  kwargs: dict, stats: Stats) -> int:
+    """The integer qp the qp search starts from: the rules' error at a qp, measured on a
+    fifth of the vertices (:class:`~famc.encoder.rc_trial.PatchTrial`, about 0.1-0.2 of an
+    encode), moved along the rules' slope (error ∝ 2^(-qp/6)) to the target.  The prior for
+    the trial's qp is :func:`~famc.encoder.rc_landing.predicted_qp`'s (error = 0.22 δ)."""
+    from famc.encoder.rc_landing import clamp, predicted_qp, rule_at
+    from famc.encoder.rc_trial import PatchTrial
+    goal = rmse_goal(frames, kind, target)
+    coded, coded_faces = _coded_vertices(frames, faces, kwargs.get("surface"), cfg)
+    first = np.asarray(coded[0], dtype=np.float64)
+    q = clamp(predicted_qp(goal))
+    trial = PatchTrial(coded, coded_faces, cfg)
+    setting = rule_at(cfg, q, first)
+    with kwargs["progress"].within(f"rate control: trial of qp {q:.2f} on {trial.vertices.size} vertices"):
+        error = trial.error(setting)
+    stats.trials += 1
+    stats.points.append((q, setting.residual_qstep, error * target / goal if goal > 0 else error, False))
+    if error > 0 and goal > 0:
+        q = clamp(q + 6.0 * math.log2(error / goal))
+    stats.predicted_qp = q
+    return int(round(q))
+
+
 def _by_qp(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, kind: str, target: float,
            kwargs: dict, stats: Stats) -> tuple[EncodeResult, float]:
-    """The integer qp by secant steps (each a real encode), then the residual step scaled."""
+    """The integer qp by secant steps from ``cfg.qp`` (each a real encode), then the residual
+    step scaled on the model of the nearest (:class:`~famc.encoder.rc_models.ModelCache`:
+    only its segments are coded again)."""
+    from famc.encoder.rc_models import ModelCache
     error_of = _measure(kind)
+    cache = ModelCache()
+    kwargs = {**kwargs, "model_builder": cache}
     tried: dict[int, tuple[EncodeResult, float]] = {}
     partitions: dict[int, np.ndarray | None] = {}
     qp = cfg.qp
@@ -131,7 +171,19 @@ def _by_qp(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, kind: str,
         if qp in tried:
             break
     qp = min(tried, key=lambda q: abs(math.log(max(tried[q][1], 1e-30) / target)))
-    return _fine_tune(frames, faces, tried[qp], partitions[qp], error_of, target, kwargs, stats)
+    best = _fine_tune(frames, faces, tried[qp], partitions[qp], error_of, target, kwargs, stats)
+    stats.model_builds = cache.builds
+    return best
+
+
+def _coded_vertices(frames: np.ndarray, faces: np.ndarray, surface: object,
+                    cfg: EncoderConfig) -> tuple[np.ndarray, np.ndarray]:
+    """The frames and faces of the vertices the encoder codes (coincident ones welded)."""
+    from famc.encoder.pipeline import _asset_layout
+    layout = _asset_layout(frames, faces, surface, cfg)
+    if layout is None:
+        return frames, faces
+    return frames[:, layout.kept], layout.welded(faces)
 
 
 def _encode(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig,
@@ -139,10 +191,12 @@ def _encode(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig,
     """``encode_animation`` of ``cfg``, with the partition it used when the search chose one."""
     from famc.encoder.rdsearch import search
     choice = search(frames, faces, cfg, fps=kwargs.get("fps"), labels=kwargs.get("labels"),
-                    progress=kwargs.get("progress"))
+                    progress=kwargs.get("progress"))   # effort 0: cfg as it is
     if choice.result is not None:
         return choice.result, choice.labels
     options = {**kwargs, "labels": choice.labels}
+    if choice.labels is not None:        # a searched partition: not the cache's business
+        options.pop("model_builder", None)
     result = encode_animation(frames, faces, replace(choice.config, effort=0), **options)
     result.config = replace(result.config, effort=cfg.effort)
     return result, choice.labels
@@ -168,6 +222,7 @@ def _fine_tune(frames: np.ndarray, faces: np.ndarray, best: tuple[EncodeResult, 
         trial.config = replace(trial.config, effort=result.config.effort)
         trial_error = float(error_of(frames, trial.reconstruction))
         stats.full_encodes += 1
+        stats.recodes += 1
         stats.points.append((float(trial.config.qp), qstep, trial_error, True))
         if abs(math.log(max(trial_error, 1e-30) / target)) < abs(math.log(max(error, 1e-30) / target)):
             best = (trial, trial_error)
