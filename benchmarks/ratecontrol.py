@@ -9,8 +9,9 @@ diagonal) prints PASS (within 5 %, at most 1.5x one encode), SLOW, or MISSED
 (TargetMissed: its closest encode is measured); the rate control's CPU time over
 that of one plain ``encode_animation`` of the setting it ends on
 (``result.config``, same process, right after); error/target; what it cost
-(:class:`famc.encoder.ratecontrol.Stats`: ladders segmented, models, probed
-segments, full passes); and its bytes against the old rate control's on the same
+(:class:`famc.encoder.ratecontrol.Stats`: patch trials, ladders segmented, models
+built, probed segments, full passes and of those the residual-step passes that coded only
+the segments on a model already built); and its bytes against the old rate control's on the same
 input (the tree of ``--old-python``, a subprocess, CPU time of the child), raw
 and corrected to equal error along rate ∝ error^-0.8 (docs/codec.md's slope;
 below 1.01 is no RD loss).  ``--held-out`` runs animations the rate control was
@@ -43,6 +44,8 @@ TARGETS = [("kg", 0.05), ("kg", 0.15), ("kg", 0.5), ("rmse", 2e-4), ("rmse", 1e-
 HELD_OUT = {"wave-large": ("elastic_wave", dict(nx=80, ny=40, frames=120)),
             "chain-large": ("articulated_chain", dict(segments=6, around=24, along=120, frames=150)),
             "dance-sub2": ("dance", dict(step=2))}
+#: Held out as well: benchmarks/transfer.py's held-out set (--transfer-held-out).
+TRANSFER = ("chain8", "wave", "affine6", "pieces64", "lbs_arm")
 #: rate ∝ error^-RD_SLOPE near a point (docs/codec.md: rate ∝ KG^-0.8).
 RD_SLOPE = 0.8
 
@@ -53,7 +56,11 @@ from famc.encoder.config import EncoderConfig
 from famc.encoder.ratecontrol import encode_to_target
 name, kind, target, data, extra = sys.argv[1], sys.argv[2], float(sys.argv[3]), sys.argv[4], json.loads(sys.argv[5])
 from famc.encoder.formats import read_animation
-if name.startswith("sample:"):
+if name.startswith("transfer:"):
+    sys.path.insert(0, extra["benchmarks"])
+    import transfer
+    frames, faces = transfer.heldout()[name[9:]]
+elif name.startswith("sample:"):
     from famc.encoder.samples import make_sample
     s = make_sample(name[7:], **extra); frames, faces = s.frames, s.faces
 else:
@@ -71,6 +78,11 @@ print(json.dumps([len(r.data), e, time.process_time() - start, r.config.qp]))
 def load(name: str) -> tuple[np.ndarray, np.ndarray, list[str]]:
     """Frames, faces and the old tree's arguments for ``name``."""
     from famc.encoder.formats import read_animation
+    if name in TRANSFER:
+        sys.path.insert(0, str(Path(__file__).resolve().parent))
+        import transfer
+        frames, faces = transfer.heldout()[name]
+        return frames, faces, [f"transfer:{name}", json.dumps({"benchmarks": str(Path(__file__).resolve().parent)})]
     if name in HELD_OUT:
         base, kwargs = HELD_OUT[name]
         if base in SEQUENCES:
@@ -110,8 +122,9 @@ def measure(name: str, kind: str, target: float, old_python: str | None) -> str:
     verdict = "MISSED" if not met else "PASS" if ratio <= 1.5 else "SLOW"
     line = (f"{name:<12} {kind:>4} {target:<6g} {verdict:<6} cpu x{ratio:4.2f} (one {one_cpu:5.1f} s) "
             f"error/target {reached / target:5.3f} qp {result.config.qp} (prior {stats.predicted_qp:4.1f}) "
-            f"qstep {result.config.residual_qstep} ladders {stats.segmentations} models {stats.model_builds} "
-            f"probed {stats.probed_segments} full {stats.full_encodes} bytes {len(result.data)}")
+            f"qstep {result.config.residual_qstep} trials {stats.trials} ladders {stats.segmentations} "
+            f"models {stats.model_builds} probed {stats.probed_segments} full {stats.full_encodes} "
+            f"(segments only {stats.recodes}) bytes {len(result.data)}")
     old = old_rate_control(old_python, args, kind, target) if old_python else None
     if old is not None:
         raw = len(result.data) / old[0]
@@ -126,6 +139,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sequences", nargs="+", default=SEQUENCES)
     parser.add_argument("--held-out", action="store_true", help="the held-out animations instead")
+    parser.add_argument("--transfer-held-out", action="store_true",
+                        help="benchmarks/transfer.py's held-out animations (chain8, wave, affine6, pieces64, lbs_arm)")
     parser.add_argument("--targets", nargs="+", help="kind:value, e.g. kg:0.15 rmse:1e-3")
     parser.add_argument("--old-python", default=os.environ.get("FAMC_OLD_PYTHON", ""),
                         help="python of a tree with the old rate control, e.g. OLD/.venv/bin/python "
@@ -137,7 +152,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     global CONFIG
     CONFIG = EncoderConfig(jobs=1, rate_landing=args.landing)
-    names = list(HELD_OUT) if args.held_out else args.sequences
+    names = list(HELD_OUT) if args.held_out else list(TRANSFER) if args.transfer_held_out else args.sequences
     targets = ([(t.split(":")[0], float(t.split(":")[1])) for t in args.targets] if args.targets else TARGETS)
     from famc.encoder.samples import make_sample
     warm = make_sample("articulated_chain", frames=24)      # compile the numba kernels first

@@ -9,7 +9,13 @@ with status 3).  A target coarser than qp 0 reaches is refused outright
 
 By default the integer qp is found by secant steps on log(error) against qp,
 each a real encode (the error falls by about 2^(1/6) per qp), and the residual
-step of the nearest is scaled for the last per cent.  With ``rate_landing``
+step of the nearest is scaled for the last per cent.  The secant starts from
+the qp a patch trial predicts (:mod:`famc.encoder.rc_trial`: a fifth of the
+vertices coded at the rules' absolute settings, 0.1-0.3 of an encode), not
+from ``--qp``, when every quantiser is the rules' and nothing is searched; the
+residual-step passes code only the segments again, on the model already built
+(:class:`famc.encoder.rc_models.ModelCache`), and write the stream a plain
+encode of ``result.config`` writes.  With ``rate_landing``
 (effort 0, no explicit quantisers) the target is instead landed by a
 fractional qp along the rules (:mod:`famc.encoder.rc_landing`: one
 segmentation continued from bound to bound, candidates probed on a few

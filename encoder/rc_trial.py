@@ -12,9 +12,12 @@ the frames, about :data:`FRACTION` of the vertices — :data:`PATCHES` patches
 grown breadth-first around seeds spread over the first frame (more seeds on
 a mesh of many small pieces) — at the whole's *absolute* settings: its grid
 step, residual step, segmentation bound (as an RMS in input units) and
-transform precision.  Measured at qp 30 against the whole
-(``benchmarks/ratecontrol.py``'s development runs): within 0-7 % on the four
-test captures, at 12-19 % of an encode's CPU.
+transform precision.  Measured at the rules of qp 30 against the whole's
+relative RMSE: 0.96-1.04 on the four test captures, 0.89-1.12 on the held-out
+procedural clips of ``benchmarks/transfer.py``, at 13-34 % of an encode's CPU
+(more on small clips, whose fixed costs weigh).  The error along the rules is a
+staircase (nearly flat inside one first-frame grid, a jump at each grid
+change), so the prediction is where the qp search starts, not where it ends.
 """
 from __future__ import annotations
 

@@ -1,0 +1,97 @@
+"""The rate control's reuse (issue 15 item 1): a model coded again at another residual step
+writes the stream a plain encode writes; the patch trial's vertices and settings."""
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from famc.encoder.config import EncoderConfig
+from famc.encoder.pipeline import encode_animation
+from famc.encoder.rc_models import ModelCache
+from famc.encoder.rc_trial import PatchTrial, patch_vertices
+from famc.encoder.ratecontrol import Stats, TargetMissed, encode_to_target
+from famc.encoder.samples import make_sample
+
+
+@pytest.fixture(scope="module")
+def chain():
+    return make_sample("articulated_chain", frames=24)
+
+
+def test_a_cached_model_coded_at_another_step_is_the_plain_encode(chain):
+    cache = ModelCache()
+    rule = encode_animation(chain.frames, chain.faces, EncoderConfig(jobs=1), model_builder=cache)
+    for factor in (0.7, 1.4):
+        cfg = replace(rule.config, residual_qstep=max(1, round(rule.config.residual_qstep * factor)))
+        again = encode_animation(chain.frames, chain.faces, cfg, model_builder=cache)
+        plain = encode_animation(chain.frames, chain.faces, cfg)
+        assert again.data == plain.data and again.config == plain.config
+        assert np.array_equal(again.reconstruction, plain.reconstruction)
+    assert cache.builds == 1 and cache.reused == 2
+
+
+def test_a_cached_model_prices_the_vertex_order_again_with_copies():
+    from famc.conformance.evaluation.variants import grow_charts, split_seams
+    s = make_sample("articulated_chain", frames=16)
+    v = split_seams(s.frames.astype(np.float64), s.faces, grow_charts(s.faces, 10, seed=5))
+    frames, faces = v.frames, v.faces
+    cache = ModelCache()
+    rule = encode_animation(frames, faces, EncoderConfig(jobs=1), model_builder=cache)
+    cfg = replace(rule.config, residual_qstep=rule.config.residual_qstep * 2)
+    again = encode_animation(frames, faces, cfg, model_builder=cache)
+    assert again.data == encode_animation(frames, faces, cfg).data
+    assert cache.reused >= 1 and cache.builds == 2       # both vertex orders, built once each
+
+
+def test_another_qp_is_another_model(chain):
+    cache = ModelCache()
+    a = encode_animation(chain.frames, chain.faces, EncoderConfig(jobs=1, qp=24), model_builder=cache)
+    b = encode_animation(chain.frames, chain.faces, EncoderConfig(jobs=1, qp=30), model_builder=cache)
+    assert cache.builds == 2 and cache.reused == 0
+    assert b.data == encode_animation(chain.frames, chain.faces, EncoderConfig(jobs=1, qp=30)).data != a.data
+
+
+def test_the_patches_take_about_the_share_asked():
+    s = make_sample("articulated_chain", frames=4)
+    V = s.frames.shape[1]
+    count = V // 5
+    picked = patch_vertices(s.frames[0].astype(np.float64), s.faces, count)
+    # Whole patches of count / 4 vertices until count are taken: at most one patch more.
+    assert count <= picked.size <= count + count // 4 and np.all(np.diff(picked) > 0)
+    assert patch_vertices(s.frames[0].astype(np.float64), s.faces, V + 1).size == V
+
+
+def test_a_mesh_of_small_pieces_gets_a_patch_on_several_of_them():
+    s = make_sample("components", pieces=16, groups=4, resolution=4, frames=4)
+    V = s.frames.shape[1]
+    picked = patch_vertices(s.frames[0].astype(np.float64), s.faces, V // 4)
+    assert picked.size >= V // 4
+    piece = V // 16
+    assert len(set((picked // piece).tolist())) >= 4
+
+
+def test_the_trial_keeps_the_wholes_absolute_residual_step_and_bound(chain):
+    from famc.encoder.rc_landing import rule_at
+    first = chain.frames[0].astype(np.float64)
+    whole = rule_at(EncoderConfig(jobs=1), 30.0, first)
+    trial = PatchTrial(chain.frames, chain.faces, EncoderConfig(jobs=1))
+    sub = trial.setting(whole)
+    from famc.encoder.rc_trial import _diagonal, _step
+    delta = whole.residual_qstep * _step(first, whole.position_bits)
+    sub_delta = sub.residual_qstep * _step(trial.sub_first, sub.position_bits)
+    assert sub_delta == pytest.approx(delta, rel=0.02)
+    assert sub.max_error * _diagonal(trial.sub_first) == pytest.approx(whole.max_error * _diagonal(first))
+    assert sub.linear_bits == whole.linear_bits and sub.weld is False and sub.hashes is False
+    assert 0.0 < trial.error(whole) < 1.0
+
+
+@pytest.mark.parametrize("kind,target", [("kg", 0.2), ("rmse", 1e-3)])
+def test_the_default_rate_control_returns_a_stream_its_config_re_encodes(chain, kind, target):
+    stats = Stats()
+    try:
+        result, reached = encode_to_target(chain.frames, chain.faces, EncoderConfig(jobs=1), kind=kind,
+                                           target=target, stats=stats)
+    except TargetMissed as missed:
+        result = missed.result
+    assert stats.trials == 1 and stats.model_builds >= 1
+    assert encode_animation(chain.frames, chain.faces, result.config).data == result.data
