@@ -69,6 +69,7 @@ class EncoderConfig:
     effort: int = 0                         # 0: the fixed rules; 1, 2: RD search of bound/step/grid (rdsearch.py)
     linear_bits_walk: int = 0               # per segment, walk this far past linear_bits ± 1 while R·D^0.4 falls
     grid_trial: bool = False                # choose position_bits/linear_bits by a trial on a few frames (grid_rule.py)
+    rate_trial: bool = False                # rate control starts its qp search from a patch trial (rc_trial.py)
     rate_landing: bool = False              # rate control by the fractional-qp landing (rc_landing.py), not qp secant steps
     keep_face_order: bool = False           # code the faces in input order and rotation (else reordered, mesh_order.py)
     weld: bool = True                       # code coincident vertices once (vertex_copies( ), docs/copies.md)
@@ -117,7 +118,7 @@ _RANGES = {
 }
 #: Number options; the rule each must satisfy is in _FLOAT_RULES.
 _FLOATS = ("max_error", "deadzone", "transform_lambda", "weld_tolerance", "texcoord_precision")
-_BOOLS = ("crc", "hashes", "rdoq", "refit_transforms", "grid_trial", "rate_landing", "keep_face_order", "weld",
+_BOOLS = ("crc", "hashes", "rdoq", "refit_transforms", "grid_trial", "rate_trial", "rate_landing", "keep_face_order", "weld",
           "vertex_order")
 _CHOICES = {"criterion": ("paper", "increase")}
 #: The type each option is parsed as from a config file.
@@ -152,6 +153,9 @@ _HELP = {
     "rate_landing": "with --target-kg/--target-rmse: land the target by a fractional qp along the rules, "
                     "each candidate probed on two segments (fewer full encodes; measured up to 15 % more bytes "
                     "than the default qp search, so off by default)",
+    "rate_trial": "with --target-kg/--target-rmse: start the qp search from the qp a patch trial "
+                  "(a fifth of the vertices) predicts; fewer encodes on some inputs, but measured 8 % "
+                  "more bytes on chicken at KG 0.05, so off by default",
     "grid_trial": "choose the first-frame grid and the transform precision per animation by coding "
                   "the rules and finer candidates on a few frames (encoder/grid_rule.py)",
     "keep_face_order": "code the faces in input order and rotation (else reordered, cheaper)",

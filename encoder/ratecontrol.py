@@ -9,11 +9,12 @@ with status 3).  A target coarser than qp 0 reaches is refused outright
 
 By default the integer qp is found by secant steps on log(error) against qp,
 each a real encode (the error falls by about 2^(1/6) per qp), and the residual
-step of the nearest is scaled for the last per cent.  The secant starts from
-the qp a patch trial predicts (:mod:`famc.encoder.rc_trial`: a fifth of the
-vertices coded at the rules' absolute settings, 0.1-0.3 of an encode), not
-from ``--qp``, when every quantiser is the rules' and nothing is searched; the
-residual-step passes code only the segments again, on the model already built
+step of the nearest is scaled for the last per cent.  With ``rate_trial`` the
+secant starts from the qp a patch trial predicts (:mod:`famc.encoder.rc_trial`:
+a fifth of the vertices coded at the rules' absolute settings, 0.1-0.3 of an
+encode), not from ``--qp``, when every quantiser is the rules' and nothing is
+searched (off by default: it landed chicken KG 0.05 one qp finer, 8 % more
+bytes, benchmarks/ratecontrol.py).  The residual-step passes code only the segments again, on the model already built
 (:class:`famc.encoder.rc_models.ModelCache`), and write the stream a plain
 encode of ``result.config`` writes.  With ``rate_landing``
 (effort 0, no explicit quantisers) the target is instead landed by a
@@ -102,7 +103,7 @@ def encode_to_target(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, 
             best = land(frames, faces, cfg, kind, float(target), kwargs, stats, bar)
         else:
             start = _predicted_qp(frames, faces, cfg, kind, float(target), kwargs, stats) \
-                if _rules_only(cfg, kwargs) else cfg.qp
+                if cfg.rate_trial and _rules_only(cfg, kwargs) else cfg.qp
             best = _by_qp(frames, faces, replace(cfg, qp=start), kind, float(target), kwargs, stats)
     _check_reached(best, kind, float(target))
     return best

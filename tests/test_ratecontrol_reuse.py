@@ -85,13 +85,13 @@ def test_the_trial_keeps_the_wholes_absolute_residual_step_and_bound(chain):
     assert 0.0 < trial.error(whole) < 1.0
 
 
-@pytest.mark.parametrize("kind,target", [("kg", 0.2), ("rmse", 1e-3)])
-def test_the_default_rate_control_returns_a_stream_its_config_re_encodes(chain, kind, target):
+@pytest.mark.parametrize("kind,target,trial", [("kg", 0.2, False), ("rmse", 1e-3, False), ("kg", 0.2, True)])
+def test_the_rate_control_returns_a_stream_its_config_re_encodes(chain, kind, target, trial):
     stats = Stats()
     try:
-        result, reached = encode_to_target(chain.frames, chain.faces, EncoderConfig(jobs=1), kind=kind,
-                                           target=target, stats=stats)
+        result, reached = encode_to_target(chain.frames, chain.faces, EncoderConfig(jobs=1, rate_trial=trial),
+                                           kind=kind, target=target, stats=stats)
     except TargetMissed as missed:
         result = missed.result
-    assert stats.trials == 1 and stats.model_builds >= 1
+    assert stats.trials == int(trial) and stats.model_builds >= 1
     assert encode_animation(chain.frames, chain.faces, result.config).data == result.data
