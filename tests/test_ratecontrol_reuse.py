@@ -40,7 +40,8 @@ def test_a_cached_model_prices_the_vertex_order_again_with_copies():
     cfg = replace(rule.config, residual_qstep=rule.config.residual_qstep * 2)
     again = encode_animation(frames, faces, cfg, model_builder=cache)
     assert again.data == encode_animation(frames, faces, cfg).data
-    assert cache.reused >= 1 and cache.builds == 2       # both vertex orders, built once each
+    # One build: the output-order twin is the traversal's model renumbered (vertex_order_choice).
+    assert cache.reused >= 1 and cache.builds == 1
 
 
 def test_another_qp_is_another_model(chain):
