@@ -318,6 +318,16 @@ def _read_config_lines(config_file: object) -> tuple[str, list[str]]:
     return name, text.splitlines()
 
 
+def _key_hint(key: str, known: set[str]) -> str:
+    """What to write instead of an unknown key: the near spellings when there are any
+    (a typo), else every key (one line: the message stays a single actionable line)."""
+    from difflib import get_close_matches
+    near = get_close_matches(key, sorted(known), n=3, cutoff=0.75)
+    if near:
+        return "did you mean " + " or ".join(repr(k) for k in near) + "?"
+    return "keys: " + ", ".join(sorted(known))
+
+
 def _file_values(config_file: object) -> dict[str, object]:
     """The ``key = value`` lines of a config file, each checked, errors naming file and line."""
     known = {f.name for f in fields(EncoderConfig)}
@@ -332,8 +342,7 @@ def _file_values(config_file: object) -> dict[str, object]:
         if not sep or key not in known:
             got = (f"unknown key {_show(key, typed=False)}" if sep else
                    f"no '=' in {_show(line, typed=False)}")
-            raise OptionError(f"{name}:{number}: expected 'key = value' with a key among "
-                              f"{', '.join(sorted(known))}; {got}")
+            raise OptionError(f"{name}:{number}: expected 'key = value' ({_key_hint(key, known)}); {got}")
         try:
             value = _parse_value(key, text.strip(), KINDS[key])
             _check_value(key, value)

@@ -509,6 +509,7 @@ def test_absurd_mdd_times_give_no_rate_or_are_refused(tmp_path, times):
     (b"crc = maybe\n", r"enc\.cfg:1: crc: expected true/false"),
     (b"criterion = fast\n", r"enc\.cfg:1: criterion must be 'paper' or 'increase'"),
     (b"colour = red\n", r"enc\.cfg:1: expected 'key = value' .*; unknown key 'colour'"),
+    (b"rdoqq = true\n", r"enc\.cfg:1: expected 'key = value' \(did you mean 'rdoq'\?\); unknown key 'rdoqq'"),
     (b"qp = " + b"9" * 5000 + b"\n", r"enc\.cfg:1: qp: '9{60}'\.\.\. has too many digits"),
 ])
 def test_bad_config_files(tmp_path, data, message):
