@@ -116,12 +116,9 @@ def vertex_map(kernel: Callable[..., np.ndarray], per_vertex: Sequence[np.ndarra
     GIL (numba ``nogil=True``), so the blocks joined are the serial result.
     ``work`` (multiply-adds) below :data:`THREAD_MIN_WORK` stays in this thread.
     """
-    n = current_jobs()
-    V = per_vertex[0].shape[0]
-    if n < 2 or work < THREAD_MIN_WORK or V < 2 * n:
+    blocks = vertex_blocks(per_vertex[0].shape[0], work)
+    if len(blocks) == 1:
         return kernel(*per_vertex, *shared)
-    edges = np.linspace(0, V, n + 1).astype(np.int64)
-    blocks = [slice(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:])]
     with block_runner(blocks) as run:     # the first block in this thread, which would only wait
         return np.concatenate(run(lambda vb: kernel(*(a[vb] for a in per_vertex), *shared)), axis=axis)
 
