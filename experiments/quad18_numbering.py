@@ -12,12 +12,15 @@ normative walk over the counting sink) of
 * seams/source: the same split triangles with the split vertices renumbered
   by (source vertex, chart), i.e. the source file's order with each copy next
   to its original: the seams alone at the original's numbering;
+* welded/face-order: the welded original renumbered in the first use of its
+  file's face order (how split_seams numbers each chart's copies);
 * welded/random and welded/first-use: the welded original under a random
   numbering and under the first-use order of its own best order from the
   random one (the search cannot recover a good numbering from a poor one).
 
 Measured (bytes):
 
+    face-order: dance 7427, horse 14007, chicken 5205, cow 3922
     dance    welded 6537,  random 29683, first-use 19856; seams100 out 8885, source 13907; seams300 out 9398
     horse    welded 14650, random 36606, first-use 24422; seams100 out 13795; seams300 out 13680
     chicken  welded 5284,  random 11536, first-use 7752;  seams100 out 4811;  seams300 out 4343
@@ -27,7 +30,9 @@ mesh_faces( ) depends on the vertex numbering mostly through the order
 search (mesh_order's "newest" groups by the largest index): from a random
 numbering even its own first-use relabelling stays 3x dance's file order.
 Dance's welded baseline enjoys an unusually good file numbering (3.7 bits a
-triangle); the exporter's renumbered seams cannot have it.
+triangle); the exporter's renumbered seams cannot have it: renumbered as
+split_seams numbers a chart, the welded dance costs 7427 B, so 890 of the
+seams' +2360 B (100 charts) are the numbering and 1460 the seams.
 """
 from __future__ import annotations
 
@@ -68,7 +73,7 @@ def main() -> None:
     a = read_animation(DATA / f"{args.name}.obj", DATA / f"{args.name}.pc2")
     f = np.asarray(a.faces, np.int64)
     V = a.frames.shape[1]
-    row = {"welded": cost(f, V)}
+    row = {"welded": cost(f, V), "welded/face-order": cost(first_use(f, V)[f], V)}
     rnd = np.random.default_rng(0).permutation(V)[f]
     row["welded/random"] = cost(rnd, V)
     row["welded/first-use"] = cost(first_use(order_faces(rnd, V), V)[rnd], V)
