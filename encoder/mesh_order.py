@@ -246,7 +246,7 @@ def _fan_cost(corners, s, d, out, fan, f, run, prev, head, nxt, cache, tcache, f
     return acc[A_COST]
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, nogil=True)   # nogil: --jobs orders the faces beside the segmentation
 def _greedy_kernel(soff, corners, gptr, num_vertices, window, ctx, out, fan, pick, work, no_data, no_out):
     """Fill ``out``/``fan`` with the fans of the polygons ``corners[soff[p]:soff[p+1]]``
     (``newest`` order and rotation), each group greedily reordered and rotated.

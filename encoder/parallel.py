@@ -54,6 +54,7 @@ import multiprocessing
 import os
 import pickle
 import signal
+import threading
 from concurrent.futures import ThreadPoolExecutor
 from contextvars import ContextVar
 from multiprocessing.connection import Connection, wait
@@ -159,31 +160,37 @@ def block_runner(blocks: Sequence[slice]) -> Iterator[Callable[[Callable[[slice]
         yield run
 
 
-@contextlib.contextmanager
-def alongside(check: Callable[..., None], *args: Any) -> Iterator[None]:
-    """Run ``check(*args)`` on a thread of its own while the ``with`` block runs (``--jobs``
-    2 or more); serially it runs first.
+class Beside:
+    """What :func:`alongside` ran: its return value, set when the ``with`` block ends."""
+    value: Any = None
 
-    For a check that only refuses (raises) and otherwise returns nothing: its
-    error is raised when the block ends, and in place of the block's own error
-    if both fail (the serial order: the check would have refused first), so
-    the encoder's message is the same for every number of jobs; an interrupt
-    (Ctrl-C) stays one.
+
+@contextlib.contextmanager
+def alongside(check: Callable[..., Any], *args: Any, **kwargs: Any) -> Iterator[Beside]:
+    """Run ``check(*args, **kwargs)`` on a thread of its own while the ``with`` block runs
+    (``--jobs`` 2 or more); serially it runs first.  Its return value is the yielded
+    :class:`Beside`'s ``value`` once the block has ended.
+
+    For work the block does not need (a check that only refuses, the faces' coding
+    order): its error is raised when the block ends, and in place of the block's own error
+    if both fail (the serial order: it would have refused first), so the encoder's
+    message is the same for every number of jobs; an interrupt (Ctrl-C) stays one.
     """
+    out = Beside()
     if current_jobs() < 2:
-        check(*args)
-        yield
+        out.value = check(*args, **kwargs)
+        yield out
         return
     with ThreadPoolExecutor(max_workers=1, thread_name_prefix="famc-jobs") as pool:
-        pending = pool.submit(check, *args)
+        pending = pool.submit(check, *args, **kwargs)
         try:
-            yield
+            yield out
         except Exception as exc:
             refusal = pending.exception()
             if refusal is not None:
                 raise refusal from exc
             raise
-        pending.result()
+        out.value = pending.result()
 
 
 def read_ahead(read: Callable[[Any], Any], keys: Iterable[Any], *, enabled: bool = True) -> Iterator[tuple[Any, Any]]:
@@ -271,6 +278,8 @@ class _Workers:
     def __init__(self, token: int, size: int) -> None:
         ctx = multiprocessing.get_context("fork")
         self.processes, self.idle, self.busy = [], [], {}
+        self.readers: list[threading.Thread] = []
+        self.closing = False
         held = signal.pthread_sigmask(signal.SIG_BLOCK, _STOPS)   # delivered once every worker is up
         try:
             for _ in range(size):
@@ -283,10 +292,38 @@ class _Workers:
         finally:
             signal.pthread_sigmask(signal.SIG_SETMASK, held)
 
-    def submit(self, index: int) -> None:
+    def submit(self, index: Any) -> None:
         conn, p = self.idle.pop()
-        conn.send(index)
         self.busy[conn] = (index, p)
+        conn.send(index)
+
+    def read_on_threads(self, deliver: Callable[[Any, tuple[bool, Any] | None, BaseException | None], None]
+                        ) -> None:
+        """From now on each worker's results are read by a thread of its own, as they come:
+        ``deliver(pipe, result, None)``, or ``(pipe, None, error)`` when the worker died.
+        ``deliver`` must call :meth:`finished` (and may :meth:`submit`) holding the one lock
+        that guards every call on this object; :meth:`collect` is then not used."""
+        for conn, p in self.idle:
+            t = threading.Thread(target=self._read, args=(conn, p, deliver), daemon=True,
+                                 name="famc-results")
+            t.start()
+            self.readers.append(t)
+
+    def _read(self, conn: Connection, p: Any, deliver: Callable[..., None]) -> None:
+        while True:
+            try:
+                message = conn.recv()
+            except (EOFError, OSError):         # the worker is gone: terminated by close, or died
+                if not self.closing:
+                    deliver(conn, None, self._died(p))
+                return
+            deliver(conn, message, None)
+
+    def finished(self, conn: Connection) -> Any:
+        """The index of the task whose result came from ``conn``; its worker is idle again."""
+        index, p = self.busy.pop(conn)
+        self.idle.append((conn, p))
+        return index
 
     def collect(self) -> list[tuple[int, tuple[bool, Any]]]:
         """The results of the tasks that finished (waits for at least one)."""
@@ -311,10 +348,13 @@ class _Workers:
                             "coding a segment; --jobs 1 codes them in this process")
 
     def close(self) -> None:
+        self.closing = True
         for p in self.processes:
             p.terminate()
         for p in self.processes:
             p.join()
+        for t in self.readers:              # each sees its pipe's end once its worker is gone
+            t.join()
         for conn, _ in self.idle:
             conn.close()
         for conn in self.busy:
@@ -411,34 +451,81 @@ def searched_segments(code: Callable[[int], tuple[Any, np.ndarray]],
 def _searches(workers: _Workers, search: Callable[[int], Generator[list[Any], dict[Any, float], Any]],
               chosen: Callable[[Any, np.ndarray], tuple[Any, np.ndarray]], count: int, ctx: Any,
               size: int) -> Iterator[tuple[Any, np.ndarray]]:
-    """:func:`searched_segments` on ``workers``: the candidates of the earliest segments
-    first; a segment's search starts when fewer than ``size`` candidates wait for a
-    worker, and at most ``2 · size`` segments past the one awaited (each finished
-    segment waiting to be handed over holds its winner only)."""
-    queue: list[tuple[int, int, Any]] = []          # (segment, order asked, key): a heap
-    asked = itertools.count()
-    searches: dict[int, _Search] = {}
-    started = 0
+    """:func:`searched_segments` on ``workers``: the segments in order, as their searches end.
+
+    The candidates are scheduled by :class:`_Schedule` on the threads that read the
+    workers' results, so a worker gets its next candidate the moment it sends one, also
+    while this thread is away (the caller serialising the segment handed over: a
+    measured 0.2-0.5 s of idle worker per gap on dance, experiments/par18_timeline.py).
+    """
+    plan = _Schedule(workers, search, count, ctx, size)
+    workers.read_on_threads(plan.deliver)
     for want in range(count):
-        while want not in searches or searches[want].result is None:
-            while started < count and started <= want + 2 * size and len(queue) < size:
-                searches[started] = _Search(search(started))
-                for key in searches[started].waiting:
-                    heapq.heappush(queue, (started, next(asked), key))
-                started += 1
-            while workers.idle and queue:
-                i, _, key = heapq.heappop(queue)
-                workers.submit((i, key))
-            if not workers.busy:
-                raise AssertionError(f"segment {want}'s search waits for nothing")
-            for (i, key), (ok, value) in workers.collect():
+        with plan.cond:
+            plan.want = want
+            plan.fill()
+            while plan.failure is None and (want not in plan.searches or plan.searches[want].result is None):
+                if not workers.busy:
+                    raise AssertionError(f"segment {want}'s search waits for nothing")
+                plan.cond.wait()
+            if plan.failure is not None:
+                raise plan.failure
+            result = plan.searches.pop(want).result
+        yield chosen(*result)
+
+
+class _Schedule:
+    """The candidates of :func:`_searches`: those of the earliest segments first; a
+    segment's search starts when fewer than ``size`` candidates wait for a worker, and
+    at most ``2 · size`` segments past the one awaited (each finished segment waiting
+    to be handed over holds its winner only).  Shared by the parent's main thread and
+    the result readers (:meth:`_Workers.read_on_threads`) under :attr:`cond`."""
+
+    def __init__(self, workers: _Workers, search: Callable[[int], Generator[list[Any], dict[Any, float], Any]],
+                 count: int, ctx: Any, size: int) -> None:
+        self.workers, self.search, self.count, self.ctx, self.size = workers, search, count, ctx, size
+        self.cond = threading.Condition()
+        self.queue: list[tuple[int, int, Any]] = []          # (segment, order asked, key): a heap
+        self.asked = itertools.count()
+        self.searches: dict[int, _Search] = {}
+        self.started = self.want = 0
+        self.failure: BaseException | None = None
+
+    def fill(self) -> None:
+        """Start the searches the window allows and hand every idle worker a candidate
+        (``cond`` held)."""
+        while self.started < self.count and self.started <= self.want + 2 * self.size \
+                and len(self.queue) < self.size:
+            self.searches[self.started] = _Search(self.search(self.started))
+            for key in self.searches[self.started].waiting:
+                heapq.heappush(self.queue, (self.started, next(self.asked), key))
+            self.started += 1
+        while self.workers.idle and self.queue:
+            i, _, key = heapq.heappop(self.queue)
+            self.workers.submit((i, key))
+
+    def deliver(self, conn: Connection, message: tuple[bool, Any] | None,
+                error: BaseException | None) -> None:
+        """A worker's result (on a reader thread), or its death."""
+        with self.cond:
+            try:
+                if error is not None:
+                    raise error
+                key = self.workers.finished(conn)
+                ok, value = message
                 if not ok:
                     raise value
+                i, bl = key
                 score, payload, recon = value
-                payload.ctx = ctx
-                for new in searches[i].record(key, score, (payload, recon)):
-                    heapq.heappush(queue, (i, next(asked), new))
-        yield chosen(*searches.pop(want).result)
+                payload.ctx = self.ctx
+                for new in self.searches[i].record(bl, score, (payload, recon)):
+                    heapq.heappush(self.queue, (i, next(self.asked), new))
+                if self.failure is None:
+                    self.fill()
+            except BaseException as exc:        # noqa: BLE001 — raised in the main thread
+                if self.failure is None:
+                    self.failure = exc
+            self.cond.notify_all()
 
 
 class _Search:

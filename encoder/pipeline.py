@@ -9,6 +9,7 @@ will.  Every prediction is made from what the decoder will have.
 """
 from __future__ import annotations
 
+import contextlib
 import hashlib
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -171,9 +172,14 @@ def build_model(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, fps: 
     bar.stage("model", 4, "stage", step="mesh")
     frames = as_source(frames)      # every stage reads the frames through it, a block at a time
     F, V, _ = frames.shape
+    ordering = None
     if layout is None:
-        faces = order_faces(faces, V, keep_order=cfg.keep_face_order)   # the order the decoder sees
-        output_faces, asset = faces, {}
+        # The order the decoder sees, chosen beside the segmentation with --jobs: the
+        # segmentation reads the faces only as canonical_faces (each rotated to its smallest
+        # id, then sorted) and its walk only their edges, so the input order gives it the
+        # same labels as the coded one (tests/test_parallel.py).
+        ordering = parallel.alongside(order_faces, faces, V, keep_order=cfg.keep_face_order)
+        asset = {}
     else:
         from famc.encoder.asset_mesh import coded_surface
         output_faces, asset = coded_surface(layout, cfg)
@@ -191,11 +197,14 @@ def build_model(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, fps: 
     bar.advance(step="segmentation")
     # The reach check reads every frame; with --jobs it runs beside the segmentation,
     # which does not need it (its refusal is raised after it, the same message).
-    with parallel.alongside(check_reach, grid, q1, geometry, min(cfg.segment_frames, F)):
+    with ordering or contextlib.nullcontext() as ordered, \
+            parallel.alongside(check_reach, grid, q1, geometry, min(cfg.segment_frames, F)):
         if labels is None:
             labels, K = _segmentation(frames, faces, cfg)
         else:
             labels, K = _given_partition(labels, V)
+    if ordered is not None:
+        faces = output_faces = ordered.value
     release_freed_memory()          # each stage's temporaries leave the resident set with it
     bar.advance(step=f"transform fits, {K} parts")
     centroids = process.part_centroids(q1, labels, K)

@@ -368,3 +368,45 @@ def test_a_worker_terminated_as_it_starts_never_runs_the_parents_handler():
                           timeout=120)
     assert done.returncode == 0, done.stderr
     assert "Traceback" not in done.stderr, done.stderr
+
+
+def test_the_segmentation_sees_the_same_faces_in_any_order():
+    # --jobs orders the faces beside the segmentation, which then reads them in the input
+    # order (pipeline.build_model): its labels must not depend on the faces' order or
+    # rotation, only on the triangles.
+    from famc.encoder.mesh_order import order_faces
+    s = make_sample(SAMPLE)
+    cfg = EncoderConfig().resolved()
+    rng = np.random.default_rng(5)
+    shuffled = np.roll(s.faces[rng.permutation(len(s.faces))], 1, axis=1)   # order and rotation
+    seen = [pipeline._segmentation(pipeline.as_source(s.frames), f, cfg)
+            for f in (s.faces, order_faces(s.faces, s.frames.shape[1]), shuffled)]
+    assert seen[0][1] > 1
+    assert all(np.array_equal(seen[0][0], x[0]) and seen[0][1] == x[1] for x in seen[1:])
+
+
+def test_the_faces_ordered_beside_the_segmentation_are_the_serial_ones(no_thresholds, monkeypatch):
+    # With two jobs order_faces runs on a thread (parallel.alongside): the same stream, and
+    # an error of it is raised in place of the segmentation's (the serial order).
+    s = make_sample(SAMPLE)
+    serial = pipeline.encode_animation(s.frames, s.faces, EncoderConfig(jobs=1))
+    threads = []
+    real = pipeline.order_faces
+
+    def ordered(*args, **kwargs):
+        threads.append(__import__("threading").current_thread().name)
+        return real(*args, **kwargs)
+    monkeypatch.setattr(pipeline, "order_faces", ordered)
+    assert pipeline.encode_animation(s.frames, s.faces, EncoderConfig(jobs=2)).data == serial.data
+    assert threads and threads[-1].startswith("famc-jobs")
+
+    def refuses(*args, **kwargs):
+        raise InputError("the faces cannot be ordered")
+
+    def fails(*args, **kwargs):
+        raise ValueError("the segmentation failed")
+    monkeypatch.setattr(pipeline, "order_faces", refuses)
+    monkeypatch.setattr(pipeline, "_segmentation", fails)
+    for jobs in (1, 2):
+        with pytest.raises(InputError, match="cannot be ordered"):
+            pipeline.encode_animation(s.frames, s.faces, EncoderConfig(jobs=jobs))
