@@ -18,10 +18,19 @@ of its own (reading, encoding, writing: what a user waits for), after one
 warm-up encode per tree so every numba kernel comes from the cache.  The
 runs of a round alternate (old, new -j1, new -j2, rotated each round: the
 shared machine's speed drifts), each printing wall and CPU seconds (its
-own and its workers') and the load average before it.  Printed at the end per
-sequence: the median wall ratios old / new -j2 and new -j1 / new -j2, the
-same ratios of CPU, and whether the streams are byte-identical (new -j1 and
--j2 must be; old and new may differ where the coding changed since).
+own and its workers'), the cores it kept busy (CPU / wall) and the load
+average before and after it; before each sequence of a round,
+:func:`free_cores` measures how many cores the machine leaves this process
+(2.00 on a quiet 2-core machine: only then do the wall ratios say what two
+cores give).  Printed at the end per sequence: the median over the rounds of
+each round's wall ratio old / new -j2, main / new -j2 and new -j1 / new -j2
+(paired in the round, so a drift between rounds cancels), the ratios of the
+median CPU, and whether the streams are byte-identical (new -j1 and -j2 must
+be; old and new may differ where the coding changed since).
+
+The quiet-machine check of issue 15 item 2 (3 rounds, about 6 min)::
+
+    python benchmarks/parallel.py --old /work/wt-walk13b-base --main /work/wt-base9c --rounds 3 --no-stages
 
 Before the runs (and alone with ``--stages``) a serial encode in this
 process is timed by CPU seconds of the parts --jobs runs in parallel (the
@@ -95,6 +104,33 @@ def _run(cmd: list[str]) -> tuple[float, float]:
     return time.perf_counter() - t, _cpu_children() - c
 
 
+def free_cores(seconds: float = 0.3) -> float:
+    """How many cores this process gets now: the same GIL-free work (hashing) on one thread,
+    then on two, as ``2 · t1 / t2`` (2.0 on two free cores, about 1 when the machine's load
+    leaves one core's worth; a wall ratio measured then says little about two cores)."""
+    import hashlib
+    import threading
+    block = b"\0" * (4 << 20)
+
+    def work(n: int) -> None:
+        for _ in range(n):
+            hashlib.sha256(block).digest()
+    t = time.perf_counter()
+    n = 1
+    while time.perf_counter() - t < seconds / 4:      # calibrate n to about seconds / 2
+        work(n)
+        n *= 2
+    t = time.perf_counter()
+    work(n)
+    one = time.perf_counter() - t
+    t = time.perf_counter()
+    helper = threading.Thread(target=work, args=(n,))
+    helper.start()
+    work(n)
+    helper.join()
+    return 2.0 * one / (time.perf_counter() - t)
+
+
 def _variants(old: Path | None, jobs: int, main: Path | None = None) -> dict[str, tuple[Path, list[str]]]:
     new_bin = Path(sys.executable).parent
     variants = {"new-j1": (new_bin, ["--jobs", "1"]), f"new-j{jobs}": (new_bin, ["--jobs", str(jobs)])}
@@ -122,19 +158,21 @@ def compare(inputs: dict[str, tuple[str, str]], variants: dict[str, tuple[Path, 
     for r in range(rounds):
         order = names[r % len(names):] + names[:r % len(names)]
         for seq, (obj, pc2) in inputs.items():
+            print(f"round {r + 1} {seq}: free cores {free_cores():.2f} (2.00 = both free)", flush=True)
             for v in order:
                 bin_dir, extra = variants[v]
                 out = folder / f"{seq}.{v}.famc"
                 load = os.getloadavg()[0]
-                loads.setdefault(seq, []).append(load)
                 wall, cpu = _run([str(bin_dir / "famc-encode"), "-i", obj, "--cache", pc2, "-b", str(out),
                                   "-q", "--qp", str(qp), *extra])
+                after = os.getloadavg()[0]
+                loads.setdefault(seq, []).extend((load, after))
                 times.setdefault((seq, v), []).append((wall, cpu))
                 streams.setdefault((seq, v), set()).add(out.read_bytes())
                 print(f"round {r + 1} {seq:8s} {v:7s} wall {wall:7.2f} s  cpu {cpu:7.2f} s  "
-                      f"load {load:5.2f}", flush=True)
+                      f"cores busy {cpu / wall:4.2f}  load {load:5.2f} -> {after:5.2f}", flush=True)
     jn = names[-1]
-    print(f"\nmedian ratios (wall | cpu); > 1: {jn} faster")
+    print(f"\nmedian over {rounds} rounds of the WALL ratios (and of CPU); > 1: {jn} faster")
     medians = {}
     for seq in inputs:
         med = {v: tuple(statistics.median(x[i] for x in times[seq, v]) for i in (0, 1)) for v in names}
@@ -142,7 +180,8 @@ def compare(inputs: dict[str, tuple[str, str]], variants: dict[str, tuple[Path, 
         same = streams[seq, "new-j1"] == streams[seq, jn] and len(streams[seq, "new-j1"]) == 1
         line = f"{seq:8s}"
         for v in names[:-1]:
-            line += (f"  {v}/{jn} wall {med[v][0] / med[jn][0]:.3f} "
+            wall = statistics.median(a[0] / b[0] for a, b in zip(times[seq, v], times[seq, jn]))
+            line += (f"  {v}/{jn} wall {wall:.3f} "
                      f"cpu {med[v][1] / med[jn][1]:.3f}")
         line += f"  -j1 == -j2 streams: {same}"
         for base in ("old", "main"):
@@ -242,15 +281,20 @@ def main() -> None:
     ap.add_argument("--only", action="append", choices=SEQUENCES, help="a sequence (repeatable)")
     ap.add_argument("--jobs", type=int, default=2, help="N of the new tree's -jN runs (default 2)")
     ap.add_argument("--stages", action="store_true", help="only the serial CPU per stage (Amdahl)")
+    ap.add_argument("--no-stages", action="store_true",
+                    help="skip the in-process serial encode per stage (the CPU-based bound is then not printed)")
     args = ap.parse_args()
+    if args.rounds < 3 and not args.stages:
+        print(f"note: {args.rounds} round(s): a median of 3 or more is what the wall ratios need")
     print(f"load average {os.getloadavg()}, cores available {len(os.sched_getaffinity(0))}")
     with tempfile.TemporaryDirectory() as tmp:
         inputs = _inputs(args.only or list(SEQUENCES), Path(tmp))
-        parallel = stages(inputs, args.qp)
+        parallel = {} if args.no_stages else stages(inputs, args.qp)
         if not args.stages:
             medians, loads = compare(inputs, _variants(args.old, args.jobs, args.main), args.rounds, args.qp,
                                      Path(tmp))
             summary(medians, loads, parallel, args.jobs)
+    print(f"load average at the end {os.getloadavg()}")
 
 
 if __name__ == "__main__":

@@ -410,3 +410,27 @@ def test_the_faces_ordered_beside_the_segmentation_are_the_serial_ones(no_thresh
     for jobs in (1, 2):
         with pytest.raises(InputError, match="cannot be ordered"):
             pipeline.encode_animation(s.frames, s.faces, EncoderConfig(jobs=jobs))
+
+
+def test_part_statistics_summed_in_ranges_of_parts_are_the_serial_floats(no_thresholds):
+    # merging.part_stats splits the parts (never a part's vertices) across the --jobs threads.
+    from famc.encoder.segmentation.merging import Motion, _part_ranges, part_stats
+    rng = np.random.default_rng(3)
+    motion = Motion.from_frames(rng.standard_normal((7, 300, 3)) * 10.0 + 50.0)
+    labels = rng.choice([0, 1, 1, 2, 4, 4, 4, 4, 7, 8], size=300)        # uneven, some parts empty
+    rows = np.flatnonzero(rng.random(300) < 0.6)
+    for r, lab in ((None, labels), (rows, labels[rows])):
+        with parallel.using(1):
+            serial = part_stats(motion, r, lab, 9)
+        with parallel.using(2):
+            split = part_stats(motion, r, lab, 9)
+        assert len(_part_ranges(lab, 9, 2)) == 2
+        for a, b in zip(parallel_fields(serial), parallel_fields(split)):
+            assert a.shape == b.shape and np.array_equal(a, b)
+    cover = _part_ranges(labels, 9, 3)
+    assert cover[0].start == 0 and cover[-1].stop == 9
+    assert all(a.stop == b.start for a, b in zip(cover, cover[1:]))
+
+
+def parallel_fields(st):
+    return st.n, st.m, st.mu, st.M, st.N, st.s

@@ -12,7 +12,7 @@ import numpy as np
 from numba import njit
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)      # nogil: --jobs sums ranges of parts in threads (merging.part_stats)
 def group_sums(x: np.ndarray, yv: np.ndarray, labels: np.ndarray, num: int):
     """Centred statistics ``(n, m, mu, M, N, s)`` of the parts ``labels == k``.
 

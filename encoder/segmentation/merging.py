@@ -15,7 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from famc.encoder.parallel import vertex_map
+from famc.encoder.parallel import block_runner, vertex_blocks, vertex_map
+from famc.encoder.segmentation.accumulate import group_sums
 from famc.encoder.segmentation.kernels import pair_costs
 from famc.encoder.segmentation.table_kernels import error_rows_direct
 from famc.encoder.segmentation.stats import PartStats, affine_transforms, group_stats, residual
@@ -137,11 +138,48 @@ def few_error_rows(motion: Motion, stats: PartStats) -> np.ndarray:
                       work=A.shape[0] * motion.yv.shape[0] * motion.yv.shape[1])
 
 
+def part_stats(motion: Motion, rows: np.ndarray | None, labels: np.ndarray, num: int) -> PartStats:
+    """``group_stats`` of the vertices ``rows`` (increasing ids; None: every vertex) in the
+    parts ``labels`` (one per row, in [0, num)), the parts split in ranges of consecutive
+    ids, one per ``--jobs`` thread.
+
+    The split is by parts, not vertices: each part's sums still run over its own
+    vertices in index order, in one thread, so they are the same floats as the serial
+    ones (the ranges only balance the vertices).  The kernel releases the GIL.
+    """
+    F = motion.yv.shape[1]
+    blocks = vertex_blocks(labels.size, work=labels.size * F * 24)
+    ranges = _part_ranges(labels, num, len(blocks)) if len(blocks) > 1 else [slice(0, num)]
+    if len(ranges) == 1:
+        if rows is None:
+            return group_stats(motion.x, None, labels, num, yv=motion.yv)
+        return group_stats(motion.x[rows], None, labels, num, yv=motion.yv[rows])
+
+    def sums(parts: slice) -> tuple[np.ndarray, ...]:
+        keep = (labels >= parts.start) & (labels < parts.stop)
+        mine = np.flatnonzero(keep) if rows is None else rows[keep]
+        return group_sums(motion.x[mine], motion.yv[mine],
+                          np.ascontiguousarray(labels[keep] - parts.start, dtype=np.int64),
+                          parts.stop - parts.start)
+    with block_runner(ranges) as run:
+        found = run(sums)
+    return PartStats(*(np.concatenate(a) for a in zip(*found)))
+
+
+def _part_ranges(labels: np.ndarray, num: int, n: int) -> list[slice]:
+    """Up to ``n`` ranges of consecutive part ids covering [0, num), each with about
+    1/n of the vertices ``labels`` (a part is never split)."""
+    below = np.cumsum(np.bincount(labels, minlength=num))
+    cuts = np.searchsorted(below, below[-1] * np.arange(1, n) / n, side="left") + 1
+    edges = np.unique(np.concatenate([[0], np.minimum(cuts, num), [num]]))
+    return [slice(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:])]
+
+
 def build_partition(motion: Motion, labels: np.ndarray) -> Partition:
     """Statistics, residuals and error matrix of the partition ``labels``."""
     labels = _compact(labels)
     K = int(labels.max()) + 1 if labels.size else 0
-    stats = group_stats(motion.x, motion.y, labels, K, yv=motion.yv)
+    stats = part_stats(motion, None, labels, K)
     return Partition(labels, stats, residual(stats), error_rows(motion, stats))
 
 
@@ -179,7 +217,7 @@ def removal_gains(motion: Motion, labels: np.ndarray, dest: np.ndarray, stats: P
     sel = np.flatnonzero(np.isin(labels, parts))
     K = np.int64(len(stats))
     keys, group = np.unique(labels[sel] * K + dest[sel], return_inverse=True)
-    gst = group_stats(motion.x[sel], None, group.ravel(), keys.size, yv=motion.yv[sel])
+    gst = part_stats(motion, sel, group.ravel(), keys.size)
     owner, target = keys // K, keys % K
     receivers, local = np.unique(target, return_inverse=True)
     both = [np.concatenate([a, b]) for a, b in zip(_arrays(stats.take(receivers)), _arrays(gst))]

@@ -36,8 +36,8 @@ import numpy as np
 
 from famc.encoder.segmentation import batches
 from famc.encoder.segmentation.errortable import ErrorTable
-from famc.encoder.segmentation.merging import Motion, Partition, few_error_rows, removal_gains
-from famc.encoder.segmentation.stats import PartStats, group_stats, residual
+from famc.encoder.segmentation.merging import Motion, Partition, few_error_rows, part_stats, removal_gains
+from famc.encoder.segmentation.stats import PartStats, residual
 
 #: A vertex moves only if its error drops by more than this fraction of its
 #: energy: rounding noise of D must not make the refinement oscillate.
@@ -102,11 +102,10 @@ class Removal:
     def refit(self, touched: np.ndarray, dead: np.ndarray | None = None) -> None:
         """Recompute statistics, residuals and error-table rows of the parts ``touched``
         (sorted ids); parts left empty die, and so do the parts ``dead``."""
-        sel = np.isin(self.labels, touched)
+        sel = np.flatnonzero(np.isin(self.labels, touched))
         remap = np.full(self.errors.size, -1, dtype=np.int64)
         remap[touched] = np.arange(touched.size)
-        st = group_stats(self.motion.x[sel], None, remap[self.labels[sel]], touched.size,
-                         yv=self.motion.yv[sel])
+        st = part_stats(self.motion, sel, remap[self.labels[sel]], touched.size)
         self._save(touched)
         self.stats.put(touched, st)
         self.errors[touched] = residual(st)
