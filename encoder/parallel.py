@@ -193,6 +193,51 @@ def alongside(check: Callable[..., Any], *args: Any, **kwargs: Any) -> Iterator[
         out.value = pending.result()
 
 
+@contextlib.contextmanager
+def in_fork(task: Callable[[], Any], *, work: int) -> Iterator[Beside]:
+    """Run ``task()`` in a forked worker process while the ``with`` block runs (``--jobs`` 2
+    or more, ``work`` vertex-frames from :data:`POOL_MIN_WORK`); serially it runs first.
+
+    For a price the parent needs beside one it computes itself (the vertex order's: the
+    two layouts' first segments).  ``task`` reaches the worker through fork, its result
+    comes back pickled as the yielded :class:`Beside`'s ``value``; its error is raised
+    in place of the block's (the serial order, as :func:`alongside`).
+    """
+    out = Beside()
+    if _pool_size(current_jobs(), 2, work) == 0:
+        out.value = task()
+        yield out
+        return
+    token = next(_TOKENS)
+    _TASKS[token] = lambda _: task()        # before the fork
+    workers = None
+    try:
+        workers = _Workers(token, 1)
+        workers.submit(0)
+        try:
+            yield out
+        except Exception as exc:
+            ok, value = _first_result(workers)
+            if not ok:
+                raise value from exc
+            raise
+        ok, value = _first_result(workers)
+        if not ok:
+            raise value
+        out.value = value
+    finally:
+        del _TASKS[token]
+        if workers is not None:
+            workers.close()
+
+
+def _first_result(workers: _Workers) -> tuple[bool, Any]:
+    while True:
+        done = workers.collect()
+        if done:
+            return done[0][1]
+
+
 def read_ahead(read: Callable[[Any], Any], keys: Iterable[Any], *, enabled: bool = True) -> Iterator[tuple[Any, Any]]:
     """``(key, read(key))`` for each of ``keys`` in order, the next one read on a thread of
     its own while the caller works on the current one (``--jobs`` 2 or more and ``enabled``).

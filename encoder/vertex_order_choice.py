@@ -23,6 +23,7 @@ from typing import Any, Callable
 import numpy as np
 
 from famc.bitstream.units import UnitType
+from famc.encoder import parallel
 from famc.encoder.layout import Layout
 
 #: What builds a model: ``(coded frames, coded faces, labels, layout) -> (model, tq, cfg)``.
@@ -158,9 +159,30 @@ def choose(build: Builder, layout: Layout, labels: np.ndarray | None, columns: C
         alt_labels = transferred_labels(model.skin.labels, layout, other)
         alt, alt_tq, alt_cfg = build(columns(other), other.welded(other.surface.polygons.fans()[0]),
                                      alt_labels, other)
-    if model_bits(alt, alt_cfg) < model_bits(model, cfg_out):     # ties: the traversal
+    # The two prices are independent: with --jobs the twin's is coded in a forked worker.
+    seq = model.ctx.seq
+    with parallel.in_fork(lambda: _priced(alt, alt_cfg), work=seq.num_vertices * seq.num_frames) as twin_price:
+        own = model_bits(model, cfg_out)
+    alt_bits, primed = twin_price.value
+    if primed is not None:
+        key, (cfg_primed, segment, recon) = primed
+        segment.ctx = alt.ctx
+        alt.primed[key] = (cfg_primed, segment, recon)
+    if alt_bits < own:     # ties: the traversal
         return alt, alt_tq, alt_cfg, other
     return model, tq, cfg_out, layout
+
+
+def _priced(model: Any, cfg: Any) -> tuple[int, tuple[tuple[int, int], tuple] | None]:
+    """:func:`model_bits` and the segment it primed (None: none), as a worker process sends
+    them back (the payload without its decoding context, which the parent has)."""
+    bits = model_bits(model, cfg)
+    key = (0, cfg.linear_bits)
+    if key not in model.primed:
+        return bits, None
+    cfg_primed, segment, recon = model.primed.pop(key)
+    segment.ctx = None
+    return bits, (key, (cfg_primed, segment, recon))
 
 
 __all__ = ["choose", "model_bits", "output_order_layout", "renumbered", "transferred_labels"]

@@ -171,8 +171,11 @@ def report(rows: list[tuple], parent: int, png: str | None) -> None:
     for pid, label, depth, thread, a, b, cpu, run in sorted(rows, key=lambda r: r[4]):
         if pid == parent and thread == "main" and depth <= 3 and b - a > 0.02 and label not in (
                 "release_freed_memory",):
+            # n/a: threads that were not Python's ended within the span (OpenBLAS's pool,
+            # shut down by its fork handler), so their time left the count.
+            shown = f"{run / (b - a):4.2f}" if run >= 0 else " n/a"
             print(f"  {'  ' * depth}{label:28s} {a:7.2f} -> {b:7.2f}  wall {b - a:6.2f}  cpu {cpu:6.2f}"
-                  f"  runnable {run / (b - a):4.2f}")
+                  f"  runnable {shown}")
     for pid, label, depth, thread, a, b, cpu, run in sorted(rows, key=lambda r: r[4]):
         if pid == parent and thread != "main" and b - a > 0.02:
             print(f"  [thread] {label:21s} {a:7.2f} -> {b:7.2f}  wall {b - a:6.2f}  cpu {cpu:6.2f}")

@@ -434,3 +434,29 @@ def test_part_statistics_summed_in_ranges_of_parts_are_the_serial_floats(no_thre
 
 def parallel_fields(st):
     return st.n, st.m, st.mu, st.M, st.N, st.s
+
+
+def test_the_vertex_order_twin_priced_in_a_worker_gives_the_serial_stream(no_thresholds, monkeypatch):
+    # vertex_order_choice.choose prices the output-order twin in a forked worker while this
+    # process prices the traversal (parallel.in_fork): same choice, same primed segment.
+    import famc.encoder.vertex_order_choice as choice
+    from famc.conformance.evaluation.variants import grow_charts, split_seams
+    s = make_sample(SAMPLE)
+    faces = np.asarray(s.faces, dtype=np.int64)
+    v = split_seams(s.frames[:16], faces, grow_charts(faces, 10, seed=4))
+    where, real = [], choice._priced
+
+    def priced(model, cfg):
+        where.append(os.getpid())       # appended in a worker's copy of the list: not seen here
+        return real(model, cfg)
+    monkeypatch.setattr(choice, "_priced", priced)
+    serial = pipeline.encode_animation(v.frames, v.faces, EncoderConfig(jobs=1))
+    assert where == [os.getpid()]                 # the twin is priced (serially, here)
+    where.clear()
+    split = pipeline.encode_animation(v.frames, v.faces, EncoderConfig(jobs=2))
+    assert split.data == serial.data
+    assert where == []                            # the twin was priced in the worker, not here
+    with parallel.using(2):
+        with pytest.raises(InputError, match="no price"):
+            with parallel.in_fork(lambda: (_ for _ in ()).throw(InputError("no price")), work=1):
+                raise ValueError("the block failed too")
