@@ -155,10 +155,13 @@ def compare(inputs: dict[str, tuple[str, str]], variants: dict[str, tuple[Path, 
     times: dict[tuple[str, str], list[tuple[float, float]]] = {}
     loads: dict[str, list[float]] = {}
     streams: dict[tuple[str, str], set[bytes]] = {}
+    frees: dict[str, list[float]] = {}
     for r in range(rounds):
         order = names[r % len(names):] + names[:r % len(names)]
         for seq, (obj, pc2) in inputs.items():
-            print(f"round {r + 1} {seq}: free cores {free_cores():.2f} (2.00 = both free)", flush=True)
+            free = free_cores()
+            frees.setdefault(seq, []).append(free)
+            print(f"round {r + 1} {seq}: free cores {free:.2f} (2.00 = both free)", flush=True)
             for v in order:
                 bin_dir, extra = variants[v]
                 out = folder / f"{seq}.{v}.famc"
@@ -184,6 +187,9 @@ def compare(inputs: dict[str, tuple[str, str]], variants: dict[str, tuple[Path, 
             line += (f"  {v}/{jn} wall {wall:.3f} "
                      f"cpu {med[v][1] / med[jn][1]:.3f}")
         line += f"  -j1 == -j2 streams: {same}"
+        free = statistics.median(frees[seq])
+        line += (f"; free cores {free:.2f}" + ("" if free >= 1.8 else
+                 " (below 1.8: the machine was busy, the wall ratios do not show two cores)"))
         for base in ("old", "main"):
             if base in names:
                 line += f"; {base} == new: {streams[seq, base] == streams[seq, 'new-j1']}"
@@ -255,7 +261,15 @@ def summary(medians: dict[str, dict[str, tuple[float, float]]], loads: dict[str,
     jn = f"new-j{jobs}"
     print(f"\nper sequence (medians; load average over the runs in brackets); > 1: new faster")
     for seq, med in medians.items():
-        par, total = parallel.get(seq, (float("nan"), float("nan")))
+        if seq not in parallel:         # --no-stages: the serial CPU and the wall ratio only
+            for base in ("old", "main"):
+                if base in med:
+                    print(f"{seq:8s} {base}: serial CPU {base} {med[base][1]:.2f} s new -j1 "
+                          f"{med['new-j1'][1]:.2f} s ({base}/new {med[base][1] / med['new-j1'][1]:.3f}); "
+                          f"wall {base}/{jn} {med[base][0] / med[jn][0]:.3f} "
+                          f"[load {min(loads[seq]):.1f}-{max(loads[seq]):.1f}]")
+            continue
+        par, total = parallel[seq]
         p_in, cpu1 = par / total, med["new-j1"][1]
         p_proc = par / cpu1
         line = (f"{seq:8s} p {p_in:.3f} (whole process {p_proc:.3f}), Amdahl {amdahl(p_in, jobs):.2f}x "

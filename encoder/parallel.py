@@ -23,9 +23,19 @@ cProfile on chicken and dance at qp 30, docs in benchmarks/parallel.py):
   loops, BLAS and LAPACK release the GIL); the frame chunks stay those of
   the whole V, so each vertex's sums are added in the serial order.
 
+* **the part statistics** (``group_sums`` in the part removal's refits and
+  gains): ranges of parts on threads (``segmentation.merging.part_stats``),
+  never splitting a part, so each part's sums keep their serial order.
+
 Smaller overlaps: the skinning fit reads its next frame chunk while the
-threads sum the current one (:func:`read_ahead`), and the reach check runs
-beside the segmentation (:func:`alongside`).
+threads sum the current one (:func:`read_ahead`), the reach check and the
+faces' coding order run beside the segmentation (:func:`alongside`), and the
+vertex order's twin is priced in a forked worker beside the traversal
+(:func:`in_fork`).  The segment candidates are scheduled on the threads
+that read the workers' results (:class:`_Schedule`), so a worker gets its
+next candidate the moment it sends one, also while the parent serialises
+the segment it handed over.  ``experiments/par18_timeline.py`` draws where
+the wall time goes, per process and thread.
 
 Every worker computes exactly what the serial loop computes, with the same
 code on the same numbers, and the parent puts the results back in order:
