@@ -368,3 +368,95 @@ def test_a_worker_terminated_as_it_starts_never_runs_the_parents_handler():
                           timeout=120)
     assert done.returncode == 0, done.stderr
     assert "Traceback" not in done.stderr, done.stderr
+
+
+def test_the_segmentation_sees_the_same_faces_in_any_order():
+    # --jobs orders the faces beside the segmentation, which then reads them in the input
+    # order (pipeline.build_model): its labels must not depend on the faces' order or
+    # rotation, only on the triangles.
+    from famc.encoder.mesh_order import order_faces
+    s = make_sample(SAMPLE)
+    cfg = EncoderConfig().resolved()
+    rng = np.random.default_rng(5)
+    shuffled = np.roll(s.faces[rng.permutation(len(s.faces))], 1, axis=1)   # order and rotation
+    seen = [pipeline._segmentation(pipeline.as_source(s.frames), f, cfg)
+            for f in (s.faces, order_faces(s.faces, s.frames.shape[1]), shuffled)]
+    assert seen[0][1] > 1
+    assert all(np.array_equal(seen[0][0], x[0]) and seen[0][1] == x[1] for x in seen[1:])
+
+
+def test_the_faces_ordered_beside_the_segmentation_are_the_serial_ones(no_thresholds, monkeypatch):
+    # With two jobs order_faces runs on a thread (parallel.alongside): the same stream, and
+    # an error of it is raised in place of the segmentation's (the serial order).
+    s = make_sample(SAMPLE)
+    serial = pipeline.encode_animation(s.frames, s.faces, EncoderConfig(jobs=1))
+    threads = []
+    real = pipeline.order_faces
+
+    def ordered(*args, **kwargs):
+        threads.append(__import__("threading").current_thread().name)
+        return real(*args, **kwargs)
+    monkeypatch.setattr(pipeline, "order_faces", ordered)
+    assert pipeline.encode_animation(s.frames, s.faces, EncoderConfig(jobs=2)).data == serial.data
+    assert threads and threads[-1].startswith("famc-jobs")
+
+    def refuses(*args, **kwargs):
+        raise InputError("the faces cannot be ordered")
+
+    def fails(*args, **kwargs):
+        raise ValueError("the segmentation failed")
+    monkeypatch.setattr(pipeline, "order_faces", refuses)
+    monkeypatch.setattr(pipeline, "_segmentation", fails)
+    for jobs in (1, 2):
+        with pytest.raises(InputError, match="cannot be ordered"):
+            pipeline.encode_animation(s.frames, s.faces, EncoderConfig(jobs=jobs))
+
+
+def test_part_statistics_summed_in_ranges_of_parts_are_the_serial_floats(no_thresholds):
+    # merging.part_stats splits the parts (never a part's vertices) across the --jobs threads.
+    from famc.encoder.segmentation.merging import Motion, _part_ranges, part_stats
+    rng = np.random.default_rng(3)
+    motion = Motion.from_frames(rng.standard_normal((7, 300, 3)) * 10.0 + 50.0)
+    labels = rng.choice([0, 1, 1, 2, 4, 4, 4, 4, 7, 8], size=300)        # uneven, some parts empty
+    rows = np.flatnonzero(rng.random(300) < 0.6)
+    for r, lab in ((None, labels), (rows, labels[rows])):
+        with parallel.using(1):
+            serial = part_stats(motion, r, lab, 9)
+        with parallel.using(2):
+            split = part_stats(motion, r, lab, 9)
+        assert len(_part_ranges(lab, 9, 2)) == 2
+        for a, b in zip(parallel_fields(serial), parallel_fields(split)):
+            assert a.shape == b.shape and np.array_equal(a, b)
+    cover = _part_ranges(labels, 9, 3)
+    assert cover[0].start == 0 and cover[-1].stop == 9
+    assert all(a.stop == b.start for a, b in zip(cover, cover[1:]))
+
+
+def parallel_fields(st):
+    return st.n, st.m, st.mu, st.M, st.N, st.s
+
+
+def test_the_vertex_order_twin_priced_in_a_worker_gives_the_serial_stream(no_thresholds, monkeypatch):
+    # vertex_order_choice.choose prices the output-order twin in a forked worker while this
+    # process prices the traversal (parallel.in_fork): same choice, same primed segment.
+    import famc.encoder.vertex_order_choice as choice
+    from famc.conformance.evaluation.variants import grow_charts, split_seams
+    s = make_sample(SAMPLE)
+    faces = np.asarray(s.faces, dtype=np.int64)
+    v = split_seams(s.frames[:16], faces, grow_charts(faces, 10, seed=4))
+    where, real = [], choice._priced
+
+    def priced(model, cfg):
+        where.append(os.getpid())       # appended in a worker's copy of the list: not seen here
+        return real(model, cfg)
+    monkeypatch.setattr(choice, "_priced", priced)
+    serial = pipeline.encode_animation(v.frames, v.faces, EncoderConfig(jobs=1))
+    assert where == [os.getpid()]                 # the twin is priced (serially, here)
+    where.clear()
+    split = pipeline.encode_animation(v.frames, v.faces, EncoderConfig(jobs=2))
+    assert split.data == serial.data
+    assert where == []                            # the twin was priced in the worker, not here
+    with parallel.using(2):
+        with pytest.raises(InputError, match="no price"):
+            with parallel.in_fork(lambda: (_ for _ in ()).throw(InputError("no price")), work=1):
+                raise ValueError("the block failed too")
