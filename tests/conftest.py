@@ -2,6 +2,8 @@
 from __future__ import annotations
 
 import os
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -35,3 +37,27 @@ from hypothesis import settings  # noqa: E402
 settings.register_profile("famc", deadline=None)
 settings.register_profile("ci", deadline=None, derandomize=True, print_blob=True)
 settings.load_profile("ci" if os.environ.get("CI") else "famc")
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    """Before xdist starts its workers, compile the common kernels once (tests/numba_warmup.py).
+
+    Each worker would otherwise compile the same encoder and decoder kernels for itself on
+    a cold cache (about 160 s of CPU each).  Two processes, one per core, fill the cache
+    with disjoint halves; on a warm cache they only load it (about 2 s).  Only the xdist
+    controller does this, and FAMC_NO_WARMUP=1 skips it; its outcome is not checked (a
+    failure only leaves the compilation to the tests, which report any real error).
+    """
+    if hasattr(config, "workerinput") or os.environ.get("FAMC_NO_WARMUP"):
+        return
+    if not getattr(config.option, "numprocesses", None) or getattr(config.option, "dist", "no") == "no":
+        return
+    script = Path(__file__).with_name("numba_warmup.py")
+    jobs = [subprocess.Popen([sys.executable, str(script), part], stdout=subprocess.DEVNULL,
+                             stderr=subprocess.DEVNULL) for part in ("encode", "decode")]
+    for job in jobs:
+        try:
+            job.wait(timeout=900)
+        except subprocess.TimeoutExpired:
+            job.kill()
+            job.wait()

@@ -117,6 +117,12 @@ def test_regeneration_is_explicit_and_reproduces_the_recorded_output(tmp_path, c
     assert runner.main(["--regenerate", str(tmp_path), "--only", "famc_c10_reserved_units"]) == 0
     assert read_md5_list(tmp_path) == {"famc_c10_reserved_units.famc": RECORDED["famc_c10_reserved_units.famc"]}
     assert regenerate(tmp_path / "x", ["famc_c05_single_frame"])[0].name == "famc_c05_single_frame.famc"
+    # The generator still writes the committed bytes (cheap streams only: an encoder change that
+    # alters what --regenerate writes shows here, not only when the suite is next regenerated).
+    regenerate(tmp_path / "x", ["famc_c01_single_triangle"])
+    for folder, name in ((tmp_path, "famc_c10_reserved_units"), (tmp_path / "x", "famc_c05_single_frame"),
+                         (tmp_path / "x", "famc_c01_single_triangle")):
+        assert (folder / f"{name}.famc").read_bytes() == _stream(name), f"{name} no longer regenerates to its bytes"
 
 
 def test_corner_streams_are_their_builders_output():
