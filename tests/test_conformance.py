@@ -119,9 +119,12 @@ def test_regeneration_is_explicit_and_reproduces_the_recorded_output(tmp_path, c
     assert regenerate(tmp_path / "x", ["famc_c05_single_frame"])[0].name == "famc_c05_single_frame.famc"
     # The generator still writes the committed bytes (cheap streams only: an encoder change that
     # alters what --regenerate writes shows here, not only when the suite is next regenerated).
-    regenerate(tmp_path / "x", ["famc_c01_single_triangle"])
+    # c11, c13 and c15 were regenerated once their drift was traced to two intended encoder
+    # changes (5c29714's RDOQ, 8f158fb's transform RD quantiser).
+    later = ["famc_c01_single_triangle", "famc_c11_mixed_crc", "famc_c13_coarse_grid", "famc_c15_no_faces"]
+    regenerate(tmp_path / "x", later)
     for folder, name in ((tmp_path, "famc_c10_reserved_units"), (tmp_path / "x", "famc_c05_single_frame"),
-                         (tmp_path / "x", "famc_c01_single_triangle")):
+                         *((tmp_path / "x", n) for n in later)):
         assert (folder / f"{name}.famc").read_bytes() == _stream(name), f"{name} no longer regenerates to its bytes"
 
 
