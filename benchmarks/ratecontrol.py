@@ -95,8 +95,28 @@ def load(name: str) -> tuple[np.ndarray, np.ndarray, list[str]]:
     return a.frames, a.faces, [name, "{}"]
 
 
+#: --old-cache: a JSON file of the old tree's results by "args kind target" (its bytes and
+#: errors are deterministic; its CPU is that of the run that filled the entry).
+OLD_CACHE: Path | None = None
+
+
 def old_rate_control(python: str, args: list[str], kind: str, target: float) -> list | None:
     """[bytes, error, cpu seconds, qp] of the old tree's rate control, or None when it failed."""
+    key = f"{args[0]} {args[1]} {kind} {target!r}"
+    cache = json.loads(OLD_CACHE.read_text()) if OLD_CACHE is not None and OLD_CACHE.exists() else {}
+    if key in cache:
+        return cache[key]
+    result = _run_old(python, args, kind, target)
+    if OLD_CACHE is not None and result is not None:
+        cache = json.loads(OLD_CACHE.read_text()) if OLD_CACHE.exists() else {}
+        cache[key] = result
+        tmp = OLD_CACHE.with_suffix(".tmp")
+        tmp.write_text(json.dumps(cache, indent=0))
+        tmp.replace(OLD_CACHE)
+    return result
+
+
+def _run_old(python: str, args: list[str], kind: str, target: float) -> list | None:
     run = subprocess.run([python, "-c", _OLD, args[0], kind, repr(target), str(DATA), args[1]],
                          capture_output=True, text=True)
     if run.returncode != 0:
@@ -149,8 +169,11 @@ def main(argv: list[str] | None = None) -> int:
                         help="the fractional-qp landing (rate_landing) instead of the default qp search")
     parser.add_argument("--old-only", action="store_true",
                         help="only the old rate control (bytes, error, CPU), to run beside a new-only pass")
+    parser.add_argument("--old-cache", type=Path,
+                        help="JSON file keeping the old rate control's results: read when present, filled when not")
     args = parser.parse_args(argv)
-    global CONFIG
+    global CONFIG, OLD_CACHE
+    OLD_CACHE = args.old_cache
     CONFIG = EncoderConfig(jobs=1, rate_landing=args.landing)
     names = list(HELD_OUT) if args.held_out else list(TRANSFER) if args.transfer_held_out else args.sequences
     targets = ([(t.split(":")[0], float(t.split(":")[1])) for t in args.targets] if args.targets else TARGETS)

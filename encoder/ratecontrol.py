@@ -66,6 +66,7 @@ class Stats:
     full_encodes: int = 0               # passes over every segment
     trials: int = 0                     # patch trials (rc_trial.PatchTrial: a fifth of the vertices)
     recodes: int = 0                    # residual-step passes (on the model when it was cached)
+    reused_segments: int = 0            # probed segments a full pass took as they were (rc_onemodel)
     #: (fractional qp, residual_qstep, error in the target's unit, measured on every frame)
     points: list[tuple[float, int, float, bool]] = field(default_factory=list)
     labels: np.ndarray | None = field(default=None, repr=False)   # the returned stream's partition (fast path)
@@ -101,6 +102,9 @@ def encode_to_target(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, 
         if _fast_path(cfg, kwargs):
             from famc.encoder.rc_landing import land
             best = land(frames, faces, cfg, kind, float(target), kwargs, stats, bar)
+        elif not cfg.rate_trial and _one_model(frames, faces, cfg, kwargs):
+            from famc.encoder import rc_onemodel
+            best = rc_onemodel.land(frames, faces, cfg, kind, float(target), kwargs, stats)
         else:
             start = _predicted_qp(frames, faces, cfg, kind, float(target), kwargs, stats) \
                 if cfg.rate_trial and _rules_only(cfg, kwargs) else cfg.qp
@@ -114,6 +118,12 @@ def _rules_only(cfg: EncoderConfig, kwargs: dict) -> bool:
     qp is then predicted by a patch trial (:func:`_predicted_qp`)."""
     explicit = (cfg.max_error, cfg.position_bits, cfg.linear_bits, cfg.translation_bits, cfg.residual_qstep)
     return cfg.effort == 0 and all(v is None for v in explicit) and kwargs.get("labels") is None
+
+
+def _one_model(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, kwargs: dict) -> bool:
+    """Whether the target is landed on one model (:mod:`famc.encoder.rc_onemodel`, the
+    default): every quantiser the rules', nothing searched or imposed, no surface given."""
+    return _rules_only(cfg, kwargs) and kwargs.get("surface") is None
 
 
 def _fast_path(cfg: EncoderConfig, kwargs: dict) -> bool:

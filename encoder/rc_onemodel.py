@@ -1,0 +1,314 @@
+"""The rate control on one model: the target reached by the residual step on the model of
+one predicted qp, probed on a few segments, coded in full once (issue 15 item 1).
+
+An encode is its model (grid, segmentation, transform fit, skinning: about two
+thirds of its time) and then its segments (a third).  ``residual_qstep``
+enters none of the model (:mod:`famc.encoder.rc_models`), and on a fixed model
+the error follows ``step^α`` with α between 0.16 and 0.6 (measured per
+animation: the step is read from two probes).  So once the model's qp is
+chosen, the step that lands the target is found on a few segments
+(:data:`PROBE_SHARE` of the frames, spread over the animation) and only then
+are the other segments coded; the probed segments of the final step are
+reused, so the full pass costs the rest.  The stream is written by
+:func:`~famc.encoder.pipeline.encode_animation` itself (its ``model_builder``
+and ``segment_coder`` hooks): it is the one a plain encode of ``result.config``
+writes.
+
+The model's qp comes from a patch trial (:class:`~famc.encoder.rc_trial.PatchTrial`,
+a fifth of the vertices): the error of the rules is a staircase in qp — nearly
+flat inside one first-frame grid (``position_bits``, 6 qp wide), a jump at a
+grid change — so the model is built at the first qp of the grid whose trial
+error is nearest the goal (the cheapest qp of a grid), and the step does the rest.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from typing import Any, Iterator
+
+import numpy as np
+
+from famc.encoder.config import QSTEP_MAX, EncoderConfig
+
+#: Share of the frames a probe codes (whole segments, spread over the animation).
+PROBE_SHARE = 0.3
+#: α of error ∝ step^α before two probes measure it, and the range a measured one is clipped to.
+ALPHA = 0.35
+ALPHA_RANGE = (0.12, 1.0)
+#: A probe within AIM of the goal is coded in full; at most MAX_PROBES steps are probed.
+AIM = 0.02
+MAX_PROBES = 4
+#: The step is kept within STEP_REACH times the rule's either way.
+STEP_REACH = 4.0
+
+
+class SegmentStore:
+    """``encode_animation``'s ``segment_coder``: every segment's ``best_segment``, those
+    already coded for the same model and configuration (the probes) taken as they are."""
+
+    def __init__(self) -> None:
+        self._coded: dict[tuple, tuple[Any, np.ndarray]] = {}
+        self.reused = 0         # segments a full pass took from the probes
+
+    @staticmethod
+    def _key(model: Any, cfg: EncoderConfig, index: int) -> tuple:
+        # One store serves one model (a ModelCache's, built once): its copies at every step
+        # and, with welded copies, its output-order twin (renumbered again at every pass)
+        # are told apart by the configuration and the coded vertex order.
+        layout = getattr(model, "layout", None)
+        return (None if layout is None else bool(layout.ordered), replace(cfg, jobs=None), index)
+
+    def code(self, model: Any, cfg: EncoderConfig, index: int) -> tuple[Any, np.ndarray]:
+        """Segment ``index`` of ``model`` at ``cfg`` (coded once)."""
+        from famc.encoder.pipeline import best_segment
+        key = self._key(model, cfg, index)
+        if key not in self._coded:
+            self._coded[key] = best_segment(model, model.transforms, index, cfg)
+        return self._coded[key]
+
+    def __call__(self, model: Any, cfg: EncoderConfig) -> Iterator[tuple[Any, np.ndarray]]:
+        from famc.encoder import parallel
+        from famc.encoder.pipeline import best_segment, local_segments
+        seq = model.ctx.seq
+        have = {i: self._coded.pop(self._key(model, cfg, i)) for i in range(seq.num_segments)
+                if self._key(model, cfg, i) in self._coded}
+        if not have:
+            yield from local_segments(model, cfg)
+            return
+        self.reused += len(have)
+        missing = [i for i in range(seq.num_segments) if i not in have]
+        fresh = parallel.segments(lambda k: best_segment(model, model.transforms, missing[k], cfg),
+                                  len(missing), model.ctx, work=seq.num_frames * seq.num_vertices)
+        for i in range(seq.num_segments):
+            if i in have:
+                payload, recon = have[i]
+                payload.ctx = model.ctx         # this pass's context (a twin's is renumbered anew)
+                yield payload, recon
+            else:
+                yield next(fresh)
+
+
+def probe_indices(seq: Any) -> list[int]:
+    """Whole segments covering about :data:`PROBE_SHARE` of the frames, spread evenly
+    (full-length ones preferred: a short tail segment says little)."""
+    S = seq.num_segments
+    lengths = np.array([seq.segment_range(i)[1] - seq.segment_range(i)[0] for i in range(S)])
+    count = max(1, min(S, round(PROBE_SHARE * S)))
+    order = [int((k + 0.5) * S / count) for k in range(count)]
+    full = [i for i in range(S) if lengths[i] == lengths.max()]
+    picks = sorted({min(full, key=lambda j: abs(j - i)) for i in order})
+    return picks
+
+
+class OneModel:
+    """The model of one qp's rules and the residual steps probed on it."""
+
+    def __init__(self, frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, kwargs: dict,
+                 stats: Any) -> None:
+        from famc.encoder.pipeline import _asset_layout
+        from famc.encoder.rc_models import ModelCache
+        self.frames, self.faces, self.stats = frames, faces, stats
+        self.layout = _asset_layout(frames, faces, None, cfg)
+        self.fps, self.bar = kwargs.get("fps"), kwargs["progress"]
+        self.cfg = cfg.resolved()
+        self.cache, self.store = ModelCache(), SegmentStore()
+        self.probed: dict[int, float] = {}          # step -> relative RMSE on the probes
+        with self.bar.within(f"rate control: model of qp {cfg.qp}"):
+            model, _, built = self._model(None)
+        self.rule_step = built.residual_qstep
+        self.picks = probe_indices(model.ctx.seq)
+        self.num_segments = model.ctx.seq.num_segments
+        first = np.asarray(frames[0], dtype=np.float64)
+        self.diagonal = float(np.linalg.norm(first.max(axis=0) - first.min(axis=0))) or 1.0
+
+    def _model(self, step: int | None) -> tuple[Any, np.ndarray, EncoderConfig]:
+        """The model ``encode_animation`` codes at ``step`` (with copies, the vertex order it
+        prices at that step, :func:`~famc.encoder.vertex_order_choice.choose`)."""
+        cfg = replace(self.cfg, residual_qstep=step)
+        if self.layout is None:
+            return self.cache(self.frames, self.faces, cfg, self.fps, None, None, self.bar)
+        if not self.layout.ordered:
+            coded = self.layout.welded(self.faces)
+            return self.cache(self.frames[:, self.layout.kept], coded, cfg, self.fps, None, self.layout, self.bar)
+        from famc.encoder.vertex_order_choice import choose
+        model, tq, built, _ = choose(
+            lambda fr, fa, lab, lay: self.cache(fr, fa, cfg, self.fps, lab, lay, progress=self.bar),
+            self.layout, None, lambda lay: self.frames[:, lay.kept])
+        return model, tq, built
+
+    def probe(self, step: int) -> float:
+        """Relative RMSE (against the input) of the probe segments coded at ``step``."""
+        from famc.bitstream import process
+        if step not in self.probed:
+            model, _, cfg = self._model(step)
+            origin = np.array([process.float32_from_bits(b) for b in model.mesh.origin])
+            grid_step = process.float32_from_bits(model.mesh.step)
+            sse, count = 0.0, 0
+            with self.bar.within(f"rate control: probe of residual_qstep {step} on "
+                                 f"{len(self.picks)} segment(s)"):
+                for i in self.picks:
+                    _, recon = self.store.code(model, cfg, i)
+                    first, end = model.ctx.seq.segment_range(i)
+                    coded = self.frames[first:end] if model.layout is None else \
+                        self.frames[first:end][:, model.layout.kept]     # copies count once here
+                    miss = process.grid_to_positions(recon, origin, grid_step).astype(np.float64) - coded
+                    sse += float(np.einsum("fvi,fvi->", miss, miss))
+                    count += miss.shape[0] * miss.shape[1]
+            self.stats.probed_segments += len(self.picks)
+            self.probed[step] = math.sqrt(sse / count) / self.diagonal
+            self.stats.points.append((float(self.cfg.qp), step, self.probed[step], False))
+        return self.probed[step]
+
+    def encode(self, step: int):
+        """The whole stream at ``step`` (probed segments reused), as a plain encode writes it."""
+        from famc.encoder.pipeline import encode_animation
+        kwargs = {"fps": self.fps, "progress": self.bar, "model_builder": self.cache,
+                  "segment_coder": self.store}
+        self.stats.full_encodes += 1
+        self.stats.recodes += 1                    # the model was built before any pass
+        with self.bar.within(f"rate control: qp {self.cfg.qp}, residual_qstep {step}, every segment"):
+            return encode_animation(self.frames, self.faces, replace(self.cfg, residual_qstep=step), **kwargs)
+
+    def step_for(self, goal: float) -> int:
+        """The residual step whose probe error is ``goal``: from the probes nearest it along
+        error ∝ step^α (α read on two probes, else :data:`ALPHA`), within :data:`STEP_REACH`."""
+        near = sorted(self.probed.items(), key=lambda p: abs(math.log(max(p[1], 1e-300) / goal)))
+        s0, e0 = near[0]
+        alpha = ALPHA
+        if len(near) >= 2 and near[1][0] != s0 and min(e0, near[1][1]) > 0 and near[1][1] != e0:
+            alpha = math.log(near[1][1] / e0) / math.log(near[1][0] / s0)
+            alpha = min(ALPHA_RANGE[1], max(ALPHA_RANGE[0], alpha))
+        return self.clamp_step(s0 * (goal / max(e0, 1e-300)) ** (1.0 / alpha))
+
+    def land(self, goal: float, start: int) -> int:
+        """The step the probes put nearest ``goal``, from ``start`` (at most :data:`MAX_PROBES`
+        probed; the first within :data:`AIM` ends the search)."""
+        step = start
+        for _ in range(MAX_PROBES):
+            error = self.probe(step)
+            if abs(error / goal - 1.0) <= AIM:
+                return step
+            new = self.step_for(goal)
+            if new in self.probed:
+                break
+            step = new
+        return min(self.probed, key=lambda s: abs(math.log(max(self.probed[s], 1e-300) / goal)))
+
+    def clamp_step(self, wanted: float) -> int:
+        low, high = self.rule_step / STEP_REACH, self.rule_step * STEP_REACH
+        return int(min(QSTEP_MAX, max(1, round(min(high, max(low, wanted))))))
+
+
+#: The landing aims this much above the target (the coarse side of the tolerance: fewer bytes).
+AIM_UP = 1.02
+#: Inside one first-frame grid the rules' error falls by about this per qp (chicken qp 24-29:
+#: 0.93-0.98, flattening towards the grid's floor); across a grid change it jumps (0.65).
+IN_GRID_DECAY = 0.955
+#: Below this share of the aim the next coarser grid is tried as well.
+COARSER_BELOW = 0.75
+#: Patch trials at most.
+MAX_TRIALS = 3
+
+
+def band_first(q: int) -> int:
+    """The first (coarsest) integer qp of ``q``'s first-frame grid, at most 5 below it."""
+    from famc.encoder.config import QP_MIN
+    from famc.encoder.rc_landing import grid_bits
+    first = q
+    while first - 1 >= max(QP_MIN, q - 5) and grid_bits(first - 1) == grid_bits(q):
+        first -= 1
+    return first
+
+
+def band_last(q: int) -> int:
+    """The last (finest) integer qp of ``q``'s first-frame grid, at most 5 above it."""
+    from famc.encoder.config import QP_MAX
+    from famc.encoder.rc_landing import grid_bits
+    last = q
+    while last + 1 <= min(QP_MAX, q + 5) and grid_bits(last + 1) == grid_bits(q):
+        last += 1
+    return last
+
+
+def model_qp(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, aim: float,
+             kwargs: dict, stats: Any) -> tuple[int, float]:
+    """The qp whose model the target is landed on and the rules' error expected there.
+
+    Patch trials (a fifth of the vertices) read the error at the first qp of a grid; the
+    grid is the coarsest whose error reaches ``aim`` (relative RMSE) by its last qp along
+    :data:`IN_GRID_DECAY`, and inside it the qp is the coarsest expected at or above the aim
+    (the residual step then moves down, or up, the rest of the way)."""
+    from famc.encoder.config import QP_MAX, QP_MIN
+    from famc.encoder.rc_landing import clamp, predicted_qp, rule_at
+    from famc.encoder.rc_trial import PatchTrial
+    trial = PatchTrial(frames, faces, cfg)
+    first = np.asarray(frames[0], dtype=np.float64)
+    errors: dict[int, float] = {}
+
+    def error(q: int) -> float:
+        if q not in errors:
+            with kwargs["progress"].within(f"rate control: trial of qp {q} on {trial.vertices.size} vertices"):
+                errors[q] = trial.error(rule_at(cfg, float(q), first))
+            stats.trials += 1
+            stats.points.append((float(q), 0, errors[q], False))
+        return errors[q]
+
+    def reaches(q: int) -> bool:        # the grid of first qp q reaches the aim by its last qp
+        return error(q) * IN_GRID_DECAY ** (band_last(q) - q) <= aim
+
+    q = band_first(int(round(clamp(predicted_qp(aim)))))
+    stats.predicted_qp = float(q)
+    if not reaches(q):                          # too coarse: finer grids until one reaches
+        while len(errors) < MAX_TRIALS and band_last(q) < QP_MAX:
+            q = band_first(band_last(q) + 1)
+            if reaches(q):
+                break
+    else:
+        while error(q) < COARSER_BELOW * aim and len(errors) < MAX_TRIALS and q > QP_MIN:
+            coarser = band_first(q - 1)
+            if not reaches(coarser):
+                break
+            q = coarser
+    steps = math.floor(math.log(aim / errors[q]) / math.log(IN_GRID_DECAY)) if errors[q] > aim else 0
+    k = max(0, min(band_last(q) - q, steps))
+    return q + k, errors[q] * IN_GRID_DECAY ** k
+
+
+def land(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, kind: str, target: float,
+         kwargs: dict, stats: Any) -> tuple[Any, float]:
+    """``(result, error)``: the model of :func:`model_qp`, the step its probes put on the aim
+    (their level scaled to the trial's, then to the whole's once a full pass measured it),
+    one full pass, and one more when the whole misses the tolerance."""
+    from famc.encoder.ratecontrol import TOLERANCE, _measure, rmse_goal
+    error_of = _measure(kind)
+    goal = rmse_goal(frames, kind, target)
+    per_rmse = target / goal if goal > 0 else 1.0
+    aim = goal * AIM_UP
+    q, expected = model_qp(frames, faces, cfg, aim, kwargs, stats)
+    one = OneModel(frames, faces, replace(cfg, qp=q), kwargs, stats)
+    # The first probe at the step the trial's level calls for (error ∝ step^ALPHA); the probes'
+    # level is scaled half-way to the trial's (the probes are a few segments, the trial every
+    # frame of a fifth of the vertices), to the whole's once a full pass measured it.  With
+    # every segment probed the probe is the whole.
+    start = one.clamp_step(one.rule_step * (aim / expected) ** (1.0 / ALPHA)) if expected > 0 else one.rule_step
+    first_probe = one.probe(start)
+    whole = len(one.picks) == one.num_segments
+    at_start = expected * (start / one.rule_step) ** ALPHA
+    scale = 1.0 if whole or first_probe <= 0 else math.sqrt(at_start / first_probe)
+    best: tuple[Any, float] | None = None
+    for _ in range(2):
+        step = one.land(aim / scale, start)
+        result = one.encode(step)
+        error = float(error_of(frames, result.reconstruction))
+        stats.points.append((float(q), step, error, True))
+        if best is None or abs(math.log(max(error, 1e-300) / target)) < abs(math.log(max(best[1], 1e-300) / target)):
+            best = (result, error)
+        if error == 0.0 or abs(error / target - 1.0) <= TOLERANCE:
+            break
+        probe = one.probed[step]
+        if probe <= 0:
+            break
+        scale = (error / per_rmse) / probe
+    stats.model_builds = one.cache.builds
+    stats.reused_segments = one.store.reused
+    return best
