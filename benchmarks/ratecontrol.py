@@ -151,6 +151,8 @@ def measure(name: str, kind: str, target: float, old_python: str | None) -> str:
         corrected = raw * (reached / old[1]) ** RD_SLOPE
         line += (f" | main: bytes {old[0]} error/target {old[1] / target:5.3f} qp {old[3]} cpu "
                  f"{old[2]:5.1f} s (x{old[2] / one_cpu:4.2f}) | bytes/main {raw:5.3f}, at equal error {corrected:5.3f}")
+    if stats.cpu:
+        line += " | cpu by phase x one: " + " ".join(f"{k} {v / one_cpu:.2f}" for k, v in stats.cpu.items())
     trail = " ".join(f"{q:.2f}/{s}:{e / target:.3f}{'' if exact else '~'}" for q, s, e, exact in stats.points)
     return line + f"\n    tried (qp/qstep:error/target, ~ estimated) {trail}"
 

@@ -7,9 +7,13 @@ reached and what to give instead (``famc-encode`` writes that stream and exits
 with status 3).  A target coarser than qp 0 reaches is refused outright
 (:class:`~famc.encoder.errors.OptionError`, nothing written).
 
-By default the integer qp is found by secant steps on log(error) against qp,
-each a real encode (the error falls by about 2^(1/6) per qp), and the residual
-step of the nearest is scaled for the last per cent.  With ``rate_trial`` the
+By default (every quantiser the rules', nothing searched or imposed) the target
+is landed on one model (:mod:`famc.encoder.rc_onemodel`): a patch trial picks
+the qp, its model is built once, the residual step is probed on a few of its
+segments and the full pass reuses them.  Otherwise the integer qp is found by
+secant steps on log(error) against qp, each a real encode (the error falls by
+about 2^(1/6) per qp), and the residual step of the nearest is scaled for the
+last per cent.  With ``rate_trial`` the
 secant starts from the qp a patch trial predicts (:mod:`famc.encoder.rc_trial`:
 a fifth of the vertices coded at the rules' absolute settings, 0.1-0.3 of an
 encode), not from ``--qp``, when every quantiser is the rules' and nothing is
@@ -67,6 +71,7 @@ class Stats:
     trials: int = 0                     # patch trials (rc_trial.PatchTrial: a fifth of the vertices)
     recodes: int = 0                    # residual-step passes (on the model when it was cached)
     reused_segments: int = 0            # probed segments a full pass took as they were (rc_onemodel)
+    cpu: dict[str, float] = field(default_factory=dict)   # CPU seconds by phase (rc_onemodel)
     #: (fractional qp, residual_qstep, error in the target's unit, measured on every frame)
     points: list[tuple[float, int, float, bool]] = field(default_factory=list)
     labels: np.ndarray | None = field(default=None, repr=False)   # the returned stream's partition (fast path)

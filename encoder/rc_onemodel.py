@@ -24,6 +24,8 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
+import time
+from contextlib import contextmanager
 from typing import Any, Iterator
 
 import numpy as np
@@ -31,15 +33,26 @@ import numpy as np
 from famc.encoder.config import QSTEP_MAX, EncoderConfig
 
 #: Share of the frames a probe codes (whole segments, spread over the animation).
-PROBE_SHARE = 0.3
+PROBE_SHARE = 0.45
 #: α of error ∝ step^α before two probes measure it, and the range a measured one is clipped to.
-ALPHA = 0.35
+ALPHA = 0.22
 ALPHA_RANGE = (0.12, 1.0)
-#: A probe within AIM of the goal is coded in full; at most MAX_PROBES steps are probed.
-AIM = 0.02
+#: A probe between ACCEPT times the aim is coded in full (the aim is AIM_UP above the target:
+#: 0.985-1.045 of the target); at most MAX_PROBES steps are probed.
+ACCEPT = (0.985 / 1.02, 1.045 / 1.02)
 MAX_PROBES = 4
 #: The step is kept within STEP_REACH times the rule's either way.
 STEP_REACH = 4.0
+
+
+@contextmanager
+def _timed(stats: Any, phase: str) -> Iterator[None]:
+    """Adds the CPU time of the block to ``stats.cpu[phase]`` (benchmarks/ratecontrol.py prints it)."""
+    start = time.process_time()
+    try:
+        yield
+    finally:
+        stats.cpu[phase] = stats.cpu.get(phase, 0.0) + time.process_time() - start
 
 
 class SegmentStore:
@@ -109,11 +122,12 @@ class OneModel:
         from famc.encoder.rc_models import ModelCache
         self.frames, self.faces, self.stats = frames, faces, stats
         self.layout = _asset_layout(frames, faces, None, cfg)
+        self.per_rmse = kwargs.get("per_rmse", 1.0)      # the target's unit per relative RMSE (points)
         self.fps, self.bar = kwargs.get("fps"), kwargs["progress"]
         self.cfg = cfg.resolved()
         self.cache, self.store = ModelCache(), SegmentStore()
         self.probed: dict[int, float] = {}          # step -> relative RMSE on the probes
-        with self.bar.within(f"rate control: model of qp {cfg.qp}"):
+        with self.bar.within(f"rate control: model of qp {cfg.qp}"), _timed(stats, "model"):
             model, _, built = self._model(None)
         self.rule_step = built.residual_qstep
         self.picks = probe_indices(model.ctx.seq)
@@ -138,26 +152,29 @@ class OneModel:
 
     def probe(self, step: int) -> float:
         """Relative RMSE (against the input) of the probe segments coded at ``step``."""
-        from famc.bitstream import process
         if step not in self.probed:
-            model, _, cfg = self._model(step)
-            origin = np.array([process.float32_from_bits(b) for b in model.mesh.origin])
-            grid_step = process.float32_from_bits(model.mesh.step)
-            sse, count = 0.0, 0
-            with self.bar.within(f"rate control: probe of residual_qstep {step} on "
-                                 f"{len(self.picks)} segment(s)"):
-                for i in self.picks:
-                    _, recon = self.store.code(model, cfg, i)
-                    first, end = model.ctx.seq.segment_range(i)
-                    coded = self.frames[first:end] if model.layout is None else \
-                        self.frames[first:end][:, model.layout.kept]     # copies count once here
-                    miss = process.grid_to_positions(recon, origin, grid_step).astype(np.float64) - coded
-                    sse += float(np.einsum("fvi,fvi->", miss, miss))
-                    count += miss.shape[0] * miss.shape[1]
+            with _timed(self.stats, "probe"):
+                self.probed[step] = self._probe(step)
             self.stats.probed_segments += len(self.picks)
-            self.probed[step] = math.sqrt(sse / count) / self.diagonal
-            self.stats.points.append((float(self.cfg.qp), step, self.probed[step], False))
+            self.stats.points.append((float(self.cfg.qp), step, self.probed[step] * self.per_rmse, False))
         return self.probed[step]
+
+    def _probe(self, step: int) -> float:
+        from famc.bitstream import process
+        model, _, cfg = self._model(step)
+        origin = np.array([process.float32_from_bits(b) for b in model.mesh.origin])
+        grid_step = process.float32_from_bits(model.mesh.step)
+        sse, count = 0.0, 0
+        with self.bar.within(f"rate control: probe of residual_qstep {step} on {len(self.picks)} segment(s)"):
+            for i in self.picks:
+                _, recon = self.store.code(model, cfg, i)
+                first, end = model.ctx.seq.segment_range(i)
+                coded = self.frames[first:end] if model.layout is None else \
+                    self.frames[first:end][:, model.layout.kept]     # copies count once here
+                miss = process.grid_to_positions(recon, origin, grid_step).astype(np.float64) - coded
+                sse += float(np.einsum("fvi,fvi->", miss, miss))
+                count += miss.shape[0] * miss.shape[1]
+        return math.sqrt(sse / count) / self.diagonal
 
     def encode(self, step: int):
         """The whole stream at ``step`` (probed segments reused), as a plain encode writes it."""
@@ -166,7 +183,8 @@ class OneModel:
                   "segment_coder": self.store}
         self.stats.full_encodes += 1
         self.stats.recodes += 1                    # the model was built before any pass
-        with self.bar.within(f"rate control: qp {self.cfg.qp}, residual_qstep {step}, every segment"):
+        with self.bar.within(f"rate control: qp {self.cfg.qp}, residual_qstep {step}, every segment"), \
+                _timed(self.stats, "full"):
             return encode_animation(self.frames, self.faces, replace(self.cfg, residual_qstep=step), **kwargs)
 
     def step_for(self, goal: float) -> int:
@@ -182,11 +200,11 @@ class OneModel:
 
     def land(self, goal: float, start: int) -> int:
         """The step the probes put nearest ``goal``, from ``start`` (at most :data:`MAX_PROBES`
-        probed; the first within :data:`AIM` ends the search)."""
+        probed; the first within :data:`ACCEPT` ends the search)."""
         step = start
         for _ in range(MAX_PROBES):
             error = self.probe(step)
-            if abs(error / goal - 1.0) <= AIM:
+            if ACCEPT[0] <= error / goal <= ACCEPT[1]:
                 return step
             new = self.step_for(goal)
             if new in self.probed:
@@ -204,10 +222,12 @@ AIM_UP = 1.02
 #: Inside one first-frame grid the rules' error falls by about this per qp (chicken qp 24-29:
 #: 0.93-0.98, flattening towards the grid's floor); across a grid change it jumps (0.65).
 IN_GRID_DECAY = 0.955
-#: Below this share of the aim the next coarser grid is tried as well.
-COARSER_BELOW = 0.75
-#: Patch trials at most.
-MAX_TRIALS = 3
+#: The model's qp is the coarsest expected within STEP_PULL of the aim: a finer qp buys error
+#: at fewer bytes than a finer residual step (chicken qp 26, whose error follows step^0.15-0.2:
+#: 0.7x its step 97.1 kB at KG 0.154, qp 27's rule 95.9 kB at 0.155), a coarser step sheds it.
+STEP_PULL = 1.03
+#: The rules' error across a change of the first-frame grid (chicken qp 29 -> 30: 0.65).
+GRID_JUMP = 0.65
 
 
 def band_first(q: int) -> int:
@@ -230,48 +250,44 @@ def band_last(q: int) -> int:
     return last
 
 
+def expected_error(q: int, q0: int, e0: float) -> float:
+    """The rules' error at ``q`` from ``e0`` measured at ``q0``: :data:`IN_GRID_DECAY` per qp
+    inside a first-frame grid, :data:`GRID_JUMP` across each grid change."""
+    from famc.encoder.rc_landing import grid_bits
+    e = e0
+    for j in range(min(q, q0), max(q, q0)):
+        factor = GRID_JUMP if grid_bits(j + 1) != grid_bits(j) else IN_GRID_DECAY
+        e = e * factor if q > q0 else e / factor
+    return e
+
+
 def model_qp(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, aim: float,
-             kwargs: dict, stats: Any) -> tuple[int, float]:
+             kwargs: dict, stats: Any, per_rmse: float = 1.0) -> tuple[int, float]:
     """The qp whose model the target is landed on and the rules' error expected there.
 
-    Patch trials (a fifth of the vertices) read the error at the first qp of a grid; the
-    grid is the coarsest whose error reaches ``aim`` (relative RMSE) by its last qp along
-    :data:`IN_GRID_DECAY`, and inside it the qp is the coarsest expected at or above the aim
-    (the residual step then moves down, or up, the rest of the way)."""
+    One patch trial (a fifth of the vertices, :class:`~famc.encoder.rc_trial.PatchTrial`)
+    reads the rules' error at the first qp of the prior's grid; the staircase
+    (:func:`expected_error`) carries it to every qp, and the model's qp is the coarsest
+    expected within :data:`STEP_PULL` of ``aim`` (relative RMSE): a finer residual step
+    then pulls the rest of the way, a coarser one when it is below."""
     from famc.encoder.config import QP_MAX, QP_MIN
     from famc.encoder.rc_landing import clamp, predicted_qp, rule_at
     from famc.encoder.rc_trial import PatchTrial
     trial = PatchTrial(frames, faces, cfg)
     first = np.asarray(frames[0], dtype=np.float64)
-    errors: dict[int, float] = {}
-
-    def error(q: int) -> float:
-        if q not in errors:
-            with kwargs["progress"].within(f"rate control: trial of qp {q} on {trial.vertices.size} vertices"):
-                errors[q] = trial.error(rule_at(cfg, float(q), first))
-            stats.trials += 1
-            stats.points.append((float(q), 0, errors[q], False))
-        return errors[q]
-
-    def reaches(q: int) -> bool:        # the grid of first qp q reaches the aim by its last qp
-        return error(q) * IN_GRID_DECAY ** (band_last(q) - q) <= aim
-
-    q = band_first(int(round(clamp(predicted_qp(aim)))))
-    stats.predicted_qp = float(q)
-    if not reaches(q):                          # too coarse: finer grids until one reaches
-        while len(errors) < MAX_TRIALS and band_last(q) < QP_MAX:
-            q = band_first(band_last(q) + 1)
-            if reaches(q):
-                break
-    else:
-        while error(q) < COARSER_BELOW * aim and len(errors) < MAX_TRIALS and q > QP_MIN:
-            coarser = band_first(q - 1)
-            if not reaches(coarser):
-                break
-            q = coarser
-    steps = math.floor(math.log(aim / errors[q]) / math.log(IN_GRID_DECAY)) if errors[q] > aim else 0
-    k = max(0, min(band_last(q) - q, steps))
-    return q + k, errors[q] * IN_GRID_DECAY ** k
+    q0 = band_first(int(round(clamp(predicted_qp(aim)))))
+    stats.predicted_qp = float(q0)
+    with kwargs["progress"].within(f"rate control: trial of qp {q0} on {trial.vertices.size} vertices"), \
+            _timed(stats, "trial"):
+        e0 = trial.error(rule_at(cfg, float(q0), first))
+    stats.trials += 1
+    stats.points.append((float(q0), 0, e0 * per_rmse, False))
+    if e0 <= 0.0:
+        return q0, e0
+    for q in range(QP_MIN, QP_MAX + 1):
+        if expected_error(q, q0, e0) <= aim * STEP_PULL:
+            return q, expected_error(q, q0, e0)
+    return QP_MAX, expected_error(QP_MAX, q0, e0)
 
 
 def land(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, kind: str, target: float,
@@ -284,17 +300,15 @@ def land(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, kind: str, t
     goal = rmse_goal(frames, kind, target)
     per_rmse = target / goal if goal > 0 else 1.0
     aim = goal * AIM_UP
-    q, expected = model_qp(frames, faces, cfg, aim, kwargs, stats)
-    one = OneModel(frames, faces, replace(cfg, qp=q), kwargs, stats)
-    # The first probe at the step the trial's level calls for (error ∝ step^ALPHA); the probes'
-    # level is scaled half-way to the trial's (the probes are a few segments, the trial every
-    # frame of a fifth of the vertices), to the whole's once a full pass measured it.  With
-    # every segment probed the probe is the whole.
-    start = one.clamp_step(one.rule_step * (aim / expected) ** (1.0 / ALPHA)) if expected > 0 else one.rule_step
-    first_probe = one.probe(start)
-    whole = len(one.picks) == one.num_segments
-    at_start = expected * (start / one.rule_step) ** ALPHA
-    scale = 1.0 if whole or first_probe <= 0 else math.sqrt(at_start / first_probe)
+    q, expected = model_qp(frames, faces, cfg, aim, kwargs, stats, per_rmse)
+    one = OneModel(frames, faces, replace(cfg, qp=q), {**kwargs, "per_rmse": per_rmse}, stats)
+    # The first probe at the rule's step, or at the one the trial's level calls for when that
+    # is outside ACCEPT (error ∝ step^ALPHA); the probes
+    # (almost half the frames) stand for the whole until a full pass measures the ratio.
+    start = one.rule_step
+    if expected > 0 and not ACCEPT[0] <= expected / aim <= ACCEPT[1]:
+        start = one.clamp_step(one.rule_step * (aim / expected) ** (1.0 / ALPHA))
+    scale = 1.0
     best: tuple[Any, float] | None = None
     for _ in range(2):
         step = one.land(aim / scale, start)
