@@ -14,18 +14,22 @@ reused, so the full pass costs the rest.  The stream is written by
 and ``segment_coder`` hooks): it is the one a plain encode of ``result.config``
 writes.
 
-The model's qp comes from a patch trial (:class:`~famc.encoder.rc_trial.PatchTrial`,
-a fifth of the vertices): the error of the rules is a staircase in qp — nearly
-flat inside one first-frame grid (``position_bits``, 6 qp wide), a jump at a
-grid change — so the model is built at the first qp of the grid whose trial
-error is nearest the goal (the cheapest qp of a grid), and the step does the rest.
+The model's qp comes from one patch trial (:class:`~famc.encoder.rc_trial.PatchTrial`,
+a fifth of the vertices) at the first qp of the prior's first-frame grid: the
+rules' error is a staircase in qp — about :data:`IN_GRID_DECAY` a qp inside one
+grid (``position_bits``, 6 qp wide), :data:`GRID_JUMP` at a grid change — which
+carries the trial's error to every qp (:func:`expected_error`), and the model is
+built at the coarsest qp expected within :data:`STEP_PULL` of the aim
+(:data:`AIM_UP` above the target: the coarse side of the tolerance is the cheaper
+one).  A finer qp buys error at fewer bytes than a finer residual step, so the
+step is left to the last few per cent.
 """
 from __future__ import annotations
 
 import math
-from dataclasses import replace
 import time
 from contextlib import contextmanager
+from dataclasses import replace
 from typing import Any, Iterator
 
 import numpy as np
@@ -41,8 +45,10 @@ ALPHA_RANGE = (0.12, 1.0)
 #: 0.985-1.045 of the target); at most MAX_PROBES steps are probed.
 ACCEPT = (0.985 / 1.02, 1.045 / 1.02)
 MAX_PROBES = 4
-#: The step is kept within STEP_REACH times the rule's either way.
+#: The step is kept within STEP_REACH times the rule's either way, the first probe within
+#: FIRST_REACH (α is not known yet: chicken's qp 18 follows step^0.5, qp 26 step^0.15).
 STEP_REACH = 4.0
+FIRST_REACH = 2.0
 
 
 @contextmanager
@@ -117,16 +123,19 @@ class OneModel:
     """The model of one qp's rules and the residual steps probed on it."""
 
     def __init__(self, frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, kwargs: dict,
-                 stats: Any) -> None:
+                 stats: Any, per_rmse: float = 1.0) -> None:
+        """The model of ``cfg``'s rules (built here); ``per_rmse`` converts a relative RMSE
+        to the target's unit for ``stats.points``."""
         from famc.encoder.pipeline import _asset_layout
         from famc.encoder.rc_models import ModelCache
         self.frames, self.faces, self.stats = frames, faces, stats
         self.layout = _asset_layout(frames, faces, None, cfg)
-        self.per_rmse = kwargs.get("per_rmse", 1.0)      # the target's unit per relative RMSE (points)
+        self.per_rmse = per_rmse
         self.fps, self.bar = kwargs.get("fps"), kwargs["progress"]
         self.cfg = cfg.resolved()
         self.cache, self.store = ModelCache(), SegmentStore()
         self.probed: dict[int, float] = {}          # step -> relative RMSE on the probes
+        self.expected: float | None = None          # the trial's expectation at the rule's step
         with self.bar.within(f"rate control: model of qp {cfg.qp}"), _timed(stats, "model"):
             model, _, built = self._model(None)
         self.rule_step = built.residual_qstep
@@ -189,8 +198,12 @@ class OneModel:
 
     def step_for(self, goal: float) -> int:
         """The residual step whose probe error is ``goal``: from the probes nearest it along
-        error ∝ step^α (α read on two probes, else :data:`ALPHA`), within :data:`STEP_REACH`."""
-        near = sorted(self.probed.items(), key=lambda p: abs(math.log(max(p[1], 1e-300) / goal)))
+        error ∝ step^α (α read on two probes — the rule's step at the trial's expectation
+        counts as one when it was not probed — else :data:`ALPHA`), within :data:`STEP_REACH`."""
+        points = dict(self.probed)
+        if self.expected is not None and self.rule_step not in points:
+            points[self.rule_step] = self.expected
+        near = sorted(points.items(), key=lambda p: abs(math.log(max(p[1], 1e-300) / goal)))
         s0, e0 = near[0]
         alpha = ALPHA
         if len(near) >= 2 and near[1][0] != s0 and min(e0, near[1][1]) > 0 and near[1][1] != e0:
@@ -213,6 +226,7 @@ class OneModel:
         return min(self.probed, key=lambda s: abs(math.log(max(self.probed[s], 1e-300) / goal)))
 
     def clamp_step(self, wanted: float) -> int:
+        """``wanted`` as a residual step: within :data:`STEP_REACH` of the rule's, 1..QSTEP_MAX."""
         low, high = self.rule_step / STEP_REACH, self.rule_step * STEP_REACH
         return int(min(QSTEP_MAX, max(1, round(min(high, max(low, wanted))))))
 
@@ -292,22 +306,24 @@ def model_qp(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, aim: flo
 
 def land(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, kind: str, target: float,
          kwargs: dict, stats: Any) -> tuple[Any, float]:
-    """``(result, error)``: the model of :func:`model_qp`, the step its probes put on the aim
-    (their level scaled to the trial's, then to the whole's once a full pass measured it),
-    one full pass, and one more when the whole misses the tolerance."""
+    """``(result, error)``: the model of :func:`model_qp`, the step its probes put on the aim,
+    one full pass, and one more (the probes rescaled by the whole-to-probe ratio it
+    measured) when the whole misses the tolerance; the caller checks the tolerance."""
     from famc.encoder.ratecontrol import TOLERANCE, _measure, rmse_goal
     error_of = _measure(kind)
     goal = rmse_goal(frames, kind, target)
     per_rmse = target / goal if goal > 0 else 1.0
     aim = goal * AIM_UP
     q, expected = model_qp(frames, faces, cfg, aim, kwargs, stats, per_rmse)
-    one = OneModel(frames, faces, replace(cfg, qp=q), {**kwargs, "per_rmse": per_rmse}, stats)
+    one = OneModel(frames, faces, replace(cfg, qp=q), kwargs, stats, per_rmse)
     # The first probe at the rule's step, or at the one the trial's level calls for when that
-    # is outside ACCEPT (error ∝ step^ALPHA); the probes
-    # (almost half the frames) stand for the whole until a full pass measures the ratio.
+    # is outside ACCEPT (error ∝ step^ALPHA); the probes (almost half the frames) stand for
+    # the whole until a full pass measures the ratio.
     start = one.rule_step
     if expected > 0 and not ACCEPT[0] <= expected / aim <= ACCEPT[1]:
-        start = one.clamp_step(one.rule_step * (aim / expected) ** (1.0 / ALPHA))
+        one.expected = expected
+        factor = (aim / expected) ** (1.0 / ALPHA)
+        start = one.clamp_step(one.rule_step * min(FIRST_REACH, max(1.0 / FIRST_REACH, factor)))
     scale = 1.0
     best: tuple[Any, float] | None = None
     for _ in range(2):
