@@ -49,6 +49,8 @@ MAX_PROBES = 4
 #: FIRST_REACH (α is not known yet: chicken's qp 18 follows step^0.5, qp 26 step^0.15).
 STEP_REACH = 4.0
 FIRST_REACH = 2.0
+#: A finer step is kept only when it brings the error this much (log) nearer the aim.
+STEP_GAIN = 0.03
 
 
 @contextmanager
@@ -201,8 +203,8 @@ class OneModel:
         error ∝ step^α (α read on two probes — the rule's step at the trial's expectation
         counts as one when it was not probed — else :data:`ALPHA`), within :data:`STEP_REACH`."""
         points = dict(self.probed)
-        if self.expected is not None and self.rule_step not in points:
-            points[self.rule_step] = self.expected
+        if self.expected is not None and len(points) == 1 and self.rule_step not in points:
+            points[self.rule_step] = self.expected      # only until a second probe: it is a trial's
         near = sorted(points.items(), key=lambda p: abs(math.log(max(p[1], 1e-300) / goal)))
         s0, e0 = near[0]
         alpha = ALPHA
@@ -223,7 +225,15 @@ class OneModel:
             if new in self.probed:
                 break
             step = new
-        return min(self.probed, key=lambda s: abs(math.log(max(self.probed[s], 1e-300) / goal)))
+        return self.nearest(goal)
+
+    def nearest(self, goal: float) -> int:
+        """The probed step nearest ``goal``; of those within :data:`STEP_GAIN` of it the coarsest
+        (a finer step that barely moves the error only costs bytes: chain8's grid-bound error
+        fell 2 % for a step 4x finer, 2.9x the bytes)."""
+        miss = {s: abs(math.log(max(e, 1e-300) / goal)) for s, e in self.probed.items()}
+        best = min(miss.values())
+        return max(s for s, m in miss.items() if m <= best + STEP_GAIN)
 
     def clamp_step(self, wanted: float) -> int:
         """``wanted`` as a residual step: within :data:`STEP_REACH` of the rule's, 1..QSTEP_MAX."""

@@ -134,3 +134,16 @@ def test_the_default_with_welded_copies_writes_the_plain_encode_of_its_config():
         result = missed.result
     assert stats.model_builds == 1 and stats.reused_segments >= 1
     assert encode_animation(v.frames, v.faces, result.config).data == result.data
+
+
+def test_the_step_search_drops_the_trials_point_after_two_probes_and_keeps_a_useless_finer_step_out():
+    from famc.encoder.rc_onemodel import OneModel
+    one = object.__new__(OneModel)          # the search alone: probes given, no model
+    one.rule_step, one.expected, one.probed = 172, 0.977e-3, {208: 1.139e-3}
+    assert one.step_for(1.02e-3) == 181     # the trial's point at the rule's step gives alpha
+    one.probed[181] = 1.095e-3
+    assert one.step_for(1.02e-3) == 141     # two probes: their own alpha, the trial's point dropped
+    one.probed = {78: 1.21, 36: 1.197, 20: 1.176}
+    assert one.nearest(1.02) == 78          # 4x finer for 3 % nearer is not kept
+    one.probed = {78: 1.21, 36: 1.10}
+    assert one.nearest(1.02) == 36
