@@ -2,7 +2,8 @@
 
     python benchmarks/ratecontrol.py [--sequences chicken cow ...] [--held-out]
                                      [--targets kg:0.15 rmse:1e-3 ...]
-                                     [--landing] [--old-python OLD/.venv/bin/python]
+                                     [--landing | --one-model] [--old-cache FILE]
+                                     [--old-python OLD/.venv/bin/python]
 
 For every animation and target (KG 0.05 / 0.15 / 0.5 %, RMSE 2e-4 and 1e-3 of the
 diagonal) prints PASS (within 5 %, at most 1.5x one encode), SLOW, or MISSED
@@ -17,7 +18,8 @@ and corrected to equal error along rate ∝ error^-0.8 (docs/codec.md's slope;
 below 1.01 is no RD loss).  ``--held-out`` runs animations the rate control was
 not tuned on: built-in samples at larger sizes and dance subsampled in time.
 ``--landing`` measures the opt-in fractional-qp landing (``rate_landing``)
-instead of the default qp secant.  Everything runs on one core (``jobs=1``); the machine is shared, so only CPU
+instead of the default qp secant, ``--one-model`` the opt-in one-model landing
+(``encode_to_target(one_model=True)``); ``--old-cache FILE`` keeps the old tree's results between runs.  Everything runs on one core (``jobs=1``); the machine is shared, so only CPU
 time is compared.
 """
 from __future__ import annotations
@@ -37,6 +39,8 @@ from famc.encoder.pipeline import encode_animation
 from famc.encoder.ratecontrol import Stats, TargetMissed, encode_to_target
 
 CONFIG = EncoderConfig(jobs=1)
+#: --one-model: encode_to_target(one_model=True), the opt-in one-model landing.
+ONE_MODEL = False
 DATA = Path(os.environ.get("FAMC_SHARED_DATA", Path(__file__).resolve().parent.parent.parent / "shared" / "data"))
 SEQUENCES = ["chicken", "cow", "dance", "horse-gallop"]
 TARGETS = [("kg", 0.05), ("kg", 0.15), ("kg", 0.5), ("rmse", 2e-4), ("rmse", 1e-3)]
@@ -130,7 +134,8 @@ def measure(name: str, kind: str, target: float, old_python: str | None) -> str:
     stats = Stats()
     cpu = time.process_time()
     try:
-        result, reached = encode_to_target(frames, faces, CONFIG, kind=kind, target=target, stats=stats)
+        result, reached = encode_to_target(frames, faces, CONFIG, kind=kind, target=target, stats=stats,
+                                           one_model=ONE_MODEL)
         met = True
     except TargetMissed as missed:
         result, reached, met = missed.result, missed.reached, False
@@ -169,21 +174,24 @@ def main(argv: list[str] | None = None) -> int:
                              "(default $FAMC_OLD_PYTHON; none: the old one is not run)")
     parser.add_argument("--landing", action="store_true",
                         help="the fractional-qp landing (rate_landing) instead of the default qp search")
+    parser.add_argument("--one-model", action="store_true",
+                        help="the one-model landing (encode_to_target(one_model=True)) instead of the default qp search")
     parser.add_argument("--old-only", action="store_true",
                         help="only the old rate control (bytes, error, CPU), to run beside a new-only pass")
     parser.add_argument("--old-cache", type=Path,
                         help="JSON file keeping the old rate control's results: read when present, filled when not")
     args = parser.parse_args(argv)
-    global CONFIG, OLD_CACHE
+    global CONFIG, OLD_CACHE, ONE_MODEL
     OLD_CACHE = args.old_cache
     CONFIG = EncoderConfig(jobs=1, rate_landing=args.landing)
+    ONE_MODEL = args.one_model
     names = list(HELD_OUT) if args.held_out else list(TRANSFER) if args.transfer_held_out else args.sequences
     targets = ([(t.split(":")[0], float(t.split(":")[1])) for t in args.targets] if args.targets else TARGETS)
     from famc.encoder.samples import make_sample
     warm = make_sample("articulated_chain", frames=24)      # compile the numba kernels first
     try:
         if not args.old_only:
-            encode_to_target(warm.frames, warm.faces, CONFIG, kind="kg", target=0.3)
+            encode_to_target(warm.frames, warm.faces, CONFIG, kind="kg", target=0.3, one_model=ONE_MODEL)
     except TargetMissed:
         pass
     for name in names:

@@ -7,13 +7,14 @@ reached and what to give instead (``famc-encode`` writes that stream and exits
 with status 3).  A target coarser than qp 0 reaches is refused outright
 (:class:`~famc.encoder.errors.OptionError`, nothing written).
 
-By default (every quantiser the rules', nothing searched or imposed) the target
-is landed on one model (:mod:`famc.encoder.rc_onemodel`): a patch trial picks
-the qp, its model is built once, the residual step is probed on a few of its
-segments and the full pass reuses them.  Otherwise the integer qp is found by
-secant steps on log(error) against qp, each a real encode (the error falls by
-about 2^(1/6) per qp), and the residual step of the nearest is scaled for the
-last per cent.  With ``rate_trial`` the
+By default the integer qp is found by secant steps on log(error) against qp,
+each a real encode (the error falls by about 2^(1/6) per qp), and the residual
+step of the nearest is scaled for the last per cent.  With ``one_model`` (an
+argument of :func:`encode_to_target`; every quantiser the rules', nothing searched or imposed) the target is landed
+on one model (:mod:`famc.encoder.rc_onemodel`): a patch trial picks the qp, its
+model is built once, the residual step is probed on a few of its segments and
+the full pass reuses them (1.2-2.6x one encode against the secant's 1.8-12.6x,
+but up to 8 % more bytes on cow and dance KG 0.15: off by default).  With ``rate_trial`` the
 secant starts from the qp a patch trial predicts (:mod:`famc.encoder.rc_trial`:
 a fifth of the vertices coded at the rules' absolute settings, 0.1-0.3 of an
 encode), not from ``--qp``, when every quantiser is the rules' and nothing is
@@ -83,7 +84,7 @@ def _measure(kind: str) -> Callable[[np.ndarray, np.ndarray], float]:
 
 
 def encode_to_target(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, *, kind: str,
-                     target: float, stats: Stats | None = None,
+                     target: float, stats: Stats | None = None, one_model: bool = False,
                      **kwargs: object) -> tuple[EncodeResult, float]:
     """The encode whose ``kind`` error ("kg" in %, or "rmse" relative to the diagonal) is
     within :data:`TOLERANCE` of ``target``; returns it with its measured error.
@@ -93,7 +94,8 @@ def encode_to_target(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, 
     :class:`OptionError` for a target that is not a positive number or coarser than
     qp 0 reaches, and :class:`TargetMissed` (an OptionError holding the closest encode
     as ``.result`` and its error as ``.reached``) when no setting lands within the
-    tolerance.  ``result.config`` holds every value explicit.
+    tolerance.  ``result.config`` holds every value explicit.  ``one_model`` (off by
+    default, API only) lands the target on one model (:mod:`famc.encoder.rc_onemodel`).
     """
     if kind not in ("kg", "rmse"):
         raise OptionError(f"the rate control's target is 'kg' or 'rmse', got {kind!r}")
@@ -107,7 +109,7 @@ def encode_to_target(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, 
         if _fast_path(cfg, kwargs):
             from famc.encoder.rc_landing import land
             best = land(frames, faces, cfg, kind, float(target), kwargs, stats, bar)
-        elif not cfg.rate_trial and _one_model(frames, faces, cfg, kwargs):
+        elif one_model and _one_model(frames, faces, cfg, kwargs):
             from famc.encoder import rc_onemodel
             best = rc_onemodel.land(frames, faces, cfg, kind, float(target), kwargs, stats)
         else:
@@ -126,8 +128,8 @@ def _rules_only(cfg: EncoderConfig, kwargs: dict) -> bool:
 
 
 def _one_model(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, kwargs: dict) -> bool:
-    """Whether the target is landed on one model (:mod:`famc.encoder.rc_onemodel`, the
-    default): every quantiser the rules', nothing searched or imposed, no surface given."""
+    """Whether the one-model landing (:mod:`famc.encoder.rc_onemodel`, asked for by
+    ``one_model``) applies: every quantiser the rules', nothing searched or imposed, no surface."""
     return _rules_only(cfg, kwargs) and kwargs.get("surface") is None
 
 

@@ -94,19 +94,16 @@ def test_the_rate_control_returns_a_stream_its_config_re_encodes(chain, kind, ta
                                            kind=kind, target=target, stats=stats)
     except TargetMissed as missed:
         result = missed.result
-    if trial:       # the secant from the trial's qp
-        assert stats.trials == 1 and stats.model_builds >= 1
-    else:           # the default: one model, its step probed
-        assert stats.trials >= 1 and stats.model_builds == 1
+    assert stats.trials == int(trial) and stats.model_builds >= 1
     assert encode_animation(chain.frames, chain.faces, result.config).data == result.data
 
 
-def test_the_default_codes_one_model_and_takes_the_probed_segments_into_the_stream(chain):
+def test_one_model_codes_one_model_and_takes_the_probed_segments_into_the_stream(chain):
     s = chain
     stats = Stats()
     try:
-        result, _ = encode_to_target(s.frames, s.faces, EncoderConfig(jobs=1), kind="rmse", target=1e-3,
-                                     stats=stats)
+        result, _ = encode_to_target(s.frames, s.faces, EncoderConfig(jobs=1), kind="rmse",
+                                     target=1e-3, stats=stats, one_model=True)
     except TargetMissed as missed:
         result = missed.result
     assert stats.model_builds == 1 and stats.probed_segments >= 1 and stats.reused_segments >= 1
@@ -123,13 +120,14 @@ def test_the_first_qp_of_a_grid():
     assert band_first(30) == 30 and band_first(35) == 30 and band_first(29) == 24
 
 
-def test_the_default_with_welded_copies_writes_the_plain_encode_of_its_config():
+def test_one_model_with_welded_copies_writes_the_plain_encode_of_its_config():
     from famc.conformance.evaluation.variants import grow_charts, split_seams
     s = make_sample("articulated_chain", frames=16)
     v = split_seams(s.frames.astype(np.float64), s.faces, grow_charts(s.faces, 10, seed=5))
     stats = Stats()
     try:
-        result, _ = encode_to_target(v.frames, v.faces, EncoderConfig(jobs=1), kind="kg", target=0.2, stats=stats)
+        result, _ = encode_to_target(v.frames, v.faces, EncoderConfig(jobs=1), kind="kg",
+                                     target=0.2, stats=stats, one_model=True)
     except TargetMissed as missed:
         result = missed.result
     assert stats.model_builds == 1 and stats.reused_segments >= 1
