@@ -9,7 +9,12 @@ with status 3).  A target coarser than qp 0 reaches is refused outright
 
 By default the integer qp is found by secant steps on log(error) against qp,
 each a real encode (the error falls by about 2^(1/6) per qp), and the residual
-step of the nearest is scaled for the last per cent.  With ``rate_trial`` the
+step of the nearest is scaled for the last per cent.  With ``one_model`` (an
+argument of :func:`encode_to_target`; every quantiser the rules', nothing searched or imposed) the target is landed
+on one model (:mod:`famc.encoder.rc_onemodel`): a patch trial picks the qp, its
+model is built once, the residual step is probed on a few of its segments and
+the full pass reuses them (1.2-2.6x one encode against the secant's 1.8-12.6x,
+but up to 8 % more bytes on cow and dance KG 0.15: off by default).  With ``rate_trial`` the
 secant starts from the qp a patch trial predicts (:mod:`famc.encoder.rc_trial`:
 a fifth of the vertices coded at the rules' absolute settings, 0.1-0.3 of an
 encode), not from ``--qp``, when every quantiser is the rules' and nothing is
@@ -66,6 +71,8 @@ class Stats:
     full_encodes: int = 0               # passes over every segment
     trials: int = 0                     # patch trials (rc_trial.PatchTrial: a fifth of the vertices)
     recodes: int = 0                    # residual-step passes (on the model when it was cached)
+    reused_segments: int = 0            # probed segments a full pass took as they were (rc_onemodel)
+    cpu: dict[str, float] = field(default_factory=dict)   # CPU seconds by phase (rc_onemodel)
     #: (fractional qp, residual_qstep, error in the target's unit, measured on every frame)
     points: list[tuple[float, int, float, bool]] = field(default_factory=list)
     labels: np.ndarray | None = field(default=None, repr=False)   # the returned stream's partition (fast path)
@@ -77,7 +84,7 @@ def _measure(kind: str) -> Callable[[np.ndarray, np.ndarray], float]:
 
 
 def encode_to_target(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, *, kind: str,
-                     target: float, stats: Stats | None = None,
+                     target: float, stats: Stats | None = None, one_model: bool = False,
                      **kwargs: object) -> tuple[EncodeResult, float]:
     """The encode whose ``kind`` error ("kg" in %, or "rmse" relative to the diagonal) is
     within :data:`TOLERANCE` of ``target``; returns it with its measured error.
@@ -87,7 +94,8 @@ def encode_to_target(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, 
     :class:`OptionError` for a target that is not a positive number or coarser than
     qp 0 reaches, and :class:`TargetMissed` (an OptionError holding the closest encode
     as ``.result`` and its error as ``.reached``) when no setting lands within the
-    tolerance.  ``result.config`` holds every value explicit.
+    tolerance.  ``result.config`` holds every value explicit.  ``one_model`` (off by
+    default, API only) lands the target on one model (:mod:`famc.encoder.rc_onemodel`).
     """
     if kind not in ("kg", "rmse"):
         raise OptionError(f"the rate control's target is 'kg' or 'rmse', got {kind!r}")
@@ -101,6 +109,9 @@ def encode_to_target(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, 
         if _fast_path(cfg, kwargs):
             from famc.encoder.rc_landing import land
             best = land(frames, faces, cfg, kind, float(target), kwargs, stats, bar)
+        elif one_model and _one_model(frames, faces, cfg, kwargs):
+            from famc.encoder import rc_onemodel
+            best = rc_onemodel.land(frames, faces, cfg, kind, float(target), kwargs, stats)
         else:
             start = _predicted_qp(frames, faces, cfg, kind, float(target), kwargs, stats) \
                 if cfg.rate_trial and _rules_only(cfg, kwargs) else cfg.qp
@@ -114,6 +125,12 @@ def _rules_only(cfg: EncoderConfig, kwargs: dict) -> bool:
     qp is then predicted by a patch trial (:func:`_predicted_qp`)."""
     explicit = (cfg.max_error, cfg.position_bits, cfg.linear_bits, cfg.translation_bits, cfg.residual_qstep)
     return cfg.effort == 0 and all(v is None for v in explicit) and kwargs.get("labels") is None
+
+
+def _one_model(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, kwargs: dict) -> bool:
+    """Whether the one-model landing (:mod:`famc.encoder.rc_onemodel`, asked for by
+    ``one_model``) applies: every quantiser the rules', nothing searched or imposed, no surface."""
+    return _rules_only(cfg, kwargs) and kwargs.get("surface") is None
 
 
 def _fast_path(cfg: EncoderConfig, kwargs: dict) -> bool:
