@@ -43,8 +43,8 @@ def pytest_configure(config: pytest.Config) -> None:
     """Before xdist starts its workers, compile the common kernels once (tests/numba_warmup.py).
 
     Each worker would otherwise compile the same encoder and decoder kernels for itself on
-    a cold cache (about 160 s of CPU each).  Two processes, one per core, fill the cache
-    with disjoint halves; on a warm cache they only load it (about 2 s).  Only the xdist
+    a cold cache (about 160 s of CPU each, and the Asset tests about 50 s more).  Three
+    processes on the two cores fill the cache, each with its own part; on a warm cache they only load it (about 2 s).  Only the xdist
     controller does this, and FAMC_NO_WARMUP=1 skips it; its outcome is not checked (a
     failure only leaves the compilation to the tests, which report any real error).
     """
@@ -54,7 +54,7 @@ def pytest_configure(config: pytest.Config) -> None:
         return
     script = Path(__file__).with_name("numba_warmup.py")
     jobs = [subprocess.Popen([sys.executable, str(script), part], stdout=subprocess.DEVNULL,
-                             stderr=subprocess.DEVNULL) for part in ("encode", "decode")]
+                             stderr=subprocess.DEVNULL) for part in ("encode", "asset", "decode")]
     for job in jobs:
         try:
             job.wait(timeout=900)

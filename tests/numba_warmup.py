@@ -3,11 +3,15 @@
 On a cold cache every worker compiled the same encoder and decoder kernels for itself:
 the first encode of a tiny sample costs about 115 s of CPU and the first decode of the
 conformance streams about 70 s, against 1 s warm, and each of the two workers paid both.
-Run as two processes at once, each compiling a disjoint half, the kernels are compiled
-once and the workers load them from the cache (the kernels are all ``cache=True``).
+Run as three processes at once (two cores), each compiling its own part, the kernels are
+compiled once and the workers load them from the cache (the kernels are all ``cache=True``).
 
 ``python tests/numba_warmup.py encode``: an encode of a small sample on its own labels
 (the skinning, mesh order, transform RD quantiser, RDOQ and every payload encoder).
+``python tests/numba_warmup.py asset``: the Asset profile's encode (conformance stream
+c20's builder: copies, polygons, texture coordinates, materials; about 50 s of CPU cold,
+which the Asset tests of both workers otherwise paid: 66 s against 13 s warm for
+tests/test_usd.py, test_gltf_input.py, test_assets_pipeline.py and test_obj_assets.py).
 ``python tests/numba_warmup.py decode``: the motion segmentation of the same sample and a
 decode of every committed conformance stream (every payload decoder, Main and Asset).
 Nothing is checked here; a failure only means the tests compile for themselves.
@@ -30,6 +34,13 @@ def encode() -> None:
     encode_animation(s.frames, s.faces, EncoderConfig(qp=30), labels=s.labels)
 
 
+def asset() -> None:
+    # The Asset profile's encoder kernels (copies, polygons, texture coordinates,
+    # materials, the vertex-order price): conformance stream c20's builder.
+    from famc.conformance.generate import build, spec_by_name
+    build(spec_by_name("famc_c20_asset_seams"))
+
+
 def decode() -> None:
     import famc.conformance
     from famc.decoder import decode as decode_stream
@@ -42,4 +53,4 @@ def decode() -> None:
 
 
 if __name__ == "__main__":
-    {"encode": encode, "decode": decode}[sys.argv[1]]()
+    {"encode": encode, "asset": asset, "decode": decode}[sys.argv[1]]()
