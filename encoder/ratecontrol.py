@@ -138,8 +138,7 @@ def _fast_path(cfg: EncoderConfig, kwargs: dict) -> bool:
     quantiser the rules', no search.  It is not the default: measured against the qp
     secant it wrote 7-15 % more bytes at about the same error on chicken and cow
     (``benchmarks/ratecontrol.py``), for fewer full encodes."""
-    explicit = (cfg.max_error, cfg.position_bits, cfg.linear_bits, cfg.translation_bits, cfg.residual_qstep)
-    return cfg.rate_landing and cfg.effort == 0 and all(v is None for v in explicit) and kwargs.get("labels") is None
+    return cfg.rate_landing and _rules_only(cfg, kwargs)
 
 
 def _predicted_qp(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, kind: str, target: float,

@@ -264,16 +264,6 @@ def band_first(q: int) -> int:
     return first
 
 
-def band_last(q: int) -> int:
-    """The last (finest) integer qp of ``q``'s first-frame grid, at most 5 above it."""
-    from famc.encoder.config import QP_MAX
-    from famc.encoder.rc_landing import grid_bits
-    last = q
-    while last + 1 <= min(QP_MAX, q + 5) and grid_bits(last + 1) == grid_bits(q):
-        last += 1
-    return last
-
-
 def expected_error(q: int, q0: int, e0: float) -> float:
     """The rules' error at ``q`` from ``e0`` measured at ``q0``: :data:`IN_GRID_DECAY` per qp
     inside a first-frame grid, :data:`GRID_JUMP` across each grid change."""
