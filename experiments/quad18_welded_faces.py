@@ -44,6 +44,12 @@ can derive, except chicken with trav; only dance's own file numbering
 (6537 + 589 B) would win, and no decoder has it.  So coding the faces of a
 seamed mesh on the welded vertices does not close dance's gap: rejected
 before building it.
+
+asset19 (--split-numbering vertex): numbered as Blender's glTF exporter
+numbers a split mesh (each welded vertex's copies side by side, in welded
+order), the split faces cost far more and the welded ones win: dance 100
+charts 13907 B split against 6537 + 589 B welded + copy choice.  The real
+exports agree (experiments/asset19_glb_welded.py).
 """
 from __future__ import annotations
 
@@ -56,13 +62,15 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 from assets import DATA, _variants  # noqa: E402
 
 from famc.bitstream.diagonals import count_diagonals, initial_states  # noqa: E402
 from famc.encoder.triangulate import diagonal_order  # noqa: E402
 
 from famc.bitstream.surface import Polygons  # noqa: E402
-from famc.conformance.evaluation.variants import grow_charts, split_seams  # noqa: E402
+from famc.conformance.evaluation.variants import grow_charts, merge_quads, split_seams  # noqa: E402
+from asset19_numbering import vertex_major  # noqa: E402
 from famc.encoder.formats import read_animation  # noqa: E402
 from famc.encoder.mesh_order import faces_cost, order_faces, order_polygons  # noqa: E402
 
@@ -135,15 +143,20 @@ def main() -> None:
     p.add_argument("--quads", action="store_true")
     p.add_argument("--numbering", choices=["out", "trav", "file"], default="out",
                    help="of the welded vertices: vertex_order_flag 0's, 1's (8.1.5.1), the source file's")
+    p.add_argument("--split-numbering", choices=["chart", "vertex"], default="chart",
+                   help="of the split vertices: split_seams' chart by chart, or Blender's glTF exporter's "
+                        "(each welded vertex's copies side by side, in welded order; asset19)")
     args = p.parse_args()
     for name in args.names:
         a = read_animation(DATA / f"{name}.obj", DATA / f"{name}.pc2")
         faces = np.asarray(a.faces, np.int64)
         for charts in args.charts:
             v = split_seams(a.frames, faces, grow_charts(faces, charts, seed=charts))
+            if args.split_numbering == "vertex":
+                v = vertex_major(v)
             Vout, V = v.frames.shape[1], a.frames.shape[1]
             if args.quads:
-                quads = Polygons.from_lists(_variants(a.frames, faces, charts, 0)[1])
+                quads = Polygons.from_lists(merge_quads(v.faces, seed=0))   # = _variants(...)[1] for chart
                 tri, label, _ = diagonal_order(quads, Vout, v.frames[0])
                 split_bits = faces_cost(tri, Vout) + count_diagonals(initial_states(), tri, label, Vout)
             else:
@@ -173,7 +186,7 @@ def main() -> None:
             if args.quads:
                 welded_bits += count_diagonals(initial_states(), split_in_order, label[o.order], Vout)
             flag, ranks, n = copy_choice_bits(split_in_order, source)
-            print(f"{name} {charts}{' quads' if args.quads else ''} {args.numbering}: Vout {Vout} V {V} split {split_bits / 8:.0f} B, welded {welded_bits / 8:.0f} B, "
+            print(f"{name} {charts}{' quads' if args.quads else ''} {args.split_numbering}/{args.numbering}: Vout {Vout} V {V} split {split_bits / 8:.0f} B, welded {welded_bits / 8:.0f} B, "
                   f"copy choice {(flag + ranks) / 8:.0f} B (flags {flag / 8:.0f} + ranks {ranks / 8:.0f}, "
                   f"{n} corners)", flush=True)
 
