@@ -27,14 +27,16 @@ SEGMENT_PRE_CTX_STATE = np.concatenate([TRANSFORMS.pre_ctx_state, RESIDUALS.pre_
 
 @dataclass
 class AnimationSegmentPayload:
-    """Transforms ``tq`` (N, K, 12), their prediction modes ``transform_pred_mode`` (3,) and residual
-    levels ``levels`` (N, V, 3) of one segment."""
+    """Transforms ``tq`` (N, K, 12), their prediction modes ``transform_pred_mode`` (3,), parent
+    innovation weights ``parent_innovation_weight`` (3,) and residual levels ``levels`` (N, V, 3)
+    of one segment."""
     ctx: DecodingContext | None = field(default=None, repr=False, compare=False)
     segment_index: int = 0
     transform_linear_bits: int = 16
     transform_translation_bits: int = 4
     residual_qstep: int = 16
     transform_pred_mode: Any = None
+    parent_innovation_weight: Any = None
     tq: Any = None
     levels: Any = None
 
@@ -50,6 +52,7 @@ class AnimationSegmentPayload:
                  self.residual_qstep) == (other.segment_index, other.transform_linear_bits,
                                           other.transform_translation_bits, other.residual_qstep)
                 and np.array_equal(self.transform_pred_mode, other.transform_pred_mode)
+                and np.array_equal(self.parent_innovation_weight, other.parent_innovation_weight)
                 and np.array_equal(self.tq, other.tq) and np.array_equal(self.levels, other.levels))
 
 

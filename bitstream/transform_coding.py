@@ -8,7 +8,8 @@ and the first frame's grid ``q1`` from the MESH unit gives the identity
 transforms that predict the segment's first frame (so that every segment
 decodes on its own).  The part graph's tree (:func:`part_parents`, from the
 MESH faces and the SKINNING_MODEL labels) selects the contexts.  The syntax itself is
-the one compiled walk of :mod:`famc.bitstream.transform_kernels`, which decodes,
+the one compiled walk of :mod:`famc.bitstream.transform_kernels` (which also
+predicts from the parent's innovation with the segment's ``parent_innovation_weight``), which decodes,
 encodes, counts (:func:`count_transforms`, the encoder's rate model) and traces
 (:meth:`TransformCodec.decode_elements`, ``famc-trace --elements``).
 """
@@ -29,8 +30,9 @@ __all__ = ["TransformCodec", "NUM_CONTEXTS", "transform_limits", "segment_sizes"
            "PRE_CTX_STATE", "encode_transforms", "decode_transforms",
            "count_transforms"]
 
-#: Contexts of the codec: magnitude sets (class × magnitude × direction × prefix bin), signs, modes.
-NUM_CONTEXTS = tk.MODE_CTX_OFFSET + tk.NUM_CLASSES * tk.MODE_CTX_PER_CLASS
+#: Contexts of the codec: magnitude sets (class × magnitude × direction × prefix bin), signs, modes,
+#: parent weights.
+NUM_CONTEXTS = tk.WEIGHT_CTX_OFFSET + tk.NUM_CLASSES * tk.WEIGHT_CTX_PER_CLASS
 
 
 def _pre_ctx_state() -> np.ndarray:
@@ -39,7 +41,7 @@ def _pre_ctx_state() -> np.ndarray:
     Value sets: bin 0 says whether ``Abs(r) >> kR`` is 0.  With the context
     magnitude 0 (magnitude set 0, any direction) a zero is likely (preCtxState
     40: MPS 0, p(LPS) ~ 0.2); elsewhere bins start equiprobable (64) and adapt.
-    Signs and modes start equiprobable.
+    Signs, modes and parent weights start equiprobable.
     """
     pre = np.full(NUM_CONTEXTS, 64, dtype=np.uint8)
     for c in range(tk.NUM_CLASSES):
@@ -124,14 +126,31 @@ def _checked_parents(parent: Any, K: int) -> np.ndarray:
     return arr
 
 
-def _checked_modes(modes: Any) -> np.ndarray:
-    """7.4.3.2: ``transform_pred_mode`` (3,), each 0..MAX_MODE (the encoder's choice, never the writer's)."""
-    arr = np.asarray([] if modes is None else modes)
-    if arr.shape != (tk.NUM_CLASSES,) or arr.dtype.kind not in "iu" or np.any((arr < 0) | (arr > tk.MAX_MODE)):
-        raise BitstreamError("transform prediction modes missing or out of range", element="transform_pred_mode",
-                             value=None if modes is None else arr.tolist(),
-                             allowed=f"({tk.NUM_CLASSES},) integers 0..{tk.MAX_MODE}")
+def _checked_per_class(values: Any, top: int, element: str, what: str) -> np.ndarray:
+    """(3,) integers 0..top, one per parameter class (the encoder's choice, never the writer's)."""
+    arr = np.asarray([] if values is None else values)
+    if arr.shape != (tk.NUM_CLASSES,) or arr.dtype.kind not in "iu" or np.any((arr < 0) | (arr > top)):
+        raise BitstreamError(f"{what} missing or out of range", element=element,
+                             value=None if values is None else arr.tolist(),
+                             allowed=f"({tk.NUM_CLASSES},) integers 0..{top}")
     return np.ascontiguousarray(arr, dtype=np.int64)
+
+
+def _checked_modes(modes: Any) -> np.ndarray:
+    """7.4.3.2: ``transform_pred_mode`` (3,), each 0..MAX_MODE."""
+    return _checked_per_class(modes, tk.MAX_MODE, "transform_pred_mode", "transform prediction modes")
+
+
+def _checked_weights(weights: Any) -> np.ndarray:
+    """7.4.3.2: ``parent_innovation_weight`` (3,), each 0..MAX_WEIGHT."""
+    return _checked_per_class(weights, tk.MAX_WEIGHT, "parent_innovation_weight", "parent innovation weights")
+
+
+def _weights_or_zero(weights: Any) -> np.ndarray:
+    """The weights of the low-level entry points: None is the weight 0 of every class (temporal only)."""
+    if weights is None:
+        return np.zeros(tk.NUM_CLASSES, dtype=np.int64)
+    return _checked_weights(weights)
 
 
 def _parents(s: Any, K: int) -> np.ndarray:
@@ -142,18 +161,19 @@ def _parents(s: Any, K: int) -> np.ndarray:
 
 
 def encode_transforms(enc: Any, tq: np.ndarray, ident: np.ndarray, modes: np.ndarray, parent: np.ndarray,
-                      ctx_base: int = 0, trace: np.ndarray | None = None) -> None:
-    """Code ``modes`` (3,) and ``tq`` (N, K, 12) int64 into the open block ``enc`` with
-    :func:`tk.walk_transforms`.  Ranges and the part tree are the caller's to check."""
-    sink.encode_walk(enc, tk.encode_transforms, tq, ident, modes, parent, np.zeros_like(tq), np.int64(ctx_base),
+                      ctx_base: int = 0, trace: np.ndarray | None = None, weights: Any = None) -> None:
+    """Code ``modes``, ``weights`` (3,) (None: all 0) and ``tq`` (N, K, 12) int64 into the open block
+    ``enc`` with :func:`tk.walk_transforms`.  Ranges and the part tree are the caller's to check."""
+    sink.encode_walk(enc, tk.encode_transforms, tq, ident, modes, _weights_or_zero(weights), parent,
+                     np.zeros_like(tq), np.int64(ctx_base),
                      np.int64(0), np.int64(0), np.zeros(5, dtype=np.int64), trace=trace, element=_BLOCK)
 
 
 def decode_transforms(dec: Any, shape: tuple[int, int], ident: np.ndarray, parent: np.ndarray,
                       limits: tuple[int, int], ctx_base: int = 0,
-                      trace: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, int]:
-    """Decode ``transform_pred_mode`` (3,) and the (N, K, 12) ``tq`` from the open block ``dec``:
-    ``(tq, modes, trace rows written)``.
+                      trace: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """Decode ``transform_pred_mode``, ``parent_innovation_weight`` (3,) and the (N, K, 12) ``tq``
+    from the open block ``dec``: ``(tq, modes, weights, trace rows written)``.
 
     ``limits`` = (lin_max, tr_max) of 7.4.3.4.  With a ``trace`` buffer
     (:func:`sink.new_trace`), every element is recorded there with its indices,
@@ -161,9 +181,10 @@ def decode_transforms(dec: Any, shape: tuple[int, int], ident: np.ndarray, paren
     """
     tq = np.zeros(tuple(shape) + (12,), dtype=np.int64)
     modes = np.zeros(tk.NUM_CLASSES, dtype=np.int64)
+    weights = np.zeros(tk.NUM_CLASSES, dtype=np.int64)
     where = np.zeros(5, dtype=np.int64)
     try:
-        code, rows = sink.decode_walk(dec, tk.decode_transforms, tq, ident, modes,
+        code, rows = sink.decode_walk(dec, tk.decode_transforms, tq, ident, modes, weights,
                                       parent, np.zeros_like(tq), np.int64(ctx_base), np.int64(limits[0]),
                                       np.int64(limits[1]), where, trace=trace, element=_BLOCK)
     except BitstreamError as exc:   # engine error: name the value it stopped at
@@ -175,19 +196,20 @@ def decode_transforms(dec: Any, shape: tuple[int, int], ident: np.ndarray, paren
                              bitpos=pos, value=int(where[4]), allowed=f"-{top}..{top}")
     if code != tk.TERR_NONE:
         raise BitstreamError(f"transform decoding error {code}", element=_where_name(where), bitpos=pos)
-    return tq, modes, rows
+    return tq, modes, weights, rows
 
 
 def count_transforms(ctx: np.ndarray, tq: np.ndarray, ident: np.ndarray, modes: np.ndarray,
-                     parent: np.ndarray, ctx_base: int = 0) -> float:
-    """Bits ``modes`` and ``tq`` cost from the context states ``ctx`` (advanced in place as the
-    encoder would): the same walk as the coder, through the counting sink."""
+                     parent: np.ndarray, ctx_base: int = 0, weights: Any = None) -> float:
+    """Bits ``modes``, ``weights`` (None: all 0) and ``tq`` cost from the context states ``ctx``
+    (advanced in place as the encoder would): the same walk as the coder, through the counting sink."""
     tq = np.ascontiguousarray(tq, dtype=np.int64)
     ident = np.ascontiguousarray(ident, dtype=np.int64)
     modes = np.ascontiguousarray(modes, dtype=np.int64)
     if tq.ndim != 3 or tq.shape[2] != 12 or ident.shape != (tq.shape[1], 12) or modes.shape != (tk.NUM_CLASSES,):
         raise ValueError("tq must be (N, K, 12), ident (K, 12) and modes (3,)")
-    return sink.count_bits(tk.count_transforms, ctx, tq, ident, modes, _checked_parents(parent, tq.shape[1]),
+    return sink.count_bits(tk.count_transforms, ctx, tq, ident, modes, _weights_or_zero(weights),
+                           _checked_parents(parent, tq.shape[1]),
                            np.zeros_like(tq), np.int64(ctx_base), np.int64(0), np.int64(0),
                            np.zeros(5, dtype=np.int64), contexts=int(ctx_base) + NUM_CONTEXTS)
 
@@ -221,13 +243,15 @@ class TransformCodec:
                                  allowed=f">= {self.ctx_base + NUM_CONTEXTS}")
 
     def encode(self, enc: Any, s: Any, tq: Any) -> None:
-        """Code ``s.transform_pred_mode`` (3,) and ``tq`` (N, K, 12) int64 of segment ``s``, both
-        chosen by the encoder (the writer decides nothing); the ranges are checked first."""
+        """Code ``s.transform_pred_mode``, ``s.parent_innovation_weight`` (3,) and ``tq`` (N, K, 12)
+        int64 of segment ``s``, all chosen by the encoder (the writer decides nothing); the ranges
+        are checked first."""
         self._check_contexts(enc.ctx)
         N, K = segment_sizes(s)
         tq = self._checked(tq, N, K, *_precisions(s))
         modes = _checked_modes(getattr(s, "transform_pred_mode", None))
-        encode_transforms(enc, tq, _identity(s, K), modes, _parents(s, K), self.ctx_base)
+        weights = _checked_weights(getattr(s, "parent_innovation_weight", None))
+        encode_transforms(enc, tq, _identity(s, K), modes, _parents(s, K), self.ctx_base, weights=weights)
 
     @staticmethod
     def _checked(tq: Any, N: int, K: int, bl: int, bt: int) -> np.ndarray:
@@ -249,25 +273,25 @@ class TransformCodec:
     def _decode(self, dec: Any, s: Any, trace: np.ndarray | None = None) -> tuple[np.ndarray, int]:
         self._check_contexts(dec.ctx)
         N, K = segment_sizes(s)
-        tq, s.transform_pred_mode, rows = decode_transforms(dec, (N, K), _identity(s, K), _parents(s, K),
-                                                            transform_limits(*_precisions(s)),
-                                                            self.ctx_base, trace)
+        tq, s.transform_pred_mode, s.parent_innovation_weight, rows = decode_transforms(
+            dec, (N, K), _identity(s, K), _parents(s, K), transform_limits(*_precisions(s)), self.ctx_base, trace)
         return tq, rows
 
     def decode(self, dec: Any, s: Any) -> np.ndarray:
-        """Decode segment ``s``'s ``transform_pred_mode`` (stored in ``s``) and return its (N, K, 12)
+        """Decode segment ``s``'s ``transform_pred_mode`` and ``parent_innovation_weight`` (stored in
+        ``s``) and return its (N, K, 12)
         int64 ``tq``; corrupt data raises BitstreamError."""
         return self._decode(dec, s)[0]
 
     def decode_elements(self, dec: Any, s: Any) -> tuple[np.ndarray, list]:
         """``tq`` of segment ``s`` and one trace line per syntax element (``famc-trace --elements``).
 
-        The trace buffer holds the most elements the block can have (3 modes, then
+        The trace buffer holds the most elements the block can have (3 modes, 3 weights, then
         prefix, lsb and sign of each of the 12·N·K values), so one decode suffices.
         """
         from famc.bitstream.syntax import TraceLine
         N, K = segment_sizes(s)
-        trace = sink.new_trace(tk.NUM_CLASSES + 3 * 12 * N * K)
+        trace = sink.new_trace(2 * tk.NUM_CLASSES + 3 * 12 * N * K)
         tq, rows = self._decode(dec, s, trace)
         return tq, [TraceLine(int(r[sink.T_BITPOS]), _element_name(r), None, _element_value(r))
                     for r in trace[:rows]]
@@ -283,7 +307,9 @@ class TransformCodec:
 
 def _where_name(where: np.ndarray) -> str:
     n, k, e = (int(v) for v in where[:3])
-    return "transform_pred_mode" if n < 0 else f"transform_residual[{n}][{k}][{e}]"
+    if n < 0:
+        return "transform_pred_mode" if n == -1 else "parent_innovation_weight"
+    return f"transform_residual[{n}][{k}][{e}]"
 
 
 def _renamed(exc: BitstreamError, element: str) -> BitstreamError:

@@ -3,10 +3,11 @@
 :func:`walk_transforms` is the one description of ``segment_transforms( )``: it
 asks a bin sink (:mod:`famc.bitstream.cabac.sink`) for every bin, so the same
 code decodes, encodes, counts bits for the encoder's decisions and traces every
-element.  It codes ``transform_pred_mode[c]`` (TU, cMax 2) per parameter class,
-then the values of ``tq`` (N, K, 12) frame by frame, part by part, entry by
+element.  It codes ``transform_pred_mode[c]`` and ``parent_innovation_weight[c]``
+(TU, cMax 2 each) per parameter class, then the values of ``tq`` (N, K, 12) frame by frame, part by part, entry by
 entry (:func:`code_residual`).  Each value is predicted along time from the
-decoded values of the same part and entry (7.4.3.2), and its residual ``r`` is
+decoded values of the same part and entry, plus ``w/2`` of the parent part's
+temporal innovation at the same frame (7.4.3.2), and its residual ``r`` is
 binarised as
 
 * ``transform_residual_abs_quotient`` = ``Abs(r) >> kR``: UEG0 (uCoff 12), its TU
@@ -21,8 +22,11 @@ The Rice parameter ``kR`` and the context set derive from the same magnitude, so
 the prefix codes a scale-normalised quantity whatever ``bl`` and ``bt`` are.
 Neighbouring parts of an articulated or elastic body move together: the
 parent's residual at the same frame predicts the magnitude and the sign of
-the part's own (docs/transforms.md, measurements).  Only contexts use it, never
-the prediction, so the prediction of a frame depends on earlier frames alone.
+the part's own (docs/transforms.md, measurements).  The parent's *innovation*
+``x_p − tpred_p`` (its value less its own temporal prediction) also enters the
+prediction with the signalled weight: the parent is decoded before the part in
+every frame (``parent[k] < k``), and with the weight 0 of a class the
+prediction of a frame depends on earlier frames alone.
 
 Errors never raise inside compiled code: the decoder records one of the
 ``TERR_*`` codes with the (n, k, e) of the value and stops; the Python wrapper
@@ -52,12 +56,15 @@ CTX_PER_SET = 4          #: TU prefix contexts of one set (bins 0, 1, 2, then 3 
 PREFIX_UCOFF = 12        #: uCoff of the UEG0 prefix
 RICE_OFFSET = 2          #: kR = Max(0, BitLength(a) - RICE_OFFSET)
 MAX_MODE = 2             #: transform_pred_mode 0..2
+MAX_WEIGHT = 2           #: parent_innovation_weight 0..2 (the innovation times w / 2)
 #: Contexts of the residual magnitudes; the sign contexts, then the mode flags follow them.
 NUM_VALUE_CONTEXTS = NUM_CLASSES * NUM_MAG_SETS * NUM_DIRECTIONS * CTX_PER_SET
 SIGN_CTX_PER_CLASS = 9   #: by the signs (-, 0 or absent, +) of the parent's and the previous residual
 NUM_SIGN_CONTEXTS = NUM_CLASSES * SIGN_CTX_PER_CLASS
 MODE_CTX_PER_CLASS = 2   #: TU(cMax 2) contexts of transform_pred_mode of one class
 MODE_CTX_OFFSET = NUM_VALUE_CONTEXTS + NUM_SIGN_CONTEXTS
+WEIGHT_CTX_PER_CLASS = 2  #: TU(cMax 2) contexts of parent_innovation_weight of one class
+WEIGHT_CTX_OFFSET = MODE_CTX_OFFSET + NUM_CLASSES * MODE_CTX_PER_CLASS
 
 #: Decoder error codes of the kernels (beyond the engine's own).
 TERR_NONE = 0
@@ -65,9 +72,10 @@ TERR_ENGINE = 1          #: the CABAC engine reported an error (dec_status / es[
 TERR_RANGE = 2           #: a reconstructed value lies outside its legal range
 
 #: Element ids of the trace rows (famc.bitstream.cabac.sink.TRACE_COLS), names in ELEMENT_NAMES.
-EL_MODE, EL_QUOTIENT, EL_LSB, EL_SIGN = 1, 2, 3, 4
+EL_MODE, EL_QUOTIENT, EL_LSB, EL_SIGN, EL_WEIGHT = 1, 2, 3, 4, 5
 ELEMENT_NAMES = {EL_MODE: "transform_pred_mode", EL_QUOTIENT: "transform_residual_abs_quotient",
-                 EL_LSB: "transform_residual_abs_lsb", EL_SIGN: "transform_residual_sign"}
+                 EL_LSB: "transform_residual_abs_lsb", EL_SIGN: "transform_residual_sign",
+                 EL_WEIGHT: "parent_innovation_weight"}
 
 
 @_inline
@@ -99,6 +107,19 @@ def prediction(tq, ident, n, k, e, mode):
     if n == 1:
         return x1
     return x1 + ((mode * (x1 - tq[n - 2, k, e])) >> 1)
+
+
+@_inline
+def full_prediction(tq, ident, parent, n, k, e, modes, weights):
+    """7.4.3.2: the temporal :func:`prediction` plus ``(w · (x[n][p][e] − tpred_p)) >> 1``, the
+    parent p's innovation at the same frame weighted by ``w = weights[cls(e)]`` (p decoded first)."""
+    c = param_class(e)
+    pred = prediction(tq, ident, n, k, e, modes[c])
+    p = parent[k]
+    w = weights[c]
+    if p >= 0 and w != 0:
+        pred += (w * (tq[n, p, e] - prediction(tq, ident, n, p, e, modes[c]))) >> 1
+    return pred
 
 
 @_inline
@@ -150,6 +171,18 @@ def _pred_modes(mode, st, data, out, ctx, acc, trace, modes, ctx_base):
         record(trace, acc, cost, pos, EL_MODE, c, -1, -1, m, base)
         if mode == SINK_DECODE:
             modes[c] = m
+
+
+@_inline
+def _parent_weights(mode, st, data, out, ctx, acc, trace, weights, ctx_base):
+    """``parent_innovation_weight[c]`` for c = 0..2: TU (cMax 2) on the class's two contexts (7.4.3.3)."""
+    for c in range(NUM_CLASSES):
+        base = ctx_base + WEIGHT_CTX_OFFSET + c * WEIGHT_CTX_PER_CLASS
+        cost, pos = mark(mode, st, acc, trace)
+        w = s_tu(mode, st, data, out, ctx, acc, weights[c], base, WEIGHT_CTX_PER_CLASS, MAX_WEIGHT)
+        record(trace, acc, cost, pos, EL_WEIGHT, c, -1, -1, w, base)
+        if mode == SINK_DECODE:
+            weights[c] = w
 
 
 @_inline
@@ -206,25 +239,30 @@ def _mark(mode, st, where, n, k, e):
 
 
 @transform_jit
-def walk_transforms(mode, st, data, out, ctx, acc, trace, tq, ident, modes, parent, res, ctx_base,
+def walk_transforms(mode, st, data, out, ctx, acc, trace, tq, ident, modes, weights, parent, res, ctx_base,
                     lin_max, tr_max, where):
     """segment_transforms( ) (7.4.3.2) over the sink ``mode``; returns a TERR_* code.
 
-    Decoding fills ``modes`` (3,), ``tq`` and ``res`` (N, K, 12) and stops at the
-    first engine error or value outside ``|x| <= lin_max`` (linear) / ``tr_max``,
-    ``where`` = (n, k, e, bitpos, value) naming it (n = -1: a mode).  Encoding and
-    counting read ``modes`` and ``tq`` (ranges checked by the caller) and fill
-    ``res``.  ``parent`` (K,) is the part tree (7.4.3.1, ``-1 <= parent[k] < k``).
+    Decoding fills ``modes`` and ``weights`` (3,), ``tq`` and ``res`` (N, K, 12) and
+    stops at the first engine error or value outside ``|x| <= lin_max`` (linear) /
+    ``tr_max``, ``where`` = (n, k, e, bitpos, value) naming it (n = -1: a mode,
+    n = -2: a weight).  Encoding and counting read ``modes``, ``weights`` and ``tq``
+    (ranges checked by the caller) and fill ``res``.  ``parent`` (K,) is the part tree
+    (7.4.3.1, ``-1 <= parent[k] < k``).
     """
     _mark(mode, st, where, -1, -1, -1)
     _pred_modes(mode, st, data, out, ctx, acc, trace, modes, ctx_base)
+    if mode == SINK_DECODE and dec_status(st) != 0:
+        return TERR_ENGINE
+    _mark(mode, st, where, -2, -1, -1)
+    _parent_weights(mode, st, data, out, ctx, acc, trace, weights, ctx_base)
     if mode == SINK_DECODE and dec_status(st) != 0:
         return TERR_ENGINE
     for n in range(tq.shape[0]):
         for k in range(tq.shape[1]):
             for e in range(12):
                 _mark(mode, st, where, n, k, e)
-                pred = prediction(tq, ident, n, k, e, modes[param_class(e)])
+                pred = full_prediction(tq, ident, parent, n, k, e, modes, weights)
                 r = code_residual(mode, st, data, out, ctx, acc, trace, res, parent, n, k, e,
                                   tq[n, k, e] - pred, ctx_base)
                 if mode != SINK_DECODE:
@@ -241,29 +279,29 @@ def walk_transforms(mode, st, data, out, ctx, acc, trace, tq, ident, modes, pare
 # ---- entry points: the walk over each sink (famc.bitstream.cabac.sink, "running a walk") ------
 
 @transform_jit
-def encode_transforms(es, out, ctx, acc, trace, no_data, tq, ident, modes, parent, res, ctx_base, lin_max,
-                      tr_max, where):
+def encode_transforms(es, out, ctx, acc, trace, no_data, tq, ident, modes, weights, parent, res, ctx_base,
+                      lin_max, tr_max, where):
     """:func:`walk_transforms` encoding."""
     restart(acc)
-    return walk_transforms(SINK_ENCODE, es, no_data, out, ctx, acc, trace, tq, ident, modes, parent, res,
-                           ctx_base, lin_max, tr_max, where)
+    return walk_transforms(SINK_ENCODE, es, no_data, out, ctx, acc, trace, tq, ident, modes, weights, parent,
+                           res, ctx_base, lin_max, tr_max, where)
 
 
 @transform_jit
-def decode_transforms(ds, data, ctx, acc, trace, no_out, tq, ident, modes, parent, res, ctx_base, lin_max,
-                      tr_max, where):
+def decode_transforms(ds, data, ctx, acc, trace, no_out, tq, ident, modes, weights, parent, res, ctx_base,
+                      lin_max, tr_max, where):
     """:func:`walk_transforms` decoding."""
-    return walk_transforms(SINK_DECODE, ds, data, no_out, ctx, acc, trace, tq, ident, modes, parent, res,
-                           ctx_base, lin_max, tr_max, where)
+    return walk_transforms(SINK_DECODE, ds, data, no_out, ctx, acc, trace, tq, ident, modes, weights, parent,
+                           res, ctx_base, lin_max, tr_max, where)
 
 
 @transform_jit
-def count_transforms(st, data, out, ctx, acc, trace, tq, ident, modes, parent, res, ctx_base, lin_max,
-                     tr_max, where):
-    """:func:`walk_transforms` counting: the cost of ``modes`` and ``tq`` from the states in ``ctx``
-    (advanced as the encoder would), added to ``acc[A_COST]``."""
-    return walk_transforms(SINK_COUNT, st, data, out, ctx, acc, trace, tq, ident, modes, parent, res,
-                           ctx_base, lin_max, tr_max, where)
+def count_transforms(st, data, out, ctx, acc, trace, tq, ident, modes, weights, parent, res, ctx_base,
+                     lin_max, tr_max, where):
+    """:func:`walk_transforms` counting: the cost of ``modes``, ``weights`` and ``tq`` from the states
+    in ``ctx`` (advanced as the encoder would), added to ``acc[A_COST]``."""
+    return walk_transforms(SINK_COUNT, st, data, out, ctx, acc, trace, tq, ident, modes, weights, parent,
+                           res, ctx_base, lin_max, tr_max, where)
 
 
 # numba checks only this file's source; the engine and the sinks it inlines live elsewhere.

@@ -137,6 +137,7 @@ SEGMENT_RESIDUALS = Walk("segment_residuals", _els(_for(
 
 SEGMENT_TRANSFORMS = Walk("segment_transforms", _els(
     _for("c = 0; c < 3; c++", "c", El("transform_pred_mode", ("c",))),
+    _for("c = 0; c < 3; c++", "c", El("parent_innovation_weight", ("c",))),
     _for("n = 0; n < N; n++", "n", _for("k = 0; k < K; k++", "k", _for(
         "e = 0; e < 12; e++", "e",
         El("transform_residual_abs_quotient", ("n", "k", "e")),

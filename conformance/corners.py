@@ -85,12 +85,14 @@ class _Builder:
         return process.identity_transforms(self.centroids(), bl, bt)
 
     def segment(self, tq: np.ndarray, levels: np.ndarray, bl: int, bt: int, qstep: int,
-                modes: tuple[int, int, int] = (0, 0, 0)) -> None:
-        """The next segment: ``modes`` is its transform_pred_mode per parameter class (7.4.3.2)."""
+                modes: tuple[int, int, int] = (0, 0, 0), weights: tuple[int, int, int] = (0, 0, 0)) -> None:
+        """The next segment: ``modes`` is its transform_pred_mode and ``weights`` its
+        parent_innovation_weight per parameter class (7.4.3.2)."""
         self.segments.append(AnimationSegmentPayload(
             ctx=self.ctx, segment_index=len(self.segments), transform_linear_bits=bl,
             transform_translation_bits=bt, residual_qstep=qstep,
-            transform_pred_mode=np.array(modes, dtype=np.int64), tq=np.asarray(tq, dtype=np.int64),
+            transform_pred_mode=np.array(modes, dtype=np.int64),
+            parent_innovation_weight=np.array(weights, dtype=np.int64), tq=np.asarray(tq, dtype=np.int64),
             levels=np.asarray(levels, dtype=np.int64)))
 
     def stream(self) -> bytes:
@@ -281,7 +283,8 @@ def part_corners() -> bytes:
     b = _Builder(faces, q1, position_bits=8, num_frames=4, segment_frames=4)
     b.skinning(labels, K, weight_bits=2, max_influences=2, used=used)
     tq = _random_motion(rng, b.identity(6, 2), 4, 6, 6)
-    b.segment(tq, np.zeros((4, V, 3), dtype=np.int64), 6, 2, 16)
+    # every part below the root predicted from its parent's innovation, weights 1, 2, 1 (7.4.3.2)
+    b.segment(tq, np.zeros((4, V, 3), dtype=np.int64), 6, 2, 16, weights=(1, 2, 1))
     return b.stream()
 
 
@@ -326,7 +329,8 @@ def residual_corners() -> bytes:
     levels[4] = 0
     levels[6, :, :2] = 0                       # z alone significant: coeff_sig_flag of z inferred
     tq = _random_motion(rng, b.identity(7, 1), 9, 7, 4)
-    b.segment(tq, levels, 7, 1, 24, modes=(1, 0, 0))          # diagonal entries extrapolated by half
+    # diagonal entries extrapolated by half; part 1 predicted from part 0's innovation, weights 2, 1, 2
+    b.segment(tq, levels, 7, 1, 24, modes=(1, 0, 0), weights=(2, 1, 2))
     # Segment 1: linear entries at ±(2^(bl+3) - 1) and beyond 2^(bl+2), translations at
     # ±(2^(20+bt) - 1): part 1 far on the negative side.
     bl, bt = 2, 0

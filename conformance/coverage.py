@@ -13,7 +13,7 @@ from famc.bitstream.headers import HashScope
 from famc.bitstream.influences import vertex_adjacency
 from famc.bitstream.skinning_model import MAX_WEIGHT_BITS
 from famc.bitstream.stream import parse_stream
-from famc.bitstream.transform_kernels import MAX_MODE, NUM_CLASSES
+from famc.bitstream.transform_kernels import MAX_MODE, MAX_WEIGHT, NUM_CLASSES
 from famc.bitstream.units import UnitType
 
 #: What the suite must exercise together (issue 5's list, and every precision of 7.3 and 7.4).
@@ -34,7 +34,8 @@ REQUIRED: frozenset[str] = frozenset(
     + [f"weight_bits={w}" for w in range(MAX_WEIGHT_BITS + 1)]
     + [f"transform_linear_bits={b}" for b in range(21)]
     + [f"transform_translation_bits={b}" for b in range(9)]
-    + [f"transform_pred_mode[{c}]={m}" for c in range(NUM_CLASSES) for m in range(MAX_MODE + 1)])
+    + [f"transform_pred_mode[{c}]={m}" for c in range(NUM_CLASSES) for m in range(MAX_MODE + 1)]
+    + [f"parent_innovation_weight[{c}]={w}" for c in range(NUM_CLASSES) for w in range(MAX_WEIGHT + 1)])
 
 
 def _components(faces: np.ndarray, V: int) -> int:
@@ -129,6 +130,7 @@ def stream_features(data: bytes) -> set[str]:
         if np.any(seg.levels):
             tags.add("residual_nonzero")
         tags |= {f"transform_pred_mode[{c}]={int(m)}" for c, m in enumerate(seg.transform_pred_mode)}
+        tags |= {f"parent_innovation_weight[{c}]={int(w)}" for c, w in enumerate(seg.parent_innovation_weight)}
     return tags
 
 

@@ -297,7 +297,9 @@ SUITE: tuple[StreamSpec, ...] = (
                 "part_label_prev_flag for a label beyond R(v)[7]; without decoded neighbours",
                 "the influence cap reached with candidates left; a weight of 20 at weight_bits 2",
                 "a negative weight mean (Floor); same-part neighbours decoded later",
-                "part tree: counts of repeated faces, a tie, a most-connected parent above the lowest"),
+                "part tree: counts of repeated faces, a tie, a most-connected parent above the lowest",
+                "parent_innovation_weight 1 / 2 / 1: every part below the root predicted from its "
+                "parent's innovation"),
                build="part_corners"),
     StreamSpec("famc_c19_residual_corners", "residual levels at every context branch and transforms at "
                "their range limits",
@@ -305,7 +307,8 @@ SUITE: tuple[StreamSpec, ...] = (
                 "every band class; a band whose only significant vertex is the last; a zero band "
                 "between significant ones; z alone significant",
                 "transform_linear_bits 2: linear entries of +-31 and beyond +-16",
-                "translations of +-(2^20 - 1) grid steps: negative positions"),
+                "translations of +-(2^20 - 1) grid steps: negative positions",
+                "parent_innovation_weight 2 / 1 / 2 with transform_pred_mode 1 / 0 / 0 (segment 0)"),
                build="residual_corners"),
     StreamSpec("famc_c20_asset_seams", "an exporter's asset: UV seams, quads, texture coordinates, materials",
                ("Asset profile (profile_idc 2), all four mesh flags",

@@ -294,6 +294,23 @@ _TRANSFORMS = (
        "(the text: 243 + 2c + Min(binIdx, 1)).", _TK,
        "        base = ctx_base + MODE_CTX_OFFSET + c * MODE_CTX_PER_CLASS",
        "        base = ctx_base + MODE_CTX_OFFSET"),
+    _m("weight_contexts_shared", "7.4.3.3", "The three parent_innovation_weight share two contexts "
+       "(the text: 249 + 2c + Min(binIdx, 1)).", _TK,
+       "        base = ctx_base + WEIGHT_CTX_OFFSET + c * WEIGHT_CTX_PER_CLASS",
+       "        base = ctx_base + WEIGHT_CTX_OFFSET"),
+    _m("parent_innovation_toward_zero", "7.4.3.2", "(w · (x_p − tpred_p)) >> 1 read as a division "
+       "rounding toward zero.", _TK,
+       "        pred += (w * (tq[n, p, e] - prediction(tq, ident, n, p, e, modes[c]))) >> 1",
+       "        pred += int((w * (tq[n, p, e] - prediction(tq, ident, n, p, e, modes[c]))) / 2)"),
+    _m("parent_innovation_not_halved", "7.4.3.2", "The weight counts whole innovations: "
+       "w · (x_p − tpred_p), not half of it.", _TK,
+       "        pred += (w * (tq[n, p, e] - prediction(tq, ident, n, p, e, modes[c]))) >> 1",
+       "        pred += w * (tq[n, p, e] - prediction(tq, ident, n, p, e, modes[c]))"),
+    _m("parent_innovation_previous_frame", "7.4.3.2", "The parent's innovation is taken one frame "
+       "earlier (the parent's values of frame n read as not yet available), none at frame 0.", _TK,
+       "        pred += (w * (tq[n, p, e] - prediction(tq, ident, n, p, e, modes[c]))) >> 1",
+       "        pred += (w * (tq[n - 1, p, e] - prediction(tq, ident, n - 1, p, e, modes[c]))) >> 1 "
+       "if n > 0 else 0"),
 )
 
 # ---------------------------------------------------------------------------------- prediction, output

@@ -253,11 +253,13 @@ def _skinning(grid, q1, faces, labels, K, tq, centroids, cfg, ctx) -> SkinningMo
 
 def encode_segment(model: _Model, tq: np.ndarray, index: int, cfg: EncoderConfig,
                    linear_bits: int | None = None,
-                   modes: np.ndarray | None = None) -> tuple[AnimationSegmentPayload, np.ndarray]:
+                   modes: np.ndarray | None = None,
+                   weights: np.ndarray | None = None) -> tuple[AnimationSegmentPayload, np.ndarray]:
     """One segment's payload and its reconstruction (grid units, int64), as the decoder will get it.
 
     ``tq`` are the segment's quantised transforms at ``linear_bits`` (default ``cfg``'s),
-    ``modes`` their ``transform_pred_mode`` (default :func:`transforms.choose_modes` of ``tq``).
+    ``modes`` their ``transform_pred_mode`` (default :func:`transforms.choose_modes` of ``tq``),
+    ``weights`` their ``parent_innovation_weight`` (default 0: the temporal prediction alone).
     """
     bl = cfg.linear_bits if linear_bits is None else linear_bits
     first, end = model.ctx.seq.segment_range(index)
@@ -285,7 +287,8 @@ def encode_segment(model: _Model, tq: np.ndarray, index: int, cfg: EncoderConfig
     payload = AnimationSegmentPayload(ctx=model.ctx, segment_index=index, transform_linear_bits=bl,
                                       transform_translation_bits=cfg.translation_bits,
                                       residual_qstep=cfg.residual_qstep, transform_pred_mode=modes,
-                                      tq=tq, levels=levels)
+                                      parent_innovation_weight=np.zeros(3, np.int64) if weights is None
+                                      else weights, tq=tq, levels=levels)
     # The decoder's reconstruction (8.3-8.5): the prediction plus the normative inverse DCT
     # of the final levels, which refine_levels has just computed (column by column, the
     # same integers as process.reconstruct_segment's; tests/test_streaming.py holds them equal).
@@ -293,15 +296,15 @@ def encode_segment(model: _Model, tq: np.ndarray, index: int, cfg: EncoderConfig
     return payload, rebuilt
 
 
-def quantised_transforms(model: _Model, A: np.ndarray, bl: int,
-                         cfg: EncoderConfig) -> tuple[np.ndarray, np.ndarray | None]:
-    """A segment's ``(tq, transform_pred_mode)`` at precision ``bl``: rate–distortion optimised
-    along time under the modes returned (:mod:`famc.encoder.transform_rdo`, λ =
-    ``transform_lambda`` · Δ²), or plainly rounded when ``transform_lambda`` is 0 (modes None:
-    :func:`encode_segment` chooses them for ``tq``)."""
+def quantised_transforms(model: _Model, A: np.ndarray, bl: int, cfg: EncoderConfig
+                         ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
+    """A segment's ``(tq, transform_pred_mode, parent_innovation_weight)`` at precision ``bl``:
+    rate–distortion optimised along time under the modes and weights returned
+    (:mod:`famc.encoder.transform_rdo`, λ = ``transform_lambda`` · Δ²), or plainly rounded when
+    ``transform_lambda`` is 0 (modes and weights None: :func:`encode_segment` chooses them)."""
     bt = cfg.translation_bits
     if cfg.transform_lambda <= 0.0:
-        return transforms.quantise_transforms(A, bl, bt), None
+        return transforms.quantise_transforms(A, bl, bt), None, None
     scaled = np.array(A, dtype=np.float64)
     scaled[..., :9] *= float(1 << bl)
     scaled[..., 9:] *= float(1 << bt)
@@ -388,8 +391,8 @@ def segment_candidate(model: _Model, A: np.ndarray, index: int, cfg: EncoderConf
     if done is not None and A is model.transforms and done[0] == cfg:
         payload, recon = done[1:]
     else:
-        tq, modes = quantised_transforms(model, A[first:end], bl, cfg)
-        payload, recon = encode_segment(model, tq, index, cfg, bl, modes)
+        tq, modes, weights = quantised_transforms(model, A[first:end], bl, cfg)
+        payload, recon = encode_segment(model, tq, index, cfg, bl, modes, weights)
     bits = 8 * len(write_payload(UnitType.ANIMATION_SEGMENT, payload))
     miss = model.grid[first:end] - recon
     sse = float(np.square(miss, out=miss).sum())    # in place: the same sum, no second temporary

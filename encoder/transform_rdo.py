@@ -42,9 +42,13 @@ from famc.bitstream.cabac import engine as en
 from famc.bitstream.cabac import jitcache, sink
 from famc.bitstream.cabac.engine import cabac_jit
 from famc.bitstream.transform_coding import PRE_CTX_STATE, transform_limits
-from famc.encoder.transforms import choose_modes
+from famc.encoder.transforms import ENTRY_CLASS, choose_modes
 
-__all__ = ["sensitivities", "rdo_quantise", "closed_loop"]
+__all__ = ["sensitivities", "rdo_quantise", "closed_loop", "choose_weights", "WEIGHT_CANDIDATES"]
+
+#: ``parent_innovation_weight`` values the encoder tries per segment (7.4.3.2: 0 .. MAX_WEIGHT).
+WEIGHT_CANDIDATES = tuple(range(tk.MAX_WEIGHT + 1))
+_CLASS_COLUMNS = [np.flatnonzero(ENTRY_CLASS == c) for c in range(tk.NUM_CLASSES)]
 
 #: The per-entry helpers are inlined into the loop at numba's IR level (a call with a dozen
 #: array arguments per candidate is what LLVM will not inline).
@@ -106,12 +110,13 @@ def _candidate(r0, i, pred, top):
 
 
 @_inline
-def _next_least(ctx, scratch, acc, st, data, out, trace, tq, res, ident, modes, parent, target, S,
+def _next_least(ctx, scratch, acc, st, data, out, trace, tq, res, ident, modes, weights, parent, target, S,
                 lam_fixed, limits, n, k, e):
     """The least ``J`` of entry (n, k, e) with the frames before it as they stand now (its parent's
-    residual at frame n, not chosen yet, counts as zero; the states are those of frame n − 1's
-    entry, close enough for a look-ahead)."""
-    pred = tk.prediction(tq, ident, n, k, e, modes[tk.param_class(e)])
+    residual at frame n, not chosen yet, counts as zero, and its parent's value is the rounded
+    target :func:`_closed_loop` put there; the states are those of frame n − 1's entry, close
+    enough for a look-ahead)."""
+    pred = tk.full_prediction(tq, ident, parent, n, k, e, modes, weights)
     d = target[n, k, e] - pred
     r0 = _round(d)
     best_j, last = np.inf, -(1 << 62)
@@ -127,13 +132,14 @@ def _next_least(ctx, scratch, acc, st, data, out, trace, tq, res, ident, modes, 
 
 
 @_inline
-def _choose(ctx, scratch, acc, st, data, out, trace, tq, res, ident, modes, parent, target, S, lam_fixed,
-            limits, n, k, e):
+def _choose(ctx, scratch, acc, st, data, out, trace, tq, res, ident, modes, weights, parent, target, S,
+            lam_fixed, limits, n, k, e):
     """The residual of entry (n, k, e) of least ``J = S · (r − d)² + λ · bits(r)`` (d = x* − pred)
     plus the least J of the same entry one frame later given r: a residual left uncorrected
     shifts the next prediction (by up to twice itself with extrapolation), which a choice of
-    this frame alone would not see; the zeros it favours then drift off the target."""
-    pred = tk.prediction(tq, ident, n, k, e, modes[tk.param_class(e)])
+    this frame alone would not see; the zeros it favours then drift off the target.  The
+    prediction is the decoder's (7.4.3.2), the parent's value at frame n already chosen."""
+    pred = tk.full_prediction(tq, ident, parent, n, k, e, modes, weights)
     d = target[n, k, e] - pred
     r0 = _round(d)
     best, best_j, last = 0, np.inf, -(1 << 62)
@@ -147,8 +153,8 @@ def _choose(ctx, scratch, acc, st, data, out, trace, tq, res, ident, modes, pare
         if n + 1 < tq.shape[0]:
             res[n, k, e] = r
             tq[n, k, e] = pred + r
-            j += _next_least(ctx, scratch, acc, st, data, out, trace, tq, res, ident, modes, parent,
-                             target, S, lam_fixed, limits, n + 1, k, e)
+            j += _next_least(ctx, scratch, acc, st, data, out, trace, tq, res, ident, modes, weights,
+                             parent, target, S, lam_fixed, limits, n + 1, k, e)
         if j < best_j:
             best, best_j = r, j
     res[n, k, e] = best
@@ -157,49 +163,93 @@ def _choose(ctx, scratch, acc, st, data, out, trace, tq, res, ident, modes, pare
 
 
 @cabac_jit
-def _closed_loop(target, ident, modes, parent, S, lam, limits, tq, res, ctx, scratch, acc, st, data, out,
-                 trace):
-    """Choose ``tq`` frame by frame, entry by entry in coding order; returns the chosen residuals'
-    cost (fixed point) as the counting sink charges it, the states in ``ctx`` advanced."""
+def _closed_loop(target, ident, modes, weights, parent, S, lam, limits, tq, res, ctx, scratch, acc, st, data,
+                 out, trace, class_bits):
+    """Choose ``tq`` frame by frame, entry by entry in coding order; ``class_bits`` (3,) gets the
+    chosen residuals' cost (fixed point) per parameter class as the counting sink charges it,
+    the states in ``ctx`` advanced."""
     lam_fixed = lam / sink.ONE_BIT
-    total = 0
     for n in range(tq.shape[0]):
+        if n + 1 < tq.shape[0]:
+            # The look-ahead's parent values at frame n + 1 (7.4.3.2 predicts from them), not
+            # chosen yet: their rounded targets, replaced by the choices when frame n + 1 comes.
+            for k in range(tq.shape[1]):
+                for e in range(12):
+                    tq[n + 1, k, e] = min(max(_round(target[n + 1, k, e]), -limits[e]), limits[e])
         for k in range(tq.shape[1]):
             for e in range(12):
-                r = _choose(ctx, scratch, acc, st, data, out, trace, tq, res, ident, modes, parent, target,
-                            S, lam_fixed, limits, n, k, e)
+                r = _choose(ctx, scratch, acc, st, data, out, trace, tq, res, ident, modes, weights, parent,
+                            target, S, lam_fixed, limits, n, k, e)
                 acc[sink.A_COST] = 0      # advance the live states by the value chosen
                 tk.code_residual(sink.SINK_COUNT, st, data, out, ctx, acc, trace, res, parent,
                                  n, k, e, r, 0)
-                total += acc[sink.A_COST]
-    return total
+                class_bits[tk.param_class(e)] += acc[sink.A_COST]
 
 
 def closed_loop(target: np.ndarray, ident: np.ndarray, modes: np.ndarray, parent: np.ndarray,
-                S: np.ndarray, lam: float, limits: np.ndarray) -> tuple[np.ndarray, float]:
-    """``(tq, bits of its residuals)``: the RD choice of every entry of ``target`` (N, K, 12) float,
-    priced from the states of a block whose ``segment_transforms`` start with :data:`PRE_CTX_STATE`.
+                S: np.ndarray, lam: float, limits: np.ndarray,
+                weights: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """``(tq, bits of its residuals per parameter class (3,))``: the RD choice of every entry of
+    ``target`` (N, K, 12) float under ``modes`` and ``parent_innovation_weight`` ``weights``
+    (None: 0), priced from the states of a block whose ``segment_transforms`` start with
+    :data:`PRE_CTX_STATE`.
 
     The states start as the coder's: the transforms open the segment's CABAC
-    block on contexts of their own (7.4, 9.2.1), and the mode bins that precede
-    the values use other contexts again, so they change no price.
+    block on contexts of their own (7.4, 9.2.1), and the mode and weight bins that
+    precede the values use other contexts again, so they change no price.
     """
     target = np.ascontiguousarray(target, dtype=np.float64)
-    ints = [np.ascontiguousarray(a, dtype=np.int64) for a in (ident, modes, parent)]
+    w = np.zeros(tk.NUM_CLASSES, dtype=np.int64) if weights is None else weights
+    ints = [np.ascontiguousarray(a, dtype=np.int64) for a in (ident, modes, w, parent)]
     tq = np.zeros(target.shape, dtype=np.int64)
     ctx = en.init_contexts(PRE_CTX_STATE)
     st, data, out = sink.count_state()
+    class_bits = np.zeros(tk.NUM_CLASSES, dtype=np.int64)
     # trace None: the walk's element function is compiled without its trace code.
-    total = _closed_loop(target, *ints, np.ascontiguousarray(S, dtype=np.float64), float(lam),
-                         np.ascontiguousarray(limits, dtype=np.int64), tq, np.zeros_like(tq), ctx,
-                         np.empty_like(ctx), sink.new_accumulator(meter=True), st, data, out, None)
-    return tq, total / sink.ONE_BIT
+    _closed_loop(target, *ints, np.ascontiguousarray(S, dtype=np.float64), float(lam),
+                 np.ascontiguousarray(limits, dtype=np.int64), tq, np.zeros_like(tq), ctx,
+                 np.empty_like(ctx), sink.new_accumulator(meter=True), st, data, out, None, class_bits)
+    return tq, class_bits / sink.ONE_BIT
+
+
+def choose_weights(target: np.ndarray, ident: np.ndarray, modes: np.ndarray, parent: np.ndarray,
+                   S: np.ndarray, lam: float, limits: np.ndarray,
+                   candidates: tuple[int, ...] = WEIGHT_CANDIDATES) -> tuple[np.ndarray, np.ndarray]:
+    """``(tq, parent_innovation_weight)``: per parameter class the weight of least
+    ``Σ S·err² + λ·bits`` over the class's entries, each candidate in the closed loop.
+
+    The classes are independent in the closed loop: an entry's prediction uses the
+    same entry of the same and the parent part (7.4.3.2), its contexts are its
+    class's own (7.4.3.3), so the entries of class c come out the same whatever the
+    other classes' weights.  One closed loop per candidate weight, all classes at
+    once, then the winner of each class, is the closed loop of the winning weights
+    (the tests hold them equal).  The weight 0 is always a candidate: no class can
+    cost more than the temporal prediction alone by this criterion.
+    """
+    best_j = np.full(tk.NUM_CLASSES, np.inf)
+    tq = np.zeros(target.shape, dtype=np.int64)
+    weights = np.zeros(tk.NUM_CLASSES, dtype=np.int64)
+    for w in candidates:
+        got, bits = closed_loop(target, ident, modes, parent, S, lam, limits,
+                                np.full(tk.NUM_CLASSES, w, dtype=np.int64))
+        err = np.asarray(S, dtype=np.float64)[None] * np.square(got - target)
+        for c in range(tk.NUM_CLASSES):
+            cols = _CLASS_COLUMNS[c]
+            j = float(err[..., cols].sum()) + lam * float(bits[c])
+            if j < best_j[c]:        # ties: the smaller weight, tried first
+                best_j[c] = j
+                weights[c] = w
+                tq[..., cols] = got[..., cols]
+    return tq, weights
 
 
 def rdo_quantise(A_scaled: np.ndarray, ident: np.ndarray, S: np.ndarray, lam: float,
-                 bl: int, bt: int, parent: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """``(tq, modes)``: a segment's ``tq`` (N, K, 12) int64 chosen for least ``Σ S·err² + λ·bits``
-    and the ``transform_pred_mode`` (3,) it was chosen under, which the writer must code.
+                 bl: int, bt: int, parent: np.ndarray | None = None,
+                 candidates: tuple[int, ...] = WEIGHT_CANDIDATES
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(tq, modes, weights)``: a segment's ``tq`` (N, K, 12) int64 chosen for least
+    ``Σ S·err² + λ·bits`` and the ``transform_pred_mode`` and ``parent_innovation_weight`` (3,)
+    it was chosen under, which the writer must code.
 
     ``A_scaled`` are the fitted transforms in quantiser units (linear × 2^bl,
     translation × 2^bt), ``ident`` the segment's identity transforms (8.3),
@@ -208,7 +258,8 @@ def rdo_quantise(A_scaled: np.ndarray, ident: np.ndarray, S: np.ndarray, lam: fl
     without it the chain ``k − 1``, the tree of parts that touch no lower part).
     The modes are :func:`choose_modes` of the plainly rounded fit: the closed loop
     predicts with them, so coding other modes would price residuals it never chose.
-    ``λ = 0`` gives the plain rounding.
+    The weights are :func:`choose_weights` over ``candidates`` (``(0,)``: the temporal
+    prediction alone).  ``λ = 0`` gives the plain rounding, with the weights 0.
     """
     target = np.asarray(A_scaled, dtype=np.float64)
     lin_max, tr_max = transform_limits(bl, bt)
@@ -216,10 +267,11 @@ def rdo_quantise(A_scaled: np.ndarray, ident: np.ndarray, S: np.ndarray, lam: fl
     plain = np.clip(np.sign(target) * np.floor(np.abs(target) + 0.5), -limits, limits).astype(np.int64)
     modes = choose_modes(plain, ident)
     if lam <= 0.0:
-        return plain, modes
+        return plain, modes, np.zeros(tk.NUM_CLASSES, dtype=np.int64)
     K = target.shape[1]
     tree = np.arange(K, dtype=np.int64) - 1 if parent is None else np.asarray(parent, dtype=np.int64)
-    return closed_loop(target, ident, modes, tree, S, lam, limits)[0], modes
+    tq, weights = choose_weights(target, ident, modes, tree, S, lam, limits, candidates)
+    return tq, modes, weights
 
 
 # numba checks only this file's source; the walk and the sinks it inlines live elsewhere.

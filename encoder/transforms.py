@@ -261,12 +261,8 @@ def _extrapolate(x1: np.ndarray, x2: np.ndarray, m: np.ndarray) -> np.ndarray:
     return x1 + ((m * (x1 - x2)) >> 1)
 
 
-def predict_frame(tq: np.ndarray, n: int, ident: np.ndarray, modes: np.ndarray) -> np.ndarray:
-    """7.4.3.2: the (K, 12) int64 prediction of frame ``n`` from the decoded frames ``tq[:n]``.
-
-    The same values as the walk's ``prediction`` (numpy; the tests build streams frame by
-    frame with it).
-    """
+def _temporal_frame(tq: np.ndarray, n: int, ident: np.ndarray, modes: np.ndarray) -> np.ndarray:
+    """7.4.3.2: the (K, 12) temporal prediction ``tpred`` of frame ``n`` from ``tq[:n]``."""
     if n == 0:
         return np.asarray(ident, dtype=np.int64).copy()
     x1 = np.asarray(tq[n - 1], dtype=np.int64)
@@ -276,8 +272,40 @@ def predict_frame(tq: np.ndarray, n: int, ident: np.ndarray, modes: np.ndarray) 
                         np.asarray(modes, dtype=np.int64)[ENTRY_CLASS])
 
 
-def transform_residuals(tq: np.ndarray, ident: np.ndarray, modes: np.ndarray) -> np.ndarray:
-    """7.4.3.2: the residual ``r`` of every value of ``tq`` (N, K, 12) under the per-class ``modes``.
+def _add_parent_innovation(pred: np.ndarray, x: np.ndarray, parent: np.ndarray | None,
+                           weights: np.ndarray | None) -> np.ndarray:
+    """7.4.3.2: ``pred + (w · (x[.., p, e] − pred[.., p, e])) >> 1`` on the parts with a parent
+    (``pred`` is the temporal prediction, ``x`` the values, both (..., K, 12))."""
+    if weights is None or parent is None or not np.any(weights):
+        return pred
+    parent = np.asarray(parent, dtype=np.int64)
+    has = np.flatnonzero(parent >= 0)
+    w = np.asarray(weights, dtype=np.int64)[ENTRY_CLASS]
+    innovation = x[..., parent[has], :] - pred[..., parent[has], :]
+    out = pred.copy()
+    out[..., has, :] += (w * innovation) >> 1
+    return out
+
+
+def predict_frame(tq: np.ndarray, n: int, ident: np.ndarray, modes: np.ndarray,
+                  parent: np.ndarray | None = None, weights: np.ndarray | None = None) -> np.ndarray:
+    """7.4.3.2: the (K, 12) int64 prediction of frame ``n`` from the decoded frames ``tq[:n]`` and,
+    with ``parent_innovation_weight`` ``weights`` (3,) and the part tree ``parent``, the parents'
+    values ``tq[n][parent[k]]`` (decoded before part k).
+
+    The same values as the walk's ``full_prediction`` (numpy; the tests build streams frame by
+    frame with it: the parts of frame n in order, each part's parent first).
+    """
+    tpred = _temporal_frame(tq, n, ident, modes)
+    if weights is None or not np.any(weights):
+        return tpred
+    return _add_parent_innovation(tpred, np.asarray(tq[n], dtype=np.int64), parent, weights)
+
+
+def transform_residuals(tq: np.ndarray, ident: np.ndarray, modes: np.ndarray,
+                        parent: np.ndarray | None = None, weights: np.ndarray | None = None) -> np.ndarray:
+    """7.4.3.2: the residual ``r`` of every value of ``tq`` (N, K, 12) under the per-class ``modes``
+    and parent innovation ``weights`` (None: 0).
 
     ``tq − predict_frame(tq, n, ...)`` for every n at once (numpy).
     """
@@ -288,7 +316,7 @@ def transform_residuals(tq: np.ndarray, ident: np.ndarray, modes: np.ndarray) ->
         pred[1] = tq[0]
     if tq.shape[0] > 2:
         pred[2:] = _extrapolate(tq[1:-1], tq[:-2], np.asarray(modes, dtype=np.int64)[ENTRY_CLASS])
-    return tq - pred
+    return tq - _add_parent_innovation(pred, tq, parent, weights)
 
 
 def choose_modes(tq: np.ndarray, ident: np.ndarray) -> np.ndarray:

@@ -48,8 +48,8 @@ def model_bits(model: Any, cfg: Any) -> int:
     from famc.bitstream.stream import write_payload
     from famc.encoder.pipeline import _compact, encode_segment, quantised_transforms
     first, end = model.ctx.seq.segment_range(0)
-    tq, modes = quantised_transforms(model, model.transforms[first:end], cfg.linear_bits, cfg)
-    segment, recon = encode_segment(model, tq, 0, cfg, cfg.linear_bits, modes)
+    tq, modes, weights = quantised_transforms(model, model.transforms[first:end], cfg.linear_bits, cfg)
+    segment, recon = encode_segment(model, tq, 0, cfg, cfg.linear_bits, modes, weights)
     # The winner's segment is not coded again (pipeline.best_segment takes it; int32: half the memory).
     model.primed[(0, cfg.linear_bits)] = (cfg, segment, _compact(recon))
     return 8 * (len(write_payload(UnitType.MESH, model.mesh))

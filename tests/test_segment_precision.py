@@ -23,9 +23,9 @@ def _cost(model, index: int, payload, recon) -> float:
 
 def _coded(model, cfg: EncoderConfig, bl: int):
     """Segment 0 coded at precision ``bl`` the way best_segment codes each candidate."""
-    tq, modes = pipeline.quantised_transforms(model, model.transforms[slice(*model.ctx.seq.segment_range(0))],
+    tq, modes, weights = pipeline.quantised_transforms(model, model.transforms[slice(*model.ctx.seq.segment_range(0))],
                                               bl, cfg)
-    return pipeline.encode_segment(model, tq, 0, cfg, bl, modes)
+    return pipeline.encode_segment(model, tq, 0, cfg, bl, modes, weights)
 
 
 def test_a_far_too_coarse_precision_walks_past_the_window_and_beats_it(monkeypatch):
@@ -37,9 +37,9 @@ def test_a_far_too_coarse_precision_walks_past_the_window_and_beats_it(monkeypat
     seen: list[int] = []
     real = pipeline.encode_segment
 
-    def recording(model_, tq, index, cfg_, bl=None, modes=None):
+    def recording(model_, tq, index, cfg_, bl=None, modes=None, weights=None):
         seen.append(bl)
-        return real(model_, tq, index, cfg_, bl, modes)
+        return real(model_, tq, index, cfg_, bl, modes, weights)
     monkeypatch.setattr(pipeline, "encode_segment", recording)
     payload, recon = pipeline.best_segment(model, model.transforms, 0, cfg)
     chosen = payload.transform_linear_bits

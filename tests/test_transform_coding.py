@@ -45,10 +45,12 @@ CODEC = TransformCodec(ctx_base=2)
 PRE = np.concatenate([np.full(2, 64, np.uint8), CODEC.pre_ctx_state])
 
 
-def encode(s: Any, tq: np.ndarray, modes: Any = None) -> bytes:
-    """``tq`` coded with ``modes`` (default: the encoder's choice for it, stored in ``s``)."""
+def encode(s: Any, tq: np.ndarray, modes: Any = None, weights: Any = None) -> bytes:
+    """``tq`` coded with ``modes`` (default: the encoder's choice for it, stored in ``s``) and
+    ``weights`` (default 0)."""
     K = s.ctx.get(UnitType.SKINNING_MODEL).num_parts
     s.transform_pred_mode = choose_modes(tq, _identity(s, K)) if modes is None else modes
+    s.parent_innovation_weight = np.zeros(3, np.int64) if weights is None else weights
     enc = CabacEncoder(PRE)
     CODEC.encode(enc, s, tq)
     return enc.finish()
@@ -243,6 +245,7 @@ class Segment:
     transform_linear_bits: int = 0
     transform_translation_bits: int = 0
     transform_pred_mode: Any = None
+    parent_innovation_weight: Any = None
     tq: Any = None
     tail: int = 0
     extra: list = field(default_factory=list)
@@ -261,13 +264,14 @@ def test_inside_a_syntax_structure():
     q1, labels = random_model(rng, 30, 3)
     ns = make_segment(q1, labels, 3, 7, 9, 2)
     s = Segment(ctx=ns.ctx, transform_linear_bits=9, transform_translation_bits=2,
-                transform_pred_mode=np.array([1, 0, 2]), tq=rng.integers(-4000, 4000, (7, 3, 12)), tail=42)
+                transform_pred_mode=np.array([1, 0, 2]), parent_innovation_weight=np.array([2, 0, 1]),
+                tq=rng.integers(-4000, 4000, (7, 3, 12)), tail=42)
     w = SyntaxWriter(BitWriter())
     structure(w, s)
     back = Segment(ctx=ns.ctx, transform_linear_bits=9, transform_translation_bits=2)
     structure(SyntaxReader(BitReader(w.w.to_bytes())), back)
     assert np.array_equal(back.tq, s.tq) and back.tail == 42
-    assert back.transform_pred_mode.tolist() == [1, 0, 2]
+    assert back.transform_pred_mode.tolist() == [1, 0, 2] and back.parent_innovation_weight.tolist() == [2, 0, 1]
     assert "7 frames x 3 parts" in CODEC.summary(back.tq)
 
 

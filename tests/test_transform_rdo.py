@@ -93,7 +93,7 @@ def test_refit_keeps_a_part_without_vertices_and_one_hot_fits():
 
 
 def coded_bits(tq: np.ndarray, q1: np.ndarray, labels: np.ndarray, K: int, bl: int, bt: int,
-               modes: np.ndarray | None = None) -> int:
+               modes: np.ndarray | None = None, weights: np.ndarray | None = None) -> int:
     N = tq.shape[0]
     units = {UnitType.MESH: types.SimpleNamespace(q1=q1, faces=np.zeros((0, 3), dtype=np.int64),
                                                     coded_faces=np.zeros((0, 3), dtype=np.int64)),
@@ -103,7 +103,8 @@ def coded_bits(tq: np.ndarray, q1: np.ndarray, labels: np.ndarray, K: int, bl: i
     ident = identity_transforms(part_centroids(q1, labels, K), bl, bt)
     s = types.SimpleNamespace(ctx=ctx, segment_index=0, transform_linear_bits=bl,
                               transform_translation_bits=bt,
-                              transform_pred_mode=choose_modes(tq, ident) if modes is None else modes)
+                              transform_pred_mode=choose_modes(tq, ident) if modes is None else modes,
+                              parent_innovation_weight=np.zeros(3, np.int64) if weights is None else weights)
     codec = TransformCodec()
     enc = CabacEncoder(codec.pre_ctx_state)
     codec.encode(enc, s, tq)
@@ -124,12 +125,13 @@ def test_rd_quantiser_trades_jitter_for_rate_and_lambda_zero_is_rounding():
     ident = identity_transforms(c.astype(np.int64), bl, bt)
     S = sensitivities(q1, c, inf, weights, wb, bl, bt)
     plain = quantise_transforms(A, bl, bt)
-    tq0, modes0 = rdo_quantise(scaled, ident, S, 0.0, bl, bt)
+    tq0, modes0, weights0 = rdo_quantise(scaled, ident, S, 0.0, bl, bt)
     assert np.array_equal(tq0, plain) and np.array_equal(modes0, choose_modes(plain, ident))
+    assert not np.any(weights0)                 # the plain rounding predicts along time only
     lam = 0.05 * float(np.median(S))
-    tq, modes = rdo_quantise(scaled, ident, S, lam, bl, bt)
+    tq, modes, chosen = rdo_quantise(scaled, ident, S, lam, bl, bt)
     assert np.array_equal(modes, modes0)        # the closed loop predicted with the plain fit's modes
-    assert coded_bits(tq, q1, labels, 2, bl, bt, modes) < 0.9 * coded_bits(plain, q1, labels, 2, bl, bt)
+    assert coded_bits(tq, q1, labels, 2, bl, bt, modes, chosen) < 0.9 * coded_bits(plain, q1, labels, 2, bl, bt)
     # the error it accepts is bounded by the λ trade: each entry's within a few units
     assert np.abs(tq - scaled).max() < 8
     w = weights / float(1 << wb)
@@ -159,7 +161,7 @@ def test_the_quantiser_prices_with_the_coder_itself():
     tq, bits = closed_loop(target, ident, modes, parent, S, 3.0, limits)
     ctx = en.init_contexts(PRE_CTX_STATE)
     modes_only = count_transforms(ctx.copy(), tq[:0], ident, modes, parent)
-    assert bits == count_transforms(ctx, tq, ident, modes, parent) - modes_only > 0
+    assert bits.sum() == count_transforms(ctx, tq, ident, modes, parent) - modes_only > 0
 
 
 def test_each_choice_is_the_cheapest_candidate():
@@ -172,4 +174,4 @@ def test_each_choice_is_the_cheapest_candidate():
     assert np.abs(near - target).max() <= 0.5 + 1e-9
     cheap, bits = closed_loop(target, ident, modes, parent, S, 1e9, limits)
     res = cheap - np.stack([predict_frame(cheap, n, ident, modes) for n in range(12)])
-    assert np.all(res == 0) and bits < 0.2 * 12 * 3 * 12     # zeros everywhere, far under a bit each
+    assert np.all(res == 0) and bits.sum() < 0.2 * 12 * 3 * 12     # zeros everywhere, far under a bit each

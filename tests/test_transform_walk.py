@@ -19,7 +19,7 @@ from famc.bitstream.transform_coding import (PRE_CTX_STATE, count_transforms, de
 from famc.bitstream.units import UnitType
 from famc.encoder.transforms import predict_frame
 
-MODE, QUO, LSB, SGN = tk.EL_MODE, tk.EL_QUOTIENT, tk.EL_LSB, tk.EL_SIGN
+MODE, QUO, LSB, SGN, WGT = tk.EL_MODE, tk.EL_QUOTIENT, tk.EL_LSB, tk.EL_SIGN, tk.EL_WEIGHT
 
 # ---- the tiny block: N = 2 frames, K = 2 parts, part 1's parent is part 0 --------------------
 PARENT = np.array([-1, 0], dtype=np.int64)
@@ -71,6 +71,7 @@ BY_HAND = {
 def _expected() -> list[tuple[int, int, int, int, int, int, int]]:
     """(element, i0, i1, i2, value, ctxIdx, FL length) of the tiny block in coding order."""
     rows = [(MODE, c, -1, -1, int(MODES[c]), 243 + 2 * c, 0) for c in range(3)]   # TU, cMax 2
+    rows += [(WGT, c, -1, -1, 0, 249 + 2 * c, 0) for c in range(3)]      # TU, cMax 2
     for n in range(2):
         for k in range(2):
             for e in range(12):
@@ -102,7 +103,7 @@ def test_its_bins_are_the_hand_computed_ones():
     encode_transforms(walk, TQ, IDENT, MODES, PARENT)
     by_hand = _encoder()
     for el, i0, _, _, value, ctx, nbits in _expected():
-        if el == MODE:
+        if el in (MODE, WGT):
             by_hand.tu(value, ctx, 2, 2)
         elif el == QUO:
             by_hand.uegk(value, ctx, tk.CTX_PER_SET, 0, tk.PREFIX_UCOFF)
@@ -119,9 +120,9 @@ def test_decoding_the_tiny_block_traces_the_same_elements():
     dec = CabacDecoder(enc.finish(), pre_ctx_state=PRE_CTX_STATE)
     trace = sink.new_trace(200)
     # any precision whose range holds the values will do: bl = 4 allows |x| <= 127
-    tq, modes, rows = decode_transforms(dec, (2, 2), IDENT, PARENT, transform_limits(4, 0), trace=trace)
+    tq, modes, weights, rows = decode_transforms(dec, (2, 2), IDENT, PARENT, transform_limits(4, 0), trace=trace)
     dec.finish()
-    assert np.array_equal(tq, TQ) and np.array_equal(modes, MODES)
+    assert np.array_equal(tq, TQ) and np.array_equal(modes, MODES) and not np.any(weights)
     assert _rows(trace, rows) == [r[:6] for r in _expected()]
     assert np.all(np.diff(trace[:rows, sink.T_BITPOS]) >= 0) and trace[0, sink.T_BITPOS] > 0
     # the meter: a bypass-only lsb costs exactly its FL length
@@ -183,10 +184,13 @@ def _tq_from_trace(obj, found: list[Element]) -> dict[str, np.ndarray]:
     N, K = segment_sizes(obj)
     ident, parent = _identity(obj, K), _parents(obj, K)
     modes = np.zeros(3, dtype=np.int64)
+    weights = np.zeros(3, dtype=np.int64)
     parts: dict[tuple[int, ...], dict[str, int]] = {}
     for e in found:
         if e.name == "transform_pred_mode":
             modes[e.idx[0]] = e.value
+        elif e.name == "parent_innovation_weight":
+            weights[e.idx[0]] = e.value
         else:
             parts.setdefault(e.idx, {})[e.name.rsplit("_", 1)[-1]] = e.value
     res = np.zeros((N, K, 12), dtype=np.int64)
@@ -198,7 +202,8 @@ def _tq_from_trace(obj, found: list[Element]) -> dict[str, np.ndarray]:
                 krice = int(tk.value_params(res, parent, n, k, e, 0)[0])
                 mag = (got["quotient"] << krice) | got.get("lsb", 0)
                 res[n, k, e] = -mag if got.get("sign", 0) else mag
-        tq[n] = predict_frame(tq, n, ident, modes) + res[n]
+        for k in range(K):          # in coding order: the parent's value at frame n first
+            tq[n, k] = predict_frame(tq, n, ident, modes, parent, weights)[k] + res[n, k]
     return {"tq": tq}
 
 

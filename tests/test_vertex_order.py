@@ -242,9 +242,9 @@ def test_the_winners_priced_segment_is_not_coded_again(variant, monkeypatch):
     monkeypatch.setattr(choice, "model_bits", priced)
     real, calls = pipeline.encode_segment, []
 
-    def counted(model, tq, index, cfg, linear_bits=None, modes=None):
+    def counted(model, tq, index, cfg, linear_bits=None, modes=None, weights=None):
         calls.append((index, linear_bits, model.layout.ordered))
-        return real(model, tq, index, cfg, linear_bits, modes)
+        return real(model, tq, index, cfg, linear_bits, modes, weights)
     monkeypatch.setattr(pipeline, "encode_segment", counted)
     assert encode_animation(variant.frames, variant.faces).data == before
     first = [c for c in calls if c[0] == 0]
