@@ -173,6 +173,56 @@ def test_encoder_checks_ranges_and_shape():
         CODEC.encode(CabacEncoder(np.full(NUM_CONTEXTS, 64, np.uint8)), s, tq * 0)
 
 
+def _text_prediction(tq, ident, parent, modes, weights, n: int, k: int, e: int) -> int:
+    """7.4.3.2 as the text writes it, in Python integers (``>>`` rounds towards −∞)."""
+    c = int(tk.param_class(e))
+
+    def tpred(j: int) -> int:
+        if n == 0:
+            return int(ident[j][e])
+        x1 = int(tq[n - 1][j][e])
+        return x1 if n == 1 else x1 + ((int(modes[c]) * (x1 - int(tq[n - 2][j][e]))) >> 1)
+    pred, p, w = tpred(k), int(parent[k]), int(weights[c])
+    if p >= 0 and w != 0:
+        pred += (w * (int(tq[n][p][e]) - tpred(p))) >> 1
+    return pred
+
+
+@settings(max_examples=40)
+@given(segments(), st.lists(st.integers(0, tk.MAX_MODE), min_size=3, max_size=3),
+       st.lists(st.integers(0, tk.MAX_WEIGHT), min_size=3, max_size=3))
+def test_parent_innovation_weights_round_trip_and_predict_as_the_text(case, modes, weights):
+    # Extreme values with weight 2 give the largest residuals of 7.4.3.4 (|r| <= 8X).
+    s, tq = case
+    K = tq.shape[1]
+    modes, weights = np.array(modes, dtype=np.int64), np.array(weights, dtype=np.int64)
+    data = encode(s, tq, modes, weights)
+    s.parent_innovation_weight = None
+    assert np.array_equal(decode(s, data), tq) and s.parent_innovation_weight.tolist() == weights.tolist()
+    ident = _identity(s, K)
+    parent = part_parents(s.ctx.get(UnitType.MESH).coded_faces, s.ctx.get(UnitType.SKINNING_MODEL).labels, K)
+    residuals = transform_residuals(tq, ident, modes, parent, weights)
+    for n in range(tq.shape[0]):
+        expect = np.array([[_text_prediction(tq, ident, parent, modes, weights, n, k, e) for e in range(12)]
+                           for k in range(K)])
+        assert np.array_equal(predict_frame(tq, n, ident, modes, parent, weights), expect)
+        assert np.array_equal(residuals[n], tq[n] - expect)
+
+
+def test_writer_codes_the_weights_it_is_given_and_refuses_others():
+    rng = np.random.default_rng(5)
+    q1, labels = random_model(rng, 12, 3)
+    s = make_segment(q1, labels, 3, 4, 6, 1)
+    tq = np.cumsum(rng.integers(-3, 4, (4, 3, 12)), axis=0) + _identity(s, 3)
+    modes = np.array([2, 1, 0])
+    zero = encode(s, tq, modes, np.zeros(3, np.int64))
+    assert encode(s, tq, modes, np.array([2, 1, 2])) != zero         # the weights change the residuals
+    for bad in (None, [0, 1], [0, 3, 0], [-1, 0, 0], [0.0, 1.0, 0.0]):
+        s.parent_innovation_weight = bad
+        with pytest.raises(BitstreamError, match="parent_innovation_weight"):
+            CODEC.encode(CabacEncoder(PRE), s, tq)
+
+
 def test_writer_codes_the_modes_it_is_given_and_decides_nothing():
     """transform_pred_mode is the encoder's input to the writer (7.4.3.2); the decoder stores it."""
     rng = np.random.default_rng(3)

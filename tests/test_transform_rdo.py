@@ -11,9 +11,9 @@ from famc.bitstream.transform_coding import PRE_CTX_STATE, TransformCodec, count
 from famc.bitstream.cabac import engine as en
 from famc.bitstream.cabac.coder import CabacEncoder
 from famc.bitstream.units import UnitType
-from famc.encoder.transform_rdo import closed_loop, rdo_quantise, sensitivities
-from famc.encoder.transforms import (choose_modes, fit_part_transforms, predict_frame, quantise_transforms,
-                                     refit_for_skinning)
+from famc.encoder.transform_rdo import choose_weights, closed_loop, rdo_quantise, sensitivities
+from famc.encoder.transforms import (ENTRY_CLASS, choose_modes, fit_part_transforms, predict_frame,
+                                     quantise_transforms, refit_for_skinning)
 
 
 def skinned(A: np.ndarray, q1: np.ndarray, c: np.ndarray, inf: np.ndarray, w: np.ndarray) -> np.ndarray:
@@ -175,3 +175,26 @@ def test_each_choice_is_the_cheapest_candidate():
     cheap, bits = closed_loop(target, ident, modes, parent, S, 1e9, limits)
     res = cheap - np.stack([predict_frame(cheap, n, ident, modes) for n in range(12)])
     assert np.all(res == 0) and bits.sum() < 0.2 * 12 * 3 * 12     # zeros everywhere, far under a bit each
+
+
+def test_the_weights_chosen_per_class_are_the_closed_loop_of_the_winners():
+    # Parts sharing one motion (the parent's innovation predicts the child's) in the
+    # translations, independent jitter elsewhere: each class's winner is its least J, the
+    # assembled transforms are exactly the closed loop under the winning weights, and no
+    # class costs more J than with the weight 0.
+    rng = np.random.default_rng(9)
+    target, ident, S, parent, limits = _jittery(rng, N=16, K=4)
+    parent = np.array([-1, 0, 1, 1], dtype=np.int64)
+    common = np.cumsum(rng.normal(scale=6.0, size=(16, 1, 3)), axis=0)
+    target[..., 9:] += common
+    modes, lam = np.array([2, 2, 2], dtype=np.int64), 3.0
+    tq, weights = choose_weights(target, ident, modes, parent, S, lam, limits)
+    assert weights[2] > 0
+    again, _ = closed_loop(target, ident, modes, parent, S, lam, limits, weights)
+    assert np.array_equal(tq, again)
+    _, bits = closed_loop(target, ident, modes, parent, S, lam, limits, weights)
+    base, base_bits = closed_loop(target, ident, modes, parent, S, lam, limits)
+    for c in range(3):
+        cols = ENTRY_CLASS == c
+        j = lambda q, b: float((S[None] * (q - target) ** 2)[..., cols].sum()) + lam * b[c]  # noqa: E731
+        assert j(tq, bits) <= j(base, base_bits)

@@ -114,6 +114,29 @@ def test_its_bins_are_the_hand_computed_ones():
     assert walk.finish() == by_hand.finish()
 
 
+def test_the_parent_innovation_enters_the_prediction_as_computed_by_hand():
+    # Weights (2, 0, 1): part 1 at frame 0 is predicted by its identity plus w/2 of part 0's
+    # displacement from its own identity (7.4.3.2).  e = 0 (class 0, w 2): 1 + (2 · 3) >> 1 = 4,
+    # x = 3, r = -1.  e = 9 (class 2, w 1): 5 + (1 · -1) >> 1 = 5 - 1 = 4 (>> 1 rounds towards
+    # -inf; a division would give 5), x = 5, r = 1.  Part 0 (no parent) codes as before.
+    weights = np.array([2, 0, 1], dtype=np.int64)
+    trace = sink.new_trace(200)
+    enc = _encoder()
+    encode_transforms(enc, TQ, IDENT, MODES, PARENT, trace=trace, weights=weights)
+    rows = int(np.count_nonzero(trace[:, sink.T_ELEMENT]))
+    got = {}
+    for el, n, k, e, value, _ in _rows(trace, rows):
+        if el == WGT:
+            got[("w", n)] = value
+        elif el in (QUO, SGN) and (n, k) == (0, 1) and e in (0, 9):
+            got[(el, e)] = value
+    assert got == {("w", 0): 2, ("w", 1): 0, ("w", 2): 1, (QUO, 0): 1, (SGN, 0): 1, (QUO, 9): 1, (SGN, 9): 0}
+    dec = CabacDecoder(enc.finish(), pre_ctx_state=PRE_CTX_STATE)
+    tq, modes, back, _ = decode_transforms(dec, (2, 2), IDENT, PARENT, transform_limits(4, 0))
+    dec.finish()
+    assert np.array_equal(tq, TQ) and np.array_equal(back, weights)
+
+
 def test_decoding_the_tiny_block_traces_the_same_elements():
     enc = _encoder()
     encode_transforms(enc, TQ, IDENT, MODES, PARENT)
@@ -208,7 +231,7 @@ def _tq_from_trace(obj, found: list[Element]) -> dict[str, np.ndarray]:
 
 
 @pytest.mark.parametrize("name", ["famc_c02_rigid_segments", "famc_c12_transform_precisions",
-                                  "famc_c15_no_faces"])
+                                  "famc_c15_no_faces", "famc_c18_part_corners", "famc_c19_residual_corners"])
 def test_the_element_trace_is_complete(name):
     found = check_trace_complete(name, UnitType.ANIMATION_SEGMENT, tk.ELEMENT_NAMES.values(), _tq_from_trace)
     assert {e.name for e in found} >= {"transform_pred_mode", "transform_residual_abs_quotient",
