@@ -9,6 +9,7 @@ so 1.10 means the variant needs 10 % more bits for the same quality.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 from dataclasses import replace
 from pathlib import Path
@@ -17,6 +18,7 @@ from famc.conformance.evaluation.ratio import rate_ratio
 from famc.conformance.metrics import kg_error
 from famc.encoder.config import EncoderConfig
 from famc.encoder.formats import read_animation
+from famc.encoder import transform_rdo
 from famc.encoder.pipeline import encode_animation
 
 DATA = Path(__file__).resolve().parent.parent.parent / "shared" / "data"
@@ -34,7 +36,24 @@ VARIANTS = {
     "segments of 16 frames": dict(segment_frames=16),
     "criterion 'increase'": dict(criterion="increase"),
     "grid and transform precision by trial (grid_rule)": dict(grid_trial=True),
+    # An encoder choice without a config key: the encoder only ever tries the weight 0, so every
+    # segment codes parent_innovation_weight 0 0 0 (one process: the patch must reach the quantiser).
+    "parent innovation weights forced to 0": dict(jobs=1),
 }
+
+
+@contextlib.contextmanager
+def _weights_zero():
+    saved = transform_rdo.WEIGHT_CANDIDATES
+    transform_rdo.WEIGHT_CANDIDATES = (0,)
+    try:
+        yield
+    finally:
+        transform_rdo.WEIGHT_CANDIDATES = saved
+
+
+#: Variants that change the encoder beyond its options.
+PATCHES = {"parent innovation weights forced to 0": _weights_zero}
 
 
 def curve(frames, faces, **options):
@@ -58,7 +77,8 @@ def main(argv: list[str] | None = None) -> int:
         a = read_animation(DATA / f"{seq}.obj", DATA / f"{seq}.pc2")
         base = curve(a.frames, a.faces)
         for name in chosen:
-            rows[name].append(rate_ratio(curve(a.frames, a.faces, **VARIANTS[name]), base))
+            with PATCHES.get(name, contextlib.nullcontext)():
+                rows[name].append(rate_ratio(curve(a.frames, a.faces, **VARIANTS[name]), base))
     for name, ratios in rows.items():
         print(f"{name:<44} " + " ".join(f"{'n/a' if r is None else f'{r:.3f}':>13}" for r in ratios))
     return 0

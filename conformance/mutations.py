@@ -294,7 +294,7 @@ _TRANSFORMS = (
        "(the text: 243 + 2c + Min(binIdx, 1)).", _TK,
        "        base = ctx_base + MODE_CTX_OFFSET + c * MODE_CTX_PER_CLASS",
        "        base = ctx_base + MODE_CTX_OFFSET"),
-    _m("weight_contexts_shared", "7.4.3.3", "The three parent_innovation_weight share two contexts "
+    _m("innovation_weight_contexts_shared", "7.4.3.3", "The three parent_innovation_weight share two contexts "
        "(the text: 249 + 2c + Min(binIdx, 1)).", _TK,
        "        base = ctx_base + WEIGHT_CTX_OFFSET + c * WEIGHT_CTX_PER_CLASS",
        "        base = ctx_base + WEIGHT_CTX_OFFSET"),

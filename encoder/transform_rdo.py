@@ -245,8 +245,7 @@ def choose_weights(target: np.ndarray, ident: np.ndarray, modes: np.ndarray, par
 
 def rdo_quantise(A_scaled: np.ndarray, ident: np.ndarray, S: np.ndarray, lam: float,
                  bl: int, bt: int, parent: np.ndarray | None = None,
-                 candidates: tuple[int, ...] = WEIGHT_CANDIDATES
-                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                 candidates: tuple[int, ...] | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(tq, modes, weights)``: a segment's ``tq`` (N, K, 12) int64 chosen for least
     ``Σ S·err² + λ·bits`` and the ``transform_pred_mode`` and ``parent_innovation_weight`` (3,)
     it was chosen under, which the writer must code.
@@ -258,8 +257,9 @@ def rdo_quantise(A_scaled: np.ndarray, ident: np.ndarray, S: np.ndarray, lam: fl
     without it the chain ``k − 1``, the tree of parts that touch no lower part).
     The modes are :func:`choose_modes` of the plainly rounded fit: the closed loop
     predicts with them, so coding other modes would price residuals it never chose.
-    The weights are :func:`choose_weights` over ``candidates`` (``(0,)``: the temporal
-    prediction alone).  ``λ = 0`` gives the plain rounding, with the weights 0.
+    The weights are :func:`choose_weights` over ``candidates`` (default
+    :data:`WEIGHT_CANDIDATES`, read at the call: benchmarks/ablation.py sets it to ``(0,)``,
+    the temporal prediction alone).  ``λ = 0`` gives the plain rounding, with the weights 0.
     """
     target = np.asarray(A_scaled, dtype=np.float64)
     lin_max, tr_max = transform_limits(bl, bt)
@@ -270,7 +270,8 @@ def rdo_quantise(A_scaled: np.ndarray, ident: np.ndarray, S: np.ndarray, lam: fl
         return plain, modes, np.zeros(tk.NUM_CLASSES, dtype=np.int64)
     K = target.shape[1]
     tree = np.arange(K, dtype=np.int64) - 1 if parent is None else np.asarray(parent, dtype=np.int64)
-    tq, weights = choose_weights(target, ident, modes, tree, S, lam, limits, candidates)
+    tq, weights = choose_weights(target, ident, modes, tree, S, lam, limits,
+                                 WEIGHT_CANDIDATES if candidates is None else candidates)
     return tq, modes, weights
 
 
