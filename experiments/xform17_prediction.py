@@ -66,7 +66,9 @@ def variants(name: str, frames: np.ndarray, faces: np.ndarray, qp: int) -> dict[
     last = None
     for s in range(seq.num_segments):
         first, end = seq.segment_range(s)
-        tq, modes = quantised_transforms(model, model.transforms[first:end], bl, cfg)
+        # the weights 0 (the quantiser before issue 14, WEIGHT_CANDIDATES patched below): the
+        # temporal residuals this script measures are then the coded ones
+        tq, modes, _ = quantised_transforms(model, model.transforms[first:end], bl, cfg)
         d = transforms.transform_residuals(tq, ident, modes)          # temporal innovations
         dp = np.where(has_parent, d[:, np.maximum(parent, 0)], 0)
         cont = d.copy()
@@ -101,4 +103,6 @@ def main() -> int:
 
 
 if __name__ == "__main__":
+    from famc.encoder import transform_rdo
+    transform_rdo.WEIGHT_CANDIDATES = (0,)      # the encoder these measurements were made with
     sys.exit(main())

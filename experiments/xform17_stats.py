@@ -70,7 +70,9 @@ def main() -> int:
     prev_tail = None
     for s in range(seq.num_segments):
         first, end = seq.segment_range(s)
-        tq, modes = quantised_transforms(model, model.transforms[first:end], bl, cfg)
+        # the weights 0 (the quantiser before issue 14, WEIGHT_CANDIDATES patched below): the
+        # temporal residuals this script measures are then the coded ones
+        tq, modes, _ = quantised_transforms(model, model.transforms[first:end], bl, cfg)
         bits = count_transforms(en.init_contexts(PRE_CTX_STATE), tq, ident, modes, parent)
         total += bits
         r = transforms.transform_residuals(tq, ident, modes)
@@ -112,4 +114,6 @@ def main() -> int:
 
 
 if __name__ == "__main__":
+    from famc.encoder import transform_rdo
+    transform_rdo.WEIGHT_CANDIDATES = (0,)      # the encoder these measurements were made with
     sys.exit(main())
