@@ -8,6 +8,7 @@ For each segment at the rule's ``linear_bits`` the encoder's RD quantiser
 ``parent_innovation_weight`` per class.  Prints the transform bits of the block (the walk's
 counting sink, modes and weights included), the S-weighted squared error, the weights chosen
 (how many segments took 0 / 1 / 2 per class) and the CPU seconds of each quantisation.
+``--candidates 0 2`` measures the encoder trying fewer weights (two closed loops, not three).
 """
 from __future__ import annotations
 
@@ -34,6 +35,8 @@ def main() -> int:
     p = argparse.ArgumentParser()
     p.add_argument("--qp", type=int, nargs="+", default=[30])
     p.add_argument("--sequences", nargs="+", default=list(TUNING))
+    p.add_argument("--candidates", type=int, nargs="+", default=[0, 1, 2],
+                   help="the weights the encoder tries (0 must be among them)")
     a = p.parse_args()
     tuning, held = sequences("tuning") if set(a.sequences) & set(TUNING) else {}, None
     for name in a.sequences:
@@ -60,7 +63,7 @@ def main() -> int:
                 target = np.array(model.transforms[first:end], dtype=np.float64)
                 target[..., :9] *= float(1 << bl)
                 target[..., 9:] *= float(1 << bt)
-                for key, cand in (("w0", (0,)), ("chosen", (0, 1, 2))):
+                for key, cand in (("w0", (0,)), ("chosen", tuple(a.candidates))):
                     t0 = time.process_time()
                     tq, modes, w = rdo_quantise(target, ident, S, lam, bl, bt, parent=parent, candidates=cand)
                     cpu = time.process_time() - t0
