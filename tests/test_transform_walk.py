@@ -19,7 +19,7 @@ from famc.bitstream.transform_coding import (PRE_CTX_STATE, count_transforms, de
 from famc.bitstream.units import UnitType
 from famc.encoder.transforms import predict_frame
 
-MODE, QUO, LSB, SGN = tk.EL_MODE, tk.EL_QUOTIENT, tk.EL_LSB, tk.EL_SIGN
+MODE, QUO, LSB, SGN, WGT = tk.EL_MODE, tk.EL_QUOTIENT, tk.EL_LSB, tk.EL_SIGN, tk.EL_WEIGHT
 
 # ---- the tiny block: N = 2 frames, K = 2 parts, part 1's parent is part 0 --------------------
 PARENT = np.array([-1, 0], dtype=np.int64)
@@ -71,6 +71,7 @@ BY_HAND = {
 def _expected() -> list[tuple[int, int, int, int, int, int, int]]:
     """(element, i0, i1, i2, value, ctxIdx, FL length) of the tiny block in coding order."""
     rows = [(MODE, c, -1, -1, int(MODES[c]), 243 + 2 * c, 0) for c in range(3)]   # TU, cMax 2
+    rows += [(WGT, c, -1, -1, 0, 249 + 2 * c, 0) for c in range(3)]      # TU, cMax 2
     for n in range(2):
         for k in range(2):
             for e in range(12):
@@ -102,7 +103,7 @@ def test_its_bins_are_the_hand_computed_ones():
     encode_transforms(walk, TQ, IDENT, MODES, PARENT)
     by_hand = _encoder()
     for el, i0, _, _, value, ctx, nbits in _expected():
-        if el == MODE:
+        if el in (MODE, WGT):
             by_hand.tu(value, ctx, 2, 2)
         elif el == QUO:
             by_hand.uegk(value, ctx, tk.CTX_PER_SET, 0, tk.PREFIX_UCOFF)
@@ -113,15 +114,38 @@ def test_its_bins_are_the_hand_computed_ones():
     assert walk.finish() == by_hand.finish()
 
 
+def test_the_parent_innovation_enters_the_prediction_as_computed_by_hand():
+    # Weights (2, 0, 1): part 1 at frame 0 is predicted by its identity plus w/2 of part 0's
+    # displacement from its own identity (7.4.3.2).  e = 0 (class 0, w 2): 1 + (2 · 3) >> 1 = 4,
+    # x = 3, r = -1.  e = 9 (class 2, w 1): 5 + (1 · -1) >> 1 = 5 - 1 = 4 (>> 1 rounds towards
+    # -inf; a division would give 5), x = 5, r = 1.  Part 0 (no parent) codes as before.
+    weights = np.array([2, 0, 1], dtype=np.int64)
+    trace = sink.new_trace(200)
+    enc = _encoder()
+    encode_transforms(enc, TQ, IDENT, MODES, PARENT, trace=trace, weights=weights)
+    rows = int(np.count_nonzero(trace[:, sink.T_ELEMENT]))
+    got = {}
+    for el, n, k, e, value, _ in _rows(trace, rows):
+        if el == WGT:
+            got[("w", n)] = value
+        elif el in (QUO, SGN) and (n, k) == (0, 1) and e in (0, 9):
+            got[(el, e)] = value
+    assert got == {("w", 0): 2, ("w", 1): 0, ("w", 2): 1, (QUO, 0): 1, (SGN, 0): 1, (QUO, 9): 1, (SGN, 9): 0}
+    dec = CabacDecoder(enc.finish(), pre_ctx_state=PRE_CTX_STATE)
+    tq, modes, back, _ = decode_transforms(dec, (2, 2), IDENT, PARENT, transform_limits(4, 0))
+    dec.finish()
+    assert np.array_equal(tq, TQ) and np.array_equal(back, weights)
+
+
 def test_decoding_the_tiny_block_traces_the_same_elements():
     enc = _encoder()
     encode_transforms(enc, TQ, IDENT, MODES, PARENT)
     dec = CabacDecoder(enc.finish(), pre_ctx_state=PRE_CTX_STATE)
     trace = sink.new_trace(200)
     # any precision whose range holds the values will do: bl = 4 allows |x| <= 127
-    tq, modes, rows = decode_transforms(dec, (2, 2), IDENT, PARENT, transform_limits(4, 0), trace=trace)
+    tq, modes, weights, rows = decode_transforms(dec, (2, 2), IDENT, PARENT, transform_limits(4, 0), trace=trace)
     dec.finish()
-    assert np.array_equal(tq, TQ) and np.array_equal(modes, MODES)
+    assert np.array_equal(tq, TQ) and np.array_equal(modes, MODES) and not np.any(weights)
     assert _rows(trace, rows) == [r[:6] for r in _expected()]
     assert np.all(np.diff(trace[:rows, sink.T_BITPOS]) >= 0) and trace[0, sink.T_BITPOS] > 0
     # the meter: a bypass-only lsb costs exactly its FL length
@@ -183,10 +207,13 @@ def _tq_from_trace(obj, found: list[Element]) -> dict[str, np.ndarray]:
     N, K = segment_sizes(obj)
     ident, parent = _identity(obj, K), _parents(obj, K)
     modes = np.zeros(3, dtype=np.int64)
+    weights = np.zeros(3, dtype=np.int64)
     parts: dict[tuple[int, ...], dict[str, int]] = {}
     for e in found:
         if e.name == "transform_pred_mode":
             modes[e.idx[0]] = e.value
+        elif e.name == "parent_innovation_weight":
+            weights[e.idx[0]] = e.value
         else:
             parts.setdefault(e.idx, {})[e.name.rsplit("_", 1)[-1]] = e.value
     res = np.zeros((N, K, 12), dtype=np.int64)
@@ -198,12 +225,13 @@ def _tq_from_trace(obj, found: list[Element]) -> dict[str, np.ndarray]:
                 krice = int(tk.value_params(res, parent, n, k, e, 0)[0])
                 mag = (got["quotient"] << krice) | got.get("lsb", 0)
                 res[n, k, e] = -mag if got.get("sign", 0) else mag
-        tq[n] = predict_frame(tq, n, ident, modes) + res[n]
+        for k in range(K):          # in coding order: the parent's value at frame n first
+            tq[n, k] = predict_frame(tq, n, ident, modes, parent, weights)[k] + res[n, k]
     return {"tq": tq}
 
 
 @pytest.mark.parametrize("name", ["famc_c02_rigid_segments", "famc_c12_transform_precisions",
-                                  "famc_c15_no_faces"])
+                                  "famc_c15_no_faces", "famc_c18_part_corners", "famc_c19_residual_corners"])
 def test_the_element_trace_is_complete(name):
     found = check_trace_complete(name, UnitType.ANIMATION_SEGMENT, tk.ELEMENT_NAMES.values(), _tq_from_trace)
     assert {e.name for e in found} >= {"transform_pred_mode", "transform_residual_abs_quotient",
