@@ -50,18 +50,18 @@ def test_the_stream_is_the_same_for_every_number_of_jobs(no_thresholds, monkeypa
                                                                         jobs=1))
     assert serial.data and len(range(0, s.frames.shape[0], SEGMENT_FRAMES)) >= 3
     split = []
-    real = parallel.vertex_map
-
-    def counted(kernel, per_vertex, *args, **kwargs):
-        split.append(parallel.current_jobs())
-        return real(kernel, per_vertex, *args, **kwargs)
-    monkeypatch.setattr(parallel, "vertex_map", counted)
     from famc.encoder.segmentation import merging
-    monkeypatch.setattr(merging, "vertex_map", counted)
+    real = merging.error_rows_direct
+
+    def counted(x, yt, A, lo, hi):
+        split.append((lo, hi, x.shape[0]))
+        return real(x, yt, A, lo, hi)
+    monkeypatch.setattr(merging, "error_rows_direct", counted)
     _only_in_workers(monkeypatch)
     api = famc.encoder.encode(s.frames, s.faces, segment_frames=SEGMENT_FRAMES, jobs=2)
     assert api == serial.data
-    assert split and set(split) == {2}          # the error rows ran with two threads
+    # the error rows ran on two threads, each on a part of the vertices
+    assert split and all(hi - lo < V for lo, hi, V in split)
     streams = []
     for jobs in ("1", "2"):
         out = tmp_path / f"j{jobs}.famc"
@@ -264,18 +264,47 @@ def test_the_skinning_fit_split_over_vertex_blocks_is_the_serial_one(no_threshol
 
 
 def test_the_error_rows_in_lanes_are_the_ones_vertex_by_vertex():
-    # error_rows_direct picks its loop by the number of parts: both must give the same bits,
-    # on whole blocks of LANES vertices, a ragged last block, and a thread's block of vertices.
+    # error_rows_direct sums LANES vertices side by side: the same bits as vertex by vertex,
+    # on whole blocks of LANES vertices, a ragged last block, one part, and a thread's range.
     from famc.encoder.segmentation import table_kernels as tk
+    from famc.encoder.segmentation.merging import Motion
     rng = np.random.default_rng(15)
     for V, F, K in ((1, 1, 2), (tk.LANES + 3, 4, 3), (2 * tk.LANES, 3, 2), (150, 6, 5)):
-        x, yv = 10.0 * rng.normal(size=(V, 3)), rng.normal(size=(V, F, 3))
+        motion = Motion.from_frames(rng.normal(size=(F, V, 3)))
+        x, yv, yt = 10.0 * motion.x, motion.yv, motion.yt
         A = rng.normal(size=(K, F, 3, 4))
         by_vertex = tk._rows_by_vertex(x, yv, A)
-        assert np.array_equal(tk._rows_by_lanes(x, yv, A), by_vertex)
-        assert np.array_equal(tk.error_rows_direct(x[V // 3:], yv[V // 3:], A), by_vertex[:, V // 3:])
-        assert np.array_equal(tk.error_rows_direct(x, yv, A[:1]), by_vertex[:1])
+        assert np.array_equal(tk.error_rows_direct(x, yt, A, 0, V), by_vertex)
+        assert np.array_equal(tk.error_rows_direct(x, yt, A, V // 3, V), by_vertex[:, V // 3:])
+        assert np.array_equal(tk.error_rows_direct(x, yt, A[:1], 0, V), by_vertex[:1])
         assert np.all(by_vertex >= 0.0) and by_vertex.shape == (K, V)
+
+
+def test_no_fork_while_a_thread_of_ours_is_alive(no_thresholds, monkeypatch):
+    # A lock a live famc thread holds at a fork stays held in the child for good: a pool that
+    # would fork beside one (two encodes in two threads of an application) runs serially,
+    # with the same results; once the thread has ended, the same calls fork.
+    import threading
+    forks = []
+    real = parallel._Workers
+    monkeypatch.setattr(parallel, "_Workers", lambda *a: forks.append(a) or real(*a))
+    here = os.getpid()
+    release = threading.Event()
+    with parallel.using(2):
+        with parallel.alongside(release.wait):          # a famc-jobs thread until released
+            assert parallel.threads_alive()
+            assert list(parallel.ordered_map(lambda i: (i, os.getpid()), 3, work=1)) == \
+                [(i, here) for i in range(3)]
+            with parallel.in_fork(os.getpid, work=1) as twin:
+                pass
+            assert twin.value == here and not forks
+            release.set()
+        assert not parallel.threads_alive()
+        got = list(parallel.ordered_map(lambda i: (i, os.getpid()), 3, work=1))
+        with parallel.in_fork(os.getpid, work=1) as twin:
+            pass
+    assert [i for i, _ in got] == [0, 1, 2] and all(pid != here for _, pid in got)
+    assert twin.value != here and len(forks) == 2
 
 
 def test_a_thread_block_error_reaches_the_caller(no_thresholds):

@@ -12,10 +12,11 @@ removal itself.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
-from famc.encoder.parallel import block_runner, vertex_blocks, vertex_map
+from famc.encoder.parallel import block_runner, vertex_blocks
 from famc.encoder.segmentation.accumulate import group_sums
 from famc.encoder.segmentation.kernels import pair_costs
 from famc.encoder.segmentation.table_kernels import error_rows_direct
@@ -34,6 +35,12 @@ class Motion:
     def yv(self) -> np.ndarray:
         """(V, F, 3) view of the trajectories."""
         return self.yflat.reshape(self.yflat.shape[0], -1, 3)
+
+    @cached_property
+    def yt(self) -> np.ndarray:
+        """(F, 3, V) the trajectories coordinate-major, for :func:`few_error_rows`'s lanes
+        (made once, at the first refit: one more copy of the frames, 8 bytes a coordinate)."""
+        return np.ascontiguousarray(self.y.transpose(0, 2, 1))
 
     @classmethod
     def from_frames(cls, y: np.ndarray) -> Motion:
@@ -132,10 +139,15 @@ def _thin_error_rows(motion: Motion, stats: PartStats) -> np.ndarray:
 
 def few_error_rows(motion: Motion, stats: PartStats) -> np.ndarray:
     """(K, V) ``DT[k]`` for a few parts (a refit): one compiled pass over the vertices
-    (blocks of vertices in threads with ``--jobs``: each column is its vertex's alone)."""
+    (ranges of vertices in threads with ``--jobs``: each column is its vertex's alone)."""
     A = affine_transforms(stats)
-    return vertex_map(error_rows_direct, (motion.x, motion.yv), (A,), axis=1,
-                      work=A.shape[0] * motion.yv.shape[0] * motion.yv.shape[1])
+    V, F = motion.yv.shape[:2]
+    x, yt = motion.x, motion.yt          # made here, before any thread reads it
+    blocks = vertex_blocks(V, work=A.shape[0] * V * F)
+    if len(blocks) == 1:
+        return error_rows_direct(x, yt, A, 0, V)
+    with block_runner(blocks) as run:
+        return np.concatenate(run(lambda b: error_rows_direct(x, yt, A, b.start, b.stop)), axis=1)
 
 
 def part_stats(motion: Motion, rows: np.ndarray | None, labels: np.ndarray, num: int) -> PartStats:

@@ -15,28 +15,49 @@ import numpy as np
 from numba import njit
 
 
-#: Vertices whose trajectories :func:`error_rows_direct` transposes into one block.
+#: Vertices :func:`error_rows_direct` sums side by side (one block of SIMD lanes).
 LANES = 64
 
 
-@njit(cache=True, nogil=True)      # nogil: --jobs computes blocks of vertices in threads
-def error_rows_direct(x: np.ndarray, yv: np.ndarray, A: np.ndarray) -> np.ndarray:
-    """(K, V) ``Σ_t ||A_t^k x̃_v − y_t^v||²`` summed term by term.
+@njit(cache=True, nogil=True)      # nogil: --jobs computes ranges of vertices in threads
+def error_rows_direct(x: np.ndarray, yt: np.ndarray, A: np.ndarray, lo: int, hi: int) -> np.ndarray:
+    """(K, hi − lo) ``Σ_t ||A_t^k x̃_v − y_t^v||²`` for the vertices lo ≤ v < hi, term by term.
 
-    ``x`` (V, 3) frame 1, ``yv`` (V, F, 3) trajectories, ``A`` (K, F, 3, 4);
-    no ``||y||² − 2 y·Ax̃ + ...`` expansion, so no cancellation either.
-    Every entry is the same sequence of operations in either loop below (the
-    sum in frame then coordinate order, no fused multiply-add), so the
-    result does not depend on which one runs.
+    ``x`` (V, 3) frame 1, ``yt`` (F, 3, V) the trajectories coordinate-major
+    (:attr:`.merging.Motion.yt`, laid out once per segmentation: transposing a
+    block's trajectories at every call cost about 8 ms on dance, more than
+    three parts' sums), ``A`` (K, F, 3, 4).  No ``||y||² − 2 y·Ax̃ + ...``
+    expansion, so no cancellation either.  The innermost loop runs over
+    :data:`LANES` vertices at once (independent sums in SIMD lanes); every
+    entry is the same sequence of operations as in :func:`_rows_by_vertex`
+    (the sum in frame then coordinate order, no fused multiply-add), so the
+    result depends neither on the range nor on the loop.
     """
-    if A.shape[0] < 2:
-        return _rows_by_vertex(x, yv, A)
-    return _rows_by_lanes(x, yv, A)
+    F = yt.shape[0]
+    K = A.shape[0]
+    out = np.empty((K, hi - lo))
+    acc = np.empty(LANES)
+    for v0 in range(lo, hi, LANES):
+        w = min(LANES, hi - v0)
+        x0, x1, x2 = x[v0:v0 + w, 0].copy(), x[v0:v0 + w, 1].copy(), x[v0:v0 + w, 2].copy()
+        a = acc[:w]
+        for k in range(K):
+            a[:] = 0.0
+            for t in range(F):
+                for i in range(3):
+                    m0, m1, m2, m3 = A[k, t, i, 0], A[k, t, i, 1], A[k, t, i, 2], A[k, t, i, 3]
+                    y = yt[t, i, v0:v0 + w]
+                    for j in range(w):
+                        r = m0 * x0[j] + m1 * x1[j] + m2 * x2[j] + m3 - y[j]
+                        a[j] += r * r
+            out[k, v0 - lo:v0 - lo + w] = a
+    return out
 
 
 @njit(cache=True, nogil=True)
 def _rows_by_vertex(x: np.ndarray, yv: np.ndarray, A: np.ndarray) -> np.ndarray:
-    """:func:`error_rows_direct` one vertex at a time: one chain of additions, latency-bound."""
+    """:func:`error_rows_direct` one vertex at a time (``yv`` (V, F, 3)): the reference
+    its lanes are checked against (tests/test_parallel.py)."""
     V, F = yv.shape[0], yv.shape[1]
     K = A.shape[0]
     out = np.empty((K, V))
@@ -50,44 +71,6 @@ def _rows_by_vertex(x: np.ndarray, yv: np.ndarray, A: np.ndarray) -> np.ndarray:
                         + A[k, t, i, 3] - yv[v, t, i]
                     acc += r * r
             out[k, v] = acc
-    return out
-
-
-@njit(cache=True, nogil=True)
-def _rows_by_lanes(x: np.ndarray, yv: np.ndarray, A: np.ndarray) -> np.ndarray:
-    """:func:`error_rows_direct` on :data:`LANES` vertices at once.
-
-    The block's trajectories are transposed to (F, 3, LANES) once, then the
-    innermost loop runs over its vertices: independent sums in SIMD lanes
-    (2.3x faster for 7 parts on dance's size; the transposition costs about
-    one part, so one part stays with :func:`_rows_by_vertex`).
-    """
-    V, F = yv.shape[0], yv.shape[1]
-    K = A.shape[0]
-    out = np.empty((K, V))
-    W = LANES
-    yb = np.empty((F, 3, W))
-    xb = np.empty((3, W))
-    acc = np.empty(W)
-    for v0 in range(0, V, W):
-        w = min(W, V - v0)
-        for j in range(w):
-            for c in range(3):
-                xb[c, j] = x[v0 + j, c]
-            for t in range(F):
-                for c in range(3):
-                    yb[t, c, j] = yv[v0 + j, t, c]
-        x0, x1, x2, a = xb[0, :w], xb[1, :w], xb[2, :w], acc[:w]
-        for k in range(K):
-            a[:] = 0.0
-            for t in range(F):
-                for i in range(3):
-                    m0, m1, m2, m3 = A[k, t, i, 0], A[k, t, i, 1], A[k, t, i, 2], A[k, t, i, 3]
-                    y = yb[t, i, :w]
-                    for j in range(w):
-                        r = m0 * x0[j] + m1 * x1[j] + m2 * x2[j] + m3 - y[j]
-                        a[j] += r * r
-            out[k, v0:v0 + w] = a
     return out
 
 
