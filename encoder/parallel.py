@@ -49,6 +49,16 @@ the pool is used only from :data:`POOL_MIN_WORK` vertex-frames (about 0.4 s
 of segments) and two segments on; threads only from :data:`THREAD_MIN_WORK`
 multiply-adds (a few ms of kernel).
 
+A process forks only while none of its famc threads is alive (the result
+readers of a pool, :func:`read_ahead`'s, :func:`alongside`'s, a block
+runner's): a lock such a thread held at the fork (numba's compiler lock, a
+pool's queue, a buffered file) would stay held in the child for good.  Forks
+and thread starts take one lock (:data:`_FORK_LOCK`), and a pool that would
+fork beside a live thread (two encodes in two threads of one application)
+runs serially instead: the same results.  Other libraries' threads (a
+progress bar's monitor) are not ours to stop; the workers touch none of
+their state.
+
 Ctrl-C reaches the workers too (same process group): they ignore SIGINT and
 die on SIGTERM, the parent's :class:`~famc.bitstream.tool.Interrupted`
 terminates and joins the pool, so nothing is left behind.  An error in a
@@ -83,6 +93,19 @@ _JOBS: ContextVar[int] = ContextVar("famc_encoder_jobs", default=1)
 #: The tasks of the running pools by token, inherited by their forked workers (never pickled).
 _TASKS: dict[int, Callable[[int], Any]] = {}
 _TOKENS = itertools.count()
+#: Held while worker processes are forked and while one of our threads starts, so that no
+#: thread of ours is alive or starting at a fork (module docstring).  Reentrant: a worker
+#: inherits it held by its one thread.
+_FORK_LOCK = threading.RLock()
+#: The names of our threads start so (ThreadPoolExecutor appends ``_N``).
+THREAD_PREFIX = "famc-"
+
+
+def threads_alive() -> list[str]:
+    """The names of this process's famc threads alive besides the calling one."""
+    me = threading.current_thread()
+    return [t.name for t in threading.enumerate()
+            if t is not me and t.name.startswith(THREAD_PREFIX) and t.is_alive()]
 
 
 def available_cores() -> int:
@@ -164,7 +187,8 @@ def block_runner(blocks: Sequence[slice]) -> Iterator[Callable[[Callable[[slice]
         return
     with ThreadPoolExecutor(max_workers=len(blocks) - 1, thread_name_prefix="famc-jobs") as pool:
         def run(fn: Callable[[slice], Any]) -> list[Any]:
-            rest = [pool.submit(fn, b) for b in blocks[1:]]
+            with _FORK_LOCK:                # a thread may start: never beside a fork
+                rest = [pool.submit(fn, b) for b in blocks[1:]]
             first = fn(blocks[0])
             return [first, *(f.result() for f in rest)]
         yield run
@@ -192,7 +216,8 @@ def alongside(check: Callable[..., Any], *args: Any, **kwargs: Any) -> Iterator[
         yield out
         return
     with ThreadPoolExecutor(max_workers=1, thread_name_prefix="famc-jobs") as pool:
-        pending = pool.submit(check, *args, **kwargs)
+        with _FORK_LOCK:
+            pending = pool.submit(check, *args, **kwargs)
         try:
             yield out
         except Exception as exc:
@@ -214,15 +239,16 @@ def in_fork(task: Callable[[], Any], *, work: int) -> Iterator[Beside]:
     in place of the block's (the serial order, as :func:`alongside`).
     """
     out = Beside()
-    if _pool_size(current_jobs(), 2, work) == 0:
-        out.value = task()
-        yield out
-        return
     token = next(_TOKENS)
     _TASKS[token] = lambda _: task()        # before the fork
     workers = None
     try:
-        workers = _Workers(token, 1)
+        if _pool_size(current_jobs(), 2, work):
+            workers = _fork_workers(token, 1)
+        if workers is None:
+            out.value = task()
+            yield out
+            return
         workers.submit(0)
         try:
             yield out
@@ -263,11 +289,12 @@ def read_ahead(read: Callable[[Any], Any], keys: Iterable[Any], *, enabled: bool
             yield key, read(key)
         return
     with ThreadPoolExecutor(max_workers=1, thread_name_prefix="famc-read") as pool:
-        pending = pool.submit(read, keys[0])
+        with _FORK_LOCK:
+            pending = pool.submit(read, keys[0])
         for i, key in enumerate(keys):
             value = pending.result()
             if i + 1 < len(keys):
-                pending = pool.submit(read, keys[i + 1])
+                pending = pool.submit(read, keys[i + 1])    # its one thread is running already
             yield key, value
             del value
 
@@ -299,6 +326,15 @@ def _run(token: int, index: int) -> tuple[bool, Any]:
             return False, exc
         except Exception:               # noqa: BLE001
             return False, RuntimeError(f"{type(exc).__name__}: {exc}")
+
+
+def _fork_workers(token: int, size: int) -> _Workers | None:
+    """``size`` workers of pool ``token`` forked now, or None while another thread of ours
+    is alive (the caller then runs serially: the same results; module docstring)."""
+    with _FORK_LOCK:
+        if threads_alive():
+            return None
+        return _Workers(token, size)
 
 
 def _pool_size(jobs: int, count: int, work: int) -> int:
@@ -361,7 +397,8 @@ class _Workers:
         for conn, p in self.idle:
             t = threading.Thread(target=self._read, args=(conn, p, deliver), daemon=True,
                                  name="famc-results")
-            t.start()
+            with _FORK_LOCK:
+                t.start()
             self.readers.append(t)
 
     def _read(self, conn: Connection, p: Any, deliver: Callable[..., None]) -> None:
@@ -434,7 +471,11 @@ def ordered_map(task: Callable[[int], Any], count: int, *, work: int) -> Iterato
     _TASKS[token] = task                # before the fork: every worker sees it
     workers = None
     try:
-        workers = _Workers(token, size)
+        workers = _fork_workers(token, size)
+        if workers is None:
+            for index in range(count):
+                yield task(index)
+            return
         results: dict[int, tuple[bool, Any]] = {}
         submitted = 0
         for want in range(count):
@@ -495,7 +536,10 @@ def searched_segments(code: Callable[[int], tuple[Any, np.ndarray]],
     _TASKS[token] = lambda key: _scored_without_ctx(*candidate(*key))   # before the fork
     workers = None
     try:
-        workers = _Workers(token, size)
+        workers = _fork_workers(token, size)
+        if workers is None:
+            yield from (code(i) for i in range(count))
+            return
         yield from _searches(workers, search, chosen, count, ctx, size)
     finally:
         del _TASKS[token]
