@@ -12,18 +12,28 @@ import numpy as np
 from numba import njit
 
 
-@njit(cache=True, nogil=True)      # nogil: --jobs sums ranges of parts in threads (merging.part_stats)
+@njit(cache=True, nogil=True)
 def group_sums(x: np.ndarray, yv: np.ndarray, labels: np.ndarray, num: int):
     """Centred statistics ``(n, m, mu, M, N, s)`` of the parts ``labels == k``.
 
     ``x`` (V, 3) frame-1 positions, ``yv`` (V, F, 3) trajectories.
     """
-    V, F = yv.shape[0], yv.shape[1]
+    return group_sums_at(x, yv, np.arange(yv.shape[0]), labels, num)
+
+
+@njit(cache=True, nogil=True)      # nogil: --jobs sums ranges of parts in threads (merging.part_stats)
+def group_sums_at(x: np.ndarray, yv: np.ndarray, rows: np.ndarray, labels: np.ndarray, num: int):
+    """:func:`group_sums` of the vertices ``rows`` (increasing), ``labels[r]`` the part of
+    vertex ``rows[r]``: read in place, not gathered first (the part removal's refits
+    copied their parts' trajectories at every call, 0.3 s of dance's encode); the sums run
+    in the order of ``rows``, so they are the floats of :func:`group_sums` on the gathered arrays.
+    """
+    V, F = rows.size, yv.shape[1]
     n = np.zeros(num)
     m = np.zeros((num, 3))
     mu = np.zeros((num, F, 3))
-    for v in range(V):
-        g = labels[v]
+    for r in range(V):
+        v, g = rows[r], labels[r]
         n[g] += 1.0
         for i in range(3):
             m[g, i] += x[v, i]
@@ -42,8 +52,8 @@ def group_sums(x: np.ndarray, yv: np.ndarray, labels: np.ndarray, num: int):
     N = np.zeros((num, F, 3, 3))
     s = np.zeros(num)
     xc = np.empty(3)
-    for v in range(V):
-        g = labels[v]
+    for r in range(V):
+        v, g = rows[r], labels[r]
         for i in range(3):
             xc[i] = x[v, i] - m[g, i]
         for i in range(3):

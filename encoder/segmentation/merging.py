@@ -17,10 +17,10 @@ from functools import cached_property
 import numpy as np
 
 from famc.encoder.parallel import block_runner, vertex_blocks
-from famc.encoder.segmentation.accumulate import group_sums
+from famc.encoder.segmentation.accumulate import group_sums_at
 from famc.encoder.segmentation.kernels import pair_costs
 from famc.encoder.segmentation.table_kernels import error_rows_direct
-from famc.encoder.segmentation.stats import PartStats, affine_transforms, group_stats, residual
+from famc.encoder.segmentation.stats import PartStats, affine_transforms, residual
 
 @dataclass
 class Motion:
@@ -160,19 +160,17 @@ def part_stats(motion: Motion, rows: np.ndarray | None, labels: np.ndarray, num:
     ones (the ranges only balance the vertices).  The kernel releases the GIL.
     """
     F = motion.yv.shape[1]
+    rows = np.arange(labels.size) if rows is None else rows
+    labels = np.ascontiguousarray(labels, dtype=np.int64)
     blocks = vertex_blocks(labels.size, work=labels.size * F * 24)
     ranges = _part_ranges(labels, num, len(blocks)) if len(blocks) > 1 else [slice(0, num)]
     if len(ranges) == 1:
-        if rows is None:
-            return group_stats(motion.x, None, labels, num, yv=motion.yv)
-        return group_stats(motion.x[rows], None, labels, num, yv=motion.yv[rows])
+        return PartStats(*group_sums_at(motion.x, motion.yv, rows, labels, int(num)))
 
     def sums(parts: slice) -> tuple[np.ndarray, ...]:
         keep = (labels >= parts.start) & (labels < parts.stop)
-        mine = np.flatnonzero(keep) if rows is None else rows[keep]
-        return group_sums(motion.x[mine], motion.yv[mine],
-                          np.ascontiguousarray(labels[keep] - parts.start, dtype=np.int64),
-                          parts.stop - parts.start)
+        return group_sums_at(motion.x, motion.yv, rows[keep], labels[keep] - parts.start,
+                             parts.stop - parts.start)
     with block_runner(ranges) as run:
         found = run(sums)
     return PartStats(*(np.concatenate(a) for a in zip(*found)))
