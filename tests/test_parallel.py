@@ -442,8 +442,10 @@ def test_the_faces_ordered_beside_the_segmentation_are_the_serial_ones(no_thresh
 
 
 def test_part_statistics_summed_in_ranges_of_parts_are_the_serial_floats(no_thresholds):
-    # merging.part_stats splits the parts (never a part's vertices) across the --jobs threads.
+    # merging.part_stats splits the parts (never a part's vertices) across the --jobs threads,
+    # and reads the rows in place: the floats of group_stats on the gathered vertices.
     from famc.encoder.segmentation.merging import Motion, _part_ranges, part_stats
+    from famc.encoder.segmentation.stats import group_stats
     rng = np.random.default_rng(3)
     motion = Motion.from_frames(rng.standard_normal((7, 300, 3)) * 10.0 + 50.0)
     labels = rng.choice([0, 1, 1, 2, 4, 4, 4, 4, 7, 8], size=300)        # uneven, some parts empty
@@ -454,8 +456,10 @@ def test_part_statistics_summed_in_ranges_of_parts_are_the_serial_floats(no_thre
         with parallel.using(2):
             split = part_stats(motion, r, lab, 9)
         assert len(_part_ranges(lab, 9, 2)) == 2
-        for a, b in zip(parallel_fields(serial), parallel_fields(split)):
-            assert a.shape == b.shape and np.array_equal(a, b)
+        sel = np.arange(300) if r is None else r
+        gathered = group_stats(motion.x[sel], None, lab, 9, yv=motion.yv[sel])
+        for a, b, c in zip(parallel_fields(serial), parallel_fields(split), parallel_fields(gathered)):
+            assert a.shape == b.shape == c.shape and np.array_equal(a, b) and np.array_equal(a, c)
     cover = _part_ranges(labels, 9, 3)
     assert cover[0].start == 0 and cover[-1].stop == 9
     assert all(a.stop == b.start for a, b in zip(cover, cover[1:]))
