@@ -20,6 +20,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
 
 from famc.encoder.errors import OptionError
 
@@ -31,7 +32,6 @@ _BLOCK_VALUES = 1 << 22
 
 def _close_pairs(frames: np.ndarray, tolerance: float) -> np.ndarray:
     """(P, 2) vertex pairs within ``tolerance`` of each other in every frame."""
-    from scipy.spatial import cKDTree     # here: 0.2 s to import, needed only for a tolerance
     pairs = cKDTree(frames[0]).query_pairs(tolerance, output_type="ndarray")
     if len(pairs) == 0:
         return pairs.reshape(0, 2)
