@@ -30,7 +30,13 @@ def main() -> None:
     x, yv = rng.standard_normal((V, 3)), rng.standard_normal((V, F, 3))
     A = rng.standard_normal((K, F, 3, 4))
     work = K * V * F
-    error_rows_direct(x[:10], yv[:10], A)            # compiled / loaded
+    yt = np.ascontiguousarray(yv.transpose(1, 2, 0))     # the kernel's (F, 3, V) layout (par19)
+    error_rows_direct(x, yt, A, 0, 10)                  # compiled / loaded
+
+    def rows() -> np.ndarray:                           # as merging.few_error_rows runs it
+        blocks = parallel.vertex_blocks(V, work=work)
+        with parallel.block_runner(blocks) as run:
+            return np.concatenate(run(lambda b: error_rows_direct(x, yt, A, b.start, b.stop)), axis=1)
     ratios = []
     for r in range(args.rounds):
         out = {}
@@ -38,7 +44,7 @@ def main() -> None:
             with parallel.using(jobs):
                 w, c = time.perf_counter(), time.process_time()
                 for _ in range(args.reps):
-                    res = parallel.vertex_map(error_rows_direct, (x, yv), (A,), axis=1, work=work)
+                    res = rows()
                 out[jobs] = (time.perf_counter() - w, time.process_time() - c, res)
         assert np.array_equal(out[1][2], out[2][2])
         ratios.append(out[1][0] / out[2][0])
