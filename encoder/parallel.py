@@ -14,8 +14,9 @@ cProfile on chicken and dance at qp 30, docs in benchmarks/parallel.py):
   workers start), never pickled; each worker sends back the payload and the
   reconstruction, and the parent makes the serial choice among the candidates.
 * **the part removal's error rows** (40 % of the time, ``error_rows_direct``):
-  each vertex's column depends on that vertex alone, so :func:`vertex_map`
-  computes blocks of vertices in threads (the kernel releases the GIL).
+  each vertex's column depends on that vertex alone, so
+  ``segmentation.merging.few_error_rows`` computes ranges of vertices in
+  threads (:func:`vertex_blocks`, :func:`block_runner`; the kernel releases the GIL).
 * **the skinning fit** (``skinning_fit.normal_equations``, the per-vertex
   elimination of ``skinning.sparsify``: 10-15 % of the time): every vertex
   has its own normal equations, so :func:`vertex_blocks` splits the
@@ -23,7 +24,7 @@ cProfile on chicken and dance at qp 30, docs in benchmarks/parallel.py):
   loops, BLAS and LAPACK release the GIL); the frame chunks stay those of
   the whole V, so each vertex's sums are added in the serial order.
 
-* **the part statistics** (``group_sums`` in the part removal's refits and
+* **the part statistics** (``group_sums_at`` in the part removal's refits and
   gains): ranges of parts on threads (``segmentation.merging.part_stats``),
   never splitting a part, so each part's sums keep their serial order.
 
@@ -139,22 +140,6 @@ def using(jobs: int) -> Iterator[None]:
 def current_jobs() -> int:
     """The worker count of the encode running in this context (1 outside one)."""
     return _JOBS.get()
-
-
-def vertex_map(kernel: Callable[..., np.ndarray], per_vertex: Sequence[np.ndarray],
-               shared: Sequence[Any] = (), *, axis: int = 0, work: int = 0) -> np.ndarray:
-    """``kernel(*per_vertex, *shared)``, computed on blocks of vertices in threads.
-
-    ``per_vertex`` arrays have the vertices on their first axis, the result on
-    ``axis``; ``kernel`` must treat each vertex independently and release the
-    GIL (numba ``nogil=True``), so the blocks joined are the serial result.
-    ``work`` (multiply-adds) below :data:`THREAD_MIN_WORK` stays in this thread.
-    """
-    blocks = vertex_blocks(per_vertex[0].shape[0], work)
-    if len(blocks) == 1:
-        return kernel(*per_vertex, *shared)
-    with block_runner(blocks) as run:     # the first block in this thread, which would only wait
-        return np.concatenate(run(lambda vb: kernel(*(a[vb] for a in per_vertex), *shared)), axis=axis)
 
 
 def vertex_blocks(V: int, work: int) -> list[slice]:

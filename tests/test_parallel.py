@@ -227,10 +227,20 @@ def test_a_worker_that_dies_is_an_error_not_a_hang(no_thresholds, monkeypatch):
 
 
 def test_vertex_blocks_are_joined_in_order(no_thresholds):
-    x = np.arange(30.0).reshape(10, 3)
+    # the error rows of ranges of vertices on three threads, joined: the serial rows
+    from famc.encoder.segmentation.merging import Motion, few_error_rows, part_stats
+    rng = np.random.default_rng(4)
+    motion = Motion.from_frames(rng.normal(size=(5, 200, 3)))
+    stats = part_stats(motion, None, rng.integers(0, 3, size=200), 3)
+    with parallel.using(1):
+        serial = few_error_rows(motion, stats)
     with parallel.using(3):
-        got = parallel.vertex_map(lambda a, s: (a * s).T, (x,), (2.0,), axis=1, work=1)
-    assert np.array_equal(got, (x * 2.0).T)
+        assert len(parallel.vertex_blocks(200, work=1)) == 3
+        split = few_error_rows(motion, stats)
+    assert serial.shape == (3, 200) and np.array_equal(serial, split)
+    x = np.arange(30.0).reshape(10, 3)
+    with parallel.using(3), parallel.block_runner(parallel.vertex_blocks(10, work=1)) as run:
+        assert np.array_equal(np.concatenate(run(lambda b: x[b] * 2.0)), x * 2.0)
 
 
 def _skinning_problem(V: int = 301, F: int = 9, K: int = 7, L: int = 5):
