@@ -14,8 +14,9 @@ cProfile on chicken and dance at qp 30, docs in benchmarks/parallel.py):
   workers start), never pickled; each worker sends back the payload and the
   reconstruction, and the parent makes the serial choice among the candidates.
 * **the part removal's error rows** (40 % of the time, ``error_rows_direct``):
-  each vertex's column depends on that vertex alone, so :func:`vertex_map`
-  computes blocks of vertices in threads (the kernel releases the GIL).
+  each vertex's column depends on that vertex alone, so
+  ``segmentation.merging.few_error_rows`` computes ranges of vertices in
+  threads (:func:`vertex_blocks`, :func:`block_runner`; the kernel releases the GIL).
 * **the skinning fit** (``skinning_fit.normal_equations``, the per-vertex
   elimination of ``skinning.sparsify``: 10-15 % of the time): every vertex
   has its own normal equations, so :func:`vertex_blocks` splits the
@@ -23,7 +24,7 @@ cProfile on chicken and dance at qp 30, docs in benchmarks/parallel.py):
   loops, BLAS and LAPACK release the GIL); the frame chunks stay those of
   the whole V, so each vertex's sums are added in the serial order.
 
-* **the part statistics** (``group_sums`` in the part removal's refits and
+* **the part statistics** (``group_sums_at`` in the part removal's refits and
   gains): ranges of parts on threads (``segmentation.merging.part_stats``),
   never splitting a part, so each part's sums keep their serial order.
 
@@ -48,6 +49,16 @@ loop costs about 2 µs per vertex-frame (chicken: 2.5 s for 3030 × 400).  So
 the pool is used only from :data:`POOL_MIN_WORK` vertex-frames (about 0.4 s
 of segments) and two segments on; threads only from :data:`THREAD_MIN_WORK`
 multiply-adds (a few ms of kernel).
+
+A process forks only while none of its famc threads is alive (the result
+readers of a pool, :func:`read_ahead`'s, :func:`alongside`'s, a block
+runner's): a lock such a thread held at the fork (numba's compiler lock, a
+pool's queue, a buffered file) would stay held in the child for good.  Forks
+and thread starts take one lock (:data:`_FORK_LOCK`), and a pool that would
+fork beside a live thread (two encodes in two threads of one application)
+runs serially instead: the same results.  Other libraries' threads (a
+progress bar's monitor) are not ours to stop; the workers touch none of
+their state.
 
 Ctrl-C reaches the workers too (same process group): they ignore SIGINT and
 die on SIGTERM, the parent's :class:`~famc.bitstream.tool.Interrupted`
@@ -83,6 +94,19 @@ _JOBS: ContextVar[int] = ContextVar("famc_encoder_jobs", default=1)
 #: The tasks of the running pools by token, inherited by their forked workers (never pickled).
 _TASKS: dict[int, Callable[[int], Any]] = {}
 _TOKENS = itertools.count()
+#: Held while worker processes are forked and while one of our threads starts, so that no
+#: thread of ours is alive or starting at a fork (module docstring).  Reentrant: a worker
+#: inherits it held by its one thread.
+_FORK_LOCK = threading.RLock()
+#: The names of our threads start so (ThreadPoolExecutor appends ``_N``).
+THREAD_PREFIX = "famc-"
+
+
+def threads_alive() -> list[str]:
+    """The names of this process's famc threads alive besides the calling one."""
+    me = threading.current_thread()
+    return [t.name for t in threading.enumerate()
+            if t is not me and t.name.startswith(THREAD_PREFIX) and t.is_alive()]
 
 
 def available_cores() -> int:
@@ -118,22 +142,6 @@ def current_jobs() -> int:
     return _JOBS.get()
 
 
-def vertex_map(kernel: Callable[..., np.ndarray], per_vertex: Sequence[np.ndarray],
-               shared: Sequence[Any] = (), *, axis: int = 0, work: int = 0) -> np.ndarray:
-    """``kernel(*per_vertex, *shared)``, computed on blocks of vertices in threads.
-
-    ``per_vertex`` arrays have the vertices on their first axis, the result on
-    ``axis``; ``kernel`` must treat each vertex independently and release the
-    GIL (numba ``nogil=True``), so the blocks joined are the serial result.
-    ``work`` (multiply-adds) below :data:`THREAD_MIN_WORK` stays in this thread.
-    """
-    blocks = vertex_blocks(per_vertex[0].shape[0], work)
-    if len(blocks) == 1:
-        return kernel(*per_vertex, *shared)
-    with block_runner(blocks) as run:     # the first block in this thread, which would only wait
-        return np.concatenate(run(lambda vb: kernel(*(a[vb] for a in per_vertex), *shared)), axis=axis)
-
-
 def vertex_blocks(V: int, work: int) -> list[slice]:
     """The ranges of ``V`` vertices the current jobs' threads take, one per job.
 
@@ -164,7 +172,8 @@ def block_runner(blocks: Sequence[slice]) -> Iterator[Callable[[Callable[[slice]
         return
     with ThreadPoolExecutor(max_workers=len(blocks) - 1, thread_name_prefix="famc-jobs") as pool:
         def run(fn: Callable[[slice], Any]) -> list[Any]:
-            rest = [pool.submit(fn, b) for b in blocks[1:]]
+            with _FORK_LOCK:                # a thread may start: never beside a fork
+                rest = [pool.submit(fn, b) for b in blocks[1:]]
             first = fn(blocks[0])
             return [first, *(f.result() for f in rest)]
         yield run
@@ -192,7 +201,8 @@ def alongside(check: Callable[..., Any], *args: Any, **kwargs: Any) -> Iterator[
         yield out
         return
     with ThreadPoolExecutor(max_workers=1, thread_name_prefix="famc-jobs") as pool:
-        pending = pool.submit(check, *args, **kwargs)
+        with _FORK_LOCK:
+            pending = pool.submit(check, *args, **kwargs)
         try:
             yield out
         except Exception as exc:
@@ -214,15 +224,16 @@ def in_fork(task: Callable[[], Any], *, work: int) -> Iterator[Beside]:
     in place of the block's (the serial order, as :func:`alongside`).
     """
     out = Beside()
-    if _pool_size(current_jobs(), 2, work) == 0:
-        out.value = task()
-        yield out
-        return
     token = next(_TOKENS)
     _TASKS[token] = lambda _: task()        # before the fork
     workers = None
     try:
-        workers = _Workers(token, 1)
+        if _pool_size(current_jobs(), 2, work):
+            workers = _fork_workers(token, 1)
+        if workers is None:
+            out.value = task()
+            yield out
+            return
         workers.submit(0)
         try:
             yield out
@@ -263,11 +274,12 @@ def read_ahead(read: Callable[[Any], Any], keys: Iterable[Any], *, enabled: bool
             yield key, read(key)
         return
     with ThreadPoolExecutor(max_workers=1, thread_name_prefix="famc-read") as pool:
-        pending = pool.submit(read, keys[0])
+        with _FORK_LOCK:
+            pending = pool.submit(read, keys[0])
         for i, key in enumerate(keys):
             value = pending.result()
             if i + 1 < len(keys):
-                pending = pool.submit(read, keys[i + 1])
+                pending = pool.submit(read, keys[i + 1])    # its one thread is running already
             yield key, value
             del value
 
@@ -299,6 +311,15 @@ def _run(token: int, index: int) -> tuple[bool, Any]:
             return False, exc
         except Exception:               # noqa: BLE001
             return False, RuntimeError(f"{type(exc).__name__}: {exc}")
+
+
+def _fork_workers(token: int, size: int) -> _Workers | None:
+    """``size`` workers of pool ``token`` forked now, or None while another thread of ours
+    is alive (the caller then runs serially: the same results; module docstring)."""
+    with _FORK_LOCK:
+        if threads_alive():
+            return None
+        return _Workers(token, size)
 
 
 def _pool_size(jobs: int, count: int, work: int) -> int:
@@ -361,7 +382,8 @@ class _Workers:
         for conn, p in self.idle:
             t = threading.Thread(target=self._read, args=(conn, p, deliver), daemon=True,
                                  name="famc-results")
-            t.start()
+            with _FORK_LOCK:
+                t.start()
             self.readers.append(t)
 
     def _read(self, conn: Connection, p: Any, deliver: Callable[..., None]) -> None:
@@ -434,7 +456,11 @@ def ordered_map(task: Callable[[int], Any], count: int, *, work: int) -> Iterato
     _TASKS[token] = task                # before the fork: every worker sees it
     workers = None
     try:
-        workers = _Workers(token, size)
+        workers = _fork_workers(token, size)
+        if workers is None:
+            for index in range(count):
+                yield task(index)
+            return
         results: dict[int, tuple[bool, Any]] = {}
         submitted = 0
         for want in range(count):
@@ -495,7 +521,10 @@ def searched_segments(code: Callable[[int], tuple[Any, np.ndarray]],
     _TASKS[token] = lambda key: _scored_without_ctx(*candidate(*key))   # before the fork
     workers = None
     try:
-        workers = _Workers(token, size)
+        workers = _fork_workers(token, size)
+        if workers is None:
+            yield from (code(i) for i in range(count))
+            return
         yield from _searches(workers, search, chosen, count, ctx, size)
     finally:
         del _TASKS[token]

@@ -50,18 +50,18 @@ def test_the_stream_is_the_same_for_every_number_of_jobs(no_thresholds, monkeypa
                                                                         jobs=1))
     assert serial.data and len(range(0, s.frames.shape[0], SEGMENT_FRAMES)) >= 3
     split = []
-    real = parallel.vertex_map
-
-    def counted(kernel, per_vertex, *args, **kwargs):
-        split.append(parallel.current_jobs())
-        return real(kernel, per_vertex, *args, **kwargs)
-    monkeypatch.setattr(parallel, "vertex_map", counted)
     from famc.encoder.segmentation import merging
-    monkeypatch.setattr(merging, "vertex_map", counted)
+    real = merging.error_rows_direct
+
+    def counted(x, yt, A, lo, hi):
+        split.append((lo, hi, x.shape[0]))
+        return real(x, yt, A, lo, hi)
+    monkeypatch.setattr(merging, "error_rows_direct", counted)
     _only_in_workers(monkeypatch)
     api = famc.encoder.encode(s.frames, s.faces, segment_frames=SEGMENT_FRAMES, jobs=2)
     assert api == serial.data
-    assert split and set(split) == {2}          # the error rows ran with two threads
+    # the error rows ran on two threads, each on a part of the vertices
+    assert split and all(hi - lo < V for lo, hi, V in split)
     streams = []
     for jobs in ("1", "2"):
         out = tmp_path / f"j{jobs}.famc"
@@ -227,10 +227,20 @@ def test_a_worker_that_dies_is_an_error_not_a_hang(no_thresholds, monkeypatch):
 
 
 def test_vertex_blocks_are_joined_in_order(no_thresholds):
-    x = np.arange(30.0).reshape(10, 3)
+    # the error rows of ranges of vertices on three threads, joined: the serial rows
+    from famc.encoder.segmentation.merging import Motion, few_error_rows, part_stats
+    rng = np.random.default_rng(4)
+    motion = Motion.from_frames(rng.normal(size=(5, 200, 3)))
+    stats = part_stats(motion, None, rng.integers(0, 3, size=200), 3)
+    with parallel.using(1):
+        serial = few_error_rows(motion, stats)
     with parallel.using(3):
-        got = parallel.vertex_map(lambda a, s: (a * s).T, (x,), (2.0,), axis=1, work=1)
-    assert np.array_equal(got, (x * 2.0).T)
+        assert len(parallel.vertex_blocks(200, work=1)) == 3
+        split = few_error_rows(motion, stats)
+    assert serial.shape == (3, 200) and np.array_equal(serial, split)
+    x = np.arange(30.0).reshape(10, 3)
+    with parallel.using(3), parallel.block_runner(parallel.vertex_blocks(10, work=1)) as run:
+        assert np.array_equal(np.concatenate(run(lambda b: x[b] * 2.0)), x * 2.0)
 
 
 def _skinning_problem(V: int = 301, F: int = 9, K: int = 7, L: int = 5):
@@ -264,18 +274,47 @@ def test_the_skinning_fit_split_over_vertex_blocks_is_the_serial_one(no_threshol
 
 
 def test_the_error_rows_in_lanes_are_the_ones_vertex_by_vertex():
-    # error_rows_direct picks its loop by the number of parts: both must give the same bits,
-    # on whole blocks of LANES vertices, a ragged last block, and a thread's block of vertices.
+    # error_rows_direct sums LANES vertices side by side: the same bits as vertex by vertex,
+    # on whole blocks of LANES vertices, a ragged last block, one part, and a thread's range.
     from famc.encoder.segmentation import table_kernels as tk
+    from famc.encoder.segmentation.merging import Motion
     rng = np.random.default_rng(15)
     for V, F, K in ((1, 1, 2), (tk.LANES + 3, 4, 3), (2 * tk.LANES, 3, 2), (150, 6, 5)):
-        x, yv = 10.0 * rng.normal(size=(V, 3)), rng.normal(size=(V, F, 3))
+        motion = Motion.from_frames(rng.normal(size=(F, V, 3)))
+        x, yv, yt = 10.0 * motion.x, motion.yv, motion.yt
         A = rng.normal(size=(K, F, 3, 4))
         by_vertex = tk._rows_by_vertex(x, yv, A)
-        assert np.array_equal(tk._rows_by_lanes(x, yv, A), by_vertex)
-        assert np.array_equal(tk.error_rows_direct(x[V // 3:], yv[V // 3:], A), by_vertex[:, V // 3:])
-        assert np.array_equal(tk.error_rows_direct(x, yv, A[:1]), by_vertex[:1])
+        assert np.array_equal(tk.error_rows_direct(x, yt, A, 0, V), by_vertex)
+        assert np.array_equal(tk.error_rows_direct(x, yt, A, V // 3, V), by_vertex[:, V // 3:])
+        assert np.array_equal(tk.error_rows_direct(x, yt, A[:1], 0, V), by_vertex[:1])
         assert np.all(by_vertex >= 0.0) and by_vertex.shape == (K, V)
+
+
+def test_no_fork_while_a_thread_of_ours_is_alive(no_thresholds, monkeypatch):
+    # A lock a live famc thread holds at a fork stays held in the child for good: a pool that
+    # would fork beside one (two encodes in two threads of an application) runs serially,
+    # with the same results; once the thread has ended, the same calls fork.
+    import threading
+    forks = []
+    real = parallel._Workers
+    monkeypatch.setattr(parallel, "_Workers", lambda *a: forks.append(a) or real(*a))
+    here = os.getpid()
+    release = threading.Event()
+    with parallel.using(2):
+        with parallel.alongside(release.wait):          # a famc-jobs thread until released
+            assert parallel.threads_alive()
+            assert list(parallel.ordered_map(lambda i: (i, os.getpid()), 3, work=1)) == \
+                [(i, here) for i in range(3)]
+            with parallel.in_fork(os.getpid, work=1) as twin:
+                pass
+            assert twin.value == here and not forks
+            release.set()
+        assert not parallel.threads_alive()
+        got = list(parallel.ordered_map(lambda i: (i, os.getpid()), 3, work=1))
+        with parallel.in_fork(os.getpid, work=1) as twin:
+            pass
+    assert [i for i, _ in got] == [0, 1, 2] and all(pid != here for _, pid in got)
+    assert twin.value != here and len(forks) == 2
 
 
 def test_a_thread_block_error_reaches_the_caller(no_thresholds):
@@ -413,8 +452,10 @@ def test_the_faces_ordered_beside_the_segmentation_are_the_serial_ones(no_thresh
 
 
 def test_part_statistics_summed_in_ranges_of_parts_are_the_serial_floats(no_thresholds):
-    # merging.part_stats splits the parts (never a part's vertices) across the --jobs threads.
+    # merging.part_stats splits the parts (never a part's vertices) across the --jobs threads,
+    # and reads the rows in place: the floats of group_stats on the gathered vertices.
     from famc.encoder.segmentation.merging import Motion, _part_ranges, part_stats
+    from famc.encoder.segmentation.stats import group_stats
     rng = np.random.default_rng(3)
     motion = Motion.from_frames(rng.standard_normal((7, 300, 3)) * 10.0 + 50.0)
     labels = rng.choice([0, 1, 1, 2, 4, 4, 4, 4, 7, 8], size=300)        # uneven, some parts empty
@@ -425,8 +466,10 @@ def test_part_statistics_summed_in_ranges_of_parts_are_the_serial_floats(no_thre
         with parallel.using(2):
             split = part_stats(motion, r, lab, 9)
         assert len(_part_ranges(lab, 9, 2)) == 2
-        for a, b in zip(parallel_fields(serial), parallel_fields(split)):
-            assert a.shape == b.shape and np.array_equal(a, b)
+        sel = np.arange(300) if r is None else r
+        gathered = group_stats(motion.x[sel], None, lab, 9, yv=motion.yv[sel])
+        for a, b, c in zip(parallel_fields(serial), parallel_fields(split), parallel_fields(gathered)):
+            assert a.shape == b.shape == c.shape and np.array_equal(a, b) and np.array_equal(a, c)
     cover = _part_ranges(labels, 9, 3)
     assert cover[0].start == 0 and cover[-1].stop == 9
     assert all(a.stop == b.start for a, b in zip(cover, cover[1:]))
