@@ -1,5 +1,5 @@
-"""The rate control on one model: the target reached by the residual step on the model of
-one predicted qp, probed on a few segments, coded in full once (issue 15 item 1).
+"""The rate control on few models: the target reached at the rules of a predicted qp,
+checked on a few segments of its model, coded in full once (issue 15 item 1).
 
 An encode is its model (grid, segmentation, transform fit, skinning: about two
 thirds of its time) and then its segments (a third).  ``residual_qstep``
@@ -14,15 +14,14 @@ reused, so the full pass costs the rest.  The stream is written by
 and ``segment_coder`` hooks): it is the one a plain encode of ``result.config``
 writes.
 
-The model's qp comes from one patch trial (:class:`~famc.encoder.rc_trial.PatchTrial`,
-a fifth of the vertices) at the first qp of the prior's first-frame grid: the
-rules' error is a staircase in qp — about :data:`IN_GRID_DECAY` a qp inside one
-grid (``position_bits``, 6 qp wide), :data:`GRID_JUMP` at a grid change — which
-carries the trial's error to every qp (:func:`expected_error`), and the model is
-built at the coarsest qp expected within :data:`STEP_PULL` of the aim
-(:data:`AIM_UP` above the target: the coarse side of the tolerance is the cheaper
-one).  A finer qp buys error at fewer bytes than a finer residual step, so the
-step is left to the last few per cent.
+The models are at the rules of integer qps (:mod:`famc.encoder.rc_staircase`): the
+first at the qp patch trials call for, the next (at most :data:`MAX_MODELS`) at the
+qp the staircase calls for from the last model's probe at its rules.  The first
+whose probe lands within :data:`RULE_ACCEPT` of the goal is coded in full at its
+rules — the setting the qp secant ends on when it lands there, so no byte is paid
+for the speed; only when no rule qp lands (the goal inside a jump of the staircase,
+or between two adjacent qps read) does the residual step of the nearest model land
+it, aiming :data:`AIM_UP` above the target.
 """
 from __future__ import annotations
 
@@ -241,104 +240,86 @@ class OneModel:
         return int(min(QSTEP_MAX, max(1, round(min(high, max(low, wanted))))))
 
 
-#: The landing aims this much above the target (the coarse side of the tolerance: fewer bytes).
+#: A model's probe at its rules within RULE_ACCEPT of the goal is coded in full at the rules
+#: (the probes' share of the frames reads the whole within about 2 %); below COARSEN the
+#: coarser side of the tolerance is left unused, so the residual step is coarsened towards
+#: AIM_UP on that model (fewer bytes; the next coarser qp would need a model of its own).
+RULE_ACCEPT = (0.955, 1.045)
+COARSEN = 0.985
+#: Models built at most, each at the rules of its own qp; then the residual step lands the
+#: rest on the nearest.
+MAX_MODELS = 2
+#: The residual step, when it lands, aims this much above the target (the coarse side of
+#: the tolerance is the cheaper one).
 AIM_UP = 1.02
-#: Inside one first-frame grid the rules' error falls by about this per qp (chicken qp 24-29:
-#: 0.93-0.98, flattening towards the grid's floor); across a grid change it jumps (0.65).
-IN_GRID_DECAY = 0.955
-#: The model's qp is the coarsest expected within STEP_PULL of the aim: a finer qp buys error
-#: at fewer bytes than a finer residual step (chicken qp 26, whose error follows step^0.15-0.2:
-#: 0.7x its step 97.1 kB at KG 0.154, qp 27's rule 95.9 kB at 0.155), a coarser step sheds it.
-STEP_PULL = 1.03
-#: The rules' error across a change of the first-frame grid (chicken qp 29 -> 30: 0.65).
-GRID_JUMP = 0.65
-
-
-def band_first(q: int) -> int:
-    """The first (coarsest) integer qp of ``q``'s first-frame grid, at most 5 below it."""
-    from famc.encoder.config import QP_MIN
-    from famc.encoder.rc_landing import grid_bits
-    first = q
-    while first - 1 >= max(QP_MIN, q - 5) and grid_bits(first - 1) == grid_bits(q):
-        first -= 1
-    return first
-
-
-def expected_error(q: int, q0: int, e0: float) -> float:
-    """The rules' error at ``q`` from ``e0`` measured at ``q0``: :data:`IN_GRID_DECAY` per qp
-    inside a first-frame grid, :data:`GRID_JUMP` across each grid change."""
-    from famc.encoder.rc_landing import grid_bits
-    e = e0
-    for j in range(min(q, q0), max(q, q0)):
-        factor = GRID_JUMP if grid_bits(j + 1) != grid_bits(j) else IN_GRID_DECAY
-        e = e * factor if q > q0 else e / factor
-    return e
-
-
-def model_qp(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, aim: float,
-             kwargs: dict, stats: Any, per_rmse: float = 1.0) -> tuple[int, float]:
-    """The qp whose model the target is landed on and the rules' error expected there.
-
-    One patch trial (a fifth of the vertices, :class:`~famc.encoder.rc_trial.PatchTrial`)
-    reads the rules' error at the first qp of the prior's grid; the staircase
-    (:func:`expected_error`) carries it to every qp, and the model's qp is the coarsest
-    expected within :data:`STEP_PULL` of ``aim`` (relative RMSE): a finer residual step
-    then pulls the rest of the way, a coarser one when it is below."""
-    from famc.encoder.config import QP_MAX, QP_MIN
-    from famc.encoder.rc_landing import clamp, predicted_qp, rule_at
-    from famc.encoder.rc_trial import PatchTrial
-    trial = PatchTrial(frames, faces, cfg)
-    first = np.asarray(frames[0], dtype=np.float64)
-    q0 = band_first(int(round(clamp(predicted_qp(aim)))))
-    stats.predicted_qp = float(q0)
-    with kwargs["progress"].within(f"rate control: trial of qp {q0} on {trial.vertices.size} vertices"), \
-            _timed(stats, "trial"):
-        e0 = trial.error(rule_at(cfg, float(q0), first))
-    stats.trials += 1
-    stats.points.append((float(q0), 0, e0 * per_rmse, False))
-    if e0 <= 0.0:
-        return q0, e0
-    for q in range(QP_MIN, QP_MAX + 1):
-        if expected_error(q, q0, e0) <= aim * STEP_PULL:
-            return q, expected_error(q, q0, e0)
-    return QP_MAX, expected_error(QP_MAX, q0, e0)
+#: A second model is put at the coarsest qp expected within SECOND_AIM of the goal: the
+#: first model's probe reads the whole's level, so the staircase carries it a qp or two
+#: with its in-grid decay alone (chicken qp 32 -> 34: 0.96 a qp).
+SECOND_AIM = 1.035
 
 
 def land(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, kind: str, target: float,
          kwargs: dict, stats: Any) -> tuple[Any, float]:
-    """``(result, error)``: the model of :func:`model_qp`, the step its probes put on the aim,
-    one full pass, and one more (the probes rescaled by the whole-to-probe ratio it
-    measured) when the whole misses the tolerance; the caller checks the tolerance."""
-    from famc.encoder.ratecontrol import TOLERANCE, _measure, rmse_goal
-    error_of = _measure(kind)
+    """``(result, error)``: models at the rules of the qps the staircase calls for
+    (:mod:`famc.encoder.rc_staircase`, the first from patch trials, the next from the
+    probe of the last), ended on the first whose probe lands within :data:`RULE_ACCEPT`;
+    else the residual step of the nearest lands the goal.  The caller checks the tolerance."""
+    from famc.encoder.ratecontrol import rmse_goal
+    from famc.encoder.rc_staircase import next_model_qp, trial_qp
     goal = rmse_goal(frames, kind, target)
     per_rmse = target / goal if goal > 0 else 1.0
-    aim = goal * AIM_UP
-    q, expected = model_qp(frames, faces, cfg, aim, kwargs, stats, per_rmse)
-    one = OneModel(frames, faces, replace(cfg, qp=q), kwargs, stats, per_rmse)
-    # The first probe at the rule's step, or at the one the trial's level calls for when that
-    # is outside ACCEPT (error ∝ step^ALPHA); the probes (almost half the frames) stand for
-    # the whole until a full pass measures the ratio.
-    start = one.rule_step
-    if expected > 0 and not ACCEPT[0] <= expected / aim <= ACCEPT[1]:
-        one.expected = expected
-        factor = (aim / expected) ** (1.0 / ALPHA)
-        start = one.clamp_step(one.rule_step * min(FIRST_REACH, max(1.0 / FIRST_REACH, factor)))
-    scale = 1.0
+    q = trial_qp(frames, faces, cfg, goal, kwargs, stats, per_rmse)
+    models: dict[int, OneModel] = {}
+    readings: dict[int, float] = {}
+    step = None
+    while True:
+        one = models[q] = OneModel(frames, faces, replace(cfg, qp=q), kwargs, stats, per_rmse)
+        readings[q] = one.probe(one.rule_step)
+        if readings[q] <= 0.0 or RULE_ACCEPT[0] <= readings[q] / goal <= RULE_ACCEPT[1]:
+            step = one.rule_step
+            break
+        following = next_model_qp(readings, goal, RULE_ACCEPT, SECOND_AIM)
+        if following is None or len(models) >= MAX_MODELS:
+            break
+        q = following
+    if step is None or readings[q] / goal < COARSEN:
+        q = min(readings, key=lambda k: abs(math.log(max(readings[k], 1e-300) / goal)))
+        one = models[q]
+        step = one.land(goal * AIM_UP, _first_step(one, readings[q], goal * AIM_UP))
+    stats.model_builds = sum(m.cache.builds for m in models.values())
+    best = _full_passes(one, step, frames, kind, target, goal * AIM_UP, stats)
+    stats.reused_segments = sum(m.store.reused for m in models.values())
+    return best
+
+
+def _first_step(one: OneModel, error: float, aim: float) -> int:
+    """The step the model's rule-step error ``error`` calls for along step^:data:`ALPHA`,
+    within :data:`FIRST_REACH` of the rule's."""
+    if error <= 0.0:
+        return one.rule_step
+    factor = (aim / error) ** (1.0 / ALPHA)
+    return one.clamp_step(one.rule_step * min(FIRST_REACH, max(1.0 / FIRST_REACH, factor)))
+
+
+def _full_passes(one: OneModel, step: int, frames: np.ndarray, kind: str, target: float, aim: float,
+                 stats: Any) -> tuple[Any, float]:
+    """The whole at ``step`` (probed segments reused); when it misses the tolerance, once
+    more at the step the probes put on the aim rescaled by the whole-to-probe ratio."""
+    from famc.encoder.ratecontrol import TOLERANCE, _measure
+    error_of = _measure(kind)
     best: tuple[Any, float] | None = None
-    for _ in range(2):
-        step = one.land(aim / scale, start)
+    for n in range(2):
         result = one.encode(step)
         error = float(error_of(frames, result.reconstruction))
-        stats.points.append((float(q), step, error, True))
+        stats.points.append((float(one.cfg.qp), step, error, True))
         if best is None or abs(math.log(max(error, 1e-300) / target)) < abs(math.log(max(best[1], 1e-300) / target)):
             best = (result, error)
-        if error == 0.0 or abs(error / target - 1.0) <= TOLERANCE:
+        probe = one.probed.get(step, 0.0)
+        if n == 1 or error == 0.0 or abs(error / target - 1.0) <= TOLERANCE or probe <= 0:
             break
-        probe = one.probed[step]
-        if probe <= 0:
+        scale = (error / one.per_rmse) / probe
+        following = one.land(aim / scale, step)
+        if following == step:
             break
-        scale = (error / per_rmse) / probe
-    stats.model_builds = one.cache.builds
-    stats.reused_segments = one.store.reused
+        step = following
     return best

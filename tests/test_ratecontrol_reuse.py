@@ -8,6 +8,7 @@ import pytest
 from famc.encoder.config import EncoderConfig
 from famc.encoder.pipeline import encode_animation
 from famc.encoder.rc_models import ModelCache
+from famc.encoder.rc_onemodel import MAX_MODELS
 from famc.encoder.rc_trial import PatchTrial, patch_vertices
 from famc.encoder.ratecontrol import Stats, TargetMissed, encode_to_target
 from famc.encoder.samples import make_sample
@@ -106,13 +107,13 @@ def test_one_model_codes_one_model_and_takes_the_probed_segments_into_the_stream
                                      target=1e-3, stats=stats, one_model=True)
     except TargetMissed as missed:
         result = missed.result
-    assert stats.model_builds == 1 and stats.probed_segments >= 1 and stats.reused_segments >= 1
+    assert 1 <= stats.model_builds <= MAX_MODELS and stats.probed_segments >= 1 and stats.reused_segments >= 1
     assert encode_animation(s.frames, s.faces, result.config).data == result.data
 
 
 def test_the_first_qp_of_a_grid():
     from famc.encoder.rc_landing import grid_bits
-    from famc.encoder.rc_onemodel import band_first
+    from famc.encoder.rc_staircase import band_first
     for q in range(12, 50):
         first = band_first(q)
         assert grid_bits(first) == grid_bits(q) and q - 5 <= first <= q
@@ -130,7 +131,8 @@ def test_one_model_with_welded_copies_writes_the_plain_encode_of_its_config():
                                      target=0.2, stats=stats, one_model=True)
     except TargetMissed as missed:
         result = missed.result
-    assert stats.model_builds == 1 and stats.reused_segments >= 1
+    # At most MAX_MODELS models, each at its own qp's rules (rc_onemodel.land).
+    assert 1 <= stats.model_builds <= MAX_MODELS and stats.reused_segments >= 1
     assert encode_animation(v.frames, v.faces, result.config).data == result.data
 
 
@@ -145,3 +147,25 @@ def test_the_step_search_drops_the_trials_point_after_two_probes_and_keeps_a_use
     assert one.nearest(1.02) == 78          # 4x finer for 3 % nearer is not kept
     one.probed = {78: 1.21, 36: 1.10}
     assert one.nearest(1.02) == 36
+
+
+def test_the_staircase_puts_the_model_at_the_coarsest_qp_expected_within_the_aim():
+    from famc.encoder.rc_staircase import GRID_JUMP, IN_GRID_DECAY, coarsest_within, expected_error
+    assert expected_error(31, 30, 1.0) == pytest.approx(IN_GRID_DECAY)
+    assert expected_error(30, 29, 1.0) == pytest.approx(GRID_JUMP)        # 29 -> 30 changes the grid
+    assert expected_error(28, 30, 1.0) == pytest.approx(1.0 / (GRID_JUMP * IN_GRID_DECAY))
+    assert coarsest_within({30: 1.0}, 1.0) == 30
+    assert coarsest_within({30: 1.1}, 1.0) == 32        # 1.1 * 0.955^2 = 1.003 <= 1.02
+    assert coarsest_within({30: 0.8}, 1.0) == 30        # qp 29 is across a jump: 1.23
+
+
+def test_the_next_model_is_another_rule_qp_or_none_when_the_step_must_land_it():
+    from famc.encoder.rc_staircase import next_model_qp
+    window = (0.955, 1.045)
+    assert next_model_qp({27: 1.1}, 1.0, window) == 29
+    assert next_model_qp({27: 1.1, 28: 0.9}, 1.0, window) is None     # adjacent qps bracket the goal
+    # Across a grid change the jump is read, not trusted: 29 -> 30 is 0.65 on chicken, 0.85 on cow.
+    assert next_model_qp({29: 1.2}, 1.0, window) == 30
+    assert next_model_qp({42: 0.879}, 1.0, window) == 41
+    assert next_model_qp({29: 1.2, 30: 0.8}, 1.0, window) is None
+    assert next_model_qp({30: 0.5}, 1.0, window) == 24     # 0.5 / 0.65 / 0.955^5 = 0.97
