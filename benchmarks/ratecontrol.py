@@ -20,7 +20,9 @@ not tuned on: built-in samples at larger sizes and dance subsampled in time.
 ``--landing`` measures the opt-in fractional-qp landing (``rate_landing``)
 instead of the default qp secant, ``--one-model`` the opt-in one-model landing
 (``encode_to_target(one_model=True)``); ``--old-cache FILE`` keeps the old tree's results between runs.  Everything runs on one core (``jobs=1``); the machine is shared, so only CPU
-time is compared.
+time is compared.  The last line counts the rows meeting each of issue 15 item 1's
+conditions (at most 1.5x one encode, within 5 %, bytes at most 1.01x the old tree's) and
+all three at once.
 """
 from __future__ import annotations
 
@@ -129,6 +131,10 @@ def _run_old(python: str, args: list[str], kind: str, target: float) -> list | N
     return json.loads(run.stdout.strip().splitlines()[-1])
 
 
+#: Rows measured: (time x one encode, error/target, bytes / the old tree's or None).
+ROWS: list[tuple[float, float, float | None]] = []
+
+
 def measure(name: str, kind: str, target: float, old_python: str | None) -> str:
     frames, faces, args = load(name)
     stats = Stats()
@@ -151,6 +157,7 @@ def measure(name: str, kind: str, target: float, old_python: str | None) -> str:
             f"models {stats.model_builds} probed {stats.probed_segments} full {stats.full_encodes} "
             f"(segments only {stats.recodes}) bytes {len(result.data)}")
     old = old_rate_control(old_python, args, kind, target) if old_python else None
+    ROWS.append((ratio, reached / target, None if old is None else len(result.data) / old[0]))
     if old is not None:
         raw = len(result.data) / old[0]
         corrected = raw * (reached / old[1]) ** RD_SLOPE
@@ -203,7 +210,21 @@ def main(argv: list[str] | None = None) -> int:
                       flush=True)
                 continue
             print(measure(name, kind, target, args.old_python or None), flush=True)
+    if ROWS:
+        print(summary(ROWS))
     return 0
+
+
+def summary(rows: list[tuple[float, float, float | None]]) -> str:
+    """How many rows meet each of issue 15 item 1's conditions, and all of them at once:
+    at most 1.5x one encode, within 5 % of the target, bytes at most 1.01x the old tree's."""
+    fast = [r <= 1.5 for r, _, _ in rows]
+    near = [abs(e - 1.0) <= 0.05 for _, e, _ in rows]
+    lean = [b is not None and b <= 1.01 for _, _, b in rows]
+    both = sum(f and n for f, n in zip(fast, near))
+    every = sum(f and n and b for f, n, b in zip(fast, near, lean))
+    return (f"{len(rows)} rows: <= 1.5x one encode {sum(fast)}, within 5 % {sum(near)}, "
+            f"bytes <= 1.01x the old tree's {sum(lean)}; time and error {both}; all three {every}")
 
 
 if __name__ == "__main__":

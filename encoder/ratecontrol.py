@@ -10,11 +10,13 @@ with status 3).  A target coarser than qp 0 reaches is refused outright
 By default the integer qp is found by secant steps on log(error) against qp,
 each a real encode (the error falls by about 2^(1/6) per qp), and the residual
 step of the nearest is scaled for the last per cent.  With ``one_model`` (an
-argument of :func:`encode_to_target`; every quantiser the rules', nothing searched or imposed) the target is landed
-on one model (:mod:`famc.encoder.rc_onemodel`): a patch trial picks the qp, its
-model is built once, the residual step is probed on a few of its segments and
-the full pass reuses them (1.2-2.6x one encode against the secant's 1.8-12.6x,
-but up to 8 % more bytes on cow and dance KG 0.15: off by default).  With ``rate_trial`` the
+argument of :func:`encode_to_target`; every quantiser the rules', nothing searched or
+imposed) the target is landed on one or two models (:mod:`famc.encoder.rc_onemodel`):
+patch trials pick the qp, its model's error is read on a few segments at its rules,
+a second model is built at the qp that reading calls for when it misses, and the
+stream ends on an integer qp's rules whenever one lands (the residual step only
+inside a jump of the staircase); off by default: see docs/codec.md for its figures.
+With ``rate_trial`` the
 secant starts from the qp a patch trial predicts (:mod:`famc.encoder.rc_trial`:
 a fifth of the vertices coded at the rules' absolute settings, 0.1-0.3 of an
 encode), not from ``--qp``, when every quantiser is the rules' and nothing is

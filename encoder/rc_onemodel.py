@@ -283,13 +283,24 @@ def land(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, kind: str, t
             break
         q = following
     if step is None or readings[q] / goal < COARSEN:
-        q = min(readings, key=lambda k: abs(math.log(max(readings[k], 1e-300) / goal)))
+        q = _step_model(readings, goal)
         one = models[q]
         step = one.land(goal * AIM_UP, _first_step(one, readings[q], goal * AIM_UP))
     stats.model_builds = sum(m.cache.builds for m in models.values())
     best = _full_passes(one, step, frames, kind, target, goal * AIM_UP, stats)
     stats.reused_segments = sum(m.store.reused for m in models.values())
     return best
+
+
+def _step_model(readings: dict[int, float], goal: float) -> int:
+    """The model whose residual step lands the goal: the coarsest read below it (its step is
+    coarsened: fewer bytes than its rules), else the one read nearest above.  A finer step
+    costs far more bytes than it buys error (chicken KG 0.5: qp 17 at a quarter of its step
+    2.1x the bytes of qp 18 coarsened)."""
+    below = [q for q, e in readings.items() if e <= goal]
+    if below:
+        return min(below)
+    return min(readings, key=lambda k: abs(math.log(max(readings[k], 1e-300) / goal)))
 
 
 def _first_step(one: OneModel, error: float, aim: float) -> int:
