@@ -46,8 +46,10 @@ from famc.encoder.transforms import ENTRY_CLASS, choose_modes
 
 __all__ = ["sensitivities", "rdo_quantise", "closed_loop", "choose_weights", "WEIGHT_CANDIDATES"]
 
-#: ``parent_innovation_weight`` values the encoder tries per segment (7.4.3.2: 0 .. MAX_WEIGHT).
-WEIGHT_CANDIDATES = tuple(range(tk.MAX_WEIGHT + 1))
+#: ``parent_innovation_weight`` values the encoder tries per segment (7.4.3.2 allows 0 .. MAX_WEIGHT).
+#: 1 is left out: one closed loop fewer per segment and precision for 0-0.13 % of the
+#: stream on the four animations (docs/transforms.md, "Issue 14: the signalled weights").
+WEIGHT_CANDIDATES = (0, tk.MAX_WEIGHT)
 _CLASS_COLUMNS = [np.flatnonzero(ENTRY_CLASS == c) for c in range(tk.NUM_CLASSES)]
 
 #: The per-entry helpers are inlined into the loop at numba's IR level (a call with a dozen
