@@ -22,6 +22,7 @@ import numpy as np
 from famc.bitstream import mesh_kernels as mk
 from famc.bitstream.cabac import sink
 from famc.bitstream.copies import CopiesCodec, coded_index
+from famc.bitstream.corner_copies import CORNER_COPIES_CODEC, WeldedCopiesCodec
 from famc.bitstream.diagonals import DIAGONALS_CODEC, polygons_of
 from famc.bitstream.errors import BitstreamError
 from famc.bitstream.headers import SequenceHeader
@@ -69,6 +70,11 @@ class MeshPayload:
     #: 7.2.1 vertex_order_flag (with vertex_copies_flag): the coded vertices in the traversal
     #: order of the welded polygon edges instead of output order (8.1.5.1).
     vertex_order_flag: bool = False
+    #: 7.2.1 welded_faces_flag (with vertex_copies_flag, without polygon_diagonals_flag): the block
+    #: codes vertex_copies( ) without the faces, mesh_faces( ) over the welded vertices
+    #: (``welded_faces``, decoded) and corner_copies( ), which rebuilds ``faces`` (8.1.8).
+    welded_faces_flag: bool = False
+    welded_faces: np.ndarray | None = field(default=None, repr=False, compare=False)
     #: 7.2.1 texcoords_flag / materials_flag (Asset profile) and what their structures decoded.
     texcoords_flag: bool = False
     materials_flag: bool = False
@@ -286,11 +292,24 @@ def count_first_frame(ctx: np.ndarray, q1: np.ndarray, recipe: mk.Recipe, positi
 
 class FacesCodec:
     """7.2.2 mesh_faces( ): the (T, 3) vertex indices, coded per 8.1.1; with polygons_flag
-    (``s.polygons_flag``) also ``s.fan_start``, the polygons' fans (8.1.4)."""
+    (``s.polygons_flag``) also ``s.fan_start``, the polygons' fans (8.1.4).
+
+    ``welded``: the welded form (welded_faces_flag 1, 8.1.8): the triangles over the V coded
+    vertices in the groups' output order, the output triangles ``s.faces`` welded when encoding.
+    """
+
+    def __init__(self, welded: bool = False) -> None:
+        self.welded = welded
+
+    def _vertices(self, s: MeshPayload) -> int:
+        # Without the welded form the faces index the output vertices (7.2.1).
+        return _sequence(s).num_vertices if self.welded else s.output_vertices
 
     def encode(self, enc: Any, s: MeshPayload, value: Any) -> None:
         seq = _sequence(s)
-        V = s.output_vertices          # faces index the output vertices (7.2.1)
+        V = self._vertices(s)
+        if self.welded:
+            value = welded_of(s)
         faces = _int_array(value, (seq.num_faces, 3), "mesh_faces")
         if faces.size and (faces.min() < 0 or faces.max() >= V):
             raise BitstreamError("face index out of range", element="mesh_faces",
@@ -308,7 +327,7 @@ class FacesCodec:
         seq = _sequence(s)
         fans = s.polygons_flag and not s.polygon_diagonals_flag
         fan_start = np.ones(seq.num_faces, dtype=bool) if fans else None
-        faces, rows = decode_faces(dec, seq.num_faces, s.output_vertices, trace, fan_start=fan_start)
+        faces, rows = decode_faces(dec, seq.num_faces, self._vertices(s), trace, fan_start=fan_start)
         if fans:
             s.fan_start = fan_start
         return faces, rows
@@ -365,6 +384,19 @@ class FirstFrameCodec:
 
 
 FACES_CODEC = FacesCodec()
+WELDED_FACES_CODEC = FacesCodec(welded=True)
+#: 7.2.5.1 vertex_copies( ) of the welded form, its groups numbering num_vertices.
+WELDED_COPIES_CODEC = WeldedCopiesCodec(num_coded=lambda s: _sequence(s).num_vertices)
+
+
+def welded_of(s: MeshPayload) -> np.ndarray:
+    """The welded triangles of the welded form (8.1.8): the output triangles ``s.faces`` over
+    the groups numbered by their first member in output order (whatever vertex_order_flag)."""
+    if s.first is None:
+        raise BitstreamError("the welded form needs the vertex copies", element="welded_faces_flag")
+    return coded_index(s.first)[np.asarray(s.faces, dtype=np.int64)]
+
+
 FIRST_FRAME_CODEC = FirstFrameCodec()
 #: 7.2.5 vertex_copies( ) over the decoded output triangles; the groups' first members must
 #: number num_vertices (the coded vertices of the sequence header).
@@ -401,15 +433,25 @@ def mesh_payload(rw: SyntaxEngine, s: MeshPayload) -> None:
         rw.flag(s, "vertex_order_flag")
     else:
         rw.infer(s, "vertex_order_flag", False)
+    if s.vertex_copies_flag and not s.polygon_diagonals_flag:
+        rw.flag(s, "welded_faces_flag")
+    else:
+        rw.infer(s, "welded_faces_flag", False)
     if s.texcoords_flag:
         rw.sub(s, "texcoord_header", texcoord_header, TexcoordHeader)
     if s.materials_flag:
         rw.sub(s, "material_header", material_header, MaterialHeader)
     rw.cabac_begin("mesh_cabac", MESH_PRE_CTX_STATE)
-    rw.ae_block(s, "faces", FACES_CODEC, name="mesh_faces")
+    if s.welded_faces_flag:
+        # The welded form (8.1.8): groups first, faces over them, then each corner's copy.
+        rw.ae_block(s, "first", WELDED_COPIES_CODEC, name="vertex_copies")
+        rw.ae_block(s, "welded_faces", WELDED_FACES_CODEC, name="mesh_faces")
+        rw.ae_block(s, "faces", CORNER_COPIES_CODEC, name="corner_copies")
+    else:
+        rw.ae_block(s, "faces", FACES_CODEC, name="mesh_faces")
     if s.polygon_diagonals_flag:
         rw.ae_block(s, "polygon_label", DIAGONALS_CODEC, name="polygon_diagonals")
-    if s.vertex_copies_flag:
+    if s.vertex_copies_flag and not s.welded_faces_flag:
         rw.ae_block(s, "first", COPIES_CODEC, name="vertex_copies")
     rw.ae_block(s, "q1", FIRST_FRAME_CODEC, name="mesh_first_frame")
     if s.texcoords_flag:
