@@ -48,6 +48,9 @@ def coded_surface(layout: Layout, cfg: EncoderConfig) -> tuple[np.ndarray, dict[
     else:
         order = fans
         triangles, label = order.triangles, None
+    welded = _welded_form(layout, cfg, polygons_flag, triangles, label, order)
+    if welded is not None:
+        order, triangles, label = welded, welded.triangles, None
     fields: dict[str, Any] = {"polygons_flag": polygons_flag,
                               "polygon_diagonals_flag": label is not None,
                               "polygon_label": label,
@@ -55,12 +58,61 @@ def coded_surface(layout: Layout, cfg: EncoderConfig) -> tuple[np.ndarray, dict[
                               "vertex_copies_flag": layout.has_copies,
                               "num_output_vertices": layout.num_output_vertices,
                               "vertex_order_flag": layout.has_copies and layout.ordered,
-                              "first": layout.first if layout.has_copies else None}
+                              "first": layout.first if layout.has_copies else None,
+                              "welded_faces_flag": welded is not None}
     coded = order.polygons(polygons)
     corners = order.corner_order(polygons)
     fields.update(_texcoord_fields(layout, coded, corners, cfg))
     fields.update(_material_fields(surface, order.order))
     return triangles, fields
+
+
+def _welded_form(layout: Layout, cfg: EncoderConfig, polygons_flag: bool, triangles: np.ndarray,
+                 label: np.ndarray | None, order: Any) -> Any:
+    """The PolygonOrder of the welded form (welded_faces_flag 1, docs/copies.md 8.1.8) when it
+    prices below the split form chosen (``triangles``, diagonals ``label``, ``order``), else None.
+
+    The welded form orders the polygons over the welded vertices (the groups numbered by their
+    first member in output order, what its mesh_faces( ) indexes) and codes fans.  Both are
+    priced by the counting sinks from the block's initial states (each structure has its own
+    contexts, so that is what the block charges): the faces, the diagonals, vertex_copies( ) in
+    its form, corner_copies( ) and the first frame over the triangles in their order;
+    corner_texcoords( ) is not priced.  Ties: the split form (today's streams unchanged).
+    """
+    if not layout.has_copies or not cfg.welded_faces:
+        return None
+    from famc.bitstream.copies import count_copies
+    from famc.bitstream.corner_copies import count_corner_copies, count_welded_copies
+    from famc.bitstream.diagonals import initial_states
+    welded, form = _welded_order(layout, cfg.keep_face_order)
+    V, Vout = layout.num_coded_vertices, layout.num_output_vertices
+    fan = form.fan_start if polygons_flag else None
+    if label is not None:
+        split = diagonal_bits(triangles, label, Vout)
+    else:
+        split = faces_cost(triangles, Vout, order.fan_start if polygons_flag else None)
+    split += count_copies(initial_states(), triangles, layout.first) + _first_frame_bits(layout, triangles, cfg)
+    weld = (faces_cost(welded.triangles, V, fan) + count_welded_copies(initial_states(), layout.first)
+            + count_corner_copies(initial_states(), welded.triangles, form.triangles, layout.first, fan)
+            + _first_frame_bits(layout, form.triangles, cfg))
+    return form if weld < split else None
+
+
+def _welded_order(layout: Layout, keep_order: bool) -> tuple[Any, Any]:
+    """(order of the welded polygons, the same order of the output polygons): fans over the
+    welded vertices, searched once per layout (kept in ``layout.connectivity``)."""
+    _candidates(layout, keep_order)
+    if len(layout.connectivity) > 2:          # shared with the layout's other vertex order
+        return layout.connectivity[2]
+    from famc.bitstream.copies import coded_index
+    from famc.encoder.mesh_order import arrange
+    polygons = layout.surface.polygons
+    rank = coded_index(layout.first)
+    welded = order_polygons(Polygons(polygons.offsets, rank[polygons.corners]), layout.num_coded_vertices,
+                            keep_order=keep_order, polygons_flag=not polygons.is_triangles())
+    result = (welded, arrange(polygons, welded.order, welded.rotation))
+    layout.connectivity = (*layout.connectivity[:2], result)
+    return result
 
 
 def _candidates(layout: Layout, keep_order: bool) -> tuple[Any, Any]:

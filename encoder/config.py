@@ -75,6 +75,7 @@ class EncoderConfig:
     weld: bool = True                       # code coincident vertices once (vertex_copies( ), docs/copies.md)
     weld_tolerance: float = 0.0             # weld vertices this close in every frame (input units); 0 = equal only
     vertex_order: bool = True               # with copies, traversal order where cheaper (docs/copies.md 8.1.5.1)
+    welded_faces: bool = True               # with copies, faces over the welded vertices where cheaper (8.1.8)
     texcoord_precision: float = 1e-4        # largest texture-coordinate error; 0 = lossless (binary32 exact)
     jobs: int | None = None                 # parallel workers (not in the stream); None = the cores available (parallel.py)
 
@@ -119,7 +120,7 @@ _RANGES = {
 #: Number options; the rule each must satisfy is in _FLOAT_RULES.
 _FLOATS = ("max_error", "deadzone", "transform_lambda", "weld_tolerance", "texcoord_precision")
 _BOOLS = ("crc", "hashes", "rdoq", "refit_transforms", "grid_trial", "rate_trial", "rate_landing", "keep_face_order", "weld",
-          "vertex_order")
+          "vertex_order", "welded_faces")
 _CHOICES = {"criterion": ("paper", "increase")}
 #: The type each option is parsed as from a config file.
 KINDS: dict[str, type] = {**{n: int for n in _RANGES}, **{n: float for n in _FLOATS},
@@ -164,6 +165,9 @@ _HELP = {
     "vertex_order": "with welded copies, code the vertices along the surface (traversal order, "
                     "vertex_order_flag 1) when that is cheaper than the input's order (False: always "
                     "the input's order); the output keeps the input's",
+    "welded_faces": "with welded copies, code the faces over the welded vertices plus each corner's "
+                    "copy (welded_faces_flag 1) when that is cheaper (False: always over the output "
+                    "vertices)",
     "texcoord_precision": "largest texture-coordinate error",
     "jobs": "worker processes/threads for the segments and the part removal (the stream is the "
             "same for every value); default: the cores available, 1 inside a daemonic worker",
