@@ -35,8 +35,8 @@ _inline = njit(cache=True, _nrt=False, inline="always")
 CTX_WFLAG = CTX_WELD
 #: copy_near_idx: bin 0 with nNear = 1; bins 0 and 1 with nNear = 2.
 CTX_NEAR = CTX_WELD + 4
-#: corner_copy_pred_flag, by 2·rule + (j > 0) (rule 0: last used, 1: across a decided edge,
-#: 2: across an undecided edge).
+#: corner_copy_pred_flag, by 2·rule + (k > 2) (rule 0: last used, 1: beside a known corner's
+#: member, 2: across an edge to an unknown corner).
 CTX_PRED = CTX_WELD + 8
 NUM_WELD_CTX = 16        #: the range reserved in the mesh block (7 and 14..15 unused)
 
@@ -99,37 +99,46 @@ def walk_welded_copies(mode, st, data, out, ctx, acc, trace, first, work):
 # ---- corner_copies( ) (7.2.8, 8.1.8) --------------------------------------------------------
 
 @_inline
-def _edge_member(g, gi, welded, faces, vhead, cnxt):
-    """(member of g, member of gi) in the newest earlier triangle with corners on both welded
-    vertices g and gi (at most MAX_EDGE_WALK earlier corners of g searched), else (-1, -1)."""
+def _edge_member(g, gi, want, welded, faces, vhead, cnxt):
+    """The member of g in the newest earlier triangle with corners on both welded vertices g
+    and gi — the corner on gi being output vertex ``want`` unless ``want`` < 0 — else -1.
+    At most MAX_EDGE_WALK earlier corners of g are searched."""
     c = vhead[g]
     for _ in range(MAX_EDGE_WALK):
         if c < 0:
             break
         t = c // 3
         for jj in range(3):
-            if jj != c - 3 * t and welded[t, jj] == gi:
-                return faces[t, c - 3 * t], faces[t, jj]
+            if jj != c - 3 * t and welded[t, jj] == gi and (want < 0 or faces[t, jj] == want):
+                return faces[t, c - 3 * t]
         c = cnxt[c]
-    return -1, -1
+    return -1
 
 
 @_inline
-def predicted_member(f, j, welded, faces, vhead, cnxt, last, mem, ptr):
+def _known(f, i, j, welded, fan, ptr):
+    """Whether corner i of triangle f is known when corner j is coded: coded before it, a
+    single-member group, or a fan's inferred corner (8.1.8)."""
+    gi = welded[f, i]
+    return i < j or ptr[gi + 1] - ptr[gi] == 1 or (fan[f] != 0 and i < 2)
+
+
+@_inline
+def predicted_member(f, j, welded, faces, fan, vhead, cnxt, last, mem, ptr):
     """8.1.8: (the predicted member of corner j of triangle f, rule)."""
     g = welded[f, j]
-    for i in range(j):                    # decided corners: the edge's other end must agree
+    for i in range(3):                    # a known corner: the same member of its group beside g
         gi = welded[f, i]
-        if gi != g:
-            mine, other = _edge_member(g, gi, welded, faces, vhead, cnxt)
-            if mine >= 0 and other == faces[f, i]:
-                return mine, 1
-    for i in range(j + 1, 3):             # undecided corners: the edge's latest use
+        if i != j and gi != g and _known(f, i, j, welded, fan, ptr):
+            m = _edge_member(g, gi, faces[f, i], welded, faces, vhead, cnxt)
+            if m >= 0:
+                return m, 1
+    for i in range(3):                    # an unknown corner: the edge's latest use
         gi = welded[f, i]
-        if gi != g:
-            mine, other = _edge_member(g, gi, welded, faces, vhead, cnxt)
-            if mine >= 0:
-                return mine, 2
+        if i != j and gi != g and not _known(f, i, j, welded, fan, ptr):
+            m = _edge_member(g, gi, -1, welded, faces, vhead, cnxt)
+            if m >= 0:
+                return m, 2
     if last[g] >= 0:
         return last[g], 0
     return mem[ptr[g]], 0
@@ -152,26 +161,30 @@ def walk_corner_copies(mode, st, data, out, ctx, acc, trace, welded, faces, fan,
     for f in range(welded.shape[0]):
         if mode == SINK_DECODE and dec_status(st) != 0:
             return
+        for j in range(3):                    # the corners known without bins first
+            g = welded[f, j]
+            if mode == SINK_DECODE:
+                if fan[f] != 0 and j < 2:     # the fan's inferred corners (8.1.4.1)
+                    faces[f, j] = faces[f - 1, 0] if j == 0 else faces[f - 1, 2]
+                elif ptr[g + 1] - ptr[g] == 1:
+                    faces[f, j] = mem[ptr[g]]
         for j in range(3):
             g = welded[f, j]
             k = ptr[g + 1] - ptr[g]
-            if fan[f] != 0 and j < 2:         # the fan's inferred corners (8.1.4.1)
-                m = faces[f - 1, 0] if j == 0 else faces[f - 1, 2]
-            elif k == 1:
-                m = mem[ptr[g]]
+            if k == 1 or (fan[f] != 0 and j < 2):
+                continue
+            pred, rule = predicted_member(f, j, welded, faces, fan, vhead, cnxt, last, mem, ptr)
+            c = CTX_PRED + 2 * rule + (1 if k > 2 else 0)
+            m = faces[f, j] if mode != SINK_DECODE else pred
+            if _flag(mode, st, data, out, ctx, acc, trace, c, 1 if m == pred else 0, EL_PRED, 3 * f + j):
+                m = pred
             else:
-                pred, rule = predicted_member(f, j, welded, faces, vhead, cnxt, last, mem, ptr)
-                c = CTX_PRED + 2 * rule + (1 if j > 0 else 0)
-                m = faces[f, j] if mode != SINK_DECODE else pred
-                if _flag(mode, st, data, out, ctx, acc, trace, c, 1 if m == pred else 0, EL_PRED, 3 * f + j):
-                    m = pred
-                else:
-                    pr = rank[pred]
-                    x = 0
-                    if mode != SINK_DECODE:
-                        x = rank[m] if rank[m] < pr else rank[m] - 1
-                    x = _tb(mode, st, data, out, acc, trace, x, k - 1, EL_RANK, 3 * f + j)
-                    m = mem[ptr[g] + (x if x < pr else x + 1)]
+                pr = rank[pred]
+                x = 0
+                if mode != SINK_DECODE:
+                    x = rank[m] if rank[m] < pr else rank[m] - 1
+                x = _tb(mode, st, data, out, acc, trace, x, k - 1, EL_RANK, 3 * f + j)
+                m = mem[ptr[g] + (x if x < pr else x + 1)]
             if mode == SINK_DECODE:
                 faces[f, j] = m
         for j in range(3):                    # later triangles see this one

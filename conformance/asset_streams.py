@@ -20,7 +20,8 @@ from famc.bitstream.surface import Polygons, Surface
 from famc.encoder.samples import SampleAnimation
 
 
-def _asset(s: SampleAnimation, charts: int, seed: int, uv_scale: float) -> tuple[np.ndarray, Surface]:
+def _asset(s: SampleAnimation, charts: int, seed: int, uv_scale: float,
+           vertex_major: bool = False) -> tuple[np.ndarray, Surface]:
     """The split frames (F, Vout, 3) and the surface: quads, one UV per split vertex, materials.
 
     The UVs of :func:`corner_uvs` lie in 0..1; ``uv_scale`` s maps them to (u − 0.5)·s,
@@ -30,6 +31,8 @@ def _asset(s: SampleAnimation, charts: int, seed: int, uv_scale: float) -> tuple
     from famc.conformance.evaluation.variants import corner_uvs, grow_charts, merge_quads, split_seams
     faces = np.asarray(s.faces, dtype=np.int64)
     v = split_seams(s.frames, faces, grow_charts(faces, charts, seed=seed))
+    if vertex_major:
+        v = _vertex_major(v)
     quads = merge_quads(v.faces, seed=seed)
     polygons = Polygons.from_lists(quads)
     uv = np.array([c for q in corner_uvs(v, quads, seed=seed) for c in q], dtype=np.float32)
@@ -44,6 +47,34 @@ def _asset(s: SampleAnimation, charts: int, seed: int, uv_scale: float) -> tuple
     return v.frames, surface
 
 
+def _vertex_major(v: Any) -> Any:
+    """The split variant numbered as Blender's glTF exporter numbers it: each welded vertex's
+    copies side by side, in welded order (experiments/asset19_numbering.py), except every
+    fifth copy, moved right after the head of the group five later (as a material split
+    moves copies away): an explicit source, then a copy of the latest head after it."""
+    from famc.conformance.evaluation.variants import Variant
+    Vout = v.source.size
+    head = np.zeros(Vout, dtype=bool)
+    head[np.unique(v.source, return_index=True)[1]] = True
+    copies = np.flatnonzero(~head)
+    group, slot = v.source.copy(), np.where(head, 0, 2)
+    moved = copies[::5]
+    group[moved] = np.minimum(group[moved] + 5, v.source.max())
+    slot[moved] = 1
+    order = np.lexsort((np.arange(Vout), slot, group))
+    # A moved copy must stay after its group's first member (vertex_copies( ) names a group
+    # by its first member): keep those that would not in place.
+    new_of = np.empty_like(order)
+    new_of[order] = np.arange(Vout)
+    first_pos = np.full(v.source.max() + 1, Vout)
+    np.minimum.at(first_pos, v.source[head], new_of[head])
+    early = moved[new_of[moved] < first_pos[v.source[moved]]]
+    group[early], slot[early] = v.source[early], 2
+    order = np.lexsort((np.arange(Vout), slot, group))
+    new_of[order] = np.arange(Vout)
+    return Variant(np.ascontiguousarray(v.frames[:, order]), new_of[v.faces], v.source[order], v.charts)
+
+
 def _shared_uvs(surface: Surface, grid: float) -> Surface:
     """The texture coordinates rounded to multiples of ``grid`` and listed once each, as an
     exporter that merges equal ``vt`` lines writes them: corners of different vertices then share
@@ -56,12 +87,12 @@ def _shared_uvs(surface: Surface, grid: float) -> Surface:
 
 
 def encode_asset(spec: Any, charts: int, seed: int, uv_scale: float = 1.0,
-                 uv_grid: float | None = None) -> bytes:
+                 uv_grid: float | None = None, vertex_major: bool = False) -> bytes:
     """The stream of ``spec``'s sample as an exporter's asset (labels: the sample's, per output
     vertex); ``uv_grid``: texture coordinates shared between vertices (:func:`_shared_uvs`)."""
     from famc.encoder.pipeline import encode_animation
     s = spec.animation()
-    frames, surface = _asset(s, charts, seed, uv_scale)
+    frames, surface = _asset(s, charts, seed, uv_scale, vertex_major)
     if uv_grid is not None:
         surface = _shared_uvs(surface, uv_grid)
     return encode_animation(frames, surface.polygons.fans()[0], spec.config, fps=spec.fps,
@@ -84,7 +115,14 @@ def asset_shared_uvs(spec: Any) -> bytes:
     return encode_asset(spec, charts=6, seed=22, uv_grid=1 / 16)
 
 
+def asset_welded(spec: Any) -> bytes:
+    """The split vertices numbered vertex by vertex (as Blender's glTF exporter writes them), so
+    that the faces over the welded vertices plus corner_copies( ) price below the split faces
+    (welded_faces_flag 1, docs/copies.md 8.1.8)."""
+    return encode_asset(spec, charts=30, seed=13, vertex_major=True)
+
+
 ASSET_BUILDERS = {"asset_seams": asset_seams, "asset_lossless": asset_lossless,
-                  "asset_shared_uvs": asset_shared_uvs}
+                  "asset_shared_uvs": asset_shared_uvs, "asset_welded": asset_welded}
 
 __all__ = ["ASSET_BUILDERS", "encode_asset"]

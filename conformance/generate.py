@@ -335,6 +335,15 @@ SUITE: tuple[StreamSpec, ...] = (
                 "using an entry another vertex allocated before",),
                "articulated_chain", {"along": 7, "frames": 4},
                _cfg(qp=18, segment_frames=4), use_sample_labels=False, build="asset_shared_uvs"),
+    StreamSpec("famc_c23_asset_welded", "faces coded over the welded vertices plus each corner's copy",
+               ("welded_faces_flag 1: vertex_copies( ) without the faces (copy_near_idx of the previous "
+                "vertex's group, of the latest head, escapes to copy_src_head_idx), mesh_faces( ) over "
+                "the welded vertices, corner_copies( ) (predicted members, ranks among 2 and more)",
+                "split vertices numbered vertex by vertex (as Blender's glTF exporter writes them)",
+                "polygons as face_fan_flag fans: corners inferred in corner_copies( ); texture "
+                "coordinates and materials over the rebuilt output triangles"),
+               "elastic_wave", {}, _cfg(qp=30, segment_frames=16), use_sample_labels=False,
+               build="asset_welded"),
 )
 
 
