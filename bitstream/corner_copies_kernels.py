@@ -23,9 +23,10 @@ from numba import njit
 
 from famc.bitstream.cabac import jitcache
 from famc.bitstream.cabac.engine import cabac_jit, dec_status
-from famc.bitstream.cabac.sink import SINK_COUNT, SINK_DECODE, SINK_ENCODE, A_COST, A_ROWS
+from famc.bitstream.cabac.sink import (A_COST, A_ROWS, SINK_COUNT, SINK_DECODE, SINK_ENCODE, element_start,
+                                       s_decision, trace_element)
 from famc.bitstream import copies_kernels, mesh_kernels
-from famc.bitstream.copies_kernels import _flag, _tb, _tu
+from famc.bitstream.copies_kernels import _flag, _tb, _tb_bins, _tu
 from famc.bitstream.mesh_kernels import CTX_WELD
 
 _inline = njit(cache=True, _nrt=False, inline="always")
@@ -48,6 +49,28 @@ ELEMENT_NAMES = {EL_WFLAG: "copy_flag", EL_NEAR: "copy_near_idx", EL_WHEAD: "cop
                  EL_PRED: "corner_copy_pred_flag", EL_RANK: "corner_copy_rank"}
 MAX_VERTEX_ELEMENTS = 3  #: copy_flag, copy_near_idx, copy_src_head_idx
 MAX_CORNER_ELEMENTS = 2  #: corner_copy_pred_flag, corner_copy_rank
+
+
+@_inline
+def _corner_flag(mode, st, data, out, ctx, acc, trace, ctx_idx, value, element, f, j):
+    """One context-coded bin as the element ``element[f][j]``."""
+    if trace is None:
+        return s_decision(mode, st, data, out, ctx, acc, ctx_idx, value)
+    cost, pos = element_start(mode, st, acc)
+    b = s_decision(mode, st, data, out, ctx, acc, ctx_idx, value)
+    trace_element(trace, acc, cost, pos, element, f, j, -1, b, ctx_idx)
+    return b
+
+
+@_inline
+def _corner_tb(mode, st, data, out, acc, trace, value, n, element, f, j):
+    """A TB(n) element ``element[f][j]`` (bypass only)."""
+    if trace is None:
+        return _tb_bins(mode, st, data, out, acc, value, n)
+    cost, pos = element_start(mode, st, acc)
+    got = _tb_bins(mode, st, data, out, acc, value, n)
+    trace_element(trace, acc, cost, pos, element, f, j, -1, got, -1)
+    return got
 
 
 # ---- vertex_copies( ) of the welded form (7.2.5.1) -------------------------------------------
@@ -176,14 +199,14 @@ def walk_corner_copies(mode, st, data, out, ctx, acc, trace, welded, faces, fan,
             pred, rule = predicted_member(f, j, welded, faces, fan, vhead, cnxt, last, mem, ptr)
             c = CTX_PRED + 2 * rule + (1 if k > 2 else 0)
             m = faces[f, j] if mode != SINK_DECODE else pred
-            if _flag(mode, st, data, out, ctx, acc, trace, c, 1 if m == pred else 0, EL_PRED, 3 * f + j):
+            if _corner_flag(mode, st, data, out, ctx, acc, trace, c, 1 if m == pred else 0, EL_PRED, f, j):
                 m = pred
             else:
                 pr = rank[pred]
                 x = 0
                 if mode != SINK_DECODE:
                     x = rank[m] if rank[m] < pr else rank[m] - 1
-                x = _tb(mode, st, data, out, acc, trace, x, k - 1, EL_RANK, 3 * f + j)
+                x = _corner_tb(mode, st, data, out, acc, trace, x, k - 1, EL_RANK, f, j)
                 m = mem[ptr[g] + (x if x < pr else x + 1)]
             if mode == SINK_DECODE:
                 faces[f, j] = m

@@ -1,7 +1,7 @@
 """Alternative readings of the Asset profile's mesh structures (docs/mesh.md 7.2.1, 8.1.4-8.1.7).
 
 Part of :data:`famc.conformance.mutations.MUTATIONS`; the Asset-profile
-streams c20–c22 must kill each one.  Written like the other mutations:
+streams c20–c23 must kill each one.  Written like the other mutations:
 an exact replacement of one source snippet of the reference decoder, as the
 fields of :class:`~famc.conformance.mutations.Mutation` (name, clause,
 reading, file, old, new), which wraps them (this module imports nothing of
@@ -18,8 +18,31 @@ _MAT = "bitstream/material_kernels.py"
 _PR = "bitstream/process.py"
 _PK = "bitstream/polygon_kernels.py"
 _VO = "bitstream/vertex_order.py"
+_WK = "bitstream/corner_copies_kernels.py"
 
 ASSET_READINGS: tuple[tuple[str, str, str, str, str, str], ...] = (
+    ("welded_copies_near_is_latest", "7.2.5.1", "copy_near_idx 0 names the latest head, not the "
+             "group of the previous output vertex (the two candidates swapped).", _WK,
+             "                if p == 0:\n                    h = near",
+             "                if p == 0:\n                    h = latest"),
+    ("welded_copies_flag_ctx_prev_only", "7.2.5.1", "copy_flag's context ignores whether the "
+             "latest head has a copy (wFlagCtx 0 or 2 only).", _WK,
+             "+ (1 if work[2, latest] > 1 else 0)", "+ 0"),
+    ("corner_copies_rank_with_pred", "8.1.8", "corner_copy_rank counts among all k members, the "
+             "predicted one included (no skip over it).", _WK,
+             "                m = mem[ptr[g] + (x if x < pr else x + 1)]",
+             "                m = mem[ptr[g] + min(x, k - 1)]"),
+    ("corner_copies_newest_edge_only", "8.1.8", "A known corner's edge is looked up in its "
+             "newest earlier triangle only, whatever member that triangle used there.", _WK,
+             "and (want < 0 or faces[t, jj] == want):\n                return faces[t, c - 3 * t]",
+             "and True:\n                return faces[t, c - 3 * t] if want < 0 or faces[t, jj] == want else -1"),
+    ("corner_copies_last_ignored", "8.1.8", "Without an edge the prediction is the group's first "
+             "member, not the member last used.", _WK,
+             "    if last[g] >= 0:\n        return last[g], 0", "    if False:\n        return last[g], 0"),
+    ("corner_copies_fan_not_inferred", "8.1.8", "A fan's continuing triangle codes its corners 0 and "
+             "1 like the others (fan inference read as mesh_faces( )'s only).", _WK,
+             "            if k == 1 or (fan[f] != 0 and j < 2):\n                continue",
+             "            if k == 1:\n                continue"),
     ("fan_corner1_from_corner1", "8.1.4", "A continued fan's corner 1 is corner 1 of the "
              "previous triangle, not its corner 2 (the fan's 'previous edge' read as the previous "
              "triangle's second corner).", _MK,

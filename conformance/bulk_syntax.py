@@ -107,6 +107,20 @@ VERTEX_COPIES = Walk("vertex_copies", _els(_for(
             _if("copy_src_open_flag[ v ]", El("copy_src_open_idx", ("v",), bypass=True),
                 orelse=_els(El("copy_src_head_idx", ("v",), bypass=True))))))))
 
+WELDED_VERTEX_COPIES = Walk("welded_vertex_copies", _els(_for(
+    "v = 0; v < Vout; v++", "v",
+    _if("v > 0", El("copy_flag", ("v",))),
+    _if("copy_flag[ v ]",
+        El("copy_near_idx", ("v",)),
+        _if("copy_near_idx[ v ] == nNear", El("copy_src_head_idx", ("v",), bypass=True))))))
+
+CORNER_COPIES = Walk("corner_copies", _els(_for(
+    "f = 0; f < T; f++", "f",
+    _for("j = 0; j < 3; j++", "j",
+         _if("k( f, j ) > 1 && !( face_fan_flag[ f ] && j < 2 )",
+             El("corner_copy_pred_flag", ("f", "j")),
+             _if("!corner_copy_pred_flag[ f ][ j ]", El("corner_copy_rank", ("f", "j"), bypass=True)))))))
+
 MESH_FIRST_FRAME = Walk("mesh_first_frame", _els(_for(
     "v = 0; v < V; v++", "v",
     _for("c = 0; c < 3; c++", "c",
@@ -193,7 +207,8 @@ FACE_MATERIALS = Walk("face_materials", _els(_if("M > 0", _for(
     _if("!face_material_same_flag[ p ] && M > 1", El("face_material_idx", ("p",)))))))
 
 #: Every described walk by its structure's name (the block name its trace summary line carries).
-WALKS = {w.name: w for w in (MESH_FACES, POLYGON_DIAGONALS, VERTEX_COPIES, MESH_FIRST_FRAME,
+WALKS = {w.name: w for w in (MESH_FACES, POLYGON_DIAGONALS, VERTEX_COPIES, WELDED_VERTEX_COPIES,
+                             CORNER_COPIES, MESH_FIRST_FRAME,
                              SEGMENT_TRANSFORMS, SEGMENT_RESIDUALS, PART_LABELS, VERTEX_INFLUENCES,
                              CORNER_TEXCOORDS, FACE_MATERIALS)}
 

@@ -28,7 +28,7 @@ from famc.bitstream.diagonals import initial_states
 from famc.bitstream.errors import BitstreamError
 from famc.bitstream.mesh import MESH_PRE_CTX_STATE, decode_faces, encode_faces
 
-COLS = [sink.T_ELEMENT, sink.T_I0, sink.T_VALUE]
+COLS = [sink.T_ELEMENT, sink.T_I0, sink.T_I1, sink.T_VALUE]
 
 
 @st.composite
@@ -84,9 +84,9 @@ def test_round_trip_and_reference_predictions(case):
     # Every coded corner: the flag, and the rank after a miss, as 8.1.8 reads.
     expected = []
     for c, _, _, hit, r, _ in reference_elements(welded, faces, first):
-        expected.append((wk.EL_PRED, c, hit))
+        expected.append((wk.EL_PRED, c // 3, c % 3, hit))
         if not hit:
-            expected.append((wk.EL_RANK, c, r))
+            expected.append((wk.EL_RANK, c // 3, c % 3, r))
     assert [tuple(int(x) for x in row[COLS]) for row in trace[:n]] == expected
 
 
