@@ -1,7 +1,7 @@
 """Production-style assets against the welded originals (issue 11): cracks, polygons, UVs, time, bytes.
 
     python benchmarks/assets.py [--sequences chicken cow dance horse-gallop] [--charts 100 300]
-                                [--qp 30] [--seed 0]
+                                [--qp 30] [--seed 0] [--numbering chart vertex]
 
 For every test animation it builds what an exporter writes
 (:mod:`famc.conformance.evaluation.variants`): UV charts grown over the faces
@@ -20,14 +20,23 @@ variant in the same process, at default settings, decodes them and prints
   orientation), mode: how they are coded (diag: a free triangulation plus
   polygon_diagonals( ), 8.1.4.2; fans: face_fan_flag, 8.1.4.1), order: the
   coded vertex order (trav: vertex_order_flag 1, 8.1.5.1; out: output order),
+  faces: how the faces of a seamed variant are coded (split: over the output
+  vertices, welded: over the welded vertices plus corner_copies( ),
+  welded_faces_flag 1, docs/copies.md 8.1.8; the encoder chooses by price),
   uv err: the largest texture-coordinate error, uv B/c: bytes
   of corner_texcoords( ) per corner.
+
+``--numbering`` says how the split vertices are numbered: ``chart`` (the
+default, :func:`~famc.conformance.evaluation.variants.split_seams`' chart by
+chart) and/or ``vertex`` (Blender's glTF exporter's: each welded vertex's copies
+side by side, ``experiments/asset19_numbering.vertex_major``).
 
 The figures are in the closing notes of issue 11.
 """
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from pathlib import Path
 
@@ -42,6 +51,7 @@ from famc.encoder.config import EncoderConfig
 from famc.encoder.pipeline import EncodeResult, encode_animation
 
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "experiments"))
 
 
 def _coded(frames: np.ndarray, faces: np.ndarray, qp: int,
@@ -82,9 +92,12 @@ def _uv_error(got: Surface, uv_of_vertex: np.ndarray) -> float:
     return float(np.abs(decoded - uv_of_vertex[got.polygons.corners]).max())
 
 
-def _variants(frames: np.ndarray, faces: np.ndarray, charts: int, seed: int):
+def _variants(frames: np.ndarray, faces: np.ndarray, charts: int, seed: int, numbering: str = "chart"):
     """The split variant, its quads and the three cases coded: (variant, quads, cases, uv per vertex)."""
     v = split_seams(frames, faces, grow_charts(faces, charts, seed=seed + charts))
+    if numbering == "vertex":
+        from asset19_numbering import vertex_major
+        v = vertex_major(v)
     quads = merge_quads(v.faces, seed=seed)
     polygons = Polygons.from_lists(quads)
     uv_lists = corner_uvs(v, quads, seed=seed)
@@ -113,23 +126,26 @@ def main() -> None:
     p.add_argument("--charts", type=int, nargs="+", default=[100, 300])
     p.add_argument("--qp", type=int, default=30)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--numbering", nargs="+", choices=["chart", "vertex"], default=["chart"],
+                   help="of the split vertices: chart by chart (split_seams) and/or vertex by vertex (Blender's)")
     args = p.parse_args()
     _warm_up(args.qp)
-    print(f"{'sequence':<13} {'charts':>6} {'V':>5} {'V out':>5} {'variant':<6} {'crack':>6} "
-          f"{'time x':>6} {'bytes x':>7} {'KG x':>6} {'poly':>5} {'mode':>5} {'order':>5} {'uv err':>8} "
-          f"{'uv B/c':>6}")
+    print(f"{'sequence':<13} {'charts':>6} {'numb':<6} {'V':>5} {'V out':>5} {'variant':<6} {'crack':>6} "
+          f"{'time x':>6} {'bytes x':>7} {'KG x':>6} {'poly':>5} {'mode':>5} {'order':>5} {'faces':>6} "
+          f"{'uv err':>8} {'uv B/c':>6}")
     for name in args.sequences:
         a = read_animation(DATA / f"{name}.obj", DATA / f"{name}.pc2")
         diagonal = float(np.linalg.norm(a.frames[0].max(axis=0) - a.frames[0].min(axis=0)))
         r0, t0, d0 = _coded(a.frames, a.faces, args.qp)
         kg0 = kg_error(a.frames, d0.frames)
-        for charts in args.charts:
-            v, quads, cases, uv_of_vertex = _variants(a.frames, a.faces, charts, args.seed)
+        for charts, numbering in ((c, n) for c in args.charts for n in args.numbering):
+            v, quads, cases, uv_of_vertex = _variants(a.frames, a.faces, charts, args.seed, numbering)
             for label, faces, surface in cases:
                 r, t, d = _coded(v.frames, faces, args.qp, surface)
                 poly, uv_err, uv_bytes, mode = "-", "-", "-", "-"
                 mesh = _mesh_payload(r.data)
                 order = "trav" if mesh.vertex_order_flag else "out" if mesh.vertex_copies_flag else "-"
+                form = "welded" if mesh.welded_faces_flag else "split" if mesh.vertex_copies_flag else "-"
                 if surface is not None:
                     got = d.surface.polygons.to_lists()
                     poly = "same" if sorted(map(_cyclic, got)) == sorted(map(_cyclic, quads)) else "DIFF"
@@ -138,10 +154,10 @@ def main() -> None:
                     uv_err = f"{_uv_error(d.surface, uv_of_vertex):.1e}"
                     corners = sum(len(q) for q in quads)
                     uv_bytes = f"{r.block_bits.get('corner_texcoords', 0) / 8 / corners:.3f}"
-                print(f"{name:<13} {charts:>6} {a.n_vertices:>5} {v.frames.shape[1]:>5} {label:<6} "
+                print(f"{name:<13} {charts:>6} {numbering:<6} {a.n_vertices:>5} {v.frames.shape[1]:>5} {label:<6} "
                       f"{_crack(d.frames, v.seam_pairs, diagonal):>6.0e} {t / t0:>6.2f} "
                       f"{len(r.data) / len(r0.data):>7.3f} {kg_error(v.frames, d.frames) / kg0:>6.3f} "
-                      f"{poly:>5} {mode:>5} {order:>5} {uv_err:>8} {uv_bytes:>6}", flush=True)
+                      f"{poly:>5} {mode:>5} {order:>5} {form:>6} {uv_err:>8} {uv_bytes:>6}", flush=True)
 
 
 if __name__ == "__main__":

@@ -38,7 +38,7 @@ def encode_welded_copies(enc: Any, first: Any, trace: np.ndarray | None = None) 
     returns the trace rows written.  ValueError if ``first`` is not a valid grouping."""
     first = check_first(first)
     return sink.encode_walk(enc, wk.encode_welded_copies, first, _copies_work(first.size),
-                            trace=trace, element="vertex_copies")[1]
+                            trace=trace, element="welded_vertex_copies")[1]
 
 
 def decode_welded_copies(dec: Any, num_output_vertices: int, num_coded: int | None = None,
@@ -49,12 +49,12 @@ def decode_welded_copies(dec: Any, num_output_vertices: int, num_coded: int | No
     first = np.zeros(Vout, dtype=np.int64)
     start = dec.bitpos
     rows = sink.decode_walk(dec, wk.decode_welded_copies, first, _copies_work(Vout),
-                            trace=trace, element="vertex_copies")[1]
+                            trace=trace, element="welded_vertex_copies")[1]
     if num_coded is not None:
         V = int(np.count_nonzero(first == np.arange(Vout)))
         if V != num_coded:
-            raise BitstreamError("vertex_copies( ) leaves a number of coded vertices other than num_vertices",
-                                 element="vertex_copies", bitpos=start, value=V, allowed=str(int(num_coded)))
+            raise BitstreamError("welded_vertex_copies( ) leaves a number of coded vertices other than num_vertices",
+                                 element="welded_vertex_copies", bitpos=start, value=V, allowed=str(int(num_coded)))
     return first, rows
 
 
@@ -168,7 +168,7 @@ class WeldedCopiesCodec:
         try:
             encode_welded_copies(enc, value)
         except ValueError as e:
-            raise BitstreamError(str(e), element="vertex_copies") from None
+            raise BitstreamError(str(e), element="welded_vertex_copies") from None
 
     def decode(self, dec: Any, s: Any) -> np.ndarray:
         return decode_welded_copies(dec, s.num_output_vertices, self._expected(s))[0]

@@ -122,20 +122,19 @@ def walk_welded_copies(mode, st, data, out, ctx, acc, trace, first, work):
 # ---- corner_copies( ) (7.2.8, 8.1.8) --------------------------------------------------------
 
 @_inline
-def _edge_member(g, gi, want, welded, faces, vhead, cnxt):
-    """The member of g in the newest earlier triangle with corners on both welded vertices g
-    and gi — the corner on gi being output vertex ``want`` unless ``want`` < 0 — else -1.
-    At most MAX_EDGE_WALK earlier corners of g are searched."""
+def _edge_member(g, gi, welded, faces, vhead, cnxt):
+    """(member of g, member of gi) in the newest earlier triangle with corners on both welded
+    vertices g and gi (at most MAX_EDGE_WALK earlier corners of g searched), else (-1, -1)."""
     c = vhead[g]
     for _ in range(MAX_EDGE_WALK):
         if c < 0:
             break
         t = c // 3
         for jj in range(3):
-            if jj != c - 3 * t and welded[t, jj] == gi and (want < 0 or faces[t, jj] == want):
-                return faces[t, c - 3 * t]
+            if jj != c - 3 * t and welded[t, jj] == gi:
+                return faces[t, c - 3 * t], faces[t, jj]
         c = cnxt[c]
-    return -1
+    return -1, -1
 
 
 @_inline
@@ -153,13 +152,13 @@ def predicted_member(f, j, welded, faces, fan, vhead, cnxt, last, mem, ptr):
     for i in range(3):                    # a known corner: the same member of its group beside g
         gi = welded[f, i]
         if i != j and gi != g and _known(f, i, j, welded, fan, ptr):
-            m = _edge_member(g, gi, faces[f, i], welded, faces, vhead, cnxt)
-            if m >= 0:
+            m, other = _edge_member(g, gi, welded, faces, vhead, cnxt)
+            if m >= 0 and other == faces[f, i]:
                 return m, 1
     for i in range(3):                    # an unknown corner: the edge's latest use
         gi = welded[f, i]
         if i != j and gi != g and not _known(f, i, j, welded, fan, ptr):
-            m = _edge_member(g, gi, -1, welded, faces, vhead, cnxt)
+            m, _ = _edge_member(g, gi, welded, faces, vhead, cnxt)
             if m >= 0:
                 return m, 2
     if last[g] >= 0:

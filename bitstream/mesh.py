@@ -444,7 +444,7 @@ def mesh_payload(rw: SyntaxEngine, s: MeshPayload) -> None:
     rw.cabac_begin("mesh_cabac", MESH_PRE_CTX_STATE)
     if s.welded_faces_flag:
         # The welded form (8.1.8): groups first, faces over them, then each corner's copy.
-        rw.ae_block(s, "first", WELDED_COPIES_CODEC, name="vertex_copies")
+        rw.ae_block(s, "first", WELDED_COPIES_CODEC, name="welded_vertex_copies")
         rw.ae_block(s, "welded_faces", WELDED_FACES_CODEC, name="mesh_faces")
         rw.ae_block(s, "faces", CORNER_COPIES_CODEC, name="corner_copies")
     else:

@@ -32,10 +32,9 @@ ASSET_READINGS: tuple[tuple[str, str, str, str, str, str], ...] = (
              "predicted one included (no skip over it).", _WK,
              "                m = mem[ptr[g] + (x if x < pr else x + 1)]",
              "                m = mem[ptr[g] + min(x, k - 1)]"),
-    ("corner_copies_newest_edge_only", "8.1.8", "A known corner's edge is looked up in its "
-             "newest earlier triangle only, whatever member that triangle used there.", _WK,
-             "and (want < 0 or faces[t, jj] == want):\n                return faces[t, c - 3 * t]",
-             "and True:\n                return faces[t, c - 3 * t] if want < 0 or faces[t, jj] == want else -1"),
+    ("corner_copies_edge_any_member", "8.1.8", "Rule 1 takes the edge's newest triangle whatever "
+             "member it used at the known corner (the agreement test left out).", _WK,
+             "            if m >= 0 and other == faces[f, i]:", "            if m >= 0:"),
     ("corner_copies_last_ignored", "8.1.8", "Without an edge the prediction is the group's first "
              "member, not the member last used.", _WK,
              "    if last[g] >= 0:\n        return last[g], 0", "    if False:\n        return last[g], 0"),

@@ -50,28 +50,28 @@ def _asset(s: SampleAnimation, charts: int, seed: int, uv_scale: float,
 def _vertex_major(v: Any) -> Any:
     """The split variant numbered as Blender's glTF exporter numbers it: each welded vertex's
     copies side by side, in welded order (experiments/asset19_numbering.py), except every
-    fifth copy, moved right after the head of the group five later (as a material split
-    moves copies away): an explicit source, then a copy of the latest head after it."""
+    fifth copy (and the next one when it copies the same group), moved right after the head
+    of the group five later (as a material split moves copies away): an explicit source, a
+    copy of the same older group after it, then a copy of the latest head."""
     from famc.conformance.evaluation.variants import Variant
-    Vout = v.source.size
-    head = np.zeros(Vout, dtype=bool)
-    head[np.unique(v.source, return_index=True)[1]] = True
-    copies = np.flatnonzero(~head)
-    group, slot = v.source.copy(), np.where(head, 0, 2)
-    moved = copies[::5]
-    group[moved] = np.minimum(group[moved] + 5, v.source.max())
+    major = np.argsort(v.source, kind="stable")        # vertex by vertex
+    src = v.source[major]
+    n = src.size
+    head = np.ones(n, dtype=bool)
+    head[1:] = src[1:] != src[:-1]
+    moved = np.flatnonzero(~head)[::5]
+    # With the copy after it when that copies the same group: a copy of an older group right
+    # after another (copy_near_idx 0 with nNear 2).
+    after = moved[(moved + 1 < n)]
+    after = after[~head[after + 1]] + 1
+    moved = np.union1d(moved, after)
+    group, slot = src.copy(), np.where(head, 0, 2)
+    group[moved] = np.minimum(group[moved] + 5, src.max())
     slot[moved] = 1
-    order = np.lexsort((np.arange(Vout), slot, group))
-    # A moved copy must stay after its group's first member (vertex_copies( ) names a group
-    # by its first member): keep those that would not in place.
+    # A moved copy still follows its own head (vertex_copies( ) names a group by its first member).
+    order = major[np.lexsort((np.arange(n), slot, group))]
     new_of = np.empty_like(order)
-    new_of[order] = np.arange(Vout)
-    first_pos = np.full(v.source.max() + 1, Vout)
-    np.minimum.at(first_pos, v.source[head], new_of[head])
-    early = moved[new_of[moved] < first_pos[v.source[moved]]]
-    group[early], slot[early] = v.source[early], 2
-    order = np.lexsort((np.arange(Vout), slot, group))
-    new_of[order] = np.arange(Vout)
+    new_of[order] = np.arange(n)
     return Variant(np.ascontiguousarray(v.frames[:, order]), new_of[v.faces], v.source[order], v.charts)
 
 

@@ -336,9 +336,9 @@ SUITE: tuple[StreamSpec, ...] = (
                "articulated_chain", {"along": 7, "frames": 4},
                _cfg(qp=18, segment_frames=4), use_sample_labels=False, build="asset_shared_uvs"),
     StreamSpec("famc_c23_asset_welded", "faces coded over the welded vertices plus each corner's copy",
-               ("welded_faces_flag 1: vertex_copies( ) without the faces (copy_near_idx of the previous "
-                "vertex's group, of the latest head, escapes to copy_src_head_idx), mesh_faces( ) over "
-                "the welded vertices, corner_copies( ) (predicted members, ranks among 2 and more)",
+               ("welded_faces_flag 1: welded_vertex_copies( ) (copy_near_idx of the previous vertex's "
+                "group, of the latest head, escapes to copy_src_head_idx), mesh_faces( ) over the "
+                "welded vertices, corner_copies( ) (predicted members of every rule, ranks among 2 and more)",
                 "split vertices numbered vertex by vertex (as Blender's glTF exporter writes them)",
                 "polygons as face_fan_flag fans: corners inferred in corner_copies( ); texture "
                 "coordinates and materials over the rebuilt output triangles"),

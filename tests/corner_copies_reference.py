@@ -29,12 +29,12 @@ def reference_elements(welded: np.ndarray, faces: np.ndarray, first: np.ndarray,
     last: dict[int, int] = {}
     out = []
 
-    def edge(g: int, gi: int, want: int) -> int | None:
+    def edge(g: int, gi: int) -> tuple[int, int] | None:
         for c in corners_of[g][:MAX_EDGE_WALK]:
             t, jj0 = divmod(c, 3)
             for jj in range(3):
-                if jj != jj0 and welded[t, jj] == gi and (want < 0 or faces[t, jj] == want):
-                    return int(faces[t, jj0])
+                if jj != jj0 and welded[t, jj] == gi:
+                    return int(faces[t, jj0]), int(faces[t, jj])
         return None
 
     for f in range(T):
@@ -49,17 +49,17 @@ def reference_elements(welded: np.ndarray, faces: np.ndarray, first: np.ndarray,
             for i in range(3):
                 gi = int(welded[f, i])
                 if i != j and gi != g and known(i, j):
-                    pred = edge(g, gi, int(faces[f, i]))
-                    if pred is not None:
-                        rule = 1
+                    e = edge(g, gi)
+                    if e is not None and e[1] == int(faces[f, i]):
+                        pred, rule = e[0], 1
                         break
             if pred is None:
                 for i in range(3):
                     gi = int(welded[f, i])
                     if i != j and gi != g and not known(i, j):
-                        pred = edge(g, gi, -1)
-                        if pred is not None:
-                            rule = 2
+                        e = edge(g, gi)
+                        if e is not None:
+                            pred, rule = e[0], 2
                             break
             if pred is None:
                 pred = last.get(g, members[g][0])
