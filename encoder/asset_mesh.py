@@ -81,10 +81,24 @@ def _welded_form(layout: Layout, cfg: EncoderConfig, polygons_flag: bool, triang
     """
     if not layout.has_copies or not cfg.welded_faces:
         return None
+    welded, form = _welded_order(layout, cfg.keep_face_order)
+    # One choice per connectivity and grid, shared by the layout's other vertex order (which
+    # prices the first frame in its own numbering): the same triangles let vertex_order_choice
+    # renumber the model instead of fitting it again.
+    choices = layout.connectivity[3]
+    key = (cfg.position_bits, polygons_flag)
+    if key not in choices:
+        choices[key] = _welded_cheaper(layout, cfg, polygons_flag, triangles, label, order, welded, form)
+    return form if choices[key] else None
+
+
+def _welded_cheaper(layout: Layout, cfg: EncoderConfig, polygons_flag: bool, triangles: np.ndarray,
+                    label: np.ndarray | None, order: Any, welded: Any, form: Any) -> bool:
+    """Whether the welded form (``welded`` over the welded vertices, ``form`` over the output
+    ones) prices below the split form (see :func:`_welded_form`)."""
     from famc.bitstream.copies import count_copies
     from famc.bitstream.corner_copies import count_corner_copies, count_welded_copies
     from famc.bitstream.diagonals import initial_states
-    welded, form = _welded_order(layout, cfg.keep_face_order)
     V, Vout = layout.num_coded_vertices, layout.num_output_vertices
     fan = form.fan_start if polygons_flag else None
     if label is not None:
@@ -95,7 +109,7 @@ def _welded_form(layout: Layout, cfg: EncoderConfig, polygons_flag: bool, triang
     weld = (faces_cost(welded.triangles, V, fan) + count_welded_copies(initial_states(), layout.first)
             + count_corner_copies(initial_states(), welded.triangles, form.triangles, layout.first, fan)
             + _first_frame_bits(layout, form.triangles, cfg))
-    return form if weld < split else None
+    return weld < split
 
 
 def _welded_order(layout: Layout, keep_order: bool) -> tuple[Any, Any]:
@@ -111,7 +125,7 @@ def _welded_order(layout: Layout, keep_order: bool) -> tuple[Any, Any]:
     welded = order_polygons(Polygons(polygons.offsets, rank[polygons.corners]), layout.num_coded_vertices,
                             keep_order=keep_order, polygons_flag=not polygons.is_triangles())
     result = (welded, arrange(polygons, welded.order, welded.rotation))
-    layout.connectivity = (*layout.connectivity[:2], result)
+    layout.connectivity = (*layout.connectivity[:2], result, {})
     return result
 
 
