@@ -9,7 +9,9 @@ each with its own rotation; with polygons_flag, the fans of the polygons,
 ``mesh_first_frame( )`` (the V coded vertices' first-frame grid coordinates
 ``q1``, predicted over the welded triangles), ``corner_texcoords( )`` and
 ``face_materials( )`` (8.1.6-8.1.7, :mod:`famc.bitstream.texcoords`,
-:mod:`famc.bitstream.materials`).  Sizes come from the active sequence header
+:mod:`famc.bitstream.materials`).  With ``welded_faces_flag`` the block starts
+instead with ``welded_vertex_copies( )``, ``mesh_faces( )`` over the welded
+vertices and ``corner_copies( )`` (8.1.8, :mod:`famc.bitstream.corner_copies`).  Sizes come from the active sequence header
 (``num_vertices``, ``num_faces``), which the level has already bounded.
 """
 from __future__ import annotations
