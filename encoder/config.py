@@ -329,7 +329,7 @@ def _key_hint(key: str, known: set[str]) -> str:
     near = get_close_matches(key, sorted(known), n=3, cutoff=0.75)
     if near:
         return "did you mean " + " or ".join(repr(k) for k in near) + "?"
-    return "keys: " + ", ".join(sorted(known))
+    return "keys: " + ",".join(sorted(known))      # no spaces: the line stays short as keys are added
 
 
 def _file_values(config_file: object) -> dict[str, object]:
