@@ -24,10 +24,11 @@ from numba import njit
 from famc.bitstream.cabac import jitcache
 from famc.bitstream.cabac.engine import cabac_jit, dec_status
 from famc.bitstream.cabac.sink import (A_COST, A_ROWS, SINK_COUNT, SINK_DECODE, SINK_ENCODE, element_start,
-                                       s_decision, trace_element)
+                                       trace_element)
 from famc.bitstream import copies_kernels, mesh_kernels
 from famc.bitstream.copies_kernels import _flag, _tb, _tb_bins, _tu
 from famc.bitstream.mesh_kernels import CTX_WELD
+from famc.bitstream.mesh_kernels import _flag as _face_flag    # one context-coded bin as element[f][j]
 
 _inline = njit(cache=True, _nrt=False, inline="always")
 
@@ -49,17 +50,6 @@ ELEMENT_NAMES = {EL_WFLAG: "copy_flag", EL_NEAR: "copy_near_idx", EL_WHEAD: "cop
                  EL_PRED: "corner_copy_pred_flag", EL_RANK: "corner_copy_rank"}
 MAX_VERTEX_ELEMENTS = 3  #: copy_flag, copy_near_idx, copy_src_head_idx
 MAX_CORNER_ELEMENTS = 2  #: corner_copy_pred_flag, corner_copy_rank
-
-
-@_inline
-def _corner_flag(mode, st, data, out, ctx, acc, trace, ctx_idx, value, element, f, j):
-    """One context-coded bin as the element ``element[f][j]``."""
-    if trace is None:
-        return s_decision(mode, st, data, out, ctx, acc, ctx_idx, value)
-    cost, pos = element_start(mode, st, acc)
-    b = s_decision(mode, st, data, out, ctx, acc, ctx_idx, value)
-    trace_element(trace, acc, cost, pos, element, f, j, -1, b, ctx_idx)
-    return b
 
 
 @_inline
@@ -198,7 +188,7 @@ def walk_corner_copies(mode, st, data, out, ctx, acc, trace, welded, faces, fan,
             pred, rule = predicted_member(f, j, welded, faces, fan, vhead, cnxt, last, mem, ptr)
             c = CTX_PRED + 2 * rule + (1 if k > 2 else 0)
             m = faces[f, j] if mode != SINK_DECODE else pred
-            if _corner_flag(mode, st, data, out, ctx, acc, trace, c, 1 if m == pred else 0, EL_PRED, f, j):
+            if _face_flag(mode, st, data, out, ctx, acc, trace, c, 1 if m == pred else 0, EL_PRED, f, j):
                 m = pred
             else:
                 pr = rank[pred]
