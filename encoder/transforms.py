@@ -296,10 +296,8 @@ def predict_frame(tq: np.ndarray, n: int, ident: np.ndarray, modes: np.ndarray,
     The same values as the walk's ``full_prediction`` (numpy; the tests build streams frame by
     frame with it: the parts of frame n in order, each part's parent first).
     """
-    tpred = _temporal_frame(tq, n, ident, modes)
-    if weights is None or not np.any(weights):
-        return tpred
-    return _add_parent_innovation(tpred, np.asarray(tq[n], dtype=np.int64), parent, weights)
+    return _add_parent_innovation(_temporal_frame(tq, n, ident, modes), np.asarray(tq[n], dtype=np.int64),
+                                  parent, weights)
 
 
 def transform_residuals(tq: np.ndarray, ident: np.ndarray, modes: np.ndarray,
