@@ -31,6 +31,18 @@ def register_payload(unit_type: UnitType, fn: StructureFn, cls: type) -> None:
     PAYLOAD_SYNTAX[int(unit_type)] = (fn, cls)
 
 
+def payload_syntax(unit_type: int) -> tuple[StructureFn, type] | None:
+    """``unit_type``'s payload syntax, None for a unit type this decoder does not know (6.3).
+
+    The MESH, SKINNING_MODEL and ANIMATION_SEGMENT payloads register themselves
+    when their modules are imported, and those modules import this one, so it
+    cannot import them at the top.  Importing them here makes the table complete
+    whatever the caller imported: a known unit must never be skipped as unknown.
+    """
+    import famc.bitstream.payloads  # noqa: F401  (registers the remaining payloads)
+    return PAYLOAD_SYNTAX.get(int(unit_type))
+
+
 @dataclass
 class DecodingContext:
     """What the payload of a later unit depends on: the units decoded before it.
@@ -78,7 +90,7 @@ def _parse(unit_type: int, reader: BitReader, ctx: Any,
     """Run ``unit_type``'s payload syntax over ``reader``, which it must consume exactly:
     leftover bytes mean the unit's size and its content disagree, which a
     corrupt stream would otherwise hide."""
-    fn, cls = PAYLOAD_SYNTAX[unit_type]
+    fn, cls = payload_syntax(unit_type)
     rw = engine(reader)
     obj = _new_payload(cls, ctx)
     fn(rw, obj)
@@ -94,7 +106,7 @@ def write_payload(unit_type: UnitType, obj: Any, block_bits: dict[str, int] | No
 
     ``block_bits``, if given, accumulates the bits of each bulk CABAC structure.
     """
-    fn, _ = PAYLOAD_SYNTAX[int(unit_type)]
+    fn, _ = payload_syntax(unit_type)
     rw = SyntaxWriter(BitWriter())
     fn(rw, obj)
     rw.byte_alignment()
@@ -133,7 +145,7 @@ def parse_stream(data: bytes, trace: bool = False) -> ParsedStream:
     for i, unit in enumerate(units):
         if unit.unit_type == UnitType.SEQUENCE_HEADER and i > 0:
             raise BitstreamError("a second sequence_header unit", element="unit_type", bitpos=unit.bitpos)
-        if unit.unit_type not in PAYLOAD_SYNTAX:
+        if payload_syntax(unit.unit_type) is None:
             payloads.append(None)
             traces.append([])
             continue
@@ -154,7 +166,7 @@ def build_stream(payloads: list[tuple[UnitType | int, Any]], crc: bool = True) -
     return serialize_stream(raw)
 
 
-__all__ = ["DecodingContext", "PAYLOAD_SYNTAX", "ParsedStream", "build_stream", "parse_payload", "parse_stream",
+__all__ = ["DecodingContext", "PAYLOAD_SYNTAX", "ParsedStream", "build_stream", "parse_payload", "parse_stream", "payload_syntax",
            "read_payload", "register_payload", "write_payload", "SyntaxEngine"]
 
 

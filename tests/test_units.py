@@ -183,3 +183,24 @@ def test_level_for_picks_the_lowest_admitting_level():
     assert level_for(50_000, 99_000, 200).level_idc == 20
     with pytest.raises(LevelError):
         level_for(10**8, 1, 1)
+
+
+def test_parse_stream_knows_every_payload_whatever_was_imported():
+    """A known unit is parsed even if only famc.bitstream.stream was imported.
+
+    The MESH, SKINNING_MODEL and ANIMATION_SEGMENT payloads register themselves
+    from their own modules; parse_stream once skipped them as unknown (6.3) and
+    returned None for their payloads when nothing else had imported them.  A
+    fresh interpreter is the only place where they are not yet imported.
+    """
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    stream = Path(__file__).resolve().parents[1] / "conformance" / "streams" / "famc_c02_rigid_segments.famc"
+    code = ("import sys, famc.bitstream.stream as s\n"
+            f"p = s.parse_stream(open({str(stream)!r}, 'rb').read())\n"
+            "print(' '.join(type(x).__name__ for x in p.payloads))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    assert out[:3] == ["SequenceHeader", "MeshPayload", "SkinningModelPayload"]
+    assert "NoneType" not in out and "AnimationSegmentPayload" in out
