@@ -66,6 +66,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "rows in threads); the stream is the same for every N. Default: the cores "
                         "available to the process; 1 inside a famc-batch worker")
     p.add_argument("-c", "--config", help="configuration file of 'key = value' lines")
+    p.add_argument("--list-config", action="store_true",
+                   help="print every key a configuration file takes (type, range, default, meaning) and exit")
     p.add_argument("--md5", action="store_true", help="print the MD5 of the reconstruction")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar and no summary")
     fine = p.add_argument_group("finer controls (derived from --qp unless given)")
@@ -274,6 +276,10 @@ def _usage_error(args: argparse.Namespace) -> str | None:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    if args.list_config:
+        from famc.encoder.config import option_lines
+        print("\n".join(option_lines()))
+        return 0
     problem = _usage_error(args)
     if problem:
         parser.error(problem)

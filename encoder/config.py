@@ -324,12 +324,12 @@ def _read_config_lines(config_file: object) -> tuple[str, list[str]]:
 
 def _key_hint(key: str, known: set[str]) -> str:
     """What to write instead of an unknown key: the near spellings when there are any
-    (a typo), else every key (one line: the message stays a single actionable line)."""
+    (a typo), else where the keys are listed (the message stays one short line)."""
     from difflib import get_close_matches
     near = get_close_matches(key, sorted(known), n=3, cutoff=0.75)
     if near:
         return "did you mean " + " or ".join(repr(k) for k in near) + "?"
-    return "keys: " + ",".join(sorted(known))      # no spaces: the line stays short as keys are added
+    return "famc-encode --list-config prints every key"
 
 
 def _file_values(config_file: object) -> dict[str, object]:

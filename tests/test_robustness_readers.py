@@ -508,7 +508,8 @@ def test_absurd_mdd_times_give_no_rate_or_are_refused(tmp_path, times):
     (b"max_error = nan\n", r"enc\.cfg:1: max_error must be a positive number, got nan"),
     (b"crc = maybe\n", r"enc\.cfg:1: crc: expected true/false"),
     (b"criterion = fast\n", r"enc\.cfg:1: criterion must be 'paper' or 'increase'"),
-    (b"colour = red\n", r"enc\.cfg:1: expected 'key = value' .*; unknown key 'colour'"),
+    (b"colour = red\n", r"enc\.cfg:1: expected 'key = value' \(famc-encode --list-config prints every key\); "
+                        r"unknown key 'colour'"),
     (b"rdoqq = true\n", r"enc\.cfg:1: expected 'key = value' \(did you mean 'rdoq'\?\); unknown key 'rdoqq'"),
     (b"qp = " + b"9" * 5000 + b"\n", r"enc\.cfg:1: qp: '9{60}'\.\.\. has too many digits"),
 ])
@@ -518,6 +519,17 @@ def test_bad_config_files(tmp_path, data, message):
         from_options(path)
     # The bound is on famc's words: pytest's temporary path alone is 60+ characters.
     assert "\n" not in str(info.value) and len(str(info.value).replace(str(path), "")) < 400
+
+
+def test_list_config_prints_every_key_a_config_file_takes(capsys):
+    """The unknown-key message points at --list-config: it must name every key, one a line."""
+    from dataclasses import fields
+
+    from famc.encoder.cli import main
+    from famc.encoder.config import EncoderConfig
+    assert main(["--list-config"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert [line.split(" ", 1)[0] for line in lines] == [f.name for f in fields(EncoderConfig)]
 
 
 def test_config_file_with_a_byte_order_mark(tmp_path):
