@@ -2,6 +2,7 @@
 last decoded transforms instead of the identity, on top of today's parent-innovation weights.
 
     python experiments/rate20_continuation.py --qp 30 --sequences chicken cow dance horse-gallop
+    python experiments/rate20_continuation.py --qp 22 30 38 --set heldout
 
 For each segment of the encoder's model (``build_model`` at the rules of ``--qp``, every
 segment at the rule's ``linear_bits``) the shipped RD quantiser (``rdo_quantise``: modes,
@@ -97,9 +98,11 @@ def main() -> int:
     p = argparse.ArgumentParser()
     p.add_argument("--qp", type=int, nargs="+", default=[30])
     p.add_argument("--sequences", nargs="+", default=list(TUNING))
+    p.add_argument("--set", choices=("tuning", "heldout"), default="tuning",
+                   help="heldout: benchmarks/transfer.py's generated clips (--sequences ignored)")
     a = p.parse_args()
-    data = sequences("tuning")
-    for name in a.sequences:
+    data = sequences(a.set)
+    for name in (a.sequences if a.set == "tuning" else list(data)):
         frames, faces = data[name]
         for qp in a.qp:
             run(name, frames, faces, qp)
