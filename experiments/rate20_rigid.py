@@ -131,30 +131,32 @@ def energy_split(tq, target, ident, modes, parent, weights) -> tuple[np.ndarray,
 
 
 def vertex_rigidity(model, step: int = 4) -> np.ndarray:
-    """Squared residuals of each part's vertices (every ``step``-th frame) after its best affine,
-    similarity (rotation, uniform scale, translation) and rigid fit to the input positions:
-    (3,) sums, grid units² (the partition alone, before skinning weights)."""
+    """Per part (K, 3): mean squared vertex residual (every ``step``-th frame, grid units²) after
+    its own best affine, similarity (rotation, uniform scale, translation) and rigid fit to the
+    input positions (the partition alone, before skinning weights)."""
     q1 = np.asarray(model.mesh.q1, dtype=np.float64)
     labels = np.asarray(model.skin.labels)
-    out = np.zeros(3)
+    K = model.skin.num_parts
+    out = np.zeros((K, 3))
     F = model.grid.shape[0]
     frames = np.asarray(model.grid[0:F], dtype=np.float64)[::step]
-    for k in range(model.skin.num_parts):
+    for k in range(K):
         v = np.flatnonzero(labels == k)
         X = q1[v] - q1[v].mean(axis=0)
         H = np.concatenate([X, np.ones((len(v), 1))], axis=1)
         for Y in frames[:, v]:
             coef, *_ = np.linalg.lstsq(H, Y, rcond=None)
-            out[0] += float(np.square(H @ coef - Y).sum())
+            out[k, 0] += float(np.square(H @ coef - Y).sum())
             Yc = Y - Y.mean(axis=0)
             U, sig, Wt = np.linalg.svd(Yc.T @ X)
             D = np.ones(3)
             D[2] = np.sign(np.linalg.det(U @ Wt)) or 1.0
             R = (U * D) @ Wt
             scale = float((sig * D).sum() / max(np.square(X).sum(), 1e-12))
-            out[1] += float(np.square(scale * X @ R.T - Yc).sum())
-            out[2] += float(np.square(X @ R.T - Yc).sum())
-    return out / (frames.shape[0] * q1.shape[0])
+            out[k, 1] += float(np.square(scale * X @ R.T - Yc).sum())
+            out[k, 2] += float(np.square(X @ R.T - Yc).sum())
+        out[k] /= max(len(v), 1) * frames.shape[0]
+    return out
 
 
 def run(name, frames, faces, qp) -> None:
@@ -202,9 +204,17 @@ def run(name, frames, faces, qp) -> None:
     print(f"   median |coordinate|: rotation {med[:3].mean():.2f}, scale {med[3]:.2f}, other 5 {med[4:].mean():.2f};"
           f" (part, frame)s whose 5 stretch coordinates all round to 0: {rigid.mean():.3f} "
           f"(and the scale too: {rigid_scaled.mean():.3f})")
-    rig = np.sqrt(vertex_rigidity(model))
+    per_part = vertex_rigidity(model)
+    sizes = np.bincount(model.skin.labels, minlength=K)
+    rig = np.sqrt((per_part * sizes[:, None]).sum(axis=0) / sizes.sum())
+    delta = cfg.residual_qstep / 16
     print(f"   vertex RMS after each part's own fit to the input (grid units; residual step "
-          f"{cfg.residual_qstep / 16:.1f}): affine {rig[0]:.2f}, similarity {rig[1]:.2f}, rigid {rig[2]:.2f}")
+          f"{delta:.1f}): affine {rig[0]:.2f}, similarity {rig[1]:.2f}, rigid {rig[2]:.2f}")
+    extra = per_part[:, 1] - per_part[:, 0]        # what a similarity motion adds, per vertex-frame
+    for frac in (0.25, 1.0):
+        near = extra <= (frac * delta) ** 2
+        print(f"   parts whose similarity fit adds <= ({frac:g} Δ)² per vertex and frame: "
+              f"{int(near.sum())}/{K} ({near.mean():.3f}; {sizes[near].sum() / sizes.sum():.3f} of the vertices)")
     ref_b, ref_e = var_bits["entries"], var_err["entries"]
     print(f"   plain-rounding loop: entries {ref_b / 8:.0f} B, S-err {ref_e:.4g};  " + "  ".join(
         f"{k} bits {var_bits[k] / ref_b:.3f} err {var_err[k] / ref_e:.2f}" for k in var_bits if k != "entries"),
