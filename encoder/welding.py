@@ -7,9 +7,13 @@ input order) of its group: its *representative*.  Coding only the
 representatives and copying them back is what makes seams decode without a
 crack and cost neither time nor bits.
 
-Candidate pairs are the first frame's pairs within the tolerance (a k-d tree;
-0 finds equal positions, -0.0 equal to 0.0), kept only where they stay within
-it in every frame, and joined into connected components.  Every vertex of a
+Candidate pairs are the first frame's pairs within the tolerance (a k-d tree),
+kept only where they stay within it in every frame, and joined into connected
+components.  Tolerance 0 (the default) needs no tree: equality is transitive,
+so the groups are the classes of equal trajectories (-0.0 equal to 0.0),
+found by sorting the first frame and refining its groups of equal positions
+frame block by frame block — the same groups, without importing
+scipy.spatial (0.1 s of CPU per encode, experiments/par20_stages.py).  Every vertex of a
 group stays within the tolerance of its representative in every frame (the
 copy decodes at the representative's position, so that is the error welding
 adds): a component whose chain of close vertices reaches farther is split,
@@ -18,9 +22,6 @@ its far members grouped again among themselves.
 from __future__ import annotations
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
-from scipy.spatial import cKDTree
 
 from famc.encoder.errors import OptionError
 
@@ -32,6 +33,7 @@ _BLOCK_VALUES = 1 << 22
 
 def _close_pairs(frames: np.ndarray, tolerance: float) -> np.ndarray:
     """(P, 2) vertex pairs within ``tolerance`` of each other in every frame."""
+    from scipy.spatial import cKDTree
     pairs = cKDTree(frames[0]).query_pairs(tolerance, output_type="ndarray")
     if len(pairs) == 0:
         return pairs.reshape(0, 2)
@@ -58,6 +60,8 @@ def coincident_groups(frames: np.ndarray, tolerance: float = 0.0) -> np.ndarray:
     if not (np.isfinite(tolerance) and tolerance >= 0):
         raise OptionError(f"the weld tolerance must be a number >= 0, got {tolerance!r}")
     V = frames.shape[1]
+    if tolerance == 0:
+        return _equal_groups(frames)
     pairs = _close_pairs(frames, float(tolerance))
     rep = _components(pairs, V)
     if tolerance > 0:
@@ -65,8 +69,38 @@ def coincident_groups(frames: np.ndarray, tolerance: float = 0.0) -> np.ndarray:
     return rep
 
 
+def _equal_groups(frames: np.ndarray) -> np.ndarray:
+    """(V,) the smallest vertex of each class of vertices equal in every frame
+    (:func:`coincident_groups` at tolerance 0: its pairs at distance 0, joined)."""
+    V = frames.shape[1]
+    label = _row_classes(np.asarray(frames[0], dtype=np.float64))
+    shared = np.flatnonzero(np.bincount(label)[label] > 1)     # the first frame's copies
+    step = max(1, _BLOCK_VALUES // max(3 * shared.size, 1))
+    for t in range(1, frames.shape[0], step):
+        if shared.size == 0:
+            break
+        block = np.asarray(frames[t:t + step, shared], dtype=np.float64)    # (n, S, 3)
+        rows = np.concatenate([label[shared, None].astype(np.float64),
+                               block.transpose(1, 0, 2).reshape(shared.size, -1)], axis=1)
+        label[shared] = V + _row_classes(rows)      # fresh labels, apart from the singles'
+        label = np.unique(label, return_inverse=True)[1].reshape(-1)
+        shared = shared[np.bincount(label)[label[shared]] > 1]
+    first = np.full(label.max() + 1, V, dtype=np.int64)
+    np.minimum.at(first, label, np.arange(V))
+    return first[label]
+
+
+def _row_classes(rows: np.ndarray) -> np.ndarray:
+    """(N,) int64 labels of ``rows`` (N, M) float64, equal for equal rows (-0.0 = 0.0)."""
+    rows = rows + 0.0                   # -0.0 + 0.0 is 0.0: equal values, equal bits
+    return np.unique(rows.view(np.dtype((np.void, 8 * rows.shape[1]))).reshape(-1),
+                     return_inverse=True)[1].reshape(-1).astype(np.int64)
+
+
 def _components(pairs: np.ndarray, V: int) -> np.ndarray:
     """(V,) the smallest vertex of each vertex's connected component over ``pairs``."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
     graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(V, V))
     _, label = connected_components(graph, directed=False)
     first = np.full(label.max() + 1, V, dtype=np.int64)

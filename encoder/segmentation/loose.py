@@ -50,13 +50,13 @@ def loose_edges(y: np.ndarray, faces: np.ndarray) -> np.ndarray:
     same two pieces would only be pushed and popped again.  No edge when
     the mesh has no loose piece or nothing else to link to.
     """
-    from scipy.spatial import cKDTree
     F, V, _ = y.shape
     comp = component_labels(faces, V)
     loose = np.flatnonzero(np.bincount(comp)[comp] <= LOOSE_SIZE)
     k = min(NEIGHBOURS + LOOSE_SIZE, V)
     if loose.size == 0 or k < 2:
         return np.zeros((0, 2), dtype=np.int64)
+    from scipy.spatial import cKDTree       # here: most meshes have no loose piece
     frames = np.unique(np.linspace(0, F - 1, min(F, SAMPLED_FRAMES)).round().astype(np.int64))
     traj = np.ascontiguousarray(y[frames].transpose(1, 0, 2).reshape(V, -1))
     dist, nb = cKDTree(traj).query(traj[loose], k=k)
