@@ -13,7 +13,8 @@ components.  Tolerance 0 (the default) needs no tree: equality is transitive,
 so the groups are the classes of equal trajectories (-0.0 equal to 0.0),
 found by sorting the first frame and refining its groups of equal positions
 frame block by frame block — the same groups, without importing
-scipy.spatial (0.1 s of CPU per encode, experiments/par20_stages.py).  Every vertex of a
+scipy.spatial (0.10-0.13 s of CPU per encode: ``import scipy.sparse.csgraph,
+scipy.spatial`` against ``import scipy.sparse.csgraph`` after numpy and numba).  Every vertex of a
 group stays within the tolerance of its representative in every frame (the
 copy decodes at the representative's position, so that is the error welding
 adds): a component whose chain of close vertices reaches farther is split,
