@@ -136,19 +136,6 @@ def _segmentation(frames: FrameSource, faces: np.ndarray, cfg: EncoderConfig) ->
     return seg.labels.astype(np.int64), seg.num_parts
 
 
-def _coded_asset_faces(frames: FrameSource, guessed: np.ndarray, faces: np.ndarray, labels: np.ndarray,
-                       K: int, cfg: EncoderConfig, segmented: bool) -> tuple[np.ndarray, np.ndarray, int]:
-    """The coded (welded) ``faces`` and the segmentation over them: ``labels, K`` if it ran on
-    ``guessed`` faces that it reads alike (the same oriented triangles in any order and
-    rotation: its canonical_faces), else segmented again on ``faces``."""
-    if segmented:
-        from famc.encoder.segmentation.canonical import canonical_faces
-        same = np.arange(frames.shape[1])
-        if not np.array_equal(canonical_faces(np.asarray(guessed), same), canonical_faces(faces, same)):
-            labels, K = _segmentation(frames, faces, cfg)     # another triangulation: other edges
-    return faces, labels, K
-
-
 def _given_partition(labels: np.ndarray, V: int) -> tuple[np.ndarray, int]:
     """A caller's partition, renumbered 0..K-1 in order of first appearance."""
     from famc.encoder.errors import InputError
@@ -185,21 +172,18 @@ def build_model(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, fps: 
     bar.stage("model", 4, "stage", step="mesh")
     frames = as_source(frames)      # every stage reads the frames through it, a block at a time
     F, V, _ = frames.shape
-    ordering = surface = None
-    # The faces' coding order is chosen beside the segmentation with --jobs: the
-    # segmentation reads the faces only as canonical_faces (each rotated to its smallest
-    # id, then sorted) and its walk only their edges, so the input order gives it the
-    # same labels as the coded one (tests/test_parallel.py).
+    ordering = None
     if layout is None:
+        # The order the decoder sees, chosen beside the segmentation with --jobs: the
+        # segmentation reads the faces only as canonical_faces (each rotated to its smallest
+        # id, then sorted) and its walk only their edges, so the input order gives it the
+        # same labels as the coded one (tests/test_parallel.py).
         ordering = parallel.alongside(order_faces, faces, V, keep_order=cfg.keep_face_order)
         asset = {}
     else:
-        # The Asset surface's order and triangulation are priced with the counting
-        # sinks (compiled code that holds the GIL), so they go to a forked worker;
-        # ``faces`` (the welded input fans) stand in for the coded triangles until
-        # they are back (:func:`_coded_asset_faces`).
         from famc.encoder.asset_mesh import coded_surface
-        surface = parallel.in_fork(lambda: coded_surface(layout, cfg), work=F * V)
+        output_faces, asset = coded_surface(layout, cfg)
+        faces = layout.welded(output_faces)       # what every later structure works on
     first = frames[0]
     origin_bits, step_bits, q1 = quantise_first_frame(first, cfg.position_bits)
     origin = np.array([process.float32_from_bits(b) for b in origin_bits])
@@ -213,22 +197,14 @@ def build_model(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, fps: 
     bar.advance(step="segmentation")
     # The reach check reads every frame; with --jobs it runs beside the segmentation,
     # which does not need it (its refusal is raised after it, the same message).
-    segmented, guessed = labels is None, surface is not None
-    with surface or contextlib.nullcontext() as coded, ordering or contextlib.nullcontext() as ordered, \
+    with ordering or contextlib.nullcontext() as ordered, \
             parallel.alongside(check_reach, grid, q1, geometry, min(cfg.segment_frames, F)):
-        if coded is not None and coded.value is not None:      # serially it came first
-            output_faces, asset = coded.value
-            faces, guessed = layout.welded(output_faces), False
         if labels is None:
             labels, K = _segmentation(frames, faces, cfg)
         else:
             labels, K = _given_partition(labels, V)
     if ordered is not None:
         faces = output_faces = ordered.value
-    if guessed:
-        output_faces, asset = coded.value
-        faces, labels, K = _coded_asset_faces(frames, faces, layout.welded(output_faces), labels, K,
-                                              cfg, segmented)
     release_freed_memory()          # each stage's temporaries leave the resident set with it
     bar.advance(step=f"transform fits, {K} parts")
     centroids = process.part_centroids(q1, labels, K)
