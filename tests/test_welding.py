@@ -57,3 +57,17 @@ def test_a_chain_of_close_vertices_is_split_where_it_reaches_beyond_the_toleranc
     assert rep.tolist() == [0, 0, 2, 2, 4]
     d = np.linalg.norm(frames - frames[:, rep], axis=2)
     assert d.max() <= 1.0
+
+
+def test_exact_groups_equal_the_k_d_tree_pairs_at_distance_zero_joined():
+    # Tolerance 0 sorts trajectories instead of querying a k-d tree: the same groups as the
+    # tree's pairs at distance 0 kept in every frame and joined, on grids full of ties
+    # (and of -0.0), copies that part in a later frame included.
+    from famc.encoder import welding
+    rng = np.random.default_rng(7)
+    for _ in range(200):
+        F, V = int(rng.integers(1, 5)), int(rng.integers(1, 40))
+        frames = rng.integers(-1, 2, size=(F, V, 3)).astype(np.float64)
+        frames[frames == 0] *= rng.choice([1.0, -1.0], size=int((frames == 0).sum()))
+        tree = welding._components(welding._close_pairs(frames, 0.0), V)
+        assert np.array_equal(coincident_groups(frames), tree)
