@@ -72,9 +72,9 @@ class MeshPayload:
     #: 7.2.1 vertex_order_flag (with vertex_copies_flag): the coded vertices in the traversal
     #: order of the welded polygon edges instead of output order (8.1.5.1).
     vertex_order_flag: bool = False
-    #: 7.2.1 welded_faces_flag (with vertex_copies_flag, without polygon_diagonals_flag): the block
-    #: codes vertex_copies( ) without the faces, mesh_faces( ) over the welded vertices
-    #: (``welded_faces``, decoded) and corner_copies( ), which rebuilds ``faces`` (8.1.8).
+    #: 7.2.1 welded_faces_flag (with vertex_copies_flag): the block codes vertex_copies( ) without
+    #: the faces, mesh_faces( ) over the welded vertices (``welded_faces``, decoded) and
+    #: corner_copies( ), which rebuilds ``faces`` (8.1.8); polygon_diagonals( ) follows over them.
     welded_faces_flag: bool = False
     welded_faces: np.ndarray | None = field(default=None, repr=False, compare=False)
     #: 7.2.1 texcoords_flag / materials_flag (Asset profile) and what their structures decoded.
@@ -435,7 +435,7 @@ def mesh_payload(rw: SyntaxEngine, s: MeshPayload) -> None:
         rw.flag(s, "vertex_order_flag")
     else:
         rw.infer(s, "vertex_order_flag", False)
-    if s.vertex_copies_flag and not s.polygon_diagonals_flag:
+    if s.vertex_copies_flag:
         rw.flag(s, "welded_faces_flag")
     else:
         rw.infer(s, "welded_faces_flag", False)

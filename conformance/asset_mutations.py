@@ -1,7 +1,7 @@
 """Alternative readings of the Asset profile's mesh structures (docs/mesh.md 7.2.1, 8.1.4-8.1.7).
 
 Part of :data:`famc.conformance.mutations.MUTATIONS`; the Asset-profile
-streams c20–c23 must kill each one.  Written like the other mutations:
+streams c20–c24 must kill each one.  Written like the other mutations:
 an exact replacement of one source snippet of the reference decoder, as the
 fields of :class:`~famc.conformance.mutations.Mutation` (name, clause,
 reading, file, old, new), which wraps them (this module imports nothing of
@@ -19,8 +19,20 @@ _PR = "bitstream/process.py"
 _PK = "bitstream/polygon_kernels.py"
 _VO = "bitstream/vertex_order.py"
 _WK = "bitstream/corner_copies_kernels.py"
+_MESH = "bitstream/mesh.py"
+_DG = "bitstream/diagonals.py"
 
 ASSET_READINGS: tuple[tuple[str, str, str, str, str, str], ...] = (
+    ("welded_flag_without_diagonals_only", "7.2.1", "welded_faces_flag is present only with "
+             "polygon_diagonals_flag 0 (the welded form read as excluding the diagonals).", _MESH,
+             "    if s.vertex_copies_flag:\n        rw.flag(s, \"welded_faces_flag\")",
+             "    if s.vertex_copies_flag and not s.polygon_diagonals_flag:\n        rw.flag(s, \"welded_faces_flag\")"),
+    ("welded_diagonals_over_welded", "8.1.4.2", "With welded_faces_flag 1, polygon_diagonals( ) "
+             "walks the welded triangles of mesh_faces( ), not the output triangles corner_copies( ) "
+             "rebuilt.", _DG,
+             "        return decode_diagonals(dec, s.faces, s.output_vertices)[0]",
+             "        return decode_diagonals(dec, s.welded_faces if s.welded_faces_flag else s.faces,\n"
+             "                                s.output_vertices)[0]"),
     ("welded_copies_near_is_latest", "7.2.5.1", "copy_near_idx 0 names the latest head, not the "
              "group of the previous output vertex (the two candidates swapped).", _WK,
              "                if p == 0:\n                    h = near",

@@ -21,7 +21,7 @@ from famc.encoder.samples import SampleAnimation
 
 
 def _asset(s: SampleAnimation, charts: int, seed: int, uv_scale: float,
-           vertex_major: bool = False) -> tuple[np.ndarray, Surface]:
+           vertex_major: bool = False, scramble: int | None = None) -> tuple[np.ndarray, Surface]:
     """The split frames (F, Vout, 3) and the surface: quads, one UV per split vertex, materials.
 
     The UVs of :func:`corner_uvs` lie in 0..1; ``uv_scale`` s maps them to (u − 0.5)·s,
@@ -32,7 +32,7 @@ def _asset(s: SampleAnimation, charts: int, seed: int, uv_scale: float,
     faces = np.asarray(s.faces, dtype=np.int64)
     v = split_seams(s.frames, faces, grow_charts(faces, charts, seed=seed))
     if vertex_major:
-        v = _vertex_major(v)
+        v = _vertex_major(v, scramble)
     quads = merge_quads(v.faces, seed=seed)
     polygons = Polygons.from_lists(quads)
     uv = np.array([c for q in corner_uvs(v, quads, seed=seed) for c in q], dtype=np.float32)
@@ -47,15 +47,21 @@ def _asset(s: SampleAnimation, charts: int, seed: int, uv_scale: float,
     return v.frames, surface
 
 
-def _vertex_major(v: Any) -> Any:
+def _vertex_major(v: Any, scramble: int | None = None) -> Any:
     """The split variant numbered as Blender's glTF exporter numbers it: each welded vertex's
     copies side by side, in welded order (experiments/asset19_numbering.py), except every
     fifth copy (and the next one when it copies the same group), moved right after the head
     of the group five later (as a material split moves copies away): an explicit source, a
-    copy of the same older group after it, then a copy of the latest head."""
+    copy of the same older group after it, then a copy of the latest head.
+
+    ``scramble``: the welded vertices in a random order (seeded) instead of the sample's, as an
+    exporter's vertex order that does not follow the surface (vertex_order_flag 1 then pays)."""
     from famc.conformance.evaluation.variants import Variant
-    major = np.argsort(v.source, kind="stable")        # vertex by vertex
-    src = v.source[major]
+    key = v.source
+    if scramble is not None:
+        key = np.random.default_rng(scramble).permutation(int(v.source.max()) + 1)[v.source]
+    major = np.argsort(key, kind="stable")              # vertex by vertex
+    src = key[major]
     n = src.size
     head = np.ones(n, dtype=bool)
     head[1:] = src[1:] != src[:-1]
@@ -87,12 +93,12 @@ def _shared_uvs(surface: Surface, grid: float) -> Surface:
 
 
 def encode_asset(spec: Any, charts: int, seed: int, uv_scale: float = 1.0,
-                 uv_grid: float | None = None, vertex_major: bool = False) -> bytes:
+                 uv_grid: float | None = None, vertex_major: bool = False, scramble: int | None = None) -> bytes:
     """The stream of ``spec``'s sample as an exporter's asset (labels: the sample's, per output
     vertex); ``uv_grid``: texture coordinates shared between vertices (:func:`_shared_uvs`)."""
     from famc.encoder.pipeline import encode_animation
     s = spec.animation()
-    frames, surface = _asset(s, charts, seed, uv_scale, vertex_major)
+    frames, surface = _asset(s, charts, seed, uv_scale, vertex_major, scramble)
     if uv_grid is not None:
         surface = _shared_uvs(surface, uv_grid)
     return encode_animation(frames, surface.polygons.fans()[0], spec.config, fps=spec.fps,
@@ -122,7 +128,15 @@ def asset_welded(spec: Any) -> bytes:
     return encode_asset(spec, charts=30, seed=13, vertex_major=True)
 
 
+def asset_welded_diagonals(spec: Any) -> bytes:
+    """c23's split vertices numbered vertex by vertex, the welded vertices in a scrambled order:
+    the welded form with its triangles joined by polygon_diagonals( ) and the coded vertices in
+    traversal order (welded_faces_flag 1 with polygon_diagonals_flag 1 and vertex_order_flag 1)."""
+    return encode_asset(spec, charts=30, seed=13, vertex_major=True, scramble=1)
+
+
 ASSET_BUILDERS = {"asset_seams": asset_seams, "asset_lossless": asset_lossless,
-                  "asset_shared_uvs": asset_shared_uvs, "asset_welded": asset_welded}
+                  "asset_shared_uvs": asset_shared_uvs, "asset_welded": asset_welded,
+                  "asset_welded_diagonals": asset_welded_diagonals}
 
 __all__ = ["ASSET_BUILDERS", "encode_asset"]

@@ -30,7 +30,9 @@ REQUIRED: frozenset[str] = frozenset(
      # the Asset profile's structures (issue 11)
      "asset_profile", "polygons", "vertex_copies", "texcoords_grid", "texcoords_lossless", "materials",
      "faces_without_material", "vertex_order_flag=0", "vertex_order_flag=1", "polygon_diagonals",
-     "polygon_fans", "welded_faces_flag=0", "welded_faces_flag=1"]
+     "polygon_fans", "welded_faces_flag=0", "welded_faces_flag=1",
+     # the welded form with polygon_diagonals( ) and with vertex_order_flag 1 (7.2.1)
+     "welded_faces_flag=1+polygon_diagonals", "welded_faces_flag=1+vertex_order_flag=1"]
     + [f"weight_bits={w}" for w in range(MAX_WEIGHT_BITS + 1)]
     + [f"transform_linear_bits={b}" for b in range(21)]
     + [f"transform_translation_bits={b}" for b in range(9)]
@@ -77,8 +79,11 @@ def _asset_tags(mesh) -> set[str]:
     if mesh.vertex_copies_flag:
         tags.add("vertex_copies")
         tags.add(f"vertex_order_flag={int(mesh.vertex_order_flag)}")
-        if not mesh.polygon_diagonals_flag:
-            tags.add(f"welded_faces_flag={int(mesh.welded_faces_flag)}")
+        tags.add(f"welded_faces_flag={int(mesh.welded_faces_flag)}")
+        if mesh.welded_faces_flag and mesh.polygon_diagonals_flag:
+            tags.add("welded_faces_flag=1+polygon_diagonals")
+        if mesh.welded_faces_flag and mesh.vertex_order_flag:
+            tags.add("welded_faces_flag=1+vertex_order_flag=1")
     if mesh.polygons_flag:
         tags.add("polygon_diagonals" if mesh.polygon_diagonals_flag else "polygon_fans")
     if mesh.texcoords_flag:

@@ -345,8 +345,18 @@ SUITE: tuple[StreamSpec, ...] = (
                 "split vertices numbered vertex by vertex (as Blender's glTF exporter writes them)",
                 "polygons as face_fan_flag fans: corners inferred in corner_copies( ); texture "
                 "coordinates and materials over the rebuilt output triangles"),
+               "elastic_wave", {}, _cfg(qp=30, segment_frames=16, welded_diagonals=False, texcoord_price=False),
+               use_sample_labels=False, build="asset_welded"),
+    StreamSpec("famc_c24_asset_welded_diagonals", "the welded form with polygon diagonals and the "
+               "traversal vertex order",
+               ("welded_faces_flag 1 with polygon_diagonals_flag 1: mesh_faces( ) over the welded "
+                "vertices as a free triangulation, corner_copies( ) without fans, polygon_diagonals( ) "
+                "over the rebuilt output triangles",
+                "welded_faces_flag 1 with vertex_order_flag 1: the coded vertices in the traversal "
+                "order of the polygons decoded after corner_copies( ) and polygon_diagonals( )",
+                "split vertices numbered vertex by vertex, the welded vertices in a scrambled order"),
                "elastic_wave", {}, _cfg(qp=30, segment_frames=16), use_sample_labels=False,
-               build="asset_welded"),
+               build="asset_welded_diagonals"),
 )
 
 

@@ -50,7 +50,7 @@ def coded_surface(layout: Layout, cfg: EncoderConfig) -> tuple[np.ndarray, dict[
         triangles, label = order.triangles, None
     welded = _welded_form(layout, cfg, polygons_flag, triangles, label, order)
     if welded is not None:
-        order, triangles, label = welded, welded.triangles, None
+        order, triangles, label = welded
     fields: dict[str, Any] = {"polygons_flag": polygons_flag,
                               "polygon_diagonals_flag": label is not None,
                               "polygon_label": label,
@@ -68,65 +68,121 @@ def coded_surface(layout: Layout, cfg: EncoderConfig) -> tuple[np.ndarray, dict[
 
 
 def _welded_form(layout: Layout, cfg: EncoderConfig, polygons_flag: bool, triangles: np.ndarray,
-                 label: np.ndarray | None, order: Any) -> Any:
-    """The PolygonOrder of the welded form (welded_faces_flag 1, docs/copies.md 8.1.8) when it
-    prices below the split form chosen (``triangles``, diagonals ``label``, ``order``), else None.
+                 label: np.ndarray | None, order: Any) -> tuple[Any, np.ndarray, np.ndarray | None] | None:
+    """``(order, output triangles, diagonals' label or None)`` of the welded form (welded_faces_flag 1,
+    docs/copies.md 8.1.8) when it prices below the split form chosen (``triangles``, diagonals
+    ``label``, ``order``), else None.
 
     The welded form orders the polygons over the welded vertices (the groups numbered by their
-    first member in output order, what its mesh_faces( ) indexes) and codes fans.  Both are
-    priced by the counting sinks from the block's initial states (each structure has its own
-    contexts, so that is what the block charges): the faces, the diagonals, vertex_copies( ) in
-    its form, corner_copies( ) and the first frame over the triangles in their order;
-    corner_texcoords( ) is not priced.  Ties: the split form (today's streams unchanged).
+    first member in output order, what its mesh_faces( ) indexes) and codes them as fans or, with
+    polygons, as a free triangulation plus polygon_diagonals( ) over the rebuilt output
+    triangles (8.1.4.2).  Every form is priced by the counting sinks from the block's initial
+    states (each structure has its own contexts, so that is what the block charges): the faces,
+    the diagonals, vertex_copies( ) in its form, corner_copies( ), the first frame over the
+    triangles in their order and corner_texcoords( ) over the corners in their order.  Ties keep
+    the earlier of split, welded fans, welded diagonals (today's streams unchanged).
     """
     if not layout.has_copies or not cfg.welded_faces:
         return None
-    welded, form = _welded_order(layout, cfg.keep_face_order)
     # One choice per connectivity and grid, shared by the layout's other vertex order (which
     # prices the first frame in its own numbering): the same triangles let vertex_order_choice
     # renumber the model instead of fitting it again.
-    choices = layout.connectivity[3]
+    choices = _welded_orders(layout, cfg.keep_face_order)[3]
     key = (cfg.position_bits, polygons_flag)
     if key not in choices:
-        choices[key] = _welded_cheaper(layout, cfg, polygons_flag, triangles, label, order, welded, form)
-    return form if choices[key] else None
+        choices[key] = _cheapest(layout, cfg, polygons_flag, triangles, label, order)
+    return choices[key]
 
 
-def _welded_cheaper(layout: Layout, cfg: EncoderConfig, polygons_flag: bool, triangles: np.ndarray,
-                    label: np.ndarray | None, order: Any, welded: Any, form: Any) -> bool:
-    """Whether the welded form (``welded`` over the welded vertices, ``form`` over the output
-    ones) prices below the split form (see :func:`_welded_form`)."""
+def _cheapest(layout: Layout, cfg: EncoderConfig, polygons_flag: bool, triangles: np.ndarray,
+              label: np.ndarray | None, order: Any) -> tuple[Any, np.ndarray, np.ndarray | None] | None:
+    """The cheapest welded form of :func:`_welded_form` if it prices below the split one, else None."""
     from famc.bitstream.copies import count_copies
     from famc.bitstream.corner_copies import count_corner_copies, count_welded_copies
-    from famc.bitstream.diagonals import initial_states
+    from famc.bitstream.diagonals import count_diagonals, initial_states
     V, Vout = layout.num_coded_vertices, layout.num_output_vertices
-    fan = form.fan_start if polygons_flag else None
+    welded, form, diagonal, _ = _welded_orders(layout, cfg.keep_face_order)
     if label is not None:
         split = diagonal_bits(triangles, label, Vout)
     else:
         split = faces_cost(triangles, Vout, order.fan_start if polygons_flag else None)
-    split += count_copies(initial_states(), triangles, layout.first) + _first_frame_bits(layout, triangles, cfg)
-    weld = (faces_cost(welded.triangles, V, fan) + count_welded_copies(initial_states(), layout.first)
+    split += (count_copies(initial_states(), triangles, layout.first) + _first_frame_bits(layout, triangles, cfg)
+              + _texcoord_bits(layout, order, cfg))
+    shared = count_welded_copies(initial_states(), layout.first)
+    fan = form.fan_start if polygons_flag else None
+    best, cost = None, split
+    weld = (shared + faces_cost(welded.triangles, V, fan) + _first_frame_bits(layout, form.triangles, cfg)
             + count_corner_copies(initial_states(), welded.triangles, form.triangles, layout.first, fan)
-            + _first_frame_bits(layout, form.triangles, cfg))
-    return weld < split
+            + _texcoord_bits(layout, form, cfg))
+    if weld < cost:
+        best, cost = (form, form.triangles, None), weld
+    if polygons_flag and diagonal is not None and cfg.welded_diagonals:
+        w, out, lab, coded = diagonal
+        weld = (shared + faces_cost(w, V) + count_diagonals(initial_states(), out, lab, Vout)
+                + count_corner_copies(initial_states(), w, out, layout.first)
+                + _first_frame_bits(layout, out, cfg) + _texcoord_bits(layout, coded, cfg))
+        if weld < cost:
+            best = (coded, out, lab)
+    return best
 
 
-def _welded_order(layout: Layout, keep_order: bool) -> tuple[Any, Any]:
-    """(order of the welded polygons, the same order of the output polygons): fans over the
-    welded vertices, searched once per layout (kept in ``layout.connectivity``)."""
+def _welded_orders(layout: Layout, keep_order: bool) -> tuple[Any, Any, Any, dict]:
+    """(fans of the welded polygons, the same order of the output polygons, the welded
+    diagonals' form (:func:`_welded_diagonals`) or None, the choices made): searched once per
+    layout (kept in ``layout.connectivity``, shared with the layout's other vertex order)."""
     _candidates(layout, keep_order)
-    if len(layout.connectivity) > 2:          # shared with the layout's other vertex order
+    if len(layout.connectivity) > 2:
         return layout.connectivity[2]
     from famc.bitstream.copies import coded_index
     from famc.encoder.mesh_order import arrange
     polygons = layout.surface.polygons
     rank = coded_index(layout.first)
-    welded = order_polygons(Polygons(polygons.offsets, rank[polygons.corners]), layout.num_coded_vertices,
-                            keep_order=keep_order, polygons_flag=not polygons.is_triangles())
-    result = (welded, arrange(polygons, welded.order, welded.rotation))
-    layout.connectivity = (*layout.connectivity[:2], result, {})
+    over_welded = Polygons(polygons.offsets, rank[polygons.corners])
+    welded = order_polygons(over_welded, layout.num_coded_vertices, keep_order=keep_order,
+                            polygons_flag=not polygons.is_triangles())
+    diagonal = None if polygons.is_triangles() else _welded_diagonals(layout, over_welded, rank, keep_order)
+    result = (welded, arrange(polygons, welded.order, welded.rotation), diagonal, {})
+    layout.connectivity = (*layout.connectivity[:2], result)
     return result
+
+
+def _welded_diagonals(layout: Layout, over_welded: Polygons, rank: np.ndarray,
+                      keep_order: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray, Any] | None:
+    """``(welded triangles, output triangles, label, order)`` of the welded form with
+    polygon_diagonals( ): the free triangulation and order searched over the welded vertices,
+    every corner then the polygon's own output vertex, the diagonals coded over those output
+    triangles (8.1.4.2); None if a polygon has two corners on one welded vertex or the rule
+    rebuilds other polygons from the output triangles (the fans are then the welded form)."""
+    from famc.bitstream.diagonals import canonical_labels, polygons_of
+    from famc.encoder.mesh_order import PolygonOrder
+    polygons = layout.surface.polygons
+    V, Vout = layout.num_coded_vertices, layout.num_output_vertices
+    heads = np.flatnonzero(layout.first == np.arange(Vout))
+    rest = None if layout.rest is None else layout.rest[heads]      # group g's head is heads[g]
+    found = diagonal_order(over_welded, V, rest, keep_order)
+    if found is None:
+        return None
+    welded, label = found[0], found[1]
+    # The input corner of every welded triangle corner: polygon label[t]'s corner on that vertex.
+    key = np.repeat(np.arange(polygons.count), polygons.degrees) * V + over_welded.corners
+    by_key = np.argsort(key, kind="stable")
+    sorted_key = key[by_key]
+    if np.any(sorted_key[1:] == sorted_key[:-1]):
+        return None
+    corner = by_key[np.searchsorted(sorted_key, label[:, None] * V + welded)]
+    out = np.ascontiguousarray(polygons.corners[corner])
+    src, rep = polygons_of(out, label, Vout, values=corner)
+    T = out.shape[0]
+    if src.count != polygons.count or not np.array_equal(rep, canonical_labels(label)):
+        return None
+    order = label[np.flatnonzero(rep == np.arange(T))]
+    rotation = src.corners[src.offsets[:-1]] - polygons.offsets[order]
+    if np.any((rotation < 0) | (rotation >= polygons.degrees[order])):
+        return None
+    coded = PolygonOrder(out, np.ones(T, dtype=bool), order, rotation)
+    if not np.array_equal(coded.corner_order(polygons), src.corners):
+        return None
+    return welded, out, label, coded
 
 
 def _candidates(layout: Layout, keep_order: bool) -> tuple[Any, Any]:
@@ -157,6 +213,23 @@ def _first_frame_bits(layout: Layout, triangles: np.ndarray, cfg: EncoderConfig)
     _, _, q1 = quantise_first_frame(layout.rest[layout.kept], bits)
     recipe = mk.prediction_recipe(layout.welded(triangles), layout.num_coded_vertices)
     return count_first_frame(MESH_PRE_CTX_STATE.copy(), q1, recipe, bits)
+
+
+def _texcoord_bits(layout: Layout, order: Any, cfg: EncoderConfig) -> float:
+    """Bits of corner_texcoords( ) (fresh states) with the polygons coded in ``order`` (8.1.6): the
+    forms order the corners differently, and the texcoords predict along them."""
+    if (not cfg.texcoord_price or layout.surface.texcoords is None or layout.rest is None
+            or cfg.position_bits is None):
+        return 0.0
+    from famc.bitstream.diagonals import initial_states
+    from famc.bitstream.texcoords import count_corner_texcoords
+    from famc.encoder.geometry import quantise_first_frame
+    polygons = layout.surface.polygons
+    coded = order.polygons(polygons)
+    fields = _texcoord_fields(layout, coded, order.corner_order(polygons), cfg)
+    _, _, q1 = quantise_first_frame(layout.rest[layout.kept], cfg.position_bits)
+    return count_corner_texcoords(initial_states(), coded, layout.coded_index, q1,
+                                  fields["texcoord_header"].texcoord_bits, fields["texcoords"])
 
 
 def _texcoord_fields(layout: Layout, coded: Polygons, corners: np.ndarray,
