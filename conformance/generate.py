@@ -345,7 +345,7 @@ SUITE: tuple[StreamSpec, ...] = (
                 "split vertices numbered vertex by vertex (as Blender's glTF exporter writes them)",
                 "polygons as face_fan_flag fans: corners inferred in corner_copies( ); texture "
                 "coordinates and materials over the rebuilt output triangles"),
-               "elastic_wave", {}, _cfg(qp=30, segment_frames=16, welded_diagonals=False, texcoord_price=False),
+               "elastic_wave", {}, _cfg(qp=30, segment_frames=16, welded_choice="fans"),
                use_sample_labels=False, build="asset_welded"),
     StreamSpec("famc_c24_asset_welded_diagonals", "the welded form with polygon diagonals and the "
                "traversal vertex order",

@@ -116,7 +116,7 @@ def _cheapest(layout: Layout, cfg: EncoderConfig, polygons_flag: bool, triangles
             + _texcoord_bits(layout, form, cfg))
     if weld < cost:
         best, cost = (form, form.triangles, None), weld
-    if polygons_flag and diagonal is not None and cfg.welded_diagonals:
+    if polygons_flag and diagonal is not None and cfg.welded_choice == "full":
         w, out, lab, coded = diagonal
         weld = (shared + faces_cost(w, V) + count_diagonals(initial_states(), out, lab, Vout)
                 + count_corner_copies(initial_states(), w, out, layout.first)
@@ -218,7 +218,7 @@ def _first_frame_bits(layout: Layout, triangles: np.ndarray, cfg: EncoderConfig)
 def _texcoord_bits(layout: Layout, order: Any, cfg: EncoderConfig) -> float:
     """Bits of corner_texcoords( ) (fresh states) with the polygons coded in ``order`` (8.1.6): the
     forms order the corners differently, and the texcoords predict along them."""
-    if (not cfg.texcoord_price or layout.surface.texcoords is None or layout.rest is None
+    if (cfg.welded_choice != "full" or layout.surface.texcoords is None or layout.rest is None
             or cfg.position_bits is None):
         return 0.0
     from famc.bitstream.diagonals import initial_states

@@ -76,8 +76,7 @@ class EncoderConfig:
     weld_tolerance: float = 0.0             # weld vertices this close in every frame (input units); 0 = equal only
     vertex_order: bool = True               # with copies, traversal order where cheaper (docs/copies.md 8.1.5.1)
     welded_faces: bool = True               # with copies, faces over the welded vertices where cheaper (8.1.8)
-    welded_diagonals: bool = True           # with welded_faces and polygons, also price polygon_diagonals( ) (8.1.4.2)
-    texcoord_price: bool = True             # the welded form's choice also prices corner_texcoords( ) (8.1.6)
+    welded_choice: str = "full"             # "fans": welded fans only, texcoords not priced (docs/copies.md 8.1.8)
     texcoord_precision: float = 1e-4        # largest texture-coordinate error; 0 = lossless (binary32 exact)
     jobs: int | None = None                 # parallel workers (not in the stream); None = the cores available (parallel.py)
 
@@ -122,9 +121,8 @@ _RANGES = {
 #: Number options; the rule each must satisfy is in _FLOAT_RULES.
 _FLOATS = ("max_error", "deadzone", "transform_lambda", "weld_tolerance", "texcoord_precision")
 _BOOLS = ("crc", "hashes", "rdoq", "refit_transforms", "grid_trial", "rate_trial", "rate_landing", "keep_face_order", "weld",
-          "vertex_order", "welded_faces", "welded_diagonals",
-          "texcoord_price")
-_CHOICES = {"criterion": ("paper", "increase")}
+          "vertex_order", "welded_faces")
+_CHOICES = {"criterion": ("paper", "increase"), "welded_choice": ("full", "fans")}
 #: The type each option is parsed as from a config file.
 KINDS: dict[str, type] = {**{n: int for n in _RANGES}, **{n: float for n in _FLOATS},
                           **{n: bool for n in _BOOLS}, **{n: str for n in _CHOICES}}
@@ -171,11 +169,9 @@ _HELP = {
     "welded_faces": "with welded copies, code the faces over the welded vertices plus each corner's "
                     "copy (welded_faces_flag 1) when that is cheaper (False: always over the output "
                     "vertices)",
-    "welded_diagonals": "with welded_faces and polygons, also price the welded form's triangles joined by "
-                        "polygon_diagonals( ) (False: the welded form codes fans only)",
-    "texcoord_price": "the choice between the split and the welded form also prices the texture "
-                      "coordinates, which each form orders differently (False: faces, copies and "
-                      "first frame only, as before)",
+    "welded_choice": "full: the welded form as fans or as triangles joined by polygon_diagonals( ), "
+                     "the texture coordinates priced too; fans: as fans only, priced without them "
+                     "(the first welded form's choice)",
     "texcoord_precision": "largest texture-coordinate error",
     "jobs": "worker processes/threads for the segments and the part removal (the stream is the "
             "same for every value); default: the cores available, 1 inside a daemonic worker",

@@ -2,7 +2,7 @@
 that two trees (or two settings) can be compared without whole encodes (issue 11, weld20).
 
     python experiments/weld20_choice.py [--numbering chart vertex] [--charts 100 300]
-                                        [--set welded_diagonals=False texcoord_price=False]
+                                        [--set welded_choice=fans] [--no-texcoord-price]
 
 For every sequence, chart count, numbering and variant (seams, quads, uvs) of
 benchmarks/assets.py (seed 0) it runs the encoder's own choice
@@ -11,7 +11,9 @@ encoder resolves it) and prints the form (split / fans / diag for welded_faces_f
 fans / diagonals; mode diag / fans of the polygons) and an MD5 over the output triangles and every
 MESH field it returns (labels, fans, copies, texture coordinates, materials).  Equal digests mean
 equal mesh_faces( ) .. face_materials( ) data; the header gains one bit, welded_faces_flag, where
-copies meet diagonals.  Run it with each tree's venv to compare them.
+copies meet diagonals.  Run it with each tree's venv to compare them.  ``--no-texcoord-price``
+prices every form without corner_texcoords( ) (asset_mesh._texcoord_bits patched to 0), the
+welded diagonals still allowed: whether the texture coordinates change a choice.
 """
 from __future__ import annotations
 
@@ -50,9 +52,13 @@ def main() -> None:
     p.add_argument("--sequences", nargs="+", default=["chicken", "cow", "dance", "horse-gallop"])
     p.add_argument("--charts", type=int, nargs="+", default=[100, 300])
     p.add_argument("--numbering", nargs="+", default=["chart", "vertex"])
-    p.add_argument("--set", nargs="*", default=[], help="EncoderConfig options name=True|False")
+    p.add_argument("--set", nargs="*", default=[], help="EncoderConfig options name=value")
+    p.add_argument("--no-texcoord-price", action="store_true")
     args = p.parse_args()
-    options = {k: v == "True" for k, v in (s.split("=") for s in args.set)}
+    options = {k: {"True": True, "False": False}.get(v, v) for k, v in (s.split("=") for s in args.set)}
+    if args.no_texcoord_price:
+        import famc.encoder.asset_mesh as asset_mesh
+        asset_mesh._texcoord_bits = lambda *a: 0.0
     from assets import _variants
     for name in args.sequences:
         a = read_animation(DATA / f"{name}.obj", DATA / f"{name}.pc2")

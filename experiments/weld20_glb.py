@@ -9,13 +9,14 @@ the OBJ quads over glTF's split vertices without UVs (``split-quads``).  Setting
 
 * ``split``: ``welded_faces=False`` (the split form only);
 * ``weld19``: the choice of last session: welded fans only, UVs not priced
-  (``welded_diagonals=False, texcoord_price=False``);
+  (``welded_choice="fans"``);
 * ``new``: the defaults (welded fans or welded diagonals, UVs priced).
 
 Cases where a setting cannot differ (glb-seams: triangles and no UVs) run ``split`` and ``new``.
 Prints bytes, bytes x and KG x against the twin, the encode's CPU seconds (process_time; the
-kernels are compiled by a first encode of the twin), the form chosen (split/fans/diag for
-welded_faces_flag 0, or 1 with fans or diagonals) and the largest gap between decoded copies.
+kernels are compiled by a first encode of the twin), the form chosen (split for
+welded_faces_flag 0; weld, fans, diag for 1 over triangles, with fans, with diagonals) and the
+largest gap between decoded copies.
 """
 from __future__ import annotations
 
@@ -37,7 +38,7 @@ from famc.encoder.metrics import kg_error  # noqa: E402
 from famc.encoder.pipeline import encode_animation  # noqa: E402
 
 SETTINGS = {"split": {"welded_faces": False},
-            "weld19": {"welded_diagonals": False, "texcoord_price": False},
+            "weld19": {"welded_choice": "fans"},
             "new": {}}
 
 
@@ -48,10 +49,13 @@ def _coded(frames, faces, qp, surface=None, **options):
 
 
 def form(data: bytes) -> str:
-    """split (welded_faces_flag 0), fans or diag (welded_faces_flag 1 with fans / diagonals)."""
+    """split (welded_faces_flag 0); weld, fans or diag (welded_faces_flag 1 over triangles, with
+    fans, with diagonals)."""
     m = parse_stream(data).of_type(UnitType.MESH)[0]
     if not m.welded_faces_flag:
         return "split"
+    if not m.polygons_flag:
+        return "weld"
     return "diag" if m.polygon_diagonals_flag else "fans"
 
 

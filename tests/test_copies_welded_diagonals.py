@@ -177,7 +177,7 @@ def test_the_encoder_prices_the_welded_diagonals_and_the_asset_round_trips(uvs):
         surface = Surface(surface.polygons)
     got = {}
     for diagonals in (False, True):
-        cfg = EncoderConfig(qp=18, segment_frames=4, jobs=1, welded_diagonals=diagonals)
+        cfg = EncoderConfig(qp=18, segment_frames=4, jobs=1, welded_choice="full" if diagonals else "fans")
         r = encode_animation(frames, surface.polygons.fans()[0], cfg, surface=surface)
         got[diagonals] = _form(r.data), len(r.data)
         out = decode(r.data)
@@ -192,6 +192,6 @@ def test_the_encoder_prices_the_welded_diagonals_and_the_asset_round_trips(uvs):
                       for c, t in zip(corners, out.surface.corner_texcoords))
             assert err <= 1e-4
     # Vertex by vertex with random quads: the welded form wins, its diagonals below its fans.
-    assert got[False][0] == "fans" or (uvs and got[False][0] == "split")
+    assert got[False][0] == "fans"
     assert got[True][0] == "diag"
     assert got[True][1] < got[False][1]
