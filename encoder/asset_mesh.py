@@ -5,9 +5,11 @@ chooses how the polygons are coded — by default a free triangulation, order an
 rotation plus ``polygon_diagonals( )`` (:func:`~famc.encoder.triangulate.diagonal_order`,
 8.1.4.2), fans (:func:`~famc.encoder.mesh_order.order_polygons`, 8.1.4.1) where the
 diagonals' rule cannot rebuild the polygons or where the fans cost less (both
-priced by the counting sink) —, permutes the per-corner and
-per-polygon attributes with them, quantises the texture coordinates
-(:mod:`famc.encoder.texcoords`) and returns the payload's fields.  The
+priced by the counting sink) —, with copies whether the welded form
+(welded_faces_flag 1, docs/copies.md 8.1.8: fans or diagonals over the welded
+vertices) prices below it, permutes the per-corner and per-polygon attributes
+with them, quantises the texture coordinates (:mod:`famc.encoder.texcoords`)
+and returns the payload's fields.  The
 decoder gives back the polygons in that order (with ``keep_face_order`` in the
 input's order and first corners).
 """
