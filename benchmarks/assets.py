@@ -1,7 +1,7 @@
 """Production-style assets against the welded originals (issue 11): cracks, polygons, UVs, time, bytes.
 
     python benchmarks/assets.py [--sequences chicken cow dance horse-gallop] [--charts 100 300]
-                                [--qp 30] [--seed 0] [--numbering chart vertex]
+                                [--qp 30] [--seed 0] [--numbering chart vertex] [--cases seams quads uvs]
 
 For every test animation it builds what an exporter writes
 (:mod:`famc.conformance.evaluation.variants`): UV charts grown over the faces
@@ -128,6 +128,8 @@ def main() -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--numbering", nargs="+", choices=["chart", "vertex"], default=["chart"],
                    help="of the split vertices: chart by chart (split_seams) and/or vertex by vertex (Blender's)")
+    p.add_argument("--cases", nargs="+", choices=["seams", "quads", "uvs"], default=["seams", "quads", "uvs"],
+                   help="the variants coded (default all three)")
     args = p.parse_args()
     _warm_up(args.qp)
     print(f"{'sequence':<13} {'charts':>6} {'numb':<6} {'V':>5} {'V out':>5} {'variant':<6} {'crack':>6} "
@@ -140,7 +142,7 @@ def main() -> None:
         kg0 = kg_error(a.frames, d0.frames)
         for charts, numbering in ((c, n) for c in args.charts for n in args.numbering):
             v, quads, cases, uv_of_vertex = _variants(a.frames, a.faces, charts, args.seed, numbering)
-            for label, faces, surface in cases:
+            for label, faces, surface in (c for c in cases if c[0] in args.cases):
                 r, t, d = _coded(v.frames, faces, args.qp, surface)
                 poly, uv_err, uv_bytes, mode = "-", "-", "-", "-"
                 mesh = _mesh_payload(r.data)

@@ -139,7 +139,8 @@ def _candidates(layout: Layout, keep_order: bool) -> tuple[Any, Any]:
     polygons_flag = not polygons.is_triangles()
     diagonals = None
     if polygons_flag:
-        diagonals = diagonal_order(polygons, layout.num_output_vertices, layout.rest, keep_order)
+        diagonals = diagonal_order(polygons, layout.num_output_vertices, layout.rest, keep_order,
+                                   groups=layout.first)
     fans = order_polygons(polygons, layout.num_output_vertices, keep_order=keep_order,
                           polygons_flag=polygons_flag)
     layout.connectivity = (key, (diagonals, fans))

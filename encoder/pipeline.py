@@ -136,6 +136,16 @@ def _segmentation(frames: FrameSource, faces: np.ndarray, cfg: EncoderConfig) ->
     return seg.labels.astype(np.int64), seg.num_parts
 
 
+def _segmentation_faces(faces: np.ndarray, layout: Layout | None) -> np.ndarray:
+    """The triangles the segmentation's graph is built from: ``faces``, or for polygons their
+    edges and every quad's two diagonals (:func:`famc.encoder.triangulate.neighbourhood_triangles`:
+    not the diagonals coded, whose every change moved the part count)."""
+    if layout is None or not layout.has_polygons:
+        return faces
+    from famc.encoder.triangulate import neighbourhood_triangles
+    return layout.welded(neighbourhood_triangles(layout.surface.polygons))
+
+
 def _given_partition(labels: np.ndarray, V: int) -> tuple[np.ndarray, int]:
     """A caller's partition, renumbered 0..K-1 in order of first appearance."""
     from famc.encoder.errors import InputError
@@ -200,7 +210,7 @@ def build_model(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, fps: 
     with ordering or contextlib.nullcontext() as ordered, \
             parallel.alongside(check_reach, grid, q1, geometry, min(cfg.segment_frames, F)):
         if labels is None:
-            labels, K = _segmentation(frames, faces, cfg)
+            labels, K = _segmentation(frames, _segmentation_faces(faces, layout), cfg)
         else:
             labels, K = _given_partition(labels, V)
     if ordered is not None:

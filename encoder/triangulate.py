@@ -9,7 +9,9 @@ and codes the triangles in any order and rotation, like a triangle mesh;
   of a source mesh, and that choice comes close to the source's cost
   (horse-gallop at 300 charts: 7.2 bits a triangle, 9.0 with the other
   diagonal, 6.5 with the source's own; ``experiments/polygon_diagonals.py``) —,
-  a larger polygon as the fan of its corner with the shortest diagonals;
+  then, given the copy groups, each quad flipped to its other diagonal while
+  that makes the welded surface more regular (:func:`_regular_diagonals`); a
+  larger polygon as the fan of its corner with the shortest diagonals;
 * orders the triangles as :func:`famc.encoder.mesh_order.order_polygons` does
   triangles (or keeps the input order, each polygon from its first corner);
 * reads off, with the normative walk itself, which polygons the decoder will
@@ -59,10 +61,95 @@ def _fan_rotation(polygons: Polygons, rest: np.ndarray | None, keep_first: bool)
     return rotation
 
 
-def triangulate(polygons: Polygons, rest: np.ndarray | None = None, keep_first: bool = False) -> Triangulation:
-    """The fans of the polygons from the corners :func:`_fan_rotation` chooses, in polygon order."""
+#: Sweeps of :func:`_regular_diagonals` at most (dance converges in 3 to 5).
+MAX_SWEEPS = 20
+
+
+def _regular_diagonals(polygons: Polygons, rotation: np.ndarray, rest: np.ndarray,
+                       groups: np.ndarray) -> np.ndarray:
+    """``rotation`` with quads moved to their other diagonal where that makes the welded surface
+    more regular (non-normative; issue 11).
+
+    The vertices of a source mesh have mostly 6 neighbours (4 on a boundary; dance: 92 % of
+    them), and a quad split by the other diagonal than its source triangles' moves two of its
+    corners to 5 and two to 7.  So, over the welded vertices (``groups``: each output vertex's
+    group, e.g. ``Layout.first``), each quad is flipped while that lowers
+    Σ (valence − target)² + log(chosen / other diagonal length in ``rest``) (iterated
+    conditional modes from the shorter diagonals; the length breaks the ties).  Measured on
+    benchmarks/assets.py's dance quads (100 charts): the source's diagonal in 93.5 % of quads
+    against 89.6 % for the shorter; the source triangulation itself saves 2.1 KB of 86.6 KB
+    there (``experiments/quad20_substitution.py``, ``quad20_diagonal_valence.py``).
+    """
     d = polygons.degrees
-    rot = _fan_rotation(polygons, rest, keep_first)
+    quad = np.flatnonzero(d == 4)
+    if quad.size == 0:
+        return rotation
+    w = groups[polygons.corners]
+    # Neighbours over the polygon edges and the diagonals fixed so far (not the quads').
+    p_of = np.repeat(np.arange(polygons.count), d)
+    nxt = np.arange(w.size) + 1
+    last = polygons.offsets[1:] - 1
+    nxt[last] = polygons.offsets[:-1]
+    edges = [np.stack([w, w[nxt]], axis=1)]
+    tri = triangulate(polygons, rotation_override=rotation)
+    # A fan's diagonals: corners 0-1 of every triangle but its polygon's first.
+    later = np.r_[False, tri.polygon[1:] == tri.polygon[:-1]] & (d[tri.polygon] > 4)
+    edges.append(np.stack([w[tri.corner[later, 0]], w[tri.corner[later, 1]]], axis=1))
+    key = np.sort(np.concatenate(edges), axis=1)
+    key = key[key[:, 0] != key[:, 1]]
+    uniq, count = np.unique(key, axis=0, return_counts=True)
+    n = int(groups.max()) + 1
+    deg = np.bincount(uniq.ravel(), minlength=n)
+    on_boundary = np.zeros(n, dtype=bool)
+    on_boundary[uniq[count == 1].ravel()] = True
+    target = np.where(on_boundary, 4, 6)
+    c = w[polygons.offsets[quad][:, None] + np.arange(4)]                   # (Q, 4) welded corners
+    x = rest[polygons.corners[polygons.offsets[quad][:, None] + np.arange(4)]]
+    geom = np.log(np.maximum(np.linalg.norm(x[:, 1] - x[:, 3], axis=1), 1e-300)
+                  / np.maximum(np.linalg.norm(x[:, 0] - x[:, 2], axis=1), 1e-300))   # 1-3 over 0-2
+    odd = (rotation[quad] % 2).tolist()            # 1: the diagonal joins corners 1 and 3
+    ends = (c[:, [0, 2]].tolist(), c[:, [1, 3]].tolist())
+    dev = (deg - target).tolist()
+    for q, k in enumerate(odd):
+        for v in ends[k][q]:
+            dev[v] += 1
+    gl, flipped = geom.tolist(), np.zeros(quad.size, dtype=bool)
+    for _ in range(MAX_SWEEPS):
+        changed = False
+        for q in range(quad.size):
+            k = odd[q]
+            (a, b), (e, f) = ends[k][q], ends[1 - k][q]
+            if a == b or e == f:
+                continue
+            gain = (2 * dev[a] - 1) + (2 * dev[b] - 1) - (2 * dev[e] + 1) - (2 * dev[f] + 1)
+            if gain - (gl[q] if k == 0 else -gl[q]) > 0:       # the flip lowers the energy
+                dev[a] -= 1
+                dev[b] -= 1
+                dev[e] += 1
+                dev[f] += 1
+                odd[q] = 1 - k
+                flipped[q] = not flipped[q]
+                changed = True
+        if not changed:
+            break
+    out = rotation.copy()
+    out[quad[flipped]] = (out[quad[flipped]] + 1) % 4
+    return out
+
+
+def triangulate(polygons: Polygons, rest: np.ndarray | None = None, keep_first: bool = False,
+                groups: np.ndarray | None = None,
+                rotation_override: np.ndarray | None = None) -> Triangulation:
+    """The fans of the polygons from the corners :func:`_fan_rotation` chooses (quads then made
+    regular over ``groups``, :func:`_regular_diagonals`; ``rotation_override``: these corners),
+    in polygon order."""
+    d = polygons.degrees
+    if rotation_override is not None:
+        rot = rotation_override
+    else:
+        rot = _fan_rotation(polygons, rest, keep_first)
+        if groups is not None and rest is not None and not keep_first:
+            rot = _regular_diagonals(polygons, rot, rest, groups)
     tri_per = d - 2
     poly = np.repeat(np.arange(polygons.count), tri_per)
     first = np.zeros(polygons.count + 1, dtype=np.int64)
@@ -74,11 +161,13 @@ def triangulate(polygons: Polygons, rest: np.ndarray | None = None, keep_first: 
 
 
 def diagonal_order(polygons: Polygons, num_vertices: int, rest: np.ndarray | None = None,
-                   keep_order: bool = False) -> tuple[np.ndarray, np.ndarray, PolygonOrder] | None:
+                   keep_order: bool = False, groups: np.ndarray | None = None
+                   ) -> tuple[np.ndarray, np.ndarray, PolygonOrder] | None:
     """``(triangles, label, order)`` of polygon_diagonals_flag 1: the triangles in coding order,
     each one's polygon label, and the polygons' order and rotation as the decoder rebuilds
-    them; None if the diagonals' rule cannot rebuild these polygons (see the module doc)."""
-    tri = triangulate(polygons, rest, keep_first=keep_order)
+    them; None if the diagonals' rule cannot rebuild these polygons (see the module doc).
+    ``groups`` (each vertex's copy group) lets the quads' diagonals follow the welded surface."""
+    tri = triangulate(polygons, rest, keep_first=keep_order, groups=groups)
     faces = polygons.corners[tri.corner]
     pick = order_polygons(Polygons.from_triangles(faces), num_vertices, keep_order=keep_order,
                           polygons_flag=False)
@@ -106,9 +195,29 @@ def diagonal_order(polygons: Polygons, num_vertices: int, rest: np.ndarray | Non
     return triangles, label, coded
 
 
+def neighbourhood_triangles(polygons: Polygons) -> np.ndarray:
+    """Triangles whose edges are the polygons' edges, every quad's two diagonals and a larger
+    polygon's fan diagonals from its first corner: the encoder's neighbourhoods for the
+    segmentation (non-normative), the same whichever diagonals are coded.
+
+    The segmentation is a greedy merge whose part count moves by one with small changes of
+    its graph (one part more: about 1 KB of transforms on dance); over the coded
+    triangulation it followed every change of a quad's diagonal.  Over both diagonals,
+    benchmarks/assets.py's dance quads (100 charts) took 84077 B against 86340 B over the
+    coded triangles (``experiments/quad20_substitution.py``, case quads_segboth).
+    """
+    tris = polygons.fans()[0]
+    quad = np.flatnonzero(polygons.degrees == 4)
+    if quad.size == 0:
+        return tris
+    c = polygons.corners[polygons.offsets[quad][:, None] + np.arange(4)]
+    other = np.concatenate([c[:, [1, 2, 3]], c[:, [1, 3, 0]]])         # the fan from corner 1
+    return np.concatenate([tris, other])
+
+
 def diagonal_bits(triangles: np.ndarray, label: np.ndarray, num_vertices: int) -> float:
     """Bits of mesh_faces( ) and polygon_diagonals( ) for polygon_diagonals_flag 1 (fresh states)."""
     return faces_cost(triangles, num_vertices) + count_diagonals(initial_states(), triangles, label, num_vertices)
 
 
-__all__ = ["Triangulation", "triangulate", "diagonal_order", "diagonal_bits"]
+__all__ = ["Triangulation", "triangulate", "diagonal_order", "diagonal_bits", "neighbourhood_triangles"]
