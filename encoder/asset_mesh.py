@@ -22,7 +22,7 @@ from famc.bitstream.surface import Polygons
 from famc.encoder.config import EncoderConfig
 from famc.encoder.layout import Layout
 from famc.encoder.mesh_order import faces_cost, order_polygons
-from famc.encoder.triangulate import diagonal_bits, diagonal_order
+from famc.encoder.triangulate import RULES, diagonal_bits, diagonal_order
 
 
 def coded_surface(layout: Layout, cfg: EncoderConfig) -> tuple[np.ndarray, dict[str, Any]]:
@@ -30,7 +30,7 @@ def coded_surface(layout: Layout, cfg: EncoderConfig) -> tuple[np.ndarray, dict[
     surface = layout.surface
     polygons = surface.polygons
     polygons_flag = not polygons.is_triangles()
-    diagonals, fans = _candidates(layout, cfg.keep_face_order)
+    diagonals, fans = _candidates(layout, cfg.keep_face_order, cfg)
     # Fans are searched too (in a fixed order they code the same triangles and infer two
     # corners of every continuing one; in free order a fan-friendly mesh may prefer them):
     # both are priced by the counting sink and the cheaper kept.  The price includes the
@@ -129,7 +129,7 @@ def _welded_order(layout: Layout, keep_order: bool) -> tuple[Any, Any]:
     return result
 
 
-def _candidates(layout: Layout, keep_order: bool) -> tuple[Any, Any]:
+def _candidates(layout: Layout, keep_order: bool, cfg: EncoderConfig | None = None) -> tuple[Any, Any]:
     """The diagonals' and the fans' orders of ``layout``'s polygons (over the output vertices,
     so the same for either coded vertex order: kept in ``layout.connectivity`` for the other)."""
     key = bool(keep_order)
@@ -139,12 +139,35 @@ def _candidates(layout: Layout, keep_order: bool) -> tuple[Any, Any]:
     polygons_flag = not polygons.is_triangles()
     diagonals = None
     if polygons_flag:
-        diagonals = diagonal_order(polygons, layout.num_output_vertices, layout.rest, keep_order,
-                                   groups=layout.first)
+        diagonals = _cheapest_diagonals(layout, keep_order, cfg)
     fans = order_polygons(polygons, layout.num_output_vertices, keep_order=keep_order,
                           polygons_flag=polygons_flag)
     layout.connectivity = (key, (diagonals, fans))
     return diagonals, fans
+
+
+def _cheapest_diagonals(layout: Layout, keep_order: bool, cfg: EncoderConfig | None) -> Any:
+    """diagonal_order( ) of the quads' triangulation rule (encoder.triangulate.RULES: the shorter
+    diagonals, made regular over the welded vertices, annealed) whose mesh_faces( ),
+    polygon_diagonals( ) and (given ``cfg``) mesh_first_frame( ) price least; ties: the earlier
+    rule.  The rules guess the source mesh's diagonals (their misses cost dance faces, first
+    frame and residuals, experiments/quad20_substitution.py); the price keeps a rule from
+    an irregular mesh whose source they do not find.  keep_face_order: the shorter diagonals
+    (the fans start at the input's first corners)."""
+    V = layout.num_output_vertices
+    quads = bool(np.any(layout.surface.polygons.degrees == 4))
+    rules = RULES if quads and not keep_order and layout.rest is not None else RULES[:1]
+    best, best_bits = None, np.inf
+    for rule in rules:
+        got = diagonal_order(layout.surface.polygons, V, layout.rest, keep_order, groups=layout.first, rule=rule)
+        if got is None:
+            continue
+        bits = diagonal_bits(got[0], got[1], V)
+        if cfg is not None:
+            bits += _first_frame_bits(layout, got[0], cfg)
+        if bits < best_bits:
+            best, best_bits = got, bits
+    return best
 
 
 def _first_frame_bits(layout: Layout, triangles: np.ndarray, cfg: EncoderConfig) -> float:

@@ -22,6 +22,8 @@ and codes the triangles in any order and rotation, like a triangle mesh;
 """
 from __future__ import annotations
 
+import math
+import random
 from dataclasses import dataclass
 
 import numpy as np
@@ -61,95 +63,122 @@ def _fan_rotation(polygons: Polygons, rest: np.ndarray | None, keep_first: bool)
     return rotation
 
 
-#: Sweeps of :func:`_regular_diagonals` at most (dance converges in 3 to 5).
+#: Sweeps of iterated conditional modes at most (dance converges in 3 to 5).
 MAX_SWEEPS = 20
+#: The annealed rule's sweeps and starting temperature (the valence energy's unit: one flip
+#: that moves a vertex from 6 to 7 and another from 6 to 5 costs 2·2 = 4).
+ANNEAL_SWEEPS, ANNEAL_TEMPERATURE = 30, 1.0
+#: The triangulations :func:`diagonal_order` can build (``rule``); the encoder prices them all.
+RULES = ("shorter", "regular", "annealed")
+
+
+def _valence_state(polygons: Polygons, rotation: np.ndarray, rest: np.ndarray, groups: np.ndarray,
+                   quad: np.ndarray) -> tuple[tuple[list, list], list, list, list]:
+    """``(ends, dev, geom, odd)`` of the quads ``quad`` over the welded vertices ``groups``: each
+    quad's welded corner pairs of its diagonals 0-2 and 1-3, every welded vertex's valence
+    minus its target with the diagonals of ``rotation``, log(|1-3| / |0-2|) in ``rest``, and
+    which diagonal each quad has (1: corners 1-3).  Plain lists: the sweeps visit one quad at
+    a time."""
+    d = polygons.degrees
+    w = groups[polygons.corners]
+    nxt = np.arange(w.size) + 1
+    nxt[polygons.offsets[1:] - 1] = polygons.offsets[:-1]
+    edges = [np.stack([w, w[nxt]], axis=1)]
+    tri = triangulate(polygons, rotation_override=rotation)
+    # A larger polygon's fan diagonals (fixed): corners 0-1 of every triangle but its first.
+    later = np.r_[False, tri.polygon[1:] == tri.polygon[:-1]] & (d[tri.polygon] > 4)
+    edges.append(np.stack([w[tri.corner[later, 0]], w[tri.corner[later, 1]]], axis=1))
+    key = np.sort(np.concatenate(edges), axis=1)
+    uniq, count = np.unique(key[key[:, 0] != key[:, 1]], axis=0, return_counts=True)
+    n = int(groups.max()) + 1
+    on_boundary = np.zeros(n, dtype=bool)
+    on_boundary[uniq[count == 1].ravel()] = True
+    dev = np.bincount(uniq.ravel(), minlength=n) - np.where(on_boundary, 4, 6)
+    c = w[polygons.offsets[quad][:, None] + np.arange(4)]                   # (Q, 4) welded corners
+    x = rest[polygons.corners[polygons.offsets[quad][:, None] + np.arange(4)]]
+    geom = np.log(np.maximum(np.linalg.norm(x[:, 1] - x[:, 3], axis=1), 1e-300)
+                  / np.maximum(np.linalg.norm(x[:, 0] - x[:, 2], axis=1), 1e-300))
+    odd = (rotation[quad] % 2).tolist()
+    ends = (c[:, [0, 2]].tolist(), c[:, [1, 3]].tolist())
+    dev = dev.tolist()
+    for q, k in enumerate(odd):
+        for v in ends[k][q]:
+            dev[v] += 1
+    return ends, dev, geom.tolist(), odd
+
+
+def _sweeps(ends: tuple[list, list], dev: list, geom: list, odd: list, temperatures: list[float]) -> None:
+    """Flip quads (``odd``, ``dev`` updated in place) to lower Σ dev² + log(chosen / other
+    length): a sweep per temperature (a worse flip taken with probability exp(−Δ / T), a
+    fixed-seed generator: the same triangulation on every run), then sweeps of iterated
+    conditional modes (only better flips) until none is left or MAX_SWEEPS."""
+    rng = random.Random(0)
+    for temperature in [*temperatures, *([0.0] * MAX_SWEEPS)]:
+        changed = False
+        for q in range(len(odd)):
+            k = odd[q]
+            (a, b), (e, f) = ends[k][q], ends[1 - k][q]
+            if a == b or e == f:
+                continue
+            gain = (2 * (dev[a] + dev[b] - dev[e] - dev[f]) - 4) - (geom[q] if k == 0 else -geom[q])
+            if gain > 0 or (temperature > 0 and rng.random() < math.exp(gain / temperature)):
+                dev[a] -= 1
+                dev[b] -= 1
+                dev[e] += 1
+                dev[f] += 1
+                odd[q] = 1 - k
+                changed = True
+        if temperature == 0 and not changed:
+            break
 
 
 def _regular_diagonals(polygons: Polygons, rotation: np.ndarray, rest: np.ndarray,
-                       groups: np.ndarray) -> np.ndarray:
+                       groups: np.ndarray, anneal: bool = False) -> np.ndarray:
     """``rotation`` with quads moved to their other diagonal where that makes the welded surface
     more regular (non-normative; issue 11).
 
     The vertices of a source mesh have mostly 6 neighbours (4 on a boundary; dance: 92 % of
     them), and a quad split by the other diagonal than its source triangles' moves two of its
     corners to 5 and two to 7.  So, over the welded vertices (``groups``: each output vertex's
-    group, e.g. ``Layout.first``), each quad is flipped while that lowers
-    Σ (valence − target)² + log(chosen / other diagonal length in ``rest``) (iterated
-    conditional modes from the shorter diagonals; the length breaks the ties).  Measured on
-    benchmarks/assets.py's dance quads (100 charts): the source's diagonal in 93.5 % of quads
-    against 89.6 % for the shorter; the source triangulation itself saves 2.1 KB of 86.6 KB
-    there (``experiments/quad20_substitution.py``, ``quad20_diagonal_valence.py``).
+    group, e.g. ``Layout.first``), quads are flipped to lower
+    Σ (valence − target)² + log(chosen / other diagonal length in ``rest``) (the length
+    breaks the ties): by iterated conditional modes from the shorter diagonals, and with
+    ``anneal`` after ANNEAL_SWEEPS sweeps of simulated annealing, which also moves the chains
+    of wrong diagonals whose single flips only shift a 5-7 pair along.  Measured on
+    benchmarks/assets.py's dance quads (100 charts): the source's diagonal in 89.6 % of quads
+    for the shorter, 93.5 % regular, 97.2 % annealed; the source triangulation itself saves
+    2.1 KB of 86.6 KB there (``experiments/quad20_substitution.py``,
+    ``quad20_diagonal_valence.py``).  On an irregular mesh the rule can lose (chicken:
+    79.8 / 77.8 / 74.8 %): the encoder prices every rule (:data:`RULES`).
     """
-    d = polygons.degrees
-    quad = np.flatnonzero(d == 4)
+    quad = np.flatnonzero(polygons.degrees == 4)
     if quad.size == 0:
         return rotation
-    w = groups[polygons.corners]
-    # Neighbours over the polygon edges and the diagonals fixed so far (not the quads').
-    p_of = np.repeat(np.arange(polygons.count), d)
-    nxt = np.arange(w.size) + 1
-    last = polygons.offsets[1:] - 1
-    nxt[last] = polygons.offsets[:-1]
-    edges = [np.stack([w, w[nxt]], axis=1)]
-    tri = triangulate(polygons, rotation_override=rotation)
-    # A fan's diagonals: corners 0-1 of every triangle but its polygon's first.
-    later = np.r_[False, tri.polygon[1:] == tri.polygon[:-1]] & (d[tri.polygon] > 4)
-    edges.append(np.stack([w[tri.corner[later, 0]], w[tri.corner[later, 1]]], axis=1))
-    key = np.sort(np.concatenate(edges), axis=1)
-    key = key[key[:, 0] != key[:, 1]]
-    uniq, count = np.unique(key, axis=0, return_counts=True)
-    n = int(groups.max()) + 1
-    deg = np.bincount(uniq.ravel(), minlength=n)
-    on_boundary = np.zeros(n, dtype=bool)
-    on_boundary[uniq[count == 1].ravel()] = True
-    target = np.where(on_boundary, 4, 6)
-    c = w[polygons.offsets[quad][:, None] + np.arange(4)]                   # (Q, 4) welded corners
-    x = rest[polygons.corners[polygons.offsets[quad][:, None] + np.arange(4)]]
-    geom = np.log(np.maximum(np.linalg.norm(x[:, 1] - x[:, 3], axis=1), 1e-300)
-                  / np.maximum(np.linalg.norm(x[:, 0] - x[:, 2], axis=1), 1e-300))   # 1-3 over 0-2
-    odd = (rotation[quad] % 2).tolist()            # 1: the diagonal joins corners 1 and 3
-    ends = (c[:, [0, 2]].tolist(), c[:, [1, 3]].tolist())
-    dev = (deg - target).tolist()
-    for q, k in enumerate(odd):
-        for v in ends[k][q]:
-            dev[v] += 1
-    gl, flipped = geom.tolist(), np.zeros(quad.size, dtype=bool)
-    for _ in range(MAX_SWEEPS):
-        changed = False
-        for q in range(quad.size):
-            k = odd[q]
-            (a, b), (e, f) = ends[k][q], ends[1 - k][q]
-            if a == b or e == f:
-                continue
-            gain = (2 * dev[a] - 1) + (2 * dev[b] - 1) - (2 * dev[e] + 1) - (2 * dev[f] + 1)
-            if gain - (gl[q] if k == 0 else -gl[q]) > 0:       # the flip lowers the energy
-                dev[a] -= 1
-                dev[b] -= 1
-                dev[e] += 1
-                dev[f] += 1
-                odd[q] = 1 - k
-                flipped[q] = not flipped[q]
-                changed = True
-        if not changed:
-            break
+    ends, dev, geom, odd = _valence_state(polygons, rotation, rest, groups, quad)
+    start = np.asarray(odd)
+    steps = ANNEAL_SWEEPS if anneal else 0
+    _sweeps(ends, dev, geom, odd, [ANNEAL_TEMPERATURE * (1 - s / steps) for s in range(steps)])
+    flipped = np.asarray(odd) != start
     out = rotation.copy()
     out[quad[flipped]] = (out[quad[flipped]] + 1) % 4
     return out
 
 
 def triangulate(polygons: Polygons, rest: np.ndarray | None = None, keep_first: bool = False,
-                groups: np.ndarray | None = None,
+                groups: np.ndarray | None = None, rule: str = "regular",
                 rotation_override: np.ndarray | None = None) -> Triangulation:
-    """The fans of the polygons from the corners :func:`_fan_rotation` chooses (quads then made
-    regular over ``groups``, :func:`_regular_diagonals`; ``rotation_override``: these corners),
-    in polygon order."""
+    """The fans of the polygons from the corners :func:`_fan_rotation` chooses (with ``groups``
+    and ``rule`` "regular" or "annealed", quads then made regular over the welded vertices,
+    :func:`_regular_diagonals`; ``rotation_override``: these corners), in polygon order."""
     d = polygons.degrees
+    if rule not in RULES:
+        raise ValueError(f"rule must be one of {RULES}, got {rule!r}")
     if rotation_override is not None:
         rot = rotation_override
     else:
         rot = _fan_rotation(polygons, rest, keep_first)
-        if groups is not None and rest is not None and not keep_first:
-            rot = _regular_diagonals(polygons, rot, rest, groups)
+        if groups is not None and rest is not None and not keep_first and rule != "shorter":
+            rot = _regular_diagonals(polygons, rot, rest, groups, anneal=rule == "annealed")
     tri_per = d - 2
     poly = np.repeat(np.arange(polygons.count), tri_per)
     first = np.zeros(polygons.count + 1, dtype=np.int64)
@@ -161,13 +190,14 @@ def triangulate(polygons: Polygons, rest: np.ndarray | None = None, keep_first: 
 
 
 def diagonal_order(polygons: Polygons, num_vertices: int, rest: np.ndarray | None = None,
-                   keep_order: bool = False, groups: np.ndarray | None = None
+                   keep_order: bool = False, groups: np.ndarray | None = None, rule: str = "regular"
                    ) -> tuple[np.ndarray, np.ndarray, PolygonOrder] | None:
     """``(triangles, label, order)`` of polygon_diagonals_flag 1: the triangles in coding order,
     each one's polygon label, and the polygons' order and rotation as the decoder rebuilds
     them; None if the diagonals' rule cannot rebuild these polygons (see the module doc).
-    ``groups`` (each vertex's copy group) lets the quads' diagonals follow the welded surface."""
-    tri = triangulate(polygons, rest, keep_first=keep_order, groups=groups)
+    ``groups`` (each vertex's copy group) lets the quads' diagonals follow the welded surface
+    by ``rule`` (:func:`triangulate`)."""
+    tri = triangulate(polygons, rest, keep_first=keep_order, groups=groups, rule=rule)
     faces = polygons.corners[tri.corner]
     pick = order_polygons(Polygons.from_triangles(faces), num_vertices, keep_order=keep_order,
                           polygons_flag=False)
@@ -220,4 +250,4 @@ def diagonal_bits(triangles: np.ndarray, label: np.ndarray, num_vertices: int) -
     return faces_cost(triangles, num_vertices) + count_diagonals(initial_states(), triangles, label, num_vertices)
 
 
-__all__ = ["Triangulation", "triangulate", "diagonal_order", "diagonal_bits", "neighbourhood_triangles"]
+__all__ = ["RULES", "Triangulation", "triangulate", "diagonal_order", "diagonal_bits", "neighbourhood_triangles"]

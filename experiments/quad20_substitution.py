@@ -105,6 +105,7 @@ def run(case: str, v, quads, faces_seams, faces_quads, surface, qp: int):
     ctxs = []
     if base == "quads_src":
         ctxs.append(patched(triangulate, "_fan_rotation", source_rotation))
+        ctxs.append(patched(triangulate, "_regular_diagonals", lambda p, r, *a, **k: r))
     elif base == "quads_seg":
         ctxs.append(neighbourhoods(v.faces))
     elif base == "quads_both":

@@ -4,6 +4,7 @@ segmentation's graph does not depend on the diagonals coded."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -42,6 +43,20 @@ def test_regularity_restores_the_source_diagonals():
     shorter = _source_share(polygons, triangulate(polygons, rest))
     regular = _source_share(polygons, triangulate(polygons, rest, groups=np.arange(rest.shape[0])))
     assert regular >= shorter + 0.07             # measured 0.873 against 0.780
+
+
+def test_annealing_moves_the_chains_of_wrong_diagonals():
+    """Single flips only shift a 5-7 pair along a chain of wrong diagonals; the annealed rule
+    moves the chains (measured 1.000 against 0.873 regular, 0.780 shorter), "shorter" is the
+    rule without the groups, and an unknown rule is refused."""
+    polygons, rest = _grid_quads(14, seed=0)
+    groups = np.arange(rest.shape[0])
+    regular = _source_share(polygons, triangulate(polygons, rest, groups=groups))
+    assert _source_share(polygons, triangulate(polygons, rest, groups=groups, rule="annealed")) >= regular + 0.07
+    assert np.array_equal(triangulate(polygons, rest, groups=groups, rule="shorter").corner,
+                          triangulate(polygons, rest).corner)
+    with pytest.raises(ValueError, match="rule must be one of"):
+        triangulate(polygons, rest, groups=groups, rule="delaunay")
 
 
 def test_regularity_reads_the_welded_vertices():
