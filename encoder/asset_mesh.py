@@ -156,7 +156,12 @@ def _cheapest_diagonals(layout: Layout, keep_order: bool, cfg: EncoderConfig | N
     (the fans start at the input's first corners)."""
     V = layout.num_output_vertices
     quads = bool(np.any(layout.surface.polygons.degrees == 4))
-    rules = RULES if quads and not keep_order and layout.rest is not None else RULES[:1]
+    # With texture coordinates the shorter diagonals only: the welded form's choice
+    # (_welded_cheaper) does not price corner_texcoords( ), and a split form made cheaper in
+    # what it prices flipped it the wrong way (tests/test_copies_welded.py's asset: 2634 B
+    # welded against 2566 B split).
+    uvs = layout.surface.texcoords is not None
+    rules = RULES if quads and not keep_order and not uvs and layout.rest is not None else RULES[:1]
     best, best_bits = None, np.inf
     for rule in rules:
         got = diagonal_order(layout.surface.polygons, V, layout.rest, keep_order, groups=layout.first, rule=rule)
