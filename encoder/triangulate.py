@@ -234,7 +234,10 @@ def neighbourhood_triangles(polygons: Polygons) -> np.ndarray:
     its graph (one part more: about 1 KB of transforms on dance); over the coded
     triangulation it followed every change of a quad's diagonal.  Over both diagonals,
     benchmarks/assets.py's dance quads (100 charts) took 84077 B against 86340 B over the
-    coded triangles (``experiments/quad20_substitution.py``, case quads_segboth).
+    coded triangles (``experiments/quad20_substitution.py``, case quads_segboth).  It is a
+    gamble on each mesh, not a rule that always wins: over chicken, cow and dance, two seeds,
+    both diagonals won 7 of 10 rows and lost 3 (chicken, seed 1, 100 charts: 1.123 against
+    1.088 x the welded original; ``experiments/quad20_segmentation_graph.py``).
     """
     tris = polygons.fans()[0]
     quad = np.flatnonzero(polygons.degrees == 4)
