@@ -15,6 +15,7 @@ input's order and first corners).
 """
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -22,7 +23,7 @@ import numpy as np
 from famc.bitstream.materials import MaterialHeader
 from famc.bitstream.surface import Polygons
 from famc.encoder.config import EncoderConfig
-from famc.encoder.layout import Layout
+from famc.encoder.layout import FaceOrders, Layout
 from famc.encoder.mesh_order import faces_cost, order_polygons
 from famc.encoder.triangulate import RULES, diagonal_bits, diagonal_order
 
@@ -133,8 +134,8 @@ def _welded_orders(layout: Layout, keep_order: bool) -> tuple[Any, Any, Any, dic
     diagonals' form (:func:`_welded_diagonals`) or None, the choices made): searched once per
     layout (kept in ``layout.connectivity``, shared with the layout's other vertex order)."""
     _candidates(layout, keep_order)
-    if len(layout.connectivity) > 2:
-        return layout.connectivity[2]
+    if layout.connectivity.welded is not None:
+        return layout.connectivity.welded
     from famc.bitstream.copies import coded_index
     from famc.encoder.mesh_order import arrange
     polygons = layout.surface.polygons
@@ -144,7 +145,7 @@ def _welded_orders(layout: Layout, keep_order: bool) -> tuple[Any, Any, Any, dic
                             polygons_flag=not polygons.is_triangles())
     diagonal = None if polygons.is_triangles() else _welded_diagonals(layout, over_welded, rank, keep_order)
     result = (welded, arrange(polygons, welded.order, welded.rotation), diagonal, {})
-    layout.connectivity = (*layout.connectivity[:2], result)
+    layout.connectivity = replace(layout.connectivity, welded=result)
     return result
 
 
@@ -191,8 +192,8 @@ def _candidates(layout: Layout, keep_order: bool, cfg: EncoderConfig | None = No
     """The diagonals' and the fans' orders of ``layout``'s polygons (over the output vertices,
     so the same for either coded vertex order: kept in ``layout.connectivity`` for the other)."""
     key = bool(keep_order)
-    if layout.connectivity is not None and layout.connectivity[0] == key:
-        return layout.connectivity[1]
+    if layout.connectivity is not None and layout.connectivity.keep_face_order == key:
+        return layout.connectivity.diagonals, layout.connectivity.fans
     polygons = layout.surface.polygons
     polygons_flag = not polygons.is_triangles()
     diagonals = None
@@ -200,7 +201,7 @@ def _candidates(layout: Layout, keep_order: bool, cfg: EncoderConfig | None = No
         diagonals = _cheapest_diagonals(layout, keep_order, cfg)
     fans = order_polygons(polygons, layout.num_output_vertices, keep_order=keep_order,
                           polygons_flag=polygons_flag)
-    layout.connectivity = (key, (diagonals, fans))
+    layout.connectivity = FaceOrders(key, diagonals, fans)
     return diagonals, fans
 
 

@@ -17,12 +17,29 @@ the decoder derives after ``vertex_copies( )`` (8.1.5).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
 from famc.bitstream.surface import Polygons, Surface
 from famc.bitstream.vertex_order import ordered_index
 from famc.encoder.welding import coincident_groups
+
+
+@dataclass(frozen=True)
+class FaceOrders:
+    """The polygons' coding orders that :mod:`famc.encoder.asset_mesh` searches for a layout.
+
+    The split ones run over the output vertices and the welded ones over the welded
+    vertices, so neither depends on the coded vertex order: the layout's other
+    vertex order reuses them.
+    """
+    keep_face_order: bool      # the setting they were searched with
+    diagonals: Any             # triangulate.diagonal_order( ) of the cheapest rule, or None
+    fans: Any                  # mesh_order.PolygonOrder of the fans
+    #: asset_mesh._welded_orders( ): (welded fans, their order over the output vertices,
+    #: the welded diagonals' form or None, the choices made); None until searched.
+    welded: tuple | None = None
 
 
 @dataclass
@@ -38,9 +55,9 @@ class Layout:
     rest: np.ndarray | None = None
     #: vertex_order_flag (8.1.5.1): the coded vertices in traversal order, not output order.
     ordered: bool = False
-    #: (keep_face_order, candidates) of encoder.asset_mesh: the polygons' coding orders over
-    #: the output vertices, searched once and shared by the layout's other vertex order.
-    connectivity: tuple | None = field(default=None, repr=False, compare=False)
+    #: encoder.asset_mesh's coding orders of the polygons, searched once and shared by the
+    #: layout's other vertex order.
+    connectivity: FaceOrders | None = field(default=None, repr=False, compare=False)
 
     @property
     def num_coded_vertices(self) -> int:
