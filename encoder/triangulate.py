@@ -27,6 +27,7 @@ import random
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from famc.bitstream.diagonals import canonical_labels, count_diagonals, initial_states, polygons_of
 from famc.bitstream.surface import Polygons
@@ -73,12 +74,12 @@ RULES = ("shorter", "regular", "annealed")
 
 
 def _valence_state(polygons: Polygons, rotation: np.ndarray, rest: np.ndarray, groups: np.ndarray,
-                   quad: np.ndarray) -> tuple[tuple[list, list], list, list, list]:
-    """``(ends, dev, geom, odd)`` of the quads ``quad`` over the welded vertices ``groups``: each
-    quad's welded corner pairs of its diagonals 0-2 and 1-3, every welded vertex's valence
-    minus its target with the diagonals of ``rotation``, log(|1-3| / |0-2|) in ``rest``, and
-    which diagonal each quad has (1: corners 1-3).  Plain lists: the sweeps visit one quad at
-    a time."""
+                   quad: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``(ends, dev, geom, odd)`` of the quads ``quad`` over the welded vertices ``groups``:
+    ``ends`` (2, Q, 2) each quad's welded corner pairs of its diagonals 0-2 and 1-3, ``dev``
+    every welded vertex's valence minus its target with the diagonals of ``rotation``,
+    ``geom`` log(|1-3| / |0-2|) in ``rest``, and ``odd`` which diagonal each quad has
+    (1: corners 1-3)."""
     d = polygons.degrees
     w = groups[polygons.corners]
     nxt = np.arange(w.size) + 1
@@ -98,30 +99,47 @@ def _valence_state(polygons: Polygons, rotation: np.ndarray, rest: np.ndarray, g
     x = rest[polygons.corners[polygons.offsets[quad][:, None] + np.arange(4)]]
     geom = np.log(np.maximum(np.linalg.norm(x[:, 1] - x[:, 3], axis=1), 1e-300)
                   / np.maximum(np.linalg.norm(x[:, 0] - x[:, 2], axis=1), 1e-300))
-    odd = (rotation[quad] % 2).tolist()
-    ends = (c[:, [0, 2]].tolist(), c[:, [1, 3]].tolist())
-    dev = dev.tolist()
-    for q, k in enumerate(odd):
-        for v in ends[k][q]:
-            dev[v] += 1
-    return ends, dev, geom.tolist(), odd
+    odd = (rotation[quad] % 2).astype(np.int64)
+    ends = np.ascontiguousarray(np.stack([c[:, [0, 2]], c[:, [1, 3]]]), dtype=np.int64)
+    chosen = ends[odd, np.arange(quad.size)]                                # (Q, 2)
+    dev = dev.astype(np.int64) + np.bincount(chosen.ravel(), minlength=n)
+    return ends, dev, geom, odd
 
 
-def _sweeps(ends: tuple[list, list], dev: list, geom: list, odd: list, temperatures: list[float]) -> None:
+def _uniforms(count: int) -> np.ndarray:
+    """The first ``count`` values of ``random.Random(0).random()``, vectorised: two 32-bit words
+    of the generator's stream per value, as CPython forms them (53 bits: a >> 5, b >> 6)."""
+    if count == 0:
+        return np.zeros(0)
+    raw = random.Random(0).getrandbits(64 * count).to_bytes(8 * count, "little")
+    words = np.frombuffer(raw, dtype="<u4").astype(np.uint64)
+    return ((words[0::2] >> 5) * 67108864 + (words[1::2] >> 6)) / 9007199254740992.0
+
+
+@njit(cache=True)
+def _sweeps(ends: np.ndarray, dev: np.ndarray, geom: np.ndarray, odd: np.ndarray,
+            temperatures: np.ndarray, uniforms: np.ndarray, max_sweeps: int) -> None:
     """Flip quads (``odd``, ``dev`` updated in place) to lower Σ dev² + log(chosen / other
-    length): a sweep per temperature (a worse flip taken with probability exp(−Δ / T), a
-    fixed-seed generator: the same triangulation on every run), then sweeps of iterated
-    conditional modes (only better flips) until none is left or MAX_SWEEPS."""
-    rng = random.Random(0)
-    for temperature in [*temperatures, *([0.0] * MAX_SWEEPS)]:
+    length): a sweep per temperature (a worse flip taken when the next of ``uniforms`` is
+    below exp(−Δ / T): a fixed stream, the same triangulation on every run), then sweeps
+    of iterated conditional modes (only better flips) until none is left or ``max_sweeps``.
+    Sequential by nature (each flip changes its neighbours' gains), hence compiled."""
+    used = 0
+    for s in range(temperatures.size + max_sweeps):
+        temperature = temperatures[s] if s < temperatures.size else 0.0
         changed = False
-        for q in range(len(odd)):
+        for q in range(odd.size):
             k = odd[q]
-            (a, b), (e, f) = ends[k][q], ends[1 - k][q]
+            a, b = ends[k, q, 0], ends[k, q, 1]
+            e, f = ends[1 - k, q, 0], ends[1 - k, q, 1]
             if a == b or e == f:
                 continue
             gain = (2 * (dev[a] + dev[b] - dev[e] - dev[f]) - 4) - (geom[q] if k == 0 else -geom[q])
-            if gain > 0 or (temperature > 0 and rng.random() < math.exp(gain / temperature)):
+            take = gain > 0
+            if not take and temperature > 0:
+                take = uniforms[used] < math.exp(gain / temperature)
+                used += 1
+            if take:
                 dev[a] -= 1
                 dev[b] -= 1
                 dev[e] += 1
@@ -155,10 +173,12 @@ def _regular_diagonals(polygons: Polygons, rotation: np.ndarray, rest: np.ndarra
     if quad.size == 0:
         return rotation
     ends, dev, geom, odd = _valence_state(polygons, rotation, rest, groups, quad)
-    start = np.asarray(odd)
+    start = odd.copy()
     steps = ANNEAL_SWEEPS if anneal else 0
-    _sweeps(ends, dev, geom, odd, [ANNEAL_TEMPERATURE * (1 - s / steps) for s in range(steps)])
-    flipped = np.asarray(odd) != start
+    temperatures = np.array([ANNEAL_TEMPERATURE * (1 - s / steps) for s in range(steps)])
+    # At most one draw per quad and annealing sweep.
+    _sweeps(ends, dev, geom, odd, temperatures, _uniforms(steps * quad.size), MAX_SWEEPS)
+    flipped = odd != start
     out = rotation.copy()
     out[quad[flipped]] = (out[quad[flipped]] + 1) % 4
     return out
