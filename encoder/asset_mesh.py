@@ -33,7 +33,7 @@ def coded_surface(layout: Layout, cfg: EncoderConfig) -> tuple[np.ndarray, dict[
     surface = layout.surface
     polygons = surface.polygons
     polygons_flag = not polygons.is_triangles()
-    diagonals, fans = _candidates(layout, cfg.keep_face_order, cfg)
+    diagonals, fans = _candidates(layout, cfg)
     # Fans are searched too (in a fixed order they code the same triangles and infer two
     # corners of every continuing one; in free order a fan-friendly mesh may prefer them):
     # both are priced by the counting sink and the cheaper kept.  The price includes the
@@ -90,7 +90,7 @@ def _welded_form(layout: Layout, cfg: EncoderConfig, polygons_flag: bool, triang
     # One choice per connectivity and grid, shared by the layout's other vertex order (which
     # prices the first frame in its own numbering): the same triangles let vertex_order_choice
     # renumber the model instead of fitting it again.
-    choices = _welded_orders(layout, cfg.keep_face_order)[3]
+    choices = _welded_orders(layout, cfg)[3]
     key = (cfg.position_bits, polygons_flag)
     if key not in choices:
         choices[key] = _cheapest(layout, cfg, polygons_flag, triangles, label, order)
@@ -104,7 +104,7 @@ def _cheapest(layout: Layout, cfg: EncoderConfig, polygons_flag: bool, triangles
     from famc.bitstream.corner_copies import count_corner_copies, count_welded_copies
     from famc.bitstream.diagonals import count_diagonals, initial_states
     V, Vout = layout.num_coded_vertices, layout.num_output_vertices
-    welded, form, diagonal, _ = _welded_orders(layout, cfg.keep_face_order)
+    welded, form, diagonal, _ = _welded_orders(layout, cfg)
     if label is not None:
         split = diagonal_bits(triangles, label, Vout)
     else:
@@ -129,11 +129,13 @@ def _cheapest(layout: Layout, cfg: EncoderConfig, polygons_flag: bool, triangles
     return best
 
 
-def _welded_orders(layout: Layout, keep_order: bool) -> tuple[Any, Any, Any, dict]:
+def _welded_orders(layout: Layout, cfg: EncoderConfig) -> tuple[Any, Any, Any, dict]:
     """(fans of the welded polygons, the same order of the output polygons, the welded
     diagonals' form (:func:`_welded_diagonals`) or None, the choices made): searched once per
-    layout (kept in ``layout.connectivity``, shared with the layout's other vertex order)."""
-    _candidates(layout, keep_order)
+    layout and settings (kept in ``layout.connectivity``, shared with the layout's other vertex
+    order)."""
+    keep_order = cfg.keep_face_order
+    _candidates(layout, cfg)
     if layout.connectivity.welded is not None:
         return layout.connectivity.welded
     from famc.bitstream.copies import coded_index
@@ -188,12 +190,14 @@ def _welded_diagonals(layout: Layout, over_welded: Polygons, rank: np.ndarray,
     return welded, out, label, coded
 
 
-def _candidates(layout: Layout, keep_order: bool, cfg: EncoderConfig | None = None) -> tuple[Any, Any]:
+def _candidates(layout: Layout, cfg: EncoderConfig) -> tuple[Any, Any]:
     """The diagonals' and the fans' orders of ``layout``'s polygons (over the output vertices,
     so the same for either coded vertex order: kept in ``layout.connectivity`` for the other)."""
-    key = bool(keep_order)
-    if layout.connectivity is not None and layout.connectivity.keep_face_order == key:
-        return layout.connectivity.diagonals, layout.connectivity.fans
+    keep_order = bool(cfg.keep_face_order)
+    key = (keep_order, cfg.position_bits)
+    found = layout.connectivity
+    if found is not None and (found.keep_face_order, found.position_bits) == key:
+        return found.diagonals, found.fans
     polygons = layout.surface.polygons
     polygons_flag = not polygons.is_triangles()
     diagonals = None
@@ -201,14 +205,14 @@ def _candidates(layout: Layout, keep_order: bool, cfg: EncoderConfig | None = No
         diagonals = _cheapest_diagonals(layout, keep_order, cfg)
     fans = order_polygons(polygons, layout.num_output_vertices, keep_order=keep_order,
                           polygons_flag=polygons_flag)
-    layout.connectivity = FaceOrders(key, diagonals, fans)
+    layout.connectivity = FaceOrders(*key, diagonals, fans)
     return diagonals, fans
 
 
-def _cheapest_diagonals(layout: Layout, keep_order: bool, cfg: EncoderConfig | None) -> Any:
+def _cheapest_diagonals(layout: Layout, keep_order: bool, cfg: EncoderConfig) -> Any:
     """diagonal_order( ) of the quads' triangulation rule (encoder.triangulate.RULES: the shorter
     diagonals, made regular over the welded vertices, annealed) whose mesh_faces( ),
-    polygon_diagonals( ) and (given ``cfg``) mesh_first_frame( ) price least; ties: the earlier
+    polygon_diagonals( ) and mesh_first_frame( ) (at ``cfg``'s grid) price least; ties: the earlier
     rule.  The rules guess the source mesh's diagonals (their misses cost dance faces, first
     frame and residuals, experiments/quad20_substitution.py); the price keeps a rule from
     an irregular mesh whose source they do not find.  keep_face_order: the shorter diagonals
@@ -226,9 +230,7 @@ def _cheapest_diagonals(layout: Layout, keep_order: bool, cfg: EncoderConfig | N
         got = diagonal_order(layout.surface.polygons, V, layout.rest, keep_order, groups=layout.first, rule=rule)
         if got is None:
             continue
-        bits = diagonal_bits(got[0], got[1], V)
-        if cfg is not None:
-            bits += _first_frame_bits(layout, got[0], cfg)
+        bits = diagonal_bits(got[0], got[1], V) + _first_frame_bits(layout, got[0], cfg)
         if bits < best_bits:
             best, best_bits = got, bits
     return best

@@ -32,9 +32,12 @@ class FaceOrders:
 
     The split ones run over the output vertices and the welded ones over the welded
     vertices, so neither depends on the coded vertex order: the layout's other
-    vertex order reuses them.
+    vertex order reuses them.  They depend on the face order kept and, through the
+    first frame's price of the quads' triangulations, on the grid: a layout coded at
+    another grid (rate control) searches them again.
     """
-    keep_face_order: bool      # the setting they were searched with
+    keep_face_order: bool      # the settings they were searched with: the face order kept,
+    position_bits: int | None  # and the first-frame grid the triangulations were priced on
     diagonals: Any             # triangulate.diagonal_order( ) of the cheapest rule, or None
     fans: Any                  # mesh_order.PolygonOrder of the fans
     #: asset_mesh._welded_orders( ): (welded fans, their order over the output vertices,

@@ -118,3 +118,23 @@ def test_regular_diagonals_rebuild_the_polygons(mesh, seed):
     rebuilt = polygons_of(triangles, label, V)[0]
     assert rebuilt.to_lists() == order.polygons(polygons).to_lists()
     assert sorted(map(_cyclic, rebuilt.to_lists())) == sorted(map(_cyclic, lists))
+
+
+def test_a_layout_coded_at_another_grid_searches_its_triangulation_again():
+    """The quads' triangulation is priced with the first frame at the grid (position_bits), so
+    a layout coded at two grids (rate control reuses one) must choose at each as a fresh one
+    would: the cached orders say which grid they were searched for.  On this grid of quads the
+    triangulation chosen at position_bits 8 is not the one chosen at 16 (an order-dependent
+    stream before the orders were keyed by the grid)."""
+    from famc.bitstream.surface import Surface
+    from famc.encoder.asset_mesh import coded_surface
+    from famc.encoder.config import EncoderConfig
+    from famc.encoder.layout import plan
+    polygons, rest = _grid_quads(4, seed=5)
+    frames = np.stack([rest, rest * 1.01 + 0.1]).astype(np.float32)
+    faces = polygons.fans()[0]
+    coarse, fine = EncoderConfig(position_bits=8, jobs=1), EncoderConfig(position_bits=16, jobs=1)
+    fresh = coded_surface(plan(frames, faces, Surface(polygons)), fine)[0]
+    shared = plan(frames, faces, Surface(polygons))
+    coded_surface(shared, coarse)
+    assert np.array_equal(coded_surface(shared, fine)[0], fresh)
