@@ -20,6 +20,10 @@ and prints the bytes under
 * ``free+rank``: that, plus whether this is t's first flag;
 * ``others``: main's, plus the free degrees of t and u not counting each other
   (capped at 2); ``others-prev``: the same without the t - 1 bit.
+
+Figures (seed 0, chart numbering; main / free / others): dance 100 charts
+1104.0 / 928.9 / 928.9 B, 300 charts 1108.3 / 927.4 / 927.4 B (the walk's own
+count: 1108 B); chicken 100 489.2 / 435.7 / 435.7 B, 300 452.9 / 389.1 / 383.9 B.
 """
 from __future__ import annotations
 
