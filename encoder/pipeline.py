@@ -220,6 +220,9 @@ def build_model(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, fps: 
     centroids = process.part_centroids(q1, labels, K)
     A = transforms.fit_part_transforms(grid, q1, labels, K, centroids)
     tq = transforms.quantise_transforms(A, cfg.linear_bits, cfg.translation_bits)
+    skin_bits = skin_fit_bits(cfg.linear_bits)
+    skin_tq = tq if skin_bits == cfg.linear_bits else \
+        transforms.quantise_transforms(A, skin_bits, cfg.translation_bits)
     seq = _sequence_header(F, V, len(faces), cfg, K, fps, layout)
     ctx = DecodingContext()
     ctx.remember(UnitType.SEQUENCE_HEADER, seq)
@@ -232,7 +235,8 @@ def build_model(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, fps: 
         raise AssertionError("the coded vertex order differs from the one the decoder derives")
     release_freed_memory()
     bar.advance(step="skinning weights")
-    skin = _skinning(grid, q1, faces, labels, K, tq, centroids, cfg, ctx)
+    skin = _skinning(grid, q1, faces, labels, K, skin_tq, skin_bits, centroids, cfg, ctx)
+    del skin_tq
     release_freed_memory()
     ctx.remember(UnitType.SKINNING_MODEL, skin)
     if cfg.refit_transforms and K > 1 and skin.weight_bits > 0:
@@ -243,13 +247,28 @@ def build_model(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, fps: 
     return _Model(ctx, mesh, skin, centroids, grid, A, geometry, layout), tq, cfg
 
 
-def _skinning(grid, q1, faces, labels, K, tq, centroids, cfg, ctx) -> SkinningModelPayload:
-    """Fit the weights of eq. 7 against the quantised transforms, then quantise them."""
+#: The skinning weights are fitted against the part transforms plainly rounded this many bits
+#: off ``linear_bits`` (issue 14, docs/transforms.md "the skinning fit's transform precision").
+#: One bit coarser measured 0.989 cow, 0.990 dance, 1.002 chicken, 1.000 horse-gallop (rate at
+#: equal KG against 0): the segments code most of their transforms at ``linear_bits`` − 1 or
+#: below on cow and dance, and weights fitted to finer transforms than those coded do not
+#: compensate the rounding the decoder sees; unrounded transforms lose (1.004–1.028).
+SKIN_FIT_OFFSET = -1
+
+
+def skin_fit_bits(linear_bits: int) -> int:
+    """The linear precision of the transforms the skinning weights are fitted against."""
+    return min(MAX_LINEAR_BITS, max(0, linear_bits + SKIN_FIT_OFFSET))
+
+
+def _skinning(grid, q1, faces, labels, K, tq, bl, centroids, cfg, ctx) -> SkinningModelPayload:
+    """Fit the weights of eq. 7 against the transforms ``tq`` quantised at linear precision
+    ``bl`` (:func:`skin_fit_bits`), then quantise them."""
     from famc.encoder import skinning
     if cfg.weight_bits == 0 or K == 1:
         fields_ = quantise_skinning(labels, K, faces, None, None, 0, 1)
     else:
-        H = _homogeneous_transforms(tq, centroids, cfg.linear_bits, cfg.translation_bits)
+        H = _homogeneous_transforms(tq, centroids, bl, cfg.translation_bits)
         X1 = q1.astype(np.float64)
         sets = skinning.influence_sets(faces, labels, K)
         sets = skinning.prune_influences(grid, X1, H, sets, keep=2 * (cfg.max_influences - 1))
