@@ -14,7 +14,7 @@ KG, parts, each segment's coded ``transform_linear_bits``, CPU.
 
 ``--compare`` prints each variant's rate ratio to ``base`` at equal KG (famc's rate_ratio,
 as benchmarks/rd.py) and its CPU ratio, per sequence.  ``--reverse`` codes the frames in
-reverse order and ``--every N`` keeps every N-th frame (held-out variants of the four); the
+reverse order ``--every N`` keeps every N-th frame and ``--first N`` the first N frames (held-out variants of the four); the
 names of :data:`SAMPLE_SIZES` are built-in samples at larger sizes.
 """
 from __future__ import annotations
@@ -100,14 +100,14 @@ SAMPLE_SIZES = {"articulated_chain": dict(segments=6, around=16, along=60, frame
                 "components": dict(pieces=27, groups=5, resolution=8, frames=200)}
 
 
-def load(name: str, reverse: bool, every: int) -> tuple[np.ndarray, np.ndarray, str]:
+def load(name: str, reverse: bool, every: int, first: int | None = None) -> tuple[np.ndarray, np.ndarray, str]:
     if name in SAMPLE_SIZES:
         from famc.encoder.samples import make_sample
         a = make_sample(name, **SAMPLE_SIZES[name])
     else:
         a = read_animation(DATA / f"{name}.obj", DATA / f"{name}.pc2")
-    frames = np.asarray(a.frames)[::every]
-    label = name + (f"/{every}" if every > 1 else "")
+    frames = np.asarray(a.frames)[:first][::every]
+    label = name + (f"[:{first}]" if first else "") + (f"/{every}" if every > 1 else "")
     if reverse:
         frames, label = frames[::-1].copy(), label + "-rev"
     return np.ascontiguousarray(frames), a.faces, label
@@ -116,7 +116,7 @@ def load(name: str, reverse: bool, every: int) -> tuple[np.ndarray, np.ndarray, 
 def measure(args: argparse.Namespace) -> None:
     with open(args.out, "a") as out:
         for name in args.sequences:
-            frames, faces, label = load(name, args.reverse, args.every)
+            frames, faces, label = load(name, args.reverse, args.every, args.first)
             for qp in args.qp:
                 for spec in args.variant:
                     cfg, skin = variant_config(qp, spec)
@@ -166,6 +166,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--variant", action="append", default=[])
     p.add_argument("--reverse", action="store_true")
     p.add_argument("--every", type=int, default=1)
+    p.add_argument("--first", type=int, help="keep the first N frames only")
     p.add_argument("--out", default="/tmp/rate21/levers.jsonl")
     p.add_argument("--compare")
     args = p.parse_args(argv)
