@@ -18,7 +18,7 @@ from famc.conformance.evaluation.ratio import rate_ratio
 from famc.conformance.metrics import kg_error
 from famc.encoder.config import EncoderConfig
 from famc.encoder.formats import read_animation
-from famc.encoder import pipeline, transform_rdo
+from famc.encoder import transform_rdo
 from famc.encoder.pipeline import encode_animation
 
 DATA = Path(__file__).resolve().parent.parent.parent / "shared" / "data"
@@ -39,9 +39,6 @@ VARIANTS = {
     # An encoder choice without a config key: the encoder only ever tries the weight 0, so every
     # segment codes parent_innovation_weight 0 0 0 (one process: the patch must reach the quantiser).
     "parent innovation weights forced to 0": dict(jobs=1),
-    # pipeline.SKIN_FIT_OFFSET (a module constant, one process as above): the skinning weights
-    # fitted against the transforms rounded at linear_bits itself, the rule before issue 14's rate21.
-    "skinning fitted at linear_bits, not one bit coarser": dict(jobs=1),
 }
 
 
@@ -55,19 +52,8 @@ def _weights_zero():
         transform_rdo.WEIGHT_CANDIDATES = saved
 
 
-@contextlib.contextmanager
-def _skin_fit_at_linear_bits():
-    saved = pipeline.SKIN_FIT_OFFSET
-    pipeline.SKIN_FIT_OFFSET = 0
-    try:
-        yield
-    finally:
-        pipeline.SKIN_FIT_OFFSET = saved
-
-
 #: Variants that change the encoder beyond its options.
-PATCHES = {"parent innovation weights forced to 0": _weights_zero,
-           "skinning fitted at linear_bits, not one bit coarser": _skin_fit_at_linear_bits}
+PATCHES = {"parent innovation weights forced to 0": _weights_zero}
 
 
 def curve(frames, faces, **options):

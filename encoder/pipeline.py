@@ -220,11 +220,6 @@ def build_model(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, fps: 
     centroids = process.part_centroids(q1, labels, K)
     A = transforms.fit_part_transforms(grid, q1, labels, K, centroids)
     tq = transforms.quantise_transforms(A, cfg.linear_bits, cfg.translation_bits)
-    skin_bits = cfg.linear_bits if cfg.weight_bits == 0 or K == 1 else skin_fit_bits(
-        cfg.linear_bits, transforms.rounding_share(grid, q1, labels, centroids, A, cfg.linear_bits,
-                                                   cfg.translation_bits), cfg.qp)
-    skin_tq = tq if skin_bits == cfg.linear_bits else \
-        transforms.quantise_transforms(A, skin_bits, cfg.translation_bits)
     seq = _sequence_header(F, V, len(faces), cfg, K, fps, layout)
     ctx = DecodingContext()
     ctx.remember(UnitType.SEQUENCE_HEADER, seq)
@@ -237,8 +232,7 @@ def build_model(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, fps: 
         raise AssertionError("the coded vertex order differs from the one the decoder derives")
     release_freed_memory()
     bar.advance(step="skinning weights")
-    skin = _skinning(grid, q1, faces, labels, K, skin_tq, skin_bits, centroids, cfg, ctx)
-    del skin_tq
+    skin = _skinning(grid, q1, faces, labels, K, tq, centroids, cfg, ctx)
     release_freed_memory()
     ctx.remember(UnitType.SKINNING_MODEL, skin)
     if cfg.refit_transforms and K > 1 and skin.weight_bits > 0:
@@ -249,38 +243,13 @@ def build_model(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, fps: 
     return _Model(ctx, mesh, skin, centroids, grid, A, geometry, layout), tq, cfg
 
 
-#: The skinning weights are fitted against the part transforms plainly rounded this many bits
-#: off ``linear_bits`` when rounding at ``linear_bits`` adds less than :data:`SKIN_FIT_SHARE`
-#: of the part motion's own error (issue 14, docs/transforms.md "The skinning fit's transform
-#: precision"): there the segments code the transforms at ``linear_bits`` − 1 or below (cow,
-#: dance), and weights fitted to finer transforms than those coded leave the rounding the
-#: decoder sees uncompensated.  Where rounding dominates (near-rigid parts: the samples'
-#: spheres and chains) the segments choose ``linear_bits`` + 1 and the coarser fit loses.
-SKIN_FIT_OFFSET = -1
-#: Largest :func:`famc.encoder.transforms.rounding_share` at qp 28 that gets the coarser fit.
-#: The share falls with qp (rounding at the rule's precision stays about constant in grid
-#: units; the parts' fit error grows as (bound / grid step)² ∝ δ^(-2/3), i.e. 2^(qp/9)), so the
-#: bound scales with it: measured 0.11–0.18 / 0.06–0.09 / 0.016–0.023 on the four at qp 22 / 28
-#: / 40 against bounds 0.24 / 0.15 / 0.06, elastic_wave 0.41 / 0.21 / 0.083, the rigid samples ≥ 6.
-SKIN_FIT_SHARE = 0.15
-
-
-def skin_fit_bits(linear_bits: int, share: float, qp: int) -> int:
-    """The linear precision of the transforms the skinning weights are fitted against, given
-    the rounding's share of the motion error at ``linear_bits`` (:data:`SKIN_FIT_SHARE`)."""
-    if share >= SKIN_FIT_SHARE * 2.0 ** (-(qp - 28) / 9.0):
-        return linear_bits
-    return min(MAX_LINEAR_BITS, max(0, linear_bits + SKIN_FIT_OFFSET))
-
-
-def _skinning(grid, q1, faces, labels, K, tq, bl, centroids, cfg, ctx) -> SkinningModelPayload:
-    """Fit the weights of eq. 7 against the transforms ``tq`` quantised at linear precision
-    ``bl`` (:func:`skin_fit_bits`), then quantise them."""
+def _skinning(grid, q1, faces, labels, K, tq, centroids, cfg, ctx) -> SkinningModelPayload:
+    """Fit the weights of eq. 7 against the quantised transforms, then quantise them."""
     from famc.encoder import skinning
     if cfg.weight_bits == 0 or K == 1:
         fields_ = quantise_skinning(labels, K, faces, None, None, 0, 1)
     else:
-        H = _homogeneous_transforms(tq, centroids, bl, cfg.translation_bits)
+        H = _homogeneous_transforms(tq, centroids, cfg.linear_bits, cfg.translation_bits)
         X1 = q1.astype(np.float64)
         sets = skinning.influence_sets(faces, labels, K)
         sets = skinning.prune_influences(grid, X1, H, sets, keep=2 * (cfg.max_influences - 1))
@@ -307,7 +276,7 @@ def encode_segment(model: _Model, tq: np.ndarray, index: int, cfg: EncoderConfig
     skin = model.skin
     if modes is None:
         modes = transforms.choose_modes(tq, process.identity_transforms(model.centroids, bl,
-                                                                        cfg.translation_bits), cfg.qp)
+                                                                        cfg.translation_bits))
     P = process.predict(tq, model.mesh.q1, model.centroids, skin.influences, skin.weights,
                         skin.weight_bits, bl, cfg.translation_bits)
     # One segment of a large mesh is most of the encoder's memory (each (N, V, 3) array is

@@ -221,39 +221,6 @@ def _solve_normal(G: sparse.csc_matrix, reg: np.ndarray, rhs: np.ndarray) -> np.
     return splu((G + sparse.diags(reg)).tocsc()).solve(rhs)
 
 
-def rounding_share(frames_grid: np.ndarray, q1: np.ndarray, labels: np.ndarray, centroids: np.ndarray,
-                   A: np.ndarray, bl: int, bt: int) -> float:
-    """How much of the part motion's error plain rounding at ``(bl, bt)`` would add:
-    ``Σ ‖(Â − A) h‖² / Σ ‖y − A h‖²`` over every vertex and frame (h = (q1 − c_k, 1)).
-
-    ``A`` (N, K, 12) are the per-part fits (:func:`fit_part_transforms`) of ``frames_grid``,
-    ``Â`` their :func:`quantise_transforms`.  The rounding term is exact through the parts'
-    moments ``M_k = Σ h hᵀ`` (paper §3: ``tr(ΔA M ΔAᵀ)``); the fit term is evaluated
-    directly, frame by frame, not as ``s − tr(N M⁻¹ Nᵀ)`` (that difference cancels).
-    A lossless fit (error 0) gives ``inf``.
-    """
-    from famc.encoder.framesource import is_source
-    q1f = np.asarray(q1, dtype=np.float64)
-    labels = np.asarray(labels, dtype=np.int64)
-    K = A.shape[1]
-    h = np.empty((q1f.shape[0], 4))
-    h[:, :3] = q1f - np.asarray(centroids, dtype=np.float64)[labels]
-    h[:, 3] = 1.0
-    M = np.zeros((K, 4, 4))
-    np.add.at(M, labels, h[:, :, None] * h[:, None, :])
-    A34 = np.concatenate([A[..., :9].reshape(*A.shape[:2], 3, 3), A[..., 9:, None]], axis=3)
-    dA = dequantise_transforms(quantise_transforms(A, bl, bt), bl, bt)
-    dA34 = np.concatenate([dA[..., :9].reshape(*A.shape[:2], 3, 3), dA[..., 9:, None]], axis=3) - A34
-    rounding = float(np.einsum("nkij,kjl,nkil->", dA34, M, dA34))
-    fit = 0.0
-    blocks = frames_grid.blocks() if is_source(frames_grid) else [(0, len(frames_grid), frames_grid)]
-    for first, _, block in blocks:
-        for i, y in enumerate(np.asarray(block, dtype=np.float64)):
-            miss = y - np.einsum("vij,vj->vi", A34[first + i][labels], h)
-            fit += float(np.einsum("vi,vi->", miss, miss))
-    return rounding / fit if fit > 0.0 else (0.0 if rounding == 0.0 else np.inf)
-
-
 def quantise_transforms(A_float: np.ndarray, bl: int, bt: int) -> np.ndarray:
     """``tq``: linear entries × 2^bl, translations × 2^bt, rounded half away from zero
     and clipped to the legal ranges (|linear| < 2^(bl+3), |translation| < 2^(20+bt))."""
