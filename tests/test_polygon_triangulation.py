@@ -138,3 +138,43 @@ def test_a_layout_coded_at_another_grid_searches_its_triangulation_again():
     shared = plan(frames, faces, Surface(polygons))
     coded_surface(shared, coarse)
     assert np.array_equal(coded_surface(shared, fine)[0], fresh)
+
+
+def _diagonal_pairs(triangles: np.ndarray, label: np.ndarray, groups: np.ndarray) -> set:
+    """Every quad's coded diagonal as (polygon, welded end, welded end): the edge its two
+    triangles share, the vertices read through ``groups``."""
+    pairs = set()
+    for p in np.unique(label):
+        t = triangles[label == p]
+        if t.shape[0] == 2:
+            shared = sorted(int(groups[v]) for v in set(t[0]) & set(t[1]))
+            pairs.add((int(p), *shared))
+    return pairs
+
+
+def test_the_welded_diagonals_triangulate_by_the_split_forms_rule():
+    """The welded form with polygon_diagonals( ) (docs/copies.md 8.1.8) triangulates the quads
+    by the rule whose price the split form chose, not always by the shorter diagonals: on
+    Blender-numbered quads the welded form is the one coded, and its faces follow the source
+    triangles the rule recovers (benchmarks/assets.py dance quads 300, vertex numbering:
+    1.056 -> 1.032 x the welded original).  Seamed jittered grid of quads, where the regular
+    rules beat the shorter diagonals."""
+    from famc.bitstream.surface import Surface
+    from famc.conformance.evaluation.variants import grow_charts, split_seams
+    from famc.encoder.asset_mesh import _candidates, _welded_orders
+    from famc.encoder.config import EncoderConfig
+    from famc.encoder.layout import plan
+    polygons, rest = _grid_quads(14, seed=0)
+    src_tris = polygons.fans()[0]
+    frames = np.stack([rest, rest * 1.01 + 0.1]).astype(np.float32)
+    v = split_seams(frames, src_tris, grow_charts(src_tris, 6, seed=1))
+    quads = Polygons.from_lists(merge_quads(v.faces, seed=0))
+    cfg = EncoderConfig(position_bits=12, jobs=1).resolved()
+    layout = plan(v.frames, quads.fans()[0], Surface(quads))
+    assert layout.has_copies
+    diagonals, _ = _candidates(layout, cfg)
+    assert layout.connectivity.rule != "shorter"       # else this checks nothing
+    welded = _welded_orders(layout, cfg)[2]
+    assert welded is not None
+    split_pairs = _diagonal_pairs(diagonals[0], diagonals[1], layout.first)
+    assert _diagonal_pairs(welded[1], welded[2], layout.first) == split_pairs
