@@ -154,16 +154,19 @@ def _diagonal_pairs(triangles: np.ndarray, label: np.ndarray, groups: np.ndarray
 
 def test_the_welded_diagonals_triangulate_by_the_split_forms_rule():
     """The welded form with polygon_diagonals( ) (docs/copies.md 8.1.8) triangulates the quads
-    by the rule whose price the split form chose, not always by the shorter diagonals: on
-    Blender-numbered quads the welded form is the one coded, and its faces follow the source
-    triangles the rule recovers (benchmarks/assets.py dance quads 300, vertex numbering:
-    1.056 -> 1.032 x the welded original).  Seamed jittered grid of quads, where the regular
-    rules beat the shorter diagonals."""
+    by the rule whose price the split form chose (recorded in FaceOrders), not always by the
+    shorter diagonals: on Blender-numbered quads the welded form is the one coded, and its faces
+    follow the source triangles the rule recovers (benchmarks/assets.py dance quads 300, vertex
+    numbering: 1.056 -> 1.032 x the welded original).  Seamed jittered grid of quads; for every
+    rule the welded triangles join the quads' corners as the split form's do."""
+    from dataclasses import replace
+
     from famc.bitstream.surface import Surface
     from famc.conformance.evaluation.variants import grow_charts, split_seams
     from famc.encoder.asset_mesh import _candidates, _welded_orders
     from famc.encoder.config import EncoderConfig
     from famc.encoder.layout import plan
+    from famc.encoder.triangulate import RULES
     polygons, rest = _grid_quads(14, seed=0)
     src_tris = polygons.fans()[0]
     frames = np.stack([rest, rest * 1.01 + 0.1]).astype(np.float32)
@@ -172,9 +175,15 @@ def test_the_welded_diagonals_triangulate_by_the_split_forms_rule():
     cfg = EncoderConfig(position_bits=12, jobs=1).resolved()
     layout = plan(v.frames, quads.fans()[0], Surface(quads))
     assert layout.has_copies
-    diagonals, _ = _candidates(layout, cfg)
-    assert layout.connectivity.rule != "shorter"       # else this checks nothing
-    welded = _welded_orders(layout, cfg)[2]
-    assert welded is not None
-    split_pairs = _diagonal_pairs(diagonals[0], diagonals[1], layout.first)
-    assert _diagonal_pairs(welded[1], welded[2], layout.first) == split_pairs
+    _candidates(layout, cfg)
+    searched = layout.connectivity
+    pairs = {}
+    for rule in RULES:
+        split = diagonal_order(layout.surface.polygons, layout.num_output_vertices, layout.rest,
+                               groups=layout.first, rule=rule)
+        layout.connectivity = replace(searched, rule=rule, welded=None)
+        welded = _welded_orders(layout, cfg)[2]
+        assert welded is not None
+        pairs[rule] = _diagonal_pairs(split[0], split[1], layout.first)
+        assert _diagonal_pairs(welded[1], welded[2], layout.first) == pairs[rule]
+    assert pairs["regular"] != pairs["shorter"] != pairs["annealed"]    # else this checks little
