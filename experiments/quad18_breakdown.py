@@ -1,6 +1,6 @@
 """Where the bytes of the asset variants go (issue 11, quad18): bytes per CABAC structure.
 
-    python experiments/quad18_breakdown.py dance [--charts 100 300] [--qp 30]
+    python experiments/quad18_breakdown.py dance [--charts 100 300] [--qp 30] [--numbering chart|vertex] [--seed N]
 
 Encodes the welded original and the seams / quads variants of
 benchmarks/assets.py (same charts and seeds) and prints every structure's
@@ -21,6 +21,11 @@ the original's):
 
 1.05 x is 86890 B: quads100 must lose 1685 B, quads300 3534 B, and seams300
 alone is already at 86823 (67 B below it).
+
+Session 12, horse-gallop ``--numbering vertex`` (the welded form with diagonals coded), after
+the welded diagonals took the split form's triangulation rule: over the original's 65392 B,
+quads 300 spend +1335 B corner_copies, +1344 B welded_vertex_copies, +1386 B
+polygon_diagonals and +404 B mesh_faces (+1035 B with the shorter diagonals): 1.058 x.
 """
 from __future__ import annotations
 
@@ -44,13 +49,15 @@ def main() -> None:
     p.add_argument("--charts", type=int, nargs="+", default=[100, 300])
     p.add_argument("--qp", type=int, default=30)
     p.add_argument("--cases", nargs="+", default=["seams", "quads"])
+    p.add_argument("--numbering", choices=["chart", "vertex"], default="chart")
+    p.add_argument("--seed", type=int, default=0)
     a = p.parse_args()
     anim = read_animation(DATA / f"{a.sequence}.obj", DATA / f"{a.sequence}.pc2")
     cfg = EncoderConfig(qp=a.qp, jobs=1)
     r0 = encode_animation(anim.frames, anim.faces, cfg)
     rows = {"original": r0}
     for charts in a.charts:
-        v, _, cases, _ = _variants(anim.frames, anim.faces, charts, 0)
+        v, _, cases, _ = _variants(anim.frames, anim.faces, charts, a.seed, a.numbering)
         for label, faces, surface in cases:
             if label in a.cases:
                 rows[f"{label}{charts}"] = encode_animation(v.frames, faces, cfg, surface=surface)
@@ -63,6 +70,7 @@ def main() -> None:
         print(f"{k:<22}" + "".join(cells))
     print(f"{'stream bytes':<22}" + "".join(f"{len(r.data):>12}" for r in rows.values()))
     print(f"{'x original':<22}" + "".join(f"{len(r.data) / len(r0.data):>12.4f}" for r in rows.values()))
+    print(f"{'parts':<22}" + "".join(f"{r.num_parts:>12}" for r in rows.values()))
 
 
 if __name__ == "__main__":
