@@ -25,7 +25,7 @@ from famc.bitstream.surface import Polygons
 from famc.encoder.config import EncoderConfig
 from famc.encoder.layout import FaceOrders, Layout
 from famc.encoder.mesh_order import faces_cost, order_polygons
-from famc.encoder.triangulate import RULES, diagonal_bits, diagonal_order
+from famc.encoder.triangulate import RULES, diagonal_bits, diagonal_order, fan_rotation
 
 
 def coded_surface(layout: Layout, cfg: EncoderConfig) -> tuple[np.ndarray, dict[str, Any]]:
@@ -146,17 +146,18 @@ def _welded_orders(layout: Layout, cfg: EncoderConfig) -> tuple[Any, Any, Any, d
     welded = order_polygons(over_welded, layout.num_coded_vertices, keep_order=keep_order,
                             polygons_flag=not polygons.is_triangles())
     diagonal = None if polygons.is_triangles() else \
-        _welded_diagonals(layout, over_welded, rank, keep_order, layout.connectivity.rule)
+        _welded_diagonals(layout, over_welded, rank, keep_order, layout.connectivity.rotation)
     result = (welded, arrange(polygons, welded.order, welded.rotation), diagonal, {})
     layout.connectivity = replace(layout.connectivity, welded=result)
     return result
 
 
 def _welded_diagonals(layout: Layout, over_welded: Polygons, rank: np.ndarray, keep_order: bool,
-                      rule: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, Any] | None:
+                      rotation: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray, Any] | None:
     """``(welded triangles, output triangles, label, order)`` of the welded form with
-    polygon_diagonals( ): the quads triangulated by ``rule`` (the split form's, chosen by its
-    price), the order searched over the welded vertices,
+    polygon_diagonals( ): the polygons triangulated from the split form's fan corners
+    ``rotation`` (the rule its price chose; None: the shorter diagonals), the order searched
+    over the welded vertices,
     every corner then the polygon's own output vertex, the diagonals coded over those output
     triangles (8.1.4.2); None if a polygon has two corners on one welded vertex or the rule
     rebuilds other polygons from the output triangles (the fans are then the welded form)."""
@@ -166,9 +167,9 @@ def _welded_diagonals(layout: Layout, over_welded: Polygons, rank: np.ndarray, k
     V, Vout = layout.num_coded_vertices, layout.num_output_vertices
     heads = np.flatnonzero(layout.first == np.arange(Vout))
     rest = None if layout.rest is None else layout.rest[heads]      # group g's head is heads[g]
-    # The split form's rule (its price chose it): the welded vertices are their own groups, so
-    # the rule makes the same quads' diagonals over them.
-    found = diagonal_order(over_welded, V, rest, keep_order, groups=np.arange(V), rule=rule)
+    # The split form's triangulation itself: the same polygons, corner for corner, over the
+    # welded vertices (not its rule run again).
+    found = diagonal_order(over_welded, V, rest, keep_order, rotation=rotation)
     if found is None:
         return None
     welded, label = found[0], found[1]
@@ -204,17 +205,17 @@ def _candidates(layout: Layout, cfg: EncoderConfig) -> tuple[Any, Any]:
         return found.diagonals, found.fans
     polygons = layout.surface.polygons
     polygons_flag = not polygons.is_triangles()
-    diagonals, rule = None, RULES[0]
+    diagonals, rotation = None, None
     if polygons_flag:
-        diagonals, rule = _cheapest_diagonals(layout, keep_order, cfg)
+        diagonals, rotation = _cheapest_diagonals(layout, keep_order, cfg)
     fans = order_polygons(polygons, layout.num_output_vertices, keep_order=keep_order,
                           polygons_flag=polygons_flag)
-    layout.connectivity = FaceOrders(*key, diagonals, fans, rule)
+    layout.connectivity = FaceOrders(*key, diagonals, fans, rotation)
     return diagonals, fans
 
 
-def _cheapest_diagonals(layout: Layout, keep_order: bool, cfg: EncoderConfig) -> tuple[Any, str]:
-    """(diagonal_order( ), its rule) of the quads' triangulation rule (encoder.triangulate.RULES: the shorter
+def _cheapest_diagonals(layout: Layout, keep_order: bool, cfg: EncoderConfig) -> tuple[Any, np.ndarray | None]:
+    """(diagonal_order( ), its fans' corners) of the quads' triangulation rule (encoder.triangulate.RULES: the shorter
     diagonals, made regular over the welded vertices, annealed) whose mesh_faces( ),
     polygon_diagonals( ) and mesh_first_frame( ) (at ``cfg``'s grid) price least; ties: the earlier
     rule.  The rules guess the source mesh's diagonals (their misses cost dance faces, first
@@ -229,15 +230,17 @@ def _cheapest_diagonals(layout: Layout, keep_order: bool, cfg: EncoderConfig) ->
     # asset: 2634 B welded against 2566 B split); the rules were measured without UVs only.
     uvs = layout.surface.texcoords is not None
     rules = RULES if quads and not keep_order and not uvs and layout.rest is not None else RULES[:1]
-    best, best_rule, best_bits = None, RULES[0], np.inf
+    polygons = layout.surface.polygons
+    best, best_rotation, best_bits = None, None, np.inf
     for rule in rules:
-        got = diagonal_order(layout.surface.polygons, V, layout.rest, keep_order, groups=layout.first, rule=rule)
+        rotation = fan_rotation(polygons, layout.rest, keep_order, layout.first, rule)
+        got = diagonal_order(polygons, V, layout.rest, keep_order, rotation=rotation)
         if got is None:
             continue
         bits = diagonal_bits(got[0], got[1], V) + _first_frame_bits(layout, got[0], cfg)
         if bits < best_bits:
-            best, best_rule, best_bits = got, rule, bits
-    return best, best_rule
+            best, best_rotation, best_bits = got, rotation, bits
+    return best, best_rotation
 
 
 def _first_frame_bits(layout: Layout, triangles: np.ndarray, cfg: EncoderConfig) -> float:

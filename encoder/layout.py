@@ -40,8 +40,9 @@ class FaceOrders:
     position_bits: int | None  # and the first-frame grid the triangulations were priced on
     diagonals: Any             # triangulate.diagonal_order( ) of the cheapest rule, or None
     fans: Any                  # mesh_order.PolygonOrder of the fans
-    #: the triangulate.RULES entry of ``diagonals`` (the welded diagonals' form triangulates by it)
-    rule: str = "shorter"
+    #: (P,) the fans' corners of ``diagonals``' triangulation (triangulate.fan_rotation of the
+    #: cheapest rule; the welded diagonals' form triangulates from them), or None
+    rotation: np.ndarray | None = None
     #: asset_mesh._welded_orders( ): (welded fans, their order over the output vertices,
     #: the welded diagonals' form or None, the choices made); None until searched.
     welded: tuple | None = None

@@ -184,21 +184,27 @@ def _regular_diagonals(polygons: Polygons, rotation: np.ndarray, rest: np.ndarra
     return out
 
 
+def fan_rotation(polygons: Polygons, rest: np.ndarray | None = None, keep_first: bool = False,
+                 groups: np.ndarray | None = None, rule: str = "regular") -> np.ndarray:
+    """(P,) the corner each polygon's fan starts from: :func:`_fan_rotation`'s, and with
+    ``groups`` and ``rule`` "regular" or "annealed" the quads then made regular over the welded
+    vertices (:func:`_regular_diagonals`)."""
+    if rule not in RULES:
+        raise ValueError(f"rule must be one of {RULES}, got {rule!r}")
+    rot = _fan_rotation(polygons, rest, keep_first)
+    if groups is not None and rest is not None and not keep_first and rule != "shorter":
+        rot = _regular_diagonals(polygons, rot, rest, groups, anneal=rule == "annealed")
+    return rot
+
+
 def triangulate(polygons: Polygons, rest: np.ndarray | None = None, keep_first: bool = False,
                 groups: np.ndarray | None = None, rule: str = "regular",
                 rotation_override: np.ndarray | None = None) -> Triangulation:
-    """The fans of the polygons from the corners :func:`_fan_rotation` chooses (with ``groups``
-    and ``rule`` "regular" or "annealed", quads then made regular over the welded vertices,
-    :func:`_regular_diagonals`; ``rotation_override``: these corners), in polygon order."""
+    """The fans of the polygons from the corners :func:`fan_rotation` chooses
+    (``rotation_override``: these corners), in polygon order."""
     d = polygons.degrees
-    if rule not in RULES:
-        raise ValueError(f"rule must be one of {RULES}, got {rule!r}")
-    if rotation_override is not None:
-        rot = rotation_override
-    else:
-        rot = _fan_rotation(polygons, rest, keep_first)
-        if groups is not None and rest is not None and not keep_first and rule != "shorter":
-            rot = _regular_diagonals(polygons, rot, rest, groups, anneal=rule == "annealed")
+    rot = rotation_override if rotation_override is not None else \
+        fan_rotation(polygons, rest, keep_first, groups, rule)
     tri_per = d - 2
     poly = np.repeat(np.arange(polygons.count), tri_per)
     first = np.zeros(polygons.count + 1, dtype=np.int64)
@@ -210,14 +216,14 @@ def triangulate(polygons: Polygons, rest: np.ndarray | None = None, keep_first: 
 
 
 def diagonal_order(polygons: Polygons, num_vertices: int, rest: np.ndarray | None = None,
-                   keep_order: bool = False, groups: np.ndarray | None = None, rule: str = "regular"
-                   ) -> tuple[np.ndarray, np.ndarray, PolygonOrder] | None:
+                   keep_order: bool = False, groups: np.ndarray | None = None, rule: str = "regular",
+                   rotation: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, PolygonOrder] | None:
     """``(triangles, label, order)`` of polygon_diagonals_flag 1: the triangles in coding order,
     each one's polygon label, and the polygons' order and rotation as the decoder rebuilds
     them; None if the diagonals' rule cannot rebuild these polygons (see the module doc).
     ``groups`` (each vertex's copy group) lets the quads' diagonals follow the welded surface
-    by ``rule`` (:func:`triangulate`)."""
-    tri = triangulate(polygons, rest, keep_first=keep_order, groups=groups, rule=rule)
+    by ``rule`` (:func:`triangulate`); ``rotation``: the fans' corners given (:func:`fan_rotation`)."""
+    tri = triangulate(polygons, rest, keep_first=keep_order, groups=groups, rule=rule, rotation_override=rotation)
     faces = polygons.corners[tri.corner]
     pick = order_polygons(Polygons.from_triangles(faces), num_vertices, keep_order=keep_order,
                           polygons_flag=False)
@@ -273,4 +279,4 @@ def diagonal_bits(triangles: np.ndarray, label: np.ndarray, num_vertices: int) -
     return faces_cost(triangles, num_vertices) + count_diagonals(initial_states(), triangles, label, num_vertices)
 
 
-__all__ = ["RULES", "Triangulation", "triangulate", "diagonal_order", "diagonal_bits", "neighbourhood_triangles"]
+__all__ = ["RULES", "Triangulation", "fan_rotation", "triangulate", "diagonal_order", "diagonal_bits", "neighbourhood_triangles"]

@@ -154,8 +154,8 @@ def _diagonal_pairs(triangles: np.ndarray, label: np.ndarray, groups: np.ndarray
 
 def test_the_welded_diagonals_triangulate_by_the_split_forms_rule():
     """The welded form with polygon_diagonals( ) (docs/copies.md 8.1.8) triangulates the quads
-    by the rule whose price the split form chose (recorded in FaceOrders), not always by the
-    shorter diagonals: on Blender-numbered quads the welded form is the one coded, and its faces
+    from the fan corners of the rule whose price the split form chose (recorded in FaceOrders),
+    not always by the shorter diagonals: on Blender-numbered quads the welded form is the one coded, and its faces
     follow the source triangles the rule recovers (benchmarks/assets.py dance quads 300, vertex
     numbering: 1.056 -> 1.032 x the welded original).  Seamed jittered grid of quads; for every
     rule the welded triangles join the quads' corners as the split form's do."""
@@ -166,7 +166,7 @@ def test_the_welded_diagonals_triangulate_by_the_split_forms_rule():
     from famc.encoder.asset_mesh import _candidates, _welded_orders
     from famc.encoder.config import EncoderConfig
     from famc.encoder.layout import plan
-    from famc.encoder.triangulate import RULES
+    from famc.encoder.triangulate import RULES, fan_rotation
     polygons, rest = _grid_quads(14, seed=0)
     src_tris = polygons.fans()[0]
     frames = np.stack([rest, rest * 1.01 + 0.1]).astype(np.float32)
@@ -179,9 +179,10 @@ def test_the_welded_diagonals_triangulate_by_the_split_forms_rule():
     searched = layout.connectivity
     pairs = {}
     for rule in RULES:
+        rotation = fan_rotation(layout.surface.polygons, layout.rest, groups=layout.first, rule=rule)
         split = diagonal_order(layout.surface.polygons, layout.num_output_vertices, layout.rest,
                                groups=layout.first, rule=rule)
-        layout.connectivity = replace(searched, rule=rule, welded=None)
+        layout.connectivity = replace(searched, rotation=rotation, welded=None)
         welded = _welded_orders(layout, cfg)[2]
         assert welded is not None
         pairs[rule] = _diagonal_pairs(split[0], split[1], layout.first)
