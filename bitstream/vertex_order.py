@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from famc.bitstream.arrays import sorted_unique
 from famc.bitstream.copies import coded_index
 from famc.bitstream.surface import Polygons
 
@@ -35,8 +36,13 @@ def polygon_edges(polygons: Polygons, rank: np.ndarray) -> np.ndarray:
     x, y = rank[c], rank[c[nxt]]
     keep = x != y
     x, y = x[keep], y[keep]
-    e = np.stack([np.concatenate([x, y]), np.concatenate([y, x])], axis=1)
-    return np.unique(e, axis=0)
+    if x.size == 0:
+        return np.zeros((0, 2), dtype=np.int64)
+    # Distinct pairs by one integer key each (x major): the order of np.unique(axis=0), which
+    # sorts rows as structured values and took 90 ms on a 10k-vertex asset against 5 ms.
+    n = np.int64(max(int(x.max()), int(y.max())) + 1)
+    key = sorted_unique(np.concatenate([x * n + y, y * n + x]))
+    return np.stack([key // n, key % n], axis=1)
 
 
 def traversal_order(edges: np.ndarray, V: int) -> np.ndarray:

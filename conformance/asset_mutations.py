@@ -96,8 +96,8 @@ ASSET_READINGS: tuple[tuple[str, str, str, str, str, str], ...] = (
              "        first = cand.size - 1 - first"),
     ("vertex_order_neighbours_descending", "8.1.5.1", "Neighbours are queued in decreasing "
              "index.", _VO,
-             "    return np.unique(e, axis=0)",
-             "    u = np.unique(e, axis=0)\n    return u[np.lexsort((-u[:, 1], u[:, 0]))]"),
+             "    return np.stack([key // n, key % n], axis=1)",
+             "    u = np.stack([key // n, key % n], axis=1)\n    return u[np.lexsort((-u[:, 1], u[:, 0]))]"),
     ("texcoord_mean_round_down", "8.1.6", "The mean prediction of a texture coordinate is "
              "Floor(s / n), not Floor((2s + n) / (2n)).", _TK,
              "    return n, (2 * s + n) // (2 * n)", "    return n, s // n"),

@@ -24,8 +24,19 @@ from famc.bitstream.materials import MaterialHeader
 from famc.bitstream.surface import Polygons
 from famc.encoder.config import EncoderConfig
 from famc.encoder.layout import FaceOrders, Layout
-from famc.encoder.mesh_order import faces_cost, order_polygons
+from famc.encoder.mesh_order import MAX_PASSES, arrange, faces_cost, order_polygons
 from famc.encoder.triangulate import RULES, diagonal_bits, diagonal_order, fan_rotation
+
+
+#: Greedy passes of every form's face-order search before the forms are priced
+#: (mesh_order.order_polygons' ``passes``); only the form chosen is searched on to the end.
+#: Later passes gain 0.1-0.5 % of mesh_faces( ) (up to 6 % on one welded form of dance),
+#: nearly alike across the forms, while a quads asset searches six of them (three rules of
+#: the split diagonals, the split fans, the welded fans and diagonals): horse-gallop's took
+#: 23 greedy passes of 0.09 s where the chosen form needs 3-7.
+PRICING_PASSES = 1
+#: The forms of :func:`_chosen`, in the order ties keep.
+SPLIT_DIAGONALS, SPLIT_FANS, WELDED_FANS, WELDED_DIAGONALS = "split diagonals", "split fans", "welded fans", "welded diagonals"
 
 
 def coded_surface(layout: Layout, cfg: EncoderConfig) -> tuple[np.ndarray, dict[str, Any]]:
@@ -33,27 +44,7 @@ def coded_surface(layout: Layout, cfg: EncoderConfig) -> tuple[np.ndarray, dict[
     surface = layout.surface
     polygons = surface.polygons
     polygons_flag = not polygons.is_triangles()
-    diagonals, fans = _candidates(layout, cfg)
-    # Fans are searched too (in a fixed order they code the same triangles and infer two
-    # corners of every continuing one; in free order a fan-friendly mesh may prefer them):
-    # both are priced by the counting sink and the cheaper kept.  The price includes the
-    # first frame, whose parallelograms run over the triangulation: a fan's long diagonals
-    # saved 46 B of faces and cost 547 B of first frame on the held-out chicken.
-    if diagonals is not None:
-        V = layout.num_output_vertices
-        fan_bits = faces_cost(fans.triangles, V, fans.fan_start) + _first_frame_bits(layout, fans.triangles, cfg)
-        diagonal_total = (diagonal_bits(diagonals[0], diagonals[1], V)
-                          + _first_frame_bits(layout, diagonals[0], cfg))
-        if fan_bits <= diagonal_total:
-            diagonals = None
-    if diagonals is not None:
-        triangles, label, order = diagonals
-    else:
-        order = fans
-        triangles, label = order.triangles, None
-    welded = _welded_form(layout, cfg, polygons_flag, triangles, label, order)
-    if welded is not None:
-        order, triangles, label = welded
+    order, triangles, label, welded = _chosen(layout, cfg, polygons_flag)
     fields: dict[str, Any] = {"polygons_flag": polygons_flag,
                               "polygon_diagonals_flag": label is not None,
                               "polygon_label": label,
@@ -62,7 +53,7 @@ def coded_surface(layout: Layout, cfg: EncoderConfig) -> tuple[np.ndarray, dict[
                               "num_output_vertices": layout.num_output_vertices,
                               "vertex_order_flag": layout.has_copies and layout.ordered,
                               "first": layout.first if layout.has_copies else None,
-                              "welded_faces_flag": welded is not None}
+                              "welded_faces_flag": welded}
     coded = order.polygons(polygons)
     corners = order.corner_order(polygons)
     fields.update(_texcoord_fields(layout, coded, corners, cfg))
@@ -70,11 +61,74 @@ def coded_surface(layout: Layout, cfg: EncoderConfig) -> tuple[np.ndarray, dict[
     return triangles, fields
 
 
-def _welded_form(layout: Layout, cfg: EncoderConfig, polygons_flag: bool, triangles: np.ndarray,
-                 label: np.ndarray | None, order: Any) -> tuple[Any, np.ndarray, np.ndarray | None] | None:
-    """``(order, output triangles, diagonals' label or None)`` of the welded form (welded_faces_flag 1,
-    docs/copies.md 8.1.8) when it prices below the split form chosen (``triangles``, diagonals
-    ``label``, ``order``), else None.
+def _chosen(layout: Layout, cfg: EncoderConfig, polygons_flag: bool) -> tuple[Any, np.ndarray, np.ndarray | None, bool]:
+    """``(order, output triangles, diagonals' label or None, welded_faces_flag)`` of the form coded.
+
+    Every form's face order is searched for :data:`PRICING_PASSES` greedy passes and the
+    forms are priced on those orders: the split form's diagonals or fans (:func:`_split_form`),
+    then the welded forms against it (:func:`_welded_form`).  The chosen form's search then
+    runs to its end (:func:`_searched_on`).  One choice per connectivity and grid, shared
+    by the layout's other vertex order (kept in ``layout.connectivity``): the same triangles
+    let vertex_order_choice renumber the model instead of fitting it again.
+    """
+    _candidates(layout, cfg)
+    chosen = layout.connectivity.chosen
+    key = (cfg.position_bits, polygons_flag)
+    if key not in chosen:
+        kind, form = _split_form(layout, cfg)
+        kind, form = _welded_form(layout, cfg, polygons_flag, kind, form)
+        chosen[key] = (*_searched_on(layout, cfg, polygons_flag, kind, form), kind in (WELDED_FANS, WELDED_DIAGONALS))
+    return chosen[key]
+
+
+def _split_form(layout: Layout, cfg: EncoderConfig) -> tuple[str, tuple[Any, np.ndarray, np.ndarray | None]]:
+    """``(kind, (order, triangles, label or None))``: the polygons over the output vertices as the
+    cheaper of their diagonals' triangulation and their fans.
+
+    Fans are searched too (in a fixed order they code the same triangles and infer two
+    corners of every continuing one; in free order a fan-friendly mesh may prefer them):
+    both are priced by the counting sink.  The price includes the first frame, whose
+    parallelograms run over the triangulation: a fan's long diagonals saved 46 B of faces
+    and cost 547 B of first frame on the held-out chicken.
+    """
+    diagonals, fans = _candidates(layout, cfg)
+    if diagonals is not None:
+        V = layout.num_output_vertices
+        fan_bits = faces_cost(fans.triangles, V, fans.fan_start) + _first_frame_bits(layout, fans.triangles, cfg)
+        diagonal_total = (diagonal_bits(diagonals[0], diagonals[1], V)
+                          + _first_frame_bits(layout, diagonals[0], cfg))
+        if diagonal_total < fan_bits:
+            return SPLIT_DIAGONALS, (diagonals[2], diagonals[0], diagonals[1])
+    return SPLIT_FANS, (fans, fans.triangles, None)
+
+
+def _searched_on(layout: Layout, cfg: EncoderConfig, polygons_flag: bool, kind: str,
+                 form: tuple[Any, np.ndarray, np.ndarray | None]) -> tuple[Any, np.ndarray, np.ndarray | None]:
+    """``form`` of ``kind`` with its face order searched to the end (all greedy passes; the
+    searches of its first passes go on, mesh_order.order_polygons); ``form`` itself where the
+    diagonals' rule cannot rebuild the polygons from the longer search's order."""
+    keep = bool(cfg.keep_face_order)
+    polygons = layout.surface.polygons
+    if kind == SPLIT_FANS:
+        fans = order_polygons(polygons, layout.num_output_vertices, keep_order=keep, polygons_flag=polygons_flag)
+        return fans, fans.triangles, None
+    if kind == SPLIT_DIAGONALS:
+        got = diagonal_order(polygons, layout.num_output_vertices, layout.rest, keep,
+                             rotation=layout.connectivity.rotation)
+        return form if got is None else (got[2], got[0], got[1])
+    over_welded, rank = _over_welded(layout)
+    if kind == WELDED_FANS:
+        welded = order_polygons(over_welded, layout.num_coded_vertices, keep_order=keep, polygons_flag=polygons_flag)
+        fans = arrange(polygons, welded.order, welded.rotation)
+        return fans, fans.triangles, None
+    got = _welded_diagonals(layout, over_welded, rank, keep, layout.connectivity.rotation)
+    return form if got is None else (got[3], got[1], got[2])
+
+
+def _welded_form(layout: Layout, cfg: EncoderConfig, polygons_flag: bool, kind: str,
+                 form: tuple[Any, np.ndarray, np.ndarray | None]) -> tuple[str, tuple[Any, np.ndarray, np.ndarray | None]]:
+    """``(kind, (order, output triangles, diagonals' label or None))`` of the cheapest of the split
+    form chosen (``kind``, ``form``) and the welded forms (welded_faces_flag 1, docs/copies.md 8.1.8).
 
     The welded form orders the polygons over the welded vertices (the groups numbered by their
     first member in output order, what its mesh_faces( ) indexes) and codes them as fans or, with
@@ -86,81 +140,75 @@ def _welded_form(layout: Layout, cfg: EncoderConfig, polygons_flag: bool, triang
     the earlier of split, welded fans, welded diagonals (today's streams unchanged).
     """
     if not layout.has_copies or not cfg.welded_faces:
-        return None
-    # One choice per connectivity and grid, shared by the layout's other vertex order (which
-    # prices the first frame in its own numbering): the same triangles let vertex_order_choice
-    # renumber the model instead of fitting it again.
-    choices = _welded_orders(layout, cfg)[3]
-    key = (cfg.position_bits, polygons_flag)
-    if key not in choices:
-        choices[key] = _cheapest(layout, cfg, polygons_flag, triangles, label, order)
-    return choices[key]
-
-
-def _cheapest(layout: Layout, cfg: EncoderConfig, polygons_flag: bool, triangles: np.ndarray,
-              label: np.ndarray | None, order: Any) -> tuple[Any, np.ndarray, np.ndarray | None] | None:
-    """The cheapest welded form of :func:`_welded_form` if it prices below the split one, else None."""
+        return kind, form
     from famc.bitstream.copies import count_copies
     from famc.bitstream.corner_copies import count_corner_copies, count_welded_copies
     from famc.bitstream.diagonals import count_diagonals, initial_states
     V, Vout = layout.num_coded_vertices, layout.num_output_vertices
-    welded, form, diagonal, _ = _welded_orders(layout, cfg)
+    welded, fans, diagonal = _welded_orders(layout, cfg)
+    order, triangles, label = form
     if label is not None:
         split = diagonal_bits(triangles, label, Vout)
     else:
         split = faces_cost(triangles, Vout, order.fan_start if polygons_flag else None)
-    split += (count_copies(initial_states(), triangles, layout.first) + _first_frame_bits(layout, triangles, cfg)
-              + _texcoord_bits(layout, order, cfg))
+    best = split + (count_copies(initial_states(), triangles, layout.first) + _first_frame_bits(layout, triangles, cfg)
+                    + _texcoord_bits(layout, order, cfg))
     shared = count_welded_copies(initial_states(), layout.first)
-    fan = form.fan_start if polygons_flag else None
-    best, cost = None, split
-    weld = (shared + faces_cost(welded.triangles, V, fan) + _first_frame_bits(layout, form.triangles, cfg)
-            + count_corner_copies(initial_states(), welded.triangles, form.triangles, layout.first, fan)
-            + _texcoord_bits(layout, form, cfg))
-    if weld < cost:
-        best, cost = (form, form.triangles, None), weld
+    fan = fans.fan_start if polygons_flag else None
+    weld = (shared + faces_cost(welded.triangles, V, fan) + _first_frame_bits(layout, fans.triangles, cfg)
+            + count_corner_copies(initial_states(), welded.triangles, fans.triangles, layout.first, fan)
+            + _texcoord_bits(layout, fans, cfg))
+    if weld < best:
+        kind, form, best = WELDED_FANS, (fans, fans.triangles, None), weld
     if polygons_flag and diagonal is not None and cfg.welded_choice == "full":
         w, out, lab, coded = diagonal
         weld = (shared + faces_cost(w, V) + count_diagonals(initial_states(), out, lab, Vout)
                 + count_corner_copies(initial_states(), w, out, layout.first)
                 + _first_frame_bits(layout, out, cfg) + _texcoord_bits(layout, coded, cfg))
-        if weld < cost:
-            best = (coded, out, lab)
-    return best
+        if weld < best:
+            kind, form = WELDED_DIAGONALS, (coded, out, lab)
+    return kind, form
 
 
-def _welded_orders(layout: Layout, cfg: EncoderConfig) -> tuple[Any, Any, Any, dict]:
+def _over_welded(layout: Layout) -> tuple[Polygons, np.ndarray]:
+    """The polygons over the welded vertices (each group numbered by its first member in output
+    order, what the welded form's mesh_faces( ) indexes) and that numbering of every vertex."""
+    from famc.bitstream.copies import coded_index
+    polygons = layout.surface.polygons
+    rank = coded_index(layout.first)
+    return Polygons(polygons.offsets, rank[polygons.corners]), rank
+
+
+def _welded_orders(layout: Layout, cfg: EncoderConfig) -> tuple[Any, Any, Any]:
     """(fans of the welded polygons, the same order of the output polygons, the welded
-    diagonals' form (:func:`_welded_diagonals`) or None, the choices made): searched once per
-    layout and settings (kept in ``layout.connectivity``, shared with the layout's other vertex
-    order)."""
+    diagonals' form (:func:`_welded_diagonals`) or None), their searches' first
+    :data:`PRICING_PASSES` passes: searched once per layout and settings (kept in
+    ``layout.connectivity``, shared with the layout's other vertex order)."""
     keep_order = cfg.keep_face_order
     _candidates(layout, cfg)
     if layout.connectivity.welded is not None:
         return layout.connectivity.welded
-    from famc.bitstream.copies import coded_index
-    from famc.encoder.mesh_order import arrange
     polygons = layout.surface.polygons
-    rank = coded_index(layout.first)
-    over_welded = Polygons(polygons.offsets, rank[polygons.corners])
+    over_welded, rank = _over_welded(layout)
     welded = order_polygons(over_welded, layout.num_coded_vertices, keep_order=keep_order,
-                            polygons_flag=not polygons.is_triangles())
+                            polygons_flag=not polygons.is_triangles(), passes=PRICING_PASSES)
     diagonal = None if polygons.is_triangles() else \
-        _welded_diagonals(layout, over_welded, rank, keep_order, layout.connectivity.rotation)
-    result = (welded, arrange(polygons, welded.order, welded.rotation), diagonal, {})
+        _welded_diagonals(layout, over_welded, rank, keep_order, layout.connectivity.rotation, PRICING_PASSES)
+    result = (welded, arrange(polygons, welded.order, welded.rotation), diagonal)
     layout.connectivity = replace(layout.connectivity, welded=result)
     return result
 
 
 def _welded_diagonals(layout: Layout, over_welded: Polygons, rank: np.ndarray, keep_order: bool,
-                      rotation: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray, Any] | None:
+                      rotation: np.ndarray | None, passes: int = MAX_PASSES) -> tuple[np.ndarray, np.ndarray, np.ndarray, Any] | None:
     """``(welded triangles, output triangles, label, order)`` of the welded form with
     polygon_diagonals( ): the polygons triangulated from the split form's fan corners
     ``rotation`` (the rule its price chose; None: the shorter diagonals), the order searched
     over the welded vertices,
     every corner then the polygon's own output vertex, the diagonals coded over those output
     triangles (8.1.4.2); None if a polygon has two corners on one welded vertex or the rule
-    rebuilds other polygons from the output triangles (the fans are then the welded form)."""
+    rebuilds other polygons from the output triangles (the fans are then the welded form).
+    ``passes``: of the order's search (mesh_order.order_polygons)."""
     from famc.bitstream.diagonals import canonical_labels, polygons_of
     from famc.encoder.mesh_order import PolygonOrder
     polygons = layout.surface.polygons
@@ -169,7 +217,7 @@ def _welded_diagonals(layout: Layout, over_welded: Polygons, rank: np.ndarray, k
     rest = None if layout.rest is None else layout.rest[heads]      # group g's head is heads[g]
     # The split form's triangulation itself: the same polygons, corner for corner, over the
     # welded vertices (not its rule run again).
-    found = diagonal_order(over_welded, V, rest, keep_order, rotation=rotation)
+    found = diagonal_order(over_welded, V, rest, keep_order, rotation=rotation, passes=passes)
     if found is None:
         return None
     welded, label = found[0], found[1]
@@ -197,7 +245,8 @@ def _welded_diagonals(layout: Layout, over_welded: Polygons, rank: np.ndarray, k
 
 def _candidates(layout: Layout, cfg: EncoderConfig) -> tuple[Any, Any]:
     """The diagonals' and the fans' orders of ``layout``'s polygons (over the output vertices,
-    so the same for either coded vertex order: kept in ``layout.connectivity`` for the other)."""
+    so the same for either coded vertex order: kept in ``layout.connectivity`` for the other),
+    their searches' first :data:`PRICING_PASSES` passes."""
     keep_order = bool(cfg.keep_face_order)
     key = (keep_order, cfg.position_bits)
     found = layout.connectivity
@@ -209,7 +258,7 @@ def _candidates(layout: Layout, cfg: EncoderConfig) -> tuple[Any, Any]:
     if polygons_flag:
         diagonals, rotation = _cheapest_diagonals(layout, keep_order, cfg)
     fans = order_polygons(polygons, layout.num_output_vertices, keep_order=keep_order,
-                          polygons_flag=polygons_flag)
+                          polygons_flag=polygons_flag, passes=PRICING_PASSES)
     layout.connectivity = FaceOrders(*key, diagonals, fans, rotation)
     return diagonals, fans
 
@@ -234,7 +283,7 @@ def _cheapest_diagonals(layout: Layout, keep_order: bool, cfg: EncoderConfig) ->
     best, best_rotation, best_bits = None, None, np.inf
     for rule in rules:
         rotation = fan_rotation(polygons, layout.rest, keep_order, layout.first, rule)
-        got = diagonal_order(polygons, V, layout.rest, keep_order, rotation=rotation)
+        got = diagonal_order(polygons, V, layout.rest, keep_order, rotation=rotation, passes=PRICING_PASSES)
         if got is None:
             continue
         bits = diagonal_bits(got[0], got[1], V) + _first_frame_bits(layout, got[0], cfg)

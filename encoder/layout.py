@@ -44,8 +44,11 @@ class FaceOrders:
     #: cheapest rule; the welded diagonals' form triangulates from them), or None
     rotation: np.ndarray | None = None
     #: asset_mesh._welded_orders( ): (welded fans, their order over the output vertices,
-    #: the welded diagonals' form or None, the choices made); None until searched.
+    #: the welded diagonals' form or None); None until searched.
     welded: tuple | None = None
+    #: asset_mesh._chosen( ) by (position_bits, polygons_flag): the form coded, its search run
+    #: to the end (the orders above are their searches' first passes).
+    chosen: dict = field(default_factory=dict)
 
 
 @dataclass

@@ -44,6 +44,7 @@ search with polygons of 3 corners, which is exactly :func:`order_faces`.
 from __future__ import annotations
 
 import hashlib
+import threading
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -71,8 +72,14 @@ MAX_TRIAL_STATE = 54
 #: Polygons of more corners are tried in their ``newest`` rotation only: pricing every
 #: rotation of a fan costs d·(d − 2) triangles.
 MAX_ROTATED_DEGREE = 16
-#: The last order chosen, by (V, polygons_flag, digest of the input polygons).
-_MEMO: dict[tuple[int, bool, bytes], "PolygonOrder"] = {}
+#: The searches of the last polygon lists ordered (:class:`_Searched`), by (V, polygons_flag,
+#: digest of the input polygons), oldest first: an asset's forms order up to six lists and
+#: then continue the chosen one (encoder.asset_mesh), and rate searches build the model of
+#: one animation several times.
+_MEMO: dict[tuple[int, bool, bytes], "_Searched"] = {}
+MEMO_SIZE = 8
+#: One search at a time: a memo entry is continued in place (encodes in threads of one process).
+_MEMO_LOCK = threading.Lock()
 #: The stream placeholder of a counting walk (read-only, the typing of mesh_kernels' walks).
 _NO_DATA = np.zeros(1, dtype=np.uint8)
 _NO_DATA.setflags(write=False)
@@ -348,6 +355,47 @@ def _checked(polygons: Polygons, num_vertices: int, polygons_flag: bool | None) 
     return bool(polygons_flag)
 
 
+class _GreedySearch:
+    """The greedy passes of one polygon list, run a few at a time (:func:`order_polygons`'s
+    ``passes``): the context states and work arrays a pass leaves are the next one's, so a
+    search continued later gives the orders one run to its end gives."""
+
+    def __init__(self, polygons: Polygons, num_vertices: int, fans: bool, window: int = WINDOW) -> None:
+        self.polygons, self.num_vertices, self.fans, self.window = polygons, int(num_vertices), fans, int(window)
+        self.order, self.rotation = newest_polygons(polygons)
+        self.src = arrange(polygons, self.order, self.rotation).polygons(polygons)
+        newest = self.src.corners[self.src.offsets[1:] - 1]
+        self.gptr = np.r_[np.flatnonzero(np.r_[True, newest[1:] != newest[:-1]]), self.src.count].astype(np.int64)
+        self.ctx = _initial_states()
+        self.work: tuple[np.ndarray, ...] | None = _greedy_work(polygons, self.num_vertices)
+        self.orders: list[PolygonOrder] = []
+
+    @property
+    def finished(self) -> bool:
+        return self.work is None
+
+    def run(self, passes: int) -> list[PolygonOrder]:
+        """The orders of the first ``passes`` passes (fewer when a pass repeats its predecessor)."""
+        while not self.finished and len(self.orders) < passes:
+            self._pass()
+        return self.orders[:passes]
+
+    def _pass(self) -> None:
+        polygons, src = self.polygons, self.src
+        out = np.empty((polygons.num_triangles, 3), np.int64)
+        fan = np.zeros(polygons.num_triangles, np.int64) if self.fans else None
+        pick = np.empty((src.count, 2), np.int64)
+        _greedy_kernel(src.offsets, src.corners, self.gptr, self.num_vertices, self.window, self.ctx, out, fan,
+                       pick, self.work, _NO_DATA, np.zeros(1, np.uint8))
+        if self.orders and np.array_equal(out, self.orders[-1].triangles):
+            self.work = None                    # a fixed point: every later pass repeats it
+            return
+        p = pick[:, 0]
+        fan_start = fan == 0 if fan is not None else np.ones(out.shape[0], dtype=bool)
+        rot = (self.rotation[p] + pick[:, 1]) % polygons.degrees[self.order[p]]
+        self.orders.append(PolygonOrder(out, fan_start, self.order[p], rot))
+
+
 def greedy_polygon_orders(polygons: Polygons, num_vertices: int, polygons_flag: bool,
                           passes: int = MAX_PASSES, window: int = WINDOW) -> list[PolygonOrder]:
     """The ``newest`` groups reordered and rotated greedily by the coder's rate, one order per pass.
@@ -359,26 +407,7 @@ def greedy_polygon_orders(polygons: Polygons, num_vertices: int, polygons_flag: 
     point: on the test meshes every later pass repeats it too), after 3-5 passes.
     """
     fans = _checked(polygons, num_vertices, polygons_flag)
-    order, rotation = newest_polygons(polygons)
-    src = arrange(polygons, order, rotation).polygons(polygons)
-    newest = src.corners[src.offsets[1:] - 1]
-    gptr = np.r_[np.flatnonzero(np.r_[True, newest[1:] != newest[:-1]]), src.count].astype(np.int64)
-    ctx = _initial_states()
-    work = _greedy_work(polygons, int(num_vertices))
-    orders: list[PolygonOrder] = []
-    for _ in range(passes):
-        out = np.empty((polygons.num_triangles, 3), np.int64)
-        fan = np.zeros(polygons.num_triangles, np.int64) if fans else None
-        pick = np.empty((src.count, 2), np.int64)
-        _greedy_kernel(src.offsets, src.corners, gptr, int(num_vertices), int(window), ctx, out, fan, pick,
-                       work, _NO_DATA, np.zeros(1, np.uint8))
-        if orders and np.array_equal(out, orders[-1].triangles):
-            break
-        p = pick[:, 0]
-        fan_start = fan == 0 if fan is not None else np.ones(out.shape[0], dtype=bool)
-        rot = (rotation[p] + pick[:, 1]) % polygons.degrees[order[p]]
-        orders.append(PolygonOrder(out, fan_start, order[p], rot))
-    return orders
+    return _GreedySearch(polygons, num_vertices, fans, window).run(passes)
 
 
 def greedy_orders(faces: np.ndarray, num_vertices: int, passes: int = MAX_PASSES,
@@ -425,27 +454,61 @@ def candidate_orders(faces: np.ndarray, num_vertices: int) -> dict[str, np.ndarr
     return {name: o.triangles for name, o in candidate_polygon_orders(tris, num_vertices, False).items()}
 
 
+class _Searched:
+    """The candidates of one polygon list priced so far: ``input``, ``newest``, then each greedy
+    pass as its search (:class:`_GreedySearch`) is continued."""
+
+    def __init__(self, polygons: Polygons, num_vertices: int, fans: bool) -> None:
+        P = polygons.count
+        self.num_vertices, self.fans = int(num_vertices), fans
+        self.search: _GreedySearch | None = _GreedySearch(polygons, num_vertices, fans)
+        self.best: list[tuple[float, PolygonOrder]] = []     # [k]: the cheapest after k passes
+        for o in (arrange(polygons, np.arange(P), np.zeros(P, np.int64)), arrange(polygons, *newest_polygons(polygons))):
+            self._offer(o)
+        self.best = self.best[-1:]
+
+    def _offer(self, o: PolygonOrder) -> None:
+        bits = faces_cost(o.triangles, self.num_vertices, o.fan_start if self.fans else None)
+        if not self.best or bits < self.best[-1][0]:         # ties: the earlier candidate
+            self.best.append((bits, o))
+        else:
+            self.best.append(self.best[-1])
+
+    def cheapest(self, passes: int) -> PolygonOrder:
+        """The cheapest of input, newest and the first ``passes`` greedy orders."""
+        if self.search is not None and len(self.best) <= passes:
+            orders = self.search.run(passes)
+            for o in orders[len(self.best) - 1:]:
+                self._offer(o)
+            if self.search.finished or len(orders) >= MAX_PASSES:
+                self.search = None                          # its work arrays freed
+        return self.best[min(passes, len(self.best) - 1)][1]
+
+
 def order_polygons(polygons: Polygons, num_vertices: int, keep_order: bool = False,
-                   polygons_flag: bool | None = None) -> PolygonOrder:
+                   polygons_flag: bool | None = None, passes: int = MAX_PASSES) -> PolygonOrder:
     """The candidate order of ``polygons`` whose fans code smallest (the input order and first
     corners if ``keep_order``), priced with polygons_flag (None: whether any polygon is not a
     triangle; 0 needs triangles).  Triangles with polygons_flag 0 get :func:`order_faces`'s order.
+
+    ``passes`` < MAX_PASSES: the cheapest of the candidates up to that greedy pass, a function of
+    the polygons and ``passes`` alone; the search is kept, and asked again for more passes it
+    goes on from there (encoder.asset_mesh prices its forms on the first pass and searches the
+    one it codes to the end).
     """
     fans = _checked(polygons, num_vertices, polygons_flag)
     P = polygons.count
     if keep_order or P < 2:
         return arrange(polygons, np.arange(P), np.zeros(P, np.int64))
-    # Rate searches build the model of one animation several times: order it once.
     digest = hashlib.sha256(polygons.offsets.astype(np.int64).tobytes())
     digest.update(polygons.corners.astype(np.int64).tobytes())
     key = (int(num_vertices), fans, digest.digest())
-    if key not in _MEMO:
-        orders = candidate_polygon_orders(polygons, num_vertices, fans)
-        bits = {name: faces_cost(o.triangles, num_vertices, o.fan_start if fans else None)
-                for name, o in orders.items()}
-        _MEMO.clear()
-        _MEMO[key] = orders[min(bits, key=bits.__getitem__)]   # ties: the first, "input"
-    return _MEMO[key].copy()
+    with _MEMO_LOCK:
+        entry = _MEMO.pop(key, None) or _Searched(polygons, num_vertices, fans)
+        _MEMO[key] = entry                                  # the newest last
+        while len(_MEMO) > MEMO_SIZE:
+            _MEMO.pop(next(iter(_MEMO)))
+        return entry.cheapest(min(int(passes), MAX_PASSES)).copy()
 
 
 def order_faces(faces: np.ndarray, num_vertices: int, keep_order: bool = False) -> np.ndarray:

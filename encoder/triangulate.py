@@ -31,7 +31,7 @@ from numba import njit
 
 from famc.bitstream.diagonals import canonical_labels, count_diagonals, initial_states, polygons_of
 from famc.bitstream.surface import Polygons
-from famc.encoder.mesh_order import MAX_ROTATED_DEGREE, PolygonOrder, faces_cost, order_polygons
+from famc.encoder.mesh_order import MAX_PASSES, MAX_ROTATED_DEGREE, PolygonOrder, faces_cost, order_polygons
 
 
 @dataclass(frozen=True)
@@ -217,16 +217,18 @@ def triangulate(polygons: Polygons, rest: np.ndarray | None = None, keep_first: 
 
 def diagonal_order(polygons: Polygons, num_vertices: int, rest: np.ndarray | None = None,
                    keep_order: bool = False, groups: np.ndarray | None = None, rule: str = "regular",
-                   rotation: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, PolygonOrder] | None:
+                   rotation: np.ndarray | None = None,
+                   passes: int = MAX_PASSES) -> tuple[np.ndarray, np.ndarray, PolygonOrder] | None:
     """``(triangles, label, order)`` of polygon_diagonals_flag 1: the triangles in coding order,
     each one's polygon label, and the polygons' order and rotation as the decoder rebuilds
     them; None if the diagonals' rule cannot rebuild these polygons (see the module doc).
     ``groups`` (each vertex's copy group) lets the quads' diagonals follow the welded surface
-    by ``rule`` (:func:`triangulate`); ``rotation``: the fans' corners given (:func:`fan_rotation`)."""
+    by ``rule`` (:func:`triangulate`); ``rotation``: the fans' corners given (:func:`fan_rotation`);
+    ``passes``: of the triangles' order search (mesh_order.order_polygons)."""
     tri = triangulate(polygons, rest, keep_first=keep_order, groups=groups, rule=rule, rotation_override=rotation)
     faces = polygons.corners[tri.corner]
     pick = order_polygons(Polygons.from_triangles(faces), num_vertices, keep_order=keep_order,
-                          polygons_flag=False)
+                          polygons_flag=False, passes=passes)
     q = np.arange(3)[None, :]
     corner = tri.corner[pick.order[:, None], (pick.rotation[:, None] + q) % 3]     # (T, 3) input corners
     triangles = np.ascontiguousarray(polygons.corners[corner])

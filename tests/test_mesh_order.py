@@ -105,6 +105,29 @@ def test_candidates_are_priced_by_the_coders_counting_walk():
     assert not any(np.array_equal(a, b) for a, b in zip(greedy, greedy[1:]))
 
 
+def test_a_search_continued_after_its_first_pass_gives_the_whole_searchs_order():
+    """order_polygons(passes=1) is the cheapest of input, newest and the first greedy pass, whatever
+    was searched before; asked again without ``passes`` it goes on from that pass and gives the
+    order a search run to its end in one go gives (encoder.asset_mesh prices its forms on the
+    first pass and searches the chosen one on)."""
+    from famc.bitstream.surface import Polygons
+    from famc.encoder import mesh_order
+    V = 13 * 11
+    faces = scrambled(np.random.default_rng(2).permutation(V)[grid_faces(12, 10)], seed=2)
+    tris = Polygons.from_triangles(faces)
+    orders = candidate_orders(faces, V)          # measured: 6 passes, the last the cheapest
+    cost = {name: faces_cost(order, V) for name, order in orders.items()}
+    first = min(["input", "newest", "greedy1"], key=cost.__getitem__)
+    assert first != min(cost, key=cost.__getitem__)                    # else this checks little
+    mesh_order._MEMO.clear()
+    assert np.array_equal(mesh_order.order_polygons(tris, V, passes=1).triangles, orders[first])
+    whole = mesh_order.order_polygons(tris, V).triangles              # continued
+    assert np.array_equal(whole, orders[min(cost, key=cost.__getitem__)])
+    assert np.array_equal(mesh_order.order_polygons(tris, V, passes=1).triangles, orders[first])
+    mesh_order._MEMO.clear()
+    assert np.array_equal(mesh_order.order_polygons(tris, V).triangles, whole)   # in one go
+
+
 def test_round_trip_reorders_by_default_and_keeps_order_on_request():
     s = make_sample("components")
     faces = scrambled(s.faces, seed=2)
