@@ -30,7 +30,8 @@ cProfile on chicken and dance at qp 30, docs in benchmarks/parallel.py):
 
 Smaller overlaps: the skinning fit reads its next frame chunk while the
 threads sum the current one (:func:`read_ahead`), the reach check and the
-faces' coding order run beside the segmentation (:func:`alongside`), and the
+faces' coding order (an asset's: the polygons' form and face orders) run
+beside the segmentation (:func:`alongside`), and the
 vertex order's twin is priced in a forked worker beside the traversal
 (:func:`in_fork`).  The segment candidates are scheduled on the threads
 that read the workers' results (:class:`_Schedule`), so a worker gets its

@@ -9,7 +9,6 @@ will.  Every prediction is made from what the decoder will have.
 """
 from __future__ import annotations
 
-import contextlib
 import hashlib
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -182,7 +181,6 @@ def build_model(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, fps: 
     bar.stage("model", 4, "stage", step="mesh")
     frames = as_source(frames)      # every stage reads the frames through it, a block at a time
     F, V, _ = frames.shape
-    ordering = None
     if layout is None:
         # The order the decoder sees, chosen beside the segmentation with --jobs: the
         # segmentation reads the faces only as canonical_faces (each rotated to its smallest
@@ -191,9 +189,11 @@ def build_model(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, fps: 
         ordering = parallel.alongside(order_faces, faces, V, keep_order=cfg.keep_face_order)
         asset = {}
     else:
+        # Likewise the form of the polygons: the segmentation's graph is the welded input
+        # triangles' edges, which every form codes, or the polygons' neighbourhoods.
         from famc.encoder.asset_mesh import coded_surface
-        output_faces, asset = coded_surface(layout, cfg)
-        faces = layout.welded(output_faces)       # what every later structure works on
+        ordering = parallel.alongside(coded_surface, layout, cfg)
+        faces = layout.welded(layout.surface.polygons.fans()[0])
     first = frames[0]
     origin_bits, step_bits, q1 = quantise_first_frame(first, cfg.position_bits)
     origin = np.array([process.float32_from_bits(b) for b in origin_bits])
@@ -207,14 +207,17 @@ def build_model(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, fps: 
     bar.advance(step="segmentation")
     # The reach check reads every frame; with --jobs it runs beside the segmentation,
     # which does not need it (its refusal is raised after it, the same message).
-    with ordering or contextlib.nullcontext() as ordered, \
+    with ordering as ordered, \
             parallel.alongside(check_reach, grid, q1, geometry, min(cfg.segment_frames, F)):
         if labels is None:
             labels, K = _segmentation(frames, _segmentation_faces(faces, layout), cfg)
         else:
             labels, K = _given_partition(labels, V)
-    if ordered is not None:
+    if layout is None:
         faces = output_faces = ordered.value
+    else:
+        output_faces, asset = ordered.value
+        faces = layout.welded(output_faces)       # what every later structure works on
     release_freed_memory()          # each stage's temporaries leave the resident set with it
     bar.advance(step=f"transform fits, {K} parts")
     centroids = process.part_centroids(q1, labels, K)

@@ -503,3 +503,34 @@ def test_the_vertex_order_twin_priced_in_a_worker_gives_the_serial_stream(no_thr
         with pytest.raises(InputError, match="no price"):
             with parallel.in_fork(lambda: (_ for _ in ()).throw(InputError("no price")), work=1):
                 raise ValueError("the block failed too")
+
+
+def test_the_asset_forms_chosen_beside_the_segmentation_are_the_serial_ones(no_thresholds, monkeypatch):
+    # With two jobs asset_mesh.coded_surface (the polygons' form and face orders) runs on a
+    # thread beside the segmentation, which reads the welded input triangles or the
+    # polygons' neighbourhoods instead of the coded triangles: the same stream, searched anew.
+    import threading
+
+    from famc.bitstream.surface import Polygons, Surface
+    from famc.conformance.evaluation.variants import grow_charts, merge_quads, split_seams
+    from famc.encoder import asset_mesh, mesh_order
+    s = make_sample(SAMPLE)
+    faces = np.asarray(s.faces, dtype=np.int64)
+    v = split_seams(s.frames[:16], faces, grow_charts(faces, 10, seed=4))
+    quads = Polygons.from_lists(merge_quads(v.faces, seed=0))
+    assert not quads.is_triangles()
+    threads, real = [], asset_mesh.coded_surface
+
+    def coded(*args, **kwargs):
+        threads.append(threading.current_thread().name)
+        return real(*args, **kwargs)
+    monkeypatch.setattr(asset_mesh, "coded_surface", coded)
+    for tris, surface in ((v.faces, None), (quads.fans()[0], Surface(quads))):
+        streams = {}
+        for jobs in (1, 2):
+            mesh_order._MEMO.clear()
+            threads.clear()
+            streams[jobs] = pipeline.encode_animation(v.frames, tris, EncoderConfig(jobs=jobs), surface=surface).data
+            # the first call builds the model; the vertex-order twin's call reuses its choice
+            assert threads[0].startswith("famc-jobs") == (jobs == 2)
+        assert streams[1] == streams[2]
