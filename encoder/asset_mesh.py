@@ -293,16 +293,19 @@ def _cheapest_diagonals(layout: Layout, keep_order: bool, cfg: EncoderConfig) ->
 
 
 def _first_frame_bits(layout: Layout, triangles: np.ndarray, cfg: EncoderConfig) -> float:
-    """Bits of mesh_first_frame( ) (fresh states) predicted over ``triangles`` welded (8.1.2)."""
+    """Bits of mesh_first_frame( ) (the block's initial states) predicted over ``triangles`` welded (8.1.2)."""
     from famc.bitstream import mesh_kernels as mk
-    from famc.bitstream.mesh import MESH_PRE_CTX_STATE, count_first_frame
+    from famc.bitstream.diagonals import initial_states
+    from famc.bitstream.mesh import count_first_frame
     from famc.encoder.geometry import quantise_first_frame
     bits = cfg.position_bits
     if layout.rest is None or bits is None:          # no geometry to price (the caller's plan)
         return 0.0
     _, _, q1 = quantise_first_frame(layout.rest[layout.kept], bits)
     recipe = mk.prediction_recipe(layout.welded(triangles), layout.num_coded_vertices)
-    return count_first_frame(MESH_PRE_CTX_STATE.copy(), q1, recipe, bits)
+    # From the initialised states, as every other price here (the raw preCtxState values
+    # read as states made a different start for this one structure).
+    return count_first_frame(initial_states(), q1, recipe, bits)
 
 
 def _texcoord_bits(layout: Layout, order: Any, cfg: EncoderConfig) -> float:

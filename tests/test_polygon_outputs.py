@@ -25,14 +25,18 @@ NX, NY, FRAMES = 5, 4, 4
 
 @pytest.fixture(scope="module")
 def quads(tmp_path_factory):
-    """A waving grid of quads with UVs as OBJ + PC2, its stream and the decoded animation."""
+    """A waving grid of quads with UVs as OBJ + PC2, its stream and the decoded animation.
+
+    The grid is sheared so that every quad's fan from its first corner takes the longer
+    diagonal: the free triangulation with polygon_diagonals( ) then prices clearly below
+    the fans (by about 210 bits; an unsheared grid's forms tie within a few bits)."""
     d = tmp_path_factory.mktemp("quads")
     xs, ys = np.meshgrid(np.arange(NX, dtype=np.float64), np.arange(NY, dtype=np.float64))
-    base = np.stack([xs.ravel(), ys.ravel(), np.zeros(NX * NY)], axis=1)
+    base = np.stack([xs.ravel() + 0.5 * ys.ravel(), ys.ravel(), np.zeros(NX * NY)], axis=1)
     lists = [[j * NX + i, j * NX + i + 1, (j + 1) * NX + i + 1, (j + 1) * NX + i]
              for j in range(NY - 1) for i in range(NX - 1)]
     polygons = Polygons.from_lists(lists)
-    uv = (base[:, :2] / [NX - 1, NY - 1]).astype(np.float32)
+    uv = (np.stack([xs.ravel(), ys.ravel()], axis=1) / [NX - 1, NY - 1]).astype(np.float32)
     surface = Surface(polygons, uv, polygons.corners.copy())
     frames = np.stack([base + [0, 0, 1] * (0.3 * np.sin(0.7 * base[:, :1] + 0.5 * t))
                        for t in range(FRAMES)]).astype(np.float32)
