@@ -356,7 +356,7 @@ def _checked(polygons: Polygons, num_vertices: int, polygons_flag: bool | None) 
 
 
 class _GreedySearch:
-    """The greedy passes of one polygon list, run a few at a time (:func:`order_polygons`'s
+    """The greedy passes of one polygon list, run one at a time (:func:`order_polygons`'s
     ``passes``): the context states and work arrays a pass leaves are the next one's, so a
     search continued later gives the orders one run to its end gives."""
 
@@ -368,32 +368,33 @@ class _GreedySearch:
         self.gptr = np.r_[np.flatnonzero(np.r_[True, newest[1:] != newest[:-1]]), self.src.count].astype(np.int64)
         self.ctx = _initial_states()
         self.work: tuple[np.ndarray, ...] | None = _greedy_work(polygons, self.num_vertices)
-        self.orders: list[PolygonOrder] = []
+        self.last: np.ndarray | None = None         # the triangles of the last pass
+        self.count = 0                               # the passes that gave an order
 
     @property
     def finished(self) -> bool:
+        """A pass repeated its predecessor's order (a fixed point: every later pass repeats it)."""
         return self.work is None
 
-    def run(self, passes: int) -> list[PolygonOrder]:
-        """The orders of the first ``passes`` passes (fewer when a pass repeats its predecessor)."""
-        while not self.finished and len(self.orders) < passes:
-            self._pass()
-        return self.orders[:passes]
-
-    def _pass(self) -> None:
+    def next_order(self) -> PolygonOrder | None:
+        """The next pass's order, None at the fixed point."""
+        if self.work is None:
+            return None
         polygons, src = self.polygons, self.src
         out = np.empty((polygons.num_triangles, 3), np.int64)
         fan = np.zeros(polygons.num_triangles, np.int64) if self.fans else None
         pick = np.empty((src.count, 2), np.int64)
         _greedy_kernel(src.offsets, src.corners, self.gptr, self.num_vertices, self.window, self.ctx, out, fan,
                        pick, self.work, _NO_DATA, np.zeros(1, np.uint8))
-        if self.orders and np.array_equal(out, self.orders[-1].triangles):
-            self.work = None                    # a fixed point: every later pass repeats it
-            return
+        if self.last is not None and np.array_equal(out, self.last):
+            self.work = self.last = None
+            return None
+        self.last = out
+        self.count += 1
         p = pick[:, 0]
         fan_start = fan == 0 if fan is not None else np.ones(out.shape[0], dtype=bool)
         rot = (self.rotation[p] + pick[:, 1]) % polygons.degrees[self.order[p]]
-        self.orders.append(PolygonOrder(out, fan_start, self.order[p], rot))
+        return PolygonOrder(out, fan_start, self.order[p], rot)
 
 
 def greedy_polygon_orders(polygons: Polygons, num_vertices: int, polygons_flag: bool,
@@ -407,7 +408,11 @@ def greedy_polygon_orders(polygons: Polygons, num_vertices: int, polygons_flag: 
     point: on the test meshes every later pass repeats it too), after 3-5 passes.
     """
     fans = _checked(polygons, num_vertices, polygons_flag)
-    return _GreedySearch(polygons, num_vertices, fans, window).run(passes)
+    search = _GreedySearch(polygons, num_vertices, fans, window)
+    orders: list[PolygonOrder] = []
+    while len(orders) < passes and (order := search.next_order()) is not None:
+        orders.append(order)
+    return orders
 
 
 def greedy_orders(faces: np.ndarray, num_vertices: int, passes: int = MAX_PASSES,
@@ -456,13 +461,16 @@ def candidate_orders(faces: np.ndarray, num_vertices: int) -> dict[str, np.ndarr
 
 class _Searched:
     """The candidates of one polygon list priced so far: ``input``, ``newest``, then each greedy
-    pass as its search (:class:`_GreedySearch`) is continued."""
+    pass as its search (:class:`_GreedySearch`) is continued.  The cheapest after each pass is
+    kept as its order and rotation only (the fans are rebuilt from them, the same triangles),
+    so a memo entry holds no triangle lists once its search has ended."""
 
     def __init__(self, polygons: Polygons, num_vertices: int, fans: bool) -> None:
         P = polygons.count
-        self.num_vertices, self.fans = int(num_vertices), fans
+        self.polygons, self.num_vertices, self.fans = polygons, int(num_vertices), fans
         self.search: _GreedySearch | None = _GreedySearch(polygons, num_vertices, fans)
-        self.best: list[tuple[float, PolygonOrder]] = []     # [k]: the cheapest after k passes
+        #: [k]: (bits, order, rotation) of the cheapest candidate after k greedy passes
+        self.best: list[tuple[float, np.ndarray, np.ndarray]] = []
         for o in (arrange(polygons, np.arange(P), np.zeros(P, np.int64)), arrange(polygons, *newest_polygons(polygons))):
             self._offer(o)
         self.best = self.best[-1:]
@@ -470,19 +478,20 @@ class _Searched:
     def _offer(self, o: PolygonOrder) -> None:
         bits = faces_cost(o.triangles, self.num_vertices, o.fan_start if self.fans else None)
         if not self.best or bits < self.best[-1][0]:         # ties: the earlier candidate
-            self.best.append((bits, o))
+            self.best.append((bits, o.order, o.rotation))
         else:
             self.best.append(self.best[-1])
 
     def cheapest(self, passes: int) -> PolygonOrder:
         """The cheapest of input, newest and the first ``passes`` greedy orders."""
-        if self.search is not None and len(self.best) <= passes:
-            orders = self.search.run(passes)
-            for o in orders[len(self.best) - 1:]:
-                self._offer(o)
-            if self.search.finished or len(orders) >= MAX_PASSES:
+        while self.search is not None and len(self.best) <= passes:
+            order = self.search.next_order()
+            if order is not None:
+                self._offer(order)
+            if order is None or self.search.count >= MAX_PASSES:
                 self.search = None                          # its work arrays freed
-        return self.best[min(passes, len(self.best) - 1)][1]
+        _, order, rotation = self.best[min(passes, len(self.best) - 1)]
+        return arrange(self.polygons, order, rotation)
 
 
 def order_polygons(polygons: Polygons, num_vertices: int, keep_order: bool = False,
@@ -508,7 +517,7 @@ def order_polygons(polygons: Polygons, num_vertices: int, keep_order: bool = Fal
         _MEMO[key] = entry                                  # the newest last
         while len(_MEMO) > MEMO_SIZE:
             _MEMO.pop(next(iter(_MEMO)))
-        return entry.cheapest(min(int(passes), MAX_PASSES)).copy()
+        return entry.cheapest(min(int(passes), MAX_PASSES))
 
 
 def order_faces(faces: np.ndarray, num_vertices: int, keep_order: bool = False) -> np.ndarray:

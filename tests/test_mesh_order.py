@@ -150,3 +150,22 @@ def test_option_and_flag(tmp_path):
     out = tmp_path / "k.famc"
     assert encode_main(["--sample", "articulated_chain", "-b", str(out), "--keep-face-order", "-q"]) == 0
     assert np.array_equal(decode(out.read_bytes()).faces, make_sample("articulated_chain").faces)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 2**31 - 1))
+def test_the_greedy_orders_fans_are_the_ones_rebuilt_from_their_order_and_rotation(seed):
+    """order_polygons' memo keeps each candidate as its order and rotation only and rebuilds
+    the fans with arrange( ): they must be the triangles and face_fan_flags the search made
+    (polygons above MAX_ROTATED_DEGREE corners included)."""
+    from famc.bitstream.surface import Polygons
+    from famc.encoder.mesh_order import arrange, greedy_polygon_orders
+    rng = np.random.default_rng(seed)
+    V = int(rng.integers(20, 60))
+    degrees = rng.choice([3, 3, 4, 4, 5, 7, 18, 20], size=int(rng.integers(2, 60)))
+    polygons = Polygons.from_lists([list(rng.choice(V, size=k, replace=False)) for k in degrees])
+    fans = not polygons.is_triangles()
+    for o in greedy_polygon_orders(polygons, V, fans):
+        rebuilt = arrange(polygons, o.order, o.rotation)
+        assert np.array_equal(rebuilt.triangles, o.triangles)
+        assert np.array_equal(rebuilt.fan_start, o.fan_start)
