@@ -360,10 +360,12 @@ class _GreedySearch:
     ``passes``): the context states and work arrays a pass leaves are the next one's, so a
     search continued later gives the orders one run to its end gives."""
 
-    def __init__(self, polygons: Polygons, num_vertices: int, fans: bool, window: int = WINDOW) -> None:
+    def __init__(self, polygons: Polygons, num_vertices: int, fans: bool, window: int = WINDOW,
+                 newest: PolygonOrder | None = None) -> None:
         self.polygons, self.num_vertices, self.fans, self.window = polygons, int(num_vertices), fans, int(window)
-        self.order, self.rotation = newest_polygons(polygons)
-        self.src = arrange(polygons, self.order, self.rotation).polygons(polygons)
+        newest = newest or arrange(polygons, *newest_polygons(polygons))
+        self.order, self.rotation = newest.order, newest.rotation
+        self.src = newest.polygons(polygons)
         newest = self.src.corners[self.src.offsets[1:] - 1]
         self.gptr = np.r_[np.flatnonzero(np.r_[True, newest[1:] != newest[:-1]]), self.src.count].astype(np.int64)
         self.ctx = _initial_states()
@@ -468,10 +470,11 @@ class _Searched:
     def __init__(self, polygons: Polygons, num_vertices: int, fans: bool) -> None:
         P = polygons.count
         self.polygons, self.num_vertices, self.fans = polygons, int(num_vertices), fans
-        self.search: _GreedySearch | None = _GreedySearch(polygons, num_vertices, fans)
+        newest = arrange(polygons, *newest_polygons(polygons))
+        self.search: _GreedySearch | None = _GreedySearch(polygons, num_vertices, fans, newest=newest)
         #: [k]: (bits, order, rotation) of the cheapest candidate after k greedy passes
         self.best: list[tuple[float, np.ndarray, np.ndarray]] = []
-        for o in (arrange(polygons, np.arange(P), np.zeros(P, np.int64)), arrange(polygons, *newest_polygons(polygons))):
+        for o in (arrange(polygons, np.arange(P), np.zeros(P, np.int64)), newest):
             self._offer(o)
         self.best = self.best[-1:]
 
