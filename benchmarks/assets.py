@@ -2,6 +2,7 @@
 
     python benchmarks/assets.py [--sequences chicken cow dance horse-gallop] [--charts 100 300]
                                 [--qp 30] [--seed 0] [--numbering chart vertex] [--cases seams quads uvs]
+                                [--rounds 3]
 
 For every test animation it builds what an exporter writes
 (:mod:`famc.conformance.evaluation.variants`): UV charts grown over the faces
@@ -14,7 +15,10 @@ variant in the same process, at default settings, decodes them and prints
   one welded vertex, relative to the diagonal (must be 0: copies decode
   bit-identical);
 * time x, bytes x: encode CPU time (process_time) and stream bytes of the variant relative to
-  the original (targets for seams and quads: time <= 1.3x, bytes <= 1.05x);
+  the original (targets for seams and quads: time <= 1.3x, bytes <= 1.05x); with ``--rounds N``
+  every round encodes the original, then each variant, and time x is the median over the
+  rounds of the variant's time over the same round's original (one round moves 10-30 % on
+  this shared machine);
 * KG x: the variant's KG error against its input over the original's;
 * poly: whether the decoded polygons are the input's (same corners, same
   orientation), mode: how they are coded (diag: a free triangulation plus
@@ -56,6 +60,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "experiments"))
 
 def _coded(frames: np.ndarray, faces: np.ndarray, qp: int,
            surface: Surface | None = None) -> tuple[EncodeResult, float, object]:
+    from famc.encoder import mesh_order
+    mesh_order._MEMO.clear()              # as a process of its own: no face order searched before
     start = time.process_time()           # CPU: the shared machine's load makes wall time noise
     # jobs=1: process_time counts this process's threads only, not worker processes (same stream).
     r = encode_animation(frames, faces, EncoderConfig(qp=qp, jobs=1), surface=surface)
@@ -130,6 +136,8 @@ def main() -> None:
                    help="of the split vertices: chart by chart (split_seams) and/or vertex by vertex (Blender's)")
     p.add_argument("--cases", nargs="+", choices=["seams", "quads", "uvs"], default=["seams", "quads", "uvs"],
                    help="the variants coded (default all three)")
+    p.add_argument("--rounds", type=int, default=1,
+                   help="encode everything this many times, interleaved; time x is the median ratio")
     args = p.parse_args()
     _warm_up(args.qp)
     print(f"{'sequence':<13} {'charts':>6} {'numb':<6} {'V':>5} {'V out':>5} {'variant':<6} {'crack':>6} "
@@ -138,29 +146,43 @@ def main() -> None:
     for name in args.sequences:
         a = read_animation(DATA / f"{name}.obj", DATA / f"{name}.pc2")
         diagonal = float(np.linalg.norm(a.frames[0].max(axis=0) - a.frames[0].min(axis=0)))
-        r0, t0, d0 = _coded(a.frames, a.faces, args.qp)
+        rows = [(charts, numbering, *_variants(a.frames, a.faces, charts, args.seed, numbering))
+                for charts in args.charts for numbering in args.numbering]
+        coded = [(row, case) for row in rows for case in row[4] if case[0] in args.cases]
+        ratios: list[list[float]] = [[] for _ in coded]
+        results: list[tuple] = []                  # (result, decoded) of the first round
+        for r in range(args.rounds):
+            r0, t0, d0 = _coded(a.frames, a.faces, args.qp)
+            for i, (row, (_, faces, surface)) in enumerate(coded):
+                got, t, decoded = _coded(row[2].frames, faces, args.qp, surface)
+                ratios[i].append(t / t0)
+                if r == 0:
+                    results.append((got, decoded))
         kg0 = kg_error(a.frames, d0.frames)
-        for charts, numbering in ((c, n) for c in args.charts for n in args.numbering):
-            v, quads, cases, uv_of_vertex = _variants(a.frames, a.faces, charts, args.seed, numbering)
-            for label, faces, surface in (c for c in cases if c[0] in args.cases):
-                r, t, d = _coded(v.frames, faces, args.qp, surface)
-                poly, uv_err, uv_bytes, mode = "-", "-", "-", "-"
-                mesh = _mesh_payload(r.data)
-                order = "trav" if mesh.vertex_order_flag else "out" if mesh.vertex_copies_flag else "-"
-                form = "welded" if mesh.welded_faces_flag else "split" if mesh.vertex_copies_flag else "-"
-                if surface is not None:
-                    got = d.surface.polygons.to_lists()
-                    poly = "same" if sorted(map(_cyclic, got)) == sorted(map(_cyclic, quads)) else "DIFF"
-                    mode = "diag" if mesh.polygon_diagonals_flag else "fans"
-                if surface is not None and surface.texcoords is not None:
-                    uv_err = f"{_uv_error(d.surface, uv_of_vertex):.1e}"
-                    corners = sum(len(q) for q in quads)
-                    uv_bytes = f"{r.block_bits.get('corner_texcoords', 0) / 8 / corners:.3f}"
-                print(f"{name:<13} {charts:>6} {numbering:<6} {a.n_vertices:>5} {v.frames.shape[1]:>5} {label:<6} "
-                      f"{_crack(d.frames, v.seam_pairs, diagonal):>6.0e} {t / t0:>6.2f} "
-                      f"{len(r.data) / len(r0.data):>7.3f} {kg_error(v.frames, d.frames) / kg0:>6.3f} "
-                      f"{poly:>5} {mode:>5} {order:>5} {form:>6} {uv_err:>8} {uv_bytes:>6}", flush=True)
+        for ((charts, numbering, v, quads, _, uv_of_vertex), (label, _, surface)), (r, d), times in \
+                zip(coded, results, ratios):
+            print(_row(name, a.n_vertices, charts, numbering, label, v, quads, uv_of_vertex, surface, r, d,
+                       float(np.median(times)), len(r0.data), kg0, diagonal), flush=True)
 
+def _row(name: str, n_vertices: int, charts: int, numbering: str, label: str, v, quads, uv_of_vertex,
+         surface, r: EncodeResult, d, time_x: float, bytes0: int, kg0: float, diagonal: float) -> str:
+    """One printed row of :func:`main` (its columns: the module docstring)."""
+    poly, uv_err, uv_bytes, mode = "-", "-", "-", "-"
+    mesh = _mesh_payload(r.data)
+    order = "trav" if mesh.vertex_order_flag else "out" if mesh.vertex_copies_flag else "-"
+    form = "welded" if mesh.welded_faces_flag else "split" if mesh.vertex_copies_flag else "-"
+    if surface is not None:
+        got = d.surface.polygons.to_lists()
+        poly = "same" if sorted(map(_cyclic, got)) == sorted(map(_cyclic, quads)) else "DIFF"
+        mode = "diag" if mesh.polygon_diagonals_flag else "fans"
+    if surface is not None and surface.texcoords is not None:
+        uv_err = f"{_uv_error(d.surface, uv_of_vertex):.1e}"
+        corners = sum(len(q) for q in quads)
+        uv_bytes = f"{r.block_bits.get('corner_texcoords', 0) / 8 / corners:.3f}"
+    return (f"{name:<13} {charts:>6} {numbering:<6} {n_vertices:>5} {v.frames.shape[1]:>5} {label:<6} "
+            f"{_crack(d.frames, v.seam_pairs, diagonal):>6.0e} {time_x:>6.2f} "
+            f"{len(r.data) / bytes0:>7.3f} {kg_error(v.frames, d.frames) / kg0:>6.3f} "
+            f"{poly:>5} {mode:>5} {order:>5} {form:>6} {uv_err:>8} {uv_bytes:>6}")
 
 if __name__ == "__main__":
     main()
