@@ -75,15 +75,16 @@ def _chosen(layout: Layout, cfg: EncoderConfig, polygons_flag: bool) -> tuple[An
     chosen = layout.connectivity.chosen
     key = (cfg.position_bits, polygons_flag)
     if key not in chosen:
-        kind, form = _split_form(layout, cfg)
-        kind, form = _welded_form(layout, cfg, polygons_flag, kind, form)
+        kind, form, price = _split_form(layout, cfg)
+        kind, form = _welded_form(layout, cfg, polygons_flag, kind, form, price)
         chosen[key] = (*_searched_on(layout, cfg, polygons_flag, kind, form), kind in (WELDED_FANS, WELDED_DIAGONALS))
     return chosen[key]
 
 
-def _split_form(layout: Layout, cfg: EncoderConfig) -> tuple[str, tuple[Any, np.ndarray, np.ndarray | None]]:
-    """``(kind, (order, triangles, label or None))``: the polygons over the output vertices as the
-    cheaper of their diagonals' triangulation and their fans.
+def _split_form(layout: Layout, cfg: EncoderConfig) -> tuple[str, tuple[Any, np.ndarray, np.ndarray | None], float | None]:
+    """``(kind, (order, triangles, label or None), price)``: the polygons over the output vertices
+    as the cheaper of their diagonals' triangulation and their fans, and its price (faces,
+    diagonals, first frame; None where there was no choice to price).
 
     Fans are searched too (in a fixed order they code the same triangles and infer two
     corners of every continuing one; in free order a fan-friendly mesh may prefer them):
@@ -92,14 +93,14 @@ def _split_form(layout: Layout, cfg: EncoderConfig) -> tuple[str, tuple[Any, np.
     and cost 547 B of first frame on the held-out chicken.
     """
     diagonals, fans = _candidates(layout, cfg)
-    if diagonals is not None:
-        V = layout.num_output_vertices
-        fan_bits = faces_cost(fans.triangles, V, fans.fan_start) + _first_frame_bits(layout, fans.triangles, cfg)
-        diagonal_total = (diagonal_bits(diagonals[0], diagonals[1], V)
-                          + _first_frame_bits(layout, diagonals[0], cfg))
-        if diagonal_total < fan_bits:
-            return SPLIT_DIAGONALS, (diagonals[2], diagonals[0], diagonals[1])
-    return SPLIT_FANS, (fans, fans.triangles, None)
+    if diagonals is None:
+        return SPLIT_FANS, (fans, fans.triangles, None), None
+    V = layout.num_output_vertices
+    fan_bits = faces_cost(fans.triangles, V, fans.fan_start) + _first_frame_bits(layout, fans.triangles, cfg)
+    diagonal_total = layout.connectivity.diagonal_price        # _cheapest_diagonals' price of them
+    if diagonal_total < fan_bits:
+        return SPLIT_DIAGONALS, (diagonals[2], diagonals[0], diagonals[1]), diagonal_total
+    return SPLIT_FANS, (fans, fans.triangles, None), fan_bits
 
 
 def _searched_on(layout: Layout, cfg: EncoderConfig, polygons_flag: bool, kind: str,
@@ -126,9 +127,11 @@ def _searched_on(layout: Layout, cfg: EncoderConfig, polygons_flag: bool, kind: 
 
 
 def _welded_form(layout: Layout, cfg: EncoderConfig, polygons_flag: bool, kind: str,
-                 form: tuple[Any, np.ndarray, np.ndarray | None]) -> tuple[str, tuple[Any, np.ndarray, np.ndarray | None]]:
+                 form: tuple[Any, np.ndarray, np.ndarray | None],
+                 price: float | None) -> tuple[str, tuple[Any, np.ndarray, np.ndarray | None]]:
     """``(kind, (order, output triangles, diagonals' label or None))`` of the cheapest of the split
-    form chosen (``kind``, ``form``) and the welded forms (welded_faces_flag 1, docs/copies.md 8.1.8).
+    form chosen (``kind``, ``form``; ``price``: its faces, diagonals and first frame, None: not
+    priced yet) and the welded forms (welded_faces_flag 1, docs/copies.md 8.1.8).
 
     The welded form orders the polygons over the welded vertices (the groups numbered by their
     first member in output order, what its mesh_faces( ) indexes) and codes them as fans or, with
@@ -147,12 +150,10 @@ def _welded_form(layout: Layout, cfg: EncoderConfig, polygons_flag: bool, kind: 
     V, Vout = layout.num_coded_vertices, layout.num_output_vertices
     welded, fans, diagonal = _welded_orders(layout, cfg)
     order, triangles, label = form
-    if label is not None:
-        split = diagonal_bits(triangles, label, Vout)
-    else:
-        split = faces_cost(triangles, Vout, order.fan_start if polygons_flag else None)
-    best = split + (count_copies(initial_states(), triangles, layout.first) + _first_frame_bits(layout, triangles, cfg)
-                    + _texcoord_bits(layout, order, cfg))
+    if price is None:
+        price = (faces_cost(triangles, Vout, order.fan_start if polygons_flag else None)
+                 + _first_frame_bits(layout, triangles, cfg))
+    best = price + count_copies(initial_states(), triangles, layout.first) + _texcoord_bits(layout, order, cfg)
     shared = count_welded_copies(initial_states(), layout.first)
     fan = fans.fan_start if polygons_flag else None
     weld = (shared + faces_cost(welded.triangles, V, fan) + _first_frame_bits(layout, fans.triangles, cfg)
@@ -254,17 +255,17 @@ def _candidates(layout: Layout, cfg: EncoderConfig) -> tuple[Any, Any]:
         return found.diagonals, found.fans
     polygons = layout.surface.polygons
     polygons_flag = not polygons.is_triangles()
-    diagonals, rotation = None, None
+    diagonals, rotation, price = None, None, None
     if polygons_flag:
-        diagonals, rotation = _cheapest_diagonals(layout, keep_order, cfg)
+        diagonals, rotation, price = _cheapest_diagonals(layout, keep_order, cfg)
     fans = order_polygons(polygons, layout.num_output_vertices, keep_order=keep_order,
                           polygons_flag=polygons_flag, passes=PRICING_PASSES)
-    layout.connectivity = FaceOrders(*key, diagonals, fans, rotation)
+    layout.connectivity = FaceOrders(*key, diagonals, fans, rotation, price)
     return diagonals, fans
 
 
-def _cheapest_diagonals(layout: Layout, keep_order: bool, cfg: EncoderConfig) -> tuple[Any, np.ndarray | None]:
-    """(diagonal_order( ), its fans' corners) of the quads' triangulation rule (encoder.triangulate.RULES: the shorter
+def _cheapest_diagonals(layout: Layout, keep_order: bool, cfg: EncoderConfig) -> tuple[Any, np.ndarray | None, float]:
+    """(diagonal_order( ), its fans' corners, that price) of the quads' triangulation rule (encoder.triangulate.RULES: the shorter
     diagonals, made regular over the welded vertices, annealed) whose mesh_faces( ),
     polygon_diagonals( ) and mesh_first_frame( ) (at ``cfg``'s grid) price least; ties: the earlier
     rule.  The rules guess the source mesh's diagonals (their misses cost dance faces, first
@@ -289,7 +290,7 @@ def _cheapest_diagonals(layout: Layout, keep_order: bool, cfg: EncoderConfig) ->
         bits = diagonal_bits(got[0], got[1], V) + _first_frame_bits(layout, got[0], cfg)
         if bits < best_bits:
             best, best_rotation, best_bits = got, rotation, bits
-    return best, best_rotation
+    return best, best_rotation, best_bits
 
 
 def _first_frame_bits(layout: Layout, triangles: np.ndarray, cfg: EncoderConfig) -> float:

@@ -43,6 +43,9 @@ class FaceOrders:
     #: (P,) the fans' corners of ``diagonals``' triangulation (triangulate.fan_rotation of the
     #: cheapest rule; the welded diagonals' form triangulates from them), or None
     rotation: np.ndarray | None = None
+    #: mesh_faces( ) + polygon_diagonals( ) + mesh_first_frame( ) bits of ``diagonals``, the
+    #: price the rule was chosen by (and the split form's choice reuses), or None
+    diagonal_price: float | None = None
     #: asset_mesh._welded_orders( ): (welded fans, their order over the output vertices,
     #: the welded diagonals' form or None); None until searched.
     welded: tuple | None = None
