@@ -138,6 +138,13 @@ def arrange(polygons: Polygons, order: np.ndarray, rotation: np.ndarray) -> Poly
     return PolygonOrder(np.ascontiguousarray(triangles, dtype=np.int64), fan_start, order, rotation)
 
 
+def input_order(polygons: Polygons) -> PolygonOrder:
+    """The polygons in their input order, each from its first corner (the ``input`` candidate,
+    and the order kept with ``keep_order``)."""
+    P = polygons.count
+    return arrange(polygons, np.arange(P), np.zeros(P, np.int64))
+
+
 def rotate_newest_last(faces: np.ndarray) -> np.ndarray:
     """Every face cyclically rotated so that its largest vertex index is the last corner."""
     k = (np.argmax(faces, axis=1) + 1) % 3
@@ -447,8 +454,7 @@ def candidate_polygon_orders(polygons: Polygons, num_vertices: int,
                              polygons_flag: bool | None = None) -> dict[str, PolygonOrder]:
     """The candidate orders of the module docstring, by name, for ``polygons``."""
     fans = _checked(polygons, num_vertices, polygons_flag)
-    P = polygons.count
-    orders = {"input": arrange(polygons, np.arange(P), np.zeros(P, np.int64)),
+    orders = {"input": input_order(polygons),
               "newest": arrange(polygons, *newest_polygons(polygons))}
     for i, order in enumerate(greedy_polygon_orders(polygons, num_vertices, fans)):
         orders[f"greedy{i + 1}"] = order
@@ -468,13 +474,12 @@ class _Searched:
     so a memo entry holds no triangle lists once its search has ended."""
 
     def __init__(self, polygons: Polygons, num_vertices: int, fans: bool) -> None:
-        P = polygons.count
         self.polygons, self.num_vertices, self.fans = polygons, int(num_vertices), fans
         newest = arrange(polygons, *newest_polygons(polygons))
         self.search: _GreedySearch | None = _GreedySearch(polygons, num_vertices, fans, newest=newest)
         #: [k]: (bits, order, rotation) of the cheapest candidate after k greedy passes
         self.best: list[tuple[float, np.ndarray, np.ndarray]] = []
-        for o in (arrange(polygons, np.arange(P), np.zeros(P, np.int64)), newest):
+        for o in (input_order(polygons), newest):
             self._offer(o)
         self.best = self.best[-1:]
 
@@ -509,9 +514,8 @@ def order_polygons(polygons: Polygons, num_vertices: int, keep_order: bool = Fal
     one it codes to the end).
     """
     fans = _checked(polygons, num_vertices, polygons_flag)
-    P = polygons.count
-    if keep_order or P < 2:
-        return arrange(polygons, np.arange(P), np.zeros(P, np.int64))
+    if keep_order or polygons.count < 2:
+        return input_order(polygons)
     digest = hashlib.sha256(polygons.offsets.astype(np.int64).tobytes())
     digest.update(polygons.corners.astype(np.int64).tobytes())
     key = (int(num_vertices), fans, digest.digest())
@@ -542,6 +546,6 @@ if _cache_path:
     jitcache.refresh(Path(_cache_path), (_src, Path(mk.__file__).resolve(), *jitcache.CABAC_SOURCES),
                      modules=(_src.stem,), stamp_name=f"famc-{_src.stem}-sources.sha256")
 
-__all__ = ["order_faces", "order_polygons", "PolygonOrder", "arrange", "candidate_orders",
+__all__ = ["order_faces", "order_polygons", "PolygonOrder", "arrange", "input_order", "candidate_orders",
            "candidate_polygon_orders", "newest_order", "newest_polygons", "greedy_orders",
            "greedy_polygon_orders", "rotate_newest_last", "faces_cost", "faces_bits"]
