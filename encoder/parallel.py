@@ -214,39 +214,43 @@ def alongside(check: Callable[..., Any], *args: Any, **kwargs: Any) -> Iterator[
         out.value = pending.result()
 
 
-@contextlib.contextmanager
-def in_fork(task: Callable[[], Any], *, work: int) -> Iterator[Beside]:
-    """Run ``task()`` in a forked worker process while the ``with`` block runs (``--jobs`` 2
-    or more, ``work`` vertex-frames from :data:`POOL_MIN_WORK`); serially it runs first.
+class Forked:
+    """What :func:`in_fork` runs: :meth:`result` is its return value, waited for (or,
+    serially, computed) when first asked."""
 
-    For a price the parent needs beside one it computes itself (the vertex order's: the
-    two layouts' first segments).  ``task`` reaches the worker through fork, its result
-    comes back pickled as the yielded :class:`Beside`'s ``value``; its error is raised
-    in place of the block's (the serial order, as :func:`alongside`).
+    def __init__(self, task: Callable[[], Any], workers: "_Workers | None") -> None:
+        self._task, self._workers, self._done = task, workers, None
+
+    def result(self) -> Any:
+        if self._done is None:
+            self._done = (True, self._task()) if self._workers is None else _first_result(self._workers)
+        ok, value = self._done
+        if not ok:
+            raise value
+        return value
+
+
+@contextlib.contextmanager
+def in_fork(task: Callable[[], Any], *, work: int) -> Iterator[Forked]:
+    """Run ``task()`` in a forked worker process while the ``with`` block runs (``--jobs`` 2
+    or more, ``work`` vertex-frames from :data:`POOL_MIN_WORK`); serially it runs when the
+    block first asks for the yielded :class:`Forked`'s ``result()``, or never.
+
+    For a price the block may need beside one it computes itself (the vertex order's: the
+    two layouts' first segments, the second only when the payloads are close).  ``task``
+    reaches the worker through fork, its result comes back pickled; its error is raised by
+    ``result()``, as serially.  A result not asked for by the end of the block is not
+    waited for: the worker is terminated.
     """
-    out = Beside()
     token = next(_TOKENS)
     _TASKS[token] = lambda _: task()        # before the fork
     workers = None
     try:
         if _pool_size(current_jobs(), 2, work):
             workers = _fork_workers(token, 1)
-        if workers is None:
-            out.value = task()
-            yield out
-            return
-        workers.submit(0)
-        try:
-            yield out
-        except Exception as exc:
-            ok, value = _first_result(workers)
-            if not ok:
-                raise value from exc
-            raise
-        ok, value = _first_result(workers)
-        if not ok:
-            raise value
-        out.value = value
+        if workers is not None:
+            workers.submit(0)
+        yield Forked(task, workers)
     finally:
         del _TASKS[token]
         if workers is not None:

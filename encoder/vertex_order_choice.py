@@ -14,6 +14,14 @@ the counting sink: their MESH and SKINNING_MODEL payloads and their first
 animation segment coded at the configured transform precision (the
 segments are alike, the first stands for all of them).  The cheaper model
 is coded; ties keep the traversal.
+
+The segments differ far less than the payloads: on 32 seams and quads
+variants an opposing segment difference was at most 1.2 % of a segment,
+while the payloads differed by 4-8 % of one on horse-gallop
+(experiments/asset13_vertex_order_prices.py).  So when the payloads differ
+by more than :data:`PAYLOAD_MARGIN` of the traversal's segment they decide
+alone, and a losing twin's segment is not coded (0.43 s of horse-gallop's
+7.6 s quads encode: its one 48-frame segment).
 """
 from __future__ import annotations
 
@@ -41,20 +49,29 @@ def output_order_layout(layout: Layout) -> Layout:
     return replace(layout, kept=kept, coded_index=index, ordered=False)
 
 
-def model_bits(model: Any, cfg: Any) -> int:
-    """Bits of ``model``'s MESH and SKINNING_MODEL payloads and of its first segment at
-    ``cfg.linear_bits`` (what the coded vertex order changes); the segment is kept in
-    ``model.primed`` for the segment coder."""
+#: Payload bits, as a share of the traversal's first segment, beyond which the payloads
+#: choose the order alone (three times the largest opposing segment difference measured).
+PAYLOAD_MARGIN = 0.03
+
+
+def payload_bits(model: Any) -> int:
+    """Bits of ``model``'s MESH and SKINNING_MODEL payloads (what the vertex order changes
+    but for the segments)."""
+    from famc.bitstream.stream import write_payload
+    return 8 * (len(write_payload(UnitType.MESH, model.mesh))
+                + len(write_payload(UnitType.SKINNING_MODEL, model.skin)))
+
+
+def segment_bits(model: Any, cfg: Any) -> int:
+    """Bits of ``model``'s first segment at ``cfg.linear_bits``; the segment is kept in
+    ``model.primed`` for the segment coder (the winner's is not coded again)."""
     from famc.bitstream.stream import write_payload
     from famc.encoder.pipeline import _compact, encode_segment, quantised_transforms
     first, end = model.ctx.seq.segment_range(0)
     tq, modes, weights = quantised_transforms(model, model.transforms[first:end], cfg.linear_bits, cfg)
     segment, recon = encode_segment(model, tq, 0, cfg, cfg.linear_bits, modes, weights)
-    # The winner's segment is not coded again (pipeline.best_segment takes it; int32: half the memory).
-    model.primed[(0, cfg.linear_bits)] = (cfg, segment, _compact(recon))
-    return 8 * (len(write_payload(UnitType.MESH, model.mesh))
-                + len(write_payload(UnitType.SKINNING_MODEL, model.skin))
-                + len(write_payload(UnitType.ANIMATION_SEGMENT, segment)))
+    model.primed[(0, cfg.linear_bits)] = (cfg, segment, _compact(recon))     # int32: half the memory
+    return 8 * len(write_payload(UnitType.ANIMATION_SEGMENT, segment))
 
 
 def transferred_labels(labels: np.ndarray, source: Layout, target: Layout) -> np.ndarray:
@@ -159,24 +176,28 @@ def choose(build: Builder, layout: Layout, labels: np.ndarray | None, columns: C
         alt_labels = transferred_labels(model.skin.labels, layout, other)
         alt, alt_tq, alt_cfg = build(columns(other), other.welded(other.surface.polygons.fans()[0]),
                                      alt_labels, other)
-    # The two prices are independent: with --jobs the twin's is coded in a forked worker.
+    # The segments' prices are independent: with --jobs the twin's is coded in a forked
+    # worker beside the traversal's, and is waited for only when it is needed.
     seq = model.ctx.seq
-    with parallel.in_fork(lambda: _priced(alt, alt_cfg), work=seq.num_vertices * seq.num_frames) as twin_price:
-        own = model_bits(model, cfg_out)
-    alt_bits, primed = twin_price.value
+    own, alt_payload = payload_bits(model), payload_bits(alt)
+    with parallel.in_fork(lambda: _priced(alt, alt_cfg), work=seq.num_vertices * seq.num_frames) as twin:
+        segment = segment_bits(model, cfg_out)
+        if alt_payload - own > PAYLOAD_MARGIN * segment:   # the twin loses on its payloads alone
+            return model, tq, cfg_out, layout
+        alt_segment, primed = twin.result()
     if primed is not None:
-        key, (cfg_primed, segment, recon) = primed
-        segment.ctx = alt.ctx
-        alt.primed[key] = (cfg_primed, segment, recon)
-    if alt_bits < own:     # ties: the traversal
-        return alt, alt_tq, alt_cfg, other
+        key, (cfg_primed, coded, recon) = primed
+        coded.ctx = alt.ctx
+        alt.primed[key] = (cfg_primed, coded, recon)
+    if own - alt_payload > PAYLOAD_MARGIN * segment or alt_payload + alt_segment < own + segment:
+        return alt, alt_tq, alt_cfg, other             # ties: the traversal
     return model, tq, cfg_out, layout
 
 
 def _priced(model: Any, cfg: Any) -> tuple[int, tuple[tuple[int, int], tuple] | None]:
-    """:func:`model_bits` and the segment it primed (None: none), as a worker process sends
+    """:func:`segment_bits` and the segment it primed (None: none), as a worker process sends
     them back (the payload without its decoding context, which the parent has)."""
-    bits = model_bits(model, cfg)
+    bits = segment_bits(model, cfg)
     key = (0, cfg.linear_bits)
     if key not in model.primed:
         return bits, None
@@ -185,4 +206,5 @@ def _priced(model: Any, cfg: Any) -> tuple[int, tuple[tuple[int, int], tuple] | 
     return bits, (key, (cfg_primed, segment, recon))
 
 
-__all__ = ["choose", "model_bits", "output_order_layout", "renumbered", "transferred_labels"]
+__all__ = ["PAYLOAD_MARGIN", "choose", "output_order_layout", "payload_bits", "renumbered", "segment_bits",
+           "transferred_labels"]

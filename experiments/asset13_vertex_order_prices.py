@@ -12,7 +12,8 @@ chosen the same order (then the segments need not be priced), with the segment's
 against the payloads' choice and the payloads' margin, both over the traversal's segment.
 
 Measured 2026-12-21 on 022e2c4 (qp 30, seed 0, seams and quads, 100/300 charts, both
-numberings; ``python experiments/asset13_vertex_order_prices.py horse-gallop dance chicken cow``):
+numberings; ``python experiments/asset13_vertex_order_prices.py horse-gallop dance chicken cow``;
+rewritten for session 14's payload_bits / segment_bits with PAYLOAD_MARGIN infinite):
 on all 32 rows the payloads alone choose the order the full price chooses.  Where the
 segments' difference opposes the payloads' it is at most 1.2 % of a segment (chicken 300
 vertex quads: 67 B against a payload margin of 162 B, 2.9 %); the payloads' margin is
@@ -20,8 +21,9 @@ vertex quads: 67 B against a payload margin of 162 B, 2.9 %); the payloads' marg
 on the rows where they nearly tie (dance and cow vertex rows).  A rule "price the
 segments only when the payloads differ by less than ~3 % of the own segment" would drop
 horse's twin segment (0.43 s of its quads' 7.6 s) without changing a choice here; it
-needs the own segment coded before the twin is decided, which undoes the --jobs overlap
-of the two prices in the close cases.  Not built (session 13 ran out of time).
+needs the own segment coded before the twin is decided.  Built in session 14
+(vertex_order_choice.PAYLOAD_MARGIN = 0.03; with --jobs the twin's segment is still coded
+beside the traversal's, and not waited for when the payloads decide).
 """
 from __future__ import annotations
 
@@ -33,20 +35,21 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import assets as A  # noqa: E402
 
-from famc.bitstream.stream import write_payload  # noqa: E402
-from famc.bitstream.units import UnitType  # noqa: E402
 from famc.encoder import vertex_order_choice as choice  # noqa: E402
 from famc.encoder.formats import read_animation  # noqa: E402
 
-PRICES: list[tuple[int, int]] = []
-_real = choice.model_bits
+PRICES: dict[bool, list[int]] = {}
+_payload, _segment = choice.payload_bits, choice.segment_bits
 
 
-def _model_bits(model, cfg) -> int:
-    bits = _real(model, cfg)
-    payload = 8 * (len(write_payload(UnitType.MESH, model.mesh)) + len(write_payload(UnitType.SKINNING_MODEL, model.skin)))
-    PRICES.append((payload, bits - payload))
-    return bits
+def _payload_bits(model) -> int:
+    PRICES[model.layout.ordered] = [_payload(model)]
+    return PRICES[model.layout.ordered][0]
+
+
+def _segment_bits(model, cfg) -> int:
+    PRICES[model.layout.ordered].append(_segment(model, cfg))
+    return PRICES[model.layout.ordered][1]
 
 
 def main() -> None:
@@ -54,7 +57,8 @@ def main() -> None:
     p.add_argument("sequences", nargs="*", default=["horse-gallop", "dance"])
     p.add_argument("--cases", nargs="+", default=["seams", "quads"])
     args = p.parse_args()
-    choice.model_bits = _model_bits
+    choice.payload_bits, choice.segment_bits = _payload_bits, _segment_bits
+    choice.PAYLOAD_MARGIN = float("inf")          # both segments priced, as before session 14
     print(f"{'row':<32} {'trav payload':>12} {'out payload':>11} {'trav segment':>12} {'out segment':>11}  payloads alone"
           "  opposing segment margin / segment")
     for seq in args.sequences:
@@ -67,7 +71,7 @@ def main() -> None:
                     A._coded(v.frames, faces, 30, surface)
                     if len(PRICES) != 2:
                         continue
-                    (op, os_), (tp, ts) = PRICES        # serially the twin is priced first (parallel.in_fork)
+                    (tp, ts), (op, os_) = PRICES[True], PRICES[False]
                     full = "trav" if op + os_ >= tp + ts else "out"
                     alone = "trav" if op >= tp else "out"
                     print(f"{seq} {charts} {numbering} {label:<6} {tp / 8:>16.0f} {op / 8:>11.0f} {ts / 8:>12.0f} "

@@ -306,15 +306,15 @@ def test_no_fork_while_a_thread_of_ours_is_alive(no_thresholds, monkeypatch):
             assert list(parallel.ordered_map(lambda i: (i, os.getpid()), 3, work=1)) == \
                 [(i, here) for i in range(3)]
             with parallel.in_fork(os.getpid, work=1) as twin:
-                pass
-            assert twin.value == here and not forks
+                assert twin.result() == here
+            assert not forks
             release.set()
         assert not parallel.threads_alive()
         got = list(parallel.ordered_map(lambda i: (i, os.getpid()), 3, work=1))
         with parallel.in_fork(os.getpid, work=1) as twin:
-            pass
+            pid = twin.result()
     assert [i for i, _ in got] == [0, 1, 2] and all(pid != here for _, pid in got)
-    assert twin.value != here and len(forks) == 2
+    assert pid != here and len(forks) == 2
 
 
 def test_a_thread_block_error_reaches_the_caller(no_thresholds):
@@ -479,9 +479,12 @@ def parallel_fields(st):
     return st.n, st.m, st.mu, st.M, st.N, st.s
 
 
-def test_the_vertex_order_twin_priced_in_a_worker_gives_the_serial_stream(no_thresholds, monkeypatch):
-    # vertex_order_choice.choose prices the output-order twin in a forked worker while this
-    # process prices the traversal (parallel.in_fork): same choice, same primed segment.
+@pytest.mark.parametrize("margin", [float("inf"), 0.0])
+def test_the_vertex_order_twin_priced_in_a_worker_gives_the_serial_stream(no_thresholds, monkeypatch, margin):
+    # vertex_order_choice.choose prices the output-order twin's segment in a forked worker
+    # while this process prices the traversal's (parallel.in_fork): same choice, same primed
+    # segment.  With an infinite margin the segments always take part in the price; with
+    # none the payloads decide, and serially a twin losing on them is never priced.
     import famc.encoder.vertex_order_choice as choice
     from famc.conformance.evaluation.variants import grow_charts, split_seams
     s = make_sample(SAMPLE)
@@ -493,16 +496,34 @@ def test_the_vertex_order_twin_priced_in_a_worker_gives_the_serial_stream(no_thr
         where.append(os.getpid())       # appended in a worker's copy of the list: not seen here
         return real(model, cfg)
     monkeypatch.setattr(choice, "_priced", priced)
+    monkeypatch.setattr(choice, "PAYLOAD_MARGIN", margin)
+    payloads = []
+    real_payload = choice.payload_bits
+    monkeypatch.setattr(choice, "payload_bits", lambda m: payloads.append(real_payload(m)) or payloads[-1])
     serial = pipeline.encode_animation(v.frames, v.faces, EncoderConfig(jobs=1))
-    assert where == [os.getpid()]                 # the twin is priced (serially, here)
+    own, alt = payloads
+    asked = margin > 0 or alt < own
+    assert where == ([os.getpid()] if asked else [])     # serially, here, or not at all
     where.clear()
     split = pipeline.encode_animation(v.frames, v.faces, EncoderConfig(jobs=2))
     assert split.data == serial.data
     assert where == []                            # the twin was priced in the worker, not here
-    with parallel.using(2):
+
+
+@pytest.mark.parametrize("jobs", [1, 2])
+def test_a_forked_price_raises_when_asked_and_is_not_waited_for_otherwise(jobs):
+    with parallel.using(jobs):
         with pytest.raises(InputError, match="no price"):
+            with parallel.in_fork(lambda: (_ for _ in ()).throw(InputError("no price")), work=1) as twin:
+                twin.result()
+        with pytest.raises(ValueError, match="the block failed"):      # before asking: the block's
             with parallel.in_fork(lambda: (_ for _ in ()).throw(InputError("no price")), work=1):
-                raise ValueError("the block failed too")
+                raise ValueError("the block failed first")
+        start = time.monotonic()
+        with parallel.in_fork(lambda: time.sleep(60), work=1):
+            pass                                  # never asked: the worker is terminated
+        assert time.monotonic() - start < 30
+        assert not multiprocessing.active_children()
 
 
 def test_the_asset_forms_chosen_beside_the_segmentation_are_the_serial_ones(no_thresholds, monkeypatch):

@@ -98,7 +98,8 @@ def variant():
 def traversal(monkeypatch):
     """The encoder made to code vertex_order_flag 1 whatever it costs (a tie keeps the traversal)."""
     import famc.encoder.vertex_order_choice as choice
-    monkeypatch.setattr(choice, "model_bits", lambda model, cfg: 0)
+    monkeypatch.setattr(choice, "payload_bits", lambda model: 0)
+    monkeypatch.setattr(choice, "segment_bits", lambda model, cfg: 0)
 
 
 @pytest.mark.parametrize("quads", [False, True])
@@ -138,32 +139,48 @@ def test_the_flag_is_read_from_the_stream(variant, traversal):
                 break
 
 
+@pytest.mark.parametrize("margin", [float("inf"), 0.0])
 @pytest.mark.parametrize("quads", [False, True])
-def test_the_default_codes_the_order_of_the_lower_price(variant, quads, monkeypatch):
+def test_the_default_codes_the_order_of_the_lower_price(variant, quads, margin, monkeypatch):
     """vertex_order_flag by price (encoder/vertex_order_choice.py): both orders are priced,
-    on one partition, and the stream is the one of the lower price coded in full."""
+    on one partition, and the stream is the one of the lower price coded in full: payloads
+    plus first segments, or the payloads alone when they differ by more than
+    PAYLOAD_MARGIN of the traversal's segment (then a losing twin's segment is not coded)."""
     import famc.encoder.vertex_order_choice as choice
     from famc.bitstream.surface import Surface
     surface, faces = None, variant.faces
     if quads:
         polygons = Polygons.from_lists(merge_quads(variant.faces, seed=2))
         surface, faces = Surface(polygons), polygons.fans()[0]
-    priced, prices, labels = choice.model_bits, {}, {}
+    payload, segment, payloads, segments, labels = choice.payload_bits, choice.segment_bits, {}, {}, {}
 
-    def logged(model, cfg):
-        prices[model.layout.ordered] = priced(model, cfg)
+    def logged_payload(model):
+        payloads[model.layout.ordered] = payload(model)
         labels[model.layout.ordered] = model.skin.labels[model.layout.coded_index]   # per output vertex
-        return prices[model.layout.ordered]
-    monkeypatch.setattr(choice, "model_bits", logged)
+        return payloads[model.layout.ordered]
+
+    def logged_segment(model, cfg):
+        segments[model.layout.ordered] = segment(model, cfg)
+        return segments[model.layout.ordered]
+    monkeypatch.setattr(choice, "PAYLOAD_MARGIN", margin)
+    monkeypatch.setattr(choice, "payload_bits", logged_payload)
+    monkeypatch.setattr(choice, "segment_bits", logged_segment)
     chosen = encode_animation(variant.frames, faces, surface=surface).data
-    assert set(prices) == {True, False} and min(prices.values()) > 0
+    assert set(payloads) == {True, False} and min(payloads.values()) > 0
     pairs = np.unique(np.stack([labels[True], labels[False]], axis=1), axis=0)
     # One partition, two numberings (its parts named in order of first coded vertex).
     assert len(pairs) == len(np.unique(labels[True])) == len(np.unique(labels[False]))
-    monkeypatch.setattr(choice, "model_bits", lambda model, cfg: 0)
+    if margin > 0:
+        assert set(segments) == {True, False}
+        traversal = payloads[True] + segments[True] <= payloads[False] + segments[False]
+    else:
+        assert set(segments) == ({True} if payloads[True] < payloads[False] else {True, False})
+        traversal = payloads[True] <= payloads[False]
+    monkeypatch.setattr(choice, "payload_bits", lambda model: 0)
+    monkeypatch.setattr(choice, "segment_bits", lambda model, cfg: 0)
     on = encode_animation(variant.frames, faces, surface=surface).data
     off = encode_animation(variant.frames, faces, EncoderConfig(vertex_order=False), surface=surface).data
-    assert chosen == (on if prices[True] <= prices[False] else off)
+    assert chosen == (on if traversal else off)
 
 
 def test_the_cli_option_codes_the_output_order():
@@ -197,7 +214,8 @@ def test_the_other_order_is_the_model_renumbered_not_fitted_again(variant, quads
     assert np.array_equal(twin_tq, fitted_tq) and np.array_equal(twin.centroids, fitted.centroids)
     assert np.array_equal(twin.mesh.q1, fitted.mesh.q1) and np.array_equal(twin.mesh.faces, fitted.mesh.faces)
     assert np.allclose(twin.transforms, fitted.transforms, rtol=0, atol=1e-6)
-    assert choice.model_bits(twin, cfg) == choice.model_bits(fitted, cfg)
+    assert choice.payload_bits(twin) == choice.payload_bits(fitted)
+    assert choice.segment_bits(twin, cfg) == choice.segment_bits(fitted, cfg)
     assert not np.array_equal(twin.skin.labels, model.skin.labels)     # another numbering indeed
 
 
@@ -231,15 +249,16 @@ def test_a_renumbered_skinning_model_keeps_each_vertex_influences_in_part_order(
 
 
 def test_the_winners_priced_segment_is_not_coded_again(variant, monkeypatch):
-    """The price codes each order's first segment at linear_bits (vertex_order_choice.model_bits);
+    """The price codes each order's first segment at linear_bits (vertex_order_choice.segment_bits);
     the segment coder takes the winner's (pipeline.best_segment) instead of coding it a third
     time, and the stream is the same."""
     import famc.encoder.pipeline as pipeline
     import famc.encoder.vertex_order_choice as choice
-    priced = choice.model_bits
-    monkeypatch.setattr(choice, "model_bits", lambda model, cfg: (priced(model, cfg), model.primed.clear())[0])
+    priced = choice.segment_bits
+    monkeypatch.setattr(choice, "PAYLOAD_MARGIN", float("inf"))          # both segments priced
+    monkeypatch.setattr(choice, "segment_bits", lambda model, cfg: (priced(model, cfg), model.primed.clear())[0])
     before = encode_animation(variant.frames, variant.faces).data          # every segment coded afresh
-    monkeypatch.setattr(choice, "model_bits", priced)
+    monkeypatch.setattr(choice, "segment_bits", priced)
     real, calls = pipeline.encode_segment, []
 
     def counted(model, tq, index, cfg, linear_bits=None, modes=None, weights=None):
