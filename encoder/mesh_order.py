@@ -64,6 +64,11 @@ from famc.bitstream.surface import Polygons
 WINDOW = 12
 #: Most greedy passes, each a candidate order (see :func:`greedy_orders`).
 MAX_PASSES = 6
+#: A pass after the first that saves less than this share of the cheapest pass before it
+#: is the search's last: on the welded diagonals of horse-gallop's quads passes 3-6 saved
+#: 3 of 15054 bytes together (0.2 s; experiments/asset13_greedy_passes.py), while a pass
+#: that helps saves 0.2-6 % (the test animations' own faces reach the fixed point first).
+MIN_PASS_GAIN = 0.0005
 #: Largest pStateIdx a context has while the greedy step compares faces (p_LPS >= 1/33):
 #: near-certain states lock the greedy choice into one habit (dance: 1 % more bits
 #: uncapped; any cap from 48 to 58 does as well as this one).  The states the chosen
@@ -379,14 +384,16 @@ class _GreedySearch:
         self.work: tuple[np.ndarray, ...] | None = _greedy_work(polygons, self.num_vertices)
         self.last: np.ndarray | None = None         # the triangles of the last pass
         self.count = 0                               # the passes that gave an order
+        self.bits: list[float] = []                  # faces_cost of each pass's order
 
     @property
     def finished(self) -> bool:
-        """A pass repeated its predecessor's order (a fixed point: every later pass repeats it)."""
+        """A pass repeated its predecessor's order (a fixed point: every later pass repeats
+        it), or the last one gained less than MIN_PASS_GAIN, or MAX_PASSES were run."""
         return self.work is None
 
     def next_order(self) -> PolygonOrder | None:
-        """The next pass's order, None at the fixed point."""
+        """The next pass's order (its price appended to ``bits``), None once finished."""
         if self.work is None:
             return None
         polygons, src = self.polygons, self.src
@@ -403,6 +410,10 @@ class _GreedySearch:
         p = pick[:, 0]
         fan_start = fan == 0 if fan is not None else np.ones(out.shape[0], dtype=bool)
         rot = (self.rotation[p] + pick[:, 1]) % polygons.degrees[self.order[p]]
+        bits = faces_cost(out, self.num_vertices, fan_start if self.fans else None)
+        if self.count >= MAX_PASSES or (self.bits and bits > (1 - MIN_PASS_GAIN) * min(self.bits)):
+            self.work = self.last = None
+        self.bits.append(bits)
         return PolygonOrder(out, fan_start, self.order[p], rot)
 
 
@@ -414,7 +425,8 @@ def greedy_polygon_orders(polygons: Polygons, num_vertices: int, polygons_flag: 
     later pass chooses with the statistics its own kind of order produces (the
     first pass starts from equiprobable bins and can settle on a poorer habit).
     The passes stop at the first that repeats its predecessor's order (a fixed
-    point: on the test meshes every later pass repeats it too), after 3-5 passes.
+    point: on the test meshes every later pass repeats it too), after 3-5 passes,
+    or after one that saves less than MIN_PASS_GAIN of the cheapest pass before it.
     """
     fans = _checked(polygons, num_vertices, polygons_flag)
     search = _GreedySearch(polygons, num_vertices, fans, window)
@@ -483,8 +495,9 @@ class _Searched:
             self._offer(o)
         self.best = self.best[-1:]
 
-    def _offer(self, o: PolygonOrder) -> None:
-        bits = faces_cost(o.triangles, self.num_vertices, o.fan_start if self.fans else None)
+    def _offer(self, o: PolygonOrder, bits: float | None = None) -> None:
+        if bits is None:
+            bits = faces_cost(o.triangles, self.num_vertices, o.fan_start if self.fans else None)
         if not self.best or bits < self.best[-1][0]:         # ties: the earlier candidate
             self.best.append((bits, o.order, o.rotation))
         else:
@@ -495,8 +508,8 @@ class _Searched:
         while self.search is not None and len(self.best) <= passes:
             order = self.search.next_order()
             if order is not None:
-                self._offer(order)
-            if order is None or self.search.count >= MAX_PASSES:
+                self._offer(order, self.search.bits[-1])
+            if self.search.finished:
                 self.search = None                          # its work arrays freed
         _, order, rotation = self.best[min(passes, len(self.best) - 1)]
         return arrange(self.polygons, order, rotation)
