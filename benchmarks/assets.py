@@ -2,7 +2,7 @@
 
     python benchmarks/assets.py [--sequences chicken cow dance horse-gallop] [--charts 100 300]
                                 [--qp 30] [--seed 0] [--numbering chart vertex] [--cases seams quads uvs]
-                                [--rounds 3]
+                                [--rounds 3] [--old /path/to/old/checkout]
 
 For every test animation it builds what an exporter writes
 (:mod:`famc.conformance.evaluation.variants`): UV charts grown over the faces
@@ -29,6 +29,12 @@ variant in the same process, at default settings, decodes them and prints
   welded_faces_flag 1, docs/copies.md 8.1.8; the encoder chooses by price),
   uv err: the largest texture-coordinate error, uv B/c: bytes
   of corner_texcoords( ) per corner.
+
+``--old DIR`` (a checkout of an older commit with its own ``.venv``) adds two
+columns: the variant's encode CPU time and bytes over the old tree's, encoded
+by a process of the old tree right after this one's in every round (time x old:
+the median over the rounds), so that a change is measured against its baseline
+under the same machine load.
 
 ``--numbering`` says how the split vertices are numbered: ``chart`` (the
 default, :func:`~famc.conformance.evaluation.variants.split_seams`' chart by
@@ -138,11 +144,13 @@ def main() -> None:
                    help="the variants coded (default all three)")
     p.add_argument("--rounds", type=int, default=1,
                    help="encode everything this many times, interleaved; time x is the median ratio")
+    p.add_argument("--old", type=Path, help="an older checkout with its .venv: time and bytes against it")
     args = p.parse_args()
+    old = _OldTree(args.old, args.qp) if args.old else None
     _warm_up(args.qp)
     print(f"{'sequence':<13} {'charts':>6} {'numb':<6} {'V':>5} {'V out':>5} {'variant':<6} {'crack':>6} "
           f"{'time x':>6} {'bytes x':>7} {'KG x':>6} {'poly':>5} {'mode':>5} {'order':>5} {'faces':>6} "
-          f"{'uv err':>8} {'uv B/c':>6}")
+          f"{'uv err':>8} {'uv B/c':>6}" + (f" {'time x old':>10} {'bytes x old':>10}" if old else ""))
     for name in args.sequences:
         a = read_animation(DATA / f"{name}.obj", DATA / f"{name}.pc2")
         diagonal = float(np.linalg.norm(a.frames[0].max(axis=0) - a.frames[0].min(axis=0)))
@@ -151,18 +159,66 @@ def main() -> None:
         coded = [(row, case) for row in rows for case in row[4] if case[0] in args.cases]
         ratios: list[list[float]] = [[] for _ in coded]
         results: list[tuple] = []                  # (result, decoded) of the first round
+        against_old: list[list[tuple[float, int]]] = [[] for _ in coded]
         for r in range(args.rounds):
             r0, t0, d0 = _coded(a.frames, a.faces, args.qp)
-            for i, (row, (_, faces, surface)) in enumerate(coded):
+            for i, (row, (label, faces, surface)) in enumerate(coded):
                 got, t, decoded = _coded(row[2].frames, faces, args.qp, surface)
                 ratios[i].append(t / t0)
+                if old is not None:
+                    t_old, bytes_old = old.coded(name, row[0], args.seed, row[1], label, args.qp)
+                    against_old[i].append((t / t_old, len(got.data) / bytes_old))
                 if r == 0:
                     results.append((got, decoded))
         kg0 = kg_error(a.frames, d0.frames)
-        for ((charts, numbering, v, quads, _, uv_of_vertex), (label, _, surface)), (r, d), times in \
-                zip(coded, results, ratios):
-            print(_row(name, a.n_vertices, charts, numbering, label, v, quads, uv_of_vertex, surface, r, d,
-                       float(np.median(times)), len(r0.data), kg0, diagonal), flush=True)
+        for ((charts, numbering, v, quads, _, uv_of_vertex), (label, _, surface)), (r, d), times, vs in \
+                zip(coded, results, ratios, against_old):
+            line = _row(name, a.n_vertices, charts, numbering, label, v, quads, uv_of_vertex, surface, r, d,
+                        float(np.median(times)), len(r0.data), kg0, diagonal)
+            if vs:
+                line += f" {float(np.median([t for t, _ in vs])):>10.3f} {vs[0][1]:>10.4f}"
+            print(line, flush=True)
+
+#: What the old tree's process runs: this module of its own checkout, one variant a line.
+_OLD_WORKER = """
+import sys
+sys.path.insert(0, sys.argv[1] + "/benchmarks")
+import assets as A
+from famc.encoder.formats import read_animation
+A._warm_up(int(sys.argv[2]))
+print("ready", flush=True)
+variants = {}
+for line in sys.stdin:
+    name, charts, seed, numbering, label, qp = line.split()
+    key = (name, charts, seed, numbering)
+    if key not in variants:
+        a = read_animation(A.DATA / f"{name}.obj", A.DATA / f"{name}.pc2")
+        variants = {key: A._variants(a.frames, a.faces, int(charts), int(seed), numbering)}
+    v, _, cases, _ = variants[key]
+    _, faces, surface = next(c for c in cases if c[0] == label)
+    r, seconds, _ = A._coded(v.frames, faces, int(qp), surface)
+    print(seconds, len(r.data), flush=True)
+"""
+
+
+class _OldTree:
+    """A process of an older checkout (``root/.venv``) that encodes the variants it is sent,
+    idle between them (so it does not load the machine while this process measures)."""
+
+    def __init__(self, root: Path, qp: int) -> None:
+        import subprocess
+        self.process = subprocess.Popen([str(root / ".venv" / "bin" / "python"), "-c", _OLD_WORKER, str(root), str(qp)],
+                                        stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+        if self.process.stdout.readline().strip() != "ready":
+            raise SystemExit(f"the old tree {root} did not start")
+
+    def coded(self, name: str, charts: int, seed: int, numbering: str, label: str, qp: int) -> tuple[float, int]:
+        """(encode CPU seconds, stream bytes) of the old tree's encode of this variant."""
+        self.process.stdin.write(f"{name} {charts} {seed} {numbering} {label} {qp}\n")
+        self.process.stdin.flush()
+        seconds, size = self.process.stdout.readline().split()
+        return float(seconds), int(size)
+
 
 def _row(name: str, n_vertices: int, charts: int, numbering: str, label: str, v, quads, uv_of_vertex,
          surface, r: EncodeResult, d, time_x: float, bytes0: int, kg0: float, diagonal: float) -> str:
