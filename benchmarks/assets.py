@@ -15,10 +15,9 @@ variant in the same process, at default settings, decodes them and prints
   one welded vertex, relative to the diagonal (must be 0: copies decode
   bit-identical);
 * time x, bytes x: encode CPU time (process_time) and stream bytes of the variant relative to
-  the original (targets for seams and quads: time <= 1.3x, bytes <= 1.05x); with ``--rounds N``
-  every round encodes the original, then each variant, and time x is the median over the
-  rounds of the variant's time over the same round's original (one round moves 10-30 % on
-  this shared machine);
+  the original (targets for seams and quads: time <= 1.3x, bytes <= 1.05x): each variant's
+  time over that of the original encoded right before it, with ``--rounds N`` the median over
+  N rounds (one round moves 10-30 % on this shared machine);
 * KG x: the variant's KG error against its input over the original's;
 * poly: whether the decoded polygons are the input's (same corners, same
   orientation), mode: how they are coded (diag: a free triangulation plus
@@ -160,9 +159,11 @@ def main() -> None:
         ratios: list[list[float]] = [[] for _ in coded]
         results: list[tuple] = []                  # (result, decoded) of the first round
         against_old: list[list[tuple[float, int]]] = [[] for _ in coded]
+        r0, _, d0 = _coded(a.frames, a.faces, args.qp)
         for r in range(args.rounds):
-            r0, t0, d0 = _coded(a.frames, a.faces, args.qp)
             for i, (row, (label, faces, surface)) in enumerate(coded):
+                # The original right before each variant: the machine's load drifts over minutes.
+                t0 = _coded(a.frames, a.faces, args.qp)[1]
                 got, t, decoded = _coded(row[2].frames, faces, args.qp, surface)
                 ratios[i].append(t / t0)
                 if old is not None:
