@@ -66,8 +66,9 @@ WINDOW = 12
 MAX_PASSES = 6
 #: A pass after the first that saves less than this share of the cheapest pass before it
 #: is the search's last: on the welded diagonals of horse-gallop's quads passes 3-6 saved
-#: 3 of 15054 bytes together (0.2 s; experiments/asset13_greedy_passes.py), while a pass
-#: that helps saves 0.2-6 % (the test animations' own faces reach the fixed point first).
+#: 3 of 15054 bytes together, so passes 4-6 (0.2 s) are no longer run
+#: (experiments/asset13_greedy_passes.py), while a pass that helps saves 0.2-6 % (the test
+#: animations' own faces reach the fixed point first).
 MIN_PASS_GAIN = 0.0005
 #: Largest pStateIdx a context has while the greedy step compares faces (p_LPS >= 1/33):
 #: near-certain states lock the greedy choice into one habit (dance: 1 % more bits
