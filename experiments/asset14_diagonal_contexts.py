@@ -18,6 +18,17 @@ the partner: the greedy face order (mesh_order, priced by mesh_faces( ) alone) f
 the surface, not the quads, and codes a non-partner next about half the time.  Leads:
 price diagonal_flag in the greedy step (the partner known to the encoder), or a context
 telling the two cases apart (a normative change).  Not built.
+
+Two quick probes (session 14, scripts not kept): pulling each triangle's partner forward
+in the coded order (within 4 / 16 / 64 places, or always) cuts the diagonals (dance 300
+chart 1107 -> 1088 / 611 / 464 / 450 B) but the faces cost far more (9937 -> 12466 /
+18020 / 18676 / 18730 B: the new vertices no longer come in index order), so a partner
+preference must live inside the greedy step's price, not after it.  And whether the
+flagged edge is the triangle's longest in the first frame does not tell partners apart
+on these variants (ctx 1: 1652 zeros / 768 ones when it is, 1940 / 1421 when not):
+variants.merge_quads pairs neighbouring triangles at random, so the benchmark's quads
+have no geometric diagonal; an exporter's quads do, and a context from the first frame
+(decoded before the diagonals) should be measured on real quad meshes first.
 """
 from __future__ import annotations
 
