@@ -220,9 +220,12 @@ class Forked:
 
     def __init__(self, task: Callable[[], Any], workers: "_Workers | None") -> None:
         self._task, self._workers, self._done = task, workers, None
+        self.closed = False             # the block has ended: a result not asked for is gone
 
     def result(self) -> Any:
         if self._done is None:
+            if self.closed:             # for every number of jobs alike (a worker is gone)
+                raise RuntimeError("in_fork's result was asked for after its block ended")
             self._done = (True, self._task()) if self._workers is None else _first_result(self._workers)
         ok, value = self._done
         if not ok:
@@ -244,14 +247,17 @@ def in_fork(task: Callable[[], Any], *, work: int) -> Iterator[Forked]:
     """
     token = next(_TOKENS)
     _TASKS[token] = lambda _: task()        # before the fork
-    workers = None
+    workers, forked = None, None
     try:
         if _pool_size(current_jobs(), 2, work):
             workers = _fork_workers(token, 1)
         if workers is not None:
             workers.submit(0)
-        yield Forked(task, workers)
+        forked = Forked(task, workers)
+        yield forked
     finally:
+        if forked is not None:
+            forked.closed = True
         del _TASKS[token]
         if workers is not None:
             workers.close()

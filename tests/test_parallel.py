@@ -520,10 +520,15 @@ def test_a_forked_price_raises_when_asked_and_is_not_waited_for_otherwise(jobs):
             with parallel.in_fork(lambda: (_ for _ in ()).throw(InputError("no price")), work=1):
                 raise ValueError("the block failed first")
         start = time.monotonic()
-        with parallel.in_fork(lambda: time.sleep(60), work=1):
+        with parallel.in_fork(lambda: time.sleep(60), work=1) as late:
             pass                                  # never asked: the worker is terminated
         assert time.monotonic() - start < 30
         assert not multiprocessing.active_children()
+        with pytest.raises(RuntimeError, match="after its block"):
+            late.result()                         # gone, for every number of jobs alike
+        with parallel.in_fork(os.getpid, work=1) as asked:
+            pid = asked.result()
+        assert asked.result() == pid              # asked in the block: kept
 
 
 def test_the_asset_forms_chosen_beside_the_segmentation_are_the_serial_ones(no_thresholds, monkeypatch):
