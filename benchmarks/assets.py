@@ -63,15 +63,16 @@ DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "experiments"))
 
 
-def _coded(frames: np.ndarray, faces: np.ndarray, qp: int,
-           surface: Surface | None = None) -> tuple[EncodeResult, float, object]:
+def _coded(frames: np.ndarray, faces: np.ndarray, qp: int, surface: Surface | None = None,
+           decoded: bool = True) -> tuple[EncodeResult, float, object]:
+    """(result, encode CPU seconds, the decoded stream or None without ``decoded``)."""
     from famc.encoder import mesh_order
     mesh_order._MEMO.clear()              # as a process of its own: no face order searched before
     start = time.process_time()           # CPU: the shared machine's load makes wall time noise
     # jobs=1: process_time counts this process's threads only, not worker processes (same stream).
     r = encode_animation(frames, faces, EncoderConfig(qp=qp, jobs=1), surface=surface)
     seconds = time.process_time() - start
-    return r, seconds, decode(r.data)
+    return r, seconds, decode(r.data) if decoded else None
 
 
 def _crack(decoded: np.ndarray, pairs: np.ndarray, diagonal: float) -> float:
@@ -159,12 +160,17 @@ def main() -> None:
         ratios: list[list[float]] = [[] for _ in coded]
         results: list[tuple] = []                  # (result, decoded) of the first round
         against_old: list[list[tuple[float, int]]] = [[] for _ in coded]
-        r0, _, d0 = _coded(a.frames, a.faces, args.qp)
+        if not coded:
+            continue
+        r0 = d0 = None
         for r in range(args.rounds):
             for i, (row, (label, faces, surface)) in enumerate(coded):
                 # The original right before each variant: the machine's load drifts over minutes.
-                t0 = _coded(a.frames, a.faces, args.qp)[1]
-                got, t, decoded = _coded(row[2].frames, faces, args.qp, surface)
+                # Decoded once, each variant in the first round only (the rest is timing).
+                original, t0, dec = _coded(a.frames, a.faces, args.qp, decoded=r0 is None)
+                if r0 is None:
+                    r0, d0 = original, dec
+                got, t, decoded = _coded(row[2].frames, faces, args.qp, surface, decoded=r == 0)
                 ratios[i].append(t / t0)
                 if old is not None:
                     t_old, bytes_old = old.coded(name, row[0], args.seed, row[1], label, args.qp)
