@@ -34,6 +34,7 @@ from famc.encoder.geometry import quantise_first_frame
 from famc.encoder.layout import Layout, plan
 from famc.encoder.levels import level_for
 from famc.encoder.mesh_order import order_faces
+from famc.encoder.part_order import part_order, renumbered
 from famc.encoder.progress import Progress, as_progress
 from famc.encoder.representable import (Grid, check_coefficients, check_levels, check_reach,
                                         check_reconstruction)
@@ -223,6 +224,10 @@ def build_model(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, fps: 
     centroids = process.part_centroids(q1, labels, K)
     A = transforms.fit_part_transforms(grid, q1, labels, K, centroids)
     tq = transforms.quantise_transforms(A, cfg.linear_bits, cfg.translation_bits)
+    # The part tree follows the numbering, which is free (encoder/part_order.py).
+    order = part_order(faces, labels, K, tq, process.identity_transforms(centroids, cfg.linear_bits,
+                                                                         cfg.translation_bits), centroids)
+    labels, centroids, A, tq = renumbered(labels, order), centroids[order], A[:, order], tq[:, order]
     seq = _sequence_header(F, V, len(faces), cfg, K, fps, layout)
     ctx = DecodingContext()
     ctx.remember(UnitType.SEQUENCE_HEADER, seq)

@@ -83,8 +83,9 @@ def renumbered(model: Any, tq: np.ndarray, cfg: Any, other: Layout, frames: Any)
     """``(model, tq)`` of ``model`` (built on ``model.layout``) in ``other``'s coded vertex order.
 
     Nothing the fit computes depends on the numbering but through the order of
-    its sums: the partition is the same groups (renumbered by first
-    appearance, as ``build_model`` numbers a given partition), the
+    its sums: the partition is the same groups with the same part numbers
+    (``build_model`` numbers the parts from the partition and the motion,
+    not from the vertex order: :mod:`famc.encoder.part_order`), the
     centroids are integers (8.2), the transforms are per part, and each
     vertex's weights are fitted, pruned and eliminated from its own normal
     equations over its own candidates (:func:`famc.encoder.skinning.sparsify`).
@@ -103,36 +104,22 @@ def renumbered(model: Any, tq: np.ndarray, cfg: Any, other: Layout, frames: Any)
     from famc.bitstream.stream import DecodingContext
     from famc.encoder.asset_mesh import coded_surface
     from famc.encoder.framesource import GridFrames, as_source
-    from famc.encoder.pipeline import _given_partition, _Model
+    from famc.encoder.pipeline import _Model
     output_faces, asset = coded_surface(other, cfg)
     here = model.layout.coded_index[other.kept]         # model's vertex of each of other's
     if not _same_triangles(model.mesh.coded_faces, here[other.welded(output_faces)]):
         return None
-    old = np.asarray(model.skin.labels)[here]
-    labels, K = _given_partition(old, here.size)
-    part = np.empty(K, dtype=np.int64)
-    part[old] = labels                                  # model's part k is part[k] here
+    labels = np.asarray(model.skin.labels)[here]        # the parts keep their numbers
     ctx = DecodingContext()
     ctx.remember(UnitType.SEQUENCE_HEADER, copied(model.ctx.seq))
     m = model.mesh
     mesh = MeshPayload(ctx=ctx, origin=list(m.origin), step=m.step, position_bits=m.position_bits,
                        faces=output_faces, q1=np.asarray(m.q1)[here], **asset)
     ctx.remember(UnitType.MESH, mesh)
-    skin = _renumbered_skin(model.skin, here, part, labels, ctx)
+    skin = _renumbered_skin(model.skin, here, np.arange(model.skin.num_parts), labels, ctx)
     ctx.remember(UnitType.SKINNING_MODEL, skin)
     grid = GridFrames(as_source(frames), model.grid.origin, model.grid.step)
-    twin = _Model(ctx, mesh, skin, _by_part(model.centroids, part, 0), grid,
-                  _by_part(model.transforms, part, 1), model.geometry, other)
-    return twin, _by_part(tq, part, 1)
-
-
-def _by_part(values: np.ndarray, part: np.ndarray, axis: int) -> np.ndarray:
-    """``values`` with part ``k`` along ``axis`` moved to ``part[k]``."""
-    out = np.empty_like(values)
-    index = [slice(None)] * values.ndim
-    index[axis] = part
-    out[tuple(index)] = values
-    return out
+    return _Model(ctx, mesh, skin, model.centroids, grid, model.transforms, model.geometry, other), tq
 
 
 def _renumbered_skin(skin: Any, here: np.ndarray, part: np.ndarray, labels: np.ndarray, ctx: Any) -> Any:
