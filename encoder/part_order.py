@@ -16,8 +16,11 @@ would pick) is what its parent predicts; a parent p costs part k the proxy
 ``Σ log2(1 + |innovation_k − w/2 · innovation_p|)`` at the better weight w of
 each parameter class, 0 (as if it had none) or 2.  From the part that loses least
 by having no parent, each step places one of the parts adjacent to those
-placed, whose parent under the normative rule is then known; :data:`RULES`
-are three ways of picking it, each numbering is priced by the coder's own walk
+placed, whose parent under the normative rule is then known; when none is
+adjacent (a new component of the part graph: chicken's 60 parts make 16) the
+rule gives the next part the last one as parent, so the part it predicts best
+comes next (:func:`_component_start`).  :data:`RULES` are three ways of
+picking among adjacent ones, each numbering is priced by the coder's own walk
 (:func:`famc.bitstream.transform_coding.count_transforms`) and the cheapest is
 kept.  Every choice depends on the partition and the motion only, never on
 the vertex numbering (equal costs are decided by part size, then centroid).
@@ -37,8 +40,12 @@ from famc.encoder.transforms import ENTRY_CLASS, choose_modes, transform_residua
 
 #: Frames of the innovation the pair costs are measured on (evenly spaced beyond this).
 MAX_COST_FRAMES = 512
+#: (12, 3) one-hot parameter class of each transform entry (7.4.3.3).
+_CLASS_OF_ENTRY = (ENTRY_CLASS[:, None] == np.arange(tk.NUM_CLASSES)[None, :]).astype(np.float64)
 #: Values of the pair innovations held at once (float64: 32 MB).
 PAIR_BLOCK = 1 << 22
+#: Parts a new component's first part is chosen among (the nearest, see _component_start).
+MAX_START_CANDIDATES = 64
 #: Parent innovation weights of 7.4.3.2 a pair cost tries besides 0: those the encoder codes
 #: with (1 too made the numbering cost more on cow and dance); the pricing codes with the largest.
 WEIGHTS = tuple(w for w in WEIGHT_CANDIDATES if w > 0)
@@ -72,14 +79,14 @@ def innovations(tq: np.ndarray, ident: np.ndarray, modes: np.ndarray) -> np.ndar
 
 
 def _class_cost(r: np.ndarray) -> np.ndarray:
-    """(..., 3): Σ log2(1 + |r|) of each parameter class over frames and the class's entries."""
-    c = np.log2(1.0 + np.abs(r))
-    return np.stack([c[..., ENTRY_CLASS == k].sum(axis=(0, -1)) for k in range(tk.NUM_CLASSES)], axis=-1)
+    """(..., 3): Σ log2(1 + |r|) of each parameter class over frames (axis 0) and the class's
+    entries (the last axis)."""
+    return np.log2(1.0 + np.abs(r)).sum(axis=0) @ _CLASS_OF_ENTRY
 
 
 def pair_costs(inn: np.ndarray, child: np.ndarray, par: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``(alone (K,), given (E,))``: the proxy bits of each part without a parent, and of each
-    ``child[i]`` with ``par[i]`` as parent at the best weight of each class."""
+    """``(alone (K, 3), given (E,))``: the proxy bits of each part's classes without a parent,
+    and of each ``child[i]`` with ``par[i]`` as parent at the best weight of each class."""
     alone = _class_cost(inn)                                 # (K, 3)
     given = alone[child].copy()
     step = max(1, PAIR_BLOCK // max(1, inn.shape[0] * inn.shape[2]))
@@ -87,14 +94,16 @@ def pair_costs(inn: np.ndarray, child: np.ndarray, par: np.ndarray) -> tuple[np.
         c, p = child[a:a + step], par[a:a + step]
         for w in WEIGHTS:
             np.minimum(given[a:a + step], _class_cost(inn[:, c] - 0.5 * w * inn[:, p]), out=given[a:a + step])
-    return alone.sum(axis=1), given.sum(axis=1)
+    return alone, given.sum(axis=1)
 
 
 @dataclass
 class PartGraph:
     """The adjacency of the parts as lists by child (``par[start[k]:start[k + 1]]`` the
     neighbours of k, with the shared edges ``count`` and the cost of k under each), each
-    part's cost alone, under its best neighbour, and its rank among equal costs."""
+    part's cost alone, under its best neighbour, its rank among equal costs, the
+    innovations (N', K, 12) the costs were measured on (and the cost alone by class), and its
+    centroid."""
     start: np.ndarray
     par: np.ndarray
     count: np.ndarray
@@ -102,6 +111,9 @@ class PartGraph:
     alone: np.ndarray
     best: np.ndarray
     tie: np.ndarray
+    inn: np.ndarray
+    alone3: np.ndarray
+    centroid: np.ndarray
 
     @property
     def num_parts(self) -> int:
@@ -115,7 +127,8 @@ def part_graph(faces: np.ndarray, labels: np.ndarray, K: int, inn: np.ndarray,
     child, par, count = np.concatenate([k, j]), np.concatenate([j, k]), np.concatenate([n, n])
     by_child = np.argsort(child, kind="stable")
     child, par, count = child[by_child], par[by_child], count[by_child]
-    alone, cost = pair_costs(inn, child, par)
+    alone3, cost = pair_costs(inn, child, par)
+    alone = alone3.sum(axis=1)
     start = np.searchsorted(child, np.arange(K + 1))
     best = alone.copy()
     if child.size:
@@ -124,7 +137,7 @@ def part_graph(faces: np.ndarray, labels: np.ndarray, K: int, inn: np.ndarray,
     size = np.bincount(np.asarray(labels, dtype=np.int64), minlength=K)
     tie = np.empty(K, dtype=np.int64)
     tie[np.lexsort((c[:, 2], c[:, 1], c[:, 0], -size))] = np.arange(K)
-    return PartGraph(start, par, count, cost, alone, best, tie)
+    return PartGraph(start, par, count, cost, alone, best, tie, inn, alone3, c.astype(np.float64))
 
 
 def greedy_order(g: PartGraph, rule: str) -> np.ndarray:
@@ -153,10 +166,24 @@ def greedy_order(g: PartGraph, rule: str) -> np.ndarray:
         if cand.size:
             keys = RULES[rule](g.alone[cand], p_cost[cand], p_cost[cand] - g.best[cand])
             nxt = int(cand[np.lexsort((g.tie[cand],) + keys)[0]])
-        else:                                      # a new component of the part graph
-            rest = np.flatnonzero(~placed)
-            nxt = int(rest[np.argmin(g.tie[rest])])
+        else:                                      # a new component: its parent is the last placed
+            nxt = _component_start(g, np.flatnonzero(~placed), int(order[pos]))
     return order
+
+
+def _component_start(g: PartGraph, rest: np.ndarray, last: int) -> int:
+    """The unplaced part to number after ``last`` when none is adjacent to the parts placed:
+    7.4.3.1 gives it ``last`` as parent, so the one ``last`` predicts best (most proxy bits
+    saved against having no parent), among the MAX_START_CANDIDATES nearest to ``last``'s
+    centroid (thousands of components, a soup or loose pieces, would cost K² otherwise)."""
+    if rest.size > MAX_START_CANDIDATES:
+        d = np.square(g.centroid[rest] - g.centroid[last]).sum(axis=1)
+        rest = rest[np.argpartition(d, MAX_START_CANDIDATES)[:MAX_START_CANDIDATES]]
+    # Per class the bits saved against no parent, 0 where the parent does not help (exactly:
+    # float noise must not decide between parts it does not help).
+    saved = np.minimum(_class_cost(g.inn[:, rest] - 0.5 * max(WEIGHTS) * g.inn[:, [last]]) - g.alone3[rest],
+                       0.0).sum(axis=1)
+    return int(rest[np.lexsort((g.tie[rest], saved))[0]])
 
 
 def _adopt(g: PartGraph, m: int, new: int, p_count: np.ndarray, p_cost: np.ndarray) -> None:
@@ -188,7 +215,8 @@ def part_order(faces: np.ndarray, labels: np.ndarray, K: int, tq: np.ndarray, id
     g = part_graph(faces, labels, K, innovations(tq, ident, modes), centroids)
     weights = np.full(tk.NUM_CLASSES, max(WEIGHTS), dtype=np.int64)
     best, best_bits = None, np.inf
-    for rule in RULES:
+    # Without adjacent parts no step has a choice the rules tell apart.
+    for rule in RULES if g.par.size else list(RULES)[:1]:
         order = greedy_order(g, rule)
         if best is not None and np.array_equal(order, best):
             continue

@@ -10,14 +10,15 @@ the OBJ's vertex order and ``--perms`` random ones (qp 30) with the parts number
 first vertex (``part_order`` replaced by the identity) and by ``part_order``, and prints
 the stream and ``segment_transforms( )`` bytes.
 
-Measured 2026-12-21 on 8b1fc01 (chicken, 60 parts in every order; stream / transforms bytes)::
+Measured 2026-12-21 (chicken, 60 parts in every order; stream / transforms bytes)::
 
     numbering      OBJ order          random orders 0, 1, 2
     first vertex   106898 / 83821     119563 / 90007, 117652 / 88062, 117789 / 88174
-    part_order     105790 / 82711     112457 / 82941, 112309 / 82711, 112346 / 82711
+    part_order     102408 / 79323     109071 / 79550, 108912 / 79323, 109077 / 79550
 
 (The encoder before part_order gave 106989 / 83926 on the OBJ order: its vertex-order
-twin renumbered the parts by first vertex again.)  The random orders' streams stay larger (their first frame and faces code worse in a
+twin renumbered the parts by first vertex again.  part_order without the choice of each
+component's first part, 8b1fc01, gave 105790 / 82711.)  The random orders' streams stay larger (their first frame and faces code worse in a
 random numbering); their transforms no longer do.  Imposing the numbering one random
 order gave on the OBJ order's encode reproduced its transforms (86.7 kB against 83.7):
 the tree, not the fit, is what moved.

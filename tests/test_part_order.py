@@ -109,3 +109,19 @@ def test_separate_components_are_all_numbered():
 def test_two_parts_keep_their_numbers():
     faces, labels, K, tq, ident, centroids = _model(articulated_chain(segments=2, frames=10))
     assert np.array_equal(po.part_order(faces, labels, K, tq, ident, centroids), np.arange(2))
+
+
+def test_a_new_component_starts_at_the_part_the_last_one_predicts_best():
+    """7.4.3.1 gives a part without a lower neighbour the previous part as parent: of the parts
+    left, the one whose innovation the last part's predicts is numbered next."""
+    rng = np.random.default_rng(4)
+    inn = rng.normal(0.0, 40.0, size=(30, 4, 12)).round()
+    inn[:, 2] = inn[:, 0]
+    alone3 = po._class_cost(inn)
+    alone = alone3.sum(axis=1)
+    empty = np.zeros(0, dtype=np.int64)
+    g = po.PartGraph(np.zeros(5, dtype=np.int64), empty, empty, np.zeros(0), alone, alone.copy(),
+                     np.arange(4), inn, alone3, np.zeros((4, 3)))
+    assert po._component_start(g, np.array([1, 2, 3]), 0) == 2
+    # no part gains from a neighbour (there is none): the root is the first by tie, part 0
+    assert np.array_equal(po.greedy_order(g, "regret")[:2], [0, 2])
