@@ -242,9 +242,11 @@ def after_face(faces, f, head, nxt, cache, fill):
 
 @inline_jit
 def _corner(mode, st, data, out, ctx, acc, trace, faces, f, j, head, nxt, cache, fill, cand,
-            last_new, num_vertices, info):
+            seen, last_new, num_vertices, info):
     """The vertex index of corner j of face f (7.2.2, 8.1.1): face_adj_idx, else
-    face_cache_hit_flag and face_cache_idx or face_new_delta.  -1 after a decoding error."""
+    face_cache_hit_flag and face_cache_idx or face_new_delta.  -1 after a decoding error.
+    Encoding and counting, a vertex not ``seen`` yet is in no face, hence not in the cache:
+    its position (``fill``, a miss) is known without scanning it."""
     v = faces[f, j] if mode != SINK_DECODE else -1
     if j > 0:
         n = candidates(faces, head, nxt, j, faces[f, 0], faces[f, 1], cand)
@@ -255,7 +257,7 @@ def _corner(mode, st, data, out, ctx, acc, trace, faces, f, j, head, nxt, cache,
             if p < n:
                 return cand[p]
     g = 0 if j == 0 else 1
-    p = find_index(cache, fill, v) if mode != SINK_DECODE else 0
+    p = (find_index(cache, fill, v) if seen[v] != 0 else fill) if mode != SINK_DECODE else 0
     hit = 0
     if fill > 0:       # inferred 0 when the cache is empty
         hit = _flag(mode, st, data, out, ctx, acc, trace, CTX_HIT + g, 1 if p < fill else 0, EL_HIT, f, j)
@@ -333,7 +335,7 @@ def walk_face(mode, st, data, out, ctx, acc, trace, faces, f, fan, fan_ctx, head
             j0 = 2
     for j in range(j0, 3):
         v = _corner(mode, st, data, out, ctx, acc, trace, faces, f, j, head, nxt, cache, fill, cand,
-                    last_new, num_vertices, info)
+                    seen, last_new, num_vertices, info)
         if v < 0:
             return last_new
         if mode == SINK_DECODE:
