@@ -175,7 +175,8 @@ def _component_start(g: PartGraph, rest: np.ndarray, last: int) -> int:
     """The unplaced part to number after ``last`` when none is adjacent to the parts placed:
     7.4.3.1 gives it ``last`` as parent, so the one ``last`` predicts best (most proxy bits
     saved against having no parent), among the MAX_START_CANDIDATES nearest to ``last``'s
-    centroid (thousands of components, a soup or loose pieces, would cost K² otherwise)."""
+    centroid (thousands of components, a soup or loose pieces, would cost K² otherwise; parts
+    at exactly the 64th distance are cut in array order, the one residue of the old numbers)."""
     if rest.size > MAX_START_CANDIDATES:
         d = np.square(g.centroid[rest] - g.centroid[last]).sum(axis=1)
         rest = rest[np.argpartition(d, MAX_START_CANDIDATES)[:MAX_START_CANDIDATES]]
