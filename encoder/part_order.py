@@ -14,13 +14,14 @@ one partition of chicken cost 83.7 kB of transforms in one vertex numbering and
 transforms less their prediction along time, 7.4.3.2, at the modes the coder
 would pick) is what its parent predicts; a parent p costs part k the proxy
 ``Σ log2(1 + |innovation_k − w/2 · innovation_p|)`` at the better weight w of
-each parameter class, 0 (as if it had none) or 2.  From the part that loses least
-by having no parent, each step places one of the parts adjacent to those
-placed, whose parent under the normative rule is then known; when none is
-adjacent (a new component of the part graph: chicken's 60 parts make 16) the
-rule gives the next part the last one as parent, so the part it predicts best
-comes next (:func:`_component_start`).  :data:`RULES` are three ways of
-picking among adjacent ones, each numbering is priced by the coder's own walk
+each parameter class, 0 (as if it had none) or 2.  From a root (the part that
+loses least by having no parent, or the largest part), each step places one
+of the parts adjacent to those placed, whose parent under the normative rule
+is then known; when none is adjacent (a new component of the part graph:
+chicken's 60 parts make 16) the rule gives the next part the last one as
+parent, so the part it predicts best comes next (:func:`_component_start`).
+:data:`RULES` are three ways of picking among adjacent ones; the six
+numberings (:func:`numberings`) are priced by the coder's own walk
 (:func:`famc.bitstream.transform_coding.count_transforms`) and the cheapest is
 kept.  Every choice depends on the partition and the motion only, never on
 the vertex numbering (equal costs are decided by part size, then centroid).
@@ -44,6 +45,8 @@ MAX_COST_FRAMES = 512
 _CLASS_OF_ENTRY = (ENTRY_CLASS[:, None] == np.arange(tk.NUM_CLASSES)[None, :]).astype(np.float64)
 #: Values of the pair innovations held at once (float64: 32 MB).
 PAIR_BLOCK = 1 << 22
+#: Components of the part graph above which one numbering is priced, not six (numberings).
+MAX_COMPONENTS = 64
 #: Parts a new component's first part is chosen among (the nearest, see _component_start).
 MAX_START_CANDIDATES = 64
 #: Parent innovation weights of 7.4.3.2 a pair cost tries besides 0: those the encoder codes
@@ -140,8 +143,30 @@ def part_graph(faces: np.ndarray, labels: np.ndarray, K: int, inn: np.ndarray,
     return PartGraph(start, par, count, cost, alone, best, tie, inn, alone3, c.astype(np.float64))
 
 
-def greedy_order(g: PartGraph, rule: str) -> np.ndarray:
-    """(K,) the old part of each new number: the greedy of the module docstring under ``rule``."""
+def numberings(g: PartGraph) -> list[tuple[str, int | None]]:
+    """The (rule, root) of the numberings priced: every rule from the part that loses least by
+    having no parent (None) and from the largest part (on dance 0.25 % fewer bytes).  Only
+    the first when the part graph has more than MAX_COMPONENTS components (a soup: each
+    numbering then costs a choice of start per component, and no step between them has a
+    choice the rules tell apart)."""
+    if _components(g) > MAX_COMPONENTS:
+        return [(next(iter(RULES)), None)]
+    return [(rule, root) for rule in RULES for root in (None, int(np.argmin(g.tie)))]
+
+
+def _components(g: PartGraph) -> int:
+    """Connected components of the part graph."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    K = g.num_parts
+    child = np.repeat(np.arange(K), np.diff(g.start))
+    adjacency = coo_matrix((np.ones(child.size), (child, g.par)), shape=(K, K))
+    return int(connected_components(adjacency, directed=False)[0])
+
+
+def greedy_order(g: PartGraph, rule: str, root: int | None = None) -> np.ndarray:
+    """(K,) the old part of each new number: the greedy of the module docstring under ``rule``,
+    from ``root`` (None: the part that loses least by having no parent)."""
     K = g.num_parts
     placed = np.zeros(K, dtype=bool)
     # Per unplaced part: the shared edges with its parent so far (the placed neighbour of most,
@@ -150,7 +175,7 @@ def greedy_order(g: PartGraph, rule: str) -> np.ndarray:
     p_cost = g.alone.copy()
     frontier = np.zeros(K, dtype=bool)
     order = np.empty(K, dtype=np.int64)
-    nxt = int(np.lexsort((g.tie, g.alone - g.best))[0])     # loses least by having no parent
+    nxt = int(np.lexsort((g.tie, g.alone - g.best))[0]) if root is None else root
     for pos in range(K):
         order[pos] = nxt
         placed[nxt] = True
@@ -206,7 +231,7 @@ def renumbered(labels: np.ndarray, order: np.ndarray) -> np.ndarray:
 
 def part_order(faces: np.ndarray, labels: np.ndarray, K: int, tq: np.ndarray, ident: np.ndarray,
                centroids: np.ndarray) -> np.ndarray:
-    """(K,) the old part of each new part number: of the :data:`RULES`' numberings, the one whose
+    """(K,) the old part of each new part number: of the :func:`numberings`, the one whose
     ``tq`` (N, K, 12) codes smallest as one segment (``ident`` (K, 12) its first frame's
     prediction, the modes of :func:`~famc.encoder.transforms.choose_modes`, the largest weight)."""
     if K < 3:
@@ -216,9 +241,8 @@ def part_order(faces: np.ndarray, labels: np.ndarray, K: int, tq: np.ndarray, id
     g = part_graph(faces, labels, K, innovations(tq, ident, modes), centroids)
     weights = np.full(tk.NUM_CLASSES, max(WEIGHTS), dtype=np.int64)
     best, best_bits = None, np.inf
-    # Without adjacent parts no step has a choice the rules tell apart.
-    for rule in RULES if g.par.size else list(RULES)[:1]:
-        order = greedy_order(g, rule)
+    for rule, root in numberings(g):
+        order = greedy_order(g, rule, root)
         if best is not None and np.array_equal(order, best):
             continue
         parent = part_parents(faces, renumbered(labels, order), K)

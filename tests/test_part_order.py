@@ -54,12 +54,13 @@ def test_the_numbering_does_not_depend_on_the_vertex_or_part_numbers(name):
 
 
 @pytest.mark.parametrize("name", SAMPLES)
-def test_the_numbering_is_the_cheapest_of_the_rules_and_a_permutation(name):
+def test_the_numbering_is_the_cheapest_of_the_rules_and_roots_and_a_permutation(name):
     faces, labels, K, tq, ident, centroids = _model(SAMPLES[name]())
     order = po.part_order(faces, labels, K, tq, ident, centroids)
     assert np.array_equal(np.sort(order), np.arange(K))
     g = po.part_graph(faces, labels, K, po.innovations(tq, ident, choose_modes(tq, ident)), centroids)
-    prices = [_bits(faces, labels, K, tq, ident, po.greedy_order(g, rule)) for rule in po.RULES]
+    assert len(po.numberings(g)) == 2 * len(po.RULES)
+    prices = [_bits(faces, labels, K, tq, ident, po.greedy_order(g, rule, root)) for rule, root in po.numberings(g)]
     assert _bits(faces, labels, K, tq, ident, order) == min(prices)
 
 
@@ -125,3 +126,17 @@ def test_a_new_component_starts_at_the_part_the_last_one_predicts_best():
     assert po._component_start(g, np.array([1, 2, 3]), 0) == 2
     # no part gains from a neighbour (there is none): the root is the first by tie, part 0
     assert np.array_equal(po.greedy_order(g, "regret")[:2], [0, 2])
+
+
+def test_a_soup_of_parts_is_numbered_once():
+    """More components than MAX_COMPONENTS: one numbering, not six (each would choose a start
+    for every component)."""
+    rng = np.random.default_rng(2)
+    K = po.MAX_COMPONENTS + 6
+    inn = rng.normal(0.0, 10.0, size=(8, K, 12)).round()
+    alone3 = po._class_cost(inn)
+    empty = np.zeros(0, dtype=np.int64)
+    g = po.PartGraph(np.zeros(K + 1, dtype=np.int64), empty, empty, np.zeros(0), alone3.sum(axis=1),
+                     alone3.sum(axis=1), np.arange(K), inn, alone3, rng.normal(size=(K, 3)))
+    assert po.numberings(g) == [("regret", None)]
+    assert np.array_equal(np.sort(po.greedy_order(g, "regret")), np.arange(K))
