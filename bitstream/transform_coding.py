@@ -26,7 +26,7 @@ from famc.bitstream.errors import BitstreamError
 from famc.bitstream.process import identity_transforms, part_centroids
 from famc.bitstream.units import UnitType
 
-__all__ = ["TransformCodec", "NUM_CONTEXTS", "transform_limits", "segment_sizes", "part_parents",
+__all__ = ["TransformCodec", "NUM_CONTEXTS", "transform_limits", "segment_sizes", "part_parents", "part_edge_counts",
            "PRE_CTX_STATE", "encode_transforms", "decode_transforms",
            "count_transforms"]
 
@@ -93,6 +93,17 @@ def _identity(s: Any, K: int) -> np.ndarray:
     return identity_transforms(part_centroids(q1, labels, K), bl, bt)
 
 
+def part_edge_counts(faces: np.ndarray, labels: np.ndarray, K: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """7.4.3.1: the part graph as ``(j, k, count)`` with j < k, by k then j: each edge (i0, i1),
+    (i1, i2), (i2, i0) of each face whose two vertices lie in parts j and k counts once."""
+    lf = np.asarray(labels, dtype=np.int64)[np.asarray(faces, dtype=np.int64).reshape(-1, 3)]
+    a, b = lf.ravel(), np.roll(lf, -1, axis=1).ravel()
+    cut = a != b
+    hi, lo = np.maximum(a[cut], b[cut]), np.minimum(a[cut], b[cut])
+    keys, counts = np.unique(hi * K + lo, return_counts=True)
+    return keys % K, keys // K, counts.astype(np.int64)
+
+
 def part_parents(faces: np.ndarray, labels: np.ndarray, K: int) -> np.ndarray:
     """7.4.3.1: the (K,) int64 tree of the part graph, ``-1 <= parent[k] < k``.
 
@@ -103,12 +114,7 @@ def part_parents(faces: np.ndarray, labels: np.ndarray, K: int) -> np.ndarray:
     are decoded in the order 0..K-1, so a part's parent is decoded before it
     in every frame.
     """
-    lf = np.asarray(labels, dtype=np.int64)[np.asarray(faces, dtype=np.int64).reshape(-1, 3)]
-    a, b = lf.ravel(), np.roll(lf, -1, axis=1).ravel()
-    cut = a != b
-    hi, lo = np.maximum(a[cut], b[cut]), np.minimum(a[cut], b[cut])
-    keys, counts = np.unique(hi * K + lo, return_counts=True)
-    hi, lo = keys // K, keys % K
+    lo, hi, counts = part_edge_counts(faces, labels, K)
     order = np.lexsort((lo, -counts, hi))          # by part, then most edges, then lowest index
     hi, lo = hi[order], lo[order]
     first = np.ones(hi.size, dtype=bool)

@@ -35,7 +35,7 @@ import numpy as np
 
 from famc.bitstream import transform_kernels as tk
 from famc.bitstream.cabac.engine import init_contexts
-from famc.bitstream.transform_coding import PRE_CTX_STATE, count_transforms, part_parents
+from famc.bitstream.transform_coding import PRE_CTX_STATE, count_transforms, part_edge_counts, part_parents
 from famc.encoder.transform_rdo import WEIGHT_CANDIDATES
 from famc.encoder.transforms import ENTRY_CLASS, choose_modes, transform_residuals
 
@@ -60,16 +60,6 @@ RULES: dict[str, Callable[[np.ndarray, np.ndarray, np.ndarray], tuple[np.ndarray
     "cheapest": lambda alone, cost, regret: (regret, cost),
     "gain": lambda alone, cost, regret: (-(alone - cost),),
 }
-
-
-def edge_counts(faces: np.ndarray, labels: np.ndarray, K: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The part graph as pairs ``(j, k, count)``, j < k: the face edges whose two vertices lie in
-    parts j and k (the edges 7.4.3.1 counts)."""
-    lf = np.asarray(labels, dtype=np.int64)[np.asarray(faces, dtype=np.int64).reshape(-1, 3)]
-    a, b = lf.ravel(), np.roll(lf, -1, axis=1).ravel()
-    cut = a != b
-    keys, counts = np.unique(np.minimum(a[cut], b[cut]) * K + np.maximum(a[cut], b[cut]), return_counts=True)
-    return keys // K, keys % K, counts.astype(np.int64)
 
 
 def innovations(tq: np.ndarray, ident: np.ndarray, modes: np.ndarray) -> np.ndarray:
@@ -103,12 +93,14 @@ def pair_costs(inn: np.ndarray, child: np.ndarray, par: np.ndarray) -> tuple[np.
 @dataclass
 class PartGraph:
     """The adjacency of the parts as lists by child (``par[start[k]:start[k + 1]]`` the
-    neighbours of k, with the shared edges ``count`` and the cost of k under each), each
+    neighbours of k in increasing order, ``mirror`` the entry of k in each neighbour's list,
+    with the shared edges ``count`` and the cost of k under each), each
     part's cost alone, under its best neighbour, its rank among equal costs, the
     innovations (N', K, 12) the costs were measured on (and the cost alone by class), and its
     centroid."""
     start: np.ndarray
     par: np.ndarray
+    mirror: np.ndarray
     count: np.ndarray
     cost: np.ndarray
     alone: np.ndarray
@@ -126,10 +118,12 @@ class PartGraph:
 def part_graph(faces: np.ndarray, labels: np.ndarray, K: int, inn: np.ndarray,
                centroids: np.ndarray) -> PartGraph:
     """The :class:`PartGraph` of the partition ``labels`` over ``faces``."""
-    j, k, n = edge_counts(faces, labels, K)
+    j, k, n = part_edge_counts(faces, labels, K)
     child, par, count = np.concatenate([k, j]), np.concatenate([j, k]), np.concatenate([n, n])
-    by_child = np.argsort(child, kind="stable")
+    by_child = np.lexsort((par, child))
     child, par, count = child[by_child], par[by_child], count[by_child]
+    keys = child * K + par                                   # ascending
+    mirror = np.searchsorted(keys, par * K + child)          # entry (par | child) of each
     alone3, cost = pair_costs(inn, child, par)
     alone = alone3.sum(axis=1)
     start = np.searchsorted(child, np.arange(K + 1))
@@ -140,7 +134,7 @@ def part_graph(faces: np.ndarray, labels: np.ndarray, K: int, inn: np.ndarray,
     size = np.bincount(np.asarray(labels, dtype=np.int64), minlength=K)
     tie = np.empty(K, dtype=np.int64)
     tie[np.lexsort((c[:, 2], c[:, 1], c[:, 0], -size))] = np.arange(K)
-    return PartGraph(start, par, count, cost, alone, best, tie, inn, alone3, c.astype(np.float64))
+    return PartGraph(start, par, mirror, count, cost, alone, best, tie, inn, alone3, c.astype(np.float64))
 
 
 def numberings(g: PartGraph) -> list[tuple[str, int | None]]:
@@ -182,9 +176,13 @@ def greedy_order(g: PartGraph, rule: str, root: int | None = None) -> np.ndarray
         frontier[nxt] = False
         for i in range(g.start[nxt], g.start[nxt + 1]):
             m = g.par[i]
+            # nxt becomes m's parent if it shares more edges with m than m's parent so far
+            # (equal counts keep the earlier one, as 7.4.3.1)
             if not placed[m]:
                 frontier[m] = True
-                _adopt(g, m, nxt, p_count, p_cost)
+                if g.count[i] > p_count[m]:
+                    p_count[m] = g.count[i]
+                    p_cost[m] = g.cost[g.mirror[i]]
         if pos == K - 1:
             break
         cand = np.flatnonzero(frontier)
@@ -210,16 +208,6 @@ def _component_start(g: PartGraph, rest: np.ndarray, last: int) -> int:
     saved = np.minimum(_class_cost(g.inn[:, rest] - 0.5 * max(WEIGHTS) * g.inn[:, [last]]) - g.alone3[rest],
                        0.0).sum(axis=1)
     return int(rest[np.lexsort((g.tie[rest], saved))[0]])
-
-
-def _adopt(g: PartGraph, m: int, new: int, p_count: np.ndarray, p_cost: np.ndarray) -> None:
-    """``new`` just placed becomes the parent of its unplaced neighbour ``m`` if it shares more
-    edges with m than m's parent so far (equal counts keep the earlier one, as 7.4.3.1)."""
-    lo, hi = g.start[m], g.start[m + 1]
-    at = lo + int(np.flatnonzero(g.par[lo:hi] == new)[0])
-    if g.count[at] > p_count[m]:
-        p_count[m] = g.count[at]
-        p_cost[m] = g.cost[at]
 
 
 def renumbered(labels: np.ndarray, order: np.ndarray) -> np.ndarray:

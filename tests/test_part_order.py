@@ -6,7 +6,7 @@ import pytest
 
 from famc.bitstream import process
 from famc.bitstream.cabac.engine import init_contexts
-from famc.bitstream.transform_coding import PRE_CTX_STATE, count_transforms, part_parents
+from famc.bitstream.transform_coding import PRE_CTX_STATE, count_transforms, part_edge_counts, part_parents
 from famc.encoder import part_order as po
 from famc.encoder.samples import affine_parts, articulated_chain
 from famc.encoder.transforms import choose_modes, fit_part_transforms, quantise_transforms
@@ -66,7 +66,7 @@ def test_the_numbering_is_the_cheapest_of_the_rules_and_roots_and_a_permutation(
 
 def test_every_part_of_a_connected_part_graph_gets_a_neighbour_as_parent():
     faces, labels, K, tq, ident, centroids = _model(SAMPLES["wedges"]())
-    j, k, n = po.edge_counts(faces, labels, K)
+    j, k, n = part_edge_counts(faces, labels, K)
     adjacent = set(zip(j.tolist(), k.tolist()))
     order = po.part_order(faces, labels, K, tq, ident, centroids)
     old = np.asarray(order)
@@ -121,7 +121,7 @@ def test_a_new_component_starts_at_the_part_the_last_one_predicts_best():
     alone3 = po._class_cost(inn)
     alone = alone3.sum(axis=1)
     empty = np.zeros(0, dtype=np.int64)
-    g = po.PartGraph(np.zeros(5, dtype=np.int64), empty, empty, np.zeros(0), alone, alone.copy(),
+    g = po.PartGraph(np.zeros(5, dtype=np.int64), empty, empty, empty, np.zeros(0), alone, alone.copy(),
                      np.arange(4), inn, alone3, np.zeros((4, 3)))
     assert po._component_start(g, np.array([1, 2, 3]), 0) == 2
     # no part gains from a neighbour (there is none): the root is the first by tie, part 0
@@ -136,7 +136,7 @@ def test_a_soup_of_parts_is_numbered_once():
     inn = rng.normal(0.0, 10.0, size=(8, K, 12)).round()
     alone3 = po._class_cost(inn)
     empty = np.zeros(0, dtype=np.int64)
-    g = po.PartGraph(np.zeros(K + 1, dtype=np.int64), empty, empty, np.zeros(0), alone3.sum(axis=1),
+    g = po.PartGraph(np.zeros(K + 1, dtype=np.int64), empty, empty, empty, np.zeros(0), alone3.sum(axis=1),
                      alone3.sum(axis=1), np.arange(K), inn, alone3, rng.normal(size=(K, 3)))
     assert po.numberings(g) == [("regret", None)]
     assert np.array_equal(np.sort(po.greedy_order(g, "regret")), np.arange(K))
