@@ -260,3 +260,34 @@ def test_refit_sparse_solve_equals_dense(monkeypatch):
     dense = transforms._solve_normal(G, reg, rhs)
     monkeypatch.setattr(transforms, "SPARSE_UNKNOWNS", 0)
     np.testing.assert_allclose(transforms._solve_normal(G, reg, rhs), dense, rtol=1e-8, atol=1e-10)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_the_canonical_walk_is_the_breadth_first_search_from_each_components_first_vertex(seed: int) -> None:
+    """canonical_walk's one compiled pass over all components equals a graph library's
+    breadth-first order from every unvisited vertex in canonical rank order (neighbours
+    ascending), on meshes with isolated vertices, repeated and degenerate faces."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import breadth_first_order
+
+    from famc.encoder.segmentation.canonical import canonical_vertices, canonical_walk
+    rng = np.random.default_rng(seed)
+    for _ in range(40):
+        V, T = int(rng.integers(1, 80)), int(rng.integers(0, 90))
+        faces = rng.integers(0, V, size=(T, 3))
+        frames = rng.integers(0, 3, size=(2, V, 3)).astype(np.float32)
+        key = canonical_vertices(frames)
+        rank = np.empty(V, dtype=np.int64)
+        rank[key] = np.arange(V)
+        f = rank[faces]
+        e = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
+        g = coo_matrix((np.ones(e.shape[0]), (e[:, 0], e[:, 1])), shape=(V, V))
+        g = (g + g.T).tocsr()
+        g.sort_indices()
+        seen, walk = np.zeros(V, dtype=bool), []
+        for start in range(V):
+            if not seen[start]:
+                order = breadth_first_order(g, start, directed=False, return_predecessors=False)
+                seen[order] = True
+                walk.append(order)
+        assert np.array_equal(canonical_walk(frames, faces), key[np.concatenate(walk)])

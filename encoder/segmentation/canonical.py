@@ -10,6 +10,7 @@ the partition is a function of the positions and the connectivity only.
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 
 def canonical_vertices(frames: np.ndarray) -> np.ndarray:
@@ -35,30 +36,46 @@ def canonical_walk(frames: np.ndarray, faces: np.ndarray) -> np.ndarray:
     neighbours close in the numbering (like an exporter's order), which the
     greedy steps' index tie-breaks are tuned to.
     """
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import breadth_first_order
     V = frames.shape[1]
     key = canonical_vertices(frames)
     rank = np.empty(V, dtype=np.int64)
     rank[key] = np.arange(V)
-    f = rank[faces]
-    e = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]) if f.size else np.zeros((0, 2), np.int64)
-    g = coo_matrix((np.ones(e.shape[0]), (e[:, 0], e[:, 1])), shape=(V, V))
-    g = (g + g.T).tocsr()
-    g.sort_indices()                      # neighbours in canonical rank order
-    seen = np.zeros(V, dtype=bool)
-    walk = []
-    for start in range(V):                # component starts in rank order
+    f = rank[faces].reshape(-1, 3)
+    a = np.concatenate([f[:, 0], f[:, 1], f[:, 2], f[:, 1], f[:, 2], f[:, 0]])
+    b = np.concatenate([f[:, 1], f[:, 2], f[:, 0], f[:, 0], f[:, 1], f[:, 2]])
+    # Each vertex's neighbours in canonical rank order (both directions of every edge).
+    order = np.lexsort((b, a))
+    indptr = np.zeros(V + 1, dtype=np.int64)
+    np.cumsum(np.bincount(a, minlength=V), out=indptr[1:])
+    return key[_breadth_first(indptr, np.ascontiguousarray(b[order], dtype=np.int64), V)]
+
+
+@njit(cache=True)
+def _breadth_first(indptr: np.ndarray, neighbours: np.ndarray, V: int) -> np.ndarray:
+    """Every vertex once: breadth-first from each not yet visited vertex in index order, a
+    vertex's neighbours (``neighbours[indptr[v]:indptr[v + 1]]``, ascending, repeats allowed)
+    in that order — one pass over all components, however many (a soup of 5000 triangles
+    took 5000 graph searches)."""
+    seen = np.zeros(V, dtype=np.bool_)
+    out = np.empty(V, dtype=np.int64)
+    n = 0
+    for start in range(V):
         if seen[start]:
             continue
-        if g.indptr[start + 1] == g.indptr[start]:
-            seen[start] = True
-            walk.append(np.array([start]))
-            continue
-        order = breadth_first_order(g, start, directed=False, return_predecessors=False)
-        seen[order] = True
-        walk.append(order)
-    return key[np.concatenate(walk)]
+        seen[start] = True
+        out[n] = start
+        head = n
+        n += 1
+        while head < n:
+            v = out[head]
+            head += 1
+            for k in range(indptr[v], indptr[v + 1]):
+                w = neighbours[k]
+                if not seen[w]:
+                    seen[w] = True
+                    out[n] = w
+                    n += 1
+    return out
 
 
 def canonical_faces(faces: np.ndarray, rank: np.ndarray) -> np.ndarray:
