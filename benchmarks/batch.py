@@ -202,7 +202,8 @@ def _model_share(obj: str, pc2: str, qp: int) -> tuple[float, float]:
     """
     from famc.encoder.config import from_options
     from famc.encoder.formats import open_animation
-    from famc.encoder.pipeline import encode_animation, local_segments
+    from famc.encoder.pipeline import encode_animation
+    from famc.encoder.segment_coding import local_segments
     marks = {}
 
     def segments(model, cfg):

@@ -202,7 +202,7 @@ def stages(inputs: dict[str, tuple[str, str]], qp: int) -> dict[str, tuple[float
 
     Returns per sequence (CPU seconds of the parts --jobs splits, of the whole encode).
     """
-    from famc.encoder import pipeline, skinning
+    from famc.encoder import pipeline, segment_coding, skinning
     from famc.encoder.config import EncoderConfig
     from famc.encoder.formats import read_animation
     from famc.encoder.segmentation import merging
@@ -220,7 +220,7 @@ def stages(inputs: dict[str, tuple[str, str]], qp: int) -> dict[str, tuple[float
     merging.few_error_rows = timed(merging.few_error_rows, "error rows")
     from famc.encoder.segmentation import removal
     removal.few_error_rows = merging.few_error_rows
-    pipeline.best_segment = timed(pipeline.best_segment, "segments")
+    segment_coding.best_segment = timed(segment_coding.best_segment, "segments")
     # The skinning fit's threaded parts: the normal equations and the per-vertex elimination.
     skinning.normal_equations = timed(skinning.normal_equations, "skinning fit")
     skinning._eliminate = timed(skinning._eliminate, "skinning fit")

@@ -40,7 +40,7 @@ QPS = (24, 30, 36)
 BOUNDS = (0.35, 0.5, 0.7, 1.4, 2.0, 2.8)
 STEPS = (0.7, 1.4)
 POSITIONS = (-1, 1)
-RD_EXPONENT = 0.4      # the encoder's criterion R·D^0.4 (pipeline._RD_EXPONENT)
+RD_EXPONENT = 0.4      # the encoder's criterion R·D^0.4 (segment_coding.RD_EXPONENT)
 
 
 class Sequence:

@@ -153,7 +153,7 @@ def _at_precision(model, tq: np.ndarray, bl_from: int, bl: int, bt_from: int, bt
 
 def _assemble(model, payloads_and_recon, crc: bool, hashes: bool) -> bytes:
     """Units of a stream built segment by segment, with the encoder's hash units."""
-    from famc.encoder.pipeline import assemble_stream
+    from famc.encoder.assembly import assemble_stream
     return assemble_stream(model, payloads_and_recon, crc=crc, hashes=hashes)[0]
 
 
@@ -164,7 +164,8 @@ def _segment_precisions(spec: StreamSpec) -> bytes:
     down per segment, so segment s codes bl = s mod 21 and bt = s mod 9: the
     stream exercises every transform precision the syntax allows.
     """
-    from famc.encoder.pipeline import build_model, encode_segment
+    from famc.encoder.pipeline import build_model
+    from famc.encoder.segment_coding import encode_segment
     s = spec.animation()
     cfg = replace(spec.config, linear_bits=20, translation_bits=8).resolved()
     model, tq, cfg = build_model(s.frames, s.faces, cfg, spec.fps, s.labels if spec.use_sample_labels else None)
@@ -182,7 +183,8 @@ def _segment_precisions(spec: StreamSpec) -> bytes:
 
 def _no_faces(spec: StreamSpec) -> bytes:
     """A stream of ``num_faces`` 0 (a point set; the encoder refuses such input, the syntax allows it)."""
-    from famc.encoder.pipeline import build_model, encode_segment
+    from famc.encoder.pipeline import build_model
+    from famc.encoder.segment_coding import encode_segment
     s = spec.animation()
     faces = np.zeros((0, 3), dtype=np.int64)
     labels = s.labels if spec.use_sample_labels else np.zeros(s.frames.shape[1], dtype=np.int64)

@@ -9,35 +9,33 @@ will.  Every prediction is made from what the decoder will have.
 """
 from __future__ import annotations
 
-import hashlib
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Callable, Generator, Iterable, Iterator, TypeVar
+from typing import Callable, Iterable, Iterator
 
 import numpy as np
 
 from famc.bitstream import process
-from famc.bitstream.headers import DecodedHash, EndOfStream, HashScope, SequenceHeader, decoded_md5
+from famc.bitstream.headers import SequenceHeader
 from famc.bitstream.levels import Profile
-from famc.bitstream.limits import MAX_LINEAR_BITS
 from famc.bitstream.surface import Surface
 from famc.bitstream.payloads import AnimationSegmentPayload, MeshPayload, SkinningModelPayload
-from famc.bitstream.stream import DecodingContext, build_stream
-from famc.bitstream.transform_coding import part_parents
+from famc.bitstream.stream import DecodingContext
 from famc.bitstream.units import UnitType
-from famc.encoder import parallel, residuals, transform_rdo, transforms
+from famc.encoder import parallel, transform_rdo, transforms
 from famc.encoder.config import EncoderConfig
 from famc.encoder.formats import validate_animation, validate_source
 from famc.encoder.framesource import (ColumnFrames, FrameSource, GridFrames, as_source, is_source,
                                      release_freed_memory)
+from famc.encoder.assembly import assemble_stream
 from famc.encoder.geometry import quantise_first_frame
 from famc.encoder.layout import Layout, plan
 from famc.encoder.levels import level_for
 from famc.encoder.mesh_order import order_faces
 from famc.encoder.part_order import part_order, renumbered
 from famc.encoder.progress import Progress, as_progress
-from famc.encoder.representable import (Grid, check_coefficients, check_levels, check_reach,
-                                        check_reconstruction)
+from famc.encoder.representable import Grid, check_reach, check_reconstruction
+from famc.encoder.segment_coding import local_segments
 from famc.encoder.skinning_quant import quantise_skinning
 from famc.encoder.stream_check import SegmentCheck
 
@@ -87,6 +85,10 @@ class _Model:
         skin = self.skin
         return transform_rdo.sensitivities(self.mesh.q1, self.centroids, skin.influences,
                                            skin.weights, skin.weight_bits, 0, 0)
+
+
+#: ``(model, cfg) -> the segments (payload, reconstruction) in order``: how an encode codes them.
+SegmentCoder = Callable[[_Model, EncoderConfig], Iterable[tuple[AnimationSegmentPayload, np.ndarray]]]
 
 
 def _sequence_header(F: int, V: int, T: int, cfg: EncoderConfig, K: int, fps: float | None,
@@ -269,190 +271,6 @@ def _skinning(grid, q1, faces, labels, K, tq, centroids, cfg, ctx) -> SkinningMo
     return SkinningModelPayload(ctx=ctx, **fields_)
 
 
-def encode_segment(model: _Model, tq: np.ndarray, index: int, cfg: EncoderConfig,
-                   linear_bits: int | None = None,
-                   modes: np.ndarray | None = None,
-                   weights: np.ndarray | None = None) -> tuple[AnimationSegmentPayload, np.ndarray]:
-    """One segment's payload and its reconstruction (grid units, int64), as the decoder will get it.
-
-    ``tq`` are the segment's quantised transforms at ``linear_bits`` (default ``cfg``'s),
-    ``modes`` their ``transform_pred_mode`` (default :func:`transforms.choose_modes` of ``tq``),
-    ``weights`` their ``parent_innovation_weight`` (default 0: the temporal prediction alone).
-    """
-    bl = cfg.linear_bits if linear_bits is None else linear_bits
-    first, end = model.ctx.seq.segment_range(index)
-    skin = model.skin
-    if modes is None:
-        modes = transforms.choose_modes(tq, process.identity_transforms(model.centroids, bl,
-                                                                        cfg.translation_bits))
-    P = process.predict(tq, model.mesh.q1, model.centroids, skin.influences, skin.weights,
-                        skin.weight_bits, bl, cfg.translation_bits)
-    # One segment of a large mesh is most of the encoder's memory (each (N, V, 3) array is
-    # 77 MB at 50k vertices × 64 frames): the residual is formed again after the quantiser
-    # rather than kept through it, and the quantiser works in the coefficients' memory.
-    residual = model.grid[first:end] - P
-    coeffs = residuals.forward_dct(residual)
-    check_coefficients(coeffs, residual, model.geometry, first)
-    del residual
-    P = _compact(P)                                 # int32 while the quantiser runs
-    levels = residuals.choose_levels(coeffs, cfg.residual_qstep, cfg.deadzone, model.mesh.coded_faces,
-                                     cfg.rdoq, overwrite=True)
-    del coeffs
-    residual = model.grid[first:end] - P            # the same values as above
-    levels, rebuilt = residuals.refine_levels(levels, residual, cfg.residual_qstep)
-    del residual
-    check_levels(levels, model.geometry, first)
-    payload = AnimationSegmentPayload(ctx=model.ctx, segment_index=index, transform_linear_bits=bl,
-                                      transform_translation_bits=cfg.translation_bits,
-                                      residual_qstep=cfg.residual_qstep, transform_pred_mode=modes,
-                                      parent_innovation_weight=np.zeros(3, np.int64) if weights is None
-                                      else weights, tq=tq, levels=levels)
-    # The decoder's reconstruction (8.3-8.5): the prediction plus the normative inverse DCT
-    # of the final levels, which refine_levels has just computed (column by column, the
-    # same integers as process.reconstruct_segment's; tests/test_streaming.py holds them equal).
-    rebuilt += P
-    return payload, rebuilt
-
-
-def quantised_transforms(model: _Model, A: np.ndarray, bl: int, cfg: EncoderConfig
-                         ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
-    """A segment's ``(tq, transform_pred_mode, parent_innovation_weight)`` at precision ``bl``:
-    rate–distortion optimised along time under the modes and weights returned
-    (:mod:`famc.encoder.transform_rdo`, λ = ``transform_lambda`` · Δ²), or plainly rounded when
-    ``transform_lambda`` is 0 (modes and weights None: :func:`encode_segment` chooses them)."""
-    bt = cfg.translation_bits
-    if cfg.transform_lambda <= 0.0:
-        return transforms.quantise_transforms(A, bl, bt), None, None
-    scaled = np.array(A, dtype=np.float64)
-    scaled[..., :9] *= float(1 << bl)
-    scaled[..., 9:] *= float(1 << bt)
-    S = model.sensitivity.copy()
-    S[:, :9] /= float(4 ** bl)
-    S[:, 9:] /= float(4 ** bt)
-    lam = cfg.transform_lambda * (cfg.residual_qstep / 16.0) ** 2
-    ident = process.identity_transforms(model.centroids, bl, bt)
-    # The coder's part tree (7.4.3.1): the quantiser prices each entry with the contexts it will have.
-    parent = part_parents(model.mesh.coded_faces, model.skin.labels, model.skin.num_parts)
-    return transform_rdo.rdo_quantise(scaled, ident, S, lam, bl, bt, parent=parent)
-
-
-#: Local slope of the rate–distortion curves (rate ∝ KG^-0.8 on the test animations,
-#: docs/codec.md): minimising R·D^0.4 picks the candidate of least rate at equal error.
-_RD_EXPONENT = 0.4
-
-
-def best_segment(model: _Model, A: np.ndarray, index: int,
-                 cfg: EncoderConfig) -> tuple[AnimationSegmentPayload, np.ndarray]:
-    """The segment coded with the transform precision of least R·D^0.4.
-
-    The precision the rate needs depends on the motion: an elastic cow wants
-    coarser linear parts than a running horse, a smooth synthetic wave two or
-    three bits finer than the rule (docs/codec.md).  ``linear_bits`` − 1,
-    ``linear_bits`` and ``linear_bits`` + 1 are coded; when an end of that
-    window wins, the search walks on in its direction (up to
-    ``cfg.linear_bits_walk`` more bits) while the cost falls, so the rule
-    ``position_bits − 5`` only has to be right to within a few bits
-    (:func:`linear_bits_search`).  Each candidate is coded for real
-    (:func:`segment_candidate`), so the choice uses the true rate and distortion.
-    """
-    search = linear_bits_search(cfg)
-    costs: dict[int, float] = {}
-    # Only the best coding so far is kept: a segment's reconstruction is as large as its frames.
-    kept: tuple[float, int, AnimationSegmentPayload, np.ndarray] | None = None
-    try:
-        wanted = next(search)
-        while True:
-            for bl in wanted:
-                if bl not in costs:
-                    cost, payload, recon = segment_candidate(model, A, index, cfg, bl)
-                    costs[bl] = cost
-                    if kept is None or cost < kept[0]:      # ties: the one coded first
-                        kept = (cost, bl, payload, recon)
-                    del payload, recon
-            wanted = search.send(costs)
-    except StopIteration as stop:
-        assert kept is not None and kept[1] == stop.value
-    return chosen_segment(kept[2], kept[3])
-
-
-def linear_bits_search(cfg: EncoderConfig) -> Generator[list[int], dict[int, float], int]:
-    """:func:`best_segment`'s choice of precision, as a generator: it yields the
-    precisions it needs coded next, is sent the costs of every one coded so far,
-    and returns the chosen one.  The window is asked for at once, so ``--jobs``
-    codes its candidates side by side (:func:`famc.encoder.parallel.searched_segments`);
-    the choice is the serial one whatever order the costs arrive in."""
-    centre = cfg.linear_bits
-    walk = cfg.linear_bits_walk
-    lo, hi = max(0, centre - 1 - walk), min(MAX_LINEAR_BITS, centre + 1 + walk)
-    window = sorted({max(0, centre - 1), centre, min(MAX_LINEAR_BITS, centre + 1)})
-    costs = yield window
-    best = min(window, key=costs.__getitem__)       # ties: the lowest precision, as before
-    direction = 1 if best > centre else -1 if best < centre else 0
-    while direction and lo <= best + direction <= hi:
-        step = best + direction
-        if step not in costs:
-            costs = yield [step]
-        if not costs[step] < costs[best]:
-            break
-        best = step
-    return best
-
-
-def segment_candidate(model: _Model, A: np.ndarray, index: int, cfg: EncoderConfig,
-                      bl: int) -> tuple[float, AnimationSegmentPayload, np.ndarray]:
-    """Segment ``index`` coded at transform precision ``bl``: its cost R·D^0.4, payload
-    and reconstruction (levels and reconstruction int32 when they fit: :func:`chosen_segment`
-    gives them back as :func:`encode_segment` returns them)."""
-    from famc.bitstream.stream import write_payload
-    first, end = model.ctx.seq.segment_range(index)
-    done = model.primed.pop((index, bl), None)      # already coded for the same A and cfg?
-    if done is not None and A is model.transforms and done[0] == cfg:
-        payload, recon = done[1:]
-    else:
-        tq, modes, weights = quantised_transforms(model, A[first:end], bl, cfg)
-        payload, recon = encode_segment(model, tq, index, cfg, bl, modes, weights)
-    bits = 8 * len(write_payload(UnitType.ANIMATION_SEGMENT, payload))
-    miss = model.grid[first:end] - recon
-    sse = float(np.square(miss, out=miss).sum())    # in place: the same sum, no second temporary
-    del miss
-    payload.levels = _compact(payload.levels)
-    return bits * max(sse, 1e-12) ** _RD_EXPONENT, payload, _compact(recon)
-
-
-def chosen_segment(payload: AnimationSegmentPayload,
-                   recon: np.ndarray) -> tuple[AnimationSegmentPayload, np.ndarray]:
-    """The candidate :func:`best_segment` returns: its levels int64 again (as the writer's
-    kernels take them)."""
-    payload.levels = np.asarray(payload.levels, dtype=np.int64)
-    return payload, recon
-
-
-def _compact(grid: np.ndarray) -> np.ndarray:
-    """Integer grid positions as int32 when they fit (half the memory of the segment kept
-    while the next candidate is coded; :func:`assemble_stream` reads the same values)."""
-    info = np.iinfo(np.int32)
-    if grid.size and info.min <= int(grid.min()) and int(grid.max()) <= info.max:
-        return grid.astype(np.int32)
-    return grid
-
-
-#: ``(model, cfg) -> the segments (payload, reconstruction) in order``: how an encode codes them.
-SegmentCoder = Callable[[_Model, EncoderConfig], Iterable[tuple[AnimationSegmentPayload, np.ndarray]]]
-
-
-def local_segments(model: _Model, cfg: EncoderConfig) -> Iterator[tuple[AnimationSegmentPayload, np.ndarray]]:
-    """Every segment's :func:`best_segment`, in order, in this process or (``--jobs``) its forks."""
-    seq = model.ctx.seq
-    # Segments are independent once the model is built (7.4): --jobs codes them in parallel.
-    # With a pool, each candidate precision of a segment is a task of its own, so that a
-    # few segments, or uneven ones (dance: 64/64/64/9 frames), still fill every worker.
-    return parallel.searched_segments(
-        lambda i: _trimmed(best_segment(model, model.transforms, i, cfg)),
-        lambda i: linear_bits_search(cfg),
-        lambda i, bl: _trimmed(segment_candidate(model, model.transforms, i, cfg, bl)),
-        chosen_segment, seq.num_segments, model.ctx, work=seq.num_frames * seq.num_vertices)
-
-
 def _asset_layout(frames: np.ndarray, faces: np.ndarray, surface: Surface | None,
                   cfg: EncoderConfig) -> Layout | None:
     """The Asset-profile layout of the input, or None when Main codes it as it is."""
@@ -577,16 +395,6 @@ def encode_animation(frames: np.ndarray | FrameSource, faces: np.ndarray, cfg: E
     return result
 
 
-_Coded = TypeVar("_Coded", bound=tuple)
-
-
-def _trimmed(segment: _Coded) -> _Coded:
-    """``segment`` (or a candidate), its coding's freed temporaries given back first
-    (:func:`release_freed_memory`)."""
-    release_freed_memory()
-    return segment
-
-
 def _both(check: Callable[[int, np.ndarray], None],
           more: Callable[[int, np.ndarray], None] | None) -> Callable[[int, np.ndarray], None]:
     """``check``, then the caller's ``more``: a segment is handed over once it is checked."""
@@ -634,75 +442,3 @@ def verified(result: EncodeResult, frames: np.ndarray) -> EncodeResult:
     """
     result.max_error = check_reconstruction(frames, result.reconstruction, result.geometry)
     return result
-
-
-def assemble_stream(model: _Model, segments: Iterable[tuple[AnimationSegmentPayload, np.ndarray]], *,
-                    crc: bool = True, hashes: bool = True,
-                    on_segment: Callable[[int, np.ndarray], None] | None = None
-                    ) -> tuple[bytes, np.ndarray | None, str, dict[str, int], dict[str, int]]:
-    """The stream of ``model``'s sequence-level units and the coded ``segments`` (in order).
-
-    Each segment comes with its grid reconstruction; returns the stream, the
-    reconstructed positions (F, V, 3) float32 and their MD5 (hex), the bytes
-    per unit type and the bits per bulk CABAC structure.  With ``hashes``, a decoded-output MD5
-    follows every segment and the whole animation.  Each unit is serialised as
-    it comes, so only the bytes of the segments stay.  With ``on_segment``, the
-    reconstruction is not kept (None is returned in its place): each segment's
-    positions go to ``on_segment(first frame, positions)`` instead, and the MD5
-    is accumulated.
-    """
-    seq = model.ctx.seq
-    out = _Units(crc)
-    for unit in [(UnitType.SEQUENCE_HEADER, seq), (UnitType.MESH, model.mesh),
-                 (UnitType.SKINNING_MODEL, model.skin)]:
-        out.add(*unit)
-    layout = model.layout
-    V_out = seq.num_vertices if layout is None else layout.num_output_vertices
-    recon = np.empty((seq.num_frames, V_out, 3), dtype=np.float32) if on_segment is None else None
-    md5 = hashlib.md5()             # 7.5 over every frame: the same bytes as decoded_md5(recon)
-    origin = np.array([process.float32_from_bits(b) for b in model.mesh.origin])
-    step = process.float32_from_bits(model.mesh.step)
-    for index, (payload, q) in enumerate(segments):
-        first, end = seq.segment_range(index)
-        positions = process.grid_to_positions(q, origin, step)
-        positions = np.ascontiguousarray(positions if layout is None else layout.expand(positions),
-                                         dtype=np.float32)
-        if recon is not None:
-            recon[first:end] = positions
-        else:
-            on_segment(first, positions)
-        md5.update(positions.astype("<f4", copy=False).tobytes())
-        out.add(UnitType.ANIMATION_SEGMENT, payload)
-        if hashes:
-            out.add(UnitType.DECODED_HASH, DecodedHash(
-                hash_scope=int(HashScope.SEGMENT), segment_index=index,
-                hash_value=decoded_md5(positions)))
-    digest = md5.digest()
-    if hashes:
-        out.add(UnitType.DECODED_HASH, DecodedHash(hash_value=digest))
-    out.add(UnitType.END_OF_STREAM, EndOfStream())
-    data, sizes, blocks = out.finish()
-    return data, recon, digest.hex(), sizes, blocks
-
-
-class _Units:
-    """The stream's units serialised one by one: their bytes, bytes per unit type (unit
-    headers and CRCs included) and bits per bulk block."""
-
-    def __init__(self, crc: bool) -> None:
-        self.crc = crc
-        self.sizes: dict[str, int] = {"STREAM_HEADER": 5}
-        self.blocks: dict[str, int] = {}
-        self.raw: list[tuple[UnitType, bytes]] = []
-
-    def add(self, unit_type: UnitType, obj: object) -> None:
-        from famc.bitstream.stream import write_payload
-        from famc.bitstream.units import UNIT_CRC_BYTES, UNIT_HEADER_BYTES
-        body = write_payload(unit_type, obj, self.blocks)
-        self.raw.append((unit_type, body))
-        name = UnitType(unit_type).name
-        self.sizes[name] = (self.sizes.get(name, 0) + len(body) + UNIT_HEADER_BYTES
-                            + (UNIT_CRC_BYTES if self.crc else 0))
-
-    def finish(self) -> tuple[bytes, dict[str, int], dict[str, int]]:
-        return build_stream(self.raw, crc=self.crc), self.sizes, self.blocks

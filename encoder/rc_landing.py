@@ -100,7 +100,7 @@ class Candidate:
         self.sse: dict[int, float] = {}
 
     def _code(self, index: int) -> tuple[object, np.ndarray]:
-        from famc.encoder.pipeline import best_segment
+        from famc.encoder.segment_coding import best_segment
         if index not in self.segments:
             payload, recon = best_segment(self.model, self.model.transforms, index, self.cfg)
             first, end = self.model.ctx.seq.segment_range(index)
@@ -133,7 +133,8 @@ class Candidate:
     def encode(self):
         """The whole stream (the probed segments reused), verified against the input."""
         from famc.encoder import parallel
-        from famc.encoder.pipeline import EncodeResult, assemble_stream, verified
+        from famc.encoder.assembly import assemble_stream
+        from famc.encoder.pipeline import EncodeResult, verified
         model, cfg, seq = self.model, self.cfg, self.model.ctx.seq
         self.coder.stats.full_encodes += 1
         bar = self.coder.bar

@@ -80,7 +80,7 @@ class SegmentStore:
 
     def code(self, model: Any, cfg: EncoderConfig, index: int) -> tuple[Any, np.ndarray]:
         """Segment ``index`` of ``model`` at ``cfg`` (coded once)."""
-        from famc.encoder.pipeline import best_segment
+        from famc.encoder.segment_coding import best_segment
         key = self._key(model, cfg, index)
         if key not in self._coded:
             self._coded[key] = best_segment(model, model.transforms, index, cfg)
@@ -88,7 +88,7 @@ class SegmentStore:
 
     def __call__(self, model: Any, cfg: EncoderConfig) -> Iterator[tuple[Any, np.ndarray]]:
         from famc.encoder import parallel
-        from famc.encoder.pipeline import best_segment, local_segments
+        from famc.encoder.segment_coding import best_segment, local_segments
         seq = model.ctx.seq
         have = {i: self._coded.pop(self._key(model, cfg, i)) for i in range(seq.num_segments)
                 if self._key(model, cfg, i) in self._coded}

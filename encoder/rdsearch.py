@@ -29,7 +29,7 @@ qp, measured on the same frames by coding the rules of qp + 3 (and, at
 effort 2, qp − 3).  A candidate then wins when it lies below that curve:
 it gives the rate of the rules at its own quality for fewer bits.  (The
 test animations' slopes are 0.2–0.45 and vary with qp, which is why a
-constant such as :data:`famc.encoder.pipeline._RD_EXPONENT` is only a
+constant such as :data:`famc.encoder.segment_coding.RD_EXPONENT` is only a
 fallback.)  The rules are always a candidate, so the search never ends
 worse than them by its criterion.  Values given explicitly (``max_error``,
 ``position_bits``, ``residual_qstep``) are not searched.
@@ -42,7 +42,8 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from famc.encoder.config import QP_MAX, QP_MIN, EncoderConfig, check
-from famc.encoder.pipeline import _RD_EXPONENT, EncodeResult, encode_animation
+from famc.encoder.pipeline import EncodeResult, encode_animation
+from famc.encoder.segment_coding import RD_EXPONENT
 from famc.encoder.progress import Progress
 
 #: Range the measured slope is clipped to (a noisy secant must not steer the search).
@@ -86,7 +87,7 @@ class Choice:
     config: EncoderConfig                   # the chosen values explicit, ``effort`` unchanged
     labels: np.ndarray | None               # the chosen partition (None: one part / not searched)
     candidate: Candidate
-    slope: float = _RD_EXPONENT             # the γ of the criterion R·D^γ
+    slope: float = RD_EXPONENT             # the γ of the criterion R·D^γ
     points: dict[Candidate, tuple[float, float]] = field(default_factory=dict)  # (bits, SSE)
     result: EncodeResult | None = None      # the chosen encode itself, when it covered every frame
 
@@ -210,7 +211,7 @@ class _Evaluator:
             return None
         (r0, d0), (r1, d1) = self.points[ends[0]], self.points[ends[-1]]
         if min(r0, r1, d0, d1) <= 0 or abs(math.log(d0 / d1)) < 1e-9:
-            return _RD_EXPONENT
+            return RD_EXPONENT
         return float(np.clip(-math.log(r0 / r1) / math.log(d0 / d1), *SLOPE_RANGE))
 
     def costs(self, slope: float) -> dict[Candidate, float]:
@@ -249,7 +250,7 @@ def search(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, *, fps: fl
         return Choice(cfg, labels, Candidate())
     ev = _Evaluator(frames, faces, cfg, effort, fps, progress)
     best, chosen = _search_bound(ev, effort, labels)
-    slope = ev.slope() or _RD_EXPONENT
+    slope = ev.slope() or RD_EXPONENT
     if not explicit[1]:
         grid = [d for d in (0, *effort.positions) if 1 <= ev.rule(0).position_bits + d <= 18]
         best = _least(ev, [replace(best, position=d) for d in grid], chosen, slope)
@@ -279,7 +280,7 @@ def _search_bound(ev: _Evaluator, effort: Effort,
                                    {ev.bound(Candidate(bound=m)) for m in mults}), labels)
     for c in first:
         ev.evaluate(c, parts[ev.bound(c)])
-    slope = ev.slope() or _RD_EXPONENT
+    slope = ev.slope() or RD_EXPONENT
     won = _walk(ev, [Candidate(bound=m) for m in mults if m > 1.0], parts, slope, effort.early_stop)
     if not (won and effort.early_stop):
         _walk(ev, [Candidate(bound=m) for m in reversed(mults) if m < 1.0], parts, slope, effort.early_stop)

@@ -5,7 +5,7 @@ the input at the end (:func:`famc.encoder.representable.check_reconstruction`,
 :func:`famc.encoder.metrics.compare`).  A streamed one cannot keep it (a
 10k × 5000 capture's reconstruction alone is 600 MB), so
 :class:`SegmentCheck` receives each segment's decoded positions as
-:func:`famc.encoder.pipeline.assemble_stream` produces them, compares them
+:func:`famc.encoder.assembly.assemble_stream` produces them, compares them
 with the same frames of the input and keeps only the sums: the largest vertex
 error and where it is (the first, as the whole-array check finds it), the
 input's largest magnitude (the binary32 term of the error bound), and the

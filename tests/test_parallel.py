@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import famc.encoder
-from famc.encoder import parallel, pipeline
+from famc.encoder import parallel, pipeline, segment_coding
 from famc.encoder.cli import main as encode_main
 from famc.encoder.config import EncoderConfig, from_options
 from famc.encoder.errors import InputError, OptionError
@@ -22,7 +22,7 @@ from famc.encoder.samples import make_sample
 
 #: 40 frames in segments of 8: five segments.
 SAMPLE, SEGMENT_FRAMES = "articulated_chain", 8
-_real_candidate = pipeline.segment_candidate
+_real_candidate = segment_coding.segment_candidate
 
 
 @pytest.fixture
@@ -36,12 +36,12 @@ def no_thresholds(monkeypatch):
 def _only_in_workers(monkeypatch) -> None:
     """segment_candidate refuses to run in this process: a --jobs 2 encode that passes
     coded every candidate of every segment in a worker."""
-    parent, real = os.getpid(), pipeline.segment_candidate
+    parent, real = os.getpid(), segment_coding.segment_candidate
 
     def in_worker(*args, **kwargs):
         assert os.getpid() != parent, "a segment was coded in the parent"
         return real(*args, **kwargs)
-    monkeypatch.setattr(pipeline, "segment_candidate", in_worker)
+    monkeypatch.setattr(segment_coding, "segment_candidate", in_worker)
 
 
 def test_the_stream_is_the_same_for_every_number_of_jobs(no_thresholds, monkeypatch, tmp_path, capsys):
@@ -66,7 +66,7 @@ def test_the_stream_is_the_same_for_every_number_of_jobs(no_thresholds, monkeypa
     for jobs in ("1", "2"):
         out = tmp_path / f"j{jobs}.famc"
         if jobs == "1":
-            monkeypatch.setattr(pipeline, "segment_candidate", _real_candidate)
+            monkeypatch.setattr(segment_coding, "segment_candidate", _real_candidate)
         else:
             _only_in_workers(monkeypatch)
         assert encode_main(["--sample", SAMPLE, "--segment-frames", str(SEGMENT_FRAMES), "-q",
@@ -136,7 +136,7 @@ def test_an_error_in_a_worker_is_the_same_one_line_error(no_thresholds, monkeypa
         if index == 2:
             raise InputError(f"segment {index} cannot be coded\n(second line)")
         return _real_candidate(model, A, index, cfg, bl)
-    monkeypatch.setattr(pipeline, "segment_candidate", fails)
+    monkeypatch.setattr(segment_coding, "segment_candidate", fails)
     out = tmp_path / "x.famc"
     messages = []
     for jobs in ("1", "2"):
@@ -352,14 +352,14 @@ def test_a_daemonic_worker_defaults_to_one_job():
 
 _SLOW_ENCODE = textwrap.dedent("""
     import sys, time
-    from famc.encoder import parallel, pipeline
+    from famc.encoder import parallel, segment_coding
     parallel.POOL_MIN_WORK = 0
-    real = pipeline.segment_candidate
+    real = segment_coding.segment_candidate
     def slow(model, A, index, cfg, bl):
         open(sys.argv[2], "w").close()          # a worker is coding: interrupt now
         time.sleep(60)
         return real(model, A, index, cfg, bl)
-    pipeline.segment_candidate = slow
+    segment_coding.segment_candidate = slow
     from famc.encoder.cli import main
     sys.exit(main(["--sample", "single_triangle", "--segment-frames", "2", "-q", "--jobs", "2",
                    "-b", sys.argv[1]]))

@@ -9,7 +9,8 @@ import pytest
 from famc.decoder import decode
 from famc.encoder.config import EncoderConfig, from_options, residual_step_rel, segmentation_bound
 from famc.encoder.errors import OptionError
-from famc.encoder.pipeline import _RD_EXPONENT, encode_animation
+from famc.encoder.pipeline import encode_animation
+from famc.encoder.segment_coding import RD_EXPONENT
 from famc.encoder.rdsearch import EFFORTS, Candidate, evaluation_frames, search
 from famc.encoder.samples import make_sample
 from famc.encoder.segmentation import iter_segmentations, segment, segment_bounds
@@ -24,7 +25,7 @@ def _point(frames: np.ndarray, result) -> tuple[float, float]:
     return 8 * len(result.data), float(np.square(result.reconstruction - frames).sum())
 
 
-def _criterion(frames: np.ndarray, result, slope: float = _RD_EXPONENT) -> float:
+def _criterion(frames: np.ndarray, result, slope: float = RD_EXPONENT) -> float:
     bits, sse = _point(frames, result)
     return bits * sse ** slope
 

@@ -1,4 +1,4 @@
-"""The per-segment choice of transform_linear_bits (encoder/pipeline.py best_segment, issue 14)."""
+"""The per-segment choice of transform_linear_bits (encoder/segment_coding.py best_segment, issue 14)."""
 from __future__ import annotations
 
 import numpy as np
@@ -7,7 +7,7 @@ from famc.bitstream.headers import decoded_md5
 from famc.bitstream.stream import write_payload
 from famc.bitstream.units import UnitType
 from famc.decoder import decode
-from famc.encoder import pipeline
+from famc.encoder import pipeline, segment_coding
 from famc.encoder.config import EncoderConfig
 from famc.encoder.samples import make_sample
 
@@ -18,14 +18,14 @@ WALK = 3
 def _cost(model, index: int, payload, recon) -> float:
     first, end = model.ctx.seq.segment_range(index)
     bits = 8 * len(write_payload(UnitType.ANIMATION_SEGMENT, payload))
-    return bits * max(float(np.square(model.grid[first:end] - recon).sum()), 1e-12) ** pipeline._RD_EXPONENT
+    return bits * max(float(np.square(model.grid[first:end] - recon).sum()), 1e-12) ** segment_coding.RD_EXPONENT
 
 
 def _coded(model, cfg: EncoderConfig, bl: int):
     """Segment 0 coded at precision ``bl`` the way best_segment codes each candidate."""
-    tq, modes, weights = pipeline.quantised_transforms(model, model.transforms[slice(*model.ctx.seq.segment_range(0))],
+    tq, modes, weights = segment_coding.quantised_transforms(model, model.transforms[slice(*model.ctx.seq.segment_range(0))],
                                               bl, cfg)
-    return pipeline.encode_segment(model, tq, 0, cfg, bl, modes, weights)
+    return segment_coding.encode_segment(model, tq, 0, cfg, bl, modes, weights)
 
 
 def test_a_far_too_coarse_precision_walks_past_the_window_and_beats_it(monkeypatch):
@@ -35,17 +35,17 @@ def test_a_far_too_coarse_precision_walks_past_the_window_and_beats_it(monkeypat
     cfg = EncoderConfig(linear_bits=2, linear_bits_walk=WALK, jobs=1).resolved()
     model, _, cfg = pipeline.build_model(s.frames, s.faces, cfg, None)
     seen: list[int] = []
-    real = pipeline.encode_segment
+    real = segment_coding.encode_segment
 
     def recording(model_, tq, index, cfg_, bl=None, modes=None, weights=None):
         seen.append(bl)
         return real(model_, tq, index, cfg_, bl, modes, weights)
-    monkeypatch.setattr(pipeline, "encode_segment", recording)
-    payload, recon = pipeline.best_segment(model, model.transforms, 0, cfg)
+    monkeypatch.setattr(segment_coding, "encode_segment", recording)
+    payload, recon = segment_coding.best_segment(model, model.transforms, 0, cfg)
     chosen = payload.transform_linear_bits
     assert 3 < chosen <= 3 + WALK
     assert sorted(seen) == list(range(1, max(seen) + 1)) and len(seen) == len(set(seen))  # each coded once
-    monkeypatch.setattr(pipeline, "encode_segment", real)
+    monkeypatch.setattr(segment_coding, "encode_segment", real)
     window = [_cost(model, 0, *_coded(model, cfg, bl)) for bl in (1, 2, 3)]
     assert _cost(model, 0, payload, recon) < min(window)
 
@@ -59,5 +59,5 @@ def test_the_walked_stream_decodes_to_the_encoders_reconstruction():
 def test_without_the_walk_only_the_window_is_coded():
     s = make_sample("rigid_parts")
     model, _, cfg = pipeline.build_model(s.frames, s.faces, EncoderConfig(linear_bits=2, jobs=1).resolved(), None)
-    payload, _ = pipeline.best_segment(model, model.transforms, 0, cfg)
+    payload, _ = segment_coding.best_segment(model, model.transforms, 0, cfg)
     assert payload.transform_linear_bits in (1, 2, 3)

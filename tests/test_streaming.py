@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from famc.decoder.formats import write_mdd, write_obj, write_pc2
-from famc.encoder import framesource, pipeline
+from famc.encoder import framesource, pipeline, segment_coding
 from famc.encoder.cli import main as encode_main
 from famc.encoder.config import EncoderConfig
 from famc.encoder.errors import InputError
@@ -213,7 +213,7 @@ def test_segment_reconstruction_is_the_decoders(monkeypatch):
     monkeypatch.setattr(rdoq, "decide", spy)
     for index in range(model.ctx.seq.num_segments):
         first, end = model.ctx.seq.segment_range(index)
-        payload, recon = pipeline.encode_segment(model, tq[first:end], index, cfg)
+        payload, recon = segment_coding.encode_segment(model, tq[first:end], index, cfg)
         assert np.array_equal(recon, process.reconstruct_segment(payload, model.mesh.q1, model.centroids,
                                                                  model.skin))
     assert calls and all(calls)

@@ -250,21 +250,21 @@ def test_a_renumbered_skinning_model_keeps_each_vertex_influences_in_part_order(
 
 def test_the_winners_priced_segment_is_not_coded_again(variant, monkeypatch):
     """The price codes each order's first segment at linear_bits (vertex_order_choice.segment_bits);
-    the segment coder takes the winner's (pipeline.best_segment) instead of coding it a third
+    the segment coder takes the winner's (segment_coding.best_segment) instead of coding it a third
     time, and the stream is the same."""
-    import famc.encoder.pipeline as pipeline
+    import famc.encoder.segment_coding as segment_coding
     import famc.encoder.vertex_order_choice as choice
     priced = choice.segment_bits
     monkeypatch.setattr(choice, "PAYLOAD_MARGIN", float("inf"))          # both segments priced
     monkeypatch.setattr(choice, "segment_bits", lambda model, cfg: (priced(model, cfg), model.primed.clear())[0])
     before = encode_animation(variant.frames, variant.faces).data          # every segment coded afresh
     monkeypatch.setattr(choice, "segment_bits", priced)
-    real, calls = pipeline.encode_segment, []
+    real, calls = segment_coding.encode_segment, []
 
     def counted(model, tq, index, cfg, linear_bits=None, modes=None, weights=None):
         calls.append((index, linear_bits, model.layout.ordered))
         return real(model, tq, index, cfg, linear_bits, modes, weights)
-    monkeypatch.setattr(pipeline, "encode_segment", counted)
+    monkeypatch.setattr(segment_coding, "encode_segment", counted)
     assert encode_animation(variant.frames, variant.faces).data == before
     first = [c for c in calls if c[0] == 0]
     centre = [c for c in first if c[1] == first[0][1]]      # the price's precision: linear_bits

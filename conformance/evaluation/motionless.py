@@ -18,7 +18,9 @@ import numpy as np
 from famc.bitstream import process
 from famc.encoder.config import EncoderConfig
 from famc.encoder.formats import validate_animation
-from famc.encoder.pipeline import assemble_stream, build_model, encode_segment
+from famc.encoder.assembly import assemble_stream
+from famc.encoder.pipeline import build_model
+from famc.encoder.segment_coding import encode_segment
 
 __all__ = ["encode_motionless"]
 

@@ -12,13 +12,13 @@ workers (:mod:`famc.encoder.parallel`).  Here:
    once each;
 3. the segments are coded by Dask tasks, each a contiguous range of
    segments (:func:`segment_ranges`) coded by the pipeline's own
-   :func:`~famc.encoder.pipeline.best_segment`, and each reading only the
+   :func:`~famc.encoder.segment_coding.best_segment`, and each reading only the
    frames it codes: a PC2/MDD point cache is read by the worker itself, a
    block at a time from its memory map (the workers see the file at the same
    path, as famc-batch already requires); frames in memory are shipped, only
    the range's window (:class:`WindowFrames`);
 4. the client puts the payloads back in order and assembles the stream with
-   :func:`~famc.encoder.pipeline.assemble_stream`, checking every segment's
+   :func:`~famc.encoder.assembly.assemble_stream`, checking every segment's
    reconstruction against the input as a local encode does.
 
 So the stream is famc-encode's byte for byte (tests/test_batch_split.py).  A
@@ -103,7 +103,7 @@ def code_range(model: Any, grid: GridFrames, cfg: Any, first: int, end: int) -> 
     """
     from famc.encoder.batch.task import worker_name
     from famc.encoder.parallel import without_ctx
-    from famc.encoder.pipeline import best_segment
+    from famc.encoder.segment_coding import best_segment
     model = dataclasses.replace(model, grid=grid)      # the model held is shared: not modified
     try:
         coded = [without_ctx(*best_segment(model, model.transforms, i, cfg)) for i in range(first, end)]
