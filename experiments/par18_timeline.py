@@ -98,7 +98,7 @@ def patch(module, name: str, label: str | None = None) -> None:
 def install() -> None:
     """Wrap the stages of an encode (names patched where they are looked up)."""
     t = time.perf_counter()
-    from famc.encoder import cli, formats, parallel, pipeline, skinning, transforms
+    from famc.encoder import cli, formats, parallel, pipeline, segment_coding, skinning, transforms
     from famc.encoder.segmentation import api, merging, removal
     _emit(os.getpid(), "imports", 0, "main", T0, time.perf_counter(), 0.0, time.process_time(), 0.0)
     del t
@@ -106,14 +106,17 @@ def install() -> None:
     patch(formats, "read_animation", "read input")
     for name in ("validate_animation", "_asset_layout", "order_faces", "quantise_first_frame",
                  "check_reach", "_segmentation", "_skinning", "assemble_stream", "verified",
-                 "release_freed_memory", "segment_candidate", "chosen_segment", "build_model"):
+                 "release_freed_memory", "build_model"):
         patch(pipeline, name)
+    for name in ("segment_candidate", "chosen_segment"):
+        patch(segment_coding, name)
     pipeline.transforms = type(sys)("transforms_traced")
     for name in dir(transforms):
         if not name.startswith("__"):
             setattr(pipeline.transforms, name, getattr(transforms, name))
     for name in ("fit_part_transforms", "quantise_transforms", "refit_for_skinning", "choose_modes"):
         patch(pipeline.transforms, name)
+    segment_coding.transforms = pipeline.transforms
     for name in ("canonical_motion", "decimate", "build_partition", "remove_parts", "canonical_order",
                  "_components", "loose_vertices", "affine_transforms"):
         patch(api, name)

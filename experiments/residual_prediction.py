@@ -43,7 +43,8 @@ from famc.bitstream.stream import write_payload  # noqa: E402
 from famc.bitstream.units import UnitType  # noqa: E402
 from famc.encoder.config import EncoderConfig  # noqa: E402
 from famc.encoder.formats import read_animation  # noqa: E402
-from famc.encoder.pipeline import best_segment, build_model  # noqa: E402
+from famc.encoder.pipeline import build_model  # noqa: E402
+from famc.encoder.segment_coding import best_segment  # noqa: E402
 
 BLOCK = "segment_residuals"
 

@@ -36,11 +36,11 @@ def parse(text: str) -> dict:
 
 
 def _smoothed(mu: float):
-    """pipeline.quantised_transforms with each segment's fitted trajectories low-passed first:
+    """segment_coding.quantised_transforms with each segment's fitted trajectories low-passed first:
     A <- (I + mu D2'D2)^-1 A along time (D2 the second difference), the least-squares
     trade of fit against acceleration (what the temporal predictor pays for)."""
-    from famc.encoder import pipeline
-    original = pipeline.quantised_transforms
+    from famc.encoder import segment_coding
+    original = segment_coding.quantised_transforms
 
     def patched(model, A, bl, cfg):
         N = A.shape[0]
@@ -56,10 +56,10 @@ def point(frames, faces, qp: int, opts: dict) -> dict:
     opts = dict(opts)
     scale = opts.pop("max_error_scale", None)
     mu = opts.pop("smooth", None)
-    from famc.encoder import pipeline
-    if not hasattr(pipeline, "_xf_original"):
-        pipeline._xf_original = pipeline.quantised_transforms
-    pipeline.quantised_transforms = pipeline._xf_original if mu is None else _smoothed(mu)
+    from famc.encoder import segment_coding
+    if not hasattr(segment_coding, "_xf_original"):
+        segment_coding._xf_original = segment_coding.quantised_transforms
+    segment_coding.quantised_transforms = segment_coding._xf_original if mu is None else _smoothed(mu)
     cfg = EncoderConfig(qp=qp, jobs=opts.pop("jobs", 2), **opts)
     if scale is not None:
         cfg = replace(cfg, max_error=segmentation_bound(residual_step_rel(qp)) * scale)

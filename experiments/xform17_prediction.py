@@ -39,7 +39,8 @@ from famc.bitstream import process  # noqa: E402
 from famc.bitstream.transform_coding import part_parents  # noqa: E402
 from famc.encoder import transforms  # noqa: E402
 from famc.encoder.config import EncoderConfig  # noqa: E402
-from famc.encoder.pipeline import build_model, quantised_transforms  # noqa: E402
+from famc.encoder.pipeline import build_model  # noqa: E402
+from famc.encoder.segment_coding import quantised_transforms  # noqa: E402
 
 
 def shipped_bits(r: np.ndarray, parent: np.ndarray) -> int:

@@ -54,7 +54,7 @@ def main() -> int:
     which = "tuning" if a.sequence in MPEG_LD else "heldout"
     frames, faces = sequences(which)[a.sequence]
     model, _, cfg = build_model(frames, faces, EncoderConfig(qp=a.qp, jobs=1).resolved(), None)
-    from famc.encoder.pipeline import quantised_transforms
+    from famc.encoder.segment_coding import quantised_transforms
     seq = model.ctx.seq
     bl, bt = cfg.linear_bits, cfg.translation_bits
     K = model.skin.num_parts
