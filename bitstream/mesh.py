@@ -11,7 +11,9 @@ each with its own rotation; with polygons_flag, the fans of the polygons,
 ``face_materials( )`` (8.1.6-8.1.7, :mod:`famc.bitstream.texcoords`,
 :mod:`famc.bitstream.materials`).  With ``welded_faces_flag`` the block starts
 instead with ``welded_vertex_copies( )``, ``mesh_faces( )`` over the welded
-vertices and ``corner_copies( )`` (8.1.8, :mod:`famc.bitstream.corner_copies`).  Sizes come from the active sequence header
+vertices and ``corner_copies( )`` (8.1.8, :mod:`famc.bitstream.corner_copies`), and with
+``seam_edges_flag`` too with ``mesh_faces( )`` over the welded vertices and ``seam_edges( )``
+(8.1.9, :mod:`famc.bitstream.seams`).  Sizes come from the active sequence header
 (``num_vertices``, ``num_faces``), which the level has already bounded.
 """
 from __future__ import annotations
@@ -25,6 +27,7 @@ from famc.bitstream import mesh_kernels as mk
 from famc.bitstream.cabac import sink
 from famc.bitstream.copies import CopiesCodec, coded_index
 from famc.bitstream.corner_copies import CORNER_COPIES_CODEC, WeldedCopiesCodec
+from famc.bitstream.seams import SEAM_EDGES_CODEC
 from famc.bitstream.diagonals import DIAGONALS_CODEC, polygons_of
 from famc.bitstream.errors import BitstreamError
 from famc.bitstream.headers import SequenceHeader
@@ -77,6 +80,11 @@ class MeshPayload:
     #: corner_copies( ), which rebuilds ``faces`` (8.1.8); polygon_diagonals( ) follows over them.
     welded_faces_flag: bool = False
     welded_faces: np.ndarray | None = field(default=None, repr=False, compare=False)
+    #: 7.2.1 seam_edges_flag (with welded_faces_flag): the block codes mesh_faces( ) over the
+    #: welded vertices and then seam_edges( ), which gives the grouping (every group's members
+    #: following its head) and the output triangles (8.1.9), instead of vertex_copies( ) first
+    #: and corner_copies( ) after the faces.
+    seam_edges_flag: bool = False
     #: 7.2.1 texcoords_flag / materials_flag (Asset profile) and what their structures decoded.
     texcoords_flag: bool = False
     materials_flag: bool = False
@@ -439,12 +447,21 @@ def mesh_payload(rw: SyntaxEngine, s: MeshPayload) -> None:
         rw.flag(s, "welded_faces_flag")
     else:
         rw.infer(s, "welded_faces_flag", False)
+    if s.welded_faces_flag:
+        rw.flag(s, "seam_edges_flag")
+    else:
+        rw.infer(s, "seam_edges_flag", False)
     if s.texcoords_flag:
         rw.sub(s, "texcoord_header", texcoord_header, TexcoordHeader)
     if s.materials_flag:
         rw.sub(s, "material_header", material_header, MaterialHeader)
     rw.cabac_begin("mesh_cabac", MESH_PRE_CTX_STATE)
-    if s.welded_faces_flag:
+    if s.welded_faces_flag and s.seam_edges_flag:
+        # The seams coded once (8.1.9): faces over the welded vertices, then the seams, which
+        # give the groups and each corner's copy.
+        rw.ae_block(s, "welded_faces", WELDED_FACES_CODEC, name="mesh_faces")
+        rw.ae_block(s, "faces", SEAM_EDGES_CODEC, name="seam_edges")
+    elif s.welded_faces_flag:
         # The welded form (8.1.8): groups first, faces over them, then each corner's copy.
         rw.ae_block(s, "first", WELDED_COPIES_CODEC, name="welded_vertex_copies")
         rw.ae_block(s, "welded_faces", WELDED_FACES_CODEC, name="mesh_faces")

@@ -90,7 +90,8 @@ CTX_MATERIAL = CTX_TEXCOORD + 128       #: face_materials( ) (8.1.7): 8 contexts
 CTX_DIAG = CTX_MATERIAL + 8             #: diagonal_flag (polygon_diagonals( ), 8.1.4.2): 8 contexts
 NB_DIAG = 8
 CTX_WELD = CTX_DIAG + NB_DIAG           #: welded form's vertex_copies( ) and corner_copies( ) (8.1.8): 16
-NUM_MESH_CTX = CTX_WELD + 16
+CTX_SEAM = CTX_WELD + 16                #: seam_edges( ) (8.1.9): 40 contexts
+NUM_MESH_CTX = CTX_SEAM + 40
 
 #: Decoding errors left in info[0]: the index of the face corner / vertex coordinate in
 #: info[1], the decoded value in info[2] and the largest allowed one in info[3] (the
@@ -621,7 +622,7 @@ __all__ = ["Recipe", "prediction_recipe", "walk_faces", "walk_face", "walk_first
            "decode_faces", "count_faces", "encode_first_frame", "decode_first_frame", "count_first_frame",
            "candidates", "after_face", "fan_context", "find_index", "bit_length", "ELEMENT_NAMES",
            "MAX_FACE_ELEMENTS", "MAX_POLYGON_FACE_ELEMENTS", "NUM_FACE_CTX", "NUM_MESH_CTX",
-           "MAX_POSITION_BITS", "NUM_MAIN_MESH_CTX", "CTX_FAN", "NB_FAN", "CTX_DIAG", "NB_DIAG", "CTX_WELD", "EL_DIAG",
+           "MAX_POSITION_BITS", "NUM_MAIN_MESH_CTX", "CTX_FAN", "NB_FAN", "CTX_DIAG", "NB_DIAG", "CTX_WELD", "CTX_SEAM", "EL_DIAG",
            "MAX_WALK", "CTX_COPY", "CTX_TEXCOORD",
            "CTX_MATERIAL", "CACHE_SIZE", "MAX_CANDIDATES", "MERR_NONE", "MERR_INDEX", "MERR_POSITION",
            "MERR_CACHE", "KIND_CONST", "KIND_PREV", "KIND_MEAN", "KIND_PARA"]

@@ -1,7 +1,7 @@
 """Alternative readings of the Asset profile's mesh structures (docs/mesh.md 7.2.1, 8.1.4-8.1.7).
 
 Part of :data:`famc.conformance.mutations.MUTATIONS`; the Asset-profile
-streams c20–c24 must kill each one.  Written like the other mutations:
+streams c20–c25 must kill each one.  Written like the other mutations:
 an exact replacement of one source snippet of the reference decoder, as the
 fields of :class:`~famc.conformance.mutations.Mutation` (name, clause,
 reading, file, old, new), which wraps them (this module imports nothing of
@@ -21,6 +21,7 @@ _VO = "bitstream/vertex_order.py"
 _WK = "bitstream/corner_copies_kernels.py"
 _MESH = "bitstream/mesh.py"
 _DG = "bitstream/diagonals.py"
+_SK = "bitstream/seam_kernels.py"
 
 ASSET_READINGS: tuple[tuple[str, str, str, str, str, str], ...] = (
     ("welded_flag_without_diagonals_only", "7.2.1", "welded_faces_flag is present only with "
@@ -112,6 +113,25 @@ ASSET_READINGS: tuple[tuple[str, str, str, str, str, str], ...] = (
     ("material_rank_inclusive", "8.1.7", "face_material_idx r names material r when r <= "
              "prev (the rank counted with prev).", _MAT,
              "                m = r if r < prev else r + 1", "                m = r if r <= prev else r + 1"),
+    ("seam_flag_at_both_half_edges", "8.1.9", "An interior edge's seam_flag is read at each of its "
+             "two half-edges, not at the first only.", _SK,
+             "            if t < 0 or t // 3 <= f:", "            if t < 0 or t // 3 == f:"),
+    ("seam_state_no_last_edge", "8.1.9", "An end's state ignores whether the edge is its last "
+             "interior edge (states 1 and 3 read as 0 and 2).", _SK,
+             "    return 2 * s + (1 if vwork[VW_KNOWN, x] + 1 == degree[x] else 0)", "    return 2 * s"),
+    ("seam_border_read_as_interior", "8.1.9", "A border vertex's states are those of an interior "
+             "vertex (no states 5-7).", _SK,
+             "    if border[x] != 0:\n        return 5 + s", "    if False:\n        return 5 + s"),
+    ("seam_wedges_by_last_corner", "8.1.9", "A vertex's wedges are ordered by their largest "
+             "corner, not their smallest.", _SK,
+             "    if r1 < r2:\n        cwork[CW_PARENT, r2] = r1\n    elif r2 < r1:\n        cwork[CW_PARENT, r1] = r2",
+             "    if r1 > r2:\n        cwork[CW_PARENT, r2] = r1\n    elif r2 > r1:\n        cwork[CW_PARENT, r1] = r2"),
+    ("wedge_swap_context_none", "8.1.9", "wedge_swap_flag has one context (swapCtx read as 0).", _SK,
+             "CTX_SWAP + _swap_context(welded, cwork, vwork, g, c0)", "CTX_SWAP + 0"),
+    ("wedge_member_idx_descending", "8.1.9", "wedge_member_idx counts the members left in "
+             "decreasing order.", _SK,
+             "                cwork[CW_MEMBER, c] = cwork[CW_REM, idx]",
+             "                cwork[CW_MEMBER, c] = cwork[CW_REM, n - 1 - idx]\n                idx = n - 1 - idx"),
 )
 
 __all__ = ["ASSET_READINGS"]

@@ -20,8 +20,8 @@ from famc.bitstream.surface import Polygons, Surface
 from famc.encoder.samples import SampleAnimation
 
 
-def _asset(s: SampleAnimation, charts: int, seed: int, uv_scale: float,
-           vertex_major: bool = False, scramble: int | None = None) -> tuple[np.ndarray, Surface]:
+def _asset(s: SampleAnimation, charts: int, seed: int, uv_scale: float, vertex_major: bool = False,
+           scramble: int | None = None, moved: bool = True, pinch: bool = False) -> tuple[np.ndarray, Surface]:
     """The split frames (F, Vout, 3) and the surface: quads, one UV per split vertex, materials.
 
     The UVs of :func:`corner_uvs` lie in 0..1; ``uv_scale`` s maps them to (u − 0.5)·s,
@@ -30,9 +30,12 @@ def _asset(s: SampleAnimation, charts: int, seed: int, uv_scale: float,
     # Imported here: the mutation test's copy of the sources leaves the evaluation package out.
     from famc.conformance.evaluation.variants import corner_uvs, grow_charts, merge_quads, split_seams
     faces = np.asarray(s.faces, dtype=np.int64)
-    v = split_seams(s.frames, faces, grow_charts(faces, charts, seed=seed))
+    chart = grow_charts(faces, charts, seed=seed)
+    if pinch:
+        chart = _pinched(faces, chart)
+    v = split_seams(s.frames, faces, chart)
     if vertex_major:
-        v = _vertex_major(v, scramble)
+        v = _vertex_major(v, scramble, moved)
     quads = merge_quads(v.faces, seed=seed)
     polygons = Polygons.from_lists(quads)
     uv = np.array([c for q in corner_uvs(v, quads, seed=seed) for c in q], dtype=np.float32)
@@ -47,7 +50,23 @@ def _asset(s: SampleAnimation, charts: int, seed: int, uv_scale: float,
     return v.frames, surface
 
 
-def _vertex_major(v: Any, scramble: int | None = None) -> Any:
+def _pinched(faces: np.ndarray, chart: np.ndarray) -> np.ndarray:
+    """``chart`` with two triangles around one vertex, inside one chart and sharing no edge,
+    given a new chart together: each of the two charts then meets that vertex twice (two
+    wedges, one split vertex), as a chart wrapped around a vertex does."""
+    chart = np.array(chart)
+    for v in range(int(faces.max()) + 1):
+        around = np.flatnonzero((faces == v).any(axis=1))
+        if around.size < 4 or np.unique(chart[around]).size > 1:
+            continue
+        for i in around[1:]:
+            if np.intersect1d(faces[around[0]], faces[i]).size == 1:     # only v in common
+                chart[[around[0], i]] = chart.max() + 1
+                return chart
+    return chart
+
+
+def _vertex_major(v: Any, scramble: int | None = None, moved: bool = True) -> Any:
     """The split variant numbered as Blender's glTF exporter numbers it: each welded vertex's
     copies side by side, in welded order (experiments/asset19_numbering.py), except every
     fifth copy (and the next one when it copies the same group), moved right after the head
@@ -55,7 +74,8 @@ def _vertex_major(v: Any, scramble: int | None = None) -> Any:
     copy of the same older group after it, then a copy of the latest head.
 
     ``scramble``: the welded vertices in a random order (seeded) instead of the sample's, as an
-    exporter's vertex order that does not follow the surface (vertex_order_flag 1 then pays)."""
+    exporter's vertex order that does not follow the surface (vertex_order_flag 1 then pays).
+    ``moved`` False: no copy moved, every group's members right after its head."""
     from famc.conformance.evaluation.variants import Variant
     key = v.source
     if scramble is not None:
@@ -65,7 +85,7 @@ def _vertex_major(v: Any, scramble: int | None = None) -> Any:
     n = src.size
     head = np.ones(n, dtype=bool)
     head[1:] = src[1:] != src[:-1]
-    moved = np.flatnonzero(~head)[::5]
+    moved = np.flatnonzero(~head)[::5] if moved else np.zeros(0, dtype=np.int64)
     # With the copy after it when that copies the same group: a copy of an older group right
     # after another (copy_near_idx 0 with nNear 2).
     after = moved[(moved + 1 < n)]
@@ -92,13 +112,14 @@ def _shared_uvs(surface: Surface, grid: float) -> Surface:
                    surface.face_materials, surface.mtllib)
 
 
-def encode_asset(spec: Any, charts: int, seed: int, uv_scale: float = 1.0,
-                 uv_grid: float | None = None, vertex_major: bool = False, scramble: int | None = None) -> bytes:
+def encode_asset(spec: Any, charts: int, seed: int, uv_scale: float = 1.0, uv_grid: float | None = None,
+                 vertex_major: bool = False, scramble: int | None = None, moved: bool = True,
+                 pinch: bool = False) -> bytes:
     """The stream of ``spec``'s sample as an exporter's asset (labels: the sample's, per output
     vertex); ``uv_grid``: texture coordinates shared between vertices (:func:`_shared_uvs`)."""
     from famc.encoder.pipeline import encode_animation
     s = spec.animation()
-    frames, surface = _asset(s, charts, seed, uv_scale, vertex_major, scramble)
+    frames, surface = _asset(s, charts, seed, uv_scale, vertex_major, scramble, moved, pinch)
     if uv_grid is not None:
         surface = _shared_uvs(surface, uv_grid)
     return encode_animation(frames, surface.polygons.fans()[0], spec.config, fps=spec.fps,
@@ -135,8 +156,15 @@ def asset_welded_diagonals(spec: Any) -> bytes:
     return encode_asset(spec, charts=30, seed=13, vertex_major=True, scramble=1)
 
 
+def asset_seam_edges(spec: Any) -> bytes:
+    """The split vertices numbered vertex by vertex with every copy right after its vertex: the
+    seams coded once (seam_edges_flag 1, docs/copies.md 8.1.9); one vertex met twice by each of
+    two charts (the escape)."""
+    return encode_asset(spec, charts=30, seed=13, vertex_major=True, moved=False, pinch=True)
+
+
 ASSET_BUILDERS = {"asset_seams": asset_seams, "asset_lossless": asset_lossless,
                   "asset_shared_uvs": asset_shared_uvs, "asset_welded": asset_welded,
-                  "asset_welded_diagonals": asset_welded_diagonals}
+                  "asset_welded_diagonals": asset_welded_diagonals, "asset_seam_edges": asset_seam_edges}
 
 __all__ = ["ASSET_BUILDERS", "encode_asset"]

@@ -121,6 +121,21 @@ CORNER_COPIES = Walk("corner_copies", _els(_for(
              El("corner_copy_pred_flag", ("f", "j")),
              _if("!corner_copy_pred_flag[ f ][ j ]", El("corner_copy_rank", ("f", "j"), bypass=True)))))))
 
+SEAM_EDGES = Walk("seam_edges", _els(
+    _for("f = 0; f < T; f++", "f",
+         _for("j = 0; j < 3; j++", "j",
+              _if("twin( f, j ) lies in a triangle u > f", El("seam_flag", ("f", "j"))))),
+    _for("g = 0; g < V; g++", "g",
+         _if("nWedges( g ) >= 2",
+             El("wedge_members_flag", ("g",)),
+             _if("wedge_members_flag[ g ]",
+                 _if("nWedges( g ) == 2", El("wedge_swap_flag", ("g",)),
+                     orelse=_els(_for("i = 0; i < nWedges( g ) − 1; i++", "i",
+                                      El("wedge_member_idx", ("g", "i"), bypass=True)))),
+                 orelse=_els(El("wedge_num_members_minus1", ("g",), bypass=True),
+                             _for("i = 0; i < nWedges( g ); i++", "i",
+                                  El("wedge_member", ("g", "i"), bypass=True))))))))
+
 MESH_FIRST_FRAME = Walk("mesh_first_frame", _els(_for(
     "v = 0; v < V; v++", "v",
     _for("c = 0; c < 3; c++", "c",
@@ -209,7 +224,7 @@ FACE_MATERIALS = Walk("face_materials", _els(_if("M > 0", _for(
 
 #: Every described walk by its structure's name (the block name its trace summary line carries).
 WALKS = {w.name: w for w in (MESH_FACES, POLYGON_DIAGONALS, VERTEX_COPIES, WELDED_VERTEX_COPIES,
-                             CORNER_COPIES, MESH_FIRST_FRAME,
+                             CORNER_COPIES, SEAM_EDGES, MESH_FIRST_FRAME,
                              SEGMENT_TRANSFORMS, SEGMENT_RESIDUALS, PART_LABELS, VERTEX_INFLUENCES,
                              CORNER_TEXCOORDS, FACE_MATERIALS)}
 

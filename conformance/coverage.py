@@ -32,7 +32,9 @@ REQUIRED: frozenset[str] = frozenset(
      "faces_without_material", "vertex_order_flag=0", "vertex_order_flag=1", "polygon_diagonals",
      "polygon_fans", "welded_faces_flag=0", "welded_faces_flag=1",
      # the welded form with polygon_diagonals( ) and with vertex_order_flag 1 (7.2.1)
-     "welded_faces_flag=1+polygon_diagonals", "welded_faces_flag=1+vertex_order_flag=1"]
+     "welded_faces_flag=1+polygon_diagonals", "welded_faces_flag=1+vertex_order_flag=1",
+     # the welded form's seams coded once (7.2.9)
+     "seam_edges_flag=0", "seam_edges_flag=1"]
     + [f"weight_bits={w}" for w in range(MAX_WEIGHT_BITS + 1)]
     + [f"transform_linear_bits={b}" for b in range(21)]
     + [f"transform_translation_bits={b}" for b in range(9)]
@@ -84,6 +86,8 @@ def _asset_tags(mesh) -> set[str]:
             tags.add("welded_faces_flag=1+polygon_diagonals")
         if mesh.welded_faces_flag and mesh.vertex_order_flag:
             tags.add("welded_faces_flag=1+vertex_order_flag=1")
+        if mesh.welded_faces_flag:
+            tags.add(f"seam_edges_flag={int(mesh.seam_edges_flag)}")
     if mesh.polygons_flag:
         tags.add("polygon_diagonals" if mesh.polygon_diagonals_flag else "polygon_fans")
     if mesh.texcoords_flag:

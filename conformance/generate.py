@@ -359,6 +359,16 @@ SUITE: tuple[StreamSpec, ...] = (
                 "split vertices numbered vertex by vertex, the welded vertices in a scrambled order"),
                "elastic_wave", {}, _cfg(qp=30, segment_frames=16), use_sample_labels=False,
                build="asset_welded_diagonals"),
+    StreamSpec("famc_c25_asset_seam_edges", "the welded form's seams coded once, as edge flags",
+               ("seam_edges_flag 1: mesh_faces( ) over the welded vertices, then seam_edges( ): a "
+                "seam_flag per interior edge in every end state, the wedges of each welded vertex, "
+                "wedge_swap_flag in each swapCtx, wedge_member_idx where three charts or more meet, "
+                "wedge_members_flag 0 (the escape) where one chart meets a vertex twice",
+                "split vertices numbered vertex by vertex, every copy right after its vertex: the "
+                "grouping implied",
+                "polygons joined by polygon_diagonals( ) over the output triangles seam_edges( ) rebuilt"),
+               "elastic_wave", {}, _cfg(qp=30, segment_frames=16), use_sample_labels=False,
+               build="asset_seam_edges"),
 )
 
 

@@ -44,7 +44,7 @@ def coded_surface(layout: Layout, cfg: EncoderConfig) -> tuple[np.ndarray, dict[
     surface = layout.surface
     polygons = surface.polygons
     polygons_flag = not polygons.is_triangles()
-    order, triangles, label, welded = _chosen(layout, cfg, polygons_flag)
+    order, triangles, label, welded, seams = _chosen(layout, cfg, polygons_flag)
     fields: dict[str, Any] = {"polygons_flag": polygons_flag,
                               "polygon_diagonals_flag": label is not None,
                               "polygon_label": label,
@@ -53,7 +53,8 @@ def coded_surface(layout: Layout, cfg: EncoderConfig) -> tuple[np.ndarray, dict[
                               "num_output_vertices": layout.num_output_vertices,
                               "vertex_order_flag": layout.has_copies and layout.ordered,
                               "first": layout.first if layout.has_copies else None,
-                              "welded_faces_flag": welded}
+                              "welded_faces_flag": welded,
+                              "seam_edges_flag": seams}
     coded = order.polygons(polygons)
     corners = order.corner_order(polygons)
     fields.update(_texcoord_fields(layout, coded, corners, cfg))
@@ -61,8 +62,10 @@ def coded_surface(layout: Layout, cfg: EncoderConfig) -> tuple[np.ndarray, dict[
     return triangles, fields
 
 
-def _chosen(layout: Layout, cfg: EncoderConfig, polygons_flag: bool) -> tuple[Any, np.ndarray, np.ndarray | None, bool]:
-    """``(order, output triangles, diagonals' label or None, welded_faces_flag)`` of the form coded.
+def _chosen(layout: Layout, cfg: EncoderConfig,
+            polygons_flag: bool) -> tuple[Any, np.ndarray, np.ndarray | None, bool, bool]:
+    """``(order, output triangles, diagonals' label or None, welded_faces_flag, seam_edges_flag)``
+    of the form coded.
 
     Every form's face order is searched for :data:`PRICING_PASSES` greedy passes and the
     forms are priced on those orders: the split form's diagonals or fans (:func:`_split_form`),
@@ -76,8 +79,9 @@ def _chosen(layout: Layout, cfg: EncoderConfig, polygons_flag: bool) -> tuple[An
     key = (cfg.position_bits, polygons_flag)
     if key not in chosen:
         kind, form, price = _split_form(layout, cfg)
-        kind, form = _welded_form(layout, cfg, polygons_flag, kind, form, price)
-        chosen[key] = (*_searched_on(layout, cfg, polygons_flag, kind, form), kind in (WELDED_FANS, WELDED_DIAGONALS))
+        kind, form, seams = _welded_form(layout, cfg, polygons_flag, kind, form, price)
+        chosen[key] = (*_searched_on(layout, cfg, polygons_flag, kind, form), kind in (WELDED_FANS, WELDED_DIAGONALS),
+                       seams)
     return chosen[key]
 
 
@@ -128,24 +132,25 @@ def _searched_on(layout: Layout, cfg: EncoderConfig, polygons_flag: bool, kind: 
 
 def _welded_form(layout: Layout, cfg: EncoderConfig, polygons_flag: bool, kind: str,
                  form: tuple[Any, np.ndarray, np.ndarray | None],
-                 price: float | None) -> tuple[str, tuple[Any, np.ndarray, np.ndarray | None]]:
-    """``(kind, (order, output triangles, diagonals' label or None))`` of the cheapest of the split
-    form chosen (``kind``, ``form``; ``price``: its faces, diagonals and first frame, None: not
-    priced yet) and the welded forms (welded_faces_flag 1, docs/copies.md 8.1.8).
+                 price: float | None) -> tuple[str, tuple[Any, np.ndarray, np.ndarray | None], bool]:
+    """``(kind, (order, output triangles, diagonals' label or None), seam_edges_flag)`` of the
+    cheapest of the split form chosen (``kind``, ``form``; ``price``: its faces, diagonals and
+    first frame, None: not priced yet) and the welded forms (welded_faces_flag 1, docs/copies.md
+    8.1.8), each with its copies as vertex_copies( ) + corner_copies( ) or, where the numbering
+    allows it, as seam_edges( ) (8.1.9).
 
     The welded form orders the polygons over the welded vertices (the groups numbered by their
     first member in output order, what its mesh_faces( ) indexes) and codes them as fans or, with
     polygons, as a free triangulation plus polygon_diagonals( ) over the rebuilt output
     triangles (8.1.4.2).  Every form is priced by the counting sinks from the block's initial
     states (each structure has its own contexts, so that is what the block charges): the faces,
-    the diagonals, vertex_copies( ) in its form, corner_copies( ), the first frame over the
-    triangles in their order and corner_texcoords( ) over the corners in their order.  Ties keep
-    the earlier of split, welded fans, welded diagonals (today's streams unchanged).
+    the diagonals, the copies in their form, the first frame over the triangles in their order
+    and corner_texcoords( ) over the corners in their order.  Ties keep the earlier of split,
+    welded fans, welded diagonals, and the two copies' structures before seam_edges( ).
     """
     if not layout.has_copies or not cfg.welded_faces:
-        return kind, form
+        return kind, form, False
     from famc.bitstream.copies import count_copies
-    from famc.bitstream.corner_copies import count_corner_copies, count_welded_copies
     from famc.bitstream.diagonals import count_diagonals, initial_states
     V, Vout = layout.num_coded_vertices, layout.num_output_vertices
     welded, fans, diagonal = _welded_orders(layout, cfg)
@@ -154,21 +159,40 @@ def _welded_form(layout: Layout, cfg: EncoderConfig, polygons_flag: bool, kind: 
         price = (faces_cost(triangles, Vout, order.fan_start if polygons_flag else None)
                  + _first_frame_bits(layout, triangles, cfg))
     best = price + count_copies(initial_states(), triangles, layout.first) + _texcoord_bits(layout, order, cfg)
-    shared = count_welded_copies(initial_states(), layout.first)
+    seams = False
     fan = fans.fan_start if polygons_flag else None
-    weld = (shared + faces_cost(welded.triangles, V, fan) + _first_frame_bits(layout, fans.triangles, cfg)
-            + count_corner_copies(initial_states(), welded.triangles, fans.triangles, layout.first, fan)
-            + _texcoord_bits(layout, fans, cfg))
-    if weld < best:
-        kind, form, best = WELDED_FANS, (fans, fans.triangles, None), weld
+    common = (faces_cost(welded.triangles, V, fan) + _first_frame_bits(layout, fans.triangles, cfg)
+              + _texcoord_bits(layout, fans, cfg))
+    weld, with_seams = _copies_bits(layout, cfg, welded.triangles, fans.triangles, fan)
+    if common + weld < best:
+        kind, form, best, seams = WELDED_FANS, (fans, fans.triangles, None), common + weld, with_seams
     if polygons_flag and diagonal is not None and cfg.welded_choice == "full":
         w, out, lab, coded = diagonal
-        weld = (shared + faces_cost(w, V) + count_diagonals(initial_states(), out, lab, Vout)
-                + count_corner_copies(initial_states(), w, out, layout.first)
-                + _first_frame_bits(layout, out, cfg) + _texcoord_bits(layout, coded, cfg))
-        if weld < best:
-            kind, form = WELDED_DIAGONALS, (coded, out, lab)
-    return kind, form
+        common = (faces_cost(w, V) + count_diagonals(initial_states(), out, lab, Vout)
+                  + _first_frame_bits(layout, out, cfg) + _texcoord_bits(layout, coded, cfg))
+        weld, with_seams = _copies_bits(layout, cfg, w, out, None)
+        if common + weld < best:
+            kind, form, seams = WELDED_DIAGONALS, (coded, out, lab), with_seams
+    return kind, form, seams
+
+
+def _copies_bits(layout: Layout, cfg: EncoderConfig, welded: np.ndarray, out: np.ndarray,
+                 fan: np.ndarray | None) -> tuple[float, bool]:
+    """``(bits, seam_edges_flag)`` of the welded form's copies over the welded triangles ``welded``
+    (output triangles ``out``): welded_vertex_copies( ) + corner_copies( ), or seam_edges( ) when
+    it codes them and costs less (``cfg.seam_edges``, with the full welded choice)."""
+    from famc.bitstream.corner_copies import count_corner_copies, count_welded_copies
+    from famc.bitstream.diagonals import initial_states
+    from famc.bitstream.seams import count_seams, groups_follow_heads
+    bits = (count_welded_copies(initial_states(), layout.first)
+            + count_corner_copies(initial_states(), welded, out, layout.first, fan))
+    if not (cfg.seam_edges and cfg.welded_choice == "full" and groups_follow_heads(layout.first)):
+        return bits, False
+    try:
+        seam_bits = count_seams(initial_states(), welded, out, layout.first)
+    except ValueError:                 # a copy no corner uses, or one wedge with several copies
+        return bits, False
+    return (seam_bits, True) if seam_bits < bits else (bits, False)
 
 
 def _over_welded(layout: Layout) -> tuple[Polygons, np.ndarray]:

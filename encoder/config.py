@@ -77,6 +77,7 @@ class EncoderConfig:
     vertex_order: bool = True               # with copies, traversal order where cheaper (docs/copies.md 8.1.5.1)
     welded_faces: bool = True               # with copies, faces over the welded vertices where cheaper (8.1.8)
     welded_choice: str = "full"             # "fans": welded fans only, texcoords not priced (docs/copies.md 8.1.8)
+    seam_edges: bool = True                 # welded form: the seams coded once where cheaper (8.1.9)
     texcoord_precision: float = 1e-4        # largest texture-coordinate error; 0 = lossless (binary32 exact)
     jobs: int | None = None                 # parallel workers (not in the stream); None = the cores available (parallel.py)
 
@@ -121,7 +122,7 @@ _RANGES = {
 #: Number options; the rule each must satisfy is in _FLOAT_RULES.
 _FLOATS = ("max_error", "deadzone", "transform_lambda", "weld_tolerance", "texcoord_precision")
 _BOOLS = ("crc", "hashes", "rdoq", "refit_transforms", "grid_trial", "rate_trial", "rate_landing", "keep_face_order", "weld",
-          "vertex_order", "welded_faces")
+          "vertex_order", "welded_faces", "seam_edges")
 _CHOICES = {"criterion": ("paper", "increase"), "welded_choice": ("full", "fans")}
 #: The type each option is parsed as from a config file.
 KINDS: dict[str, type] = {**{n: int for n in _RANGES}, **{n: float for n in _FLOATS},
@@ -172,6 +173,9 @@ _HELP = {
     "welded_choice": "full: the welded form as fans or as triangles joined by polygon_diagonals( ), "
                      "the texture coordinates priced too; fans: as fans only, priced without them "
                      "(the first welded form's choice)",
+    "seam_edges": "with the welded form and copies numbered right after their vertex (Blender's "
+                  "exports), code the seams once, as a flag per welded edge (seam_edges_flag 1), "
+                  "when that is cheaper than vertex_copies( ) plus corner_copies( )",
     "texcoord_precision": "largest texture-coordinate error",
     "jobs": "worker processes/threads for the segments and the part removal (the stream is the "
             "same for every value); default: the cores available, 1 inside a daemonic worker",

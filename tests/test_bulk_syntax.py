@@ -19,7 +19,8 @@ CASES = [("famc_c18_part_corners", UnitType.SKINNING_MODEL, ("part_labels", "ver
                                                   "mesh_first_frame", "corner_texcoords", "face_materials")),
          ("famc_c21_asset_lossless", UnitType.MESH, ("mesh_faces",)),      # polygons as fans
          ("famc_c22_asset_shared_uvs", UnitType.MESH, ("corner_texcoords",)),   # tc_old_delta
-         ("famc_c23_asset_welded", UnitType.MESH, ("welded_vertex_copies", "corner_copies"))]
+         ("famc_c23_asset_welded", UnitType.MESH, ("welded_vertex_copies", "corner_copies")),
+         ("famc_c25_asset_seam_edges", UnitType.MESH, ("seam_edges",))]
 
 
 def _tokens(lines: list, walk: str) -> list[bs.Token]:
