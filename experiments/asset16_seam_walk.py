@@ -1,4 +1,5 @@
-"""A prototype of ``seam_edges( )``: the welded form's copies coded as seam flags, priced by CABAC (issue 11; measured, not built).
+"""The prototype of ``seam_edges( )``: the welded form's copies coded as seam flags, priced by CABAC (issue 11; built as
+bitstream/seam_kernels.py in 2e9317f, docs/copies.md 7.2.9 / 8.1.9).
 
     python experiments/asset16_seam_walk.py horse-gallop:300:vertex dance:100:vertex ...
 
@@ -50,10 +51,8 @@ experiments/asset16_seam_edges.py's table):
 
 Every row decodes back to the input's grouping and output triangles (dance's and
 chicken's charts meeting a vertex twice through the escape).  The swap flag's
-context took horse's 342 B to 221 B.  Not built: the structure needs its syntax,
-a walk over the sinks, the decoder's wedges, the encoder's form choice (the
-welded fans and welded diagonals forms each with it), spec text, a conformance
-stream and mutations (docs/copies.md 7.2.8 / 8.1.8 are the model).
+context took horse's 342 B to 221 B.  The normative structure follows this one but
+codes wedge_member_idx as TB bypass bins and prices every bin with the coder's walk.
 """
 from __future__ import annotations
 
