@@ -36,8 +36,10 @@ _inline = njit(cache=True, _nrt=False, inline="always")
 #: seam_flag, by the pair of its ends' states lo <= hi (8.1.9): hi·(hi + 1)/2 + lo, 36 contexts.
 CTX_SEAM_FLAG = CTX_SEAM
 NUM_END_STATES = 8
-#: wedge_members_flag.
+#: wedge_members_flag, coded for 2 .. MAX_ONE_EACH wedges (inferred 0 above: the choice among
+#: the members left, wedge_member_idx, is quadratic in the wedges).
 CTX_MEMBERS = CTX_SEAM + 36
+MAX_ONE_EACH = 64
 #: wedge_swap_flag, by swapCtx 0..2 (8.1.9).
 CTX_SWAP = CTX_SEAM + 37
 NUM_SEAM_CTX = 40
@@ -167,8 +169,8 @@ def _members(mode, st, data, out, ctx, acc, trace, welded, faces, member, kin, c
             if mode != SINK_DECODE and kin[g] != 1 and info[0] == SERR_NONE:
                 info[0], info[1] = SERR_MEMBERS, g
             continue
-        one_each = 1
-        if mode != SINK_DECODE:
+        one_each = 1 if w <= MAX_ONE_EACH else 0
+        if mode != SINK_DECODE and one_each == 1:
             # One member per wedge: as many members as wedges, none taken twice.
             for i in range(w):
                 cwork[CW_REM, i] = 0
@@ -181,9 +183,10 @@ def _members(mode, st, data, out, ctx, acc, trace, welded, faces, member, kin, c
                     one_each = 0
                 else:
                     cwork[CW_REM, m] = 1
-            if one_each == 0 and kin[g] >= w and info[0] == SERR_NONE:
-                info[0], info[1] = SERR_MEMBERS, g
-        one_each = _vertex_flag(mode, st, data, out, ctx, acc, trace, CTX_MEMBERS, one_each, EL_MEMBERS, g)
+        if mode != SINK_DECODE and one_each == 0 and kin[g] >= w and info[0] == SERR_NONE:
+            info[0], info[1] = SERR_MEMBERS, g
+        if w <= MAX_ONE_EACH:
+            one_each = _vertex_flag(mode, st, data, out, ctx, acc, trace, CTX_MEMBERS, one_each, EL_MEMBERS, g)
         if one_each == 1:
             count[g] = w
             c0, c1 = cwork[CW_LIST, p], cwork[CW_LIST, p + 1]
@@ -285,5 +288,5 @@ jitcache.refresh_kernels(__file__, walk_seams,
                          depends=(mesh_kernels.__file__, copies_kernels.__file__, corner_copies_kernels.__file__))
 
 __all__ = ["walk_seams", "encode_seams", "decode_seams", "count_seams", "end_state", "CTX_SEAM_FLAG",
-           "CTX_MEMBERS", "CTX_SWAP", "NUM_SEAM_CTX", "NUM_END_STATES", "ELEMENT_NAMES", "SERR_NONE",
+           "CTX_MEMBERS", "MAX_ONE_EACH", "CTX_SWAP", "NUM_SEAM_CTX", "NUM_END_STATES", "ELEMENT_NAMES", "SERR_NONE",
            "SERR_MEMBERS", "NUM_VWORK", "NUM_CWORK"]

@@ -127,7 +127,7 @@ SEAM_EDGES = Walk("seam_edges", _els(
               _if("twin( f, j ) lies in a triangle u > f", El("seam_flag", ("f", "j"))))),
     _for("g = 0; g < V; g++", "g",
          _if("nWedges( g ) >= 2",
-             El("wedge_members_flag", ("g",)),
+             _if("nWedges( g ) <= 64", El("wedge_members_flag", ("g",))),
              _if("wedge_members_flag[ g ]",
                  _if("nWedges( g ) == 2", El("wedge_swap_flag", ("g",)),
                      orelse=_els(_for("i = 0; i < nWedges( g ) − 1; i++", "i",

@@ -203,7 +203,8 @@ def test_the_count_prices_what_the_coder_writes(case):
     bits = count_seams(initial_states(), welded, faces, first)
     enc = CabacEncoder(MESH_PRE_CTX_STATE)
     encode_seams(enc, welded, faces, first)
-    assert abs(8 * len(enc.finish()) - bits) <= 16 + 0.02 * bits
+    real = 8 * len(enc.finish())          # the block's end adds up to two bytes
+    assert abs(bits - real) <= 0.02 * real + 16
 
 
 def test_a_chart_meeting_a_vertex_twice_takes_the_escape():
@@ -303,3 +304,26 @@ def test_the_encoder_codes_the_seams_once_where_the_numbering_allows_and_the_ass
     a, b = got[False][2], got[True][2]
     assert np.array_equal(a.frames, b.frames)
     assert a.surface.polygons.to_lists() == b.surface.polygons.to_lists()
+
+
+def _fan(n: int, chart_of) -> tuple[np.ndarray, np.ndarray]:
+    """A closed fan of n triangles around vertex 0 (rim vertices 1..n), triangle i in chart_of(i)."""
+    welded = np.array([(0, 1 + i, 1 + (i + 1) % n) for i in range(n)], np.int64)
+    return _vertex_major(welded, np.array([chart_of(i) for i in range(n)], np.int64))
+
+
+def test_more_than_64_wedges_take_the_escape_and_one_member_each_is_refused():
+    """Above MAX_ONE_EACH wedges wedge_members_flag is inferred 0: two charts alternating around a
+    vertex of 70 wedges round-trip through the escape; 70 charts (one member per wedge) cannot
+    be coded, and the decoder's work stays bounded."""
+    faces, first = _fan(70, lambda i: i % 2)
+    trace = sink.new_trace(6 * faces.shape[0] + 2 * first.size + 1)
+    _, _, _, rows, got_first, got_faces = _round_trip(faces, first, trace)
+    assert np.array_equal(got_first, first) and np.array_equal(got_faces, faces)
+    centre = [r for r in trace[:rows] if r[sink.T_I0] == 0 and r[sink.T_ELEMENT] in (sk.EL_MEMBERS, sk.EL_NUM_MEMBERS)]
+    assert [int(r[sink.T_ELEMENT]) for r in centre] == [sk.EL_NUM_MEMBERS]
+    faces, first = _fan(70, lambda i: i)
+    assert "one per wedge" in (seam_errors(coded_index(first)[faces], faces, first) or "")
+    faces, first = _fan(64, lambda i: i)          # at the cap: one member each, coded
+    _, _, _, _, got_first, got_faces = _round_trip(faces, first)
+    assert np.array_equal(got_first, first) and np.array_equal(got_faces, faces)
