@@ -69,7 +69,8 @@ def _work(welded: np.ndarray, V: int) -> tuple[np.ndarray, ...]:
 
 def _encoder_args(welded: Any, faces: Any, first: Any) -> tuple[np.ndarray, ...]:
     """The walk's arguments for encoding or counting ``faces`` over ``welded`` with ``first``;
-    ValueError when the form cannot code them (:func:`seam_errors`)."""
+    ValueError when the members do not follow their heads or are not copies of ``welded``
+    (what else the form cannot code, the walk reports: :func:`_checked_run`)."""
     first = check_first(first)
     faces = np.ascontiguousarray(faces, dtype=np.int64).reshape(-1, 3)
     welded = np.ascontiguousarray(welded, dtype=np.int64).reshape(-1, 3)
