@@ -1,4 +1,5 @@
-"""The welded form's copies coded as seam edges over the welded faces: an entropy estimate (issue 11; measured, not built).
+"""The welded form's copies coded as seam edges over the welded faces: an entropy estimate (issue 11; built since as
+seam_edges( ), bitstream/seam_kernels.py, docs/copies.md 7.2.9).
 
     python experiments/asset16_seam_edges.py horse-gallop:300:vertex dance:300:vertex ...
 
@@ -33,8 +34,7 @@ output vertex): 0 of 8431 welded vertices on horse-gallop 300 vertex, 2 of 7061 
 dance, 4 of 3030 on chicken 100 (a structure would need a flag joining two wedges).
 Simpler contexts (seams at the ends only) give 1436 / 868 / 1156 / 729 / 280 B of flags.
 On horse-gallop 300 vertex quads (1.062 x the welded original) the saving would bring
-the row to about 1.047 x.  A normative structure (syntax, walk over the sinks, the
-decoder's wedge derivation, spec, conformance stream, mutations): not built this session.
+the row to about 1.047 x (measured with the structure built: 1.047).
 """
 import sys, math, numpy as np
 from pathlib import Path
