@@ -62,6 +62,8 @@ def groups_follow_heads(first: np.ndarray) -> bool:
 
 
 def _work(welded: np.ndarray, V: int) -> tuple[np.ndarray, ...]:
+    """The walk's last five arguments: ``count`` (V,) and ``rebuilt`` (T, 3), written by every
+    mode, then ``vwork``, ``cwork`` and ``info``."""
     T = welded.shape[0]
     return (np.zeros(V, np.int64), np.zeros((T, 3), np.int64), np.zeros((sk.NUM_VWORK, V + 1), np.int64),
             np.zeros((sk.NUM_CWORK, max(3 * T, 1)), np.int64), np.zeros(2, np.int64))
@@ -87,7 +89,7 @@ def _encoder_args(welded: Any, faces: Any, first: Any) -> tuple[np.ndarray, ...]
 
 def _checked_run(args: tuple[np.ndarray, ...]) -> None:
     """After an encoding or counting walk: ValueError unless it rebuilt the input."""
-    welded, faces, count, rebuilt, info = args[0], args[4], args[7], args[8], args[11]
+    _, _, _, _, faces, _, _, _, rebuilt, _, _, info = args
     if info[0] != sk.SERR_NONE:
         raise ValueError(f"welded vertex {int(info[1])}: its copies are not one per wedge of its corners "
                          "(seam_edges( ) cannot code them)")
@@ -120,7 +122,7 @@ def _decoded(dec: Any, welded: np.ndarray, V: int, Vout: int,
     args = (welded, *edge_tables(welded, V), np.zeros((T, 3), np.int64), np.zeros(1, np.int64),
             np.zeros(max(V, 1), np.int64), *_work(welded, V))
     rows = sink.decode_walk(dec, sk.decode_seams, *args, trace=trace, element="seam_edges")[1]
-    count, rebuilt = args[7], args[8]
+    _, _, _, _, _, _, _, count, rebuilt, _, _, _ = args
     total = int(count.sum())
     if total != Vout:
         raise BitstreamError("seam_edges( ) numbers other than num_output_vertices output vertices",

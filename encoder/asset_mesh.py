@@ -151,6 +151,7 @@ def _welded_form(layout: Layout, cfg: EncoderConfig, polygons_flag: bool, kind: 
     if not layout.has_copies or not cfg.welded_faces:
         return kind, form, False
     from famc.bitstream.copies import count_copies
+    from famc.bitstream.corner_copies import count_welded_copies
     from famc.bitstream.diagonals import count_diagonals, initial_states
     V, Vout = layout.num_coded_vertices, layout.num_output_vertices
     welded, fans, diagonal = _welded_orders(layout, cfg)
@@ -160,32 +161,33 @@ def _welded_form(layout: Layout, cfg: EncoderConfig, polygons_flag: bool, kind: 
                  + _first_frame_bits(layout, triangles, cfg))
     best = price + count_copies(initial_states(), triangles, layout.first) + _texcoord_bits(layout, order, cfg)
     seams = False
+    shared = count_welded_copies(initial_states(), layout.first)    # both welded forms' groups
     fan = fans.fan_start if polygons_flag else None
     common = (faces_cost(welded.triangles, V, fan) + _first_frame_bits(layout, fans.triangles, cfg)
               + _texcoord_bits(layout, fans, cfg))
-    weld, with_seams = _copies_bits(layout, cfg, welded.triangles, fans.triangles, fan)
+    weld, with_seams = _copies_bits(layout, cfg, shared, welded.triangles, fans.triangles, fan)
     if common + weld < best:
         kind, form, best, seams = WELDED_FANS, (fans, fans.triangles, None), common + weld, with_seams
     if polygons_flag and diagonal is not None and cfg.welded_choice == "full":
         w, out, lab, coded = diagonal
         common = (faces_cost(w, V) + count_diagonals(initial_states(), out, lab, Vout)
                   + _first_frame_bits(layout, out, cfg) + _texcoord_bits(layout, coded, cfg))
-        weld, with_seams = _copies_bits(layout, cfg, w, out, None)
+        weld, with_seams = _copies_bits(layout, cfg, shared, w, out, None)
         if common + weld < best:
             kind, form, seams = WELDED_DIAGONALS, (coded, out, lab), with_seams
     return kind, form, seams
 
 
-def _copies_bits(layout: Layout, cfg: EncoderConfig, welded: np.ndarray, out: np.ndarray,
+def _copies_bits(layout: Layout, cfg: EncoderConfig, shared: float, welded: np.ndarray, out: np.ndarray,
                  fan: np.ndarray | None) -> tuple[float, bool]:
     """``(bits, seam_edges_flag)`` of the welded form's copies over the welded triangles ``welded``
-    (output triangles ``out``): welded_vertex_copies( ) + corner_copies( ), or seam_edges( ) when
-    it codes them and costs less (``cfg.seam_edges``, with the full welded choice)."""
-    from famc.bitstream.corner_copies import count_corner_copies, count_welded_copies
+    (output triangles ``out``): welded_vertex_copies( ) (``shared``: its bits, the same for every
+    welded form) + corner_copies( ), or seam_edges( ) when it codes them and costs less
+    (``cfg.seam_edges``, with the full welded choice)."""
+    from famc.bitstream.corner_copies import count_corner_copies
     from famc.bitstream.diagonals import initial_states
     from famc.bitstream.seams import count_seams, groups_follow_heads
-    bits = (count_welded_copies(initial_states(), layout.first)
-            + count_corner_copies(initial_states(), welded, out, layout.first, fan))
+    bits = shared + count_corner_copies(initial_states(), welded, out, layout.first, fan)
     if not (cfg.seam_edges and cfg.welded_choice == "full" and groups_follow_heads(layout.first)):
         return bits, False
     try:
