@@ -18,6 +18,12 @@ variant in the same process, at default settings, decodes them and prints
   the original (targets for seams and quads: time <= 1.3x, bytes <= 1.05x): each variant's
   time over that of the original encoded right before it, with ``--rounds N`` the median over
   N rounds (one round moves 10-30 % on this shared machine);
+* renum x: the variant's bytes over those of the welded original renumbered as the
+  asset numbers its vertices (each welded vertex where its first copy is; the original's
+  own stream where that is its own order, as in the vertex numbering).  famc keeps the
+  input's vertex order, and mesh_faces( ) prices a numbering: dance's welded original in
+  the chart numbering alone is 5-8 % larger.  So bytes x is what the asset costs against
+  the research mesh, renum x what its seams and polygons cost;
 * KG x: the variant's KG error against its input over the original's;
 * poly: whether the decoded polygons are the input's (same corners, same
   orientation), mode: how they are coded (diag: a free triangulation plus
@@ -73,6 +79,18 @@ def _coded(frames: np.ndarray, faces: np.ndarray, qp: int, surface: Surface | No
     r = encode_animation(frames, faces, EncoderConfig(qp=qp, jobs=1), surface=surface)
     seconds = time.process_time() - start
     return r, seconds, decode(r.data) if decoded else None
+
+
+def _renumbered(frames: np.ndarray, faces: np.ndarray, source: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """The welded original with its vertices in the order of their first copies in the asset
+    (``source``: the welded vertex of every output vertex), or None where that is its own order."""
+    _, first = np.unique(source, return_index=True)
+    order = np.argsort(first, kind="stable")
+    if np.array_equal(order, np.arange(order.size)):
+        return None
+    rank = np.empty_like(order)
+    rank[order] = np.arange(order.size)
+    return np.ascontiguousarray(frames[:, order]), rank[np.asarray(faces, dtype=np.int64)]
 
 
 def _crack(decoded: np.ndarray, pairs: np.ndarray, diagonal: float) -> float:
@@ -149,7 +167,7 @@ def main() -> None:
     old = _OldTree(args.old, args.qp) if args.old else None
     _warm_up(args.qp)
     print(f"{'sequence':<13} {'charts':>6} {'numb':<6} {'V':>5} {'V out':>5} {'variant':<6} {'crack':>6} "
-          f"{'time x':>6} {'bytes x':>7} {'KG x':>6} {'poly':>5} {'mode':>5} {'order':>5} {'faces':>6} "
+          f"{'time x':>6} {'bytes x':>7} {'renum x':>7} {'KG x':>6} {'poly':>5} {'mode':>5} {'order':>5} {'faces':>6} "
           f"{'uv err':>8} {'uv B/c':>6}" + (f" {'time x old':>10} {'bytes x old':>10}" if old else ""))
     for name in args.sequences:
         a = read_animation(DATA / f"{name}.obj", DATA / f"{name}.pc2")
@@ -178,10 +196,15 @@ def main() -> None:
                 if r == 0:
                     results.append((got, decoded))
         kg0 = kg_error(a.frames, d0.frames)
+        renumbered: dict[tuple[int, str], int] = {}        # bytes of the original in each row's numbering
+        for charts, numbering, v, *_ in rows:
+            got = _renumbered(a.frames, a.faces, v.source)
+            renumbered[charts, numbering] = len(r0.data) if got is None else len(
+                _coded(*got, args.qp, decoded=False)[0].data)
         for ((charts, numbering, v, quads, _, uv_of_vertex), (label, _, surface)), (r, d), times, vs in \
                 zip(coded, results, ratios, against_old):
             line = _row(name, a.n_vertices, charts, numbering, label, v, quads, uv_of_vertex, surface, r, d,
-                        float(np.median(times)), len(r0.data), kg0, diagonal)
+                        float(np.median(times)), len(r0.data), renumbered[charts, numbering], kg0, diagonal)
             if vs:
                 line += f" {float(np.median([t for t, _ in vs])):>10.3f} {vs[0][1]:>10.4f}"
             print(line, flush=True)
@@ -228,7 +251,8 @@ class _OldTree:
 
 
 def _row(name: str, n_vertices: int, charts: int, numbering: str, label: str, v, quads, uv_of_vertex,
-         surface, r: EncodeResult, d, time_x: float, bytes0: int, kg0: float, diagonal: float) -> str:
+         surface, r: EncodeResult, d, time_x: float, bytes0: int, renum0: int, kg0: float,
+         diagonal: float) -> str:
     """One printed row of :func:`main` (its columns: the module docstring)."""
     poly, uv_err, uv_bytes, mode = "-", "-", "-", "-"
     mesh = _mesh_payload(r.data)
@@ -244,7 +268,7 @@ def _row(name: str, n_vertices: int, charts: int, numbering: str, label: str, v,
         uv_bytes = f"{r.block_bits.get('corner_texcoords', 0) / 8 / corners:.3f}"
     return (f"{name:<13} {charts:>6} {numbering:<6} {n_vertices:>5} {v.frames.shape[1]:>5} {label:<6} "
             f"{_crack(d.frames, v.seam_pairs, diagonal):>6.0e} {time_x:>6.2f} "
-            f"{len(r.data) / bytes0:>7.3f} {kg_error(v.frames, d.frames) / kg0:>6.3f} "
+            f"{len(r.data) / bytes0:>7.3f} {len(r.data) / renum0:>7.3f} {kg_error(v.frames, d.frames) / kg0:>6.3f} "
             f"{poly:>5} {mode:>5} {order:>5} {form:>6} {uv_err:>8} {uv_bytes:>6}")
 
 if __name__ == "__main__":
