@@ -34,9 +34,10 @@ def assemble_stream(model: _Model, segments: Iterable[tuple[AnimationSegmentPayl
     """
     seq = model.ctx.seq
     out = _Units(crc)
-    for unit in [(UnitType.SEQUENCE_HEADER, seq), (UnitType.MESH, model.mesh),
-                 (UnitType.SKINNING_MODEL, model.skin)]:
-        out.add(*unit)
+    for unit_type, payload in [(UnitType.SEQUENCE_HEADER, seq), (UnitType.MESH, model.mesh),
+                               (UnitType.SKINNING_MODEL, model.skin)]:
+        written = model.written.get(unit_type)
+        out.add(unit_type, payload, written[1:] if written is not None and written[0] is payload else None)
     layout = model.layout
     V_out = seq.num_vertices if layout is None else layout.num_output_vertices
     recon = np.empty((seq.num_frames, V_out, 3), dtype=np.float32) if on_segment is None else None
@@ -76,10 +77,17 @@ class _Units:
         self.blocks: dict[str, int] = {}
         self.raw: list[tuple[UnitType, bytes]] = []
 
-    def add(self, unit_type: UnitType, obj: object) -> None:
+    def add(self, unit_type: UnitType, obj: object,
+            written: tuple[bytes, dict[str, int]] | None = None) -> None:
+        """Serialise ``obj``; ``written``: its (body, block bits) already serialised."""
         from famc.bitstream.stream import write_payload
         from famc.bitstream.units import UNIT_CRC_BYTES, UNIT_HEADER_BYTES
-        body = write_payload(unit_type, obj, self.blocks)
+        if written is None:
+            body = write_payload(unit_type, obj, self.blocks)
+        else:
+            body = written[0]
+            for name, bits in written[1].items():
+                self.blocks[name] = self.blocks.get(name, 0) + bits
         self.raw.append((unit_type, body))
         name = UnitType(unit_type).name
         self.sizes[name] = (self.sizes.get(name, 0) + len(body) + UNIT_HEADER_BYTES

@@ -78,6 +78,10 @@ class _Model:
     #: Segments coded before the segment coder runs (the vertex-order price's first segment,
     #: encoder.vertex_order_choice): ``{(index, linear_bits): (cfg, payload, reconstruction)}``.
     primed: dict = field(default_factory=dict, repr=False)
+    #: Payloads serialised before the stream is assembled (the vertex-order price,
+    #: encoder.vertex_order_choice.payload_bits): ``{unit type: (payload, body, block bits)}``,
+    #: taken by assemble_stream where the model still holds that very payload.
+    written: dict = field(default_factory=dict, repr=False)
 
     @cached_property
     def sensitivity(self) -> np.ndarray:

@@ -183,6 +183,31 @@ def test_the_default_codes_the_order_of_the_lower_price(variant, quads, margin, 
     assert chosen == (on if traversal else off)
 
 
+
+@pytest.mark.parametrize("quads", [False, True])
+def test_the_priced_payloads_are_the_streams(variant, quads, monkeypatch):
+    """payload_bits keeps the MESH and SKINNING_MODEL bodies it wrote (``model.written``) and
+    assemble_stream takes the winner's: the stream, its unit bytes and its block bits are those
+    of the payloads serialised afresh."""
+    import famc.encoder.assembly as assembly
+    from famc.bitstream.surface import Surface
+    surface, faces = None, variant.faces
+    if quads:
+        polygons = Polygons.from_lists(merge_quads(variant.faces, seed=2))
+        surface, faces = Surface(polygons), polygons.fans()[0]
+    reused = encode_animation(variant.frames, faces, surface=surface)
+    add, offered = assembly._Units.add, []
+
+    def afresh(self, unit_type, obj, written=None):
+        offered.append(written is not None)
+        return add(self, unit_type, obj)
+    monkeypatch.setattr(assembly._Units, "add", afresh)
+    fresh = encode_animation(variant.frames, faces, surface=surface)
+    assert offered.count(True) == 2                 # MESH and SKINNING_MODEL were offered
+    assert fresh.data == reused.data
+    assert fresh.unit_bytes == reused.unit_bytes and fresh.block_bits == reused.block_bits
+
+
 def test_the_cli_option_codes_the_output_order():
     from famc.encoder.cli import _config, build_parser
     on = _config(build_parser().parse_args(["--sample", "articulated_chain", "-o", "x.famc"]))
