@@ -51,6 +51,10 @@ inline_jit = njit(cache=True, _nrt=False, inline="always")
 
 # ---- face coding (8.1.1) ------------------------------------------------------------------
 CACHE_SIZE = 256         #: entries of the move-to-front vertex cache
+#: ``seen[v]`` of the walks: v in no face yet (seen(v) = 0 of 8.1.1), used by a face, used and
+#: in the cache.  The cache membership is the walks' own (informative): a vertex not in it is
+#: known absent without a scan of CACHE_SIZE entries (after_face's time halved on horse-gallop).
+UNSEEN, SEEN, CACHED = 0, 1, 2
 MAX_CANDIDATES = 8       #: adjacency candidates per corner
 MAX_WALK = 16            #: incident corners visited per vertex when listing candidates
 NB_ADJ = 4               #: contexts of face_adj_idx per corner (1, 2)
@@ -222,19 +226,24 @@ def find_index(arr, n, v):
 
 
 @cabac_jit
-def after_face(faces, f, head, nxt, cache, fill):
-    """8.1.1: register face f's corners as incident and move its vertices to the cache front."""
+def after_face(faces, f, head, nxt, cache, fill, seen):
+    """8.1.1: register face f's corners as incident and move its vertices to the cache front
+    (``seen`` of the vertices entering and leaving the cache kept: :data:`CACHED`)."""
     for j in range(3):
         v = faces[f, j]
         nxt[3 * f + j] = head[v]
         head[v] = 3 * f + j
     for j in range(3):
         v = faces[f, j]
-        p = find_index(cache, fill, v)
-        if p == fill:
+        if seen[v] == CACHED:
+            p = find_index(cache, fill, v)
+        else:           # enters at the front; the last entry leaves a full cache
             if fill < CACHE_SIZE:
                 fill += 1
+            else:
+                seen[cache[fill - 1]] = SEEN
             p = fill - 1
+            seen[v] = CACHED
         for i in range(p, 0, -1):
             cache[i] = cache[i - 1]
         cache[0] = v
@@ -246,8 +255,8 @@ def _corner(mode, st, data, out, ctx, acc, trace, faces, f, j, head, nxt, cache,
             seen, last_new, num_vertices, info):
     """The vertex index of corner j of face f (7.2.2, 8.1.1): face_adj_idx, else
     face_cache_hit_flag and face_cache_idx or face_new_delta.  -1 after a decoding error.
-    Encoding and counting, a vertex not ``seen`` yet is in no face, hence not in the cache:
-    its position (``fill``, a miss) is known without scanning it."""
+    Encoding and counting, a vertex not :data:`CACHED` is not in the cache: its position
+    (``fill``, a miss) is known without scanning it."""
     v = faces[f, j] if mode != SINK_DECODE else -1
     if j > 0:
         n = candidates(faces, head, nxt, j, faces[f, 0], faces[f, 1], cand)
@@ -258,7 +267,7 @@ def _corner(mode, st, data, out, ctx, acc, trace, faces, f, j, head, nxt, cache,
             if p < n:
                 return cand[p]
     g = 0 if j == 0 else 1
-    p = (find_index(cache, fill, v) if seen[v] != 0 else fill) if mode != SINK_DECODE else 0
+    p = (find_index(cache, fill, v) if seen[v] == CACHED else fill) if mode != SINK_DECODE else 0
     hit = 0
     if fill > 0:       # inferred 0 when the cache is empty
         hit = _flag(mode, st, data, out, ctx, acc, trace, CTX_HIT + g, 1 if p < fill else 0, EL_HIT, f, j)
@@ -321,7 +330,7 @@ def walk_face(mode, st, data, out, ctx, acc, trace, faces, f, fan, fan_ctx, head
     the caller when encoding) and codes only corner 2.  ``fan_ctx`` -1 (f = 0) or
     ``fan`` None (polygons_flag 0, compiled without this code): no flag.
     Decoding stores the corners into ``faces[f]``; every mode marks the new
-    vertices in ``seen``.  The caller registers the face with :func:`after_face`.
+    vertices in ``seen`` (:data:`SEEN`).  The caller registers the face with :func:`after_face`.
     """
     j0 = 0
     if fan is not None and fan_ctx >= 0:
@@ -341,8 +350,8 @@ def walk_face(mode, st, data, out, ctx, acc, trace, faces, f, fan, fan_ctx, head
             return last_new
         if mode == SINK_DECODE:
             faces[f, j] = v
-        if seen[v] == 0:
-            seen[v] = 1
+        if seen[v] == UNSEEN:
+            seen[v] = SEEN
             last_new = v
     return last_new
 
@@ -387,7 +396,7 @@ def walk_faces(mode, st, data, out, ctx, acc, trace, faces, fan, num_vertices, h
             else:
                 prev = run
                 run = 1
-        fill = after_face(faces, f, head, nxt, cache, fill)
+        fill = after_face(faces, f, head, nxt, cache, fill, seen)
 
 
 # ---- first frame (7.2.3, 8.1.3) --------------------------------------------------------------
@@ -623,6 +632,6 @@ __all__ = ["Recipe", "prediction_recipe", "walk_faces", "walk_face", "walk_first
            "candidates", "after_face", "fan_context", "find_index", "bit_length", "ELEMENT_NAMES",
            "MAX_FACE_ELEMENTS", "MAX_POLYGON_FACE_ELEMENTS", "NUM_FACE_CTX", "NUM_MESH_CTX",
            "MAX_POSITION_BITS", "NUM_MAIN_MESH_CTX", "CTX_FAN", "NB_FAN", "CTX_DIAG", "NB_DIAG", "CTX_WELD", "CTX_SEAM", "EL_DIAG",
-           "MAX_WALK", "CTX_COPY", "CTX_TEXCOORD",
+           "MAX_WALK", "CTX_COPY", "UNSEEN", "SEEN", "CACHED", "CTX_TEXCOORD",
            "CTX_MATERIAL", "CACHE_SIZE", "MAX_CANDIDATES", "MERR_NONE", "MERR_INDEX", "MERR_POSITION",
            "MERR_CACHE", "KIND_CONST", "KIND_PREV", "KIND_MEAN", "KIND_PARA"]

@@ -102,8 +102,8 @@ _FACES = (
        "    for j in range(2, -1, -1):\n        v = faces[f, j]\n        nxt[3 * f + j] = head[v]"),
     _m("cache_update_last_corner_first", "8.1.1", "After a face, its vertices are moved to the cache "
        "front for j = 2, 1, 0 (corner 0 ends in front) instead of j = 0, 1, 2.",
-       _MK, "    for j in range(3):\n        v = faces[f, j]\n        p = find_index(cache, fill, v)",
-       "    for j in range(2, -1, -1):\n        v = faces[f, j]\n        p = find_index(cache, fill, v)"),
+       _MK, "    for j in range(3):\n        v = faces[f, j]\n        if seen[v] == CACHED:",
+       "    for j in range(2, -1, -1):\n        v = faces[f, j]\n        if seen[v] == CACHED:"),
     _m("walks_j1_shift1_first", "8.1.1", "For j = 1 the walk with shift 1 comes before the one with "
        "shift 2 (orientation-consistent vertices no longer first).",
        _MK, "        n = _walk_add(faces, head, nxt, i0, 2, i0, i0, cand, 0)\n"
@@ -125,8 +125,8 @@ _FACES = (
     _m("walk_keeps_i1", "8.1.1", "A walk excludes only i0, not i1 (for j = 2 the text excludes both).",
        _MK, "        if w != exclude0 and w != exclude1:", "        if w != exclude0:"),
     _m("last_new_is_largest", "8.1.1", "lastNew is the largest index seen so far, not the last vertex "
-       "seen for the first time.", _MK, "            seen[v] = 1\n            last_new = v",
-       "            seen[v] = 1\n            last_new = max(last_new, v)"),
+       "seen for the first time.", _MK, "            seen[v] = SEEN\n            last_new = v",
+       "            seen[v] = SEEN\n            last_new = max(last_new, v)"),
     _m("corner_group_j2_only", "7.2.4", "The corner group g is 1 for corner 2 only (the text: g = 1 for "
        "corners 1 and 2).", _MK, "    g = 0 if j == 0 else 1", "    g = 0 if j < 2 else 1"),
     _m("adj_contexts_shared", "7.2.4", "face_adj_idx of corners 1 and 2 share one set of contexts "

@@ -235,7 +235,8 @@ def _fan_cost(corners, s, d, out, fan, f, run, prev, head, nxt, cache, tcache, f
     mesh_kernels.walk_face over the counting sink for each triangle (with its
     face_fan_flag), on a copy of the contexts, each triangle but the last registered
     (mk.after_face, on a copy of the cache) before the next is priced; the
-    registrations and the ``seen`` marks are undone.
+    registrations and the ``seen`` marks are undone (the polygon's corners', and those of
+    the entries the copy's registrations can push out of a full cache: its last 3 (n − 1)).
     """
     for i in range(mk.NUM_FACE_CTX):
         trial[i] = capped[i]
@@ -243,6 +244,7 @@ def _fan_cost(corners, s, d, out, fan, f, run, prev, head, nxt, cache, tcache, f
         for i in range(mk.CTX_FAN, mk.CTX_FAN + mk.NB_FAN):
             trial[i] = capped[i]
     n = d - 2
+    fill0 = fill
     for k in range(d):
         saved[k] = seen[corners[s + k]]
     c = cache
@@ -256,11 +258,13 @@ def _fan_cost(corners, s, d, out, fan, f, run, prev, head, nxt, cache, tcache, f
         last_new = mk.walk_face(SINK_COUNT, no_st, no_data, no_out, trial, acc, None, out, f + k, fan,
                                 fan_ctx, head, nxt, c, fill, cand, seen, last_new, num_vertices, info)
         if k < n - 1:
-            fill = mk.after_face(out, f + k, head, nxt, c, fill)
+            fill = mk.after_face(out, f + k, head, nxt, c, fill, seen)
             run, prev = (1, run) if k == 0 else (run + 1, prev)
     for k in range(n - 2, -1, -1):
         for j in range(2, -1, -1):
             head[out[f + k, j]] = nxt[3 * (f + k) + j]
+    for i in range(max(0, fill0 - 3 * (n - 1)), fill0):
+        seen[cache[i]] = mk.CACHED            # still in the cache the copy was taken of
     for k in range(d - 1, -1, -1):
         seen[corners[s + k]] = saved[k]
     return acc[A_COST]
@@ -325,7 +329,7 @@ def _greedy_kernel(soff, corners, gptr, num_vertices, window, ctx, out, fan, pic
                 fan_ctx = mk.fan_context(out, head, nxt, f, run, prev) if f > 0 else -1
                 last_new = mk.walk_face(SINK_COUNT, st, no_data, no_out, ctx, acc, None, out, f, fan, fan_ctx,
                                         head, nxt, cache, fill, cand, seen, last_new, num_vertices, info)
-                fill = mk.after_face(out, f, head, nxt, cache, fill)
+                fill = mk.after_face(out, f, head, nxt, cache, fill, seen)
                 run, prev = (1, run) if k == 0 else (run + 1, prev)
                 f += 1
             pick[q, 0] = p

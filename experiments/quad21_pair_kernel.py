@@ -129,7 +129,7 @@ def _pair_kernel(tf, units, gptr, poly, tptr, bonus, same_group, V, window, ctx,
             _put(tf, best_t, best_r, out, f)
             last_new = mk.walk_face(SINK_COUNT, st, no_data, no_out, ctx, acc, None, out, f, None, -1, head, nxt,
                                     cache, fill, cand, seen, last_new, V, info)
-            fill = mk.after_face(out, f, head, nxt, cache, fill)
+            fill = mk.after_face(out, f, head, nxt, cache, fill, seen)
             pick[f, 0] = best_t
             pick[f, 1] = best_r
             done[best_t] = 1

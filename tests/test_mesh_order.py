@@ -169,3 +169,25 @@ def test_the_greedy_orders_fans_are_the_ones_rebuilt_from_their_order_and_rotati
         rebuilt = arrange(polygons, o.order, o.rotation)
         assert np.array_equal(rebuilt.triangles, o.triangles)
         assert np.array_equal(rebuilt.fan_start, o.fan_start)
+
+
+@settings(max_examples=15, deadline=None)
+@given(st.integers(0, 2**31 - 1))
+def test_a_greedy_pass_leaves_the_cache_marks_the_cache(seed):
+    """The greedy search prices a polygon's fan on a copy of the cache whose registrations can
+    push entries out of a full cache, marking them absent in the shared ``seen``; the trial
+    must undo that (mesh_order._fan_cost), or a later price would miss a cached vertex.  After
+    a pass, ``seen[v] == CACHED`` exactly for the vertices in the cache."""
+    from famc.bitstream import mesh_kernels as mk
+    from famc.bitstream.surface import Polygons
+    from famc.encoder.mesh_order import _GreedySearch
+    rng = np.random.default_rng(seed)
+    V = int(rng.integers(300, 900))
+    degrees = rng.choice([3, 4, 5, 7], size=int(rng.integers(200, 500)), p=[0.3, 0.5, 0.1, 0.1])
+    lists = [rng.choice(V, size=d, replace=False).tolist() for d in degrees]
+    polygons = Polygons.from_lists(lists)
+    search = _GreedySearch(polygons, V, fans=True)
+    assert search.next_order() is not None and search.work is not None
+    cache, seen = search.work[2], search.work[5]
+    fill = min(mk.CACHE_SIZE, np.unique(polygons.corners).size)
+    assert set(np.flatnonzero(seen == mk.CACHED).tolist()) == set(cache[:fill].tolist())

@@ -12,6 +12,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from famc.bitstream import mesh_kernels as mk
 from famc.bitstream import payloads  # noqa: F401  (registers every unit syntax)
@@ -350,3 +352,32 @@ def test_the_counting_sink_refuses_what_the_walk_would_index_unchecked():
     with pytest.raises(ValueError, match="grid coordinates"):
         count_first_frame(good, Q1, recipe, 2)         # 7 > 2^2 - 1
     assert count_faces(good, FACES, 6) > 0
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 2**31 - 1))
+def test_the_cache_marks_are_the_cache(seed):
+    """The walks keep ``seen[v] == CACHED`` exactly for the vertices in the move-to-front cache
+    (mesh_kernels.after_face: an absent vertex is found without a scan, so a mark out of step
+    would code a wrong position), through evictions from a full cache."""
+    rng = np.random.default_rng(seed)
+    V = int(rng.integers(3, 700))
+    T = int(rng.integers(1, 900))
+    faces = rng.integers(0, V, size=(T, 3)).astype(np.int64)     # repeats and degenerate faces too
+    head, nxt, cache, cand, seen = (np.empty(V, np.int64), np.empty(3 * T, np.int64),
+                                    np.zeros(mk.CACHE_SIZE, np.int64), np.zeros(mk.MAX_CANDIDATES, np.int64),
+                                    np.empty(V, np.int64))
+    states = np.array(CabacEncoder(MESH_PRE_CTX_STATE).ctx)
+    sink.count_bits(mk.count_faces, states, faces, None, V, head, nxt, cache, cand, seen, np.zeros(4, np.int64),
+                    contexts=mk.NUM_MESH_CTX)
+    # The cache by its definition (8.1.1): a plain move-to-front list over the faces' corners.
+    mtf: list[int] = []
+    for f in faces.tolist():
+        for v in f:
+            if v in mtf:
+                mtf.remove(v)
+            mtf.insert(0, v)
+            del mtf[mk.CACHE_SIZE:]
+    assert cache[:len(mtf)].tolist() == mtf
+    assert set(np.flatnonzero(seen == mk.CACHED).tolist()) == set(mtf)
+    assert set(np.flatnonzero(seen != mk.UNSEEN).tolist()) == set(faces.ravel().tolist())
