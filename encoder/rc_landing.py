@@ -132,7 +132,7 @@ class Candidate:
 
     def encode(self):
         """The whole stream (the probed segments reused), verified against the input."""
-        from famc.encoder import parallel
+        from famc.encoder import workers
         from famc.encoder.assembly import assemble_stream
         from famc.encoder.pipeline import EncodeResult, verified
         model, cfg, seq = self.model, self.cfg, self.model.ctx.seq
@@ -142,7 +142,7 @@ class Candidate:
         missing = [i for i in range(seq.num_segments) if i not in self.segments]
 
         def coded():
-            fresh = parallel.segments(lambda k: self._code(missing[k]), len(missing), model.ctx,
+            fresh = workers.segments(lambda k: self._code(missing[k]), len(missing), model.ctx,
                                       work=seq.num_frames * seq.num_vertices)
             done = dict(self.segments)
             for k, segment in zip(missing, fresh):

@@ -87,7 +87,7 @@ class SegmentStore:
         return self._coded[key]
 
     def __call__(self, model: Any, cfg: EncoderConfig) -> Iterator[tuple[Any, np.ndarray]]:
-        from famc.encoder import parallel
+        from famc.encoder import workers
         from famc.encoder.segment_coding import best_segment, local_segments
         seq = model.ctx.seq
         have = {i: self._coded.pop(self._key(model, cfg, i)) for i in range(seq.num_segments)
@@ -97,7 +97,7 @@ class SegmentStore:
             return
         self.reused += len(have)
         missing = [i for i in range(seq.num_segments) if i not in have]
-        fresh = parallel.segments(lambda k: best_segment(model, model.transforms, missing[k], cfg),
+        fresh = workers.segments(lambda k: best_segment(model, model.transforms, missing[k], cfg),
                                   len(missing), model.ctx, work=seq.num_frames * seq.num_vertices)
         for i in range(seq.num_segments):
             if i in have:

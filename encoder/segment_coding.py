@@ -18,7 +18,7 @@ from famc.bitstream.limits import MAX_LINEAR_BITS
 from famc.bitstream.payloads import AnimationSegmentPayload
 from famc.bitstream.transform_coding import part_parents
 from famc.bitstream.units import UnitType
-from famc.encoder import parallel, residuals, transform_rdo, transforms
+from famc.encoder import residuals, segment_search, transform_rdo, transforms
 from famc.encoder.config import EncoderConfig
 from famc.encoder.framesource import release_freed_memory
 from famc.encoder.representable import check_coefficients, check_levels
@@ -137,7 +137,7 @@ def linear_bits_search(cfg: EncoderConfig) -> Generator[list[int], dict[int, flo
     """:func:`best_segment`'s choice of precision, as a generator: it yields the
     precisions it needs coded next, is sent the costs of every one coded so far,
     and returns the chosen one.  The window is asked for at once, so ``--jobs``
-    codes its candidates side by side (:func:`famc.encoder.parallel.searched_segments`);
+    codes its candidates side by side (:func:`famc.encoder.segment_search.searched_segments`);
     the choice is the serial one whatever order the costs arrive in."""
     centre = cfg.linear_bits
     walk = cfg.linear_bits_walk
@@ -200,7 +200,7 @@ def local_segments(model: _Model, cfg: EncoderConfig) -> Iterator[tuple[Animatio
     # Segments are independent once the model is built (7.4): --jobs codes them in parallel.
     # With a pool, each candidate precision of a segment is a task of its own, so that a
     # few segments, or uneven ones (dance: 64/64/64/9 frames), still fill every worker.
-    return parallel.searched_segments(
+    return segment_search.searched_segments(
         lambda i: trimmed(best_segment(model, model.transforms, i, cfg)),
         lambda i: linear_bits_search(cfg),
         lambda i, bl: trimmed(segment_candidate(model, model.transforms, i, cfg, bl)),

@@ -31,7 +31,7 @@ from typing import Any, Callable
 import numpy as np
 
 from famc.bitstream.units import UnitType
-from famc.encoder import parallel
+from famc.encoder import workers
 from famc.encoder.layout import Layout
 
 #: What builds a model: ``(coded frames, coded faces, labels, layout) -> (model, tq, cfg)``.
@@ -173,7 +173,7 @@ def choose(build: Builder, layout: Layout, labels: np.ndarray | None, columns: C
     # worker beside the traversal's, and is waited for only when it is needed.
     seq = model.ctx.seq
     own, alt_payload = payload_bits(model), payload_bits(alt)
-    with parallel.in_fork(lambda: _priced(alt, alt_cfg), work=seq.num_vertices * seq.num_frames) as twin:
+    with workers.in_fork(lambda: _priced(alt, alt_cfg), work=seq.num_vertices * seq.num_frames) as twin:
         segment = segment_bits(model, cfg_out)
         if alt_payload - own > PAYLOAD_MARGIN * segment:   # the twin loses on its payloads alone
             return model, tq, cfg_out, layout

@@ -98,7 +98,7 @@ def patch(module, name: str, label: str | None = None) -> None:
 def install() -> None:
     """Wrap the stages of an encode (names patched where they are looked up)."""
     t = time.perf_counter()
-    from famc.encoder import cli, formats, parallel, pipeline, segment_coding, skinning, transforms
+    from famc.encoder import cli, formats, parallel, pipeline, segment_coding, skinning, transforms, workers
     from famc.encoder.segmentation import api, merging, removal
     _emit(os.getpid(), "imports", 0, "main", T0, time.perf_counter(), 0.0, time.process_time(), 0.0)
     del t
@@ -124,26 +124,26 @@ def install() -> None:
         patch(skinning, name)
     patch(merging, "few_error_rows", "error rows")
     removal.few_error_rows = merging.few_error_rows
-    parallel._Workers.__init__ = traced(parallel._Workers.__init__, "fork workers")
-    parallel._Workers.collect = traced(parallel._Workers.collect, "wait+recv results")
-    parallel._Workers.close = traced(parallel._Workers.close, "close workers")
-    parallel._Workers.submit = traced(parallel._Workers.submit, "submit")
-    parallel._run = traced(parallel._run, "task")
+    workers._Workers.__init__ = traced(workers._Workers.__init__, "fork workers")
+    workers._Workers.collect = traced(workers._Workers.collect, "wait+recv results")
+    workers._Workers.close = traced(workers._Workers.close, "close workers")
+    workers._Workers.submit = traced(workers._Workers.submit, "submit")
+    workers._run = traced(workers._run, "task")
 
-    def serve(token, conn):                 # parallel._serve, the send timed
-        parallel._worker_signals()
+    def serve(token, conn):                 # workers._serve, the send timed
+        workers._worker_signals()
         _emit(os.getpid(), "worker up", 0, "main", time.perf_counter(), time.perf_counter(), 0, 0, 0)
         while True:
             try:
                 index = conn.recv()
             except EOFError:
                 return
-            result = parallel._run(token, index)
+            result = workers._run(token, index)
             w, c, d = time.perf_counter(), time.process_time(), demand()
             conn.send(result)
             _emit(os.getpid(), "send (pickle)", 0, "main", w, time.perf_counter(), c, time.process_time(),
                   demand() - d)
-    parallel._serve = serve
+    workers._serve = serve
     cli.main = traced(cli.main, "cli.main")
 
 

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import famc.encoder
-from famc.encoder import parallel, pipeline, segment_coding
+from famc.encoder import parallel, pipeline, segment_coding, segment_search, workers
 from famc.encoder.cli import main as encode_main
 from famc.encoder.config import EncoderConfig, from_options
 from famc.encoder.errors import InputError, OptionError
@@ -79,7 +79,7 @@ def test_the_stream_is_the_same_for_every_number_of_jobs(no_thresholds, monkeypa
 
 def test_uneven_segments_and_a_walking_precision_give_the_same_stream(no_thresholds, monkeypatch):
     # 40 frames in segments of 16 (16/16/8), the precision free to walk two bits past the
-    # window: the candidates asked for after the window are tasks too (parallel._Search).
+    # window: the candidates asked for after the window are tasks too (segment_search._Search).
     s = make_sample(SAMPLE)
     cfg = EncoderConfig(segment_frames=16, linear_bits_walk=2, jobs=1)
     serial = pipeline.encode_animation(s.frames, s.faces, cfg)
@@ -120,13 +120,13 @@ def test_a_search_asking_in_rounds_chooses_as_the_serial_one(no_thresholds, monk
         except StopIteration as stop:
             return "serial", np.full(3, 10 * i + stop.value)
     ctx = object()
-    got = list(parallel.searched_segments(serial, search, candidate, lambda p, r: (p, r), 5, ctx,
+    got = list(segment_search.searched_segments(serial, search, candidate, lambda p, r: (p, r), 5, ctx,
                                           work=1))
     want = [serial(i)[1] for i in range(5)]
     assert [p.ctx for p, _ in got] == [ctx] * 5           # the parent's context given back
     assert all(np.array_equal(r, w) for (_, r), w in zip(got, want))
     monkeypatch.setattr(parallel, "current_jobs", lambda: 1)
-    assert [r.tolist() for _, r in parallel.searched_segments(serial, search, candidate, None, 5,
+    assert [r.tolist() for _, r in segment_search.searched_segments(serial, search, candidate, None, 5,
                                                                ctx, work=1)] == \
         [w.tolist() for w in want]
 
@@ -212,7 +212,7 @@ def test_an_unpicklable_worker_error_still_reaches_the_parent(no_thresholds, mon
             raise Odd("x", "y")
         return i
     with pytest.raises(RuntimeError, match="Odd: x/y"):
-        list(parallel.ordered_map(task, 3, work=1))
+        list(workers.ordered_map(task, 3, work=1))
 
 
 def test_a_worker_that_dies_is_an_error_not_a_hang(no_thresholds, monkeypatch):
@@ -223,7 +223,7 @@ def test_a_worker_that_dies_is_an_error_not_a_hang(no_thresholds, monkeypatch):
             os._exit(3)
         return i
     with pytest.raises(RuntimeError, match="exit code 3"):
-        list(parallel.ordered_map(task, 4, work=1))
+        list(workers.ordered_map(task, 4, work=1))
 
 
 def test_vertex_blocks_are_joined_in_order(no_thresholds):
@@ -296,22 +296,22 @@ def test_no_fork_while_a_thread_of_ours_is_alive(no_thresholds, monkeypatch):
     # with the same results; once the thread has ended, the same calls fork.
     import threading
     forks = []
-    real = parallel._Workers
-    monkeypatch.setattr(parallel, "_Workers", lambda *a: forks.append(a) or real(*a))
+    real = workers._Workers
+    monkeypatch.setattr(workers, "_Workers", lambda *a: forks.append(a) or real(*a))
     here = os.getpid()
     release = threading.Event()
     with parallel.using(2):
         with parallel.alongside(release.wait):          # a famc-jobs thread until released
             assert parallel.threads_alive()
-            assert list(parallel.ordered_map(lambda i: (i, os.getpid()), 3, work=1)) == \
+            assert list(workers.ordered_map(lambda i: (i, os.getpid()), 3, work=1)) == \
                 [(i, here) for i in range(3)]
-            with parallel.in_fork(os.getpid, work=1) as twin:
+            with workers.in_fork(os.getpid, work=1) as twin:
                 assert twin.result() == here
             assert not forks
             release.set()
         assert not parallel.threads_alive()
-        got = list(parallel.ordered_map(lambda i: (i, os.getpid()), 3, work=1))
-        with parallel.in_fork(os.getpid, work=1) as twin:
+        got = list(workers.ordered_map(lambda i: (i, os.getpid()), 3, work=1))
+        with workers.in_fork(os.getpid, work=1) as twin:
             pid = twin.result()
     assert [i for i, _ in got] == [0, 1, 2] and all(pid != here for _, pid in got)
     assert pid != here and len(forks) == 2
@@ -391,12 +391,12 @@ def test_ctrl_c_during_a_parallel_encode_exits_130_and_leaves_nothing(tmp_path):
 
 _TERMINATED_AT_START = textwrap.dedent("""
     import signal
-    from famc.encoder import parallel
+    from famc.encoder import workers
     def parent_only(signum, frame):
         raise RuntimeError("the parent's SIGTERM handler ran in a worker")
     signal.signal(signal.SIGTERM, parent_only)
     for _ in range(30):
-        parallel._Workers(0, 2).close()      # terminated before they may have set their handlers
+        workers._Workers(0, 2).close()      # terminated before they may have set their handlers
 """)
 
 
@@ -482,7 +482,7 @@ def parallel_fields(st):
 @pytest.mark.parametrize("margin", [float("inf"), 0.0])
 def test_the_vertex_order_twin_priced_in_a_worker_gives_the_serial_stream(no_thresholds, monkeypatch, margin):
     # vertex_order_choice.choose prices the output-order twin's segment in a forked worker
-    # while this process prices the traversal's (parallel.in_fork): same choice, same primed
+    # while this process prices the traversal's (workers.in_fork): same choice, same primed
     # segment.  With an infinite margin the segments always take part in the price; with
     # none the payloads decide, and serially a twin losing on them is never priced.
     import famc.encoder.vertex_order_choice as choice
@@ -514,19 +514,19 @@ def test_the_vertex_order_twin_priced_in_a_worker_gives_the_serial_stream(no_thr
 def test_a_forked_price_raises_when_asked_and_is_not_waited_for_otherwise(jobs):
     with parallel.using(jobs):
         with pytest.raises(InputError, match="no price"):
-            with parallel.in_fork(lambda: (_ for _ in ()).throw(InputError("no price")), work=1) as twin:
+            with workers.in_fork(lambda: (_ for _ in ()).throw(InputError("no price")), work=1) as twin:
                 twin.result()
         with pytest.raises(ValueError, match="the block failed"):      # before asking: the block's
-            with parallel.in_fork(lambda: (_ for _ in ()).throw(InputError("no price")), work=1):
+            with workers.in_fork(lambda: (_ for _ in ()).throw(InputError("no price")), work=1):
                 raise ValueError("the block failed first")
         start = time.monotonic()
-        with parallel.in_fork(lambda: time.sleep(60), work=1) as late:
+        with workers.in_fork(lambda: time.sleep(60), work=1) as late:
             pass                                  # never asked: the worker is terminated
         assert time.monotonic() - start < 30
         assert not multiprocessing.active_children()
         with pytest.raises(RuntimeError, match="after its block"):
             late.result()                         # gone, for every number of jobs alike
-        with parallel.in_fork(os.getpid, work=1) as asked:
+        with workers.in_fork(os.getpid, work=1) as asked:
             pid = asked.result()
         assert asked.result() == pid              # asked in the block: kept
 

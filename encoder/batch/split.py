@@ -4,7 +4,7 @@ An ANIMATION_SEGMENT restarts its CABAC contexts and predicts its transforms
 from the identity (7.4), so once the model (grid, segmentation, skinning,
 transforms, first frame and mesh) is built, segment *i* is a function of the
 model and *i* alone — the property ``--jobs`` already uses for its forked
-workers (:mod:`famc.encoder.parallel`).  Here:
+workers (:mod:`famc.encoder.workers`).  Here:
 
 1. the calling process (famc-batch's client) runs :func:`encode_animation`
    as famc-encode does — the same reading, checks, layout and model;
@@ -102,7 +102,7 @@ def code_range(model: Any, grid: GridFrames, cfg: Any, first: int, end: int) -> 
     the :class:`FamcError` a segment raised (a data error: not worth a retry).
     """
     from famc.encoder.batch.task import worker_name
-    from famc.encoder.parallel import without_ctx
+    from famc.encoder.workers import without_ctx
     from famc.encoder.segment_coding import best_segment
     model = dataclasses.replace(model, grid=grid)      # the model held is shared: not modified
     try:
