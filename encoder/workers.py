@@ -57,8 +57,9 @@ class Forked:
 @contextlib.contextmanager
 def in_fork(task: Callable[[], Any], *, work: int) -> Iterator[Forked]:
     """Run ``task()`` in a forked worker process while the ``with`` block runs (``--jobs`` 2
-    or more, ``work`` vertex-frames from :data:`~famc.encoder.parallel.POOL_MIN_WORK`); serially it runs when the
-    block first asks for the yielded :class:`Forked`'s ``result()``, or never.
+    or more, ``work`` vertex-frames from :data:`~famc.encoder.parallel.POOL_MIN_WORK`);
+    serially it runs when the block first asks for the yielded :class:`Forked`'s
+    ``result()``, or never.
 
     For a price the block may need beside one it computes itself (the vertex order's: the
     two layouts' first segments, the second only when the payloads are close).  ``task``
@@ -118,7 +119,7 @@ def forked_workers(task: Callable[[Any], Any], size: int) -> Iterator[_Workers |
     is sent (``task`` reaches them through fork, never pickled; its results come back
     pickled), terminated and joined when the block ends.  None for ``size`` 0, or while
     another thread of ours is alive (the caller then runs serially: the same results;
-    module docstring)."""
+    :mod:`famc.encoder.parallel`'s docstring)."""
     token = next(_TOKENS)
     _TASKS[token] = task                # before the fork: every worker sees it
     workers = None
