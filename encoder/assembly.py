@@ -67,6 +67,13 @@ def assemble_stream(model: _Model, segments: Iterable[tuple[AnimationSegmentPayl
     return data, recon, digest.hex(), sizes, blocks
 
 
+def serialised(unit_type: UnitType, payload: object) -> tuple[bytes, dict[str, int]]:
+    """``payload``'s unit body and the bits of each of its bulk CABAC structures."""
+    from famc.bitstream.stream import write_payload
+    blocks: dict[str, int] = {}
+    return write_payload(unit_type, payload, blocks), blocks
+
+
 class _Units:
     """The stream's units serialised one by one: their bytes, bytes per unit type (unit
     headers and CRCs included) and bits per bulk block."""
@@ -79,15 +86,11 @@ class _Units:
 
     def add(self, unit_type: UnitType, obj: object,
             written: tuple[bytes, dict[str, int]] | None = None) -> None:
-        """Serialise ``obj``; ``written``: its (body, block bits) already serialised."""
-        from famc.bitstream.stream import write_payload
+        """Serialise ``obj``; ``written``: its :func:`serialised` form, made before."""
         from famc.bitstream.units import UNIT_CRC_BYTES, UNIT_HEADER_BYTES
-        if written is None:
-            body = write_payload(unit_type, obj, self.blocks)
-        else:
-            body = written[0]
-            for name, bits in written[1].items():
-                self.blocks[name] = self.blocks.get(name, 0) + bits
+        body, blocks = written if written is not None else serialised(unit_type, obj)
+        for name, bits in blocks.items():
+            self.blocks[name] = self.blocks.get(name, 0) + bits
         self.raw.append((unit_type, body))
         name = UnitType(unit_type).name
         self.sizes[name] = (self.sizes.get(name, 0) + len(body) + UNIT_HEADER_BYTES

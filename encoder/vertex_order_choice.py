@@ -58,11 +58,10 @@ def payload_bits(model: Any) -> int:
     """Bits of ``model``'s MESH and SKINNING_MODEL payloads (what the vertex order changes
     but for the segments).  They are kept in ``model.written``: the winner's are the stream's
     (its MESH payload took 0.05-0.14 s of horse-gallop's quads to write)."""
-    from famc.bitstream.stream import write_payload
+    from famc.encoder.assembly import serialised
     bits = 0
     for unit_type, payload in ((UnitType.MESH, model.mesh), (UnitType.SKINNING_MODEL, model.skin)):
-        blocks: dict[str, int] = {}
-        body = write_payload(unit_type, payload, blocks)
+        body, blocks = serialised(unit_type, payload)
         model.written[unit_type] = (payload, body, blocks)
         bits += 8 * len(body)
     return bits
