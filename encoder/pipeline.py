@@ -82,6 +82,9 @@ class _Model:
     #: encoder.vertex_order_choice.payload_bits): ``{unit type: (payload, body, block bits)}``,
     #: taken by assemble_stream where the model still holds that very payload.
     written: dict = field(default_factory=dict, repr=False)
+    #: The translations' RD choice of the last segments quantised, shared by their precisions
+    #: (encoder.segment_coding.quantised_transforms): ``{key: (columns, weight)}``.
+    translations: dict = field(default_factory=dict, repr=False)
 
     @cached_property
     def sensitivity(self) -> np.ndarray:

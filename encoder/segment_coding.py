@@ -72,12 +72,29 @@ def encode_segment(model: _Model, tq: np.ndarray, index: int, cfg: EncoderConfig
     return payload, rebuilt
 
 
-def quantised_transforms(model: _Model, A: np.ndarray, bl: int, cfg: EncoderConfig
-                         ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
+#: The parameter class whose choice does not depend on the linear precision ``bl`` (7.4.3.1:
+#: the translations, at ``translation_bits``), and the other classes.
+TRANSLATION_CLASS = 2
+LINEAR_CLASSES = tuple(c for c in transform_rdo.ALL_CLASSES if c != TRANSLATION_CLASS)
+_TRANSLATION_COLUMNS = np.flatnonzero(transforms.ENTRY_CLASS == TRANSLATION_CLASS)
+#: Segments whose translations a model keeps (the last ones chosen: a segment's precisions
+#: are coded one after another, in this process or in one worker).
+KEPT_TRANSLATIONS = 2
+
+
+def quantised_transforms(model: _Model, A: np.ndarray, bl: int, cfg: EncoderConfig,
+                         index: int | None = None) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
     """A segment's ``(tq, transform_pred_mode, parent_innovation_weight)`` at precision ``bl``:
     rate–distortion optimised along time under the modes and weights returned
     (:mod:`famc.encoder.transform_rdo`, λ = ``transform_lambda`` · Δ²), or plainly rounded when
-    ``transform_lambda`` is 0 (modes and weights None: :func:`encode_segment` chooses them)."""
+    ``transform_lambda`` is 0 (modes and weights None: :func:`encode_segment` chooses them).
+
+    ``index``: ``A`` is segment ``index`` of ``model.transforms``.  The translations' choice
+    (their columns, mode and weight) is then made once for all the precisions
+    :func:`best_segment` tries: nothing it depends on — their scale 2^bt, sensitivities,
+    identity, limit, λ, the part tree, their contexts — changes with ``bl``, so the choice is
+    the one a call of its own makes (the tests hold them equal) for a third of the
+    closed loops' time."""
     bt = cfg.translation_bits
     if cfg.transform_lambda <= 0.0:
         return transforms.quantise_transforms(A, bl, bt), None, None
@@ -91,7 +108,19 @@ def quantised_transforms(model: _Model, A: np.ndarray, bl: int, cfg: EncoderConf
     ident = process.identity_transforms(model.centroids, bl, bt)
     # The coder's part tree (7.4.3.1): the quantiser prices each entry with the contexts it will have.
     parent = part_parents(model.mesh.coded_faces, model.skin.labels, model.skin.num_parts)
-    return transform_rdo.rdo_quantise(scaled, ident, S, lam, bl, bt, parent=parent)
+    key = None if index is None else (index, bt, cfg.transform_lambda, cfg.residual_qstep,
+                                      transform_rdo.WEIGHT_CANDIDATES)
+    known = model.translations.get(key) if key is not None else None
+    tq, modes, weights = transform_rdo.rdo_quantise(
+        scaled, ident, S, lam, bl, bt, parent=parent,
+        classes=transform_rdo.ALL_CLASSES if known is None else LINEAR_CLASSES)
+    if known is not None:
+        tq[..., _TRANSLATION_COLUMNS], weights[TRANSLATION_CLASS] = known
+    elif key is not None:
+        while len(model.translations) >= KEPT_TRANSLATIONS:
+            model.translations.pop(next(iter(model.translations)))
+        model.translations[key] = (tq[..., _TRANSLATION_COLUMNS].copy(), weights[TRANSLATION_CLASS])
+    return tq, modes, weights
 
 
 #: Local slope of the rate–distortion curves (rate ∝ KG^-0.8 on the test animations,
@@ -167,7 +196,8 @@ def segment_candidate(model: _Model, A: np.ndarray, index: int, cfg: EncoderConf
     if done is not None and A is model.transforms and done[0] == cfg:
         payload, recon = done[1:]
     else:
-        tq, modes, weights = quantised_transforms(model, A[first:end], bl, cfg)
+        tq, modes, weights = quantised_transforms(model, A[first:end], bl, cfg,
+                                                  index if A is model.transforms else None)
         payload, recon = encode_segment(model, tq, index, cfg, bl, modes, weights)
     bits = 8 * len(write_payload(UnitType.ANIMATION_SEGMENT, payload))
     miss = model.grid[first:end] - recon

@@ -44,13 +44,15 @@ from famc.bitstream.cabac.engine import cabac_jit
 from famc.bitstream.transform_coding import PRE_CTX_STATE, transform_limits
 from famc.encoder.transforms import ENTRY_CLASS, choose_modes
 
-__all__ = ["sensitivities", "rdo_quantise", "closed_loop", "choose_weights", "WEIGHT_CANDIDATES"]
+__all__ = ["sensitivities", "rdo_quantise", "closed_loop", "choose_weights", "WEIGHT_CANDIDATES", "ALL_CLASSES"]
 
 #: ``parent_innovation_weight`` values the encoder tries per segment (7.4.3.2 allows 0 .. MAX_WEIGHT).
 #: 1 is left out: one closed loop fewer per segment and precision for 0-0.13 % of the
 #: stream on the four animations (docs/transforms.md, "Issue 14: the signalled weights").
 WEIGHT_CANDIDATES = (0, tk.MAX_WEIGHT)
 _CLASS_COLUMNS = [np.flatnonzero(ENTRY_CLASS == c) for c in range(tk.NUM_CLASSES)]
+#: Every parameter class (7.4.3.1: diagonal, off-diagonal, translation).
+ALL_CLASSES = tuple(range(tk.NUM_CLASSES))
 
 #: The per-entry helpers are inlined into the loop at numba's IR level (a call with a dozen
 #: array arguments per candidate is what LLVM will not inline).
@@ -166,20 +168,21 @@ def _choose(ctx, scratch, acc, st, data, out, trace, tq, res, ident, modes, weig
 
 @cabac_jit
 def _closed_loop(target, ident, modes, weights, parent, S, lam, limits, tq, res, ctx, scratch, acc, st, data,
-                 out, trace, class_bits):
-    """Choose ``tq`` frame by frame, entry by entry in coding order; ``class_bits`` (3,) gets the
-    chosen residuals' cost (fixed point) per parameter class as the counting sink charges it,
-    the states in ``ctx`` advanced."""
+                 out, trace, class_bits, entries):
+    """Choose ``tq`` frame by frame, entry by entry in coding order, for the entries ``entries``
+    (increasing) of every part, the others left 0; ``class_bits`` (3,) gets the chosen
+    residuals' cost (fixed point) per parameter class as the counting sink charges it, the
+    states in ``ctx`` advanced."""
     lam_fixed = lam / sink.ONE_BIT
     for n in range(tq.shape[0]):
         if n + 1 < tq.shape[0]:
             # The look-ahead's parent values at frame n + 1 (7.4.3.2 predicts from them), not
             # chosen yet: their rounded targets, replaced by the choices when frame n + 1 comes.
             for k in range(tq.shape[1]):
-                for e in range(12):
+                for e in entries:
                     tq[n + 1, k, e] = min(max(_round(target[n + 1, k, e]), -limits[e]), limits[e])
         for k in range(tq.shape[1]):
-            for e in range(12):
+            for e in entries:
                 r = _choose(ctx, scratch, acc, st, data, out, trace, tq, res, ident, modes, weights, parent,
                             target, S, lam_fixed, limits, n, k, e)
                 acc[sink.A_COST] = 0      # advance the live states by the value chosen
@@ -190,11 +193,15 @@ def _closed_loop(target, ident, modes, weights, parent, S, lam, limits, tq, res,
 
 def closed_loop(target: np.ndarray, ident: np.ndarray, modes: np.ndarray, parent: np.ndarray,
                 S: np.ndarray, lam: float, limits: np.ndarray,
-                weights: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+                weights: np.ndarray | None = None,
+                classes: tuple[int, ...] = ALL_CLASSES) -> tuple[np.ndarray, np.ndarray]:
     """``(tq, bits of its residuals per parameter class (3,))``: the RD choice of every entry of
     ``target`` (N, K, 12) float under ``modes`` and ``parent_innovation_weight`` ``weights``
     (None: 0), priced from the states of a block whose ``segment_transforms`` start with
-    :data:`PRE_CTX_STATE`.
+    :data:`PRE_CTX_STATE`.  Only the entries of the parameter classes ``classes`` are chosen
+    (the others' columns and bits 0): each class's come out the same either way, since an
+    entry is predicted from the same entry only and each class has contexts of its own
+    (7.4.3.2, 7.4.3.3).
 
     The states start as the coder's: the transforms open the segment's CABAC
     block on contexts of their own (7.4, 9.2.1), and the mode and weight bins that
@@ -210,13 +217,20 @@ def closed_loop(target: np.ndarray, ident: np.ndarray, modes: np.ndarray, parent
     # trace None: the walk's element function is compiled without its trace code.
     _closed_loop(target, *ints, np.ascontiguousarray(S, dtype=np.float64), float(lam),
                  np.ascontiguousarray(limits, dtype=np.int64), tq, np.zeros_like(tq), ctx,
-                 np.empty_like(ctx), sink.new_accumulator(meter=True), st, data, out, None, class_bits)
+                 np.empty_like(ctx), sink.new_accumulator(meter=True), st, data, out, None, class_bits,
+                 _entries(classes))
     return tq, class_bits / sink.ONE_BIT
+
+
+def _entries(classes: tuple[int, ...]) -> np.ndarray:
+    """The entries e (increasing) of the parameter classes ``classes``."""
+    return np.flatnonzero(np.isin(ENTRY_CLASS, np.asarray(classes, dtype=np.int64))).astype(np.int64)
 
 
 def choose_weights(target: np.ndarray, ident: np.ndarray, modes: np.ndarray, parent: np.ndarray,
                    S: np.ndarray, lam: float, limits: np.ndarray,
-                   candidates: tuple[int, ...] = WEIGHT_CANDIDATES) -> tuple[np.ndarray, np.ndarray]:
+                   candidates: tuple[int, ...] = WEIGHT_CANDIDATES,
+                   classes: tuple[int, ...] = ALL_CLASSES) -> tuple[np.ndarray, np.ndarray]:
     """``(tq, parent_innovation_weight)``: per parameter class the weight of least
     ``Σ S·err² + λ·bits`` over the class's entries, each candidate in the closed loop.
 
@@ -226,16 +240,17 @@ def choose_weights(target: np.ndarray, ident: np.ndarray, modes: np.ndarray, par
     other classes' weights.  One closed loop per candidate weight, all classes at
     once, then the winner of each class, is the closed loop of the winning weights
     (the tests hold them equal).  The weight 0 is always a candidate: no class can
-    cost more than the temporal prediction alone by this criterion.
+    cost more than the temporal prediction alone by this criterion.  Only the classes
+    ``classes`` are chosen (the others' columns and weights 0, as :func:`closed_loop`).
     """
     best_j = np.full(tk.NUM_CLASSES, np.inf)
     tq = np.zeros(target.shape, dtype=np.int64)
     weights = np.zeros(tk.NUM_CLASSES, dtype=np.int64)
     for w in candidates:
         got, bits = closed_loop(target, ident, modes, parent, S, lam, limits,
-                                np.full(tk.NUM_CLASSES, w, dtype=np.int64))
+                                np.full(tk.NUM_CLASSES, w, dtype=np.int64), classes)
         err = np.asarray(S, dtype=np.float64)[None] * np.square(got - target)
-        for c in range(tk.NUM_CLASSES):
+        for c in classes:
             cols = _CLASS_COLUMNS[c]
             j = float(err[..., cols].sum()) + lam * float(bits[c])
             if j < best_j[c]:        # ties: the smaller weight, tried first
@@ -247,7 +262,8 @@ def choose_weights(target: np.ndarray, ident: np.ndarray, modes: np.ndarray, par
 
 def rdo_quantise(A_scaled: np.ndarray, ident: np.ndarray, S: np.ndarray, lam: float,
                  bl: int, bt: int, parent: np.ndarray | None = None,
-                 candidates: tuple[int, ...] | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                 candidates: tuple[int, ...] | None = None,
+                 classes: tuple[int, ...] = ALL_CLASSES) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(tq, modes, weights)``: a segment's ``tq`` (N, K, 12) int64 chosen for least
     ``Σ S·err² + λ·bits`` and the ``transform_pred_mode`` and ``parent_innovation_weight`` (3,)
     it was chosen under, which the writer must code.
@@ -262,6 +278,9 @@ def rdo_quantise(A_scaled: np.ndarray, ident: np.ndarray, S: np.ndarray, lam: fl
     The weights are :func:`choose_weights` over ``candidates`` (default
     :data:`WEIGHT_CANDIDATES`, read at the call: benchmarks/ablation.py sets it to ``(0,)``,
     the temporal prediction alone).  ``λ = 0`` gives the plain rounding, with the weights 0.
+    With ``classes`` only those classes are chosen (the others' columns and weights 0; the
+    modes are every class's): a caller that has a class's choice from another call with the
+    same inputs for it (the translations do not depend on ``bl``) merges the two.
     """
     target = np.asarray(A_scaled, dtype=np.float64)
     lin_max, tr_max = transform_limits(bl, bt)
@@ -273,7 +292,7 @@ def rdo_quantise(A_scaled: np.ndarray, ident: np.ndarray, S: np.ndarray, lam: fl
     K = target.shape[1]
     tree = np.arange(K, dtype=np.int64) - 1 if parent is None else np.asarray(parent, dtype=np.int64)
     tq, weights = choose_weights(target, ident, modes, tree, S, lam, limits,
-                                 WEIGHT_CANDIDATES if candidates is None else candidates)
+                                 WEIGHT_CANDIDATES if candidates is None else candidates, classes)
     return tq, modes, weights
 
 

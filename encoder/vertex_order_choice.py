@@ -73,7 +73,7 @@ def segment_bits(model: Any, cfg: Any) -> int:
     from famc.bitstream.stream import write_payload
     from famc.encoder.segment_coding import compact, encode_segment, quantised_transforms
     first, end = model.ctx.seq.segment_range(0)
-    tq, modes, weights = quantised_transforms(model, model.transforms[first:end], cfg.linear_bits, cfg)
+    tq, modes, weights = quantised_transforms(model, model.transforms[first:end], cfg.linear_bits, cfg, 0)
     segment, recon = encode_segment(model, tq, 0, cfg, cfg.linear_bits, modes, weights)
     model.primed[(0, cfg.linear_bits)] = (cfg, segment, compact(recon))     # int32: half the memory
     return 8 * len(write_payload(UnitType.ANIMATION_SEGMENT, segment))

@@ -1,6 +1,8 @@
 """The per-segment choice of transform_linear_bits (encoder/segment_coding.py best_segment, issue 14)."""
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from famc.bitstream.headers import decoded_md5
@@ -61,3 +63,19 @@ def test_without_the_walk_only_the_window_is_coded():
     model, _, cfg = pipeline.build_model(s.frames, s.faces, EncoderConfig(linear_bits=2, jobs=1).resolved(), None)
     payload, _ = segment_coding.best_segment(model, model.transforms, 0, cfg)
     assert payload.transform_linear_bits in (1, 2, 3)
+
+
+def test_the_precisions_share_the_translations_a_fresh_choice_makes():
+    # best_segment's precisions reuse one choice of the translations (they do not depend on
+    # linear_bits): every precision's (tq, modes, weights) equals a call that chooses all
+    # classes itself, also after the residual step (hence λ) changed on the same model.
+    s = make_sample("articulated_chain")
+    model, _, cfg = pipeline.build_model(s.frames, s.faces, EncoderConfig(jobs=1).resolved(), None)
+    A = model.transforms[slice(*model.ctx.seq.segment_range(0))]
+    for qstep in (cfg.residual_qstep, 3 * cfg.residual_qstep):
+        step_cfg = dataclasses.replace(cfg, residual_qstep=qstep)
+        for bl in (cfg.linear_bits - 1, cfg.linear_bits, cfg.linear_bits + 1):
+            shared = segment_coding.quantised_transforms(model, A, bl, step_cfg, 0)
+            fresh = segment_coding.quantised_transforms(model, A, bl, step_cfg)
+            assert all(np.array_equal(a, b) for a, b in zip(shared, fresh))
+    assert 0 < len(model.translations) <= segment_coding.KEPT_TRANSLATIONS

@@ -198,3 +198,21 @@ def test_the_weights_chosen_per_class_are_the_closed_loop_of_the_winners():
         cols = ENTRY_CLASS == c
         j = lambda q, b: float((S[None] * (q - target) ** 2)[..., cols].sum()) + lam * b[c]  # noqa: E731
         assert j(tq, bits) <= j(base, base_bits)
+
+
+def test_each_class_is_chosen_alone_as_among_all():
+    # The classes share nothing in the closed loop (an entry is predicted from the same entry,
+    # each class has its own contexts): choosing one class alone gives its columns and bits
+    # exactly, the others left 0; what segment_coding's reuse of the translations rests on.
+    rng = np.random.default_rng(11)
+    target, ident, S, parent, limits = _jittery(rng, N=20, K=5)
+    modes, weights = np.array([2, 1, 2], dtype=np.int64), np.array([0, 2, 2], dtype=np.int64)
+    whole, bits = closed_loop(target, ident, modes, parent, S, 3.0, limits, weights)
+    for classes in ((0,), (1,), (2,), (0, 1)):
+        part, part_bits = closed_loop(target, ident, modes, parent, S, 3.0, limits, weights, classes)
+        cols = np.isin(ENTRY_CLASS, classes)
+        assert np.array_equal(part[..., cols], whole[..., cols]) and not part[..., ~cols].any()
+        assert all(part_bits[c] == (bits[c] if c in classes else 0) for c in range(3))
+    tq, chosen = choose_weights(target, ident, modes, parent, S, 3.0, limits)
+    lin, lin_weights = choose_weights(target, ident, modes, parent, S, 3.0, limits, classes=(0, 1))
+    assert np.array_equal(lin[..., :9], tq[..., :9]) and np.array_equal(lin_weights[:2], chosen[:2])
