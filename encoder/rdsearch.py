@@ -8,9 +8,11 @@ so a sequence of few well-separated parts wants a finer bound than one whose
 parts keep splitting (measured in docs/codec.md).  At ``effort`` ≥ 1 the
 encoder searches, per sequence, in coordinate order:
 
-1. the bound, as multiples of the rule's (``Effort.bounds``), every
-   candidate's partition coming from one decimation, the part removal
-   continued from bound to bound (:func:`famc.encoder.segmentation.iter_segmentations`);
+1. the bound, as multiples of the rule's (``Effort.bounds``): the rule's own
+   partition (the one effort 0 codes) and the coarser ones continued from it, the
+   part removal going on from bound to bound
+   (:func:`famc.encoder.segmentation.iter_segmentations`); the finer ones from a
+   segmentation of their own at the finest, made only when the search needs them;
 2. ``position_bits`` offsets (first-frame grid and transform precision);
 3. the residual step, as multiples of the rule's.
 
@@ -25,8 +27,8 @@ the whole.
 **Criterion.** Candidates are compared at equal quality: the one of least
 ``R·D^γ`` wins (``D`` the squared error), ``γ`` being the local slope
 ``−d log R / d log D`` of the fixed rules' own rate–distortion curve at this
-qp, measured on the same frames by coding the rules of qp + 3 (and, at
-effort 2, qp − 3).  A candidate then wins when it lies below that curve:
+qp, measured on the same frames by coding the rules of qp − 3 (and, at
+effort 2, qp + 3).  A candidate then wins when it lies below that curve:
 it gives the rate of the rules at its own quality for fewer bits.  (The
 test animations' slopes are 0.2–0.45 and vary with qp, which is why a
 constant such as :data:`famc.encoder.segment_coding.RD_EXPONENT` is only a
@@ -38,6 +40,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 
@@ -64,9 +67,10 @@ class Effort:
 
 
 EFFORTS = {
-    # qp + 3's bound lies between 0.7 and 1: measuring the slope costs no extra segmentation.
+    # qp − 3's bound lies between 1 and 1.4: the slope is measured on the scan continued
+    # from the rule's own partition, and the finer bounds are segmented only when walked to.
     1: Effort(bounds=(0.7, 1.0, 1.4, 2.0, 2.8), positions=(), steps=(), samples=400_000,
-              slope_qps=(SLOPE_QP,), early_stop=True),
+              slope_qps=(-SLOPE_QP,), early_stop=True),
     2: Effort(bounds=(0.35, 0.5, 0.7, 1.0, 1.4, 2.0, 2.8), positions=(-1, 1), steps=(0.84, 1.19),
               samples=None, slope_qps=(-SLOPE_QP, SLOPE_QP), early_stop=False),
 }
@@ -220,7 +224,7 @@ class _Evaluator:
 
 
 def _describe(c: Candidate) -> str:
-    """A candidate as the progress line names it ("bound x1.4", "rules of qp+3")."""
+    """A candidate as the progress line names it ("bound x1.4", "rules of qp-3")."""
     if c.qp:
         return f"rules of qp{c.qp:+d}"
     moved = [f"bound x{c.bound:g}"] if c.bound != 1.0 else []
@@ -266,18 +270,21 @@ def _search_bound(ev: _Evaluator, effort: Effort,
                   labels: np.ndarray | None) -> tuple[Candidate, np.ndarray | None]:
     """The bound of least cost and its partition.
 
-    The partitions come from one segmentation continued from the finest bound
-    to the coarsest (made on every frame, never on the evaluation frames) as
-    far as the candidates need.  The rules and the slope's rule points are
-    coded first, then the coarser bounds and, unless a coarser one won (with
-    ``early_stop``), the finer ones, each walk stopping once the cost rises.
+    The partitions (made on every frame, never on the evaluation frames) come
+    from two segmentations, each continued to coarser bounds as far as the
+    candidates need: one at the rule's bound — the rules are then coded on the
+    partition effort 0 codes, so the search can only end below them by its
+    criterion —, one at the finest bound below it, for the finer candidates.
+    The rules and the slope's rule points are coded first, then the coarser
+    bounds and, unless a coarser one won (with ``early_stop``), the finer ones,
+    each walk stopping once the cost rises.
     """
     F, V = ev.frames.shape[:2]
     searched = labels is None and ev.cfg.max_error is None and F >= 2 and V >= 2
     mults = effort.bounds if searched else (1.0,)
     first = sorted([Candidate(qp=o) for o in ev.offsets] + [Candidate()], key=ev.bound)
     parts = _Partitions(ev, sorted({ev.bound(c) for c in first} |
-                                   {ev.bound(Candidate(bound=m)) for m in mults}), labels)
+                                   {ev.bound(Candidate(bound=m)) for m in mults}), ev.bound(Candidate()), labels)
     for c in first:
         ev.evaluate(c, parts[ev.bound(c)])
     slope = ev.slope() or RD_EXPONENT
@@ -304,25 +311,32 @@ def _walk(ev: _Evaluator, candidates: list[Candidate], parts: _Partitions, slope
 
 
 class _Partitions:
-    """The partition at each bound, continuing the segmentation only as far as asked."""
+    """The partition at each bound: two scans, from the rule's bound up and from the
+    finest bound up to below the rule's, each segmented when first asked and
+    continued only as far as asked."""
 
-    def __init__(self, ev: _Evaluator, bounds: list[float], labels: np.ndarray | None) -> None:
+    def __init__(self, ev: _Evaluator, bounds: list[float], rule: float, labels: np.ndarray | None) -> None:
         F, V = ev.frames.shape[:2]
         self.fixed = labels is not None or F < 2 or V < 2
         self.labels = labels
-        self.progress = ev.progress
+        self.ev = ev
         self.found: dict[float, np.ndarray] = {}
-        if not self.fixed:
-            from famc.encoder.segmentation import iter_segmentations
-            self.scan = zip(bounds, iter_segmentations(ev.frames, ev.faces, bounds, criterion=ev.cfg.criterion))
+        self.scans = {False: [b for b in bounds if b < rule], True: [b for b in bounds if b >= rule]}
+        self.rule = rule
+        self.running: dict[bool, Any] = {}
 
     def __getitem__(self, bound: float) -> np.ndarray | None:
         if self.fixed:
             return self.labels
+        coarse = bound >= self.rule
         while bound not in self.found:
-            self.progress.stage("effort search: segmentation", None, "bound",
-                                step=f"bound {bound:.3g}")
-            b, seg = next(self.scan)
+            if coarse not in self.running:
+                from famc.encoder.segmentation import iter_segmentations
+                bounds = self.scans[coarse]
+                self.running[coarse] = zip(bounds, iter_segmentations(
+                    self.ev.frames, self.ev.faces, bounds, criterion=self.ev.cfg.criterion))
+            self.ev.progress.stage("effort search: segmentation", None, "bound", step=f"bound {bound:.3g}")
+            b, seg = next(self.running[coarse])
             self.found[b] = seg.labels.astype(np.int64)
         return self.found[bound]
 

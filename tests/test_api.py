@@ -151,7 +151,7 @@ def test_progress_names_every_stage_on_a_terminal_only(sample):
             encode_to_target(sample.frames, sample.faces, from_options(effort=1, **OPTIONS), kind="kg",
                              target=0.5, progress=bar)
     text = screen.getvalue()
-    for stage in ("rate control 1: qp 24", "effort search", "rules of qp+3", "model: segmentation",
+    for stage in ("rate control 1: qp 24", "effort search", "rules of qp-3", "model: segmentation",
                   "skinning weights", "coding segments"):
         assert stage in text
     log = io.StringIO()                                      # not a terminal: nothing drawn

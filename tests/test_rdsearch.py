@@ -62,15 +62,33 @@ def test_search_never_worse_than_the_rules(wave, effort):
 
 
 def test_slope_is_the_rules_own(wave):
-    """γ is the secant of the fixed rules' curve between qp and qp + 3 (effort 1)."""
+    """γ is the secant of the fixed rules' curve between qp − 3 and qp (effort 1)."""
     choice = search(wave.frames, wave.faces, EncoderConfig(qp=30, effort=1))
-    (r0, d0), (r1, d1) = choice.points[Candidate()], choice.points[Candidate(qp=3)]
+    (r0, d0), (r1, d1) = choice.points[Candidate(qp=-3)], choice.points[Candidate()]
     assert choice.slope == pytest.approx(float(np.clip(-np.log(r0 / r1) / np.log(d0 / d1), 0.1, 1.0)))
-    # The qp + 3 point is the fixed rules of qp 33, on the partition the scan continued from 0.7x.
-    b30, b33 = (EncoderConfig(qp=qp).resolved().max_error for qp in (30, 33))
-    labels = segment_bounds(wave.frames, wave.faces, [0.7 * b30, b33])[1].labels
-    rules33 = encode_animation(wave.frames, wave.faces, EncoderConfig(qp=33, effort=0), labels=labels)
-    assert _point(wave.frames, rules33) == pytest.approx((r1, d1), rel=1e-12)
+    # The qp − 3 point is the fixed rules of qp 27, on the partition continued from qp 30's own.
+    b30, b27 = (EncoderConfig(qp=qp).resolved().max_error for qp in (30, 27))
+    labels = segment_bounds(wave.frames, wave.faces, [b30, b27])[1].labels
+    rules27 = encode_animation(wave.frames, wave.faces, EncoderConfig(qp=27, effort=0), labels=labels)
+    assert _point(wave.frames, rules27) == pytest.approx((r0, d0), rel=1e-12)
+
+
+def test_the_rules_are_coded_on_effort_0s_partition(wave):
+    # The rules' candidate is effort 0's own encode, not a partition continued from a finer
+    # bound (whose one part more made effort 1 cost 1.2 % more than effort 0 on chicken; on
+    # this sample at qp 30 the continued partition differs too), so where the rules win the
+    # stream is effort 0's; the finer bounds come from a second segmentation, made only when
+    # the search walks to them.
+    s = wave
+    b = EncoderConfig(qp=30).resolved().max_error
+    assert not np.array_equal(segment(s.frames, s.faces, b).labels,
+                              segment_bounds(s.frames, s.faces, [0.7 * b, b])[1].labels)
+    choice = search(s.frames, s.faces, EncoderConfig(qp=30, effort=1))
+    rules = encode_animation(s.frames, s.faces, EncoderConfig(qp=30, effort=0))
+    assert _point(s.frames, rules) == pytest.approx(choice.points[Candidate()], rel=1e-12)
+    finer = any(c.bound < 1.0 for c in choice.points)
+    assert finer == (not any(c.bound > 1.0 and choice.costs[c] < choice.costs[Candidate()]
+                             for c in choice.costs))
 
 
 def test_effort_1_stream_decodes_to_the_reconstruction(wave):
@@ -84,7 +102,7 @@ def test_search_on_a_sub_sequence():
     effort = replace(EFFORTS[1], samples=32 * s.frames.shape[1])      # two windows of 16 frames
     choice = search(s.frames, s.faces, cfg, effort=effort)
     assert choice.result is None and choice.labels is not None and choice.labels.shape == (s.frames.shape[1],)
-    assert Candidate() in choice.points and Candidate(qp=3) in choice.points
+    assert Candidate() in choice.points and Candidate(qp=-3) in choice.points
     assert choice.costs[choice.candidate] == min(choice.costs.values())
     assert choice.config.max_error is not None and choice.config.position_bits is not None
     r = encode_animation(s.frames, s.faces, replace(choice.config, effort=0), labels=choice.labels)
