@@ -8,8 +8,9 @@ with status 3).  A target coarser than qp 0 reaches is refused outright
 (:class:`~famc.encoder.errors.OptionError`, nothing written).
 
 By default the integer qp is found by secant steps on log(error) against qp,
-each a real encode (the error falls by about 2^(1/6) per qp), and the residual
-step of the nearest is scaled for the last per cent.  With ``one_model`` (an
+each a real encode (the error falls by about 2^(1/6) per qp; :func:`next_qp`), and
+the residual step of one of them (:func:`tuned_qp`) is moved for the last per cent
+(:func:`next_step`).  With ``one_model`` (an
 argument of :func:`encode_to_target`; every quantiser the rules', nothing searched or
 imposed) the target is landed on one or two models (:mod:`famc.encoder.rc_onemodel`):
 patch trials pick the qp, its model's error is read on a few segments at its rules,
@@ -48,6 +49,11 @@ from famc.encoder.progress import Progress, as_progress
 TOLERANCE = 0.05
 #: Encodes of the integer-qp search at most (effort ≥ 1, explicit quantisers).
 MAX_ENCODES = 6
+#: Residual-step passes of the fine tuning at most, and the range the exponent α of
+#: error ∝ step^α measured between two of them is clipped to (0.15-0.6 measured per animation,
+#: docs/codec.md; the first pass assumes α = 1, the smallest move).
+FINE_PASSES = 3
+ALPHA_RANGE = (0.12, 1.0)
 
 
 class TargetMissed(OptionError):
@@ -191,14 +197,73 @@ def _by_qp(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, kind: str,
         tried[qp] = (result, error)
         if error == 0.0 or abs(error / target - 1.0) <= TOLERANCE:
             break
-        step = 6.0 * math.log2(error / target)          # error ∝ 2^(-qp/6)
-        qp = int(min(QP_MAX, max(QP_MIN, round(qp + step))))
-        if qp in tried:
+        following = next_qp({q: e for q, (_, e) in tried.items()}, qp, target)
+        if following is None:
             break
-    qp = min(tried, key=lambda q: abs(math.log(max(tried[q][1], 1e-30) / target)))
+        qp = following
+    qp = tuned_qp({q: e for q, (_, e) in tried.items()}, target)
     best = _fine_tune(frames, faces, tried[qp], partitions[qp], error_of, target, kwargs, stats)
     stats.model_builds = cache.builds
     return best
+
+
+def next_qp(errors: dict[int, float], qp: int, target: float) -> int | None:
+    """The qp the secant calls for after ``qp`` (errors: qp -> measured error; error ∝
+    2^(-qp/6)), or None when nothing is left to try.
+
+    When the secant lands on a qp already tried, an untried qp between the finest
+    reading above the target and the coarsest below it is taken, the nearest the
+    secant's (chicken KG 0.5: qp 16 read 1.24 and 18 read 0.82 of the target, the
+    secant from 18 called for 16 again, and 17 was never coded)."""
+    aim = qp + 6.0 * math.log2(errors[qp] / target)
+    step = int(min(QP_MAX, max(QP_MIN, round(aim))))
+    if step not in errors:
+        return step
+    coarse = [q for q, e in errors.items() if e > target]       # a higher qp is finer
+    fine = [q for q, e in errors.items() if e < target]
+    if not coarse or not fine:
+        return None
+    between = [q for q in range(max(coarse) + 1, min(fine)) if q not in errors]
+    return min(between, key=lambda q: abs(q - aim)) if between else None
+
+
+def tuned_qp(errors: dict[int, float], target: float) -> int:
+    """The qp whose result is kept, or whose residual step the fine tuning moves: the one
+    nearest the target among those within :data:`TOLERANCE`; else the coarsest read below
+    the target (its step is coarsened: fewer bytes than its rules); else the nearest above.
+    A finer step costs far more bytes than it buys error: chicken KG 0.5 tuned at qp 17
+    (read 1.21) landed at a step 3.2x finer than its rule for 1.8x the bytes of qp 18's
+    reading below (docs/codec.md)."""
+    def miss(q: int) -> float:
+        return abs(math.log(max(errors[q], 1e-30) / target))
+    landed = [q for q, e in errors.items() if e == 0.0 or abs(e / target - 1.0) <= TOLERANCE]
+    if landed:
+        return min(landed, key=miss)
+    below = [q for q, e in errors.items() if e < target]
+    return min(below) if below else min(errors, key=miss)
+
+
+def next_step(points: list[tuple[int, float]], target: float) -> int:
+    """The residual step the fine tuning codes next, from its passes ``points`` [(step,
+    error), ...] on one model, along error ∝ step^α: between the nearest passes above and
+    below the target when it has both (the secant of the two); else from the nearest, α read
+    on the two nearest (clipped to :data:`ALPHA_RANGE`) or 1 from one pass (the smallest
+    move).  The error is not smooth in the step (horse-gallop qp 32: 117 read 1.061 of the
+    target, 110 read 0.919), so the bracket is kept rather than the last two passes."""
+    above = [p for p in points if p[1] > target]
+    below = [p for p in points if 0 < p[1] < target]
+    if above and below:
+        (s0, e0), (s1, e1) = min(above, key=lambda p: p[1]), max(below, key=lambda p: p[1])
+        alpha = math.log(e0 / e1) / math.log(s0 / s1) if s0 != s1 else 0.0
+    else:
+        near = sorted(points, key=lambda p: abs(math.log(max(p[1], 1e-300) / target)))
+        (s1, e1), alpha = near[0], 1.0
+        if len(near) >= 2 and near[1][0] != s1 and min(e1, near[1][1]) > 0 and near[1][1] != e1:
+            alpha = math.log(near[1][1] / e1) / math.log(near[1][0] / s1)
+            alpha = min(ALPHA_RANGE[1], max(ALPHA_RANGE[0], alpha))
+    if alpha <= 0.0 or e1 <= 0.0:
+        return s1
+    return int(min(QSTEP_MAX, max(1, round(s1 * (target / e1) ** (1.0 / alpha)))))
 
 
 def _coded_vertices(frames: np.ndarray, faces: np.ndarray, surface: object,
@@ -231,14 +296,16 @@ def _fine_tune(frames: np.ndarray, faces: np.ndarray, best: tuple[EncodeResult, 
                labels: np.ndarray | None, error_of: Callable[[np.ndarray, np.ndarray], float],
                target: float, kwargs: dict, stats: Stats) -> tuple[EncodeResult, float]:
     """Between two qps the error moves by 12 %: scale the residual step of the best qp
-    (error ∝ step) for a landing within the tolerance, on the partition it was coded with."""
+    (:func:`next_step`: error ∝ step^α, α measured once two steps are coded) for a landing
+    within the tolerance, on the partition it was coded with."""
     kwargs = {**kwargs, "labels": labels if labels is not None else kwargs.get("labels")}
-    for _ in range(2):
+    points = [(best[0].config.residual_qstep, best[1])]
+    for _ in range(FINE_PASSES):
         result, error = best
         if error == 0.0 or abs(error / target - 1.0) <= TOLERANCE:
             break
-        qstep = min(QSTEP_MAX, max(1, round(result.config.residual_qstep * target / error)))
-        if qstep == result.config.residual_qstep:
+        qstep = next_step(points, target)
+        if qstep in (s for s, _ in points):
             break
         with kwargs["progress"].within(
                 f"rate control, fine step: residual_qstep {qstep} (target {target:g})"):
@@ -249,10 +316,9 @@ def _fine_tune(frames: np.ndarray, faces: np.ndarray, best: tuple[EncodeResult, 
         stats.full_encodes += 1
         stats.recodes += 1
         stats.points.append((float(trial.config.qp), qstep, trial_error, True))
+        points.append((qstep, trial_error))
         if abs(math.log(max(trial_error, 1e-30) / target)) < abs(math.log(max(error, 1e-30) / target)):
             best = (trial, trial_error)
-        else:
-            break
     return best
 
 

@@ -94,3 +94,41 @@ def test_the_cli_exits_0_when_the_target_is_met(tmp_path, capsys):
     code = main(["--sample", "articulated_chain", "-b", str(out), "--target-rmse", "1e-3", "--jobs", "1"])
     err = capsys.readouterr().err
     assert code == 0 and "rate control: rmse target 0.001, reached" in err and out.stat().st_size > 0
+
+
+def test_the_secant_codes_the_qp_between_a_coarse_and_a_fine_reading():
+    # Chicken KG 0.5 (session 18): qp 30 read 0.19 of the target, 16 read 1.24, 18 read 0.82;
+    # from 18 the secant called for 16 again and the search stopped without coding 17.
+    from famc.encoder.ratecontrol import next_qp
+    errors = {30: 0.192, 16: 1.238}
+    assert next_qp({30: 0.192}, 30, 1.0) == 16
+    assert next_qp({**errors, 18: 0.816}, 18, 1.0) == 17
+    assert next_qp({**errors, 18: 0.816, 17: 1.10}, 18, 1.0) is None     # nothing left between
+    assert next_qp({24: 0.5, 26: 0.3}, 26, 1.0) == 16                    # no bracket: the secant
+    assert next_qp({16: 0.5, 10: 0.6}, 16, 1.0) is None                  # 10 again, every reading below
+
+
+def test_the_fine_step_follows_the_measured_exponent():
+    # error ∝ step^0.31 (chicken qp 18): the first move assumes α = 1 (the smallest), the
+    # second reads α from the two passes and lands on the target.
+    from famc.encoder.ratecontrol import ALPHA_RANGE, next_step
+    first = next_step([(171, 0.816)], 1.0)
+    assert first == round(171 / 0.816)
+    e1 = 0.816 * (first / 171) ** 0.31
+    second = next_step([(171, 0.816), (first, e1)], 1.0)
+    assert 0.99 < e1 * (second / first) ** 0.31 < 1.01
+    # A flat reading (α below its range) moves by the clipped exponent, not to QSTEP_MAX.
+    flat = next_step([(100, 0.90), (200, 0.9001)], 1.0)
+    assert flat == round(200 * (1 / 0.9001) ** (1 / ALPHA_RANGE[0]))
+    # Horse-gallop KG 0.15 at qp 32: 117 read 1.061, 110 read 0.919 (α 2.3, past the range):
+    # the step between them, not one beyond the reading above (the old rule's 120, α = 1).
+    assert next_step([(117, 1.061), (110, 0.919)], 1.0) == 114
+
+
+def test_the_fine_tuning_coarsens_the_step_of_the_coarsest_qp_below_the_target():
+    from famc.encoder.ratecontrol import tuned_qp
+    # Chicken KG 0.5: 17 read 1.21 (nearer in log than 18's 0.82), but refining 17's step
+    # cost 1.8x the bytes; 18 is coarsened instead.
+    assert tuned_qp({30: 0.192, 16: 1.238, 18: 0.816, 17: 1.208, 19: 0.728}, 1.0) == 18
+    assert tuned_qp({30: 0.6, 26: 1.03}, 1.0) == 26           # landed at its rules: kept
+    assert tuned_qp({30: 1.3, 32: 1.1}, 1.0) == 32            # every reading above: the nearest
