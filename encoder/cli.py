@@ -58,8 +58,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--effort", type=int, choices=(0, 1, 2),
                    help="parameter search: 0 (default) = the fixed rules of --qp; 1 = choose the "
                         "segmentation bound per sequence, candidates coded on a few segments and "
-                        "compared at equal quality (up to 7 %% fewer bits, about twice the encode "
-                        "time); 2 = a wider, slower search of the bound, the first-frame "
+                        "compared at equal quality (0-4 %% fewer bits on the test animations, two to "
+                        "three times the encode time); 2 = a wider, slower search of the bound, the first-frame "
                         "grid and the residual step on every frame")
     p.add_argument("--jobs", type=int, metavar="N",
                    help="encode on N cores (segments in worker processes, the segmentation's error "

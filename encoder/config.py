@@ -150,7 +150,7 @@ _HELP = {
     "transform_lambda": "lambda/step^2 of the transforms' rate-distortion quantiser",
     "refit_transforms": "refit the transforms jointly to the skinned prediction",
     "effort": "parameter search: 0 = the fixed rules of qp; 1 = the segmentation bound per "
-              "sequence (about 2x the time); 2 = bound, grid and residual step, slower",
+              "sequence (2-3x the time); 2 = bound, grid and residual step, slower",
     "linear_bits_walk": "per segment, how many bits past linear_bits +- 1 the transform precision may move "
                         "while the rate-distortion cost falls (0: the three precisions only)",
     "rate_landing": "with --target-kg/--target-rmse: land the target by a fractional qp along the rules, "
