@@ -201,8 +201,15 @@ def _by_qp(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, kind: str,
         if following is None:
             break
         qp = following
-    qp = tuned_qp({q: e for q, (_, e) in tried.items()}, target)
+    errors = {q: e for q, (_, e) in tried.items()}
+    qp = tuned_qp(errors, target)
     best = _fine_tune(frames, faces, tried[qp], partitions[qp], error_of, target, kwargs, stats)
+    other = refinable_qp(errors, {q: len(r.data) for q, (r, _) in tried.items()}, qp,
+                         (len(best[0].data), best[1]), target)
+    if other is not None:
+        refined = _fine_tune(frames, faces, tried[other], partitions[other], error_of, target, kwargs, stats)
+        if abs(refined[1] / target - 1.0) <= TOLERANCE and len(refined[0].data) < len(best[0].data):
+            best = refined
     stats.model_builds = cache.builds
     return best
 
@@ -241,6 +248,32 @@ def tuned_qp(errors: dict[int, float], target: float) -> int:
         return min(landed, key=miss)
     below = [q for q, e in errors.items() if e < target]
     return min(below) if below else min(errors, key=miss)
+
+
+#: rate ∝ error^-RD_SLOPE along the rules near a point (docs/codec.md: rate ∝ KG^-0.8).
+RD_SLOPE = 0.8
+
+
+def refinable_qp(errors: dict[int, float], sizes: dict[int, int], tuned: int,
+                 landed: tuple[int, float], target: float) -> int | None:
+    """The qp read above the target whose step is worth refining as well, or None.
+
+    After :func:`tuned_qp`'s qp below the target was coarsened to ``landed`` (bytes,
+    error), the nearest qp above may still land in fewer bytes (cow RMSE 2e-4: qp 42
+    coarsened 1.3x took 1.12x the bytes of qp 41 refined 0.93x).  Refining a step costs at
+    least what the rules' curve charges for the same error (rate ∝ error^-RD_SLOPE; a finer
+    step alone costs more: chicken KG 0.5, docs/codec.md), so it is tried only when that
+    bound, from the qp's own bytes at its rules, is below the bytes landed."""
+    bytes_landed, error = landed
+    if errors[tuned] >= target or abs(errors[tuned] / target - 1.0) <= TOLERANCE \
+            or abs(error / target - 1.0) > TOLERANCE:
+        return None                     # landed at its rules, refined, or missed: not a coarsened landing
+    above = [q for q, e in errors.items() if e > target * (1.0 + TOLERANCE)]
+    if not above:
+        return None
+    q = min(above, key=lambda k: math.log(errors[k] / target))
+    bound = sizes[q] * (errors[q] / target) ** RD_SLOPE
+    return q if bound < bytes_landed else None
 
 
 def next_step(points: list[tuple[int, float]], target: float) -> int:

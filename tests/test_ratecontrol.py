@@ -132,3 +132,20 @@ def test_the_fine_tuning_coarsens_the_step_of_the_coarsest_qp_below_the_target()
     assert tuned_qp({30: 0.192, 16: 1.238, 18: 0.816, 17: 1.208, 19: 0.728}, 1.0) == 18
     assert tuned_qp({30: 0.6, 26: 1.03}, 1.0) == 26           # landed at its rules: kept
     assert tuned_qp({30: 1.3, 32: 1.1}, 1.0) == 32            # every reading above: the nearest
+
+
+def test_a_qp_above_is_refined_too_only_when_the_rules_curve_allows_fewer_bytes():
+    from famc.encoder.ratecontrol import refinable_qp
+    # Cow RMSE 2e-4: qp 42 (0.864) coarsened landed in 399411 B; qp 41's rules read 1.079 in
+    # about 350 kB, which the rules' curve carries to about 372 kB at the target: refine 41.
+    errors = {30: 3.157, 40: 1.168, 41: 1.079, 42: 0.864}
+    sizes = {30: 100_000, 40: 320_000, 41: 350_000, 42: 420_000}
+    assert refinable_qp(errors, sizes, 42, (399_411, 0.996), 1.0) == 41
+    # Chicken KG 0.5: qp 18 (0.816) coarsened landed in 50617 B; qp 17 read 1.208 in 45 kB,
+    # at least 52 kB at the target: not worth its passes.
+    errors = {30: 0.192, 16: 1.238, 18: 0.816, 17: 1.208, 19: 0.728}
+    sizes = {30: 150_000, 16: 40_000, 18: 53_000, 17: 45_000, 19: 60_000}
+    assert refinable_qp(errors, sizes, 18, (50_617, 1.016), 1.0) is None
+    # Landed at its rules, or tuned from above: nothing to weigh.
+    assert refinable_qp({26: 1.03, 30: 0.6}, {26: 1, 30: 2}, 26, (1, 1.03), 1.0) is None
+    assert refinable_qp({29: 1.2, 30: 0.97}, {29: 1, 30: 9}, 30, (9, 0.97), 1.0) is None
