@@ -246,8 +246,26 @@ def tuned_qp(errors: dict[int, float], target: float) -> int:
     landed = [q for q, e in errors.items() if e == 0.0 or abs(e / target - 1.0) <= TOLERANCE]
     if landed:
         return min(landed, key=miss)
-    below = [q for q, e in errors.items() if e < target]
-    return min(below) if below else min(errors, key=miss)
+    return coarsest_below(errors, target)
+
+
+def coarsest_below(errors: dict[int, float], target: float) -> int:
+    """The qp whose residual step lands ``target`` (errors: qp -> error at its rules): the
+    coarsest read at or below it (its step is coarsened: fewer bytes than its rules), else the
+    one read nearest above (the secant's fine tuning and :mod:`famc.encoder.rc_onemodel`)."""
+    below = [q for q, e in errors.items() if e <= target]
+    if below:
+        return min(below)
+    return min(errors, key=lambda q: abs(math.log(max(errors[q], 1e-300) / target)))
+
+
+def step_exponent(a: tuple[int, float], b: tuple[int, float] | None, default: float) -> float:
+    """α of error ∝ step^α through the passes ``a`` and ``b`` (step, error), clipped to
+    :data:`ALPHA_RANGE`; ``default`` when there is no ``b`` or the two cannot give one."""
+    if b is None or a[0] == b[0] or min(a[1], b[1]) <= 0 or a[1] == b[1]:
+        return default
+    alpha = math.log(b[1] / a[1]) / math.log(b[0] / a[0])
+    return min(ALPHA_RANGE[1], max(ALPHA_RANGE[0], alpha))
 
 
 #: rate ∝ error^-RD_SLOPE along the rules near a point (docs/codec.md: rate ∝ KG^-0.8).
@@ -290,10 +308,8 @@ def next_step(points: list[tuple[int, float]], target: float) -> int:
         alpha = math.log(e0 / e1) / math.log(s0 / s1) if s0 != s1 else 0.0
     else:
         near = sorted(points, key=lambda p: abs(math.log(max(p[1], 1e-300) / target)))
-        (s1, e1), alpha = near[0], 1.0
-        if len(near) >= 2 and near[1][0] != s1 and min(e1, near[1][1]) > 0 and near[1][1] != e1:
-            alpha = math.log(near[1][1] / e1) / math.log(near[1][0] / s1)
-            alpha = min(ALPHA_RANGE[1], max(ALPHA_RANGE[0], alpha))
+        (s1, e1) = near[0]
+        alpha = step_exponent(near[0], near[1] if len(near) >= 2 else None, 1.0)
     if alpha <= 0.0 or e1 <= 0.0:
         return s1
     return int(min(QSTEP_MAX, max(1, round(s1 * (target / e1) ** (1.0 / alpha)))))

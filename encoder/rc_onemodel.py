@@ -34,12 +34,13 @@ from typing import Any, Iterator
 import numpy as np
 
 from famc.encoder.config import QSTEP_MAX, EncoderConfig
+from famc.encoder.ratecontrol import coarsest_below, step_exponent
 
 #: Share of the frames a probe codes (whole segments, spread over the animation).
 PROBE_SHARE = 0.45
-#: α of error ∝ step^α before two probes measure it, and the range a measured one is clipped to.
+#: α of error ∝ step^α before two probes measure it (a measured one is clipped to
+#: :data:`famc.encoder.ratecontrol.ALPHA_RANGE`).
 ALPHA = 0.22
-ALPHA_RANGE = (0.12, 1.0)
 #: A probe between ACCEPT times the aim is coded in full (the aim is AIM_UP above the target:
 #: 0.985-1.045 of the target); at most MAX_PROBES steps are probed.
 ACCEPT = (0.985 / 1.02, 1.045 / 1.02)
@@ -206,10 +207,7 @@ class OneModel:
             points[self.rule_step] = self.expected      # only until a second probe: it is a trial's
         near = sorted(points.items(), key=lambda p: abs(math.log(max(p[1], 1e-300) / goal)))
         s0, e0 = near[0]
-        alpha = ALPHA
-        if len(near) >= 2 and near[1][0] != s0 and min(e0, near[1][1]) > 0 and near[1][1] != e0:
-            alpha = math.log(near[1][1] / e0) / math.log(near[1][0] / s0)
-            alpha = min(ALPHA_RANGE[1], max(ALPHA_RANGE[0], alpha))
+        alpha = step_exponent(near[0], near[1] if len(near) >= 2 else None, ALPHA)
         return self.clamp_step(s0 * (goal / max(e0, 1e-300)) ** (1.0 / alpha))
 
     def land(self, goal: float, start: int) -> int:
@@ -283,24 +281,13 @@ def land(frames: np.ndarray, faces: np.ndarray, cfg: EncoderConfig, kind: str, t
             break
         q = following
     if step is None or readings[q] / goal < COARSEN:
-        q = _step_model(readings, goal)
+        q = coarsest_below(readings, goal)
         one = models[q]
         step = one.land(goal * AIM_UP, _first_step(one, readings[q], goal * AIM_UP))
     stats.model_builds = sum(m.cache.builds for m in models.values())
     best = _full_passes(one, step, frames, kind, target, goal * AIM_UP, stats)
     stats.reused_segments = sum(m.store.reused for m in models.values())
     return best
-
-
-def _step_model(readings: dict[int, float], goal: float) -> int:
-    """The model whose residual step lands the goal: the coarsest read below it (its step is
-    coarsened: fewer bytes than its rules), else the one read nearest above.  A finer step
-    costs far more bytes than it buys error (chicken KG 0.5: qp 17 at a quarter of its step
-    2.1x the bytes of qp 18 coarsened)."""
-    below = [q for q, e in readings.items() if e <= goal]
-    if below:
-        return min(below)
-    return min(readings, key=lambda k: abs(math.log(max(readings[k], 1e-300) / goal)))
 
 
 def _first_step(one: OneModel, error: float, aim: float) -> int:
